@@ -1,0 +1,166 @@
+"""flnn-sym: robust FLNN computed-torque control (Bai, Fang and Ge 2001), from paper to C.
+
+Commands: ``derive`` writes the symbolic derivation and its machine checks;
+``scenario show`` prints the resolved scenario as TOML. Every command is a thin layer over
+a public function of the package; bad input gives a one-line message naming the field and
+the rule, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .scenario import ScenarioError, load_scenario, scenario_to_toml
+
+__all__ = ["UsageError", "build_parser", "main", "run"]
+
+
+class UsageError(ValueError):
+    """Bad command-line input. ``str(err)`` is one line naming the option and the rule.
+
+    Parameters
+    ----------
+    field : str
+        The option, e.g. ``--out``.
+    rule : str
+        The rule it breaks.
+    """
+
+    def __init__(self, field: str, rule: str) -> None:
+        self.field = field
+        self.rule = rule
+        super().__init__(f"option '{field}' {rule}")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line and raise instead of exiting."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        raise UsageError(self.prog, message)
+
+
+def _scenario_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", metavar="FILE", default=None,
+                        help="scenario TOML file (default: the packaged 'paper' scenario; "
+                             "see 'flnn-sym scenario show')")
+
+
+def _out_dir(value: str, option: str = "--out") -> Path:
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise UsageError(option, f"must name a directory, and {path} is a file")
+    return path
+
+
+# --------------------------------------------------------------------------- commands
+def _cmd_derive(args: argparse.Namespace) -> int:
+    from .derive import derive, write_derivation
+
+    out = _out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    start = time.perf_counter()
+    derivation = derive(scenario)
+    write_derivation(derivation, out_dir=out)
+    failed = [c for c in derivation.checks if not c.passed]
+    elapsed = time.perf_counter() - start
+    print(f"derive: {len(derivation.checks)} checks, {len(failed)} failed, "
+          f"{elapsed:.1f} s; wrote {out}/")
+    for c in failed:
+        print(f"  FAILED {c.id} {c.equation}: {c.detail}")
+    return 1 if failed else 0
+
+
+def _cmd_scenario_show(args: argparse.Namespace) -> int:
+    sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the ``flnn-sym`` argument parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With one sub-parser per command.
+
+    Notes
+    -----
+    Each sub-parser sets ``func``, the function that runs the command.
+    """
+    parser = _Parser(prog="flnn-sym", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("derive", help="derive the design symbolically and check every step",
+                       description="Derive the dynamics, the error system and the Lyapunov "
+                                   "bounds; write Markdown documents and checks.json. Exit 1 "
+                                   "if any check fails.")
+    _scenario_option(p)
+    p.add_argument("--out", metavar="DIR", default="derivations",
+                   help="output directory (default: derivations/)")
+    p.set_defaults(func=_cmd_derive)
+
+    p = sub.add_parser("scenario", help="work with scenario files",
+                       description="Work with scenario files.")
+    scenario_sub = p.add_subparsers(dest="scenario_command", metavar="ACTION",
+                                    parser_class=_Parser)
+    show = scenario_sub.add_parser("show", help="print the resolved scenario as TOML",
+                                   description="Print the resolved scenario as TOML, to copy "
+                                               "and edit.")
+    _scenario_option(show)
+    show.set_defaults(func=_cmd_scenario_show)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``flnn-sym`` with ``argv`` and return its exit code.
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        Arguments without the program name; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        0 success, 1 a check failed or a bound was violated, 2 bad input, 3 inconclusive.
+
+    Notes
+    -----
+    Bad input (a scenario rule, an option) prints ``flnn-sym: error: <one line>`` on stderr
+    and returns 2, without a traceback.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
+        if func is None:
+            parser.print_help()
+            return 2
+        return func(args)
+    except (ScenarioError, UsageError) as exc:
+        print(f"flnn-sym: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run() -> None:
+    """Console-script entry point: ``sys.exit(main())``.
+
+    Returns
+    -------
+    None
+        Never returns; exits the process.
+
+    Notes
+    -----
+    Declared in ``pyproject.toml`` as the ``flnn-sym`` script.
+    """
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

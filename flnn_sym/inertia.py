@@ -1,0 +1,468 @@
+"""Rigorous bounds on the inertia matrix over the uncertainty box: m and c₀ of eq. (11).
+
+The robustifying term (10) needs m = λ_min(M⁻¹) (a lower bound over every q and every arm
+the designer allows) and c₀ ≥ ‖I − M⁻¹‖_F. For the two-link arm M depends on q only
+through cos q₂, so q₂ ∈ [−π, π] is exactly c = cos q₂ ∈ [−1, 1]. Each extreme is certified by
+branch and bound with outward-rounded interval arithmetic (:mod:`mpmath`'s ``iv``): the box
+(c and every parameter whose interval is not a point) is split until the interval upper
+bound is within a relative tolerance of the best sampled value. Both numbers are reported,
+so the user sees the certified bound and how tight it is.
+
+Closed forms for M = [[a, b], [b, d]]: λ_max = (a + d)/2 + √(((a − d)/2)² + b²),
+λ_min = det/λ_max, M⁻¹ = [[d, −b], [−b, a]]/det, and
+‖I − M⁻¹‖_F² = (1 − d/det)² + 2b²/det² + (1 − a/det)².
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+import math
+from dataclasses import dataclass
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from .checks import Check, StageResult, check_table
+from .dynamics import derived_model, model_functions
+from .scenario import PARAM_NAMES, RobotParams, Scenario, UncertaintyBox
+
+__all__ = [
+    "Extreme",
+    "InertiaBounds",
+    "BoundFunction",
+    "bound_functions",
+    "certify_max",
+    "inertia_bounds",
+    "check_inertia_bounds",
+    "stage",
+    "BOUND_RTOL",
+]
+
+BOUND_RTOL = 1e-9
+"""Branch and bound stops when (certified − sampled) ≤ BOUND_RTOL · max(1, |sampled|)."""
+
+_iv = mpmath.iv
+
+_C = sp.Symbol("c", real=True)
+"""cos q₂: M depends on q only through it, and q₂ ∈ [−π, π] is exactly c ∈ [−1, 1]."""
+
+
+@dataclass(frozen=True)
+class BoundFunction:
+    """A scalar function of (c, p) with its gradient, as SymPy expressions.
+
+    Parameters
+    ----------
+    name : str
+        What it is, for messages.
+    expr : sympy.Expr
+        The function.
+    gradient : tuple of sympy.Expr
+        ∂expr/∂(c, p₁, …, p₉).
+    variables : tuple of sympy.Symbol
+        (c, p₁, …, p₉).
+    """
+
+    name: str
+    expr: sp.Expr
+    gradient: tuple[sp.Expr, ...]
+    variables: tuple[sp.Symbol, ...]
+
+
+def _evaluate(expr: sp.Expr, env: dict, backend: str, memo: dict | None = None):
+    """Evaluate a SymPy tree with mpmath intervals (``iv``) or floats (``float``)."""
+    if memo is None:
+        memo = {}
+    if expr in memo:
+        return memo[expr]
+    value = _evaluate_node(expr, env, backend, memo)
+    memo[expr] = value
+    return value
+
+
+def _evaluate_node(expr: sp.Expr, env: dict, backend: str, memo: dict):
+    if expr.is_Symbol:
+        return env[expr]
+    if expr.is_Number:
+        if backend == "iv":
+            if expr.is_Integer:
+                return _iv.mpf(int(expr))
+            return _iv.mpf(int(expr.p)) / _iv.mpf(int(expr.q))
+        return float(expr)
+    if expr.is_Add:
+        args = [_evaluate(a, env, backend, memo) for a in expr.args]
+        out = args[0]
+        for a in args[1:]:
+            out = out + a
+        return out
+    if expr.is_Mul:
+        args = [_evaluate(a, env, backend, memo) for a in expr.args]
+        out = args[0]
+        for a in args[1:]:
+            out = out * a
+        return out
+    if expr.is_Pow:
+        base, exponent = expr.args
+        b = _evaluate(base, env, backend, memo)
+        if exponent == sp.Rational(1, 2):
+            return _iv.sqrt(b) if backend == "iv" else math.sqrt(b)
+        if exponent == sp.Rational(-1, 2):
+            return 1 / (_iv.sqrt(b) if backend == "iv" else math.sqrt(b))
+        if exponent.is_Integer:
+            return b ** int(exponent)
+        raise ValueError(f"non-integer power {exponent} in a bound function")
+    raise ValueError(f"cannot evaluate {type(expr).__name__} in a bound function")
+
+
+@functools.lru_cache(maxsize=32)
+def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, BoundFunction]:
+    """λ_max(M), −λ_min(M) and ‖I − M⁻¹‖_F² of the derived M, with gradients.
+
+    Parameters
+    ----------
+    fixed : tuple of (name, value)
+        Parameters whose interval is a single point; each is substituted by the exact
+        rational value of its binary float, which keeps the bounds rigorous and the
+        expressions small.
+
+    Returns
+    -------
+    dict of str to BoundFunction
+        Keys ``lam_max``, ``neg_lam_min``, ``frobenius_sq``; variables are c and the
+        parameters not in ``fixed``.
+
+    Notes
+    -----
+    Built from :func:`flnn_sym.dynamics.derived_model`'s M (not from typed formulas), with
+    cos q₂ replaced by c. The determinant is expanded so that the cos q₂ terms that cancel
+    in a d − b² do cancel before interval evaluation.
+    """
+    sym, dyn = derived_model()
+    q2 = sym.q[1]
+    values = {sym.param(name): sp.Rational(value) for name, value in fixed}
+    entries = dyn.M.subs(sp.cos(q2), _C).subs(values)
+    if q2 in entries.free_symbols:
+        raise ValueError("M depends on q2 other than through cos q2")
+    a, b, d = sp.expand(entries[0, 0]), sp.expand(entries[0, 1]), sp.expand(entries[1, 1])
+    det = sp.expand(a * d - b**2)
+    lam_max = (a + d) / 2 + sp.sqrt(sp.expand((a - d) / 2) ** 2 + b**2)
+    variables = (_C, *(p for p in sym.params if p not in values))
+    out = {}
+    for name, expr in (("lam_max", lam_max), ("neg_lam_min", -det / lam_max),
+                       ("frobenius_sq", (sp.expand((det - d) ** 2) + 2 * b**2
+                                         + sp.expand((det - a) ** 2)) / det**2)):
+        gradient = tuple(sp.diff(expr, v) for v in variables)
+        out[name] = BoundFunction(name=name, expr=expr, gradient=gradient, variables=variables)
+    return out
+
+
+@dataclass(frozen=True)
+class Extreme:
+    """A certified maximum of a function over a box.
+
+    Parameters
+    ----------
+    certified : float
+        Rigorous upper bound on the maximum (interval arithmetic).
+    sampled : float
+        Largest value found at a point (a lower bound on the maximum).
+    argmax : tuple of float
+        The point of ``sampled``, in the box coordinates (cos q₂, then the varying parameters).
+    boxes : int
+        Boxes evaluated.
+    converged : bool
+        True when the gap met the tolerance before the box budget ran out.
+    """
+
+    certified: float
+    sampled: float
+    argmax: tuple[float, ...]
+    boxes: int
+    converged: bool
+
+    @property
+    def gap(self) -> float:
+        """float : certified − sampled (≥ 0 for a sound enclosure)."""
+        return self.certified - self.sampled
+
+
+def certify_max(
+    fn: BoundFunction, lower: np.ndarray, upper: np.ndarray, *, rtol: float = BOUND_RTOL,
+    max_boxes: int = 20_000,
+) -> Extreme:
+    """Certify the maximum of ``fn`` over the box [lower, upper] by branch and bound.
+
+    Parameters
+    ----------
+    fn : BoundFunction
+        The function and its gradient.
+    lower, upper : (10,) ndarray
+        Box in (cos q₂, parameters...) coordinates.
+    rtol : float
+        Relative gap at which to stop.
+    max_boxes : int
+        Budget; when it runs out the result is still sound but ``converged`` is False.
+
+    Returns
+    -------
+    Extreme
+        Certified bound, sampled extreme and where it sits.
+
+    Notes
+    -----
+    On each box the gradient is enclosed first (monotonicity test): a coordinate in which
+    the function is monotone is fixed at the end that maximises it, which removes the
+    clustering of boxes around an optimum on the boundary. The reduced box is then enclosed
+    with the natural interval extension. The box with the largest upper bound is split at
+    the midpoint of its widest coordinate (relative to the root box); the global bound is the
+    largest upper bound still queued, so it only decreases.
+    """
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    scale = np.where(upper > lower, upper - lower, 1.0)
+    variables = fn.variables
+
+    def env(lo: np.ndarray, hi: np.ndarray) -> dict:
+        return {v: _iv.mpf([float(a), float(b)]) for v, a, b in zip(variables, lo, hi,
+                                                                      strict=True)}
+
+    def enclose(lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        lo, hi = lo.copy(), hi.copy()
+        values, memo = env(lo, hi), {}
+        for k in np.flatnonzero(hi > lo):
+            slope = _evaluate(fn.gradient[k], values, "iv", memo)
+            if slope.a >= 0:
+                lo[k] = hi[k]
+            elif slope.b <= 0:
+                hi[k] = lo[k]
+        values = env(lo, hi)
+        return float(_evaluate(fn.expr, values, "iv").b), lo, hi
+
+    def point(x: np.ndarray) -> float:
+        return float(_evaluate(fn.expr, dict(zip(variables, x, strict=True)), "float"))
+
+    best_x = 0.5 * (lower + upper)
+    best = point(best_x)
+    top0, lo0, hi0 = enclose(lower, upper)
+    heap = [(-top0, 0, lo0, hi0)]
+    counter, boxes = 1, 1
+    while True:
+        top = -heap[0][0]
+        _, _, lo, hi = heap[0]
+        for candidate in (lo, hi, 0.5 * (lo + hi)):
+            v = point(candidate)
+            if v > best:
+                best, best_x = v, candidate.copy()
+        done = top - best <= rtol * max(1.0, abs(best))
+        if done or boxes >= max_boxes:
+            return Extreme(certified=top, sampled=best, argmax=tuple(float(v) for v in best_x),
+                           boxes=boxes, converged=done)
+        heapq.heappop(heap)
+        width = (hi - lo) / scale
+        k = int(np.argmax(width))
+        mid = 0.5 * (lo[k] + hi[k])
+        left_hi, right_lo = hi.copy(), lo.copy()
+        left_hi[k], right_lo[k] = mid, mid
+        for child_lo, child_hi in ((lo, left_hi), (right_lo, hi)):
+            bound, child_lo, child_hi = enclose(child_lo, child_hi)
+            heapq.heappush(heap, (-bound, counter, child_lo, child_hi))
+            counter += 1
+            boxes += 1
+
+
+@dataclass(frozen=True)
+class InertiaBounds:
+    """Certified inertia bounds over the uncertainty box and all q₂.
+
+    Parameters
+    ----------
+    lam_max_M : Extreme
+        max λ_max(M).
+    lam_min_M : Extreme
+        max −λ_min(M) (so ``-certified`` is a certified lower bound on λ_min(M)).
+    frobenius_sq : Extreme
+        max ‖I − M⁻¹‖_F².
+    m : float
+        1 / certified max λ_max(M): a certified lower bound on λ_min(M⁻¹), eq. (11).
+    c0 : float
+        √(certified max ‖I − M⁻¹‖_F²): a certified upper bound, eq. (11).
+    m_sampled : float
+        1 / sampled max λ_max(M): the attained value.
+    c0_sampled : float
+        √(sampled max ‖I − M⁻¹‖_F²): the attained value.
+    """
+
+    lam_max_M: Extreme
+    lam_min_M: Extreme
+    frobenius_sq: Extreme
+    m: float
+    c0: float
+    m_sampled: float
+    c0_sampled: float
+
+
+def _box(box: UncertaintyBox) -> tuple[np.ndarray, np.ndarray, tuple[tuple[str, float], ...]]:
+    lo, hi = box.lower(), box.upper()
+    varying = lo < hi
+    fixed = tuple((n, float(v)) for n, v, var in zip(PARAM_NAMES, lo, varying, strict=True)
+                  if not var)
+    return (np.concatenate([[-1.0], lo[varying]]), np.concatenate([[1.0], hi[varying]]), fixed)
+
+
+@functools.lru_cache(maxsize=32)
+def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBounds:
+    """Certify λ_max(M), λ_min(M), m and c₀ over ``box`` and all q₂ ∈ [−π, π].
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        The designer's uncertainty box.
+    rtol : float
+        Relative gap of the branch and bound.
+
+    Returns
+    -------
+    InertiaBounds
+        Certified and sampled values.
+
+    Notes
+    -----
+    Rounding goes the safe way: m is rounded down and c₀ up by one unit in the last place
+    after the square root and division in floating point.
+    """
+    lo, hi, fixed = _box(box)
+    fns = bound_functions(fixed)
+    lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
+    lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol)
+    frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol)
+    m = math.nextafter(1.0 / lam_max.certified, 0.0)
+    c0 = math.nextafter(math.sqrt(frob.certified), math.inf)
+    return InertiaBounds(lam_max_M=lam_max, lam_min_M=lam_min, frobenius_sq=frob, m=m, c0=c0,
+                         m_sampled=1.0 / lam_max.sampled, c0_sampled=math.sqrt(frob.sampled))
+
+
+def check_inertia_bounds(
+    bounds: InertiaBounds, box: UncertaintyBox, *, samples: int = 2000, seed: int = 0,
+    true_arm: RobotParams | None = None,
+) -> list[Check]:
+    """Check claimed bounds: rigorously (enclosures) and against the CasADi model at samples.
+
+    Parameters
+    ----------
+    bounds : InertiaBounds
+        The claimed bounds (normally :func:`inertia_bounds`).
+    box : UncertaintyBox
+        The box they claim to cover.
+    samples : int
+        Seeded random (q₂, arm) samples, plus every corner of the box at q₂ ∈ {0, π}.
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+    true_arm : RobotParams or None
+        When given, also check that it lies in the box.
+
+    Returns
+    -------
+    list of Check
+        ``inertia.M_positive_definite``, ``inertia.lam_max_enclosure``,
+        ``inertia.c0_enclosure`` (interval); ``inertia.m_sampled``, ``inertia.c0_sampled``
+        (sampled, through the independent CasADi M⁻¹ of :mod:`flnn_sym.dynamics`);
+        ``inertia.true_arm_in_box``.
+
+    Notes
+    -----
+    The interval checks pass when the enclosure is at least the sampled extreme and the
+    branch and bound converged; the sampled checks pass when no sample breaks the bound.
+    """
+    checks = []
+    lam_min_lower = -bounds.lam_min_M.certified
+    checks.append(Check("inertia.M_positive_definite", "(1)", "bound", "interval",
+                        lam_min_lower > 0 and bounds.lam_min_M.converged,
+                        f"λ_min(M) ≥ {lam_min_lower:.10g} > 0 over the box and all q₂ "
+                        f"(attained {-bounds.lam_min_M.sampled:.10g}; "
+                        f"{bounds.lam_min_M.boxes} boxes)"))
+    for cid, ext, label in (("inertia.lam_max_enclosure", bounds.lam_max_M, "λ_max(M)"),
+                            ("inertia.c0_enclosure", bounds.frobenius_sq, "‖I − M⁻¹‖_F²")):
+        ok = ext.converged and ext.certified >= ext.sampled
+        checks.append(Check(cid, "(11)", "bound", "interval", ok,
+                            f"max {label} ≤ {ext.certified:.12g} (certified), attained "
+                            f"{ext.sampled:.12g}, gap {ext.gap:.2e}, {ext.boxes} boxes"))
+
+    rng = np.random.default_rng(seed)
+    lo, hi = box.lower(), box.upper()
+    arms = lo + (hi - lo) * rng.random((samples, len(PARAM_NAMES)))
+    q2 = rng.uniform(-np.pi, np.pi, samples)
+    corners = np.array(np.meshgrid(*[(a, b) for a, b in zip(lo, hi, strict=True)])).reshape(
+        len(PARAM_NAMES), -1).T
+    arms = np.vstack([arms, corners, corners])
+    q2 = np.concatenate([q2, np.zeros(len(corners)), np.full(len(corners), np.pi)])
+    fn = model_functions().M_inv.map(len(q2))
+    q = np.vstack([np.zeros_like(q2), q2])
+    m_inv = np.array(fn(q, arms.T)).reshape(2, len(q2), 2).transpose(1, 0, 2)
+    eig_min = np.linalg.eigvalsh(m_inv)[:, 0]
+    frob = np.linalg.norm(np.eye(2) - m_inv, axis=(1, 2))
+    checks.append(Check("inertia.m_sampled", "(11)", "bound", "sampled",
+                        bool(np.all(eig_min >= bounds.m)),
+                        f"m = {bounds.m:.12g} ≤ λ_min(M⁻¹) at all {len(q2)} samples "
+                        f"(smallest {eig_min.min():.12g})" if np.all(eig_min >= bounds.m) else
+                        f"m = {bounds.m:.12g} > λ_min(M⁻¹) = {eig_min.min():.12g} at a sample"))
+    ok = bool(np.all(frob <= bounds.c0))
+    checks.append(Check("inertia.c0_sampled", "(11)", "bound", "sampled", ok,
+                        f"c₀ = {bounds.c0:.12g} ≥ ‖I − M⁻¹‖_F at all {len(q2)} samples "
+                        f"(largest {frob.max():.12g})" if ok else
+                        f"c₀ = {bounds.c0:.12g} < ‖I − M⁻¹‖_F = {frob.max():.12g} at a sample"))
+    if true_arm is not None:
+        inside = box.contains(true_arm)
+        checks.append(Check("inertia.true_arm_in_box", "(11)", "bound", "interval", inside,
+                            "the true arm lies in the uncertainty box, so c₀ and m cover it"
+                            if inside else "the true arm lies outside the uncertainty box"))
+    return checks
+
+
+def stage(scenario: Scenario) -> StageResult:
+    """The bound table of ``derivations/dynamics.md``: λ(M), m and c₀ of eq. (11).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the uncertainty box and the true arm.
+
+    Returns
+    -------
+    StageResult
+        Markdown table of certified and sampled values, and the checks.
+
+    Notes
+    -----
+    Method ``interval`` for the certified values, ``sampled`` for the cross-check through
+    the CasADi model.
+    """
+    b = inertia_bounds(scenario.uncertainty)
+    checks = check_inertia_bounds(b, scenario.uncertainty, true_arm=scenario.robot_true)
+    varying = [n for n in PARAM_NAMES
+               if getattr(scenario.uncertainty, n).lo < getattr(scenario.uncertainty, n).hi]
+    box_text = ", ".join(f"${n} \\in [{getattr(scenario.uncertainty, n).lo:g}, "
+                         f"{getattr(scenario.uncertainty, n).hi:g}]$" for n in varying) or \
+        "no parameter varies"
+    md = f"""## Inertia bounds over the uncertainty box, eq. (11)
+
+Scenario `{scenario.name}`. Box: {box_text}, and $q_2 \\in [-\\pi, \\pi]$ (that is
+$\\cos q_2 \\in [-1, 1]$, exactly). Certified values come from branch and bound with
+outward-rounded interval arithmetic (mpmath `iv`), stopped when the certified bound is within
+{BOUND_RTOL:.0e} (relative) of the attained value; the attained value is the best point found.
+
+| quantity | certified | attained | gap | boxes |
+|---|---|---|---|---|
+| $\\max \\lambda_{{\\max}}(M)$ | {b.lam_max_M.certified:.12g} | {b.lam_max_M.sampled:.12g} | {b.lam_max_M.gap:.1e} | {b.lam_max_M.boxes} |
+| $\\min \\lambda_{{\\min}}(M)$ | {-b.lam_min_M.certified:.12g} | {-b.lam_min_M.sampled:.12g} | {b.lam_min_M.gap:.1e} | {b.lam_min_M.boxes} |
+| $m = \\min \\lambda_{{\\min}}(M^{{-1}}) = 1/\\max\\lambda_{{\\max}}(M)$ | {b.m:.12g} (lower bound) | {b.m_sampled:.12g} | {b.m_sampled - b.m:.1e} | |
+| $c_0 = \\max \\lVert I - M^{{-1}}\\rVert_F$ | {b.c0:.12g} (upper bound) | {b.c0_sampled:.12g} | {b.c0 - b.c0_sampled:.1e} | {b.frobenius_sq.boxes} |
+
+The controller of Theorem 1 uses $m = {b.m:.12g}$ and $c_0 = {b.c0:.12g}$.
+
+### Checks
+
+{check_table(checks)}
+"""
+    return StageResult(name="inertia", markdown=md, checks=tuple(checks))

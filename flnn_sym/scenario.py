@@ -1,0 +1,867 @@
+"""Scenario files: every number of a run, loaded from TOML into validated frozen dataclasses.
+
+A scenario holds the true arm, the nominal arm of (4), the uncertainty box the designer
+knows, the gains, the desired trajectory and disturbance, the FLNN, the constants of
+Theorems 1 and 2 and the simulation settings. The package ships the default ``paper``
+scenario (SPEC.md, Section 4); :func:`load_scenario` reads it when no file is given and
+:func:`scenario_to_toml` writes any scenario back as TOML.
+
+Every field is validated on load. A violation raises :class:`ScenarioError`, whose message
+is one line naming the field and the rule; the command line turns it into exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .expressions import ExpressionError, parse_time_expression
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = [
+    "ScenarioError",
+    "RobotParams",
+    "Interval",
+    "UncertaintyBox",
+    "Gains",
+    "Trajectory",
+    "InitialError",
+    "FLNNConfig",
+    "Theorem1Config",
+    "Theorem2Config",
+    "SimulationConfig",
+    "Scenario",
+    "PARAM_NAMES",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_to_toml",
+    "default_scenario_path",
+]
+
+PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g")
+"""Order of the physical parameters in every parameter vector ``p``."""
+
+Matrix = tuple[tuple[float, ...], ...]
+
+
+class ScenarioError(ValueError):
+    """A scenario field breaks a rule. ``str(err)`` is one line naming the field and the rule.
+
+    Parameters
+    ----------
+    field : str
+        Dotted path of the field, e.g. ``robot.true.m1``.
+    rule : str
+        The rule it breaks, e.g. ``must be positive (got -1.0)``.
+    """
+
+    def __init__(self, field: str, rule: str) -> None:
+        self.field = field
+        self.rule = rule
+        super().__init__(f"scenario field '{field}' {rule}")
+
+
+# --------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True, kw_only=True)
+class RobotParams:
+    """Physical parameters of the planar two-link arm (q1 measured from the horizontal).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Link masses. [kg]
+    l1, l2 : float
+        Link lengths. [m]
+    lc1, lc2 : float
+        Distance from each joint to its link's centre of mass. [m]
+    I1, I2 : float
+        Centroidal moments of inertia about the joint axis direction. [kg m^2]
+    g : float
+        Gravitational acceleration. [m/s^2]
+
+    Notes
+    -----
+    α₁…α₆ of Section 4 follow from these by :meth:`alpha`; they are never typed in.
+    """
+
+    m1: float  # [kg]
+    m2: float  # [kg]
+    l1: float  # [m]
+    l2: float  # [m]
+    lc1: float  # [m]
+    lc2: float  # [m]
+    I1: float  # [kg m^2]
+    I2: float  # [kg m^2]
+    g: float  # [m/s^2]
+
+    @classmethod
+    def reference(cls) -> RobotParams:
+        """Return the true arm of the default scenario.
+
+        Returns
+        -------
+        RobotParams
+            Point masses at the link tips, m = (0.8, 2.3) kg, l = 1 m, g = 9.8 m/s².
+
+        Notes
+        -----
+        The arm of Lewis, Liu and Yesildirek (1995), the paper's reference [4] (SPEC.md).
+        """
+        return cls(m1=0.8, m2=2.3, l1=1.0, l2=1.0, lc1=1.0, lc2=1.0, I1=0.0, I2=0.0, g=9.8)
+
+    def vector(self) -> np.ndarray:
+        """Return the parameters as a vector in :data:`PARAM_NAMES` order.
+
+        Returns
+        -------
+        p : (9,) ndarray
+            ``[m1, m2, l1, l2, lc1, lc2, I1, I2, g]``.
+
+        Notes
+        -----
+        This is the ``p`` input of every numeric model function.
+        """
+        return np.array([getattr(self, name) for name in PARAM_NAMES], dtype=float)
+
+    @classmethod
+    def from_vector(cls, p: np.ndarray) -> RobotParams:
+        """Build parameters from a vector in :data:`PARAM_NAMES` order.
+
+        Parameters
+        ----------
+        p : (9,) array_like
+            ``[m1, m2, l1, l2, lc1, lc2, I1, I2, g]``.
+
+        Returns
+        -------
+        RobotParams
+            The parameters.
+
+        Notes
+        -----
+        Inverse of :meth:`vector`.
+        """
+        values = np.asarray(p, dtype=float).ravel()
+        return cls(**{name: float(v) for name, v in zip(PARAM_NAMES, values, strict=True)})
+
+    def alpha(self) -> np.ndarray:
+        """Return α₁…α₆ of Section 4.
+
+        Returns
+        -------
+        alpha : (6,) ndarray
+            α₁ = m₁l_c1² + I₁ + m₂(l₁² + l_c2²) + I₂, α₂ = α₃ = m₂l_c2² + I₂,
+            α₄ = m₂l₁l_c2, α₅ = m₁l_c1 + m₂l₁, α₆ = m₂l_c2.
+
+        Notes
+        -----
+        SPEC.md's map; :mod:`flnn_sym.dynamics` proves it symbolically.
+        """
+        a2 = self.m2 * self.lc2**2 + self.I2
+        return np.array([
+            self.m1 * self.lc1**2 + self.I1 + self.m2 * (self.l1**2 + self.lc2**2) + self.I2,
+            a2, a2,
+            self.m2 * self.l1 * self.lc2,
+            self.m1 * self.lc1 + self.m2 * self.l1,
+            self.m2 * self.lc2,
+        ])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Interval:
+    """A closed interval [lo, hi].
+
+    Parameters
+    ----------
+    lo, hi : float
+        End points, lo <= hi.
+    """
+
+    lo: float
+    hi: float
+
+    def contains(self, value: float) -> bool:
+        """Return True when ``lo <= value <= hi``.
+
+        Parameters
+        ----------
+        value : float
+            The value.
+
+        Returns
+        -------
+        bool
+            Membership.
+
+        Notes
+        -----
+        Closed at both ends.
+        """
+        return self.lo <= value <= self.hi
+
+
+@dataclass(frozen=True, kw_only=True)
+class UncertaintyBox:
+    """The set of arms the designer allows: one interval per physical parameter.
+
+    Parameters
+    ----------
+    m1, m2, l1, l2, lc1, lc2, I1, I2, g : Interval
+        Same units as :class:`RobotParams`.
+
+    Notes
+    -----
+    c₀ and m of (11) are bounds over this box and all q₂ ∈ [−π, π].
+    """
+
+    m1: Interval  # [kg]
+    m2: Interval  # [kg]
+    l1: Interval  # [m]
+    l2: Interval  # [m]
+    lc1: Interval  # [m]
+    lc2: Interval  # [m]
+    I1: Interval  # [kg m^2]
+    I2: Interval  # [kg m^2]
+    g: Interval  # [m/s^2]
+
+    def lower(self) -> np.ndarray:
+        """Return the lower ends in :data:`PARAM_NAMES` order.
+
+        Returns
+        -------
+        (9,) ndarray
+            Lower ends.
+
+        Notes
+        -----
+        With :meth:`upper` this is the box as two vectors.
+        """
+        return np.array([getattr(self, n).lo for n in PARAM_NAMES])
+
+    def upper(self) -> np.ndarray:
+        """Return the upper ends in :data:`PARAM_NAMES` order.
+
+        Returns
+        -------
+        (9,) ndarray
+            Upper ends.
+
+        Notes
+        -----
+        With :meth:`lower` this is the box as two vectors.
+        """
+        return np.array([getattr(self, n).hi for n in PARAM_NAMES])
+
+    def contains(self, params: RobotParams) -> bool:
+        """Return True when every parameter of ``params`` lies in its interval.
+
+        Parameters
+        ----------
+        params : RobotParams
+            An arm.
+
+        Returns
+        -------
+        bool
+            Membership.
+
+        Notes
+        -----
+        Used to check that the true arm is one the bounds cover.
+        """
+        return all(getattr(self, n).contains(getattr(params, n)) for n in PARAM_NAMES)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Gains:
+    """Computed-torque gains of (2)–(5): ë + k_v ė + k_p e = 0.
+
+    Parameters
+    ----------
+    kp : float
+        Position gain. [1/s^2]
+    kv : float
+        Velocity gain. [1/s]
+    """
+
+    kp: float  # [1/s^2]
+    kv: float  # [1/s]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Trajectory:
+    """Desired joint trajectory and external disturbance, as expressions of t.
+
+    Parameters
+    ----------
+    q_d : tuple of str
+        q_d(t), one expression per joint. [rad]
+    tau_d : tuple of str
+        τ_d(t), one expression per joint. [N m]
+
+    Notes
+    -----
+    Parsed by :func:`flnn_sym.expressions.parse_time_expression`; q̇_d and q̈_d are derived
+    by differentiation, never given.
+    """
+
+    q_d: tuple[str, str]
+    tau_d: tuple[str, str]
+
+
+@dataclass(frozen=True, kw_only=True)
+class InitialError:
+    """Initial tracking error x(0) = [e(0); ė(0)].
+
+    Parameters
+    ----------
+    e : tuple of float
+        e(0) = q(0) − q_d(0). [rad]
+    de : tuple of float
+        ė(0). [rad/s]
+    """
+
+    e: tuple[float, float]  # [rad]
+    de: tuple[float, float]  # [rad/s]
+
+
+@dataclass(frozen=True, kw_only=True)
+class FLNNConfig:
+    """The functional-link network of (6).
+
+    Parameters
+    ----------
+    neurons : int
+        N, the number of hidden neurons.
+    activation : str
+        ``sigmoid``: φᵢ = 1/(1 + exp(−(V p)ᵢ)); ``rbf``: φᵢ = exp(−‖p − cᵢ‖²/(2 wᵢ²)).
+    input_weights : tuple of tuple of float
+        V (N × 9) for ``sigmoid``; empty means the identity, the paper's choice (needs N = 9).
+    centers : tuple of tuple of float
+        cᵢ (N × 9) for ``rbf``.
+    widths : tuple of float
+        wᵢ > 0 (N) for ``rbf``.
+
+    Notes
+    -----
+    The input p = [1, eᵀ, ėᵀ, ζᵀ, |q₁|, |q₂|]ᵀ ∈ R⁹ is the paper's.
+    """
+
+    neurons: int
+    activation: str
+    input_weights: Matrix = ()
+    centers: Matrix = ()
+    widths: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class Theorem1Config:
+    """Design constants of Theorem 1: (10)–(12).
+
+    Parameters
+    ----------
+    F : tuple of tuple of float
+        Adaptation gain of (12), N × N, symmetric positive definite.
+    kappa : float
+        σ-modification gain κ > 0 of (12).
+    nu : float
+        ν > 0 of (10).
+    Q : tuple of tuple of float
+        4 × 4 symmetric positive definite, AᵀP + PA = −Q.
+    """
+
+    F: Matrix
+    kappa: float
+    nu: float
+    Q: Matrix
+
+
+@dataclass(frozen=True, kw_only=True)
+class Theorem2Config:
+    """Design constants of Theorem 2: (25)–(27).
+
+    Parameters
+    ----------
+    kappa1 : float
+        κ₁ > 0 of (26).
+    kappa2 : float
+        κ₂ > 0 of (27).
+    Gamma : tuple of tuple of float
+        Γ, 5 × 5 symmetric positive definite, of (27).
+    Delta0 : tuple of float
+        Δ̂(0) ∈ R⁵, each entry >= 0.
+
+    Notes
+    -----
+    F, ν and Q are shared with Theorem 1.
+    """
+
+    kappa1: float
+    kappa2: float
+    Gamma: Matrix
+    Delta0: tuple[float, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationConfig:
+    """Integration settings.
+
+    Parameters
+    ----------
+    t_final : float
+        Horizon. [s]
+    dt : float
+        Output sample period. [s]
+    rtol, atol : float
+        Integrator tolerances.
+    x_max : float
+        A run whose ‖x‖ exceeds this is stopped as divergent.
+    """
+
+    t_final: float  # [s]
+    dt: float  # [s]
+    rtol: float
+    atol: float
+    x_max: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """Everything one run of flnn_sym needs.
+
+    Parameters
+    ----------
+    name : str
+        Short name; the report goes to ``reports/<name>/``.
+    description : str
+        One line.
+    robot_true, robot_nominal : RobotParams
+        The plant and the nominal model of (4).
+    uncertainty : UncertaintyBox
+        The box the designer knows.
+    gains : Gains
+        k_p, k_v.
+    trajectory : Trajectory
+        q_d(t), τ_d(t).
+    initial : InitialError
+        x(0).
+    flnn : FLNNConfig
+        The network.
+    theorem1 : Theorem1Config
+        Constants of Theorem 1.
+    theorem2 : Theorem2Config
+        Constants of Theorem 2.
+    simulation : SimulationConfig
+        Integration settings.
+    """
+
+    name: str
+    description: str
+    robot_true: RobotParams
+    robot_nominal: RobotParams
+    uncertainty: UncertaintyBox
+    gains: Gains
+    trajectory: Trajectory
+    initial: InitialError
+    flnn: FLNNConfig
+    theorem1: Theorem1Config
+    theorem2: Theorem2Config
+    simulation: SimulationConfig
+
+    def matrix(self, path: str) -> np.ndarray:
+        """Return a matrix field as an ndarray.
+
+        Parameters
+        ----------
+        path : str
+            ``theorem1.F``, ``theorem1.Q`` or ``theorem2.Gamma``.
+
+        Returns
+        -------
+        ndarray
+            The matrix.
+
+        Notes
+        -----
+        Fields are stored as tuples so that the dataclass stays hashable and frozen.
+        """
+        section, key = path.split(".")
+        return np.array(getattr(getattr(self, section), key), dtype=float)
+
+
+# --------------------------------------------------------------------------- validation
+def _number(value: object, field: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(field, f"must be a number (got {value!r})")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(field, f"must be finite (got {value})")
+    return value
+
+
+def _positive(value: object, field: str) -> float:
+    v = _number(value, field)
+    if v <= 0:
+        raise ScenarioError(field, f"must be positive (got {v})")
+    return v
+
+
+def _nonnegative(value: object, field: str) -> float:
+    v = _number(value, field)
+    if v < 0:
+        raise ScenarioError(field, f"must be >= 0 (got {v})")
+    return v
+
+
+def _vector(value: object, field: str, length: int) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != length:
+        raise ScenarioError(field, f"must be a list of {length} numbers (got {value!r})")
+    return tuple(_number(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+
+def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> dict:
+    if not isinstance(raw, dict):
+        raise ScenarioError(field, "must be a table")
+    for key in raw:
+        if key not in allowed:
+            raise ScenarioError(f"{field}.{key}" if field else key,
+                                f"is not a known key (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in raw:
+            raise ScenarioError(f"{field}.{key}" if field else key, "is required")
+    return raw
+
+
+def _spd_matrix(value: object, field: str, size: int) -> Matrix:
+    """Scalar s (s·I), a diagonal of ``size`` numbers, or a full symmetric matrix; SPD."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        mat = _number(value, field) * np.eye(size)
+    elif isinstance(value, list) and value and all(isinstance(r, list) for r in value):
+        if len(value) != size or any(len(r) != size for r in value):
+            raise ScenarioError(field, f"must be {size}x{size} when given in full")
+        mat = np.array([[_number(v, f"{field}[{i}][{j}]") for j, v in enumerate(r)]
+                        for i, r in enumerate(value)])
+        if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(mat).max())):
+            raise ScenarioError(field, "must be symmetric")
+        mat = 0.5 * (mat + mat.T)
+    elif isinstance(value, list):
+        mat = np.diag(_vector(value, field, size))
+    else:
+        raise ScenarioError(field, f"must be a number, a diagonal of {size} numbers or a "
+                                   f"{size}x{size} matrix")
+    eigmin = float(np.linalg.eigvalsh(mat).min())
+    if eigmin <= 0:
+        raise ScenarioError(field, f"must be positive definite (smallest eigenvalue {eigmin:.6g})")
+    return tuple(tuple(float(v) for v in row) for row in mat)
+
+
+def _robot(raw: object, field: str) -> RobotParams:
+    raw = _table(raw, field, PARAM_NAMES, PARAM_NAMES)
+    values = {}
+    for name in ("m1", "m2", "l1", "l2", "g"):
+        values[name] = _positive(raw[name], f"{field}.{name}")
+    for name in ("I1", "I2"):
+        values[name] = _nonnegative(raw[name], f"{field}.{name}")
+    for name, link in (("lc1", "l1"), ("lc2", "l2")):
+        v = _nonnegative(raw[name], f"{field}.{name}")
+        if v > values[link]:
+            raise ScenarioError(f"{field}.{name}", f"must lie within its link, 0 <= {name} <= "
+                                                  f"{link} = {values[link]} (got {v})")
+        values[name] = v
+    return RobotParams(**values)
+
+
+def _uncertainty(raw: object, field: str, nominal: RobotParams,
+                 true: RobotParams) -> UncertaintyBox:
+    raw = _table(raw, field, PARAM_NAMES, PARAM_NAMES)
+    boxes = {}
+    for name in PARAM_NAMES:
+        f = f"{field}.{name}"
+        lo, hi = _vector(raw[name], f, 2)
+        if lo > hi:
+            raise ScenarioError(f, f"must have lo <= hi (got [{lo}, {hi}])")
+        if name in ("m1", "m2", "l1", "l2", "g") and lo <= 0:
+            raise ScenarioError(f, f"must be positive (got lo = {lo})")
+        if lo < 0:
+            raise ScenarioError(f, f"must be >= 0 (got lo = {lo})")
+        interval = Interval(lo=lo, hi=hi)
+        for label, arm in (("nominal", nominal), ("true", true)):
+            if not interval.contains(getattr(arm, name)):
+                raise ScenarioError(f, f"must contain the {label} value {getattr(arm, name)} "
+                                       f"(got [{lo}, {hi}])")
+        boxes[name] = interval
+    for name, link in (("lc1", "l1"), ("lc2", "l2")):
+        if boxes[name].hi > boxes[link].lo:
+            raise ScenarioError(f"{field}.{name}", f"must lie within its link for every arm of "
+                                                  f"the box ({name}.hi <= {link}.lo)")
+    return UncertaintyBox(**boxes)
+
+
+def _expressions(raw: object, field: str) -> tuple[str, str]:
+    if not isinstance(raw, list) or len(raw) != 2 or not all(isinstance(s, str) for s in raw):
+        raise ScenarioError(field, "must be a list of two expression strings")
+    for i, text in enumerate(raw):
+        try:
+            parse_time_expression(text)
+        except ExpressionError as exc:
+            raise ScenarioError(f"{field}[{i}]", f"is not a valid expression of t: {exc}") \
+                from None
+    return (raw[0], raw[1])
+
+
+def _flnn(raw: object, field: str) -> FLNNConfig:
+    raw = _table(raw, field, ("neurons", "activation", "input_weights", "centers", "widths"),
+                 ("neurons", "activation"))
+    n = raw["neurons"]
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 200:
+        raise ScenarioError(f"{field}.neurons", f"must be an integer in [1, 200] (got {n!r})")
+    activation = raw["activation"]
+    if activation not in ("sigmoid", "rbf"):
+        raise ScenarioError(f"{field}.activation", f"must be 'sigmoid' or 'rbf' "
+                                                   f"(got {activation!r})")
+
+    def matrix(key: str, rows: int, cols: int) -> Matrix:
+        value = raw[key]
+        if not isinstance(value, list) or len(value) != rows:
+            raise ScenarioError(f"{field}.{key}", f"must be a list of {rows} rows of {cols}")
+        return tuple(_vector(r, f"{field}.{key}[{i}]", cols) for i, r in enumerate(value))
+
+    if activation == "sigmoid":
+        for key in ("centers", "widths"):
+            if key in raw:
+                raise ScenarioError(f"{field}.{key}", "is only for activation = 'rbf'")
+        weights = matrix("input_weights", n, 9) if "input_weights" in raw else ()
+        if not weights and n != 9:
+            raise ScenarioError(f"{field}.input_weights", "is required when neurons != 9 "
+                                                          "(the identity needs N = 9)")
+        return FLNNConfig(neurons=n, activation=activation, input_weights=weights)
+    if "input_weights" in raw:
+        raise ScenarioError(f"{field}.input_weights", "is only for activation = 'sigmoid'")
+    for key in ("centers", "widths"):
+        if key not in raw:
+            raise ScenarioError(f"{field}.{key}", "is required for activation = 'rbf'")
+    centers = matrix("centers", n, 9)
+    widths = _vector(raw["widths"], f"{field}.widths", n)
+    for i, w in enumerate(widths):
+        if w <= 0:
+            raise ScenarioError(f"{field}.widths[{i}]", f"must be positive (got {w})")
+    return FLNNConfig(neurons=n, activation=activation, centers=centers, widths=widths)
+
+
+def parse_scenario(raw: dict) -> Scenario:
+    """Validate a scenario given as a parsed TOML document.
+
+    Parameters
+    ----------
+    raw : dict
+        The document, as :func:`tomllib.loads` returns it.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        On the first field that breaks a rule.
+
+    Notes
+    -----
+    Rules: no unknown keys; masses, lengths, g positive; each l_ci within its link; inertias
+    >= 0; each uncertainty interval has lo <= hi and contains the nominal and the true value;
+    every number finite; F, Q, Γ symmetric positive definite; k_p, k_v, κ, κ₁, κ₂, ν > 0;
+    expressions of t from the whitelist only.
+    """
+    top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
+           "theorem1", "theorem2", "simulation")
+    raw = _table(raw, "", top, top)
+    name = raw["name"]
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
+        raise ScenarioError("name", f"must be a non-empty word of letters, digits, - and _ "
+                                    f"(got {name!r})")
+    if not isinstance(raw["description"], str):
+        raise ScenarioError("description", "must be a string")
+    robot = _table(raw["robot"], "robot", ("true", "nominal", "uncertainty"),
+                   ("true", "nominal", "uncertainty"))
+    true = _robot(robot["true"], "robot.true")
+    nominal = _robot(robot["nominal"], "robot.nominal")
+    box = _uncertainty(robot["uncertainty"], "robot.uncertainty", nominal, true)
+
+    g = _table(raw["gains"], "gains", ("kp", "kv"), ("kp", "kv"))
+    gains = Gains(kp=_positive(g["kp"], "gains.kp"), kv=_positive(g["kv"], "gains.kv"))
+
+    tr = _table(raw["trajectory"], "trajectory", ("q_d", "tau_d"), ("q_d", "tau_d"))
+    trajectory = Trajectory(q_d=_expressions(tr["q_d"], "trajectory.q_d"),
+                            tau_d=_expressions(tr["tau_d"], "trajectory.tau_d"))
+
+    ini = _table(raw["initial"], "initial", ("e", "de"), ("e", "de"))
+    initial = InitialError(e=_vector(ini["e"], "initial.e", 2),
+                           de=_vector(ini["de"], "initial.de", 2))
+
+    flnn = _flnn(raw["flnn"], "flnn")
+    n = flnn.neurons
+
+    t1 = _table(raw["theorem1"], "theorem1", ("F", "kappa", "nu", "Q"), ("F", "kappa", "nu", "Q"))
+    theorem1 = Theorem1Config(F=_spd_matrix(t1["F"], "theorem1.F", n),
+                              kappa=_positive(t1["kappa"], "theorem1.kappa"),
+                              nu=_positive(t1["nu"], "theorem1.nu"),
+                              Q=_spd_matrix(t1["Q"], "theorem1.Q", 4))
+
+    keys2 = ("kappa1", "kappa2", "Gamma", "Delta0")
+    t2 = _table(raw["theorem2"], "theorem2", keys2, keys2)
+    delta0 = _vector(t2["Delta0"], "theorem2.Delta0", 5)
+    for i, v in enumerate(delta0):
+        if v < 0:
+            raise ScenarioError(f"theorem2.Delta0[{i}]", f"must be >= 0 (got {v}); Δ̂ estimates "
+                                                          f"non-negative bounds")
+    theorem2 = Theorem2Config(kappa1=_positive(t2["kappa1"], "theorem2.kappa1"),
+                              kappa2=_positive(t2["kappa2"], "theorem2.kappa2"),
+                              Gamma=_spd_matrix(t2["Gamma"], "theorem2.Gamma", 5),
+                              Delta0=delta0)
+
+    keys_sim = ("t_final", "dt", "rtol", "atol", "x_max")
+    s = _table(raw["simulation"], "simulation", keys_sim, keys_sim)
+    sim = SimulationConfig(t_final=_positive(s["t_final"], "simulation.t_final"),
+                           dt=_positive(s["dt"], "simulation.dt"),
+                           rtol=_positive(s["rtol"], "simulation.rtol"),
+                           atol=_positive(s["atol"], "simulation.atol"),
+                           x_max=_positive(s["x_max"], "simulation.x_max"))
+    if sim.dt > sim.t_final:
+        raise ScenarioError("simulation.dt", f"must not exceed t_final = {sim.t_final}")
+    steps = sim.t_final / sim.dt
+    if abs(steps - round(steps)) > 1e-9 * steps or round(steps) > 10_000_000:
+        raise ScenarioError("simulation.dt", "must divide t_final into a whole number "
+                                             "(at most 1e7) of samples")
+    for key in ("rtol", "atol"):
+        if getattr(sim, key) >= 1:
+            raise ScenarioError(f"simulation.{key}", "must be below 1")
+
+    return Scenario(name=name, description=raw["description"], robot_true=true,
+                    robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,
+                    initial=initial, flnn=flnn, theorem1=theorem1, theorem2=theorem2,
+                    simulation=sim)
+
+
+def default_scenario_path() -> Path:
+    """Return the path of the packaged default scenario ``paper.toml``.
+
+    Returns
+    -------
+    pathlib.Path
+        Inside the installed package.
+
+    Notes
+    -----
+    SPEC.md's Section 4 scenario.
+    """
+    return Path(str(resources.files("flnn_sym") / "data" / "paper.toml"))
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        A TOML file; None loads the packaged default ``paper`` scenario.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For a missing or unreadable file, invalid TOML, or a field that breaks a rule.
+
+    Notes
+    -----
+    TOML is read with the standard library's :mod:`tomllib`.
+    """
+    file = default_scenario_path() if path is None else Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("--scenario", f"must name a readable UTF-8 file ({file}: "
+                                          f"{type(exc).__name__})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("--scenario", f"must be valid TOML ({file}: {exc})") from None
+    return parse_scenario(raw)
+
+
+# --------------------------------------------------------------------------- writing
+def _fmt(value: object) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, Interval):
+        return f"[{_fmt(value.lo)}, {_fmt(value.hi)}]"
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def _fmt_matrix(mat: Matrix) -> str:
+    arr = np.array(mat)
+    if np.array_equal(arr, np.diag(np.diag(arr))):
+        return _fmt(tuple(float(v) for v in np.diag(arr))) + "   # diagonal"
+    return _fmt(mat)
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """Write a scenario as TOML that :func:`load_scenario` reads back to an equal scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    str
+        TOML text, deterministic, diagonal matrices written as diagonals.
+
+    Notes
+    -----
+    ``flnn-sym scenario show`` prints this so a user can copy and edit it.
+    """
+    lines = [f"name = {_fmt(scenario.name)}", f"description = {_fmt(scenario.description)}"]
+
+    def section(title: str, obj: object, matrices: tuple[str, ...] = ()) -> None:
+        lines.append("")
+        lines.append(f"[{title}]")
+        for f in fields(obj):
+            value = getattr(obj, f.name)
+            if value == () and f.default == ():
+                continue
+            text = _fmt_matrix(value) if f.name in matrices else _fmt(value)
+            lines.append(f"{f.name} = {text}")
+
+    section("robot.true", scenario.robot_true)
+    section("robot.nominal", scenario.robot_nominal)
+    section("robot.uncertainty", scenario.uncertainty)
+    section("gains", scenario.gains)
+    section("trajectory", scenario.trajectory)
+    section("initial", scenario.initial)
+    section("flnn", scenario.flnn)
+    section("theorem1", scenario.theorem1, ("F", "Q"))
+    section("theorem2", scenario.theorem2, ("Gamma",))
+    section("simulation", scenario.simulation)
+    return "\n".join(lines) + "\n"
