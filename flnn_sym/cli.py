@@ -1,7 +1,8 @@
 """flnn-sym: robust FLNN computed-torque control (Bai, Fang and Ge 2001), from paper to C.
 
-Commands: ``derive`` writes the symbolic derivation and its machine checks;
-``scenario show`` prints the resolved scenario as TOML. Every command is a thin layer over
+Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
+runs the closed loop under each controller; ``scenario show`` prints the resolved scenario
+as TOML. Every command is a thin layer over
 a public function of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
 """
@@ -17,6 +18,8 @@ from pathlib import Path
 from .scenario import ScenarioError, load_scenario, scenario_to_toml
 
 __all__ = ["UsageError", "build_parser", "main", "run"]
+
+CONTROLLER_CHOICES = ("ct", "nn", "thm1", "thm2", "all")
 
 
 class UsageError(ValueError):
@@ -74,6 +77,17 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import run_simulations
+
+    out = _out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    names = CONTROLLER_CHOICES[:-1] if args.controller == "all" else (args.controller,)
+    _, _, failures = run_simulations(scenario=scenario, controllers=names, out_dir=out)
+    print(f"simulate: wrote {out}/")
+    return 1 if failures else 0
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -103,6 +117,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="derivations",
                    help="output directory (default: derivations/)")
     p.set_defaults(func=_cmd_derive)
+
+    p = sub.add_parser("simulate", help="simulate the closed loop under each controller",
+                       description="Simulate the true arm under plain computed torque (ct), "
+                                   "CT + FLNN without u_c (nn), Theorem 1 (thm1) and Theorem 2 "
+                                   "(thm2); write DIR/<controller>/trajectory.csv and "
+                                   "summary.json, DIR/figures/ and DIR/comparison.md. Exit 1 if "
+                                   "a run diverges (the other runs are still written).")
+    _scenario_option(p)
+    p.add_argument("--controller", choices=CONTROLLER_CHOICES, default="all",
+                   help="which controller to simulate (default: all)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")

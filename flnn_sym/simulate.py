@@ -1,0 +1,630 @@
+"""Closed-loop simulation of the true arm under each controller: Section 4 of the paper.
+
+:func:`simulate` integrates the closed-loop right-hand side of
+:func:`flnn_sym.controller.controller_functions` with CasADi's CVODES (BDF, Newton with the
+exact AD Jacobian), with dense output on the scenario's sampling grid, so the inner loop never
+calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
+state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
+the time and the state. :func:`simulate_batch` maps the integrator over many initial errors,
+arms and disturbance amplitudes at once (CasADi ``map`` with threads).
+
+:func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
+:func:`write_comparison` writes the figures (the paper's Fig. 2 and Fig. 3, and all
+controllers overlaid) and ``comparison.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .controller import (
+    CONTROLLERS,
+    ControllerDesign,
+    controller_design,
+    controller_functions,
+    initial_state,
+    unpack_state,
+)
+from .files import write_bytes, write_json, write_text
+from .scenario import Scenario
+
+__all__ = [
+    "SimulationError",
+    "SimulationResult",
+    "simulate",
+    "simulate_batch",
+    "summarize",
+    "ridge_ideal_weights",
+    "write_simulation",
+    "write_comparison",
+    "comparison_table",
+    "CSV_COLUMNS",
+    "CHUNK_SAMPLES",
+    "CONTROLLERS",
+    "convergence_study",
+    "run_simulations",
+]
+
+CHUNK_SAMPLES = 100
+"""Output samples integrated per call of the integrator, between divergence checks."""
+
+CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
+               "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
+"""Columns of ``trajectory.csv``; ``Delta_hat_norm`` is 0 and ``V`` empty where not defined."""
+
+
+class SimulationError(RuntimeError):
+    """A run diverged or the integrator failed. The message names controller, time, state.
+
+    Parameters
+    ----------
+    controller : str
+        The controller.
+    t : float
+        Time of the last good sample (or of the bad one). [s]
+    state : ndarray
+        x = [e; ė] there.
+    reason : str
+        What happened.
+    """
+
+    def __init__(self, controller: str, t: float, state: np.ndarray, reason: str) -> None:
+        self.controller, self.t, self.state, self.reason = controller, t, state, reason
+        values = ", ".join(f"{v:.4g}" for v in np.asarray(state, dtype=float).ravel())
+        super().__init__(f"controller '{controller}' {reason} at t = {t:.4f} s "
+                         f"(x = [e; de] = [{values}])")
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run, sampled on the output grid.
+
+    Parameters
+    ----------
+    controller : str
+        Which controller.
+    t : (T,) ndarray
+        Sample times. [s]
+    s : (n, T) ndarray
+        Augmented states (q, q̇, vec Ŵ, Δ̂).
+    outputs : dict of str to ndarray
+        ``e, de, tau, u_c, f_hat, f, tau_d`` (2, T) and ``phi`` (N, T).
+    design : ControllerDesign
+        The constants used.
+    p : (9,) ndarray
+        The true arm.
+    d : (2,) ndarray
+        Disturbance amplitudes.
+    integrator : dict
+        Name and tolerances.
+    wall_s : float
+        Wall time of the integration. [s]
+    extras : dict
+        Anything else worth recording (e.g. the ideal weights used for V).
+    """
+
+    controller: str
+    t: np.ndarray
+    s: np.ndarray
+    outputs: dict
+    design: ControllerDesign
+    p: np.ndarray
+    d: np.ndarray
+    integrator: dict
+    wall_s: float
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def x(self) -> np.ndarray:
+        """(4, T) ndarray : x = [e; ė]."""
+        return np.vstack([self.outputs["e"], self.outputs["de"]])
+
+
+def _integrator(fn, p, d, k, grid, rtol, atol, name="cvodes"):
+    x = ca.SX.sym("x", fn.state_size)
+    t = ca.SX.sym("t")
+    dae = {"x": x, "t": t, "ode": fn.rhs(t, x, p, d, k)}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000}
+    return ca.integrator(f"flnn_{fn.controller}_integrator", name, dae, float(grid[0]),
+                         [float(v) for v in grid[1:]], opts)
+
+
+def _evaluate_outputs(fn, t, s, p, d, k) -> dict:
+    mapped = fn.outputs.map(len(t))
+    values = mapped(t.reshape(1, -1), s, p, d, k)
+    names = fn.outputs.name_out()
+    return {n: np.array(v) for n, v in zip(names, values, strict=True)}
+
+
+def simulate(
+    *, scenario: Scenario, controller: str, design: ControllerDesign | None = None,
+    p: np.ndarray | None = None, d: np.ndarray | None = None, e0: np.ndarray | None = None,
+    de0: np.ndarray | None = None, rtol: float | None = None, atol: float | None = None,
+    t_final: float | None = None,
+) -> SimulationResult:
+    """Simulate the true arm under ``controller``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Trajectory, disturbance, initial error, horizon and tolerances.
+    controller : str
+        One of :data:`flnn_sym.controller.CONTROLLERS`.
+    design : ControllerDesign or None
+        Design constants; default :func:`flnn_sym.controller.controller_design`.
+    p : (9,) ndarray or None
+        True arm; default the scenario's.
+    d : (2,) ndarray or None
+        Disturbance amplitudes; default ones (the scenario's τ_d).
+    e0, de0 : (2,) ndarray or None
+        Initial error; default the scenario's.
+    rtol, atol : float or None
+        Integrator tolerances; default the scenario's.
+    t_final : float or None
+        Horizon; default the scenario's.
+
+    Returns
+    -------
+    SimulationResult
+        States and outputs on the grid 0, dt, …, t_final.
+
+    Raises
+    ------
+    SimulationError
+        When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or CVODES fails.
+
+    Notes
+    -----
+    CVODES (BDF) is used because the robustifying term makes the loop stiff: near x = 0 its
+    gain is about c₀‖Ŵᵀφ‖²/(mν).
+    """
+    sim = scenario.simulation
+    design = controller_design(scenario) if design is None else design
+    p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
+    d = np.ones(2) if d is None else np.asarray(d, dtype=float)
+    rtol = sim.rtol if rtol is None else rtol
+    atol = sim.atol if atol is None else atol
+    t_final = sim.t_final if t_final is None else t_final
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    k = design.constants()
+    n_steps = int(round(t_final / sim.dt))
+    grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
+    s0 = initial_state(scenario, controller, e0=e0, de0=de0)
+    states = [s0.reshape(-1, 1)]
+    start = time.perf_counter()
+    for i0 in range(0, n_steps, CHUNK_SAMPLES):
+        chunk = grid[i0:min(i0 + CHUNK_SAMPLES, n_steps) + 1]
+        integ = _integrator(fn, p, d, k, chunk, rtol, atol)
+        current = states[-1][:, -1]
+        try:
+            xf = np.array(integ(x0=current)["xf"])
+        except RuntimeError:
+            out = _evaluate_outputs(fn, chunk[:1], current.reshape(-1, 1), p, d, k)
+            raise SimulationError(controller, float(chunk[0]),
+                                  np.concatenate([out["e"][:, 0], out["de"][:, 0]]),
+                                  "failed to integrate (CVODES gave up)") from None
+        bad = ~np.all(np.isfinite(xf), axis=0)
+        if not bad.any():
+            out = _evaluate_outputs(fn, chunk[1:], xf, p, d, k)
+            x_norm = np.linalg.norm(np.vstack([out["e"], out["de"]]), axis=0)
+            bad = x_norm > sim.x_max
+        if bad.any():
+            j = int(np.argmax(bad))
+            finite = np.all(np.isfinite(xf[:, j]))
+            x_bad = np.concatenate([out["e"][:, j], out["de"][:, j]]) if finite else \
+                np.full(4, np.nan)
+            reason = (f"diverged: ||x|| exceeded x_max = {sim.x_max:g}" if finite
+                      else "diverged: the state became non-finite")
+            raise SimulationError(controller, float(chunk[j + 1]), x_bad, reason)
+        states.append(xf)
+    wall = time.perf_counter() - start
+    s = np.hstack(states)
+    outputs = _evaluate_outputs(fn, grid, s, p, d, k)
+    return SimulationResult(controller=controller, t=grid, s=s, outputs=outputs, design=design,
+                            p=p, d=d, integrator={"name": "cvodes", "method": "BDF",
+                                                  "rtol": rtol, "atol": atol},
+                            wall_s=wall)
+
+
+def simulate_batch(
+    *, scenario: Scenario, controller: str, p: np.ndarray, d: np.ndarray, e0: np.ndarray,
+    de0: np.ndarray, design: ControllerDesign | None = None, threads: int = 2,
+) -> np.ndarray:
+    """Simulate many runs at once: CasADi ``map`` of the integrator over the batch.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Trajectory, horizon, tolerances.
+    controller : str
+        One of :data:`flnn_sym.controller.CONTROLLERS`.
+    p : (9, R) ndarray
+        True arm per run.
+    d : (2, R) ndarray
+        Disturbance amplitudes per run.
+    e0, de0 : (2, R) ndarray
+        Initial errors per run.
+    design : ControllerDesign or None
+        Design constants; default the scenario's.
+    threads : int
+        Worker threads of the map.
+
+    Returns
+    -------
+    (R, n, T) ndarray
+        States on the output grid (T = t_final/dt + 1), one block per run; a run that failed
+        has NaN from the failure on.
+
+    Notes
+    -----
+    The arm and disturbance become integrator parameters, so one integrator object serves
+    every run; there is no divergence check inside the map (the caller checks the states).
+    """
+    sim = scenario.simulation
+    design = controller_design(scenario) if design is None else design
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    n_steps = int(round(sim.t_final / sim.dt))
+    grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
+    x = ca.SX.sym("x", fn.state_size)
+    t = ca.SX.sym("t")
+    par = ca.SX.sym("par", 11)
+    dae = {"x": x, "t": t, "p": par,
+           "ode": fn.rhs(t, x, par[:9], par[9:11], design.constants())}
+    integ = ca.integrator(f"flnn_{controller}_batch", "cvodes", dae, 0.0,
+                          [float(v) for v in grid[1:]],
+                          {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 200_000,
+                           "error_on_fail": False})
+    runs = p.shape[1]
+    x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
+                          for r in range(runs)])
+    mapped = integ.map(runs, "thread", threads)
+    res = mapped(x0=x0, p=np.vstack([p, d]))
+    xf = np.array(res["xf"]).reshape(fn.state_size, runs, n_steps).transpose(1, 0, 2)
+    return np.concatenate([x0.T[:, :, None], xf], axis=2)
+
+
+def ridge_ideal_weights(phi: np.ndarray, f: np.ndarray, kappa: float) -> np.ndarray:
+    """A stand-in for the unknown ideal weights W: ridge least squares of f on φ.
+
+    Parameters
+    ----------
+    phi : (N, T) ndarray
+        Hidden-layer outputs along a trajectory.
+    f : (2, T) ndarray
+        The model error f(x) of (5) along it.
+    kappa : float
+        Ridge weight (κ of (12), scaled by T).
+
+    Returns
+    -------
+    (N, 2) ndarray
+        argmin_W Σ_k ‖f_k − Wᵀφ_k‖² + κ T ‖W‖_F².
+
+    Notes
+    -----
+    Used only to plot V(t) of (13) in ``trajectory.csv``; the verification (``flnn-sym
+    verify``) computes the certificate's own W that minimises δ of (18).
+    """
+    T = phi.shape[1]
+    G = phi @ phi.T + kappa * T * np.eye(phi.shape[0])
+    return np.linalg.solve(G, phi @ f.T)
+
+
+def _lyapunov_series(result: SimulationResult, W: np.ndarray) -> np.ndarray:
+    """V(t) of (13) with ideal weights W: ½xᵀPx + ½tr(W̃ᵀF⁻¹W̃)."""
+    x = result.x
+    P = result.design.P
+    F_inv = np.linalg.inv(result.design.F)
+    W_hat = unpack_state(result.s, result.controller, result.design.flnn.neurons)["W_hat"]
+    W_tilde = W[:, :, None] - W_hat
+    v_x = 0.5 * np.einsum("it,ij,jt->t", x, P, x)
+    v_w = 0.5 * np.einsum("ikt,ij,jkt->t", W_tilde, F_inv, W_tilde)
+    return v_x + v_w
+
+
+def summarize(result: SimulationResult) -> dict:
+    """The ``summary.json`` of a run.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+
+    Returns
+    -------
+    dict
+        ``controller, t_final, c0, m, e_final, de_final, max_abs_e_late, rms_e_late,
+        W_final_norm, tau_max_abs, tau_rms, integrator, wall_s`` (late: t ≥ t_final/2,
+        both joints).
+
+    Notes
+    -----
+    ``wall_s`` is the only entry that changes from run to run.
+    """
+    t, e, de, tau = result.t, result.outputs["e"], result.outputs["de"], result.outputs["tau"]
+    late = t >= t[-1] / 2
+    parts = unpack_state(result.s[:, -1], result.controller, result.design.flnn.neurons)
+    W_norm = float(np.linalg.norm(parts["W_hat"])) if "W_hat" in parts else 0.0
+    return {
+        "controller": result.controller,
+        "t_final": float(t[-1]),
+        "c0": result.design.c0,
+        "m": result.design.m,
+        "e_final": [float(v) for v in e[:, -1]],
+        "de_final": [float(v) for v in de[:, -1]],
+        "max_abs_e_late": float(np.abs(e[:, late]).max()),
+        "rms_e_late": float(np.sqrt(np.mean(e[:, late] ** 2))),
+        "W_final_norm": W_norm,
+        "tau_max_abs": [float(v) for v in np.abs(tau).max(axis=1)],
+        "tau_rms": [float(v) for v in np.sqrt(np.mean(tau**2, axis=1))],
+        "integrator": dict(result.integrator),
+        "wall_s": round(result.wall_s, 4),
+    }
+
+
+def _csv(result: SimulationResult) -> str:
+    n = result.design.flnn.neurons
+    parts = unpack_state(result.s, result.controller, n)
+    W_norm = np.linalg.norm(parts["W_hat"], axis=(0, 1)) if "W_hat" in parts else \
+        np.zeros(result.t.size)
+    D_norm = np.linalg.norm(parts["Delta_hat"], axis=0) if "Delta_hat" in parts else \
+        np.zeros(result.t.size)
+    if result.controller in ("thm1", "thm2"):
+        W = ridge_ideal_weights(result.outputs["phi"], result.outputs["f"], result.design.kappa)
+        V = _lyapunov_series(result, W)
+    else:
+        V = None
+    o = result.outputs
+    cols = [result.t, parts["q"][0], parts["q"][1], parts["dq"][0], parts["dq"][1],
+            o["e"][0], o["e"][1], o["de"][0], o["de"][1], o["tau"][0], o["tau"][1],
+            o["u_c"][0], o["u_c"][1], o["f_hat"][0], o["f_hat"][1], o["f"][0], o["f"][1],
+            W_norm, D_norm]
+    lines = [",".join(CSV_COLUMNS)]
+    for i in range(result.t.size):
+        row = [f"{c[i] + 0.0:.12g}" for c in cols]
+        row.append("" if V is None else f"{V[i] + 0.0:.12g}")
+        lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
+
+
+def write_simulation(result: SimulationResult, *, out_dir: str | Path) -> dict:
+    """Write ``out_dir/<controller>/trajectory.csv`` and ``summary.json``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    out_dir : str or Path
+        The simulation directory.
+
+    Returns
+    -------
+    dict
+        The summary written.
+
+    Notes
+    -----
+    Each file is written atomically; the CSV has a row every output sample (10 ms in the
+    default scenario). V is (13) with the ridge stand-in for W (:func:`ridge_ideal_weights`).
+    """
+    folder = Path(out_dir) / result.controller
+    summary = summarize(result)
+    if result.controller in ("thm1", "thm2"):
+        summary["V_ideal_weights"] = "ridge least squares of f on phi along this run " \
+                                     "(a stand-in; flnn-sym verify computes the certificate's W)"
+    write_text(folder / "trajectory.csv", _csv(result))
+    write_json(folder / "summary.json", summary)
+    return summary
+
+
+_LABELS = {"ct": "computed torque (4)", "nn": "CT + FLNN, no $u_c$",
+           "thm1": "Theorem 1", "thm2": "Theorem 2"}
+
+
+def comparison_table(summaries: dict[str, dict]) -> str:
+    """Markdown table of the summaries of several controllers.
+
+    Parameters
+    ----------
+    summaries : dict of str to dict
+        Controller → summary (from :func:`summarize`).
+
+    Returns
+    -------
+    str
+        One row per controller: late max |e|, late RMS e, final |e|, ‖Ŵ‖, max |τ|, RMS τ.
+
+    Notes
+    -----
+    "Late" is t ≥ t_final/2.
+    """
+    rows = ["| controller | max \\|e\\|, t ≥ T/2 [rad] | RMS e, t ≥ T/2 [rad] | "
+            "e(T) [rad] | ‖Ŵ(T)‖ | max \\|τ\\| [N m] | RMS τ [N m] |",
+            "|---|---|---|---|---|---|---|"]
+    for name, s in summaries.items():
+        rows.append(
+            f"| {name}: {_LABELS.get(name, name).replace('$u_c$', 'u_c')} | "
+            f"{s['max_abs_e_late']:.4g} | {s['rms_e_late']:.4g} | "
+            f"[{s['e_final'][0]:.3g}, {s['e_final'][1]:.3g}] | {s['W_final_norm']:.4g} | "
+            f"[{s['tau_max_abs'][0]:.4g}, {s['tau_max_abs'][1]:.4g}] | "
+            f"[{s['tau_rms'][0]:.4g}, {s['tau_rms'][1]:.4g}] |")
+    return "\n".join(rows)
+
+
+def _figure_module():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.family": "DejaVu Sans", "svg.hashsalt": "flnn_sym",
+                         "path.simplify": False})
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
+    write_bytes(path, buffer.getvalue())
+
+
+def write_comparison(results: dict[str, SimulationResult], summaries: dict[str, dict], *,
+                     out_dir: str | Path, scenario: Scenario) -> list[Path]:
+    """Write the figures and ``comparison.md`` of a set of runs.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Controller → run.
+    summaries : dict of str to dict
+        Controller → summary.
+    out_dir : str or Path
+        The simulation directory; figures go to ``figures/``.
+    scenario : Scenario
+        For titles.
+
+    Returns
+    -------
+    list of Path
+        Files written.
+
+    Notes
+    -----
+    Fig. 2 (position errors) and Fig. 3 (velocity errors) of the paper are drawn for
+    ``thm1`` when it was run; ``errors_all.png`` overlays every controller. PNGs carry no
+    time stamp or software tag, so the same runs give the same bytes.
+    """
+    plt = _figure_module()
+    out = Path(out_dir)
+    written = []
+    if "thm1" in results:
+        r = results["thm1"]
+        for key, fig_name, title, unit in (
+                ("e", "fig2_position_errors_thm1.png", "Fig. 2: position tracking errors",
+                 "rad"),
+                ("de", "fig3_velocity_errors_thm1.png", "Fig. 3: velocity tracking errors",
+                 "rad/s")):
+            fig, ax = plt.subplots(figsize=(6.4, 3.6))
+            sym = "e" if key == "e" else r"\dot e"
+            for j, style in ((0, "-"), (1, "--")):
+                ax.plot(r.t, r.outputs[key][j], style, label=f"${sym}_{j + 1}$ (joint {j + 1})")
+            ax.set_xlabel("time t [s]")
+            ax.set_ylabel(f"${sym}$ [{unit}]")
+            ax.set_title(f"{title} (Theorem 1, scenario '{scenario.name}')")
+            ax.grid(True, alpha=0.3)
+            ax.legend()
+            fig.tight_layout()
+            _save(fig, out / "figures" / fig_name)
+            plt.close(fig)
+            written.append(out / "figures" / fig_name)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), sharex=True)
+    for name, r in results.items():
+        for j in range(2):
+            axes[0, j].plot(r.t, r.outputs["e"][j], label=_LABELS.get(name, name))
+            axes[1, j].plot(r.t, r.outputs["de"][j], label=_LABELS.get(name, name))
+    for j in range(2):
+        axes[0, j].set_ylabel(f"$e_{j + 1}$ [rad]")
+        axes[1, j].set_ylabel(rf"$\dot e_{j + 1}$ [rad/s]")
+        axes[1, j].set_xlabel("time t [s]")
+        axes[0, j].set_title(f"joint {j + 1}")
+        for i in range(2):
+            axes[i, j].grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Tracking errors of all controllers (scenario '{scenario.name}')")
+    fig.tight_layout()
+    _save(fig, out / "figures" / "errors_all.png")
+    plt.close(fig)
+    written.append(out / "figures" / "errors_all.png")
+    md = (f"# Controller comparison, scenario `{scenario.name}`\n\n"
+          f"Generated by `flnn-sym simulate`. True arm under each controller, t ∈ [0, "
+          f"{scenario.simulation.t_final:g}] s, CVODES (rtol {scenario.simulation.rtol:g}, "
+          f"atol {scenario.simulation.atol:g}).\n\n{comparison_table(summaries)}\n")
+    written.append(write_text(out / "comparison.md", md))
+    return written
+
+
+def convergence_study(result: SimulationResult, *, scenario: Scenario) -> dict:
+    """Re-run with both tolerances halved and compare ``max_abs_e_late``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run at the scenario's tolerances.
+    scenario : Scenario
+        The same scenario.
+
+    Returns
+    -------
+    dict
+        ``rtol, atol`` of the re-run, its ``max_abs_e_late``, the ``relative_change`` and
+        ``converged`` (relative change < 1 %).
+
+    Notes
+    -----
+    |q| in p and the norms in u_c are not smooth, so convergence is shown, not assumed.
+    """
+    rtol, atol = result.integrator["rtol"] / 2, result.integrator["atol"] / 2
+    again = simulate(scenario=scenario, controller=result.controller, design=result.design,
+                     p=result.p, d=result.d, rtol=rtol, atol=atol)
+    a = summarize(result)["max_abs_e_late"]
+    b = summarize(again)["max_abs_e_late"]
+    change = abs(a - b) / max(abs(a), 1e-300)
+    return {"rtol": rtol, "atol": atol, "max_abs_e_late": b, "relative_change": change,
+            "converged": bool(change < 0.01)}
+
+
+def run_simulations(
+    *, scenario: Scenario, controllers: tuple[str, ...], out_dir: str | Path,
+    log=print,
+) -> tuple[dict[str, SimulationResult], dict[str, dict], list[SimulationError]]:
+    """Simulate ``controllers`` in turn and write every file of ``flnn-sym simulate``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    controllers : tuple of str
+        Which controllers, in order.
+    out_dir : str or Path
+        Output directory.
+    log : callable
+        Receives one line per finished run (``print`` by default).
+
+    Returns
+    -------
+    results : dict
+        Controller → SimulationResult, for the runs that finished.
+    summaries : dict
+        Controller → summary (with the convergence study).
+    failures : list of SimulationError
+        Runs that diverged or failed; the files of the others are written regardless.
+
+    Notes
+    -----
+    The comparison (figures and ``comparison.md``) covers the runs that finished.
+    """
+    results, summaries, failures = {}, {}, []
+    for name in controllers:
+        try:
+            result = simulate(scenario=scenario, controller=name)
+        except SimulationError as exc:
+            failures.append(exc)
+            log(f"simulate: {exc}")
+            continue
+        summary = write_simulation(result, out_dir=out_dir)
+        summary["convergence"] = convergence_study(result, scenario=scenario)
+        write_json(Path(out_dir) / name / "summary.json", summary)
+        results[name], summaries[name] = result, summary
+        log(f"simulate: {name}: max |e| (t >= T/2) = {summary['max_abs_e_late']:.4g} rad, "
+            f"max |tau| = {max(summary['tau_max_abs']):.4g} N m, "
+            f"{summary['wall_s']:.2f} s")
+    if results:
+        write_comparison(results, summaries, out_dir=out_dir, scenario=scenario)
+    return results, summaries, failures
