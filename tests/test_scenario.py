@@ -1,0 +1,383 @@
+"""Tests of flnn_sym/scenario.py: the default scenario, the TOML round trip, every rule."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import sympy as sp
+from tolerances import SPEC_VALUE_RTOL
+
+from flnn_sym.expressions import T, parse_time_expression
+from flnn_sym.scenario import (
+    PARAM_NAMES,
+    RobotParams,
+    ScenarioError,
+    load_scenario,
+    parse_scenario,
+    scenario_to_toml,
+)
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+# --------------------------------------------------------------------------- helpers
+def _canonical_text() -> str:
+    """The default scenario as TOML, in the canonical form scenario_to_toml writes."""
+    return scenario_to_toml(load_scenario())
+
+
+def edit(text: str, section: str, key: str, value: str | None) -> str:
+    """Set ``key = value`` in ``[section]`` ('' is the top level); None deletes the key.
+
+    A key that is not there is inserted right after the section header (or at the top).
+    """
+    lines = text.splitlines()
+    if section:
+        start = lines.index(f"[{section}]") + 1
+    else:
+        start = 0
+    end = next((i for i in range(start, len(lines)) if lines[i].startswith("[")), len(lines))
+    for i in range(start, end):
+        if lines[i].split("=")[0].strip() == key:
+            if value is None:
+                del lines[i]
+            else:
+                lines[i] = f"{key} = {value}"
+            break
+    else:
+        assert value is not None, f"{section}.{key} is not in the canonical scenario"
+        lines.insert(start, f"{key} = {value}")
+    return "\n".join(lines) + "\n"
+
+
+def delete_section(text: str, section: str) -> str:
+    """Remove ``[section]`` and its keys."""
+    lines = text.splitlines()
+    start = lines.index(f"[{section}]")
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("[")),
+               len(lines))
+    return "\n".join(lines[:start] + lines[end:]) + "\n"
+
+
+def load_text(tmp_path, text: str):
+    """Write ``text`` to a file and load it as a scenario."""
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_scenario(path)
+
+
+def assert_rejected(tmp_path, text: str, field: str, rule: str) -> ScenarioError:
+    """Loading ``text`` raises ScenarioError naming ``field`` and containing ``rule``."""
+    with pytest.raises(ScenarioError) as info:
+        load_text(tmp_path, text)
+    err = info.value
+    message = str(err)
+    assert err.field == field, message
+    assert f"'{field}'" in message, message
+    assert rule in message, message
+    assert "\n" not in message, "the message must be one line"
+    return err
+
+
+# --------------------------------------------------------------------------- the default
+def test_default_scenario_matches_spec(paper_scenario):
+    """SPEC.md, Section 4: the values the paper gives and the ones chosen there."""
+    s = paper_scenario
+    assert s.name == "paper"
+    assert s.robot_true == RobotParams(m1=0.8, m2=2.3, l1=1.0, l2=1.0, lc1=1.0, lc2=1.0,
+                                       I1=0.0, I2=0.0, g=9.8)
+    assert s.robot_nominal == dataclasses.replace(s.robot_true, m1=0.4, m2=1.15)
+    assert (s.uncertainty.m1.lo, s.uncertainty.m1.hi) == (0.4, 1.2)
+    assert (s.uncertainty.m2.lo, s.uncertainty.m2.hi) == (1.15, 3.45)
+    for name in PARAM_NAMES:
+        if name not in ("m1", "m2"):  # lengths, inertias and g are exact
+            interval = getattr(s.uncertainty, name)
+            assert interval.lo == interval.hi == getattr(s.robot_true, name)
+    assert (s.gains.kp, s.gains.kv) == (4.0, 16.0)
+    assert s.initial.e + s.initial.de == (0.3, -0.2, 0.1, 0.2)
+    assert s.flnn.neurons == 9 and s.flnn.activation == "sigmoid"
+    np.testing.assert_array_equal(s.matrix("theorem1.F"), 20.0 * np.eye(9))
+    np.testing.assert_array_equal(s.matrix("theorem1.Q"), 10.0 * np.eye(4))
+    np.testing.assert_array_equal(s.matrix("theorem2.Gamma"), 5.0 * np.eye(5))
+    assert (s.theorem1.kappa, s.theorem1.nu) == (0.1, 0.05)
+    assert (s.theorem2.kappa1, s.theorem2.kappa2) == (0.1, 0.1)
+    assert s.theorem2.Delta0 == (0.0,) * 5
+    assert s.simulation.t_final == 20.0
+
+
+def test_default_trajectory_gives_spec_initial_state(paper_scenario):
+    """SPEC: q(0) = q_d(0) + e(0) = [1.3, -0.2], q̇(0) = q̇_d(0) + ė(0) = [0.1, -0.8]."""
+    s = paper_scenario
+    q_d = [parse_time_expression(text) for text in s.trajectory.q_d]
+    q0 = [float(expr.subs(T, 0)) + e for expr, e in zip(q_d, s.initial.e, strict=True)]
+    dq0 = [float(sp.diff(expr, T).subs(T, 0)) + de
+           for expr, de in zip(q_d, s.initial.de, strict=True)]
+    np.testing.assert_allclose(q0, [1.3, -0.2], rtol=SPEC_VALUE_RTOL)
+    np.testing.assert_allclose(dq0, [0.1, -0.8], rtol=SPEC_VALUE_RTOL)
+    tau_d = [parse_time_expression(text) for text in s.trajectory.tau_d]
+    assert sp.simplify(tau_d[0] - sp.sin(sp.pi * T) ** 2) == 0
+    assert sp.simplify(tau_d[1] - 2 * sp.cos(sp.pi * T / 2)) == 0
+
+
+def test_alpha_from_masses(paper_scenario):
+    """SPEC: α = [5.4, 2.3, 2.3, 2.3, 3.1, 2.3] for the true arm, and α₀ = ½α."""
+    alpha = paper_scenario.robot_true.alpha()
+    np.testing.assert_allclose(alpha, [5.4, 2.3, 2.3, 2.3, 3.1, 2.3], rtol=SPEC_VALUE_RTOL)
+    np.testing.assert_allclose(paper_scenario.robot_nominal.alpha(), 0.5 * alpha,
+                               rtol=SPEC_VALUE_RTOL)
+
+
+def test_alpha_of_distributed_masses():
+    """The α map of SPEC for an arm with l_ci < l_i and I_i > 0, term by term."""
+    p = RobotParams(m1=2.0, m2=3.0, l1=0.5, l2=0.7, lc1=0.25, lc2=0.3, I1=0.1, I2=0.2, g=9.8)
+    a2 = 3.0 * 0.3**2 + 0.2
+    expected = [2.0 * 0.25**2 + 0.1 + 3.0 * (0.5**2 + 0.3**2) + 0.2, a2, a2,
+                3.0 * 0.5 * 0.3, 2.0 * 0.25 + 3.0 * 0.5, 3.0 * 0.3]
+    np.testing.assert_allclose(p.alpha(), expected, rtol=SPEC_VALUE_RTOL)
+
+
+def test_parameter_vector_round_trip(paper_scenario):
+    p = paper_scenario.robot_true
+    assert RobotParams.from_vector(p.vector()) == p
+    assert list(p.vector()) == [getattr(p, n) for n in PARAM_NAMES]
+
+
+def test_scenario_is_frozen(paper_scenario):
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        paper_scenario.gains.kp = 1.0  # type: ignore[misc]
+
+
+def test_round_trip_default(paper_scenario, tmp_path):
+    text = scenario_to_toml(paper_scenario)
+    assert parse_scenario(tomllib.loads(text)) == paper_scenario
+    path = tmp_path / "copy.toml"
+    path.write_text(text, encoding="utf-8")
+    assert load_scenario(path) == paper_scenario
+    assert scenario_to_toml(load_scenario(path)) == text
+
+
+def test_round_trip_full_matrices_rbf_and_awkward_strings(paper_scenario):
+    """A full (non-diagonal) Q, an RBF network, and a description that needs escaping."""
+    rbf = dataclasses.replace(
+        paper_scenario.flnn, activation="rbf", neurons=2, input_weights=(),
+        centers=(tuple(0.1 * i for i in range(9)), tuple(-0.2 * i for i in range(9))),
+        widths=(0.5, 1.5))
+    Q = ((10.0, 1.0, 0.0, 0.0), (1.0, 10.0, 0.5, 0.0), (0.0, 0.5, 10.0, 0.0),
+         (0.0, 0.0, 0.0, 10.0))
+    scenario = dataclasses.replace(
+        paper_scenario, description='quote " backslash \\ newline \n tab \t bell \x07 del \x7f',
+        flnn=rbf, theorem1=dataclasses.replace(paper_scenario.theorem1, Q=Q,
+                                               F=((20.0, 0.0), (0.0, 20.0))))
+    assert parse_scenario(tomllib.loads(scenario_to_toml(scenario))) == scenario
+
+
+# --------------------------------------------------------------------------- every rule
+BAD_VALUES = [
+    # unknown keys (typos), at the top level and in nested tables
+    ("", "nmae", '"paper"', "nmae", "is not a known key"),
+    ("robot.true", "mass1", "0.8", "robot.true.mass1", "is not a known key"),
+    ("robot.uncertainty", "m3", "[1.0, 2.0]", "robot.uncertainty.m3", "is not a known key"),
+    ("theorem1", "kapa", "0.1", "theorem1.kapa", "is not a known key"),
+    ("flnn", "neuron", "9", "flnn.neuron", "is not a known key"),
+    ("simulation", "t_fnal", "20.0", "simulation.t_fnal", "is not a known key"),
+    # masses, lengths and g positive
+    ("robot.true", "m1", "-0.8", "robot.true.m1", "must be positive"),
+    ("robot.true", "m2", "0.0", "robot.true.m2", "must be positive"),
+    ("robot.nominal", "l1", "-1.0", "robot.nominal.l1", "must be positive"),
+    ("robot.true", "l2", "0.0", "robot.true.l2", "must be positive"),
+    ("robot.true", "g", "-9.8", "robot.true.g", "must be positive"),
+    ("robot.uncertainty", "m1", "[0.0, 1.2]", "robot.uncertainty.m1", "must be positive"),
+    # the centre of mass lies within its link
+    ("robot.true", "lc1", "1.5", "robot.true.lc1", "must lie within its link"),
+    ("robot.nominal", "lc2", "1.01", "robot.nominal.lc2", "must lie within its link"),
+    ("robot.true", "lc1", "-0.1", "robot.true.lc1", "must be >= 0"),
+    ("robot.uncertainty", "l2", "[0.95, 1.0]", "robot.uncertainty.lc2",
+     "must lie within its link for every arm"),
+    # inertias >= 0
+    ("robot.true", "I1", "-0.01", "robot.true.I1", "must be >= 0"),
+    ("robot.nominal", "I2", "-1.0", "robot.nominal.I2", "must be >= 0"),
+    ("robot.uncertainty", "I1", "[-0.1, 0.0]", "robot.uncertainty.I1", "must be >= 0"),
+    # uncertainty intervals: lo <= hi, contain the nominal and the true value
+    ("robot.uncertainty", "m1", "[1.2, 0.4]", "robot.uncertainty.m1", "must have lo <= hi"),
+    ("robot.uncertainty", "m1", "[0.5, 1.2]", "robot.uncertainty.m1",
+     "must contain the nominal value 0.4"),
+    ("robot.uncertainty", "m2", "[1.15, 2.0]", "robot.uncertainty.m2",
+     "must contain the true value 2.3"),
+    ("robot.uncertainty", "g", "[9.0, 9.5]", "robot.uncertainty.g",
+     "must contain the nominal value 9.8"),
+    ("robot.uncertainty", "m1", "[0.4]", "robot.uncertainty.m1", "must be a list of 2 numbers"),
+    # non-finite numbers (TOML nan and inf)
+    ("robot.true", "m1", "nan", "robot.true.m1", "must be finite"),
+    ("robot.nominal", "lc1", "inf", "robot.nominal.lc1", "must be finite"),
+    ("gains", "kp", "inf", "gains.kp", "must be finite"),
+    ("theorem1", "nu", "-inf", "theorem1.nu", "must be finite"),
+    ("robot.uncertainty", "m2", "[1.15, inf]", "robot.uncertainty.m2[1]", "must be finite"),
+    ("theorem1", "Q", "[10.0, nan, 10.0, 10.0]", "theorem1.Q[1]", "must be finite"),
+    ("initial", "e", "[-inf, 0.0]", "initial.e[0]", "must be finite"),
+    ("simulation", "t_final", "nan", "simulation.t_final", "must be finite"),
+    ("theorem2", "Delta0", "[0.0, 0.0, nan, 0.0, 0.0]", "theorem2.Delta0[2]", "must be finite"),
+    # F, Q, Gamma symmetric positive definite, of the right size
+    ("theorem1", "F", "[20.0, 20.0, 0.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]", "theorem1.F",
+     "must be positive definite"),
+    ("theorem1", "Q", "[[10.0, 1.0, 0.0, 0.0], [0.0, 10.0, 0.0, 0.0], [0.0, 0.0, 10.0, 0.0], "
+     "[0.0, 0.0, 0.0, 10.0]]", "theorem1.Q", "must be symmetric"),
+    ("theorem1", "Q", "[[1.0, 2.0, 0.0, 0.0], [2.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], "
+     "[0.0, 0.0, 0.0, 1.0]]", "theorem1.Q", "must be positive definite"),
+    ("theorem1", "Q", "[10.0, 10.0, -10.0, 10.0]", "theorem1.Q", "must be positive definite"),
+    ("theorem2", "Gamma", "[5.0, 5.0, 5.0, 5.0]", "theorem2.Gamma", "must be a list of 5"),
+    ("theorem2", "Gamma", "[[5.0, 0.0], [0.0, 5.0]]", "theorem2.Gamma", "must be 5x5"),
+    ("theorem2", "Gamma", "-5.0", "theorem2.Gamma", "must be positive definite"),
+    ("theorem1", "F", '"big"', "theorem1.F", "must be a number, a diagonal of 9 numbers"),
+    # gains kp, kv > 0; kappa, nu, kappa1, kappa2 > 0
+    ("gains", "kp", "0.0", "gains.kp", "must be positive"),
+    ("gains", "kv", "-16.0", "gains.kv", "must be positive"),
+    ("theorem1", "kappa", "0.0", "theorem1.kappa", "must be positive"),
+    ("theorem1", "nu", "-0.05", "theorem1.nu", "must be positive"),
+    ("theorem2", "kappa1", "0.0", "theorem2.kappa1", "must be positive"),
+    ("theorem2", "kappa2", "-0.1", "theorem2.kappa2", "must be positive"),
+    ("theorem2", "Delta0", "[0.0, -1.0, 0.0, 0.0, 0.0]", "theorem2.Delta0[1]", "must be >= 0"),
+    # expressions of t in the trajectory
+    ("trajectory", "q_d", "[\"cos(t)\", \"__import__('os').system('x')\"]", "trajectory.q_d[1]",
+     "is not a valid expression of t"),
+    ("trajectory", "tau_d", '["t.__class__", "0"]', "trajectory.tau_d[0]",
+     "is not a valid expression of t"),
+    ("trajectory", "q_d", '["cos(x)", "0"]', "trajectory.q_d[0]", "unknown name 'x'"),
+    ("trajectory", "q_d", '["cos(t)"]', "trajectory.q_d", "must be a list of two expression"),
+    ("trajectory", "tau_d", "[1.0, 2.0]", "trajectory.tau_d", "must be a list of two expression"),
+    # the network
+    ("flnn", "activation", '"rbf"', "flnn.centers", "is required for activation = 'rbf'"),
+    ("flnn", "activation", '"relu"', "flnn.activation", "must be 'sigmoid' or 'rbf'"),
+    ("flnn", "neurons", "0", "flnn.neurons", "must be an integer in [1, 200]"),
+    ("flnn", "neurons", "9.0", "flnn.neurons", "must be an integer"),
+    ("flnn", "neurons", "5", "flnn.input_weights", "is required when neurons != 9"),
+    # types, names and simulation settings
+    ("robot.true", "m1", '"heavy"', "robot.true.m1", "must be a number"),
+    ("robot.true", "m1", "true", "robot.true.m1", "must be a number"),
+    ("", "name", '"two words"', "name", "must be a non-empty word"),
+    ("", "description", "3", "description", "must be a string"),
+    ("simulation", "dt", "0.03", "simulation.dt", "must divide t_final"),
+    ("simulation", "dt", "30.0", "simulation.dt", "must not exceed t_final"),
+    ("simulation", "rtol", "1.0", "simulation.rtol", "must be below 1"),
+    # missing required keys
+    ("robot.true", "m1", None, "robot.true.m1", "is required"),
+    ("gains", "kv", None, "gains.kv", "is required"),
+    ("", "name", None, "name", "is required"),
+    ("theorem1", "Q", None, "theorem1.Q", "is required"),
+    ("robot.uncertainty", "I2", None, "robot.uncertainty.I2", "is required"),
+]
+
+
+@pytest.mark.parametrize(("section", "key", "value", "field", "rule"), BAD_VALUES,
+                         ids=[f"{f}:{r}" for _, _, _, f, r in BAD_VALUES])
+def test_rule(tmp_path, section, key, value, field, rule):
+    assert_rejected(tmp_path, edit(_canonical_text(), section, key, value), field, rule)
+
+
+def test_edit_helper_changes_only_what_it_is_told(tmp_path, paper_scenario):
+    """The helper itself: an edit that keeps a valid value loads the changed scenario."""
+    text = edit(_canonical_text(), "gains", "kp", "5.0")
+    assert load_text(tmp_path, text) == dataclasses.replace(
+        paper_scenario, gains=dataclasses.replace(paper_scenario.gains, kp=5.0))
+
+
+def test_rbf_with_centers_and_widths_loads(tmp_path):
+    """The rbf branch accepts a complete network, so the 'rbf without centers' case above
+    fails for the missing key and not for the activation."""
+    text = edit(_canonical_text(), "flnn", "activation", '"rbf"')
+    text = edit(text, "flnn", "neurons", "2")
+    text = edit(text, "flnn", "centers", "[" + ", ".join(["[" + ", ".join(["0.0"] * 9) + "]"] * 2)
+                + "]")
+    text = edit(text, "flnn", "widths", "[1.0, 2.0]")
+    text = edit(text, "theorem1", "F", "[20.0, 20.0]")
+    scenario = load_text(tmp_path, text)
+    assert scenario.flnn.activation == "rbf" and scenario.flnn.widths == (1.0, 2.0)
+    assert_rejected(tmp_path, edit(text, "flnn", "centers", None), "flnn.centers",
+                    "is required for activation = 'rbf'")
+    assert_rejected(tmp_path, edit(text, "flnn", "widths", "[1.0, 0.0]"), "flnn.widths[1]",
+                    "must be positive")
+
+
+def test_full_symmetric_positive_definite_matrix_is_accepted(tmp_path):
+    text = edit(_canonical_text(), "theorem1", "Q", "[[10.0, 1.0, 0.0, 0.0], [1.0, 10.0, 0.0, "
+                "0.0], [0.0, 0.0, 10.0, 0.0], [0.0, 0.0, 0.0, 10.0]]")
+    Q = load_text(tmp_path, text).matrix("theorem1.Q")
+    assert Q[0, 1] == Q[1, 0] == 1.0
+    scalar = edit(_canonical_text(), "theorem2", "Gamma", "5.0")
+    np.testing.assert_array_equal(load_text(tmp_path, scalar).matrix("theorem2.Gamma"),
+                                  5.0 * np.eye(5))
+
+
+def test_unknown_table(tmp_path):
+    assert_rejected(tmp_path, _canonical_text() + "\n[robot.ture]\nm1 = 0.8\n", "robot.ture",
+                    "is not a known key")
+
+
+@pytest.mark.parametrize("section", ["simulation", "gains", "robot.nominal"])
+def test_missing_table(tmp_path, section):
+    assert_rejected(tmp_path, delete_section(_canonical_text(), section), section, "is required")
+
+
+def test_invalid_toml(tmp_path):
+    assert_rejected(tmp_path, "name = \n", "--scenario", "must be valid TOML")
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(tmp_path / "no-such-file.toml")
+    assert info.value.field == "--scenario"
+    assert "must name a readable UTF-8 file" in str(info.value)
+
+
+def test_directory_is_not_a_file(tmp_path):
+    with pytest.raises(ScenarioError, match="must name a readable UTF-8 file"):
+        load_scenario(tmp_path)
+
+
+def test_not_utf8(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(_canonical_text().replace("paper", "p\xe4per").encode("latin-1"))
+    with pytest.raises(ScenarioError, match="must name a readable UTF-8 file"):
+        load_scenario(path)
+
+
+# --------------------------------------------------------------------------- via the CLI
+CLI_CASES = [
+    ("negative mass", lambda t: edit(t, "robot.true", "m1", "-0.8"), "robot.true.m1"),
+    ("typo", lambda t: edit(t, "gains", "kpp", "4.0"), "gains.kpp"),
+    ("invalid TOML", lambda t: t + "[[[\n", "--scenario"),
+    ("injection", lambda t: edit(t, "trajectory", "q_d",
+                                 "[\"__import__('os').system('x')\", \"0\"]"),
+     "trajectory.q_d[0]"),
+]
+
+
+@pytest.mark.parametrize(("label", "make", "field"), CLI_CASES, ids=[c[0] for c in CLI_CASES])
+def test_cli_bad_scenario(tmp_path, label, make, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(make(_canonical_text()), encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "scenario", "show",
+                             "--scenario", str(path)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("flnn-sym: error:"), result.stderr
+    assert f"'{field}'" in lines[0]
+    assert "Traceback" not in result.stderr
+    assert result.stdout == ""
+
+
+def test_cli_missing_scenario_file(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "scenario", "show",
+                             "--scenario", str(tmp_path / "missing.toml")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert len(result.stderr.splitlines()) == 1
+    assert result.stderr.startswith("flnn-sym: error:") and "Traceback" not in result.stderr

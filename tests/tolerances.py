@@ -1,0 +1,40 @@
+"""Every tolerance of the test suite, each with the reason for its value (STYLE 8).
+
+Tests import these names; no test writes a bare tolerance inline. Add new constants here.
+"""
+
+SYMBOLIC_EXACT = 0
+"""A symbolic residual must simplify to exactly zero: a proof has no tolerance."""
+
+NUMERIC_RTOL = 1e-10
+"""Two double-precision evaluations of one closed form (CasADi vs SymPy) differ by rounding
+only (~1e-15 relative); 1e-10 leaves room for cancellation and still catches any wrong term."""
+
+NUMERIC_ATOL = 1e-12
+"""Absolute floor for entries that are exactly zero in one evaluation (e.g. C[1, 1] = 0)."""
+
+PINOCCHIO_RTOL = 1e-10
+"""Issue 2: the derived M, H, G agree with Pinocchio to 1e-10 (relative part)."""
+
+PINOCCHIO_ATOL = 1e-10
+"""Issue 2: the derived M, H, G agree with Pinocchio to 1e-10 (absolute part, for near-zero
+torques)."""
+
+SPEC_VALUE_RTOL = 1e-12
+"""Values printed in SPEC.md to one decimal (α = [5.4, 2.3, ...]) are exact decimals; the
+float arithmetic that produces them from the masses is off by a few ulps only."""
+
+CERTIFIED_GAP_RTOL = 1e-9
+"""The branch and bound stops when certified − attained <= 1e-9 · max(1, |attained|)
+(inertia.BOUND_RTOL); a larger gap means the certified bound is not tight."""
+
+GRID_GAP_RTOL = 1e-6
+"""A dense (q₂, m₁, m₂) grid that contains q₂ = 0, ±π and the corners of the mass box comes
+within this of the certified extreme of the default arm; looser means a loose bound."""
+
+WRONG_BOUND_FACTOR = 0.01
+"""A bound that is wrong by 1 % (c₀ 1 % too small, m 1 % too large) must be caught."""
+
+KNOWN_MAX_RTOL = 1e-9
+"""certify_max on a hand-built function must come within its own stop tolerance (BOUND_RTOL)
+of the known maximum."""
