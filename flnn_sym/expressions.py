@@ -39,6 +39,10 @@ ALLOWED_FUNCTIONS = {
 _CONSTANTS = {"pi": sp.pi, "e": sp.E}
 _MAX_LENGTH = 400
 _MAX_NODES = 200
+_MAX_NUMERATOR_BITS = 1023
+"""|numerator| < 2**1023 keeps every number (and its float) inside double precision."""
+_MAX_DENOMINATOR_BITS = 1100
+"""Denominators may be larger: 1/q only underflows towards 0, it never overflows."""
 
 
 class ExpressionError(ValueError):
@@ -46,6 +50,21 @@ class ExpressionError(ValueError):
 
 
 def _build(node: ast.AST, count: list[int]) -> sp.Expr:
+    expr = _build_node(node, count)
+    # Bound every number SymPy creates, so that nested powers such as ((9**10)**10)**10...
+    # cannot build integers of millions of digits, and no number overflows a double.
+    for atom in expr.atoms(sp.Rational):
+        if (abs(atom.p).bit_length() > _MAX_NUMERATOR_BITS
+                or atom.q.bit_length() > _MAX_DENOMINATOR_BITS):
+            raise ExpressionError("numbers must lie within the range of double precision")
+    if not expr.free_symbols:
+        value = complex(expr.evalf())
+        if not (math.isfinite(value.real) and math.isfinite(value.imag)) or value.imag != 0:
+            raise ExpressionError(f"the constant {expr} is not a finite real number")
+    return expr
+
+
+def _build_node(node: ast.AST, count: list[int]) -> sp.Expr:
     count[0] += 1
     if count[0] > _MAX_NODES:
         raise ExpressionError(f"more than {_MAX_NODES} terms")
@@ -54,7 +73,7 @@ def _build(node: ast.AST, count: list[int]) -> sp.Expr:
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise ExpressionError(f"only numbers are allowed as constants, got {node.value!r}")
-        if not math.isfinite(node.value):
+        if isinstance(node.value, float) and not math.isfinite(node.value):
             raise ExpressionError("numbers must be finite")
         return sp.Rational(node.value) if isinstance(node.value, int) else \
             sp.nsimplify(node.value, rational=True)
@@ -80,12 +99,16 @@ def _build(node: ast.AST, count: list[int]) -> sp.Expr:
             if right == 0:
                 raise ExpressionError("division by zero")
             return left / right
-        if isinstance(node.op, (ast.Pow, ast.BitXor)):
+        if isinstance(node.op, ast.Pow):
             if right.free_symbols:
                 raise ExpressionError("exponents must be constants")
             if abs(float(right)) > 10:
                 raise ExpressionError("exponents must lie in [-10, 10]")
-            return left ** right
+            power = left ** right
+            if any(abs(float(p.exp)) > 10 for p in power.atoms(sp.Pow) if p.exp.is_number):
+                raise ExpressionError("exponents must lie in [-10, 10] (after combining "
+                                      "powers of powers)")
+            return power
         raise ExpressionError(f"operator {type(node.op).__name__} is not allowed")
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in ALLOWED_FUNCTIONS:
@@ -120,8 +143,11 @@ def parse_time_expression(text: str) -> sp.Expr:
 
     Notes
     -----
-    The text is parsed by :func:`ast.parse` (which builds a syntax tree and runs nothing);
-    the tree is then walked node by node, and only whitelisted nodes are turned into SymPy.
+    ``^`` is read as ``**``, with its precedence and right associativity: ``2*t^2`` is 2t²
+    and ``2^3^2`` is 2⁹. The text is parsed by :func:`ast.parse` (which builds a syntax
+    tree and runs nothing); the tree is then walked node by node, and only whitelisted
+    nodes are turned into SymPy. Every number is kept inside double precision and every
+    constant must be real and finite.
     """
     if not isinstance(text, str):
         raise ExpressionError(f"expected a string, got {type(text).__name__}")
@@ -130,7 +156,9 @@ def parse_time_expression(text: str) -> sp.Expr:
     if not text.strip():
         raise ExpressionError("empty expression")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        # ``^`` is power with the precedence of ``**`` (so 2*t^2 is 2t², not (2t)²); the
+        # text has no strings (they are rejected), so a textual replacement is exact.
+        tree = ast.parse(text.strip().replace("^", "**"), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error at column {exc.offset}") from None
     expr = _build(tree, [0])
