@@ -1,7 +1,8 @@
 """flnn-sym: robust FLNN computed-torque control (Bai, Fang and Ge 2001), from paper to C.
 
 Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
-runs the closed loop under each controller; ``scenario show`` prints the resolved scenario
+runs the closed loop under each controller; ``bench`` measures speed against baselines in
+the same process; ``scenario show`` prints the resolved scenario
 as TOML. Every command is a thin layer over
 a public function of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -88,6 +89,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    import json
+
+    from .bench import BENCHES, format_table, run_benches
+
+    if args.only is not None and args.only not in BENCHES:
+        raise UsageError("--only", f"must be one of {', '.join(BENCHES)} (got {args.only!r})")
+    scenario = load_scenario(args.scenario)
+    entries = run_benches(scenario=scenario, only=args.only,
+                          log=None if args.json else print)
+    if args.json:
+        print(json.dumps(entries, indent=2))
+    else:
+        print()
+        print(format_table(entries))
+    return 0
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -129,6 +148,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which controller to simulate (default: all)")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("bench", help="time flnn_sym against baselines run in the same process",
+                       description="Time each bench entry against a straightforward baseline "
+                                   "run in the same process and print the ratio (how many "
+                                   "times faster). Entries: simulate_thm1 (CVODES vs SciPy "
+                                   "LSODA over NumPy), simulate_batch_thm1 (batch map vs one "
+                                   "by one), and the C controller step when codegen is "
+                                   "available.")
+    _scenario_option(p)
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON list, an entry per benchmark (name, value, unit, "
+                        "baseline, baseline_value, ratio, ...)")
+    p.add_argument("--only", metavar="NAME", default=None, help="run just this entry")
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")

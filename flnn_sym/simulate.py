@@ -5,7 +5,8 @@
 exact AD Jacobian), with dense output on the scenario's sampling grid, so the inner loop never
 calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
 state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
-the time and the state. :func:`simulate_batch` maps the integrator over many initial errors,
+the time and the state (the whole horizon is one CVODES call; a failed run is re-integrated
+in chunks to find the last good sample). :func:`simulate_batch` maps the integrator over many initial errors,
 arms and disturbance amplitudes at once (CasADi ``map`` with threads).
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
@@ -15,6 +16,7 @@ controllers overlaid) and ``comparison.md``.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +33,7 @@ from .controller import (
     unpack_state,
 )
 from .files import write_bytes, write_json, write_text
-from .scenario import Scenario
+from .scenario import PARAM_NAMES, Scenario
 
 __all__ = [
     "SimulationError",
@@ -51,7 +53,7 @@ __all__ = [
 ]
 
 CHUNK_SAMPLES = 100
-"""Output samples integrated per call of the integrator, between divergence checks."""
+"""Output samples per integrator call when a failed run is re-integrated to locate the failure."""
 
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
                "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
@@ -125,20 +127,102 @@ class SimulationResult:
         return np.vstack([self.outputs["e"], self.outputs["de"]])
 
 
-def _integrator(fn, p, d, k, grid, rtol, atol, name="cvodes"):
+@functools.lru_cache(maxsize=64)
+def _integrator(controller: str, flnn, trajectory, dt: float, samples: int, rtol: float,
+                atol: float, k: tuple[float, ...], pd: tuple[float, ...] = (),
+                error_on_fail: bool = True) -> ca.Function:
+    """CVODES over ``samples`` output steps of ``dt`` from a start time t0.
+
+    The design constants ``k`` are built into the right-hand side (CasADi folds them, so a
+    diagonal F costs nothing). With ``pd`` = (p, d) the arm and disturbance are built in too
+    and the only parameter is t0; without, the parameter vector is [t0, p (9), d (2)], so
+    one integrator serves a batch of arms and disturbances.
+    """
+    fn = controller_functions(controller, flnn, trajectory)
     x = ca.SX.sym("x", fn.state_size)
-    t = ca.SX.sym("t")
-    dae = {"x": x, "t": t, "ode": fn.rhs(t, x, p, d, k)}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000}
-    return ca.integrator(f"flnn_{fn.controller}_integrator", name, dae, float(grid[0]),
-                         [float(v) for v in grid[1:]], opts)
+    tau = ca.SX.sym("tau")
+    if pd:
+        par = ca.SX.sym("par", 1)
+        values = ca.DM(list(pd))
+        p, d = values[0:9], values[9:11]
+    else:
+        par = ca.SX.sym("par", 1 + len(PARAM_NAMES) + 2)
+        p, d = par[1:10], par[10:12]
+    dae = {"x": x, "t": tau, "p": par,
+           "ode": fn.rhs(par[0] + tau, x, p, d, ca.DM(list(k)))}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
+            "error_on_fail": error_on_fail, "disable_internal_warnings": True}
+    grid = [dt * i for i in range(1, samples + 1)]
+    return ca.integrator(f"flnn_{controller}_integrator", "cvodes", dae, 0.0, grid, opts)
+
+
+@functools.lru_cache(maxsize=64)
+def _mapped_outputs(fn_outputs: ca.Function, n: int, constants: tuple[float, ...]) -> ca.Function:
+    """``fn_outputs`` mapped over n samples, with (p, d, k) built in (folded)."""
+    t = ca.SX.sym("t", 1, n)
+    s = ca.SX.sym("s", fn_outputs.size1_in(1), n)
+    values = ca.DM(list(constants))
+    outs = fn_outputs.map(n)(t, s, values[0:9], values[9:11], values[11:])
+    return ca.Function(f"{fn_outputs.name()}_map", [t, s], outs, ["t", "s"],
+                       fn_outputs.name_out())
+
+
+def _key(values: np.ndarray) -> tuple[float, ...]:
+    """Numbers as a hashable cache key (exact: the floats themselves)."""
+    return tuple(float(v) for v in np.asarray(values, dtype=float).ravel())
 
 
 def _evaluate_outputs(fn, t, s, p, d, k) -> dict:
-    mapped = fn.outputs.map(len(t))
-    values = mapped(t.reshape(1, -1), s, p, d, k)
+    constants = _key(np.concatenate([p, d, k]))
+    mapped = _mapped_outputs(fn.outputs, len(t), constants)
+    values = mapped(t.reshape(1, -1), s)
     names = fn.outputs.name_out()
     return {n: np.array(v) for n, v in zip(names, values, strict=True)}
+
+
+def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
+                      p, d, k) -> None:
+    """Locate the first bad sample of a failed run and raise :class:`SimulationError`.
+
+    A one-call run that failed is re-integrated in chunks of :data:`CHUNK_SAMPLES` samples,
+    so that the last good time and state are known exactly.
+    """
+    sim = scenario.simulation
+    if not failed:
+        j = int(np.argmax(bad))
+        if np.all(np.isfinite(s[:, j])):
+            x_bad = np.concatenate([outputs["e"][:, j], outputs["de"][:, j]])
+            raise SimulationError(controller, float(grid[j]), x_bad,
+                                  f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
+    current = s[:, 0]
+    for i0 in range(0, len(grid) - 1, CHUNK_SAMPLES):
+        chunk = grid[i0:min(i0 + CHUNK_SAMPLES, len(grid) - 1) + 1]
+        integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt,
+                            len(chunk) - 1, rtol, atol, _key(k), _key(np.concatenate([p, d])))
+        try:
+            xf = np.array(integ(x0=current, p=chunk[0])["xf"])
+            ok = True
+        except RuntimeError:
+            xf, ok = np.full((current.size, len(chunk) - 1), np.nan), False
+        out = _evaluate_outputs(fn, chunk[1:], np.nan_to_num(xf), p, d, k)
+        x_norm = np.linalg.norm(np.vstack([out["e"], out["de"]]), axis=0)
+        finite = np.all(np.isfinite(xf), axis=0)
+        chunk_bad = ~finite | ~(x_norm <= sim.x_max)
+        if chunk_bad.any() or not ok:
+            j = int(np.argmax(chunk_bad)) if chunk_bad.any() else len(chunk) - 2
+            if finite[j] and x_norm[j] > sim.x_max:
+                x_bad = np.concatenate([out["e"][:, j], out["de"][:, j]])
+                raise SimulationError(controller, float(chunk[j + 1]), x_bad,
+                                      f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
+            last = _evaluate_outputs(fn, chunk[:1], current.reshape(-1, 1), p, d, k)
+            x_last = np.concatenate([last["e"][:, 0], last["de"][:, 0]])
+            reason = ("diverged: the state became non-finite" if not finite[j]
+                      else "failed to integrate (CVODES gave up)")
+            raise SimulationError(controller, float(chunk[0]), x_last,
+                                  f"{reason} after the last good sample")
+        current = xf[:, -1]
+    raise SimulationError(controller, float(grid[-1]), np.full(4, np.nan),
+                          "failed to integrate (CVODES gave up)")
 
 
 def simulate(
@@ -195,36 +279,23 @@ def simulate(
     n_steps = int(round(t_final / sim.dt))
     grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
     s0 = initial_state(scenario, controller, e0=e0, de0=de0)
-    states = [s0.reshape(-1, 1)]
     start = time.perf_counter()
-    for i0 in range(0, n_steps, CHUNK_SAMPLES):
-        chunk = grid[i0:min(i0 + CHUNK_SAMPLES, n_steps) + 1]
-        integ = _integrator(fn, p, d, k, chunk, rtol, atol)
-        current = states[-1][:, -1]
-        try:
-            xf = np.array(integ(x0=current)["xf"])
-        except RuntimeError:
-            out = _evaluate_outputs(fn, chunk[:1], current.reshape(-1, 1), p, d, k)
-            raise SimulationError(controller, float(chunk[0]),
-                                  np.concatenate([out["e"][:, 0], out["de"][:, 0]]),
-                                  "failed to integrate (CVODES gave up)") from None
-        bad = ~np.all(np.isfinite(xf), axis=0)
-        if not bad.any():
-            out = _evaluate_outputs(fn, chunk[1:], xf, p, d, k)
-            x_norm = np.linalg.norm(np.vstack([out["e"], out["de"]]), axis=0)
-            bad = x_norm > sim.x_max
-        if bad.any():
-            j = int(np.argmax(bad))
-            finite = np.all(np.isfinite(xf[:, j]))
-            x_bad = np.concatenate([out["e"][:, j], out["de"][:, j]]) if finite else \
-                np.full(4, np.nan)
-            reason = (f"diverged: ||x|| exceeded x_max = {sim.x_max:g}" if finite
-                      else "diverged: the state became non-finite")
-            raise SimulationError(controller, float(chunk[j + 1]), x_bad, reason)
-        states.append(xf)
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
+                        atol, _key(k), _key(np.concatenate([p, d])))
+    try:
+        xf = np.array(integ(x0=s0, p=0.0)["xf"])
+        failed = False
+    except RuntimeError:
+        xf, failed = np.full((s0.size, n_steps), np.nan), True
+    s = np.hstack([s0.reshape(-1, 1), xf])
+    outputs = _evaluate_outputs(fn, grid, np.nan_to_num(s), p, d, k)
+    finite = np.all(np.isfinite(s), axis=0)
+    x_norm = np.linalg.norm(np.vstack([outputs["e"], outputs["de"]]), axis=0)
+    bad = ~finite | ~(x_norm <= sim.x_max)
+    if failed or bad.any():
+        _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
+                          p, d, k)
     wall = time.perf_counter() - start
-    s = np.hstack(states)
-    outputs = _evaluate_outputs(fn, grid, s, p, d, k)
     return SimulationResult(controller=controller, t=grid, s=s, outputs=outputs, design=design,
                             p=p, d=d, integrator={"name": "cvodes", "method": "BDF",
                                                   "rtol": rtol, "atol": atol},
@@ -269,21 +340,13 @@ def simulate_batch(
     design = controller_design(scenario) if design is None else design
     fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
     n_steps = int(round(sim.t_final / sim.dt))
-    grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
-    x = ca.SX.sym("x", fn.state_size)
-    t = ca.SX.sym("t")
-    par = ca.SX.sym("par", 11)
-    dae = {"x": x, "t": t, "p": par,
-           "ode": fn.rhs(t, x, par[:9], par[9:11], design.constants())}
-    integ = ca.integrator(f"flnn_{controller}_batch", "cvodes", dae, 0.0,
-                          [float(v) for v in grid[1:]],
-                          {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 200_000,
-                           "error_on_fail": False})
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
+                        sim.rtol, sim.atol, _key(design.constants()), (), False)
     runs = p.shape[1]
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
     mapped = integ.map(runs, "thread", threads)
-    res = mapped(x0=x0, p=np.vstack([p, d]))
+    res = mapped(x0=x0, p=np.vstack([np.zeros((1, runs)), p, d]))
     xf = np.array(res["xf"]).reshape(fn.state_size, runs, n_steps).transpose(1, 0, 2)
     return np.concatenate([x0.T[:, :, None], xf], axis=2)
 
