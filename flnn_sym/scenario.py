@@ -38,6 +38,7 @@ __all__ = [
     "Theorem1Config",
     "Theorem2Config",
     "SimulationConfig",
+    "VerifyConfig",
     "Scenario",
     "PARAM_NAMES",
     "load_scenario",
@@ -434,6 +435,41 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class VerifyConfig:
+    """The set S of the verification certificate and the Monte Carlo ranges.
+
+    Parameters
+    ----------
+    x_box : tuple of float
+        Half-widths of the box |x_i| <= x_box_i on x = [e; ė] that S covers.
+        [rad, rad, rad/s, rad/s]
+    disturbance : tuple of Interval
+        Range of the amplitude d_i of τ_d (τ_d = d ∘ τ_d(t)), one interval per joint; S
+        covers it and the Monte Carlo draws from it. [-]
+    initial_e : tuple of Interval
+        Monte Carlo range of each component of e(0). [rad]
+    initial_de : tuple of Interval
+        Monte Carlo range of each component of ė(0). [rad/s]
+    samples : int
+        Scrambled Sobol points of S (a power of two).
+    seed : int
+        Seed of the Sobol scrambling.
+
+    Notes
+    -----
+    S = [0, t_final] × {|x_i| <= x_box_i} × uncertainty box × disturbance range; ``flnn-sym
+    verify`` establishes ε_N >= ‖f − Wᵀφ‖ (Theorem 1) and ‖f‖ <= η (23) (Theorem 2) on it.
+    """
+
+    x_box: tuple[float, float, float, float]  # [rad, rad, rad/s, rad/s]
+    disturbance: tuple[Interval, Interval]  # [-]
+    initial_e: tuple[Interval, Interval]  # [rad]
+    initial_de: tuple[Interval, Interval]  # [rad/s]
+    samples: int
+    seed: int
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """Everything one run of flnn_sym needs.
 
@@ -461,6 +497,8 @@ class Scenario:
         Constants of Theorem 2.
     simulation : SimulationConfig
         Integration settings.
+    verify : VerifyConfig
+        The certificate's set S and the Monte Carlo ranges.
     """
 
     name: str
@@ -475,6 +513,7 @@ class Scenario:
     theorem1: Theorem1Config
     theorem2: Theorem2Config
     simulation: SimulationConfig
+    verify: VerifyConfig
 
     def matrix(self, path: str) -> np.ndarray:
         """Return a matrix field as an ndarray.
@@ -656,6 +695,57 @@ def _flnn(raw: object, field: str) -> FLNNConfig:
     return FLNNConfig(neurons=n, activation=activation, centers=centers, widths=widths)
 
 
+def _intervals(value: object, field: str) -> tuple[Interval, Interval]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(field, f"must be a list of two [lo, hi] intervals (got {value!r})")
+    out = []
+    for i, item in enumerate(value):
+        lo, hi = _vector(item, f"{field}[{i}]", 2)
+        if lo > hi:
+            raise ScenarioError(f"{field}[{i}]", f"must have lo <= hi (got [{lo}, {hi}])")
+        out.append(Interval(lo=lo, hi=hi))
+    return (out[0], out[1])
+
+
+def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
+    keys = ("x_box", "disturbance", "initial_e", "initial_de", "samples", "seed")
+    raw = _table(raw, field, keys, keys)
+    x_box = _vector(raw["x_box"], f"{field}.x_box", 4)
+    for i, v in enumerate(x_box):
+        if v <= 0:
+            raise ScenarioError(f"{field}.x_box[{i}]", f"must be positive (got {v})")
+    x0 = (*initial.e, *initial.de)
+    for i, (v, half) in enumerate(zip(x0, x_box, strict=True)):
+        if abs(v) > half:
+            raise ScenarioError(f"{field}.x_box[{i}]", f"must contain the initial error "
+                                                       f"x(0)[{i}] = {v} (got {half})")
+    disturbance = _intervals(raw["disturbance"], f"{field}.disturbance")
+    for i, iv in enumerate(disturbance):
+        if not iv.contains(1.0):
+            raise ScenarioError(f"{field}.disturbance[{i}]", f"must contain 1.0, the "
+                                                             f"scenario's own τ_d (got "
+                                                             f"[{iv.lo}, {iv.hi}])")
+    draws = {}
+    for key, offset in (("initial_e", 0), ("initial_de", 2)):
+        draws[key] = _intervals(raw[key], f"{field}.{key}")
+        for i, iv in enumerate(draws[key]):
+            half = x_box[offset + i]
+            if iv.lo < -half or iv.hi > half:
+                raise ScenarioError(f"{field}.{key}[{i}]", f"must lie inside x_box "
+                                                           f"[-{half}, {half}] (got "
+                                                           f"[{iv.lo}, {iv.hi}])")
+    samples = raw["samples"]
+    if (isinstance(samples, bool) or not isinstance(samples, int) or samples < 64
+            or samples > 2**21 or samples & (samples - 1)):
+        raise ScenarioError(f"{field}.samples", f"must be a power of two in [64, 2097152] "
+                                                f"(Sobol balance; got {samples!r})")
+    seed = raw["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{field}.seed", f"must be an integer >= 0 (got {seed!r})")
+    return VerifyConfig(x_box=x_box, disturbance=disturbance, initial_e=draws["initial_e"],
+                        initial_de=draws["initial_de"], samples=samples, seed=seed)
+
+
 def parse_scenario(raw: dict) -> Scenario:
     """Validate a scenario given as a parsed TOML document.
 
@@ -679,10 +769,11 @@ def parse_scenario(raw: dict) -> Scenario:
     Rules: no unknown keys; masses, lengths, g positive; each l_ci within its link; inertias
     >= 0; each uncertainty interval has lo <= hi and contains the nominal and the true value;
     every number finite; F, Q, Γ symmetric positive definite; k_p, k_v, κ, κ₁, κ₂, ν > 0;
-    expressions of t from the whitelist only.
+    expressions of t from the whitelist only; the [verify] box contains x(0) and the Monte
+    Carlo ranges, its disturbance range contains 1, its sample count is a power of two.
     """
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
-           "theorem1", "theorem2", "simulation")
+           "theorem1", "theorem2", "simulation", "verify")
     raw = _table(raw, "", top, top)
     name = raw["name"]
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
@@ -745,10 +836,12 @@ def parse_scenario(raw: dict) -> Scenario:
         if getattr(sim, key) >= 1:
             raise ScenarioError(f"simulation.{key}", "must be below 1")
 
+    verify = _verify(raw["verify"], "verify", initial)
+
     return Scenario(name=name, description=raw["description"], robot_true=true,
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,
                     initial=initial, flnn=flnn, theorem1=theorem1, theorem2=theorem2,
-                    simulation=sim)
+                    simulation=sim, verify=verify)
 
 
 def default_scenario_path() -> Path:
@@ -876,4 +969,5 @@ def scenario_to_toml(scenario: Scenario) -> str:
     section("theorem1", scenario.theorem1, ("F", "Q"))
     section("theorem2", scenario.theorem2, ("Gamma",))
     section("simulation", scenario.simulation)
+    section("verify", scenario.verify)
     return "\n".join(lines) + "\n"
