@@ -19,6 +19,7 @@ import functools
 import heapq
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import mpmath
 import numpy as np
@@ -42,6 +43,10 @@ __all__ = [
 
 BOUND_RTOL = 1e-9
 """Branch and bound stops when (certified − sampled) ≤ BOUND_RTOL · max(1, |sampled|)."""
+
+_SAMPLE_ROUNDING_ULPS = 64
+"""Rounding allowance of the sampled checks, in units of eps · cond(M) (see
+:func:`check_inertia_bounds`)."""
 
 _iv = mpmath.iv
 
@@ -372,8 +377,11 @@ def check_inertia_bounds(
 
     Notes
     -----
-    The interval checks pass when the enclosure is at least the sampled extreme and the
-    branch and bound converged; the sampled checks pass when no sample breaks the bound.
+    The interval checks pass when the enclosure is at least the sampled extreme, the
+    branch and bound converged, and the m and c₀ handed to the controller are on the safe
+    side of the certified extremes (exact rational comparison); the sampled checks pass
+    when no sample breaks the bound by more than the rounding of its floating-point
+    evaluation (64 eps · cond(M), relative; far below the 1e-9 tightness of the bounds).
     """
     checks = []
     lam_min_lower = -bounds.lam_min_M.certified
@@ -382,12 +390,22 @@ def check_inertia_bounds(
                         f"λ_min(M) ≥ {lam_min_lower:.10g} > 0 over the box and all q₂ "
                         f"(attained {-bounds.lam_min_M.sampled:.10g}; "
                         f"{bounds.lam_min_M.boxes} boxes)"))
-    for cid, ext, label in (("inertia.lam_max_enclosure", bounds.lam_max_M, "λ_max(M)"),
-                            ("inertia.c0_enclosure", bounds.frobenius_sq, "‖I − M⁻¹‖_F²")):
-        ok = ext.converged and ext.certified >= ext.sampled
-        checks.append(Check(cid, "(11)", "bound", "interval", ok,
-                            f"max {label} ≤ {ext.certified:.12g} (certified), attained "
-                            f"{ext.sampled:.12g}, gap {ext.gap:.2e}, {ext.boxes} boxes"))
+    # The m and c₀ the controller uses must lie on the safe side of the certified extremes
+    # (compared exactly, as rationals): m·max λ_max(M) ≤ 1 and c₀² ≥ max ‖I − M⁻¹‖_F².
+    safe = {"inertia.lam_max_enclosure":
+            Fraction(bounds.m) * Fraction(bounds.lam_max_M.certified) <= 1,
+            "inertia.c0_enclosure":
+            Fraction(bounds.c0) ** 2 >= Fraction(bounds.frobenius_sq.certified)}
+    for cid, ext, label, used in (
+            ("inertia.lam_max_enclosure", bounds.lam_max_M, "λ_max(M)", f"m = {bounds.m!r}"),
+            ("inertia.c0_enclosure", bounds.frobenius_sq, "‖I − M⁻¹‖_F²",
+             f"c₀ = {bounds.c0!r}")):
+        ok = ext.converged and ext.certified >= ext.sampled and safe[cid]
+        detail = (f"max {label} ≤ {ext.certified:.12g} (certified), attained "
+                  f"{ext.sampled:.12g}, gap {ext.gap:.2e}, {ext.boxes} boxes")
+        if not safe[cid]:
+            detail += f"; but {used} is not on the safe side of the certified value"
+        checks.append(Check(cid, "(11)", "bound", "interval", ok, detail))
 
     rng = np.random.default_rng(seed)
     lo, hi = box.lower(), box.upper()
@@ -400,14 +418,20 @@ def check_inertia_bounds(
     fn = model_functions().M_inv.map(len(q2))
     q = np.vstack([np.zeros_like(q2), q2])
     m_inv = np.array(fn(q, arms.T)).reshape(2, len(q2), 2).transpose(1, 0, 2)
-    eig_min = np.linalg.eigvalsh(m_inv)[:, 0]
+    eig = np.linalg.eigvalsh(m_inv)
+    eig_min = eig[:, 0]
     frob = np.linalg.norm(np.eye(2) - m_inv, axis=(1, 2))
-    checks.append(Check("inertia.m_sampled", "(11)", "bound", "sampled",
-                        bool(np.all(eig_min >= bounds.m)),
+    # A sample is evaluated in floating point (M⁻¹ as adjugate over determinant), with a
+    # relative error of a few eps · cond(M). Where a certified bound is tight to the last
+    # bits (an extreme at a corner of the box), that rounding must not count as a violation.
+    cond = eig[:, 1] / np.maximum(eig_min, np.finfo(float).tiny)
+    rounding = _SAMPLE_ROUNDING_ULPS * np.finfo(float).eps * cond
+    ok = bool(np.all(eig_min >= bounds.m * (1 - rounding)))
+    checks.append(Check("inertia.m_sampled", "(11)", "bound", "sampled", ok,
                         f"m = {bounds.m:.12g} ≤ λ_min(M⁻¹) at all {len(q2)} samples "
-                        f"(smallest {eig_min.min():.12g})" if np.all(eig_min >= bounds.m) else
+                        f"(smallest {eig_min.min():.12g})" if ok else
                         f"m = {bounds.m:.12g} > λ_min(M⁻¹) = {eig_min.min():.12g} at a sample"))
-    ok = bool(np.all(frob <= bounds.c0))
+    ok = bool(np.all(frob <= bounds.c0 * (1 + rounding)))
     checks.append(Check("inertia.c0_sampled", "(11)", "bound", "sampled", ok,
                         f"c₀ = {bounds.c0:.12g} ≥ ‖I − M⁻¹‖_F at all {len(q2)} samples "
                         f"(largest {frob.max():.12g})" if ok else

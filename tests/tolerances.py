@@ -38,3 +38,11 @@ WRONG_BOUND_FACTOR = 0.01
 KNOWN_MAX_RTOL = 1e-9
 """certify_max on a hand-built function must come within its own stop tolerance (BOUND_RTOL)
 of the known maximum."""
+
+ARGMAX_ATOL = 1e-3
+"""Near a smooth interior maximum f(x*) − f(x) ≈ ½|f''||x − x*|², so a value gap of 1e-9
+puts the sampled point within ~1e-4 of x*; 1e-3 leaves margin."""
+
+SAMPLE_ROUNDING_ULPS = 64
+"""A sample of M⁻¹ (adjugate over determinant, then eigvalsh) is off by a few eps · cond(M)
+relative; a rigorous bound that is tight to the last bits may be crossed by that much only."""
