@@ -6,7 +6,7 @@ exact AD Jacobian), with dense output on the scenario's sampling grid, so the in
 calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
 state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
 the time and the state (the whole horizon is one CVODES call; a failed run is re-integrated
-in chunks to find the last good sample). :func:`simulate_batch` maps the integrator over many initial errors,
+sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over many initial errors,
 arms and disturbance amplitudes at once (CasADi ``map`` with threads).
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
@@ -46,14 +46,10 @@ __all__ = [
     "write_comparison",
     "comparison_table",
     "CSV_COLUMNS",
-    "CHUNK_SAMPLES",
     "CONTROLLERS",
     "convergence_study",
     "run_simulations",
 ]
-
-CHUNK_SAMPLES = 100
-"""Output samples per integrator call when a failed run is re-integrated to locate the failure."""
 
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
                "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
@@ -184,8 +180,9 @@ def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, r
                       p, d, k) -> None:
     """Locate the first bad sample of a failed run and raise :class:`SimulationError`.
 
-    A one-call run that failed is re-integrated in chunks of :data:`CHUNK_SAMPLES` samples,
-    so that the last good time and state are known exactly.
+    When the one-call run gave states, the first sample past ``x_max`` is reported. When
+    CVODES failed (or a state is non-finite), the run is re-integrated one output sample at a
+    time from the start, so that the last good time and state are known exactly.
     """
     sim = scenario.simulation
     if not failed:
@@ -194,35 +191,30 @@ def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, r
             x_bad = np.concatenate([outputs["e"][:, j], outputs["de"][:, j]])
             raise SimulationError(controller, float(grid[j]), x_bad,
                                   f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, 1, rtol, atol,
+                        _key(k), _key(np.concatenate([p, d])))
     current = s[:, 0]
-    for i0 in range(0, len(grid) - 1, CHUNK_SAMPLES):
-        chunk = grid[i0:min(i0 + CHUNK_SAMPLES, len(grid) - 1) + 1]
-        integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt,
-                            len(chunk) - 1, rtol, atol, _key(k), _key(np.concatenate([p, d])))
+    for i in range(len(grid) - 1):
         try:
-            xf = np.array(integ(x0=current, p=chunk[0])["xf"])
-            ok = True
+            nxt = np.array(integ(x0=current, p=grid[i])["xf"]).ravel()
+            reason = "diverged: the state became non-finite"
         except RuntimeError:
-            xf, ok = np.full((current.size, len(chunk) - 1), np.nan), False
-        out = _evaluate_outputs(fn, chunk[1:], np.nan_to_num(xf), p, d, k)
-        x_norm = np.linalg.norm(np.vstack([out["e"], out["de"]]), axis=0)
-        finite = np.all(np.isfinite(xf), axis=0)
-        chunk_bad = ~finite | ~(x_norm <= sim.x_max)
-        if chunk_bad.any() or not ok:
-            j = int(np.argmax(chunk_bad)) if chunk_bad.any() else len(chunk) - 2
-            if finite[j] and x_norm[j] > sim.x_max:
-                x_bad = np.concatenate([out["e"][:, j], out["de"][:, j]])
-                raise SimulationError(controller, float(chunk[j + 1]), x_bad,
-                                      f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
-            last = _evaluate_outputs(fn, chunk[:1], current.reshape(-1, 1), p, d, k)
-            x_last = np.concatenate([last["e"][:, 0], last["de"][:, 0]])
-            reason = ("diverged: the state became non-finite" if not finite[j]
-                      else "failed to integrate (CVODES gave up)")
-            raise SimulationError(controller, float(chunk[0]), x_last,
-                                  f"{reason} after the last good sample")
-        current = xf[:, -1]
-    raise SimulationError(controller, float(grid[-1]), np.full(4, np.nan),
-                          "failed to integrate (CVODES gave up)")
+            nxt, reason = np.full(current.size, np.nan), "failed to integrate (CVODES gave up)"
+        if np.all(np.isfinite(nxt)):
+            out = _evaluate_outputs(fn, grid[i + 1:i + 2], nxt.reshape(-1, 1), p, d, k)
+            x_next = np.concatenate([out["e"][:, 0], out["de"][:, 0]])
+            if np.linalg.norm(x_next) <= sim.x_max:
+                current = nxt
+                continue
+            raise SimulationError(controller, float(grid[i + 1]), x_next,
+                                  f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
+        last = _evaluate_outputs(fn, grid[i:i + 1], current.reshape(-1, 1), p, d, k)
+        x_last = np.concatenate([last["e"][:, 0], last["de"][:, 0]])
+        raise SimulationError(controller, float(grid[i]), x_last,
+                              f"{reason} after the last good sample")
+    raise SimulationError(controller, float(grid[-1]), s[:4, -1],
+                          "failed to integrate the full horizon in one call (CVODES gave up), "
+                          "though every sample integrates one at a time")
 
 
 def simulate(

@@ -39,9 +39,24 @@ KNOWN_MAX_RTOL = 1e-9
 """certify_max on a hand-built function must come within its own stop tolerance (BOUND_RTOL)
 of the known maximum."""
 
+SIM_ATOL = 1e-6
+"""Two CVODES integrations of the same closed loop at rtol 1e-8, atol 1e-10 (one call per run
+vs the batch map) agree to ~2e-7 in the state; 1e-6 is the integrator's accuracy, not noise."""
+
+CONVERGENCE_RTOL = 0.01
+"""Issue 4: halving both tolerances must change max |e| over t >= T/2 by less than 1 %."""
+
+REPRODUCTION_FACTOR = 10.0
+"""The paper's claim, made quantitative: Theorems 1 and 2 keep the late error at least an
+order of magnitude below plain computed torque with the halved nominal masses."""
+
 ARGMAX_ATOL = 1e-3
 """Near a smooth interior maximum f(x*) − f(x) ≈ ½|f''||x − x*|², so a value gap of 1e-9
 puts the sampled point within ~1e-4 of x*; 1e-3 leaves margin."""
+
+BENCH_TRAJECTORY_ATOL = 1e-6
+"""Issue 4: the CVODES and the SciPy LSODA trajectories' tracking errors must agree to 1e-6
+(both at rtol 1e-8, atol 1e-10; measured ~1e-8)."""
 
 SAMPLE_ROUNDING_ULPS = 64
 """A sample of M⁻¹ (adjugate over determinant, then eigvalsh) is off by a few eps · cond(M)
