@@ -40,6 +40,10 @@ class Derivation:
         File name → Markdown.
     checks : tuple of Check
         Every check of every stage, in pipeline order.
+
+    Notes
+    -----
+    :func:`write_derivation` writes it; the same scenario gives the same bytes.
     """
 
     documents: dict[str, str]

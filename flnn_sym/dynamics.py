@@ -52,6 +52,10 @@ class RobotSymbols:
         m1, m2, l1, l2, lc1, lc2, I1, I2, g, in :data:`PARAM_NAMES` order.
     alpha : (6, 1) sympy.Matrix
         α₁…α₆ of Section 4 as free symbols.
+
+    Notes
+    -----
+    Created by :func:`robot_symbols`; never bind a number to these names.
     """
 
     q: sp.Matrix
@@ -122,6 +126,11 @@ class Dynamics:
         Kinetic energy T(q, q̇).
     potential : sympy.Expr
         Potential energy U(q).
+
+    Notes
+    -----
+    A frozen container built in one step by :func:`build_dynamics` or
+    :func:`printed_model` (STYLE 3).
     """
 
     M: sp.Matrix
@@ -380,6 +389,11 @@ class ModelFunctions:
         ``M_inv(q, p) -> M_inv`` (2, 2).
     forward : casadi.Function
         ``forward(q, dq, tau, tau_d, p) -> ddq``: q̈ = M⁻¹(τ − H − τ_d).
+
+    Notes
+    -----
+    Built once by :func:`model_functions` from the derived SymPy model; callers pass
+    and receive ``numpy`` arrays (``.full()``).
     """
 
     M: ca.Function

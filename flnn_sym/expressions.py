@@ -46,7 +46,13 @@ _MAX_DENOMINATOR_BITS = 1100
 
 
 class ExpressionError(ValueError):
-    """Raised for text that is not a whitelisted expression of t."""
+    """Raised for text that is not a whitelisted expression of t.
+
+    Notes
+    -----
+    A scenario turns it into a :class:`flnn_sym.scenario.ScenarioError` that names the
+    field.
+    """
 
 
 def _build(node: ast.AST, count: list[int]) -> sp.Expr:

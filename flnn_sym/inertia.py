@@ -68,6 +68,11 @@ class BoundFunction:
         ∂expr/∂(c, p₁, …, p₉).
     variables : tuple of sympy.Symbol
         (c, p₁, …, p₉).
+
+    Notes
+    -----
+    Evaluated with outward-rounded intervals by :func:`certify_max`, and with floats at
+    sample points.
     """
 
     name: str
@@ -179,6 +184,10 @@ class Extreme:
         Boxes evaluated.
     converged : bool
         True when the gap met the tolerance before the box budget ran out.
+
+    Notes
+    -----
+    ``certified`` ≥ the true maximum ≥ ``sampled``; the gap says how tight the bound is.
     """
 
     certified: float
@@ -297,6 +306,10 @@ class InertiaBounds:
         1 / sampled max λ_max(M): the attained value.
     c0_sampled : float
         √(sampled max ‖I − M⁻¹‖_F²): the attained value.
+
+    Notes
+    -----
+    Built by :func:`inertia_bounds` and checked by :func:`check_inertia_bounds`.
     """
 
     lam_max_M: Extreme

@@ -62,6 +62,10 @@ class ScenarioError(ValueError):
         Dotted path of the field, e.g. ``robot.true.m1``.
     rule : str
         The rule it breaks, e.g. ``must be positive (got -1.0)``.
+
+    Notes
+    -----
+    The command line prints it as ``flnn-sym: error: <message>`` and exits with code 2.
     """
 
     def __init__(self, field: str, rule: str) -> None:
@@ -184,6 +188,11 @@ class Interval:
     ----------
     lo, hi : float
         End points, lo <= hi.
+
+    Notes
+    -----
+    A point (lo = hi) means the parameter is known exactly; :mod:`flnn_sym.inertia`
+    then substitutes it instead of splitting it.
     """
 
     lo: float
@@ -291,6 +300,10 @@ class Gains:
         Position gain. [1/s^2]
     kv : float
         Velocity gain. [1/s]
+
+    Notes
+    -----
+    Both must be positive, so that ë + k_v ė + k_p e = 0 is exponentially stable.
     """
 
     kp: float  # [1/s^2]
@@ -328,6 +341,10 @@ class InitialError:
         e(0) = q(0) − q_d(0). [rad]
     de : tuple of float
         ė(0). [rad/s]
+
+    Notes
+    -----
+    q(0) = q_d(0) + e(0) and q̇(0) = q̇_d(0) + ė(0).
     """
 
     e: tuple[float, float]  # [rad]
@@ -377,6 +394,11 @@ class Theorem1Config:
         ν > 0 of (10).
     Q : tuple of tuple of float
         4 × 4 symmetric positive definite, AᵀP + PA = −Q.
+
+    Notes
+    -----
+    Matrices are stored as tuples of tuples so that the dataclass stays frozen and
+    hashable; :meth:`Scenario.matrix` returns them as arrays.
     """
 
     F: Matrix
@@ -425,6 +447,10 @@ class SimulationConfig:
         Integrator tolerances.
     x_max : float
         A run whose ‖x‖ exceeds this is stopped as divergent.
+
+    Notes
+    -----
+    ``dt`` must divide ``t_final`` into a whole number of samples.
     """
 
     t_final: float  # [s]
@@ -499,6 +525,11 @@ class Scenario:
         Integration settings.
     verify : VerifyConfig
         The certificate's set S and the Monte Carlo ranges.
+
+    Notes
+    -----
+    Built only by :func:`parse_scenario` (and so :func:`load_scenario`), which
+    validates every field; :func:`scenario_to_toml` writes it back.
     """
 
     name: str
