@@ -32,6 +32,10 @@ class UsageError(ValueError):
         The option, e.g. ``--out``.
     rule : str
         The rule it breaks.
+
+    Notes
+    -----
+    :func:`main` prints it as ``flnn-sym: error: <message>`` and returns 2.
     """
 
     def __init__(self, field: str, rule: str) -> None:
@@ -57,6 +61,13 @@ def _out_dir(value: str, option: str = "--out") -> Path:
     path = Path(value)
     if path.exists() and not path.is_dir():
         raise UsageError(option, f"must name a directory, and {path} is a file")
+    # A directory that does not exist yet is created, which fails (with a traceback, after
+    # all the work) when one of its parents is a file: check that here too.
+    for parent in path.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(option, f"must name a directory, and {parent} is a file")
+            break
     return path
 
 

@@ -1,0 +1,138 @@
+"""Tests of flnn_sym/cli.py: help texts, scenario show, and bad input (exit 2, one line)."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from importlib.metadata import entry_points
+
+import pytest
+
+from flnn_sym.cli import build_parser, main
+from flnn_sym.scenario import load_scenario
+
+
+def flnn_sym(*args: str) -> subprocess.CompletedProcess:
+    """Run the command line in a fresh interpreter."""
+    return subprocess.run([sys.executable, "-m", "flnn_sym.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def _commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
+    """(command path, parser) for the top level and every sub-command, recursively."""
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _commands(sub, (*path, name))
+
+
+def _options(parser: argparse.ArgumentParser) -> list[str]:
+    """Every option string and sub-command name the help must show."""
+    shown = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            shown += list(action.choices)
+        else:
+            shown += list(action.option_strings)
+    return shown
+
+
+COMMANDS = [path for path, _ in _commands(build_parser())]
+
+
+def test_the_required_commands_exist():
+    assert {(), ("derive",), ("scenario",), ("scenario", "show")} <= set(COMMANDS)
+
+
+@pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) or "flnn-sym" for p in COMMANDS])
+def test_help(path):
+    parser = dict(_commands(build_parser()))[path]
+    result = flnn_sym(*path, "--help")
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+    assert result.stdout.startswith("usage: flnn-sym")
+    options = _options(parser)
+    assert "--help" in options
+    for option in options:
+        assert option in result.stdout, f"{option} missing from the help of {path}"
+
+
+def test_derive_help_lists_its_options():
+    """The brief's list, independent of the parser introspection above."""
+    result = flnn_sym("derive", "--help")
+    for option in ("--scenario", "--out", "--help"):
+        assert option in result.stdout
+
+
+def test_console_script_is_declared():
+    scripts = {ep.name: ep.value for ep in entry_points(group="console_scripts")}
+    assert scripts.get("flnn-sym") == "flnn_sym.cli:run"
+
+
+def test_scenario_show_reloads_to_the_same_scenario(tmp_path):
+    result = flnn_sym("scenario", "show")
+    assert result.returncode == 0, result.stderr
+    path = tmp_path / "shown.toml"
+    path.write_text(result.stdout, encoding="utf-8")
+    assert load_scenario(path) == load_scenario()
+
+
+def test_scenario_show_of_a_file_reloads_to_it(tmp_path):
+    """Shown, saved, and shown again: the same text (a fixed point)."""
+    first = flnn_sym("scenario", "show").stdout
+    path = tmp_path / "copy.toml"
+    path.write_text(first, encoding="utf-8")
+    assert flnn_sym("scenario", "show", "--scenario", str(path)).stdout == first
+
+
+def assert_one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("flnn-sym: error:")
+    assert "Traceback" not in result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0]
+
+
+def test_derive_out_is_a_regular_file(tmp_path):
+    target = tmp_path / "a-file"
+    target.write_text("keep me", encoding="utf-8")
+    assert_one_line_error(flnn_sym("derive", "--out", str(target)), "--out", "is a file")
+    assert target.read_text(encoding="utf-8") == "keep me"
+
+
+def test_derive_out_below_a_regular_file(tmp_path):
+    """--out FILE/sub cannot be created either; found before any work is done."""
+    target = tmp_path / "a-file"
+    target.write_text("keep me", encoding="utf-8")
+    assert_one_line_error(flnn_sym("derive", "--out", str(target / "sub" / "dir")), "--out",
+                          "is a file")
+
+
+def test_unknown_command():
+    assert_one_line_error(flnn_sym("derivee"), "invalid choice")
+
+
+def test_unknown_option():
+    assert_one_line_error(flnn_sym("derive", "--outt", "x"), "unrecognized arguments")
+
+
+def test_unknown_scenario_action():
+    assert_one_line_error(flnn_sym("scenario", "shw"), "invalid choice")
+
+
+def test_no_command_is_a_usage_error(capsys):
+    assert main([]) == 2
+    assert "usage: flnn-sym" in capsys.readouterr().out
+
+
+def test_main_in_process_reports_a_bad_scenario(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("name = 'x'\n", encoding="utf-8")
+    assert main(["scenario", "show", "--scenario", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flnn-sym: error: scenario field 'description' is required")
+    assert len(err.splitlines()) == 1
