@@ -1,22 +1,45 @@
-"""The error system (5) in state-space form (9): A, B and the Lyapunov matrix P.
+"""The error system (3), (5) and its state-space form (9): A, B and the Lyapunov matrix P.
 
-With x = [e; ė] and the computed-torque gains k_p, k_v,
+Stage 3 of the pipeline, after :mod:`flnn_sym.dynamics` and :mod:`flnn_sym.inertia`.
+
+Symbolic half. From the plant (1), M q̈ + H + τ_d = τ, with ζ = q̈_d − k_v ė − k_p e,
+:func:`check_computed_torque` proves that the law (2) gives (3), :func:`check_error_system`
+that the nominal law (4) gives (5) with f = M⁻¹[ΔMζ + ΔH − τ_d], and :func:`check_state_space`
+that the FLNN law (8) gives the state-space form (9) with ε := f − Wᵀφ. M, M₀ are generic
+symmetric invertible 2 × 2 matrices and H, H₀, τ_d generic vectors (their values at the
+current state), so the proofs hold for every arm; :func:`check_error_system_model` repeats
+(5) and (9) numerically on the derived two-link model with the true and the nominal arm.
+
+With x = [e; ė] and the gains k_p, k_v,
 
     A = [[0, I], [−k_p I, −k_v I]],   B = [0; I],   AᵀP + PA = −Q.
 
-:func:`state_matrices` builds A and B; :func:`solve_lyapunov` solves for P with
-python-control's ``lyap`` and checks the residual; :func:`lyapunov_design` bundles what the
-controllers and the bounds use (P, its extreme eigenvalues, ‖PB‖_F, the eigenvalues of A).
+:func:`lyapunov_closed_form` solves the Lyapunov equation for Q = q·I in closed form;
+:func:`state_matrices` builds A and B numerically, :func:`solve_lyapunov` solves for P with
+python-control's ``lyap`` and :func:`check_lyapunov_solution` checks that P against SciPy,
+against the exact rational solution and against the closed form. :func:`lyapunov_design`
+bundles what the controllers and the bounds use (P, its extreme eigenvalues, ‖PB‖_F, the
+eigenvalues of A).
+
+Proof helpers used here and by :mod:`flnn_sym.lyapunov`: :func:`prove_zero_exact` (an exact
+zero test in a field of rational functions) and :func:`check_inequality` (an inequality
+proved as "multiplier · slack = certificate" with a manifestly non-negative certificate).
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import control
 import numpy as np
+import scipy.linalg
+import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.rings import PolyRing
 
+from .checks import Check, StageResult, check_table, prove_zero
 from .scenario import Gains, Scenario, ScenarioError
 
 __all__ = [
@@ -25,12 +48,885 @@ __all__ = [
     "solve_lyapunov",
     "lyapunov_design",
     "LYAP_RTOL",
+    "SAMPLED_RTOL",
+    "prove_zero_exact",
+    "is_manifestly_nonnegative",
+    "is_manifestly_positive",
+    "Inequality",
+    "check_inequality",
+    "check_exact_identity",
+    "ErrorSymbols",
+    "error_symbols",
+    "inverse_2x2",
+    "zeta",
+    "perfect_torque",
+    "nominal_torque",
+    "flnn_torque",
+    "plant_error_acceleration",
+    "model_error",
+    "model_error_ocr",
+    "symbolic_state_matrices",
+    "state_space_rhs",
+    "check_computed_torque",
+    "check_error_system",
+    "check_model_error_erratum",
+    "check_state_space",
+    "lyapunov_closed_form",
+    "closed_form_invariants",
+    "check_lyapunov_closed_form",
+    "exact_lyapunov_solution",
+    "check_lyapunov_solution",
+    "check_hurwitz",
+    "check_error_system_model",
+    "format_residual",
+    "stage",
 ]
 
 LYAP_RTOL = 1e-12
 """Largest accepted relative residual ‖AᵀP + PA + Q‖ / ‖Q‖ of a computed P."""
 
+SAMPLED_RTOL = 1e-10
+"""Relative tolerance of a sampled identity (used only where a symbolic proof is out of reach)."""
 
+
+# --------------------------------------------------------------------------- proof helpers
+def _atomize(expr: sp.Expr, atoms: dict) -> sp.Expr:
+    """Replace every non-rational sub-expression (a root, a function) by a fresh symbol."""
+    if expr.is_Atom:
+        return expr
+    if (expr.is_Pow and not expr.exp.is_Integer) or isinstance(expr, sp.Function):
+        if expr not in atoms:
+            atoms[expr] = sp.Dummy(f"atom{len(atoms)}")
+        return atoms[expr]
+    return expr.func(*[_atomize(a, atoms) for a in expr.args])
+
+
+def _zero_in_field(expr: sp.Expr) -> bool:
+    atoms: dict = {}
+    numerator = sp.numer(sp.together(_atomize(expr, atoms)))
+    generators = sorted(numerator.free_symbols, key=sp.default_sort_key)
+    if not generators:
+        return numerator == 0
+    try:
+        return PolyRing(generators, QQ).from_expr(numerator) == 0
+    except (ValueError, TypeError, NotImplementedError, sp.PolynomialError,
+            sp.polys.polyerrors.CoercionFailed):
+        return False
+
+
+def prove_zero_exact(expr: sp.Expr | sp.MatrixBase) -> bool:
+    """Decide whether ``expr`` is identically zero, exactly.
+
+    Parameters
+    ----------
+    expr : sympy expression or Matrix
+        The difference of the two sides of an identity; rational numbers only (no floats).
+
+    Returns
+    -------
+    bool
+        True only when every entry is proved to be zero.
+
+    Notes
+    -----
+    Three attempts, cheapest first. (i) Every root and function application is replaced by a
+    fresh symbol, the entry is put over one denominator and its numerator is converted into
+    the polynomial ring Q[generators], where zero is decided exactly; sound because an
+    identity that holds for independent symbols holds for every value of them. (ii) ``together``, then the numerator
+    is expanded (this sees √a·√a = a). (iii) :func:`flnn_sym.checks.prove_zero`. A False
+    answer means "not proved", never "proved false"; the test suite shows that wrong inputs
+    give False.
+    """
+    entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+    for entry in entries:
+        entry = sp.sympify(entry)
+        if entry == 0 or _zero_in_field(entry):
+            continue
+        if sp.expand(sp.numer(sp.together(entry))) == 0:
+            continue
+        if not prove_zero(entry):
+            return False
+    return True
+
+
+def _sign(expr: sp.Expr, strict: bool) -> bool:
+    """Structural sign test: True when ``expr`` is built so that it is >= 0 (> 0 if strict)."""
+    if expr.is_Number:
+        return bool(expr > 0) if strict else bool(expr >= 0)
+    if expr.is_Symbol:
+        return bool(expr.is_positive) if strict else bool(expr.is_nonnegative)
+    if expr.is_Add:
+        if not all(_sign(a, False) for a in expr.args):
+            return False
+        return any(_sign(a, True) for a in expr.args) if strict else True
+    if expr.is_Mul:
+        return all(_sign(a, strict) for a in expr.args)
+    if expr.is_Pow:
+        base, exponent = expr.args
+        if exponent.is_Integer and int(exponent) % 2 == 0 and int(exponent) > 0 \
+                and base.is_extended_real:
+            return _sign(base, True) if strict else True
+        if exponent.is_Rational and exponent > 0:
+            return _sign(base, strict)
+        if exponent.is_Rational and exponent < 0:
+            return _sign(base, True)
+        return False
+    if isinstance(expr, sp.exp):
+        return bool(expr.args[0].is_extended_real)
+    if isinstance(expr, sp.Abs):
+        return not strict
+    return False
+
+
+def is_manifestly_nonnegative(expr: sp.Expr) -> bool:
+    """Whether ``expr`` is non-negative by its construction alone.
+
+    Parameters
+    ----------
+    expr : sympy expression
+        Built from real symbols.
+
+    Returns
+    -------
+    bool
+        True when ``expr`` is a sum of products of non-negative factors: numbers >= 0,
+        symbols declared non-negative or positive, even powers of real expressions, positive
+        rational powers (roots included) of non-negative expressions, negative powers of
+        positive expressions, ``exp`` and ``Abs``.
+
+    Notes
+    -----
+    A purely syntactic test, so it is sound but incomplete: False means "not recognised".
+    It is what makes an SOS or product certificate a proof.
+    """
+    return _sign(sp.sympify(expr), False)
+
+
+def is_manifestly_positive(expr: sp.Expr) -> bool:
+    """Whether ``expr`` is strictly positive by its construction alone.
+
+    Parameters
+    ----------
+    expr : sympy expression
+        Built from real symbols.
+
+    Returns
+    -------
+    bool
+        True for positive numbers and symbols, products of positive factors, sums of
+        non-negative terms of which one is positive, and powers of positive bases.
+
+    Notes
+    -----
+    The strict companion of :func:`is_manifestly_nonnegative`; an even power of a real
+    expression counts as positive only when its base does.
+    """
+    return _sign(sp.sympify(expr), True)
+
+
+@dataclass(frozen=True)
+class Inequality:
+    """A claimed inequality lhs <= rhs (lhs < rhs if strict) with its certificate.
+
+    Parameters
+    ----------
+    id : str
+        Check identifier.
+    equation : str
+        Paper equation number(s).
+    lhs, rhs : sympy expression
+        The two sides.
+    certificate : sympy expression
+        A manifestly non-negative (positive if strict) expression with
+        ``multiplier · (rhs − lhs) = certificate`` once the placeholders are replaced.
+    statement : str
+        Human-readable statement.
+    multiplier : sympy expression
+        Manifestly non-negative; 1 unless the certificate needs one (Cauchy–Schwarz).
+    hypotheses : tuple of (sympy.Symbol, sympy expression, str)
+        Placeholders: a symbol declared non-negative (or positive) that stands for the
+        expression, and the reason that expression has that sign.
+    degenerate : str
+        Why rhs − lhs >= 0 also where the multiplier vanishes (empty when it cannot).
+    strict : bool
+        Prove a strict inequality.
+
+    Notes
+    -----
+    Where the multiplier is positive, ``multiplier · slack = certificate >= 0`` gives
+    slack >= 0; where it vanishes, ``degenerate`` says why the slack is still >= 0.
+    """
+
+    id: str
+    equation: str
+    lhs: sp.Expr
+    rhs: sp.Expr
+    certificate: sp.Expr
+    statement: str
+    multiplier: sp.Expr = sp.S.One
+    hypotheses: tuple[tuple[sp.Symbol, sp.Expr, str], ...] = field(default_factory=tuple)
+    degenerate: str = ""
+    strict: bool = False
+
+
+def check_inequality(claim: Inequality) -> Check:
+    """Prove an :class:`Inequality` from its certificate.
+
+    Parameters
+    ----------
+    claim : Inequality
+        The claim and its certificate.
+
+    Returns
+    -------
+    Check
+        ``kind="inequality"``, ``method="symbolic"``; passes when the certificate is
+        manifestly non-negative (positive if strict), the multiplier is manifestly
+        non-negative (positive if there is no ``degenerate`` reason), and
+        ``multiplier · (rhs − lhs) − certificate`` is exactly zero after the placeholders are
+        replaced by what they stand for.
+
+    Notes
+    -----
+    The placeholders carry the hypotheses of the step (for example c₀ − ‖I − M⁻¹‖_F >= 0,
+    eq. (11)); they are listed in the detail. The identity is decided by
+    :func:`prove_zero_exact`.
+    """
+    sign = is_manifestly_positive if claim.strict else is_manifestly_nonnegative
+    certificate_ok = sign(claim.certificate)
+    if claim.multiplier == 1:
+        multiplier_ok = True
+    elif claim.degenerate:
+        multiplier_ok = is_manifestly_nonnegative(claim.multiplier)
+    else:
+        multiplier_ok = is_manifestly_positive(claim.multiplier)
+    substitution = {symbol: expr for symbol, expr, _ in claim.hypotheses}
+    residual = (claim.multiplier * (claim.rhs - claim.lhs)).xreplace(substitution) \
+        - claim.certificate.xreplace(substitution)
+    identity_ok = prove_zero_exact(residual)
+    ok = certificate_ok and multiplier_ok and identity_ok
+    hyp = "; ".join(reason for _, _, reason in claim.hypotheses)
+    form = "slack" if claim.multiplier == 1 else "multiplier · slack"
+    if ok:
+        detail = (f"{claim.statement}: {form} = certificate, manifestly "
+                  f"{'positive' if claim.strict else 'non-negative'}")
+    else:
+        reasons = []
+        if not identity_ok:
+            reasons.append(f"{form} − certificate does not simplify to 0")
+        if not certificate_ok:
+            reasons.append("certificate not manifestly "
+                           f"{'positive' if claim.strict else 'non-negative'}")
+        if not multiplier_ok:
+            reasons.append("multiplier not manifestly non-negative")
+        detail = f"{claim.statement}: " + ", ".join(reasons)
+    if hyp:
+        detail += f" (hypotheses: {hyp})"
+    if claim.degenerate and ok:
+        detail += f"; where the multiplier is 0: {claim.degenerate}"
+    return Check(claim.id, claim.equation, "inequality", "symbolic", ok, detail)
+
+
+def check_exact_identity(*, id: str, equation: str, lhs: sp.Expr | sp.MatrixBase,
+                         rhs: sp.Expr | sp.MatrixBase, statement: str) -> Check:
+    """Prove ``lhs == rhs`` with :func:`prove_zero_exact` and return the check record.
+
+    Parameters
+    ----------
+    id : str
+        Check identifier.
+    equation : str
+        Paper equation number(s).
+    lhs, rhs : sympy expression or Matrix
+        The two sides; shapes must agree.
+    statement : str
+        Human-readable statement.
+
+    Returns
+    -------
+    Check
+        ``kind="identity"``, ``method="symbolic"``.
+
+    Notes
+    -----
+    Like :func:`flnn_sym.checks.check_identity`, but exact in a field of rational functions,
+    which is much faster on the large multilinear identities of the Lyapunov derivative.
+    """
+    if isinstance(lhs, sp.MatrixBase) or isinstance(rhs, sp.MatrixBase):
+        left, right = sp.Matrix(lhs), sp.Matrix(rhs)
+        if left.shape != right.shape:
+            return Check(id, equation, "identity", "symbolic", False,
+                         f"{statement}: shapes differ {left.shape} vs {right.shape}")
+        residual = left - right
+    else:
+        residual = sp.sympify(lhs) - sp.sympify(rhs)
+    ok = prove_zero_exact(residual)
+    return Check(id, equation, "identity", "symbolic", ok,
+                 f"{statement}: residual simplifies to 0" if ok else
+                 f"{statement}: residual does not simplify to 0")
+
+
+def format_residual(value: float) -> str:
+    """Format a small non-negative residual as the next power of ten above it.
+
+    Parameters
+    ----------
+    value : float
+        A residual or relative error.
+
+    Returns
+    -------
+    str
+        ``"0"``, ``"< 1e-15"`` and so on, or the value itself (3 digits) from 1e-3 up.
+
+    Notes
+    -----
+    Rounding up to a power of ten keeps the generated documents byte-identical across
+    platforms whose floating-point round-off differs in the last bits.
+    """
+    if value == 0:
+        return "0"
+    if not math.isfinite(value):
+        return str(value)
+    if value >= 1e-3:
+        return f"{value:.3g}"
+    return f"< 1e{math.floor(math.log10(value)) + 1}"
+
+
+# --------------------------------------------------------------------------- symbols
+@dataclass(frozen=True)
+class ErrorSymbols:
+    """Symbols of the error-system derivation.
+
+    Parameters
+    ----------
+    e, de : (2, 1) sympy.Matrix
+        Tracking error e = q − q_d and its rate ė.
+    q_d, dq_d, ddq_d : (2, 1) sympy.Matrix
+        Desired position, velocity and acceleration.
+    kp, kv : sympy.Symbol
+        Positive gains of (2)–(5).
+    M, M0 : (2, 2) sympy.Matrix
+        Generic symmetric inertia matrices of the arm and of the nominal model, at the
+        current q.
+    H, H0 : (2, 1) sympy.Matrix
+        Generic H(q, q̇) and H₀(q, q̇) at the current state.
+    tau_d : (2, 1) sympy.Matrix
+        Disturbance.
+    W, W_hat : (N, 2) sympy.Matrix
+        Ideal and estimated output weights of the FLNN (6).
+    phi : (N, 1) sympy.Matrix
+        Activations φ(p).
+    u_c : (2, 1) sympy.Matrix
+        Robustifying term, generic.
+
+    Notes
+    -----
+    M and H are generic, not the two-link model: the identities of (3), (5) and (9) hold for
+    any invertible M, so proving them for generic entries proves them for every arm.
+    """
+
+    e: sp.Matrix
+    de: sp.Matrix
+    q_d: sp.Matrix
+    dq_d: sp.Matrix
+    ddq_d: sp.Matrix
+    kp: sp.Symbol
+    kv: sp.Symbol
+    M: sp.Matrix
+    M0: sp.Matrix
+    H: sp.Matrix
+    H0: sp.Matrix
+    tau_d: sp.Matrix
+    W: sp.Matrix
+    W_hat: sp.Matrix
+    phi: sp.Matrix
+    u_c: sp.Matrix
+
+    @property
+    def x(self) -> sp.Matrix:
+        """(4, 1) sympy.Matrix : the state x = [e; ė] of (9)."""
+        return sp.Matrix.vstack(self.e, self.de)
+
+
+def _vector(name: str, n: int) -> sp.Matrix:
+    return sp.Matrix([sp.Symbol(f"{name}_{i + 1}", real=True) for i in range(n)])
+
+
+def _symmetric(name: str, n: int) -> sp.Matrix:
+    return sp.Matrix(n, n, lambda i, j: sp.Symbol(f"{name}_{min(i, j) + 1}{max(i, j) + 1}",
+                                                  real=True))
+
+
+def _matrix(name: str, rows: int, cols: int) -> sp.Matrix:
+    return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{name}_{i + 1}{j + 1}", real=True))
+
+
+def error_symbols(neurons: int = 9) -> ErrorSymbols:
+    """Create the symbols of the error-system derivation.
+
+    Parameters
+    ----------
+    neurons : int
+        N, the number of hidden neurons (the paper's is 9).
+
+    Returns
+    -------
+    ErrorSymbols
+        Real symbols; k_p, k_v positive.
+
+    Notes
+    -----
+    A pure factory: every call returns equal symbols.
+    """
+    return ErrorSymbols(
+        e=_vector("e", 2), de=_vector("edot", 2), q_d=_vector("qd", 2),
+        dq_d=_vector("qddot", 2), ddq_d=_vector("qdddot", 2),
+        kp=sp.Symbol("k_p", positive=True), kv=sp.Symbol("k_v", positive=True),
+        M=_symmetric("M", 2), M0=_symmetric("M0", 2), H=_vector("H", 2), H0=_vector("H0", 2),
+        tau_d=_vector("taud", 2), W=_matrix("W", neurons, 2), W_hat=_matrix("What", neurons, 2),
+        phi=_vector("phi", neurons), u_c=_vector("uc", 2),
+    )
+
+
+def inverse_2x2(M: sp.Matrix) -> sp.Matrix:
+    """The inverse of a 2 × 2 matrix as adjugate over determinant.
+
+    Parameters
+    ----------
+    M : (2, 2) sympy.Matrix
+        Invertible.
+
+    Returns
+    -------
+    (2, 2) sympy.Matrix
+        M⁻¹ = [[M₂₂, −M₁₂], [−M₂₁, M₁₁]] / det M.
+
+    Notes
+    -----
+    Closed form, so that identities with M⁻¹ stay rational functions of the entries.
+    """
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    return sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]]) / det
+
+
+def zeta(s: ErrorSymbols) -> sp.Matrix:
+    """ζ = q̈_d − k_v ė − k_p e of (4).
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        ζ.
+
+    Notes
+    -----
+    The commanded acceleration of the computed-torque law, eqs. (2), (4), (8).
+    """
+    return s.ddq_d - s.kv * s.de - s.kp * s.e
+
+
+def perfect_torque(s: ErrorSymbols) -> sp.Matrix:
+    """The computed-torque law (2) on the exact model: τ = Mζ + H + τ_d.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        τ.
+
+    Notes
+    -----
+    Needs the exact M, H and τ_d; it is the reference the nominal law (4) falls short of.
+    """
+    return s.M * zeta(s) + s.H + s.tau_d
+
+
+def nominal_torque(s: ErrorSymbols) -> sp.Matrix:
+    """The computed-torque law (4) on the nominal model: τ = M₀ζ + H₀.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        τ.
+
+    Notes
+    -----
+    Eq. (4).
+    """
+    return s.M0 * zeta(s) + s.H0
+
+
+def flnn_torque(s: ErrorSymbols) -> sp.Matrix:
+    """The FLNN law (8): τ = M₀ζ + H₀ − f̂ + u_c with f̂ = Ŵᵀφ of (6).
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        τ.
+
+    Notes
+    -----
+    Eqs. (6), (8); u_c is left generic here (its forms are (10) and (25)).
+    """
+    return nominal_torque(s) - s.W_hat.T * s.phi + s.u_c
+
+
+def plant_error_acceleration(s: ErrorSymbols, tau: sp.Matrix) -> sp.Matrix:
+    """ë of the plant (1) under the torque ``tau``: ë = M⁻¹(τ − H − τ_d) − q̈_d.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+    tau : (2, 1) sympy.Matrix
+        The applied torque.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        ë = q̈ − q̈_d.
+
+    Notes
+    -----
+    Eq. (1) solved for q̈, with M⁻¹ from :func:`inverse_2x2`.
+    """
+    return inverse_2x2(s.M) * (tau - s.H - s.tau_d) - s.ddq_d
+
+
+def model_error(s: ErrorSymbols) -> sp.Matrix:
+    """f(x) of (5): M⁻¹[ΔMζ + ΔH − τ_d] with ΔM = M₀ − M, ΔH = H₀ − H.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        f.
+
+    Notes
+    -----
+    SPEC.md's reading: the bracket closes after τ_d (see :func:`model_error_ocr`).
+    """
+    return inverse_2x2(s.M) * ((s.M0 - s.M) * zeta(s) + (s.H0 - s.H) - s.tau_d)
+
+
+def model_error_ocr(s: ErrorSymbols) -> sp.Matrix:
+    """The OCR's f(x) = M⁻¹[ΔMζ] + ΔH − τ_d, with the bracket closed too early.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    (2, 1) sympy.Matrix
+        The OCR reading.
+
+    Notes
+    -----
+    Kept only to show that it is not the right-hand side of (5): it differs from
+    :func:`model_error` by (M⁻¹ − I)(ΔH − τ_d).
+    """
+    return inverse_2x2(s.M) * (s.M0 - s.M) * zeta(s) + (s.H0 - s.H) - s.tau_d
+
+
+def symbolic_state_matrices(kp: sp.Expr, kv: sp.Expr) -> tuple[sp.Matrix, sp.Matrix]:
+    """A and B of (9) as SymPy matrices.
+
+    Parameters
+    ----------
+    kp, kv : sympy expression
+        The gains (symbols or exact numbers).
+
+    Returns
+    -------
+    A : (4, 4) sympy.Matrix
+        [[0, I], [−k_p I, −k_v I]].
+    B : (4, 2) sympy.Matrix
+        [0; I].
+
+    Notes
+    -----
+    Eq. (9); the numeric twin is :func:`state_matrices`.
+    """
+    eye, zero = sp.eye(2), sp.zeros(2, 2)
+    A = sp.Matrix(sp.BlockMatrix([[zero, eye], [-kp * eye, -kv * eye]]))
+    B = sp.Matrix.vstack(zero, eye)
+    return A, B
+
+
+def state_space_rhs(s: ErrorSymbols, A: sp.Matrix, B: sp.Matrix,
+                    f: sp.Matrix | None = None) -> sp.Matrix:
+    """The right-hand side of (9): Ax + B(W̃ᵀφ + ε) + B(I − M⁻¹)Ŵᵀφ + BM⁻¹u_c.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+    A : (4, 4) sympy.Matrix
+        State matrix.
+    B : (4, 2) sympy.Matrix
+        Input matrix.
+    f : (2, 1) sympy.Matrix or None
+        The model error that defines ε := f − Wᵀφ; None means :func:`model_error`.
+
+    Returns
+    -------
+    (4, 1) sympy.Matrix
+        ẋ of (9).
+
+    Notes
+    -----
+    W̃ = W − Ŵ. The reconstruction error ε is *defined* by (7), ε := f − Wᵀφ, for any
+    constant W; (9) is then exact, with no approximation.
+    """
+    f = model_error(s) if f is None else f
+    M_inv = inverse_2x2(s.M)
+    W_tilde = s.W - s.W_hat
+    epsilon = f - s.W.T * s.phi
+    g = s.W_hat.T * s.phi
+    return A * s.x + B * (W_tilde.T * s.phi + epsilon) + B * (sp.eye(2) - M_inv) * g \
+        + B * M_inv * s.u_c
+
+
+# --------------------------------------------------------------------------- symbolic checks
+def check_computed_torque(s: ErrorSymbols) -> Check:
+    """Prove that the law (2) on the exact model gives (3).
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+
+    Returns
+    -------
+    Check
+        ``error_system.eq3``: ë + k_v ė + k_p e = 0 for τ = Mζ + H + τ_d.
+
+    Notes
+    -----
+    ë is computed from the plant (1), never assumed.
+    """
+    edd = plant_error_acceleration(s, perfect_torque(s))
+    return check_exact_identity(id="error_system.eq3", equation="(2), (3)",
+                                lhs=edd + s.kv * s.de + s.kp * s.e, rhs=sp.zeros(2, 1),
+                                statement="(1) with τ = M(q̈_d − k_v ė − k_p e) + H + τ_d gives "
+                                          "ë + k_v ė + k_p e = 0")
+
+
+def check_error_system(s: ErrorSymbols, f: sp.Matrix) -> Check:
+    """Prove that the nominal law (4) gives the error system (5) with the model error ``f``.
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+    f : (2, 1) sympy.Matrix
+        The claimed right-hand side of (5) (normally :func:`model_error`).
+
+    Returns
+    -------
+    Check
+        ``error_system.eq5``: ë + k_v ė + k_p e = f for τ = M₀ζ + H₀.
+
+    Notes
+    -----
+    The test suite shows that the OCR's f (:func:`model_error_ocr`) fails it.
+    """
+    edd = plant_error_acceleration(s, nominal_torque(s))
+    return check_exact_identity(id="error_system.eq5", equation="(4), (5)",
+                                lhs=edd + s.kv * s.de + s.kp * s.e, rhs=f,
+                                statement="(1) with τ = M₀ζ + H₀ gives ë + k_v ė + k_p e = "
+                                          "M⁻¹[ΔMζ + ΔH − τ_d]")
+
+
+def check_model_error_erratum(s: ErrorSymbols, f: sp.Matrix, f_ocr: sp.Matrix) -> Check:
+    """Prove how the OCR's f(x) differs from (5): f − f_OCR = (M⁻¹ − I)(ΔH − τ_d).
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+    f : (2, 1) sympy.Matrix
+        SPEC.md's f (normally :func:`model_error`).
+    f_ocr : (2, 1) sympy.Matrix
+        The OCR reading (normally :func:`model_error_ocr`).
+
+    Returns
+    -------
+    Check
+        ``error_system.f_ocr_erratum``.
+
+    Notes
+    -----
+    The difference vanishes only when (M⁻¹ − I)(ΔH − τ_d) = 0, i.e. in general only for
+    M = I, so the OCR bracket cannot be what (5) means.
+    """
+    difference = (inverse_2x2(s.M) - sp.eye(2)) * (s.H0 - s.H - s.tau_d)
+    return check_exact_identity(id="error_system.f_ocr_erratum", equation="(5)",
+                                lhs=f - f_ocr, rhs=difference,
+                                statement="f − f_OCR = (M⁻¹ − I)(ΔH − τ_d), not 0 unless M = I")
+
+
+def check_state_space(s: ErrorSymbols, A: sp.Matrix, B: sp.Matrix,
+                      f: sp.Matrix | None = None) -> Check:
+    """Prove that the FLNN law (8) gives the state-space form (9).
+
+    Parameters
+    ----------
+    s : ErrorSymbols
+        The symbols.
+    A : (4, 4) sympy.Matrix
+        Claimed state matrix (normally :func:`symbolic_state_matrices`).
+    B : (4, 2) sympy.Matrix
+        Claimed input matrix.
+    f : (2, 1) sympy.Matrix or None
+        Model error defining ε := f − Wᵀφ; None means (5).
+
+    Returns
+    -------
+    Check
+        ``error_system.eq9``: [ė; ë] from (1) under (8) equals the right-hand side of (9).
+
+    Notes
+    -----
+    Substituting (8) into (1) gives q̈ = M⁻¹[M₀ζ + H₀ − Ŵᵀφ + u_c − H − τ_d]
+    = ζ + f − M⁻¹Ŵᵀφ + M⁻¹u_c, so ë = −k_v ė − k_p e + f − M⁻¹Ŵᵀφ + M⁻¹u_c; with
+    f = Wᵀφ + ε this is (9) exactly, for the f of (5).
+    """
+    edd = plant_error_acceleration(s, flnn_torque(s))
+    x_dot = sp.Matrix.vstack(s.de, edd)
+    return check_exact_identity(id="error_system.eq9", equation="(8), (9)", lhs=x_dot,
+                                rhs=state_space_rhs(s, A, B, f),
+                                statement="(1) with τ = M₀ζ + H₀ − Ŵᵀφ + u_c gives ẋ = Ax + "
+                                          "B(W̃ᵀφ + ε) + B(I − M⁻¹)Ŵᵀφ + BM⁻¹u_c, "
+                                          "ε := f − Wᵀφ")
+
+
+# --------------------------------------------------------------------------- P in closed form
+def lyapunov_closed_form(kp: sp.Expr, kv: sp.Expr, q: sp.Expr) -> sp.Matrix:
+    """P solving AᵀP + PA = −qI for A of (9), in closed form.
+
+    Parameters
+    ----------
+    kp, kv : sympy expression
+        Positive gains.
+    q : sympy expression
+        Q = q·I₄, q > 0.
+
+    Returns
+    -------
+    (4, 4) sympy.Matrix
+        P = P₂ ⊗ I₂ with P₂ = [[p₁₁, p₁₂], [p₁₂, p₂₂]],
+        p₁₂ = q/(2k_p), p₂₂ = q(k_p + 1)/(2k_p k_v), p₁₁ = q(k_p + 1)/(2k_v) + q k_v/(2k_p).
+
+    Notes
+    -----
+    A = A₂ ⊗ I₂ with A₂ = [[0, 1], [−k_p, −k_v]], so P = P₂ ⊗ I₂ where P₂ solves the 2 × 2
+    equation A₂ᵀP₂ + P₂A₂ = −qI₂; SymPy solves those three linear equations here.
+    :func:`check_lyapunov_closed_form` proves the 4 × 4 equation.
+    """
+    p11, p12, p22 = sp.symbols("p11 p12 p22")
+    P2 = sp.Matrix([[p11, p12], [p12, p22]])
+    A2 = sp.Matrix([[0, 1], [-kp, -kv]])
+    equations = A2.T * P2 + P2 * A2 + q * sp.eye(2)
+    solution = sp.solve([equations[0, 0], equations[0, 1], equations[1, 1]], [p11, p12, p22],
+                        dict=True)[0]
+    P2 = P2.subs(solution).applyfunc(sp.factor)
+    return sp.Matrix(sp.kronecker_product(P2, sp.eye(2)))
+
+
+def closed_form_invariants(P: sp.Matrix) -> dict[str, sp.Expr]:
+    """λ_min(P), λ_max(P) and ‖PB‖_F of the closed-form P.
+
+    Parameters
+    ----------
+    P : (4, 4) sympy.Matrix
+        P₂ ⊗ I₂ from :func:`lyapunov_closed_form`.
+
+    Returns
+    -------
+    dict of str to sympy expression
+        ``lam_min_P``, ``lam_max_P`` = (t ∓ √(t² − 4d))/2 with t = p₁₁ + p₂₂,
+        d = p₁₁p₂₂ − p₁₂², and ``PB_norm`` = √(2(p₁₂² + p₂₂²)).
+
+    Notes
+    -----
+    The eigenvalues of P₂ ⊗ I₂ are those of P₂, each twice; PB = [p₁₂I; p₂₂I].
+    """
+    p11, p12, p22 = P[0, 0], P[0, 2], P[2, 2]
+    t, d = p11 + p22, p11 * p22 - p12**2
+    root = sp.sqrt(t**2 - 4 * d)
+    return {"lam_min_P": (t - root) / 2, "lam_max_P": (t + root) / 2,
+            "PB_norm": sp.sqrt(2 * (p12**2 + p22**2))}
+
+
+def _leading_minors(P: sp.Matrix) -> list[sp.Expr]:
+    return [sp.factor(P[:k, :k].det()) for k in range(1, P.shape[0] + 1)]
+
+
+def check_lyapunov_closed_form(A: sp.Matrix, P: sp.Matrix, q: sp.Expr) -> list[Check]:
+    """Prove that ``P`` solves AᵀP + PA = −qI and is positive definite.
+
+    Parameters
+    ----------
+    A : (4, 4) sympy.Matrix
+        State matrix of (9), symbolic in k_p, k_v.
+    P : (4, 4) sympy.Matrix
+        Claimed solution (normally :func:`lyapunov_closed_form`).
+    q : sympy expression
+        Q = q·I₄.
+
+    Returns
+    -------
+    list of Check
+        ``error_system.P_closed_form`` (identity) and
+        ``error_system.P_closed_form_positive_definite`` (Sylvester's criterion: every
+        leading principal minor, factored, is manifestly positive for k_p, k_v, q > 0).
+
+    Notes
+    -----
+    The minors are p₁₁, p₁₁², p₁₁·det P₂, (det P₂)²; det P₂ =
+    q²(k_p(k_p + 1)² + k_p k_v²)/(4k_p²k_v²).
+    """
+    checks = [check_exact_identity(id="error_system.P_closed_form", equation="(10)",
+                                   lhs=A.T * P + P * A, rhs=-q * sp.eye(4),
+                                   statement="AᵀP + PA = −qI for the closed-form P")]
+    minors = _leading_minors(P)
+    ok = all(P[i, j] == P[j, i] for i in range(4) for j in range(4)) and \
+        all(is_manifestly_positive(m) for m in minors)
+    checks.append(Check("error_system.P_closed_form_positive_definite", "(10)", "inequality",
+                        "symbolic", ok,
+                        "P = Pᵀ and its four leading principal minors, factored, are manifestly "
+                        "positive for k_p, k_v, q > 0 (Sylvester's criterion)" if ok else
+                        "a leading principal minor of P is not manifestly positive"))
+    return checks
+
+
+# --------------------------------------------------------------------------- numeric P
 def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
     """A and B of the state-space error system (9).
 
@@ -48,7 +944,7 @@ def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
 
     Notes
     -----
-    Eq. (9); x = [e; ė].
+    Eq. (9); x = [e; ė]. The symbolic twin is :func:`symbolic_state_matrices`.
     """
     eye, zero = np.eye(2), np.zeros((2, 2))
     A = np.block([[zero, eye], [-gains.kp * eye, -gains.kv * eye]])
@@ -177,3 +1073,451 @@ def lyapunov_design(scenario: Scenario, *, Q: np.ndarray | None = None) -> Lyapu
     """
     rows = scenario.theorem1.Q if Q is None else tuple(tuple(float(v) for v in r) for r in Q)
     return _cached_design(scenario.gains, rows)
+
+
+def _exact(value: float) -> sp.Rational:
+    return sp.Rational(float(value))
+
+
+def exact_lyapunov_solution(A: np.ndarray, Q: np.ndarray) -> sp.Matrix:
+    """The exact rational solution of AᵀP + PA = −Q for float data.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        State matrix.
+    Q : (n, n) ndarray
+        Symmetric right-hand side.
+
+    Returns
+    -------
+    (n, n) sympy.Matrix
+        P with rational entries, for A and Q read exactly as the binary floats they are.
+
+    Raises
+    ------
+    ValueError
+        When the Lyapunov operator is singular (A has eigenvalues λᵢ + λⱼ = 0).
+
+    Notes
+    -----
+    The equation is vectorised, (I ⊗ Aᵀ + Aᵀ ⊗ I) vec P = −vec Q, and solved by exact
+    Gaussian elimination, independently of python-control and SciPy.
+    """
+    n = A.shape[0]
+    A_exact = sp.Matrix(n, n, lambda i, j: _exact(A[i, j]))
+    Q_exact = sp.Matrix(n, n, lambda i, j: _exact(Q[i, j]))
+    operator = sp.kronecker_product(sp.eye(n), A_exact.T) + \
+        sp.kronecker_product(A_exact.T, sp.eye(n))
+    if operator.rank() < n * n:
+        raise ValueError("the Lyapunov operator is singular")
+    vec = operator.LUsolve(-Q_exact.T.reshape(n * n, 1))
+    return vec.reshape(n, n).T
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def check_lyapunov_solution(A: np.ndarray, Q: np.ndarray, P: np.ndarray) -> list[Check]:
+    """Check a numeric P against the Lyapunov equation, SciPy, exact arithmetic and (for
+    Q = qI) the closed form.
+
+    Parameters
+    ----------
+    A : (4, 4) ndarray
+        State matrix of (9).
+    Q : (4, 4) ndarray
+        Symmetric positive definite.
+    P : (4, 4) ndarray
+        Claimed solution (normally from :func:`solve_lyapunov`, python-control).
+
+    Returns
+    -------
+    list of Check
+        ``error_system.P_residual`` (‖AᵀP + PA + Q‖_F/‖Q‖_F), ``error_system.P_scipy``
+        (vs ``scipy.linalg.solve_continuous_lyapunov``), ``error_system.P_exact`` (vs the
+        exact rational solution), ``error_system.P_exact_positive_definite`` (its leading
+        principal minors, exact rationals, are positive) and, when Q = qI,
+        ``error_system.P_closed_form_numeric``; each relative error <= :data:`LYAP_RTOL`.
+
+    Notes
+    -----
+    The numeric checks evaluate at the single design point; their method is ``sampled``
+    (floating point), the exact ones ``symbolic``.
+    """
+    checks = []
+    residual = float(np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q))
+    checks.append(Check("error_system.P_residual", "(10)", "identity", "sampled",
+                        residual <= LYAP_RTOL,
+                        f"‖AᵀP + PA + Q‖_F/‖Q‖_F {format_residual(residual)} (tolerance "
+                        f"{LYAP_RTOL:.0e}; P from python-control lyap)"))
+    P_scipy = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
+    rel = _relative(P, P_scipy)
+    checks.append(Check("error_system.P_scipy", "(10)", "identity", "sampled", rel <= LYAP_RTOL,
+                        f"‖P − P_SciPy‖_F/‖P_SciPy‖_F {format_residual(rel)} (tolerance "
+                        f"{LYAP_RTOL:.0e})"))
+    P_exact = exact_lyapunov_solution(A, Q)
+    P_exact_float = np.array(P_exact.evalf(30).tolist(), dtype=float)
+    rel = _relative(P, P_exact_float)
+    checks.append(Check("error_system.P_exact", "(10)", "identity", "sampled", rel <= LYAP_RTOL,
+                        f"‖P − P_exact‖_F/‖P_exact‖_F {format_residual(rel)} against the exact "
+                        f"rational solution (tolerance {LYAP_RTOL:.0e})"))
+    minors = _leading_minors(P_exact)
+    ok = bool(P_exact == P_exact.T and all(m > 0 for m in minors))
+    checks.append(Check("error_system.P_exact_positive_definite", "(10)", "inequality",
+                        "symbolic", ok,
+                        "the exact rational P is symmetric with positive leading principal "
+                        "minors (Sylvester), so P ≻ 0" if ok else
+                        "the exact rational P is not positive definite"))
+    q = float(Q[0, 0])
+    if np.array_equal(Q, q * np.eye(4)) and np.array_equal(A[:2], np.hstack(
+            [np.zeros((2, 2)), np.eye(2)])):
+        kp, kv = -A[2, 0], -A[2, 2]
+        closed = lyapunov_closed_form(_exact(kp), _exact(kv), _exact(q))
+        closed_float = np.array(closed.evalf(30).tolist(), dtype=float)
+        rel = _relative(P, closed_float)
+        checks.append(Check("error_system.P_closed_form_numeric", "(10)", "identity", "sampled",
+                            rel <= LYAP_RTOL,
+                            f"‖P − P_closed‖_F/‖P_closed‖_F {format_residual(rel)} for Q = "
+                            f"{q:g}·I (tolerance {LYAP_RTOL:.0e})"))
+    return checks
+
+
+def check_hurwitz(A_symbolic: sp.Matrix, gain_symbols: tuple[sp.Symbol, sp.Symbol],
+                  design: LyapunovDesign, kp: float, kv: float) -> list[Check]:
+    """Check that A of (9) is Hurwitz: its characteristic polynomial and the scenario's roots.
+
+    Parameters
+    ----------
+    A_symbolic : (4, 4) sympy.Matrix
+        A in the symbols k_p, k_v (normally :func:`symbolic_state_matrices`).
+    gain_symbols : (sympy.Symbol, sympy.Symbol)
+        The symbols k_p, k_v that ``A_symbolic`` is written in.
+    design : LyapunovDesign
+        The numeric design (supplies the numeric eigenvalues).
+    kp, kv : float
+        The scenario's gains.
+
+    Returns
+    -------
+    list of Check
+        ``error_system.A_charpoly``: det(sI − A) = (s² + k_v s + k_p)², symbolic;
+        ``error_system.A_hurwitz``: for the scenario's gains the exact roots
+        (−k_v ± √(k_v² − 4k_p))/2 have negative real parts, and so do the numeric eigenvalues.
+
+    Notes
+    -----
+    By Routh–Hurwitz a monic quadratic is Hurwitz exactly when both coefficients are
+    positive; the scenario enforces k_p, k_v > 0, so a failure here means the matrix is wrong.
+    """
+    s_var = sp.Symbol("s")
+    charpoly = (s_var * sp.eye(4) - A_symbolic).det()
+    kp_sym, kv_sym = gain_symbols
+    checks = [check_exact_identity(id="error_system.A_charpoly", equation="(9)", lhs=charpoly,
+                                   rhs=(s_var**2 + kv_sym * s_var + kp_sym)**2,
+                                   statement="det(sI − A) = (s² + k_v s + k_p)²")]
+    kp_e, kv_e = _exact(kp), _exact(kv)
+    roots = [(-kv_e + sign * sp.sqrt(kv_e**2 - 4 * kp_e)) / 2 for sign in (1, -1)]
+    exact_ok = all(sp.re(r).is_negative for r in roots)
+    numeric_ok = bool(np.all(design.eig_A.real < 0))
+    worst = max(float(sp.re(r)) for r in roots)
+    checks.append(Check("error_system.A_hurwitz", "(9)", "bound", "symbolic",
+                        exact_ok and numeric_ok,
+                        f"A is Hurwitz: largest real part of an eigenvalue {worst:.10g} < 0 "
+                        f"(exact roots of s² + {kv:g}s + {kp:g}; numeric eigenvalues agree)"
+                        if exact_ok and numeric_ok else
+                        f"A is not Hurwitz: largest real part {worst:.10g} (exact), numeric "
+                        f"{design.eig_A.real.max():.10g}"))
+    return checks
+
+
+# --------------------------------------------------------------------------- sampled model check
+def check_error_system_model(*, p_true: np.ndarray, p_nominal: np.ndarray, kp: float, kv: float,
+                             A: np.ndarray, B: np.ndarray, neurons: int = 9,
+                             samples: int = 1000, seed: int = 0) -> list[Check]:
+    """Check (5) and (9) on the derived two-link model at seeded random states.
+
+    Parameters
+    ----------
+    p_true, p_nominal : (9,) ndarray
+        Parameter vectors of the true arm (1) and the nominal model (4).
+    kp, kv : float
+        Gains.
+    A : (4, 4) ndarray
+        State matrix of (9) under test.
+    B : (4, 2) ndarray
+        Input matrix of (9) under test.
+    neurons : int
+        N.
+    samples : int
+        Number of random points (>= 1000 for the project's sampled checks).
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+
+    Returns
+    -------
+    list of Check
+        ``error_system.eq5_model_sampled`` and ``error_system.eq9_model_sampled``; the
+        relative residual (to the sum of the magnitudes of the terms) must stay below
+        :data:`SAMPLED_RTOL`.
+
+    Notes
+    -----
+    Independent of the symbolic proof: q̈ comes from the CasADi forward dynamics
+    (:func:`flnn_sym.dynamics.model_functions`) with the true arm, τ from (4) or (8) with the
+    nominal arm, and f from (5) with M, H, M⁻¹ of both arms.
+    """
+    from .dynamics import model_functions
+
+    fns = model_functions()
+    rng = np.random.default_rng(seed)
+    n = samples
+    q = rng.uniform(-np.pi, np.pi, (2, n))
+    dq = rng.normal(0.0, 2.0, (2, n))
+    q_d = rng.uniform(-np.pi, np.pi, (2, n))
+    dq_d = rng.normal(0.0, 1.0, (2, n))
+    ddq_d = rng.normal(0.0, 1.0, (2, n))
+    tau_d = rng.normal(0.0, 2.0, (2, n))
+    W = rng.normal(0.0, 1.0, (n, neurons, 2))
+    W_hat = rng.normal(0.0, 1.0, (n, neurons, 2))
+    phi = rng.uniform(0.0, 1.0, (n, neurons))
+    u_c = rng.normal(0.0, 1.0, (2, n))
+    e, de = q - q_d, dq - dq_d
+    zeta_v = ddq_d - kv * de - kp * e
+    pt = np.tile(np.asarray(p_true, dtype=float).reshape(-1, 1), (1, n))
+    pn = np.tile(np.asarray(p_nominal, dtype=float).reshape(-1, 1), (1, n))
+
+    def mat(fn, *args):
+        out = np.array(fn.map(n)(*args))
+        return out.reshape(2, n, 2).transpose(1, 0, 2)
+
+    M, M0 = mat(fns.M, q, pt), mat(fns.M, q, pn)
+    M_inv = mat(fns.M_inv, q, pt)
+    H, H0 = np.array(fns.H.map(n)(q, dq, pt)), np.array(fns.H.map(n)(q, dq, pn))
+    ev = np.einsum
+    f = ev("kij,jk->ik", M_inv, ev("kij,jk->ik", M0 - M, zeta_v) + H0 - H - tau_d)
+
+    tau4 = ev("kij,jk->ik", M0, zeta_v) + H0
+    edd = np.array(fns.forward.map(n)(q, dq, tau4, tau_d, pt)) - ddq_d
+    res5 = edd + kv * de + kp * e - f
+    scale5 = np.abs(edd) + kv * np.abs(de) + kp * np.abs(e) + np.abs(f)
+    rel5 = np.abs(res5) / scale5
+
+    g = ev("knj,kn->jk", W_hat, phi)
+    tau8 = tau4 - g + u_c
+    edd8 = np.array(fns.forward.map(n)(q, dq, tau8, tau_d, pt)) - ddq_d
+    x = np.vstack([e, de])
+    x_dot = np.vstack([de, edd8])
+    W_tilde_phi = ev("knj,kn->jk", W - W_hat, phi)
+    epsilon = f - ev("knj,kn->jk", W, phi)
+    v = W_tilde_phi + epsilon + g - ev("kij,jk->ik", M_inv, g) + ev("kij,jk->ik", M_inv, u_c)
+    rhs9 = A @ x + B @ v
+    res9 = x_dot - rhs9
+    scale9 = np.abs(A) @ np.abs(x) + np.abs(B) @ (np.abs(W_tilde_phi) + np.abs(epsilon)
+                                                  + np.abs(g) + np.abs(u_c) + np.abs(v)) \
+        + np.abs(x_dot)
+    rel9 = np.abs(res9) / scale9
+    checks = []
+    for cid, eq, rel, text in (
+            ("error_system.eq5_model_sampled", "(5)", rel5,
+             "two-link model, true vs nominal arm: ë + k_v ė + k_p e = f under (4)"),
+            ("error_system.eq9_model_sampled", "(9)", rel9,
+             "two-link model: ẋ under (8) equals the right-hand side of (9)")):
+        worst = float(np.max(rel))
+        ok = bool(np.all(np.isfinite(rel)) and worst <= SAMPLED_RTOL)
+        checks.append(Check(cid, eq, "identity", "sampled", ok,
+                            f"{text}: worst relative residual {format_residual(worst)} over {n} "
+                            f"seeded samples (tolerance {SAMPLED_RTOL:.0e})"))
+    return checks
+
+
+# --------------------------------------------------------------------------- stage
+def _num(value: float, digits: int = 10) -> str:
+    return f"{value:.{digits}g}"
+
+
+def _latex_numeric_matrix(P: np.ndarray, digits: int = 10) -> str:
+    rows = [" & ".join(_num(v, digits) for v in row) for row in P]
+    return "\\begin{bmatrix}" + " \\\\ ".join(rows) + "\\end{bmatrix}"
+
+
+def stage(scenario: Scenario) -> StageResult:
+    """``derivations/error_system.md``: eqs. (2)–(5), (8)–(9), A, B and P, and their checks.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies k_p, k_v, Q and the true and nominal arms.
+
+    Returns
+    -------
+    StageResult
+        Markdown (LaTeX math) and the checks, in document order.
+
+    Notes
+    -----
+    Symbolic identities for generic M, H; the scenario enters only the numeric part (P, the
+    eigenvalues, the model-based sampled checks).
+    """
+    s = error_symbols(scenario.flnn.neurons)
+    kp_s, kv_s = s.kp, s.kv
+    A_sym, B_sym = symbolic_state_matrices(kp_s, kv_s)
+    f = model_error(s)
+    checks: list[Check] = [
+        check_computed_torque(s),
+        check_error_system(s, f),
+        check_model_error_erratum(s, f, model_error_ocr(s)),
+        check_state_space(s, A_sym, B_sym, f),
+    ]
+    q_s = sp.Symbol("q", positive=True)
+    P_closed = lyapunov_closed_form(kp_s, kv_s, q_s)
+    checks += check_lyapunov_closed_form(A_sym, P_closed, q_s)
+    invariants = closed_form_invariants(P_closed)
+
+    design = lyapunov_design(scenario)
+    kp, kv = scenario.gains.kp, scenario.gains.kv
+    A_num, B_num = state_matrices(scenario.gains)
+    A_sub = A_sym.subs({kp_s: _exact(kp), kv_s: _exact(kv)})
+    same_A = bool(np.array_equal(np.array(A_sub.tolist(), dtype=float), A_num) and
+                  np.array_equal(np.array(B_sym.tolist(), dtype=float), B_num))
+    checks.append(Check("error_system.state_matrices_numeric", "(9)", "identity", "symbolic",
+                        same_A, "the numeric A, B of state_matrices equal the symbolic ones at "
+                                "the scenario's gains, entry by entry" if same_A else
+                        "the numeric A, B differ from the symbolic ones"))
+    checks += check_hurwitz(A_sym, (kp_s, kv_s), design, kp, kv)
+    checks += check_lyapunov_solution(design.A, design.Q, design.P)
+    P_exact = exact_lyapunov_solution(design.A, design.Q)
+    eig_exact = sorted(float(r.evalf(30)) for r in sp.Poly(P_exact.charpoly().as_expr()).real_roots())
+    PB_exact = float(sp.sqrt(sum(v**2 for v in P_exact * sp.Matrix(B_num.astype(int)))).evalf(30))
+    q_scalar = float(design.Q[0, 0])
+    is_scalar_Q = bool(np.array_equal(design.Q, q_scalar * np.eye(4)))
+    if is_scalar_Q:
+        values = {kp_s: _exact(kp), kv_s: _exact(kv), q_s: _exact(q_scalar)}
+        closed_numbers = {k: float(v.subs(values).evalf(30)) for k, v in invariants.items()}
+        rel = max(abs(closed_numbers["lam_min_P"] - design.lam_min_P) / design.lam_min_P,
+                  abs(closed_numbers["lam_max_P"] - design.lam_max_P) / design.lam_max_P,
+                  abs(closed_numbers["PB_norm"] - design.PB_norm) / design.PB_norm)
+        checks.append(Check("error_system.invariants_closed_form_numeric", "(10)", "identity",
+                            "sampled", rel <= LYAP_RTOL,
+                            f"λ_min(P), λ_max(P), ‖PB‖_F of the design agree with the closed "
+                            f"forms: worst relative error {format_residual(rel)} (tolerance "
+                            f"{LYAP_RTOL:.0e})"))
+    checks += check_error_system_model(p_true=scenario.robot_true.vector(),
+                                       p_nominal=scenario.robot_nominal.vector(), kp=kp, kv=kv,
+                                       A=A_num, B=B_num, neurons=scenario.flnn.neurons)
+
+    lx = sp.latex
+    P2 = P_closed[::2, ::2]
+    names = {kp_s: "k_p", kv_s: "k_v"}
+    roots = [(-_exact(kv) + sign * sp.sqrt(_exact(kv)**2 - 4 * _exact(kp))) / 2
+             for sign in (1, -1)]
+    eig_text = ", ".join(f"${lx(sp.nsimplify(r))} \\approx {float(r):.10g}$" for r in roots)
+    if all(v.is_Rational for v in P_exact) and max(sp.denom(v) for v in P_exact) < 10**6:
+        P_text = lx(P_exact)
+    else:
+        P_text = _latex_numeric_matrix(np.array(P_exact.evalf(30).tolist(), dtype=float))
+    Q_text = (f"{q_scalar:g}\\,I_4" if is_scalar_Q else _latex_numeric_matrix(design.Q))
+    md = f"""# The error system — eqs. (2)–(5), (8)–(9) and the Lyapunov matrix $P$
+
+Generated by `flnn-sym derive`; do not edit. Every identity below is proved by SymPy: the
+difference of the two sides is exactly zero in the field of rational functions of the
+symbols. The table at the end lists every check.
+
+Throughout, $e = q - q_d$, $x = [e^\\top\\ \\dot e^\\top]^\\top \\in \\mathbb R^4$ and
+$$\\zeta = \\ddot q_d - k_v\\dot e - k_p e .$$
+$M$, $M_0$ are generic symmetric invertible $2\\times2$ matrices and $H$, $H_0$, $\\tau_d$
+generic vectors — the values of $M(q)$, $M_0(q)$, $H(q,\\dot q)$, $H_0(q,\\dot q)$,
+$\\tau_d(t)$ at the current instant. The identities are algebraic in these values, so
+proving them for generic entries proves them for every arm and every state;
+$M^{{-1}} = \\operatorname{{adj}}M/\\det M$ is used in closed form. $\\ddot e$ is always
+computed from the plant (1), $\\ddot q = M^{{-1}}(\\tau - H - \\tau_d)$, never assumed.
+
+## Perfect model, eqs. (2)–(3)
+
+$$\\tau = M\\zeta + H + \\tau_d \\;\\Longrightarrow\\; \\ddot e + k_v\\dot e + k_p e = 0. \\tag{{3}}$$
+
+Check `error_system.eq3`.
+
+## Nominal model, eqs. (4)–(5)
+
+$$\\tau = M_0\\zeta + H_0 \\;\\Longrightarrow\\; \\ddot e + k_v\\dot e + k_p e = f(x),\\qquad
+f(x) = M^{{-1}}\\big[\\Delta M\\,\\zeta + \\Delta H - \\tau_d\\big], \\tag{{5}}$$
+with $\\Delta M = M_0 - M$, $\\Delta H = H_0 - H$ (check `error_system.eq5`). Indeed
+$\\ddot q = M^{{-1}}(M_0\\zeta + H_0 - H - \\tau_d) = \\zeta + M^{{-1}}(\\Delta M\\zeta + \\Delta H - \\tau_d)$.
+
+**Erratum (SPEC.md).** The OCR prints
+$f(x) = M^{{-1}}[\\Delta M\\ddot q_d - k_v\\dot e - k_p e] + \\Delta H - \\tau_d$: the bracket
+closes before $\\Delta H - \\tau_d$ (and $\\Delta M$ multiplies only $\\ddot q_d$). With the bracket
+closed early,
+$$f - f_{{\\rm OCR}} = (M^{{-1}} - I)(\\Delta H - \\tau_d),$$
+which is not zero unless $M = I$ (check `error_system.f_ocr_erratum`); the test suite shows
+that `error_system.eq5` fails for the OCR reading. So (5) is the reading.
+
+Note that $f$ depends on time through $q_d,\\dot q_d,\\ddot q_d$ and $\\tau_d(t)$, not on $x$
+alone; the paper's $f(x)$ is shorthand.
+
+## The FLNN law and the state-space form, eqs. (6)–(9)
+
+With $\\hat f = \\hat W^\\top\\phi$, $\\hat W\\in\\mathbb R^{{N\\times 2}}$ ($N = {scenario.flnn.neurons}$), the law (8)
+$\\tau = M_0\\zeta + H_0 - \\hat W^\\top\\phi + u_c$ gives, from (1),
+$$\\ddot q = M^{{-1}}\\big[M_0\\zeta + H_0 - \\hat W^\\top\\phi + u_c - H - \\tau_d\\big]
+= \\zeta + f - M^{{-1}}\\hat W^\\top\\phi + M^{{-1}}u_c ,$$
+so $\\ddot e = -k_p e - k_v\\dot e + f - M^{{-1}}\\hat W^\\top\\phi + M^{{-1}}u_c$. For any constant
+$W\\in\\mathbb R^{{N\\times2}}$ **define** the reconstruction error of (7) by $\\varepsilon := f - W^\\top\\phi$
+and let $\\tilde W = W - \\hat W$. Then, exactly,
+$$\\dot x = Ax + B(\\tilde W^\\top\\phi + \\varepsilon) + B(I - M^{{-1}})\\hat W^\\top\\phi + BM^{{-1}}u_c,
+\\qquad A = {lx(A_sym, symbol_names=names)},\\quad B = {lx(B_sym)} . \\tag{{9}}$$
+Check `error_system.eq9` (symbolic, $N = {scenario.flnn.neurons}$, for generic $W$, $\\hat W$, $\\phi$, $u_c$);
+it fails for a wrong $B$ (test suite). The $f$ that makes (9) exact is the $f$ of (5); (9) needs no
+reinterpretation. Only the meaning of $\\varepsilon$ is a definition: (9) holds for every $W$,
+and the theorems' hypotheses ($\\lVert\\varepsilon\\rVert\\le\\varepsilon_N$ on a compact set) are
+what singles out an "ideal" $W$.
+
+Numerically, on the derived two-link model with the scenario's true and nominal arms, (5) and
+(9) hold at 1000 seeded random states (checks `error_system.eq5_model_sampled`,
+`error_system.eq9_model_sampled`: $\\ddot q$ from the CasADi forward dynamics).
+
+## $A$ is Hurwitz
+
+$$\\det(sI - A) = (s^2 + k_v s + k_p)^2,$$
+so $A$ is Hurwitz exactly when $k_p, k_v > 0$ (Routh–Hurwitz). For $k_p = {kp:g}$,
+$k_v = {kv:g}$ the eigenvalues (each double) are {eig_text}.
+
+## The Lyapunov matrix, $A^\\top P + PA = -Q$
+
+**Closed form for $Q = q\\,I_4$.** Since $A = A_2\\otimes I_2$ with
+$A_2 = \\begin{{bmatrix}}0&1\\\\-k_p&-k_v\\end{{bmatrix}}$, $P = P_2\\otimes I_2$ where
+$$P_2 = {lx(P2, symbol_names=names)} .$$
+Check `error_system.P_closed_form` proves $A^\\top P + PA = -qI$; its leading principal minors
+are $p_{{11}}, p_{{11}}^2, p_{{11}}\\det P_2, (\\det P_2)^2$ with
+$$\\det P_2 = {lx(sp.factor(P2.det()), symbol_names=names)} > 0,$$
+so $P \\succ 0$ for all $k_p, k_v, q > 0$ (`error_system.P_closed_form_positive_definite`).
+Its eigenvalues are those of $P_2$, each twice, and $PB = [p_{{12}}I;\\ p_{{22}}I]$:
+$$\\lambda_{{\\min,\\max}}(P) = \\tfrac12\\Big(p_{{11}} + p_{{22}} \\mp \\sqrt{{(p_{{11}} - p_{{22}})^2 + 4p_{{12}}^2}}\\Big),
+\\qquad \\lVert PB\\rVert_F = \\sqrt{{2\\,(p_{{12}}^2 + p_{{22}}^2)}} .$$
+
+**The scenario** (`{scenario.name}`): $k_p = {kp:g}$, $k_v = {kv:g}$, $Q = {Q_text}$.
+$P$ is computed with python-control's `lyap` and checked against SciPy's
+`solve_continuous_lyapunov`, against the exact rational solution of the vectorised equation
+$(I\\otimes A^\\top + A^\\top\\otimes I)\\operatorname{{vec}}P = -\\operatorname{{vec}}Q$ and, when $Q = qI$,
+against the closed form (relative error at most {LYAP_RTOL:.0e} each). The exact solution:
+$$P = {P_text}$$
+
+| quantity | value |
+|---|---|
+| $\\lambda_{{\\min}}(P)$ | {_num(eig_exact[0], 12)} |
+| $\\lambda_{{\\max}}(P)$ | {_num(eig_exact[-1], 12)} |
+| $\\lambda_{{\\min}}(Q)$ | {_num(design.lam_min_Q, 12)} |
+| $\\lVert PB\\rVert_F$ | {_num(PB_exact, 12)} |
+| $\\lVert PB\\rVert_2$ (spectral, for comparison) | {_num(float(np.linalg.norm(np.array(P_exact.evalf(30).tolist(), dtype=float) @ B_num, 2)), 12)} |
+| eigenvalues of $A$ | {", ".join(_num(float(sp.re(r)), 10) for r in roots)} (each double) |
+
+(The values are from the exact $P$; the paper's matrix norm is Frobenius, so the bounds use
+$\\lVert PB\\rVert_F$, although $\\lVert B^\\top P x\\rVert \\le \\lVert PB\\rVert_2\\lVert x\\rVert$ would also do.)
+
+## Checks
+
+{check_table(checks)}
+"""
+    return StageResult(name="error_system", markdown=md, checks=tuple(checks))
