@@ -304,3 +304,20 @@ def test_pinocchio_sees_a_wrong_parameter(rng):
     M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
     with pytest.raises(AssertionError):
         _assert_close(model_functions().M(q, params.vector()).full(), M_pin, "M")
+
+
+def test_against_pinocchio_random_arms(rng):
+    """A different random arm (l_ci ∈ [0, l_i], I_i ≥ 0) at each of 1000 random states."""
+    fns = model_functions()
+    for p in _random_params(rng, N_PINOCCHIO_STATES):
+        params = RobotParams.from_vector(p)
+        arm = pinocchio_arm(params)
+        data = arm.createData()
+        q, dq = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-4.0, 4.0, 2)
+        M_pin = pin.crba(arm, data, q).copy()
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        _assert_close(fns.M(q, p).full(), M_pin, f"M of {params}")
+        _assert_close(fns.H(q, dq, p).full().ravel(), pin.nonLinearEffects(arm, data, q, dq),
+                      f"H of {params}")
+        _assert_close(fns.G(q, p).full().ravel(), pin.computeGeneralizedGravity(arm, data, q),
+                      f"G of {params}")
