@@ -15,18 +15,25 @@ Closed forms for M = [[a, b], [b, d]]: λ_max = (a + d)/2 + √(((a − d)/2)² 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
 import heapq
+import json
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from fractions import Fraction
 
 import mpmath
 import numpy as np
 import sympy as sp
 
+from . import dynamics
 from .checks import Check, StageResult, check_table
 from .dynamics import derived_model, model_functions
+from .files import write_text
 from .scenario import PARAM_NAMES, RobotParams, Scenario, UncertaintyBox
 
 __all__ = [
@@ -349,16 +356,68 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     -----
     Rounding goes the safe way: m is rounded down and c₀ up by one unit in the last place
     after the square root and division in floating point.
+
+    The three certified extremes are stored in a cache file (``$FLNN_SYM_CACHE_DIR``, else
+    ``~/.cache/flnn_sym``) keyed by the box, the tolerance and the source of this module and
+    of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound; set
+    ``FLNN_SYM_CACHE_DIR=off`` to always recompute. A changed model or algorithm changes the
+    key.
     """
+    cache = _cache_file(box, rtol)
+    cached = _read_cache(cache)
+    if cached is not None:
+        return cached
     lo, hi, fixed = _box(box)
     fns = bound_functions(fixed)
     lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
     lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol)
     frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol)
+    bounds = _assemble(lam_max, lam_min, frob)
+    _write_cache(cache, bounds)
+    return bounds
+
+
+def _assemble(lam_max: Extreme, lam_min: Extreme, frob: Extreme) -> InertiaBounds:
     m = math.nextafter(1.0 / lam_max.certified, 0.0)
     c0 = math.nextafter(math.sqrt(frob.certified), math.inf)
     return InertiaBounds(lam_max_M=lam_max, lam_min_M=lam_min, frobenius_sq=frob, m=m, c0=c0,
                          m_sampled=1.0 / lam_max.sampled, c0_sampled=math.sqrt(frob.sampled))
+
+
+def _cache_file(box: UncertaintyBox, rtol: float) -> Path | None:
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
+    if root == "off":
+        return None
+    digest = hashlib.sha256()
+    digest.update(repr((box, rtol)).encode())
+    for module in (__file__, dynamics.__file__):
+        digest.update(Path(module).read_bytes())
+    return Path(root) / f"inertia-{digest.hexdigest()[:32]}.json"
+
+
+def _read_cache(path: Path | None) -> InertiaBounds | None:
+    if path is None or not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+        parts = [Extreme(certified=float(d["certified"]), sampled=float(d["sampled"]),
+                         argmax=tuple(float(v) for v in d["argmax"]), boxes=int(d["boxes"]),
+                         converged=bool(d["converged"]))
+                 for d in (data["lam_max_M"], data["lam_min_M"], data["frobenius_sq"])]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return _assemble(*parts)
+
+
+def _write_cache(path: Path | None, bounds: InertiaBounds) -> None:
+    if path is None:
+        return
+    data = {name: dataclasses.asdict(getattr(bounds, name))
+            for name in ("lam_max_M", "lam_min_M", "frobenius_sq")}
+    try:
+        write_text(path, json.dumps(data))
+    except OSError:
+        pass  # an unwritable cache only costs time
 
 
 def check_inertia_bounds(

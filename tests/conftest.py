@@ -6,6 +6,15 @@ import pytest
 from flnn_sym.inertia import inertia_bounds
 from flnn_sym.scenario import load_scenario
 
+def pytest_configure(config):
+    """Give the session its own cache of inertia bounds (inherited by subprocesses), so the
+    suite computes the bounds once and never trusts a cache left by another checkout."""
+    import os
+    import tempfile
+
+    os.environ["FLNN_SYM_CACHE_DIR"] = tempfile.mkdtemp(prefix="flnn_sym_test_cache_")
+
+
 SEED = 20010601
 """Seed of every random generator in the suite (reproducible failures)."""
 

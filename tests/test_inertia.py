@@ -277,3 +277,17 @@ def test_certify_max_of_a_rational_function():
     ext = certify_max(fn, np.array([-1.0]), np.array([2.0]))
     assert ext.converged and ext.certified >= 1.0
     assert ext.certified - 1.0 <= KNOWN_MAX_RTOL
+
+
+def test_cache_round_trip_and_corrupt_file(paper_scenario, paper_bounds, tmp_path, monkeypatch):
+    """The disk cache returns exactly the computed bounds and ignores a corrupt file."""
+    from flnn_sym import inertia
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    path = inertia._cache_file(paper_scenario.uncertainty, inertia.BOUND_RTOL)
+    inertia._write_cache(path, paper_bounds)
+    assert inertia._read_cache(path) == paper_bounds
+    path.write_text("{not json")
+    assert inertia._read_cache(path) is None
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", "off")
+    assert inertia._cache_file(paper_scenario.uncertainty, inertia.BOUND_RTOL) is None
