@@ -2,7 +2,7 @@
 
 Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
 runs the closed loop under each controller; ``bench`` measures speed against baselines in
-the same process; ``scenario show`` prints the resolved scenario
+the same process; ``codegen`` writes the controller as a C99 library; ``scenario show`` prints the resolved scenario
 as TOML. Every command is a thin layer over
 a public function of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -118,6 +118,27 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_codegen(args: argparse.Namespace) -> int:
+    from .codegen import CODEGEN_CONTROLLERS, CodegenError, generate_library, \
+        validate_c_identifier
+
+    try:
+        validate_c_identifier(args.prefix)
+    except CodegenError as exc:
+        raise UsageError("--prefix", exc.rule) from None
+    out = _out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    names = CODEGEN_CONTROLLERS if args.controller == "all" else (args.controller,)
+    try:
+        files = generate_library(scenario=scenario, out_dir=out, controllers=names,
+                                 prefix=args.prefix)
+    except CodegenError as exc:
+        raise UsageError(f"--{exc.field}", exc.rule) from None
+    print(f"codegen: wrote {len(files)} files ({', '.join(names)}, prefix {args.prefix}) to "
+          f"{out}/; build and run: make -C {out} && {out}/example")
+    return 0
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -173,6 +194,25 @@ def build_parser() -> argparse.ArgumentParser:
                         "baseline, baseline_value, ratio, ...)")
     p.add_argument("--only", metavar="NAME", default=None, help="run just this entry")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("codegen", help="write the controller as a C99 library for a real-time "
+                                       "loop",
+                       description="Write a self-contained C99 library of the Theorem 1 and/or "
+                                   "Theorem 2 controller with the scenario's design baked in: "
+                                   "CasADi-generated kernels, a small API (DIR/<prefix>.h), an "
+                                   "example that runs the controller at 1 kHz against the "
+                                   "simulated arm, test vectors, a Makefile and a "
+                                   "CMakeLists.txt. Build and run: make -C DIR && DIR/example.")
+    _scenario_option(p)
+    p.add_argument("--controller", choices=("thm1", "thm2", "all"), default="all",
+                   help="which controller(s) the library contains (default: all)")
+    p.add_argument("--prefix", metavar="NAME", default="flnn",
+                   help="prefix of every C symbol and file name: a C identifier, not a "
+                        "keyword (default: flnn)")
+    p.add_argument("--out", metavar="DIR", required=True,
+                   help="output directory; replaced as a whole, so it must be new, empty or "
+                        "an earlier codegen output")
+    p.set_defaults(func=_cmd_codegen)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")

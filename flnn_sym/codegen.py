@@ -135,6 +135,10 @@ class CodegenError(ValueError):
         What was given, e.g. ``prefix``.
     rule : str
         The rule it breaks.
+
+    Notes
+    -----
+    The command line turns it into ``UsageError`` (exit code 2) naming the option.
     """
 
     def __init__(self, field: str, rule: str) -> None:
@@ -152,6 +156,11 @@ class CompileError(RuntimeError):
         The command that failed.
     output : str
         Its standard error and output.
+
+    Notes
+    -----
+    Raised instead of ``subprocess.CalledProcessError`` so that the compiler's messages
+    reach the user (and pytest's report).
     """
 
     def __init__(self, command: list[str], output: str) -> None:
@@ -838,14 +847,16 @@ _MAIN = Template(r"""/* main.c -- example: the controller of scenario "${scenari
  * The arm's forward dynamics and the trajectory q_d(t) = [${q_d}] come from
  * ${p}_plant.c (CasADi-generated, example only: the library never needs them).
  *
- *     ./example                      every controller of the library: final errors
- *     ./example CONTROLLER [FILE]    one controller; FILE gets the trajectory as CSV
- *                                    (t, e1, e2, de1, de2, tau1, tau2, W_hat_norm,
- *                                    Delta_hat_norm) at every sample
+ *     ./example                          every controller of the library, at ${rate} Hz
+ *     ./example CONTROLLER [FILE [RATE]]  one controller; FILE ("-": none) gets the
+ *                                         trajectory as CSV (t, e1, e2, de1, de2, tau1,
+ *                                         tau2, W_hat_norm, Delta_hat_norm) at every
+ *                                         sample; RATE is the loop rate in Hz
  * Exit status 0 when every status was ${P}_OK and the errors are finite.
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "${p}.h"
@@ -860,8 +871,8 @@ _MAIN = Template(r"""/* main.c -- example: the controller of scenario "${scenari
 #pragma GCC diagnostic pop
 #endif
 
-#define EXAMPLE_STEPS ${steps}
-#define EXAMPLE_H ${h}
+#define EXAMPLE_T_FINAL ${t_final_c}
+#define EXAMPLE_RATE ${rate_c}
 
 /* True arm (${param_names}) and disturbance amplitudes d (tau_d = d .* tau_d(t)). */
 ${p_array}
@@ -930,29 +941,30 @@ static double norm(const double *x, int n)
     return sqrt(s);
 }
 
-static int run(${p}_controller controller, const char *name, FILE *csv)
+static int run(${p}_controller controller, const char *name, FILE *csv, double rate)
 {
     ${p}_state ctl;
     double y[4], q_d[2], dq_d[2], ddq_d[2], tau_d[2], tau[2] = {0.0, 0.0};
-    double e[2], de[2], max_tail = 0.0, t = 0.0;
-    int i, status, failures = 0;
+    double e[2] = {0.0, 0.0}, de[2] = {0.0, 0.0}, max_tail = 0.0, t = 0.0, h = 1.0 / rate;
+    long i, steps = (long)floor(EXAMPLE_T_FINAL * rate + 0.5);
+    int status, failures = 0;
     if (${p}_init(&ctl, controller) != ${P}_OK) {
         fprintf(stderr, "example: cannot initialise %s\n", name);
         return 1;
     }
     for (i = 0; i < 4; ++i) y[i] = example_y0[i];
-    for (i = 0; i <= EXAMPLE_STEPS; ++i) {
-        t = i * EXAMPLE_H;
+    for (i = 0; i <= steps; ++i) {
+        t = (double)i * h;
         trajectory(t, q_d, dq_d, ddq_d, tau_d);
         e[0] = y[0] - q_d[0];
         e[1] = y[1] - q_d[1];
         de[0] = y[2] - dq_d[0];
         de[1] = y[3] - dq_d[1];
-        if (4 * i >= 3 * EXAMPLE_STEPS) {
+        if (4 * i >= 3 * steps) {
             double ne = fabs(e[0]) > fabs(e[1]) ? fabs(e[0]) : fabs(e[1]);
             if (!(ne <= max_tail)) max_tail = ne;
         }
-        if (i < EXAMPLE_STEPS) {
+        if (i < steps) {
             status = ${p}_torque(&ctl, t, y, y + 2, q_d, dq_d, ddq_d, tau);
             if (status != ${P}_OK) {
                 ++failures;
@@ -965,18 +977,18 @@ static int run(${p}_controller controller, const char *name, FILE *csv)
                     e[1], de[0], de[1], tau[0], tau[1], norm(ctl.W_hat, ${P}_W_HAT_SIZE),
                     norm(ctl.Delta_hat, ${P}_DELTA_HAT_SIZE));
         }
-        if (i == EXAMPLE_STEPS) break;
-        rk4(t, EXAMPLE_H, y, tau);
-        status = ${p}_step(&ctl, EXAMPLE_H);
+        if (i == steps) break;
+        rk4(t, h, y, tau);
+        status = ${p}_step(&ctl, h);
         if (status != ${P}_OK) {
             ++failures;
             fprintf(stderr, "example: %s step at t = %g: %s\n", name, t,
                     ${p}_status_string(status));
         }
     }
-    printf("%s: %d steps of h = %g s to t = %g s; final e = [%.6e, %.6e] rad, "
+    printf("%s: %ld steps of h = %g s to t = %g s; final e = [%.6e, %.6e] rad, "
            "de = [%.6e, %.6e] rad/s; max |e| over the last quarter = %.6e rad; "
-           "|W_hat| = %.6g; %d faults\n", name, EXAMPLE_STEPS, EXAMPLE_H, t, e[0], e[1],
+           "|W_hat| = %.6g; %d faults\n", name, steps, h, t, e[0], e[1],
            de[0], de[1], max_tail, norm(ctl.W_hat, ${P}_W_HAT_SIZE), failures);
     return failures == 0 && isfinite(max_tail) ? 0 : 1;
 }
@@ -984,16 +996,26 @@ static int run(${p}_controller controller, const char *name, FILE *csv)
 int main(int argc, char **argv)
 {
     FILE *csv = NULL;
+    double rate = EXAMPLE_RATE;
     int rc = 0;
-    if (argc > 3) {
-        fprintf(stderr, "usage: %s [CONTROLLER [FILE]]  (controllers: ${names})\n", argv[0]);
+    if (argc > 4) {
+        fprintf(stderr, "usage: %s [CONTROLLER [FILE [RATE]]]  (controllers: ${names})\n",
+                argv[0]);
         return 2;
+    }
+    if (argc == 4) {
+        char *end;
+        rate = strtod(argv[3], &end);
+        if (*end != '\0' || !(rate >= 1.0 && rate <= 1e7)) {
+            fprintf(stderr, "example: RATE must be a number of Hz in [1, 1e7]\n");
+            return 2;
+        }
     }
     if (argc == 1) {
 ${run_all}
         return rc;
     }
-    if (argc == 3) {
+    if (argc >= 3 && strcmp(argv[2], "-") != 0) {
         csv = fopen(argv[2], "w");
         if (csv == NULL) {
             fprintf(stderr, "example: cannot write %s\n", argv[2]);
@@ -1603,21 +1625,20 @@ def _example_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, 
     traj, fwd = f"{p}_trajectory", f"{p}_dynamics_forward"
     for name in (traj, fwd):
         _sizes_from_header(plant_header, name)
-    steps = int(round(scenario.simulation.t_final * EXAMPLE_RATE))
     s0 = initial_state(scenario, controllers[0])
     arm = scenario.robot_true
     true_arm = ", ".join(f"{name} = {_fmt(getattr(arm, name))}" for name in PARAM_NAMES)
-    run_all = "\n".join(f"        rc |= run({P}_{c.upper()}, \"{c}\", NULL);"
+    run_all = "\n".join(f"        rc |= run({P}_{c.upper()}, \"{c}\", NULL, rate);"
                         for c in controllers)
     run_one = "\n    else ".join(
         f"if (strcmp(argv[1], \"{c}\") == 0) {{\n        rc = run({P}_{c.upper()}, \"{c}\", "
-        f"csv);\n    }}" for c in controllers)
+        f"csv, rate);\n    }}" for c in controllers)
     return _MAIN.substitute(
         p=p, P=P, version=__version__, scenario=scenario.name, true_arm=_comment_safe(true_arm),
-        rate=f"{EXAMPLE_RATE:g}", t_final=f"{steps / EXAMPLE_RATE:g}",
+        rate=f"{EXAMPLE_RATE:g}", t_final=f"{scenario.simulation.t_final:g}",
+        t_final_c=_c_double(scenario.simulation.t_final), rate_c=_c_double(EXAMPLE_RATE),
         tau_d=_comment_safe(", ".join(scenario.trajectory.tau_d)),
-        q_d=_comment_safe(", ".join(scenario.trajectory.q_d)), steps=str(steps),
-        h=_c_double(1.0 / EXAMPLE_RATE), param_names=", ".join(PARAM_NAMES),
+        q_d=_comment_safe(", ".join(scenario.trajectory.q_d)), param_names=", ".join(PARAM_NAMES),
         p_array=_c_array("example_p", arm.vector()),
         d_array=_c_array("example_d", np.ones(2)),
         y0_array=_c_array("example_y0", s0[:4]), traj=traj, fwd=fwd,
@@ -1766,6 +1787,10 @@ class CompiledLibrary:
         ``test_vectors.c``: the check against ``test_vectors.csv``.
     shared : Path or None
         ``lib<prefix>.so`` (for ``casadi.external`` and ctypes), when asked for.
+
+    Notes
+    -----
+    The object ``<prefix>.o`` is in ``build_dir`` too.
     """
 
     build_dir: Path
@@ -1887,7 +1912,8 @@ def run_test_vectors(*, executable: str | Path, csv: str | Path, rtol: float = 1
 
 
 def fixed_step_difference(*, scenario: Scenario, controller: str, example: str | Path,
-                          design: ControllerDesign | None = None) -> dict:
+                          design: ControllerDesign | None = None,
+                          rate: float = EXAMPLE_RATE) -> dict:
     """Compare the C example's 1 kHz loop with the continuous closed loop (CVODES).
 
     Parameters
@@ -1900,6 +1926,8 @@ def fixed_step_difference(*, scenario: Scenario, controller: str, example: str |
         The compiled example.
     design : ControllerDesign or None
         The constants; default the scenario's design.
+    rate : float
+        Loop rate passed to the example. [Hz]
 
     Returns
     -------
@@ -1915,13 +1943,15 @@ def fixed_step_difference(*, scenario: Scenario, controller: str, example: str |
     acting continuously) with CVODES at the scenario's rtol and atol, with p the true arm,
     d = 1 and s(0) from :func:`flnn_sym.controller.initial_state`, and samples it at the
     example's instants. The difference is the sampled controller's zero-order hold and the
-    semi-implicit step (both O(h)); the RK4 plant error is O(h⁴).
+    semi-implicit step (both O(h)) and, where the sampled loop is too slow for the
+    robustifying term's gain (Theorem 1 at 1 kHz), its chattering; the RK4 plant error is
+    O(h⁴).
     """
     controller = _controllers((controller,))[0]
     design = controller_design(scenario) if design is None else design
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "trajectory.csv"
-        _run([str(example), controller, str(csv)])
+        _run([str(example), controller, str(csv), repr(float(rate))])
         data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
     times = data[:, 0]
     fns = controller_functions(controller, scenario.flnn, scenario.trajectory)
