@@ -9,8 +9,10 @@ bound is within a relative tolerance of the best sampled value. Both numbers are
 so the user sees the certified bound and how tight it is.
 
 Closed forms for M = [[a, b], [b, d]]: λ_max = (a + d)/2 + √(((a − d)/2)² + b²),
-λ_min = det/λ_max, M⁻¹ = [[d, −b], [−b, a]]/det, and
-‖I − M⁻¹‖_F² = (1 − d/det)² + 2b²/det² + (1 − a/det)².
+λ_min = det/λ_max, and, since I − M⁻¹ is symmetric with eigenvalues 1 − 1/λ_max and
+1 − 1/λ_min, ‖I − M⁻¹‖_F² = (1 − 1/λ_max)² + (1 − λ_max/det)². The determinant is written
+as (A + B) + (−B)(1 − cos²q₂) with both coefficients sums of positive monomials, which keeps
+the interval enclosures tight.
 """
 
 from __future__ import annotations
@@ -133,6 +135,21 @@ def _evaluate_node(expr: sp.Expr, env: dict, backend: str, memo: dict):
     raise ValueError(f"cannot evaluate {type(expr).__name__} in a bound function")
 
 
+def _even_in_c_form(det: sp.Expr) -> sp.Expr:
+    """Write det = A + B c² as (A + B) + (−B)(1 − c²), both coefficients expanded.
+
+    For the two-link arm A + B and −B are sums of monomials with positive coefficients in
+    the (positive) parameters, and 1 − c² ≥ 0 on [−1, 1], so interval evaluation of this
+    form is free of the cancellation that the expanded polynomial suffers (the c² terms of
+    a·d and b² cancel exactly, which interval arithmetic cannot see).
+    """
+    poly = sp.Poly(det, _C)
+    if poly.degree() != 2 or poly.coeff_monomial(_C) != 0:
+        return det
+    A, B = poly.coeff_monomial(1), poly.coeff_monomial(_C**2)
+    return sp.expand(A + B) + sp.expand(-B) * (1 - _C**2)
+
+
 @functools.lru_cache(maxsize=32)
 def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, BoundFunction]:
     """λ_max(M), −λ_min(M) and ‖I − M⁻¹‖_F² of the derived M, with gradients.
@@ -163,13 +180,12 @@ def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, Boun
     if q2 in entries.free_symbols:
         raise ValueError("M depends on q2 other than through cos q2")
     a, b, d = sp.expand(entries[0, 0]), sp.expand(entries[0, 1]), sp.expand(entries[1, 1])
-    det = sp.expand(a * d - b**2)
+    det = _even_in_c_form(sp.expand(a * d - b**2))
     lam_max = (a + d) / 2 + sp.sqrt(sp.expand((a - d) / 2) ** 2 + b**2)
     variables = (_C, *(p for p in sym.params if p not in values))
     out = {}
     for name, expr in (("lam_max", lam_max), ("neg_lam_min", -det / lam_max),
-                       ("frobenius_sq", (sp.expand((det - d) ** 2) + 2 * b**2
-                                         + sp.expand((det - a) ** 2)) / det**2)):
+                       ("frobenius_sq", (1 - 1 / lam_max) ** 2 + (1 - lam_max / det) ** 2)):
         gradient = tuple(sp.diff(expr, v) for v in variables)
         out[name] = BoundFunction(name=name, expr=expr, gradient=gradient, variables=variables)
     return out
