@@ -41,14 +41,14 @@ class UsageError(ValueError):
     def __init__(self, field: str, rule: str) -> None:
         self.field = field
         self.rule = rule
-        super().__init__(f"option '{field}' {rule}")
+        super().__init__(f"option '{field}' {rule}" if field else rule)
 
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line and raise instead of exiting."""
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        raise UsageError(self.prog, message)
+        raise UsageError("", f"{self.prog}: {message}")
 
 
 def _scenario_option(parser: argparse.ArgumentParser) -> None:
@@ -249,11 +249,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
         if func is None:
-            parser.print_help()
-            return 2
+            sub = f" {args.command}" if getattr(args, "command", None) else ""
+            raise UsageError("", f"flnn-sym{sub}: a command is required; see "
+                                 f"'flnn-sym{sub} --help'")
         return func(args)
     except (ScenarioError, UsageError) as exc:
         print(f"flnn-sym: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"flnn-sym: error: cannot write or read{where}: {exc.strerror or exc}",
+              file=sys.stderr)
         return 2
 
 

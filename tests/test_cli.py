@@ -126,7 +126,11 @@ def test_unknown_scenario_action():
 
 def test_no_command_is_a_usage_error(capsys):
     assert main([]) == 2
-    assert "usage: flnn-sym" in capsys.readouterr().out
+    err = capsys.readouterr().err
+    assert err.startswith("flnn-sym: error:") and "a command is required" in err
+    assert len(err.strip().splitlines()) == 1
+    assert main(["scenario"]) == 2
+    assert "flnn-sym scenario: a command is required" in capsys.readouterr().err
 
 
 def test_main_in_process_reports_a_bad_scenario(tmp_path, capsys):
