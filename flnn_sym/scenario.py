@@ -646,7 +646,14 @@ def _robot(raw: object, field: str) -> RobotParams:
             raise ScenarioError(f"{field}.{name}", f"must lie within its link, 0 <= {name} <= "
                                                   f"{link} = {values[link]} (got {v})")
         values[name] = v
-    return RobotParams(**values)
+    arm = RobotParams(**values)
+    a2 = arm.m2 * arm.lc2**2 + arm.I2
+    det_min = a2 * (arm.m1 * arm.lc1**2 + arm.I1) + arm.m2 * arm.l1**2 * arm.I2
+    if not (a2 > 0 and det_min > 0):
+        raise ScenarioError(field, "must have a positive definite inertia matrix for every q2: "
+                                   "m2*lc2^2 + I2 > 0 and (m2*lc2^2 + I2)(m1*lc1^2 + I1) + "
+                                   "m2*l1^2*I2 > 0 (det M at q2 = 0)")
+    return arm
 
 
 def _uncertainty(raw: object, field: str, nominal: RobotParams,

@@ -381,3 +381,21 @@ def test_cli_missing_scenario_file(tmp_path):
     assert result.returncode == 2
     assert len(result.stderr.splitlines()) == 1
     assert result.stderr.startswith("flnn-sym: error:") and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("changes", [{"lc2": 0.0, "I2": 0.0}, {"lc1": 0.0, "I1": 0.0}])
+def test_singular_inertia_matrix_is_rejected(changes, tmp_path):
+    """An arm whose M(q) is singular for some q2 (det at q2 = 0 vanishes) is bad input."""
+    import tomllib
+
+    from flnn_sym.scenario import ScenarioError, default_scenario_path, parse_scenario
+
+    raw = tomllib.loads(default_scenario_path().read_text())
+    raw["robot"]["true"].update(changes)
+    for key, value in changes.items():
+        raw["robot"]["uncertainty"][key] = [value, max(value, 1.0) if key.startswith("l")
+                                            else value]
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(raw)
+    assert info.value.field == "robot.true"
+    assert "positive definite inertia matrix" in str(info.value)
