@@ -45,6 +45,7 @@ __all__ = [
     "write_simulation",
     "write_comparison",
     "comparison_table",
+    "comparison_rows",
     "CSV_COLUMNS",
     "CONTROLLERS",
     "convergence_study",
@@ -481,6 +482,38 @@ _LABELS = {"ct": "computed torque (4)", "nn": "CT + FLNN, no $u_c$",
            "thm1": "Theorem 1", "thm2": "Theorem 2"}
 
 
+def comparison_rows(summaries: dict[str, dict]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """Header and rows of the comparison of several controllers.
+
+    Parameters
+    ----------
+    summaries : dict of str to dict
+        Controller → summary (from :func:`summarize`).
+
+    Returns
+    -------
+    header : tuple of str
+        Column titles.
+    rows : list of tuple of str
+        One row per controller: late max |e|, late RMS e, final e, ‖Ŵ‖, max |τ|, RMS τ.
+
+    Notes
+    -----
+    "Late" is t ≥ t_final/2. Used by :func:`comparison_table` and by the report.
+    """
+    header = ("controller", "max |e|, t ≥ T/2 [rad]", "RMS e, t ≥ T/2 [rad]", "e(T) [rad]",
+              "‖Ŵ(T)‖", "max |τ| [N m]", "RMS τ [N m]")
+    rows = []
+    for name, s in summaries.items():
+        rows.append((f"{name}: {_LABELS.get(name, name).replace('$u_c$', 'u_c')}",
+                     f"{s['max_abs_e_late']:.4g}", f"{s['rms_e_late']:.4g}",
+                     f"[{s['e_final'][0]:.3g}, {s['e_final'][1]:.3g}]",
+                     f"{s['W_final_norm']:.4g}",
+                     f"[{s['tau_max_abs'][0]:.4g}, {s['tau_max_abs'][1]:.4g}]",
+                     f"[{s['tau_rms'][0]:.4g}, {s['tau_rms'][1]:.4g}]"))
+    return header, rows
+
+
 def comparison_table(summaries: dict[str, dict]) -> str:
     """Markdown table of the summaries of several controllers.
 
@@ -492,23 +525,17 @@ def comparison_table(summaries: dict[str, dict]) -> str:
     Returns
     -------
     str
-        One row per controller: late max |e|, late RMS e, final |e|, ‖Ŵ‖, max |τ|, RMS τ.
+        The rows of :func:`comparison_rows` as a Markdown table.
 
     Notes
     -----
-    "Late" is t ≥ t_final/2.
+    ``|`` inside cells is escaped.
     """
-    rows = ["| controller | max \\|e\\|, t ≥ T/2 [rad] | RMS e, t ≥ T/2 [rad] | "
-            "e(T) [rad] | ‖Ŵ(T)‖ | max \\|τ\\| [N m] | RMS τ [N m] |",
-            "|---|---|---|---|---|---|---|"]
-    for name, s in summaries.items():
-        rows.append(
-            f"| {name}: {_LABELS.get(name, name).replace('$u_c$', 'u_c')} | "
-            f"{s['max_abs_e_late']:.4g} | {s['rms_e_late']:.4g} | "
-            f"[{s['e_final'][0]:.3g}, {s['e_final'][1]:.3g}] | {s['W_final_norm']:.4g} | "
-            f"[{s['tau_max_abs'][0]:.4g}, {s['tau_max_abs'][1]:.4g}] | "
-            f"[{s['tau_rms'][0]:.4g}, {s['tau_rms'][1]:.4g}] |")
-    return "\n".join(rows)
+    header, rows = comparison_rows(summaries)
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |",
+             "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
+    return "\n".join(lines)
 
 
 def _figure_module():
