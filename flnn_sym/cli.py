@@ -2,9 +2,9 @@
 
 Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
 runs the closed loop under each controller; ``bench`` measures speed against baselines in
-the same process; ``codegen`` writes the controller as a C99 library; ``scenario show`` prints the resolved scenario
-as TOML. Every command is a thin layer over
-a public function of the package; bad input gives a one-line message naming the field and
+the same process; ``codegen`` writes the controller as a C99 library; ``scenario show``
+prints the resolved scenario as TOML. Every command is a thin layer over a public function
+of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
 """
 
@@ -119,8 +119,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from .codegen import CODEGEN_CONTROLLERS, CodegenError, generate_library, \
-        validate_c_identifier
+    from .codegen import CODEGEN_CONTROLLERS, CodegenError, generate_library, validate_c_identifier
 
     try:
         validate_c_identifier(args.prefix)

@@ -61,3 +61,22 @@ BENCH_TRAJECTORY_ATOL = 1e-6
 SAMPLE_ROUNDING_ULPS = 64
 """A sample of M⁻¹ (adjugate over determinant, then eigvalsh) is off by a few eps · cond(M)
 relative; a rigorous bound that is tight to the last bits may be crossed by that much only."""
+
+CODEGEN_RTOL = 1e-12
+"""Issue 6: the compiled C (wrapper and CasADi kernels) agrees with the Python
+casadi.Functions to 1e-12 relative (max error over a quantity / its max magnitude); the same
+operations in the same order differ by libm rounding only (measured: 0 to 3e-16)."""
+
+FIXED_STEP_THM1_1KHZ_ATOL = 1e-2
+"""Issue 6: |e_C − e_continuous| over 20 s for Theorem 1 at 1 kHz. Measured 3.9e-3 rad: at
+1 kHz the robustifying term (10), gain c0/m ≈ 223, chatters in bursts under the sampling
+(torque jumps of ~140 N m between samples); a bound of 1e-2 rad still catches a wrong law."""
+
+FIXED_STEP_ATOL = 5e-4
+"""Issue 6: |e_C − e_continuous| over 20 s where the sampled loop is in its O(h) regime:
+Theorem 2 at 1 kHz (measured 3.4e-4 rad) and Theorem 1 at 4 kHz (measured 4.9e-5 rad)."""
+
+STEP_INSTRUCTION_BUDGET = 2600
+"""Issue 6: instructions per C controller step (callgrind; deterministic, unlike time).
+Measured 1.76k (thm1) and 1.94k (thm2), ~105 and ~125 ns on the reference machine; 2600 is
+~150 ns there, the target."""

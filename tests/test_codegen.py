@@ -1,0 +1,417 @@
+"""Tests of flnn_sym/codegen.py: the generated C library, compiled with gcc, against Python.
+
+Every test here needs gcc and says so: without it they fail (``test_gcc_is_installed`` and the
+fixtures assert it), they never skip. The library is generated and compiled once per session.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import SEED
+from tolerances import (
+    CODEGEN_RTOL,
+    FIXED_STEP_ATOL,
+    FIXED_STEP_THM1_1KHZ_ATOL,
+    NUMERIC_RTOL,
+    STEP_INSTRUCTION_BUDGET,
+)
+
+from flnn_sym import codegen
+from flnn_sym.cli import main
+from flnn_sym.codegen import (
+    SANITIZE_FLAGS,
+    STATUS_CODES,
+    STRICT_CFLAGS,
+    CodegenError,
+    bench_c_step,
+    compile_library,
+    fixed_step_difference,
+    generate_library,
+    kernel_functions,
+    numpy_step,
+    run_test_vectors,
+    validate_c_identifier,
+    write_test_vectors,
+)
+from flnn_sym.controller import controller_design, controller_functions
+
+pytestmark = pytest.mark.needs_gcc
+
+GCC_MISSING = "gcc is required: these tests compile the generated C; install gcc (they fail, " \
+              "never skip, without it)"
+LIBM = {"exp", "sin", "cos", "sincos", "sqrt", "fabs", "tan", "atan", "atan2", "log", "pow"}
+"""What the library may call: libm only."""
+
+
+def _rel_error(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = np.abs(b).max()
+    err = np.abs(a - b).max()
+    return float(err / scale) if scale > 0 else float(err)
+
+
+# --------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="session")
+def gcc() -> str:
+    path = shutil.which("gcc")
+    assert path is not None, GCC_MISSING
+    return path
+
+
+@pytest.fixture(scope="session")
+def design(paper_scenario, paper_bounds):
+    return controller_design(paper_scenario, c0=paper_bounds.c0, m=paper_bounds.m)
+
+
+@pytest.fixture(scope="session")
+def library(tmp_path_factory, paper_scenario, design) -> Path:
+    out = tmp_path_factory.mktemp("codegen") / "flnn"
+    generate_library(scenario=paper_scenario, out_dir=out, design=design)
+    return out
+
+
+@pytest.fixture(scope="session")
+def compiled(library, gcc, tmp_path_factory):
+    return compile_library(library_dir=library, build_dir=tmp_path_factory.mktemp("strict"),
+                           cc=gcc, shared=True)
+
+
+@pytest.fixture(scope="session")
+def sanitized(library, gcc, tmp_path_factory):
+    return compile_library(library_dir=library, build_dir=tmp_path_factory.mktemp("sanitized"),
+                           cc=gcc, cflags=STRICT_CFLAGS + SANITIZE_FLAGS,
+                           ldflags=SANITIZE_FLAGS)
+
+
+def _sanitizer_env() -> dict:
+    env = dict(os.environ)
+    env["ASAN_OPTIONS"] = "abort_on_error=1:detect_leaks=1"
+    env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1"
+    return env
+
+
+# --------------------------------------------------------------------------- names
+def test_gcc_is_installed():
+    assert shutil.which("gcc") is not None, GCC_MISSING
+
+
+@pytest.mark.parametrize("name", ["flnn", "robot_ctl", "A1", "arm2_thm", "x"])
+def test_valid_prefixes(name):
+    assert validate_c_identifier(name) == name
+
+
+@pytest.mark.parametrize("name", ["", "1arm", "int", "while", "bool", "_Bool", "_arm", "arm_",
+                                  "a__b", "__x", "casadi", "CasADi_x", "a-b", "a b", "arm.c",
+                                  "çtl", "x" * 33, None, 7])
+def test_invalid_prefixes_are_one_line_errors(name):
+    with pytest.raises(CodegenError) as err:
+        validate_c_identifier(name)
+    assert "\n" not in str(err.value) and str(err.value).startswith("prefix ")
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--prefix", "int"], "--prefix"), (["--prefix", "__flnn"], "--prefix"),
+    (["--prefix", "9lives"], "--prefix"), (["--controller", "ct"], "--controller"),
+])
+def test_cli_rejects_bad_names_with_exit_2(argv, option, tmp_path, capsys):
+    assert main(["codegen", *argv, "--out", str(tmp_path / "lib")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flnn-sym: error: ") and option in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "lib").exists()
+
+
+def test_scenario_name_reaches_c_only_as_a_checked_word(paper_scenario, design, tmp_path):
+    import dataclasses
+
+    from flnn_sym.scenario import ScenarioError
+
+    bad = dataclasses.replace(paper_scenario, name="a*/b")
+    with pytest.raises(ScenarioError):
+        generate_library(scenario=bad, out_dir=tmp_path / "lib", design=design)
+    assert not (tmp_path / "lib").exists()
+
+
+# --------------------------------------------------------------------------- files
+def test_library_files_and_manifest(library, paper_scenario):
+    manifest = json.loads((library / "manifest.json").read_text())
+    expected = {"flnn.c", "flnn.h", "flnn_casadi.c", "flnn_casadi.h", "flnn_plant.c",
+                "flnn_plant.h", "main.c", "test_vectors.c", "test_vectors.csv", "Makefile",
+                "CMakeLists.txt", "README.md", "scenario.toml"}
+    assert set(manifest["files"]) == expected
+    assert manifest["controllers"] == ["thm1", "thm2"] and manifest["prefix"] == "flnn"
+    import hashlib
+    for name, digest in manifest["files"].items():
+        assert hashlib.sha256((library / name).read_bytes()).hexdigest() == digest, name
+    header = (library / "flnn.h").read_text()
+    assert f'scenario "{paper_scenario.name}"' in header
+    for name in ("kp = 4.0", "kv = 16.0", "c0 = ", "m = ", "F: ", "kappa = 0.1", "nu = 0.05",
+                 "Gamma: ", "semi-implicit", "FLNN_ERR_NONFINITE_INPUT"):
+        assert name in header, name
+    source = (library / "flnn.c").read_text() + (library / "flnn_casadi.c").read_text()
+    assert "static const double flnn_k[139]" in source
+    for forbidden in ("malloc", "calloc", "free(", "printf", "stdio.h"):
+        assert forbidden not in source, forbidden
+    # the kernels come from CasADi's CodeGenerator
+    assert "automatically generated by CasADi" in (library / "flnn_casadi.c").read_text()
+
+
+def test_kernels_are_the_verified_functions(paper_scenario, design, rng):
+    """torque/adaptation are renamed copies; law is both with k's zeros compiled out."""
+    kf = kernel_functions(controller="thm2", scenario=paper_scenario, design=design)
+    fns = controller_functions("thm2", paper_scenario.flnn, paper_scenario.trajectory)
+    assert kf.torque.name() == "flnn_thm2_torque" and kf.law.name() == "flnn_thm2_law"
+    assert kf.torque.n_instructions() == fns.torque.n_instructions()
+    k = design.constants()
+    for _ in range(20):
+        args = [rng.normal(size=2) for _ in range(5)] + [rng.normal(size=(9, 2)),
+                                                         rng.uniform(0, 2, 5), k]
+        want = [np.array(v) for v in fns.torque(*args)] + \
+               [np.array(v) for v in fns.adaptation(*args)]
+        got = [np.array(v) for v in kf.law(*args)]
+        for g, w in zip(got, want, strict=True):
+            assert _rel_error(g, w) <= CODEGEN_RTOL
+
+
+# --------------------------------------------------------------------------- builds
+def test_make_with_warnings_as_errors_then_check(library, gcc, tmp_path):
+    build = tmp_path / "make"
+    shutil.copytree(library, build)
+    flags = " ".join(STRICT_CFLAGS)
+    subprocess.run(["make", "-C", str(build), f"CC={gcc}", f"CFLAGS={flags}"], check=True,
+                   capture_output=True, text=True)
+    proc = subprocess.run(["make", "-C", str(build), f"CC={gcc}", f"CFLAGS={flags}", "check"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "api contract: 0 failures" in proc.stdout
+    assert proc.stdout.count("0 faults") == 2
+
+
+def test_example_and_test_vectors_under_sanitizers(sanitized, library):
+    env = _sanitizer_env()
+    proc = subprocess.run([str(sanitized.example)], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "runtime error" not in proc.stderr and "ERROR: AddressSanitizer" not in proc.stderr
+    result = run_test_vectors(executable=sanitized.test_vectors,
+                              csv=library / "test_vectors.csv", env=env)
+    assert result["returncode"] == 0, result["stderr"]
+    assert "runtime error" not in result["stderr"]
+
+
+def test_object_has_no_mutable_globals_and_needs_only_libm(compiled):
+    obj = compiled.build_dir / "flnn.o"
+    symbols = subprocess.run(["nm", str(obj)], check=True, capture_output=True,
+                             text=True).stdout.splitlines()
+    writable = [line for line in symbols if line.split()[-2] in "BbDdCcGgSs"]
+    assert not writable, writable       # no .data/.bss: two states never share anything
+    undefined = {line.split()[-1] for line in symbols if line.split()[-2] == "U"}
+    assert undefined <= LIBM, undefined - LIBM
+
+
+def test_cmake_build(library, gcc, tmp_path):
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed (the Makefile build is tested without it)")
+    build = tmp_path / "cmake"
+    env = dict(os.environ, CC=gcc)
+    for command in (["cmake", "-S", str(library), "-B", str(build)],
+                    ["cmake", "--build", str(build)],
+                    ["ctest", "--test-dir", str(build), "--output-on-failure"]):
+        proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_two_libraries_link_into_one_program(library, compiled, paper_scenario, design, gcc,
+                                             tmp_path):
+    other = tmp_path / "robot_ctl"
+    generate_library(scenario=paper_scenario, out_dir=other, controllers="thm1",
+                     prefix="robot_ctl", design=design, test_vector_count=2)
+    second = compile_library(library_dir=other, build_dir=tmp_path / "b2", cc=gcc)
+    defined = subprocess.run(["nm", "--defined-only", "-g", str(second.build_dir / "robot_ctl.o")],
+                             check=True, capture_output=True, text=True).stdout.split("\n")
+    names = [line.split()[-1] for line in defined if line.strip()]
+    assert names and all(n.startswith("robot_ctl_") for n in names), names
+    main_c = tmp_path / "both.c"
+    main_c.write_text(textwrap.dedent("""\
+        #include "flnn.h"
+        #include "robot_ctl.h"
+        int main(void)
+        {
+            flnn_state a;
+            robot_ctl_state b;
+            double z[2] = {0.0, 0.0}, tau[2];
+            int rc = flnn_init(&a, FLNN_THM2) | robot_ctl_init(&b, ROBOT_CTL_THM1);
+            rc |= flnn_torque(&a, 0.0, z, z, z, z, z, tau) | flnn_step(&a, 1e-3);
+            rc |= robot_ctl_torque(&b, 0.0, z, z, z, z, z, tau) | robot_ctl_step(&b, 1e-3);
+            return rc;
+        }
+        """))
+    program = tmp_path / "both"
+    subprocess.run([gcc, *STRICT_CFLAGS, "-I", str(library), "-I", str(other), "-o",
+                    str(program), str(main_c), str(compiled.build_dir / "flnn.o"),
+                    str(second.build_dir / "robot_ctl.o"), "-lm"], check=True)
+    assert subprocess.run([str(program)]).returncode == 0
+
+
+# --------------------------------------------------------------------------- numbers
+def test_1000_random_inputs_through_the_c_api(compiled, paper_scenario, design, tmp_path):
+    """Issue 6: wrapper + kernels vs the Python casadi.Functions, ≥ 1000 seeded inputs."""
+    vectors = write_test_vectors(path=tmp_path / "vectors.csv", scenario=paper_scenario,
+                                 design=design, count=1000, seed=SEED)
+    result = run_test_vectors(executable=compiled.test_vectors, csv=vectors,
+                              rtol=CODEGEN_RTOL)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert result["rows"] == 2 * (1000 + 6)
+    assert result["api_failures"] == 0 and result["status_failures"] == 0
+    assert set(result["max_rel_error"]) == {"tau", "u_c", "f_hat", "dW_hat", "dDelta_hat",
+                                            "W_hat_next", "Delta_hat_next"}
+    worst = max(result["max_rel_error"].values())
+    assert worst <= CODEGEN_RTOL
+    print(f"C API vs Python over 2012 rows: max relative error {worst:.3g}")
+
+
+def test_casadi_external_round_trip(compiled, paper_scenario, design):
+    """STYLE 6: load the compiled kernels with casadi.external, compare them at 1000 inputs."""
+    rng = np.random.default_rng(SEED)
+    count = 1000
+    for controller in ("thm1", "thm2"):
+        kf = kernel_functions(controller=controller, scenario=paper_scenario, design=design)
+        for fn in kf.all():
+            ext = ca.external(fn.name(), str(compiled.shared))
+            assert ext.n_in() == fn.n_in() and ext.n_out() == fn.n_out()
+            args = []
+            for i in range(fn.n_in()):
+                sp = fn.sparsity_in(i)
+                nz = rng.normal(0.0, 1.0, (sp.nnz(), count))
+                if fn.name_in(i) == "k":
+                    nz = design.constants()[:, None] + 0.1 * nz
+                elif fn.name_in(i) == "h":
+                    nz = 10.0 ** rng.uniform(-4.0, 1.0, (1, count))
+                args.append(ca.DM(ca.repmat(sp, 1, count), nz.ravel(order="F")))
+            want, got = fn.map(count)(*args), ext.map(count)(*args)
+            want = [want] if isinstance(want, ca.DM) else want
+            got = [got] if isinstance(got, ca.DM) else got
+            for g, w in zip(got, want, strict=True):
+                assert _rel_error(np.array(g), np.array(w)) <= CODEGEN_RTOL, fn.name()
+
+
+def test_nonfinite_inputs_give_zero_torque_and_a_status(library, compiled):
+    """The documented behaviour: the vectors hold NaN/inf/overflow rows with their status."""
+    with open(library / "test_vectors.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    statuses = {int(float(r["status"])) for r in rows}
+    assert {STATUS_CODES["OK"], STATUS_CODES["ERR_NONFINITE_INPUT"],
+            STATUS_CODES["ERR_NONFINITE_OUTPUT"]} <= statuses
+    for row in rows:
+        if int(float(row["status"])) != STATUS_CODES["OK"]:
+            assert float(row["tau1"]) == 0.0 and float(row["tau2"]) == 0.0
+            assert int(float(row["step_status"])) == STATUS_CODES["ERR_NO_TORQUE"]
+            assert row["W_hat_next1"] == row["W_hat1"]
+    result = run_test_vectors(executable=compiled.test_vectors,
+                              csv=library / "test_vectors.csv")
+    assert result["returncode"] == 0, result["stderr"]
+    assert result["status_failures"] == 0 and result["api_failures"] == 0
+
+
+@pytest.mark.parametrize("controller, rate, bound", [
+    ("thm1", 1000.0, FIXED_STEP_THM1_1KHZ_ATOL),
+    ("thm1", 4000.0, FIXED_STEP_ATOL),
+    ("thm2", 1000.0, FIXED_STEP_ATOL),
+])
+def test_fixed_step_loop_vs_continuous_simulation(compiled, paper_scenario, design,
+                                                  controller, rate, bound):
+    result = fixed_step_difference(scenario=paper_scenario, controller=controller,
+                                   example=compiled.example, design=design, rate=rate)
+    assert result["samples"] == int(round(paper_scenario.simulation.t_final * rate)) + 1
+    print(f"{controller} at {rate:g} Hz: max |e_C - e_cont| = "
+          f"{result['max_abs_e_difference']:.3g} rad, max |de_C - de_cont| = "
+          f"{result['max_abs_de_difference']:.3g} rad/s (max |e_cont| = "
+          f"{result['max_abs_e_continuous']:.3g})")
+    assert result["max_abs_e_difference"] <= bound
+
+
+def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
+    """The bench's NumPy baseline computes what the CasADi functions compute."""
+    for controller in ("thm1", "thm2"):
+        step = numpy_step(controller=controller, scenario=paper_scenario, design=design)
+        fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
+        k = design.constants()
+        for _ in range(100):
+            signals = [rng.uniform(-2, 2, 2) for _ in range(5)]
+            W, D, h = rng.normal(size=(9, 2)), rng.uniform(0, 2, 5), 1e-3
+            tau, u_c, f_hat, W_next, D_next = step(*signals, W, D, h)
+            tau_ref, u_ref, f_ref = (np.array(v).ravel() for v in fns.torque(*signals, W, D, k))
+            dW, dD = (np.array(v) for v in fns.adaptation(*signals, W, D, k))
+            W_ref, D_ref = codegen._semi_implicit_step(controller, design, h, W, D, dW,
+                                                       dD.ravel())
+            for got, want in ((tau, tau_ref), (u_c, u_ref), (f_hat, f_ref), (W_next, W_ref),
+                              (D_next, D_ref)):
+                assert _rel_error(got, want) <= NUMERIC_RTOL
+
+
+# --------------------------------------------------------------------------- output dir
+def test_failed_run_keeps_the_previous_library(library, paper_scenario, design, tmp_path,
+                                               monkeypatch):
+    out = tmp_path / "lib"
+    shutil.copytree(library, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(**kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(codegen, "write_test_vectors", broken)
+    with pytest.raises(RuntimeError, match="disk full"):
+        generate_library(scenario=paper_scenario, out_dir=out, design=design)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]   # no temporary left
+
+
+def test_refuses_to_replace_a_directory_it_did_not_write(paper_scenario, design, tmp_path):
+    out = tmp_path / "project"
+    out.mkdir()
+    (out / "precious.c").write_text("int main(void) { return 0; }\n")
+    with pytest.raises(CodegenError, match="not a flnn-sym codegen output"):
+        generate_library(scenario=paper_scenario, out_dir=out, design=design)
+    assert (out / "precious.c").exists()
+
+
+# --------------------------------------------------------------------------- bench
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_bench_entry(paper_scenario, design, controller):
+    entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=100_000,
+                         repeats=1, python_calls=50, design=design)
+    assert {"name", "value", "unit", "baseline", "baseline_value", "ratio", "ratio_numpy",
+            "numpy_value", "instructions"} <= set(entry)
+    assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
+    assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert entry["ratio"] > 1 and entry["ratio_numpy"] > 1
+    if shutil.which("valgrind") is not None:
+        assert entry["instructions"] is not None
+    if entry["instructions"] is not None:
+        assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
+    print(json.dumps(entry))
+
+
+# --------------------------------------------------------------------------- command line
+def test_cli_codegen_then_make_then_example(gcc, tmp_path):
+    """Issue 6 "done when": flnn-sym codegen --out DIR && make -C DIR && DIR/example."""
+    out = tmp_path / "lib"
+    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "codegen", "--controller",
+                           "thm1", "--out", str(out)], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert f"make -C {out}" in proc.stdout
+    subprocess.run(["make", "-C", str(out), f"CC={gcc}"], check=True, capture_output=True)
+    run = subprocess.run([str(out / "example")], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0 and run.stdout.startswith("thm1: 20000 steps"), run.stderr
