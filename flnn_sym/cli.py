@@ -138,6 +138,17 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import build_report, default_report_dir
+
+    scenario = load_scenario(args.scenario)
+    out = _out_dir(args.out) if args.out is not None else default_report_dir(scenario)
+    if out.exists() and not out.is_dir():
+        raise UsageError("--out", f"must name a directory, and {out} is a file")
+    result = build_report(scenario=scenario, out_dir=out, quiet=args.quiet)
+    return result.exit_code
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -212,6 +223,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory; replaced as a whole, so it must be new, empty or "
                         "an earlier codegen output")
     p.set_defaults(func=_cmd_codegen)
+
+    p = sub.add_parser("report", help="derive, simulate, verify and generate C, then write "
+                                      "one report",
+                       description="Run derive -> simulate -> verify -> codegen on the scenario "
+                                   "and write report.md, a self-contained report.html (MathML, "
+                                   "no network), results.json and figures/ into DIR (default "
+                                   "reports/<scenario name>/). The directory is replaced only "
+                                   "when the new report is complete. Exit 1 if a check fails "
+                                   "or a bound is violated, 3 if the verification is "
+                                   "inconclusive.")
+    _scenario_option(p)
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output directory (default: reports/<scenario name>/)")
+    p.add_argument("--quiet", action="store_true", help="print nothing (for scripts)")
+    p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")
