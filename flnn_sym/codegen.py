@@ -2196,8 +2196,8 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     The harness is generated into a temporary directory with the library of ``controller``
     and compiled with ``-std=c99 -O2``; it cycles through 256 seeded input sets near the
     desired trajectory at h = 10⁻⁴ s (a 10 kHz loop). The Python step calls the verified
-    ``torque`` and ``adaptation`` functions and applies the same semi-implicit update; the
-    NumPy step is :func:`numpy_step`. Instructions are the difference of two callgrind runs
+    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
+    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`. Instructions are the difference of two callgrind runs
     (2000 and 12000 steps) over 10000; without valgrind only ``casadi_operations`` is given.
     """
     controller = _controllers((controller,))[0]
@@ -2240,13 +2240,15 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     S_D = np.linalg.inv(np.eye(DELTA_SIZE) + h * design.kappa2 * design.Gamma) \
         if controller == "thm2" else np.eye(DELTA_SIZE)
 
+    k_dm = ca.DM(k)      # converted once, as a Python control loop would
+
     def python_run(count: int) -> float:
         W, D = np.zeros((n, 2)), (s0[4 + 2 * n:] if controller == "thm2"
                                    else np.zeros(DELTA_SIZE))
         start = time.perf_counter()
         for i in range(count):
             x = table[i % sets]
-            args = (x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], W, D, k)
+            args = (x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], W, D, k_dm)
             fns.torque(*args)
             dW, dD = fns.adaptation(*args)
             W = W + h * (S_W @ dW.full())
