@@ -281,6 +281,29 @@ def test_1000_random_inputs_through_the_c_api(compiled, paper_scenario, design, 
     print(f"C API vs Python over 2012 rows: max relative error {worst:.3g}")
 
 
+def test_dense_gains_take_the_general_path(paper_scenario, gcc, tmp_path):
+    """Full (non-diagonal) F and Γ: no structural zeros, (I + hL)⁻¹ a dense block solve."""
+    import dataclasses
+
+    rng = np.random.default_rng(SEED)
+    A, B = rng.normal(size=(9, 9)), rng.normal(size=(5, 5))
+    F, Gamma = 20.0 * np.eye(9) + A @ A.T, 5.0 * np.eye(5) + B @ B.T
+    scenario = dataclasses.replace(
+        paper_scenario, name="dense-gains",
+        theorem1=dataclasses.replace(paper_scenario.theorem1, F=tuple(map(tuple, F))),
+        theorem2=dataclasses.replace(paper_scenario.theorem2, Gamma=tuple(map(tuple, Gamma))))
+    design = controller_design(scenario)
+    out = tmp_path / "dense"
+    generate_library(scenario=scenario, out_dir=out, design=design, test_vector_count=200)
+    kf = kernel_functions(controller="thm2", scenario=scenario, design=design)
+    assert kf.leakage.sparsity_out(0).nnz() == 2 * 81 and kf.leakage.sparsity_out(1).nnz() == 25
+    built = compile_library(library_dir=out, build_dir=tmp_path / "build", cc=gcc)
+    result = run_test_vectors(executable=built.test_vectors, csv=out / "test_vectors.csv",
+                              rtol=CODEGEN_RTOL)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert max(result["max_rel_error"].values()) <= CODEGEN_RTOL
+
+
 def test_casadi_external_round_trip(compiled, paper_scenario, design):
     """STYLE 6: load the compiled kernels with casadi.external, compare them at 1000 inputs."""
     rng = np.random.default_rng(SEED)
