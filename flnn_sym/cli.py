@@ -2,7 +2,8 @@
 
 Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
 runs the closed loop under each controller; ``bench`` measures speed against baselines in
-the same process; ``codegen`` writes the controller as a C99 library; ``scenario show``
+the same process; ``codegen`` writes the controller as a C99 library; ``verify`` checks
+the ultimate bounds of Theorems 1 and 2 against simulated runs; ``scenario show``
 prints the resolved scenario as TOML. Every command is a thin layer over a public function
 of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -149,6 +150,53 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .verify import FAULTS, verify, write_verify
+
+    if args.fault is not None and args.fault not in FAULTS:
+        raise UsageError("--fault", f"must be one of {', '.join(FAULTS)} (got {args.fault!r})")
+    for option, value, low in (("--monte-carlo", args.monte_carlo, 0), ("--seed", args.seed, 0),
+                               ("--workers", args.workers, 1)):
+        if value is not None and value < low:
+            raise UsageError(option, f"must be an integer >= {low} (got {value})")
+    out = _out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    controllers = ("thm1", "thm2") if args.controller == "both" else (args.controller,)
+    try:
+        report = verify(scenario=scenario, controllers=controllers,
+                        monte_carlo=args.monte_carlo, seed=args.seed, workers=args.workers,
+                        scheduler=args.scheduler, tighten=not args.no_tighten,
+                        fault=args.fault)
+    except OSError as exc:
+        if args.scheduler is None:
+            raise
+        raise UsageError("--scheduler", f"must be the address of a reachable Dask scheduler "
+                                        f"({type(exc).__name__}: {exc})") from None
+    write_verify(report, out_dir=out)
+    data = report.data
+    for controller, entry in data["controllers"].items():
+        for label, cert in entry["certificates"].items():
+            c = cert["constants"]
+            bad = [k for k in cert["checks"] if k["status"] in ("violated", "inconclusive")]
+            observed = cert["observed_limsup_x"]
+            print(f"verify: {controller} [{label}]: {cert['verdict']}; limsup ||x|| <= "
+                  f"{c['x_bound']:.4g} (observed {observed:.3g}, ratio "
+                  f"{cert['tightness_ratio']:.3g})" if observed else
+                  f"verify: {controller} [{label}]: {cert['verdict']}")
+            for k in bad:
+                print(f"  {k['status'].upper()} {k['id']} (check {k['check']}): {k['detail']}")
+        if "monte_carlo" in entry:
+            mc = entry["monte_carlo"]
+            for label in (k for k in mc if k not in ("runs", "failed_runs")):
+                violated = {k: v for k, v in mc[label]["violations"].items() if v}
+                print(f"verify: {controller} [{label}] Monte Carlo: {mc['runs']} runs, "
+                      f"violations {violated or 'none'}, tightness ratio median "
+                      f"{mc[label]['tightness_ratio'].get('median', float('nan')):.3g}")
+    print(f"verify: {data['verdict']} (exit {report.exit_code}); wrote {out}/verify.json, "
+          f"{out}/verify.md, {out}/figures/")
+    return report.exit_code
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -238,6 +286,40 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory (default: reports/<scenario name>/)")
     p.add_argument("--quiet", action="store_true", help="print nothing (for scripts)")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("verify", help="check the ultimate bounds of Theorems 1 and 2 against "
+                                      "simulated runs",
+                       description="Build the certificate of Theorem 1 (ideal weights W and "
+                                   "eps_N on the scenario's set S) and of Theorem 2 (eta of "
+                                   "(23)), tighten it (gamma and Q), and check the Lyapunov "
+                                   "chain (13)-(20), the ultimate bound, the assumptions and "
+                                   "the closure at every output sample of the default run and "
+                                   "of Monte Carlo runs. Writes DIR/verify.json, DIR/verify.md "
+                                   "and DIR/figures/. Exit 0 every check holds, 1 a check is "
+                                   "violated, 3 nothing is violated but the certificate is "
+                                   "inconclusive (closure fails, say), 2 bad input or a "
+                                   "theorem that does not apply.")
+    _scenario_option(p)
+    p.add_argument("--controller", choices=("thm1", "thm2", "both"), default="both",
+                   help="which theorem's controller to verify (default: both)")
+    p.add_argument("--monte-carlo", metavar="N", type=int, default=0,
+                   help="also verify N runs drawn from the scenario's [verify] ranges "
+                        "(default: 0)")
+    p.add_argument("--seed", metavar="S", type=int, default=0,
+                   help="root seed of the Monte Carlo draws (default: 0)")
+    p.add_argument("--workers", metavar="K", type=int, default=None,
+                   help="local worker processes for the Monte Carlo (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the Monte Carlo on this Dask scheduler instead "
+                        "(e.g. tcp://10.0.0.5:8786); same results as locally")
+    p.add_argument("--no-tighten", action="store_true",
+                   help="skip the gamma and Q optimisation (the paper's certificate only)")
+    p.add_argument("--fault", metavar="NAME", default=None,
+                   help="inject a deliberately broken design to see the checks reject it: "
+                        "weight_sign, P_other_Q, m_nominal, eps_underestimated, "
+                        "lambda_no_minus_one, disturbance")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")
