@@ -265,7 +265,7 @@ def to_markdown(blocks: list[Block]) -> str:
         elif isinstance(b, Bullets):
             out.append("\n".join("- " + _md_inline(item).strip() for item in b.items))
         elif isinstance(b, Table):
-            lines = ["| " + " | ".join(b.header) + " |",
+            lines = ["| " + " | ".join(h.replace("|", "\\|") for h in b.header) + " |",
                      "|" + "---|" * len(b.header)]
             for row in b.rows:
                 cells = [_md_inline(c).replace("|", "\\|").replace("\n", " ").strip()

@@ -11,6 +11,7 @@ target and renamed into place, so an interrupted run leaves the previous report 
 from __future__ import annotations
 
 import dataclasses
+import re
 import shutil
 import tempfile
 import time
@@ -287,6 +288,73 @@ def _symbols_18():
     return dict(zip(names, sp.symbols(" ".join(names), positive=True), strict=True))
 
 
+def _prototypes(header: str, prefix: str) -> str:
+    """The function declarations of the generated wrapper header."""
+    found = re.findall(rf"^(?:int |void |const char \*){prefix}_\w+\([^;]*\);", header,
+                       flags=re.MULTILINE)
+    return "\n".join(" ".join(d.split()) for d in found)
+
+
+def _codegen_stage(scenario: Scenario, work: Path) -> tuple[list[Block], dict, dict]:
+    """Generate, compile and check the C library; time one step (timing kept apart)."""
+    from . import codegen
+
+    lib_dir = work / "c"
+    codegen.generate_library(scenario=scenario, out_dir=lib_dir)
+    compiled = codegen.compile_library(library_dir=lib_dir, build_dir=work / "c_build")
+    vectors = codegen.run_test_vectors(executable=compiled.test_vectors,
+                                       csv=lib_dir / "test_vectors.csv")
+    worst = max(vectors["max_rel_error"].values()) if vectors["max_rel_error"] else 0.0
+    loops = {c: codegen.fixed_step_difference(scenario=scenario, controller=c,
+                                              example=compiled.example)
+             for c in codegen.CODEGEN_CONTROLLERS}
+    timing = {c: codegen.bench_c_step(scenario=scenario, controller=c)
+              for c in codegen.CODEGEN_CONTROLLERS}
+    header = (lib_dir / f"{codegen.DEFAULT_PREFIX}.h").read_text()
+    results = {
+        "controllers": list(codegen.CODEGEN_CONTROLLERS),
+        "test_vector_rows": vectors["rows"],
+        "test_vectors_max_rel_error": worst,
+        "test_vector_failures": vectors["api_failures"] + vectors["status_failures"]
+        + vectors["value_failures"],
+        "fixed_step_1kHz": {c: {k: v for k, v in d.items()
+                                if isinstance(v, (int, float))} for c, d in loops.items()},
+        "casadi_operations": {c: t["casadi_operations"] for c, t in timing.items()},
+    }
+    rows = tuple((c, f"{loops[c]['max_abs_e_difference']:.2g}",
+                  f"{loops[c]['max_abs_de_difference']:.2g}",
+                  str(timing[c]["casadi_operations"])) for c in codegen.CODEGEN_CONTROLLERS)
+    blocks: list[Block] = [
+        Heading(2, "9. Generated C", "codegen"),
+        Paragraph(("`flnn-sym codegen --out DIR` writes a self-contained C99 library from the "
+                   "same CasADi functions that the derivation checks (CasADi's "
+                   "CodeGenerator), with a wrapper API, a Makefile and CMakeLists.txt, an "
+                   "example that runs the controller at 1 kHz against the simulated arm, and "
+                   "test vectors. No dynamic allocation, no mutable globals, libm only; the "
+                   "design constants are `static const`. The API:",)),
+        Code(_prototypes(header, codegen.DEFAULT_PREFIX), "c"),
+        Paragraph((f"Compiled with gcc -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror; the test "
+                   f"driver checks {vectors['rows']} seeded rows of test vectors (torque and "
+                   f"adaptation step) against the Python functions: worst relative error "
+                   f"{worst:.1e}, {results['test_vector_failures']} failures. The 1 kHz "
+                   f"fixed-step example against the continuous CVODES simulation over "
+                   f"{scenario.simulation.t_final:g} s:",)),
+        Table(("controller", "max |Δe| [rad]", "max |Δė| [rad/s]", "CasADi operations per "
+               "step"), rows),
+        Paragraph(("Time per step (torque + adaptation) in ns, against the same step through "
+                   "the Python casadi.Function and through NumPy, is in `timing.json` (the "
+                   "only file of this report that changes from run to run; "
+                   "`flnn-sym bench --only c_step_thm1` measures it again). The "
+                   "README's section for embedded users gives the numbers measured on the "
+                   "development machine.",)),
+    ]
+    timing_out = {c: {k: t[k] for k in ("value", "unit", "baseline_value", "ratio",
+                                        "numpy_value", "ratio_numpy", "instructions",
+                                        "meets_target", "machine") if k in t}
+                  for c, t in timing.items()}
+    return blocks, results, timing_out
+
+
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
                  quiet: bool = False, stream: Callable[[str], None] = print) -> ReportResult:
     """Run derive → simulate → verify → codegen and write the report.
@@ -433,7 +501,12 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress) -> d
 
     # 5. codegen
     progress.start(4, total, "codegen")
-    progress.done("not part of this report yet")
+    code_blocks, code_results, code_timing = _codegen_stage(scenario, work)
+    progress.done(f"C library compiled; test vectors: worst relative error "
+                  f"{code_results['test_vectors_max_rel_error']:.1e}")
+    blocks += code_blocks
+    results["codegen"] = code_results
+    results["_timing"] = {"c_step": code_timing}
 
     blocks += [Heading(2, "Scenario file", "scenario-file"),
                Code(scenario_to_toml(scenario), "toml")]
@@ -441,5 +514,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress) -> d
     write_text(build / "report.md", to_markdown(blocks))
     write_text(build / "report.html",
                to_html(blocks, title=f"flnn_sym report: {scenario.name}", base_dir=build))
+    timing = results.pop("_timing")
     write_text(build / "results.json", json_text(results))
+    results["_timing"] = timing
     return results
