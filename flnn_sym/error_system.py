@@ -1011,6 +1011,12 @@ class LyapunovDesign:
         ‖PB‖_F (the paper's matrix norm is Frobenius).
     residual : float
         ‖AᵀP + PA + Q‖_F / ‖Q‖_F.
+
+    Notes
+    -----
+    Built by :func:`lyapunov_design` (cached per gains and Q); the Lyapunov equation is that of
+    (10)–(12), and :mod:`flnn_sym.lyapunov` takes λ_min(P), λ_max(P), λ_min(Q) and ‖PB‖_F of
+    (14)–(18) from here.
     """
 
     A: np.ndarray
