@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import dynamics, error_system, inertia
+from . import dynamics, error_system, inertia, lyapunov
 from .checks import Check, StageResult
 from .files import json_text, write_text
 from .scenario import Scenario
@@ -22,12 +22,14 @@ STAGES: dict[str, Callable[[Scenario], StageResult]] = {
     "dynamics": dynamics.stage,
     "inertia": inertia.stage,
     "error_system": error_system.stage,
+    "lyapunov": lyapunov.stage,
 }
 """Stage name → stage function, in pipeline order."""
 
 DOCUMENTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("dynamics.md", ("dynamics", "inertia")),
     ("error_system.md", ("error_system",)),
+    ("lyapunov.md", ("lyapunov",)),
 )
 """Document file name → the stages whose Markdown it joins, in order."""
 
