@@ -164,6 +164,11 @@ class ControllerDesign:
         Γ of (27).
     flnn : FLNNConfig
         The network.
+
+    Notes
+    -----
+    Built by :func:`controller_design`; :meth:`constants` packs it into the ``k`` input of
+    every controller function (layout :class:`ConstantsLayout`).
     """
 
     kp: float
@@ -346,6 +351,11 @@ class ControllerFunctions:
         file records; f is the model error of (5) of the true arm.
     neurons : int
         N.
+
+    Notes
+    -----
+    Built by :func:`controller_functions` from one symbolic law (:func:`_law`), so the
+    torque, the adaptation, the closed loop and the generated C share one expression.
     """
 
     controller: str

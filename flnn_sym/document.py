@@ -117,6 +117,10 @@ class Math:
         The formula.
     display : bool
         On its own line.
+
+    Notes
+    -----
+    Printed by SymPy: LaTeX in Markdown, MathML in HTML.
     """
 
     expr: sp.Basic
@@ -138,6 +142,10 @@ class Heading:
         The title.
     anchor : str
         HTML id.
+
+    Notes
+    -----
+    ``anchor`` becomes the HTML ``id``.
     """
 
     level: int
@@ -153,6 +161,10 @@ class Paragraph:
     ----------
     parts : tuple of (str or Math)
         The text, in order.
+
+    Notes
+    -----
+    ``**bold**`` and ```code``` marks in the strings are rendered in HTML too.
     """
 
     parts: Inline
@@ -166,6 +178,10 @@ class Bullets:
     ----------
     items : tuple of tuple of (str or Math)
         One inline sequence per item.
+
+    Notes
+    -----
+    Rendered as ``- `` lines and as ``<ul>``.
     """
 
     items: tuple[Inline, ...]
@@ -181,6 +197,10 @@ class Table:
         Column titles.
     rows : tuple of tuple of cell
         Each cell a str, a Math, or a tuple of them.
+
+    Notes
+    -----
+    ``|`` in Markdown cells is escaped.
     """
 
     header: tuple[str, ...]
@@ -197,6 +217,10 @@ class Figure:
         Path of the PNG relative to the report directory.
     caption : str
         Caption.
+
+    Notes
+    -----
+    Embedded in the HTML as a data URI, linked from the Markdown.
     """
 
     path: str
@@ -213,6 +237,10 @@ class Code:
         The code.
     language : str
         For Markdown highlighting.
+
+    Notes
+    -----
+    Escaped in HTML; fenced in Markdown.
     """
 
     text: str

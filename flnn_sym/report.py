@@ -175,6 +175,10 @@ class ReportResult:
         Every derivation check passed and no verification check was violated.
     exit_code : int
         0 all good, 1 a check failed or a bound was violated, 3 inconclusive.
+
+    Notes
+    -----
+    ``results`` is what ``results.json`` holds (timing kept apart in ``timing.json``).
     """
 
     out_dir: Path

@@ -70,6 +70,11 @@ class SimulationError(RuntimeError):
         x = [e; ė] there.
     reason : str
         What happened.
+
+    Notes
+    -----
+    Raised by :func:`simulate`; the command line prints it and goes on with the
+    other controllers.
     """
 
     def __init__(self, controller: str, t: float, state: np.ndarray, reason: str) -> None:
@@ -105,6 +110,11 @@ class SimulationResult:
         Wall time of the integration. [s]
     extras : dict
         Anything else worth recording (e.g. the ideal weights used for V).
+
+    Notes
+    -----
+    Produced by :func:`simulate`; :func:`summarize` and :func:`write_simulation` turn it
+    into ``summary.json`` and ``trajectory.csv``.
     """
 
     controller: str
