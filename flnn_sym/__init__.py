@@ -26,7 +26,7 @@ from .checks import Check, StageResult
 from .controller import CONTROLLERS, controller_design, controller_functions
 from .dynamics import build_dynamics, model_functions, printed_model, robot_symbols
 from .inertia import InertiaBounds, inertia_bounds
-from .simulate import SimulationError, simulate
+from .simulate import SimulationError
 from .scenario import (
     RobotParams,
     Scenario,
@@ -53,7 +53,6 @@ __all__ = [
     "controller_design",
     "controller_functions",
     "SimulationError",
-    "simulate",
 ]
 
 __version__ = "0.1.0"
