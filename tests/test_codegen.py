@@ -221,8 +221,7 @@ def test_object_has_no_mutable_globals_and_needs_only_libm(compiled):
 
 
 def test_cmake_build(library, gcc, tmp_path):
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed (the Makefile build is tested without it)")
+    assert shutil.which("cmake") is not None, "cmake is required (.ci/run installs it)"
     build = tmp_path / "cmake"
     env = dict(os.environ, CC=gcc)
     for command in (["cmake", "-S", str(library), "-B", str(build)],
@@ -418,11 +417,10 @@ def test_bench_entry(paper_scenario, design, controller):
             "numpy_value", "instructions"} <= set(entry)
     assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
     assert entry["ratio"] == entry["baseline_value"] / entry["value"]
-    assert entry["ratio"] > 1 and entry["ratio_numpy"] > 1
-    if shutil.which("valgrind") is not None:
-        assert entry["instructions"] is not None
-    if entry["instructions"] is not None:
-        assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
+    assert entry["ratio"] > 0 and entry["ratio_numpy"] > 0   # speed lives in flnn-sym bench
+    assert shutil.which("valgrind") is not None, "valgrind is required (.ci/run installs it)"
+    assert entry["instructions"] is not None
+    assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
     print(json.dumps(entry))
 
 
