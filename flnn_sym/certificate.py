@@ -306,6 +306,10 @@ class SampleSet:
         The half-widths of the x-box of S.
     t_final : float
         S covers t ∈ [0, t_final]. [s]
+
+    Notes
+    -----
+    The set S of the certificate's ε_N of (9) and η of (23); arrays are column-per-sample.
     """
 
     t: np.ndarray
@@ -576,6 +580,10 @@ class WeightFit:
         Constraints in the last solve.
     optimal : bool
         IPOPT succeeded and gap <= :data:`GAP_RTOL`.
+
+    Notes
+    -----
+    δ of (18) is ``objective`` + νc₀ for γ = ‖PB‖²/ρ.
     """
 
     W: np.ndarray
@@ -736,6 +744,10 @@ class EtaFit:
         Constraints in the last solve.
     optimal : bool
         IPOPT succeeded and gap <= :data:`GAP_RTOL`.
+
+    Notes
+    -----
+    η of (23); ``worst_excess`` <= 0 means it holds at every sample of S.
     """
 
     eta: np.ndarray
@@ -1022,6 +1034,10 @@ class Theorem1Certificate(_Common):
         max ‖f − Wᵀφ‖ on the samples of S.
     fit : dict
         :meth:`WeightFit.summary`.
+
+    Notes
+    -----
+    Built by :func:`theorem1_certificate`; :mod:`flnn_sym.verify` checks every claim in it.
     """
 
     kappa: float = 0.0
@@ -1087,6 +1103,10 @@ class Theorem2Certificate(_Common):
         Ultimate bound on ‖Δ̃‖.
     fit : dict
         :meth:`EtaFit.summary`.
+
+    Notes
+    -----
+    Built by :func:`theorem2_certificate`; :mod:`flnn_sym.verify` checks every claim in it.
     """
 
     kappa1: float = 0.0
@@ -1338,6 +1358,7 @@ def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
     base = lyapunov_design(scenario)
     PB_target = base.PB_norm
     lam_min_F_inv, lam_max_F_inv = _inverse_bounds(design.F)
+    lam_min_G_inv, lam_max_G_inv = _inverse_bounds(design.Gamma)
 
     def bound_of(Q: np.ndarray, P: np.ndarray) -> tuple[float, float, int]:
         eq = np.linalg.eigvalsh(Q)
@@ -1351,7 +1372,6 @@ def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
                   "lam_max_F_inv": lam_max_F_inv}
             gamma, j = optimise_gamma(front, **kw)
             return _thm1_bound_front(front, gamma=gamma, **kw)[0], gamma, j
-        lam_min_G_inv, lam_max_G_inv = _inverse_bounds(design.Gamma)
         lam = min(float(eq[0]) / float(ep[-1]), design.kappa1 / lam_max_F_inv,
                   design.kappa2 / lam_max_G_inv)
         return math.sqrt(2 * delta2 / (lam * float(ep[0]))), 0.0, -1

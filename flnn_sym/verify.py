@@ -87,6 +87,7 @@ __all__ = [
     "ROUNDING_RTOL",
     "FD_SAFETY",
     "FD_REFINE",
+    "FD_REFINE_MAX",
     "GLOBAL_ERROR_FACTOR",
     "LYAP_CONSISTENCY_RTOL",
     "LATE_FRACTION",
@@ -134,6 +135,10 @@ redone on a dense-output grid FD_REFINE times finer (and FD_REFINE² finer if ne
 re-integrated from the previous sample with the same integrator: the truncation error
 (h²/6)V‴ falls by FD_REFINE², so a consistent trajectory passes and an inconsistent one
 (V̇ not the derivative of the integrated V) still fails."""
+
+FD_REFINE_MAX = 50
+"""At most this many samples of one run are refined (the worst first); refining stops at the
+first sample that fails on the finer grid too, so inconsistent data is rejected quickly."""
 
 GLOBAL_ERROR_FACTOR = 10.0
 """Factor from CVODES's local error control (rtol·|s_i| + atol per state) to the global error
@@ -229,6 +234,10 @@ class CheckResult:
         Samples checked (0 for a proof).
     parts : tuple of dict
         The parts it combines (``{"what", "status", "decisive"}``).
+
+    Notes
+    -----
+    :func:`combine` gives the status of several parts; a sampled part is never a proof.
     """
 
     id: str
@@ -271,6 +280,10 @@ class RunSpec:
         True arm.
     d : (2,) ndarray
         Disturbance amplitudes (τ_d = d ∘ τ_d(t)).
+
+    Notes
+    -----
+    Drawn by :func:`draw_runs` (one child seed each).
     """
 
     index: int
@@ -312,6 +325,10 @@ class RunData:
     failure : str
         Empty when the run reached t_final; otherwise why it stopped (the samples up to the
         last good one are kept).
+
+    Notes
+    -----
+    Produced by :func:`integrate`.
     """
 
     spec: RunSpec
@@ -332,6 +349,10 @@ class VerifyReport:
         Controller → certificate label → time series for the figures.
     exit_code : int
         0 every check holds, 1 a check is violated, 3 none violated but one inconclusive.
+
+    Notes
+    -----
+    Produced by :func:`verify`.
     """
 
     data: dict
@@ -476,16 +497,32 @@ def closed_loop(controller: str, flnn, trajectory, *,
     return replace(fn, rhs=rhs)
 
 
+_FUNCTION_CACHE: dict = {}
+_INTEGRATORS: dict = {}
+_CACHE_LOCK = threading.Lock()
+"""Caches of built CasADi functions, keyed by the identity of the closed loop's rhs (each
+entry keeps that rhs alive, so the identity cannot be reused) and digests of the numbers."""
+
+
 def _integrator(fn: ControllerFunctions, k, p, d, dt: float, samples: int, rtol: float,
                 atol: float) -> ca.Function:
+    key = (id(fn.rhs), _digest(k, p, d), dt, samples, rtol, atol)
+    with _CACHE_LOCK:
+        if key in _INTEGRATORS:
+            return _INTEGRATORS[key][1]
+        if len(_INTEGRATORS) > 256:
+            _INTEGRATORS.clear()
     x, tau, par = ca.SX.sym("x", fn.state_size), ca.SX.sym("tau"), ca.SX.sym("par", 1)
     dae = {"x": x, "t": tau, "p": par,
            "ode": fn.rhs(par[0] + tau, x, ca.DM(p), ca.DM(d), ca.DM(k))}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
             "error_on_fail": True, "disable_internal_warnings": True}
     grid = [dt * i for i in range(1, samples + 1)]
-    return ca.integrator(f"flnn_verify_{fn.controller}_integrator", "cvodes", dae, 0.0, grid,
-                         opts)
+    integ = ca.integrator(f"flnn_verify_{fn.controller}_integrator", "cvodes", dae, 0.0, grid,
+                          opts)
+    with _CACHE_LOCK:
+        _INTEGRATORS[key] = (fn.rhs, integ)
+    return integ
 
 
 def _x_of(fn: ControllerFunctions, scenario: Scenario, t: np.ndarray, s: np.ndarray):
@@ -571,10 +608,6 @@ def _cert_key(certificate) -> str:
                     certificate.PB_norm, certificate.c0, certificate.nu, *extra])
 
 
-_FUNCTION_CACHE: dict = {}
-_CACHE_LOCK = threading.Lock()
-
-
 def chain_function(fn: ControllerFunctions, certificate, design: ControllerDesign, *,
                    rtol: float, atol: float) -> ca.Function:
     """Every quantity of the checks at one state, as a named CasADi function.
@@ -607,10 +640,10 @@ def chain_function(fn: ControllerFunctions, certificate, design: ControllerDesig
     (17) = −½λ_min(Q)‖x‖² − ½κ₁‖W̃‖² − ½κ₂‖Δ̃‖² + δ₂. W̃̇ = −Ŵ̇ and Δ̂̇ come from ``fn.rhs``,
     u_c, f̂, f, φ from ``fn.outputs``, so a broken closed loop shows up in the chain.
     """
-    key = (fn.rhs.name(), _cert_key(certificate), _digest(design.constants()), rtol, atol)
+    key = (id(fn.rhs), _cert_key(certificate), _digest(design.constants()), rtol, atol)
     with _CACHE_LOCK:
         if key in _FUNCTION_CACHE:
-            return _FUNCTION_CACHE[key]
+            return _FUNCTION_CACHE[key][1]
     thm2 = certificate.theorem == "thm2"
     n = fn.neurons
     k = ca.DM(design.constants())
@@ -717,7 +750,9 @@ def chain_function(fn: ControllerFunctions, certificate, design: ControllerDesig
                          [values[name] for name in _OUTPUTS], ["t", "s", "p", "d"],
                          list(_OUTPUTS))
     with _CACHE_LOCK:
-        _FUNCTION_CACHE[key] = result
+        if len(_FUNCTION_CACHE) > 256:
+            _FUNCTION_CACHE.clear()
+        _FUNCTION_CACHE[key] = (fn.rhs, result)
     return result
 
 
@@ -751,6 +786,9 @@ def _inequality(check_id: str, lhs: np.ndarray, rhs: np.ndarray, scale: np.ndarr
 
     The worst sample is the one of smallest relative margin (rhs − lhs)/scale; with
     ``skip_first`` it is searched from t > 0 (where the check is an equality at t = 0).
+    ``lhs_key``/``rhs_key`` name the chain output of each side, or are callables
+    ``(values at one sample, index) -> side``: a violation is re-evaluated with them at the
+    counterexample alone.
     """
     slack = ROUNDING_RTOL * scale if tol is None else tol
     margin = rhs - lhs
@@ -765,11 +803,14 @@ def _inequality(check_id: str, lhs: np.ndarray, rhs: np.ndarray, scale: np.ndarr
     if not ok:
         j = int(np.argmin(margin + slack))
         again = _at(chain, run, j)
+
+        def side(key):
+            return float(key(again, j)) if callable(key) else again[key]
+
         worst = {"margin": float(margin[j]), "relative_margin": float(rel[j]),
                  "lhs": float(lhs[j]), "rhs": float(rhs[j]),
                  **_state(run, x, j, neurons, controller),
-                 "re_evaluated": {"lhs": again[lhs_key] if lhs_key in again else None,
-                                  "rhs": again[rhs_key] if rhs_key in again else None}}
+                 "re_evaluated": {"lhs": side(lhs_key), "rhs": side(rhs_key)}}
     parts = [(what, status, False)]
     if decisive is not None:
         parts.append(decisive)
@@ -808,18 +849,16 @@ def _link_with_steps(values: dict, run: RunData, x: np.ndarray, chain, neurons: 
         if kind == "eq":
             allowed = ROUNDING_RTOL * scale
             res = _inequality("chain.15_16", np.abs(lhs - rhs), allowed, allowed, run, x, chain,
-                              f"step{i}_lhs", f"step{i}_rhs", neurons, controller, name,
-                              tol=np.zeros_like(lhs))
+                              lambda a, j, i=i: abs(a[f"step{i}_lhs"] - a[f"step{i}_rhs"]),
+                              lambda a, j, i=i: ROUNDING_RTOL * a[f"step{i}_scale"], neurons,
+                              controller, name, tol=np.zeros_like(lhs))
             if res.status == VIOLATED:
-                j = int(np.argmin(allowed - np.abs(lhs - rhs)))
-                again = _at(chain, run, j)
-                res = replace(res, worst={**res.worst, "lhs": float(lhs[j]),
-                                          "rhs": float(rhs[j]),
-                                          "re_evaluated": {"lhs": again[f"step{i}_lhs"],
-                                                           "rhs": again[f"step{i}_rhs"]}},
+                j = int(round((res.worst["t"] - run.t[0]) / (run.t[1] - run.t[0])))
+                res = replace(res, worst={**res.worst, "left_side": float(lhs[j]),
+                                          "right_side": float(rhs[j])},
                               detail=f"step '{name}' fails at t = {run.t[j]:.4f} s, "
-                                     f"x = {np.round(x[:, j], 6).tolist()}: lhs = "
-                                     f"{lhs[j]:.6g}, rhs = {rhs[j]:.6g}")
+                                     f"x = {np.round(x[:, j], 6).tolist()}: left side "
+                                     f"{lhs[j]:.6g}, right side {rhs[j]:.6g}")
         else:
             res = _inequality("chain.15_16", lhs, rhs, scale, run, x, chain, f"step{i}_lhs",
                               f"step{i}_rhs", neurons, controller, name)
@@ -1143,12 +1182,14 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
         refined = []
         if fn is not None and design is not None:
             candidates = np.flatnonzero(diff > tol)
-            for i in candidates[:200]:
+            candidates = candidates[np.argsort(-(diff[candidates] / tol[candidates]))]
+            for i in candidates[:FD_REFINE_MAX]:
                 info = _fd_refined(fn=fn, design=design, scenario=scenario, chain=chain,
                                    run=run, k=int(i) + 1)
                 refined.append({"t": float(run.t[i + 1]), **info})
-                if info["passed"]:      # resolved on the finer grid: use its numbers
-                    diff[i], tol[i] = info["difference"], info["tolerance"]
+                if not info["passed"]:  # not under-resolution: the data are inconsistent
+                    break
+                diff[i], tol[i] = info["difference"], info["tolerance"]
         margin = tol - diff
         rel = margin / np.maximum(tol, np.finfo(float).tiny)
         i = int(np.argmin(rel))
@@ -1184,7 +1225,8 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
     allowed = ROUNDING_RTOL * values["scale15"]
     st = static["chain.eq15"]
     eq = _inequality("chain.eq15", np.abs(diff), allowed, allowed, run, x, chain,
-                     "Vdot", "e15", neurons, controller,
+                     lambda a, j: abs(a["Vdot"] - a["e15"]),
+                     lambda a, j: ROUNDING_RTOL * a["scale15"], neurons, controller,
                      "|V̇ − (15)| <= rounding slack at the samples", tol=np.zeros_like(diff),
                      decisive=(st.parts[0]["what"], st.status, st.parts[0]["decisive"]))
     if st.status == VIOLATED and eq.status == VIOLATED and "violated at t" not in eq.detail:
@@ -1217,7 +1259,8 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
     ratio = delta / lam
     bound20 = ratio + (V0 - ratio) * np.exp(-lam * run.t)
     checks["comparison_20"] = _inequality(
-        "comparison_20", V, bound20, np.abs(V) + np.abs(bound20), run, x, chain, "V", "V",
+        "comparison_20", V, bound20, np.abs(V) + np.abs(bound20), run, x, chain, "V",
+        lambda a, j: ratio + (a["V"] * 0 + V0 - ratio) * math.exp(-lam * run.t[j]),
         neurons, controller, "V(t) <= (20) at the samples (equal at t = 0)",
         tol=ROUNDING_RTOL * (np.abs(V) + np.abs(bound20)) + noise, skip_first=True)
     # 4. the ultimate bound on ‖x‖
@@ -1225,7 +1268,7 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
     envelope = np.sqrt(2 * np.maximum(bound20, 0) / lam_min_P)
     x_norm = values["x_norm"]
     env = _inequality("ultimate_bound", x_norm, envelope, x_norm + envelope, run, x, chain,
-                      "x_norm", "x_norm", neurons, controller,
+                      "x_norm", lambda a, j: envelope[j], neurons, controller,
                       "‖x(t)‖ <= √(2V̄(t)/λ_min(P)) at the samples",
                       tol=ROUNDING_RTOL * (x_norm + envelope)
                       + np.sqrt(2 * noise / lam_min_P))
@@ -1261,14 +1304,16 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
                  ("Γ not diagonal or Δ̂(0) has a negative entry: no proof", INCONCLUSIVE, False))
         checks["assumption.Delta_hat_Psi"] = _inequality(
             "assumption.Delta_hat_Psi", -values["psi"], np.zeros_like(values["psi"]),
-            np.abs(values["psi"]) + 1e-300, run, x, chain, "psi", "psi", neurons, controller,
+            np.abs(values["psi"]) + 1e-300, run, x, chain, lambda a, j: -a["psi"],
+            lambda a, j: 0.0, neurons, controller,
             "Δ̂ᵀΨ >= 0 along the run", decisive=proof)
     else:
         checks["assumption.eps_N"] = _assumption_merge(
             static["assumption.eps_N"], _inequality(
                 "assumption.eps_N", values["eps_norm"],
                 np.full_like(values["eps_norm"], certificate.eps_N),
-                values["eps_norm"] + certificate.eps_N, run, x, chain, "eps_norm", "eps_norm",
+                values["eps_norm"] + certificate.eps_N, run, x, chain, "eps_norm",
+                lambda a, j: certificate.eps_N,
                 neurons, controller, "‖ε(t)‖ <= ε_N along the run", tol=np.zeros_like(V)))
     checks["assumption.lam_min_Q"] = static["assumption.lam_min_Q"]
     for cid, lhs, rhs, what in (
@@ -1281,9 +1326,9 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
                           and np.all(run.spec.p <= scenario.uncertainty.upper()))
         decisive = (st.parts[0]["what"], st.parts[0]["status"] if arm_in_box else INCONCLUSIVE,
                     st.parts[0]["decisive"] and arm_in_box)
-        res = _inequality(cid, lhs, rhs, np.abs(lhs) + np.abs(rhs), run, x, chain,
-                          "frob_I_M_inv" if cid.endswith("c0") else "lam_min_M_inv",
-                          "frob_I_M_inv" if cid.endswith("c0") else "lam_min_M_inv",
+        sides = (("frob_I_M_inv", lambda a, j: certificate.c0) if cid.endswith("c0") else
+                 (lambda a, j: certificate.m, "lam_min_M_inv"))
+        res = _inequality(cid, lhs, rhs, np.abs(lhs) + np.abs(rhs), run, x, chain, *sides,
                           neurons, controller, what, decisive=decisive)
         if res.status == PROVED:
             res = replace(res, detail=f"{st.detail}; {_sample_text(res.samples, res.worst)}")
@@ -1517,9 +1562,14 @@ class _Runner:
             if self.client is not None:
                 from distributed import as_completed
 
-                ctx = self.client.scatter(context, broadcast=True)
-                futures = self.client.map(task, specs, context=ctx, pure=False)
-                completed = (f.result() for f in as_completed(futures))
+                with self.client.as_current():
+                    ctx = self.client.scatter(context, broadcast=True)
+                    futures = self.client.map(task, specs, context=ctx, pure=False)
+                    for future in as_completed(futures):
+                        value = future.result()
+                        results[_index(value)] = value
+                        bar.update()
+                completed = ()
             elif self.pool is not None:
                 futures = [self.pool.submit(task, spec, context) for spec in specs]
                 completed = (f.result() for f in concurrent.futures.as_completed(futures))
@@ -1645,6 +1695,12 @@ def _verify_controller(*, scenario: Scenario, controller: str, base_design: Cont
     wall: dict = {}
     start = time.perf_counter()
     cfg_Q = scenario.matrix("theorem1.Q")
+    lam_min_Q = float(np.linalg.eigvalsh(cfg_Q)[0])
+    if controller == "thm1" and lam_min_Q <= 1:
+        raise ScenarioError("theorem1.Q", f"must have λ_min(Q) > 1 for Theorem 1 to apply "
+                                          f"(got λ_min(Q) = {lam_min_Q:.6g}): λ = (λ_min(Q) − 1)"
+                                          f"/λ_max(P) would not be positive, so (19) would "
+                                          f"give no decay and no ultimate bound")
     design = _fault_design(fault, scenario, controller, base_design)
     fn = closed_loop(controller, scenario.flnn, scenario.trajectory,
                      flip_weight_sign=fault == "weight_sign")
@@ -1919,18 +1975,25 @@ def _figures(report: VerifyReport, out: Path) -> list[Path]:
                          "path.simplify": False})
     written = []
     for controller, by_label in report.series.items():
+        same_run: dict = {}
+        for label, sr in by_label.items():
+            key = sr["x_norm"].tobytes()
+            same_run.setdefault(key, []).append(label)
         for kind in ("V", "x"):
             fig, ax = plt.subplots(figsize=(7.0, 4.0))
             for j, (label, sr) in enumerate(by_label.items()):
                 color = f"C{j}"
+                labels = same_run[sr["x_norm"].tobytes()]
+                if kind == "x" and labels[0] == label:
+                    ax.semilogy(sr["t"], np.maximum(sr["x_norm"], 1e-300), "-", color=color,
+                                label=f"‖x(t)‖, {' and '.join(labels)}"
+                                      + (" (same run)" if len(labels) > 1 else ""))
                 if kind == "V":
                     ax.semilogy(sr["t"], np.maximum(sr["V"], 1e-300), "-", color=color,
                                 label=f"V(t), {label}")
                     ax.semilogy(sr["t"], sr["bound20"], "--", color=color,
                                 label=f"bound (20), {label}")
                 else:
-                    ax.semilogy(sr["t"], np.maximum(sr["x_norm"], 1e-300), "-", color=color,
-                                label=f"‖x(t)‖, {label}")
                     ax.semilogy(sr["t"], sr["envelope"], ":", color=color,
                                 label=f"envelope of (20), {label}")
                     ax.axhline(sr["x_bound"], ls="--", color=color,

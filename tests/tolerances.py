@@ -80,3 +80,20 @@ STEP_INSTRUCTION_BUDGET = 2600
 """Issue 6: instructions per C controller step (callgrind; deterministic, unlike time).
 Measured 1.76k (thm1) and 1.94k (thm2), ~105 and ~125 ns on the reference machine; 2600 is
 ~150 ns there, the target."""
+
+# --------------------------------------------------------------------------- verify (issue 7)
+DUALITY_GAP_RTOL = 1e-6
+"""Issue 7: a fit of the certificate is optimal when (primal − Lagrangian dual)/primal is at
+most 1e-6 (certificate.GAP_RTOL); IPOPT at tol 1e-12 reaches ~1e-14 on the default S."""
+
+CLOSED_FORM_FIT_RTOL = 1e-6
+"""Issue 7: the weight and η fits on two- and hundred-point problems with a known optimum;
+IPOPT (tol 1e-12) is an interior-point method and stops ~1e-8 from a kink, so 1e-6."""
+
+EIGEN_BOUND_RTOL = 1e-9
+"""Issue 7: the exactly certified eigenvalue bounds are LAPACK's moved outward by 1e-12
+relative (widened ×4 until the exact test passes); more than 1e-9 would mean a loose bound."""
+
+INTEGRATE_MATCH_RTOL = 1e-12
+"""Issue 7: verify.integrate and simulate.simulate build the same CVODES integrator with the
+same options on the same right-hand side, so their states agree to rounding (measured 0)."""

@@ -1,0 +1,252 @@
+"""Tests of flnn_sym/certificate.py: exact arithmetic, the fits, the constants, tightening."""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from tolerances import CLOSED_FORM_FIT_RTOL, DUALITY_GAP_RTOL, EIGEN_BOUND_RTOL, NUMERIC_RTOL
+
+from flnn_sym import certificate as C
+from flnn_sym.controller import controller_design
+from flnn_sym.error_system import lyapunov_design
+from flnn_sym.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def design(paper_scenario, paper_bounds):
+    return controller_design(paper_scenario)
+
+
+@pytest.fixture(scope="module")
+def samples(paper_scenario, design):
+    return C.sample_set(paper_scenario, design)
+
+
+def _synthetic(phi: np.ndarray, f: np.ndarray, x: np.ndarray | None = None) -> C.SampleSet:
+    """A SampleSet with given features and model error (one disturbance corner)."""
+    K = phi.shape[1]
+    x = np.zeros((4, K)) if x is None else x
+    return C.SampleSet(t=np.zeros(K), x=x, p=np.ones((9, K)), source=np.zeros(K, np.int8),
+                       d_corners=np.ones((1, 2)), phi=phi, f=f[None], x_box=np.ones(4),
+                       t_final=1.0)
+
+
+# --------------------------------------------------------------------------- exact arithmetic
+def test_exact_positive_definite_decides_exactly():
+    assert C.exact_positive_definite(np.diag([1.0, 2.0, 3.0]))
+    assert not C.exact_positive_definite(np.diag([1.0, 0.0, 3.0]))
+    # a positive definite matrix moved by one ulp below definiteness is caught
+    tiny = np.array([[1.0, 1.0], [1.0, 1.0 + 2.0**-52]])
+    assert C.exact_positive_definite(tiny)
+    assert not C.exact_positive_definite(np.array([[1.0, 1.0], [1.0, 1.0]]))
+    assert not C.exact_positive_definite(np.array([[2.0, 1.0], [0.0, 2.0]]))   # not symmetric
+
+
+def test_certified_eigenvalue_bounds_enclose_and_are_tight(rng):
+    A = rng.standard_normal((4, 4))
+    M = A @ A.T + np.eye(4)
+    lo, hi = C.certified_eigenvalue_bounds(M)
+    eig = np.linalg.eigvalsh(M)
+    assert lo < eig[0] and hi > eig[-1]
+    assert eig[0] - lo <= EIGEN_BOUND_RTOL * eig[-1]
+    assert hi - eig[-1] <= EIGEN_BOUND_RTOL * eig[-1]
+    # the exact test refuses the exact eigenvalue itself as a strict bound
+    assert not C.exact_positive_definite(np.diag([2.0, 3.0]) - 2.0 * np.eye(2))
+
+
+# --------------------------------------------------------------------------- the fits
+@pytest.mark.parametrize("kappa, rho, W_star, eps_star", [
+    (1.0, 0.2, 0.5, 2.5),      # interior: W* = 3ρ/(κ + ρ) <= 1, ε = 3 − W*
+    (0.1, 1.0, 1.0, 2.0),      # at the kink: W* = 1 balances both residuals
+])
+def test_weight_fit_matches_closed_form(kappa, rho, W_star, eps_star):
+    """φ = 1, f ∈ {−1, 3}: ε(W) = max(|−1 − W|, |3 − W|), so the optimum is known."""
+    phi = np.ones((1, 2))
+    f = np.array([[-1.0, 3.0], [0.0, 0.0]])
+    fit = C.fit_ideal_weights(_synthetic(phi, f), kappa=kappa, rho=rho)
+    assert fit.W[0, 0] == pytest.approx(W_star, rel=CLOSED_FORM_FIT_RTOL)
+    assert fit.W[0, 1] == pytest.approx(0.0, abs=CLOSED_FORM_FIT_RTOL)
+    assert fit.eps_N == pytest.approx(eps_star, rel=CLOSED_FORM_FIT_RTOL)
+    assert fit.optimal and fit.gap <= DUALITY_GAP_RTOL
+
+
+def test_weight_fit_on_S_is_optimal_and_eps_is_the_true_maximum(samples, design):
+    rho = _PB_squared(design)
+    fit = C.fit_ideal_weights(samples, kappa=design.kappa, rho=rho)
+    assert fit.optimal, fit.summary()
+    assert 0 <= fit.gap <= DUALITY_GAP_RTOL
+    assert fit.dual <= fit.objective
+    residual = samples.residuals(fit.W)
+    assert fit.eps_N == residual.max()
+    # any other W is no better: the optimality check catches a perturbed solution
+    for W in (np.zeros_like(fit.W), 1.01 * fit.W, fit.W + 0.1):
+        eps = samples.residuals(W).max()
+        assert 0.5 * design.kappa * np.sum(W**2) + 0.5 * rho * eps**2 > fit.objective
+
+
+def _PB_squared(design) -> float:
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    return float(np.linalg.norm(design.P @ B)) ** 2
+
+
+def test_eta_fit_holds_at_every_sample_and_is_optimal(samples):
+    fit = C.fit_eta(samples)
+    assert fit.optimal and fit.gap <= DUALITY_GAP_RTOL
+    assert np.all(fit.eta >= 0)
+    norm_f = np.sqrt(np.sum(samples.f**2, axis=1)).max(axis=0)
+    r = np.linalg.norm(samples.x, axis=0)
+    assert np.all(norm_f <= fit.eta[0] + fit.eta[1] * r + fit.eta[2] * r**2)
+    assert fit.worst_excess <= 0
+
+
+def test_eta_fit_synthetic_line():
+    """‖f‖ = 1 + 2r exactly on r ∈ [0, 1]: η must dominate it and be no larger than needed."""
+    r = np.linspace(0, 1, 101)
+    x = np.vstack([r, np.zeros((3, r.size))])
+    f = np.vstack([1 + 2 * r, np.zeros_like(r)])
+    fit = C.fit_eta(_synthetic(np.ones((1, r.size)), f, x))
+    eta = fit.eta[0] + fit.eta[1] * r + fit.eta[2] * r**2
+    assert np.all(eta >= 1 + 2 * r)
+    assert fit.objective <= 0.5 * (1 + 4) * (1 + CLOSED_FORM_FIT_RTOL)   # (1, 2, 0) is feasible
+
+
+# --------------------------------------------------------------------------- samples of S
+def test_sample_set_covers_S(paper_scenario, samples):
+    counts = samples.counts()
+    assert counts["sobol"] == paper_scenario.verify.samples
+    assert counts["corner"] == 16 * 4 * C.CORNER_TIMES       # x corners × arm corners × times
+    assert counts["disturbance_corners"] == 4
+    box = np.array(paper_scenario.verify.x_box)
+    assert np.all(np.abs(samples.x) <= box[:, None])
+    assert samples.t.min() >= 0 and samples.t.max() <= paper_scenario.simulation.t_final
+    assert paper_scenario.uncertainty.contains(
+        type(paper_scenario.robot_true).from_vector(samples.p[:, 0]))
+
+
+def test_f_is_affine_in_the_disturbance(paper_scenario, design, samples):
+    """The corners cover the range: f at the mid amplitude is the mean of the corners."""
+    k = slice(0, 50)
+    mid = np.array([[0.5, 0.5]])
+    _, f_mid = C._evaluate(paper_scenario, design, samples.t[k], samples.x[:, k],
+                           samples.p[:, k], mid)
+    corners = samples.d_corners
+    assert np.allclose(corners.mean(axis=0), mid[0])
+    assert np.allclose(f_mid[0], samples.f[:, :, k].mean(axis=0), rtol=NUMERIC_RTOL,
+                       atol=NUMERIC_RTOL)
+
+
+def test_model_error_is_the_closed_loop_f_of_5(paper_scenario, design):
+    run = simulate(scenario=paper_scenario, controller="thm1", design=design, t_final=1.0)
+    fn = C.model_error_function(paper_scenario.flnn, paper_scenario.trajectory)
+    for i in (0, 37, 100):
+        f, phi = fn(run.t[i], run.x[:, i], run.p, run.d, design.constants())
+        assert np.allclose(np.array(f).ravel(), run.outputs["f"][:, i], rtol=NUMERIC_RTOL)
+        assert np.allclose(np.array(phi).ravel(), run.outputs["phi"][:, i], rtol=NUMERIC_RTOL)
+
+
+def test_runs_outside_S_are_not_joined(paper_scenario, design, samples):
+    t = np.array([0.0, 1.0])
+    x_in, x_out = np.zeros((4, 2)), np.full((4, 2), 10.0)
+    arm = paper_scenario.robot_true.vector()
+    heavy = arm.copy()
+    heavy[1] = 100.0
+    joined = C.join_runs(samples, paper_scenario, design,
+                         ((t, x_in, arm), (t, x_out, arm), (t, x_in, heavy)))
+    assert joined.counts()["run"] == samples.counts()["run"] + 2
+
+
+# --------------------------------------------------------------------------- constants
+def test_theorem1_numbers_are_18():
+    n = C.theorem1_numbers(lam_min_Q=10, lam_max_P=20, lam_min_P=0.5, PB_norm=2, c0=3,
+                           kappa=0.1, nu=0.05, lam_max_F_inv=0.05, lam_min_F_inv=0.05,
+                           W_norm=4, eps_N=5)
+    assert n["lam"] == pytest.approx(min(9 / 20, 0.1 / 0.05))
+    assert n["delta"] == pytest.approx(0.5 * 0.1 * 16 + 0.5 * 4 * 25 + 0.05 * 3)
+    assert n["x_bound"] == pytest.approx(math.sqrt(2 * n["delta"] / (n["lam"] * 0.5)))
+    generalised = C.theorem1_numbers(lam_min_Q=10, lam_max_P=20, lam_min_P=0.5, PB_norm=2,
+                                     c0=3, kappa=0.1, nu=0.05, lam_max_F_inv=0.05,
+                                     lam_min_F_inv=0.05, W_norm=4, eps_N=5, gamma=4.0)
+    assert generalised["lam"] == pytest.approx(6 / 20)
+    assert generalised["delta"] == pytest.approx(0.8 + 4 * 25 / 8 + 0.15)
+
+
+def test_theorem1_does_not_apply_when_lam_min_Q_is_at_most_gamma():
+    n = C.theorem1_numbers(lam_min_Q=1.0, lam_max_P=20, lam_min_P=0.5, PB_norm=2, c0=3,
+                           kappa=0.1, nu=0.05, lam_max_F_inv=0.05, lam_min_F_inv=0.05,
+                           W_norm=4, eps_N=5)
+    assert not n["applies"]
+    assert "λ_min(Q)" in n["reason"] and "no decay" in n["reason"]
+
+
+def test_theorem2_numbers():
+    Delta = np.array([1.0, 2.0, 3.0, 0.0, 4.0])
+    n = C.theorem2_numbers(lam_min_Q=10, lam_max_P=20, lam_min_P=0.5, kappa1=0.1,
+                           kappa2=0.1, nu=0.05, lam_max_F_inv=0.05, lam_min_F_inv=0.05,
+                           lam_max_Gamma_inv=0.2, lam_min_Gamma_inv=0.2, W_norm=0.0,
+                           Delta=Delta)
+    assert n["lam"] == pytest.approx(min(10 / 20, 0.1 / 0.05, 0.1 / 0.2))
+    assert n["delta"] == pytest.approx(0.5 * 0.1 * 30 + 0.05)
+
+
+def test_certificate_constants_are_outward_rounded_and_proved(paper_scenario, design, samples):
+    fit = C.fit_ideal_weights(samples, kappa=design.kappa, rho=_PB_squared(design))
+    cert = C.theorem1_certificate(design=design, Q=paper_scenario.matrix("theorem1.Q"),
+                                  fit=fit, gamma=1.0, label="paper")
+    L = lyapunov_design(paper_scenario)
+    assert cert.lam_min_Q < L.lam_min_Q and cert.lam_min_P < L.lam_min_P
+    assert cert.lam_max_P > L.lam_max_P and cert.PB_norm >= L.PB_norm
+    assert Fraction(cert.PB_norm) ** 2 >= sum(Fraction(float(v)) ** 2 for v in
+                                              (design.P[:, 2:4]).ravel())
+    assert cert.lam_max_F_inv >= 1 / 20 and cert.lam_min_F_inv <= 1 / 20
+    assert cert.applies and cert.eps_N == fit.eps_N
+    assert set(cert.constants()) >= {"lam_min_Q", "lam_max_P", "lam_min_P", "PB_norm", "c0",
+                                     "m", "kappa", "lam_max_F_inv", "lam", "delta",
+                                     "x_bound", "W_tilde_bound", "W_norm", "eps_N"}
+
+
+# --------------------------------------------------------------------------- tightening
+def test_optimised_gamma_beats_the_paper_and_its_neighbours(design, samples):
+    PB2 = _PB_squared(design)
+    front = C.pareto_front(samples, kappa=design.kappa, rhos=PB2 * np.logspace(-1, 2, 6))
+    kw = {"lam_min_Q": 10.0, "lam_max_P": float(np.linalg.eigvalsh(design.P)[-1]),
+          "lam_min_P": float(np.linalg.eigvalsh(design.P)[0]), "PB_norm": math.sqrt(PB2),
+          "kappa": design.kappa, "nu": design.nu, "c0": design.c0,
+          "lam_max_F_inv": 1 / 20}
+    gamma, _ = C.optimise_gamma(front, **kw)
+    best = C._thm1_bound_front(front, gamma=gamma, **kw)[0]
+    for other in (1.0, 0.9 * gamma, 1.1 * gamma):
+        assert best <= C._thm1_bound_front(front, gamma=other, **kw)[0]
+
+
+def test_optimised_Q_keeps_PB_and_tightens(paper_scenario, design, samples):
+    PB2 = _PB_squared(design)
+    front = C.pareto_front(samples, kappa=design.kappa, rhos=PB2 * np.logspace(-1, 2, 4))
+    opt = C.optimise_Q(paper_scenario, design, theorem="thm1", front=front)
+    assert opt["bound"] < opt["paper_bound"]
+    assert np.linalg.norm(opt["P"][:, 2:4]) == pytest.approx(math.sqrt(PB2), rel=1e-9)
+    assert np.linalg.eigvalsh(opt["Q"])[0] > opt["gamma"] > 0
+    A = lyapunov_design(paper_scenario).A
+    residual = A.T @ opt["P"] + opt["P"] @ A + opt["Q"]
+    assert np.linalg.norm(residual) <= 1e-12 * np.linalg.norm(opt["Q"])
+
+
+# --------------------------------------------------------------------------- closure
+def test_closure_extent_is_exact_at_the_boundary():
+    P = np.eye(4)
+    inside = C.closure_extent(P=P, level=Fraction(1, 2), x_box=np.ones(4))
+    assert inside["inside"] and inside["extent"] == [1.0] * 4
+    outside = C.closure_extent(P=P, level=Fraction(1, 2) + Fraction(1, 10**30),
+                               x_box=np.ones(4))
+    assert not outside["inside"]
+
+
+def test_exact_level_matches_float(design):
+    x0 = np.array([0.3, -0.2, 0.1, 0.2])
+    W = np.full((9, 2), 0.5)
+    V0, ratio = C.exact_level(x0=x0, P=design.P, W_tilde0=W, F=design.F, delta=2.0, lam=0.5)
+    expected = 0.5 * x0 @ design.P @ x0 + 0.5 * np.trace(W.T @ np.linalg.solve(design.F, W))
+    assert float(V0) == pytest.approx(expected, rel=NUMERIC_RTOL)
+    assert ratio == 4
