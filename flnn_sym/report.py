@@ -299,7 +299,8 @@ def _prototypes(header: str, prefix: str) -> str:
     return "\n".join(" ".join(d.split()) for d in found)
 
 
-def _codegen_stage(scenario: Scenario, work: Path) -> tuple[list[Block], dict, dict]:
+def _codegen_stage(scenario: Scenario, work: Path,
+                   measure_timing: bool) -> tuple[list[Block], dict, dict]:
     """Generate, compile and check the C library; time one step (timing kept apart)."""
     from . import codegen
 
@@ -312,8 +313,13 @@ def _codegen_stage(scenario: Scenario, work: Path) -> tuple[list[Block], dict, d
     loops = {c: codegen.fixed_step_difference(scenario=scenario, controller=c,
                                               example=compiled.example)
              for c in codegen.CODEGEN_CONTROLLERS}
+    design = controller_design(scenario)
+    kernels = {c: codegen.kernel_functions(controller=c, scenario=scenario, design=design)
+               for c in codegen.CODEGEN_CONTROLLERS}
+    operations = {c: k.law.n_instructions() + k.update.n_instructions()
+                  for c, k in kernels.items()}
     timing = {c: codegen.bench_c_step(scenario=scenario, controller=c)
-              for c in codegen.CODEGEN_CONTROLLERS}
+              for c in codegen.CODEGEN_CONTROLLERS} if measure_timing else {}
     header = (lib_dir / f"{codegen.DEFAULT_PREFIX}.h").read_text()
     results = {
         "controllers": list(codegen.CODEGEN_CONTROLLERS),
@@ -323,11 +329,11 @@ def _codegen_stage(scenario: Scenario, work: Path) -> tuple[list[Block], dict, d
         + vectors["value_failures"],
         "fixed_step_1kHz": {c: {k: v for k, v in d.items()
                                 if isinstance(v, (int, float))} for c, d in loops.items()},
-        "casadi_operations": {c: t["casadi_operations"] for c, t in timing.items()},
+        "casadi_operations": operations,
     }
     rows = tuple((c, f"{loops[c]['max_abs_e_difference']:.2g}",
                   f"{loops[c]['max_abs_de_difference']:.2g}",
-                  str(timing[c]["casadi_operations"])) for c in codegen.CODEGEN_CONTROLLERS)
+                  str(operations[c])) for c in codegen.CODEGEN_CONTROLLERS)
     blocks: list[Block] = [
         Heading(2, "9. Generated C", "codegen"),
         Paragraph(("`flnn-sym codegen --out DIR` writes a self-contained C99 library from the "
@@ -360,7 +366,8 @@ def _codegen_stage(scenario: Scenario, work: Path) -> tuple[list[Block], dict, d
 
 
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
-                 quiet: bool = False, stream: Callable[[str], None] = print) -> ReportResult:
+                 quiet: bool = False, stream: Callable[[str], None] = print,
+                 measure_timing: bool = True) -> ReportResult:
     """Run derive → simulate → verify → codegen and write the report.
 
     Parameters
@@ -373,6 +380,9 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
         No progress output.
     stream : callable
         Receives progress lines.
+    measure_timing : bool
+        Time the C step (``timing.json``); False skips the ~10 s of benchmarking (the
+        report's other files do not depend on it).
 
     Returns
     -------
@@ -390,7 +400,7 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     work = Path(tempfile.mkdtemp(prefix="flnn_sym_report_"))
     progress = Progress(quiet=quiet, stream=stream)
     try:
-        result = _build(scenario, build, work, progress)
+        result = _build(scenario, build, work, progress, measure_timing)
         write_text(build / "timing.json", json_text(
             {"note": "wall times of this run: the only file of the report that changes from "
                      "run to run", "stages_s": {k: round(v, 3) for k, v in
@@ -411,7 +421,8 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     return ReportResult(out_dir=out, results=result, passed=exit_code == 0, exit_code=exit_code)
 
 
-def _build(scenario: Scenario, build: Path, work: Path, progress: Progress) -> dict:
+def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
+           measure_timing: bool) -> dict:
     total = 4
     blocks: list[Block] = [
         Heading(1, f"FLNN compensating computed-torque control — report for scenario "
@@ -505,7 +516,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress) -> d
 
     # 5. codegen
     progress.start(4, total, "codegen")
-    code_blocks, code_results, code_timing = _codegen_stage(scenario, work)
+    code_blocks, code_results, code_timing = _codegen_stage(scenario, work, measure_timing)
     progress.done(f"C library compiled; test vectors: worst relative error "
                   f"{code_results['test_vectors_max_rel_error']:.1e}")
     blocks += code_blocks
