@@ -18,6 +18,8 @@ from pathlib import Path
 import sympy as sp
 from sympy.printing.mathml import MathMLPresentationPrinter
 
+from .notation import EigMax, EigMin, Norm  # noqa: F401 - printed by _Printer
+
 __all__ = [
     "Math",
     "Heading",
@@ -58,6 +60,32 @@ class _Printer(MathMLPresentationPrinter):
                 msub.appendChild(self._print(sp.Symbol(sub)))
                 return msub
         return super()._print_Symbol(sym, style)
+
+    def _fenced(self, left: str, inner, right: str):
+        mrow = self.dom.createElement("mrow")
+        for part in (left, inner, right):
+            if isinstance(part, str):
+                mo = self.dom.createElement("mo")
+                mo.appendChild(self.dom.createTextNode(part))
+                mrow.appendChild(mo)
+            else:
+                mrow.appendChild(part)
+        return mrow
+
+    def _print_Norm(self, expr):
+        return self._fenced("\u2016", self._print(expr.args[0]), "\u2016")
+
+    def _print_EigMin(self, expr):
+        mrow = self.dom.createElement("mrow")
+        mrow.appendChild(self._print(sp.Symbol("lambda_min")))
+        mrow.appendChild(self._fenced("(", self._print(expr.args[0]), ")"))
+        return mrow
+
+    def _print_EigMax(self, expr):
+        mrow = self.dom.createElement("mrow")
+        mrow.appendChild(self._print(sp.Symbol("lambda_max")))
+        mrow.appendChild(self._fenced("(", self._print(expr.args[0]), ")"))
+        return mrow
 
     def _print_Function(self, expr):
         name = expr.func.__name__

@@ -30,6 +30,7 @@ from .error_system import (
     check_inequality,
     lyapunov_design,
 )
+from .notation import display
 from .scenario import Scenario
 
 __all__ = [
@@ -864,7 +865,7 @@ def stage(scenario: Scenario) -> StageResult:
     """
     checks = check_theorem1() + check_theorem2() + check_assumptions(scenario)
     lyap = lyapunov_design(scenario)
-    t1, t2 = theorem1_constants(), theorem2_constants()
+    t1, t2 = display(theorem1_constants()), display(theorem2_constants())
     lx = sp.latex
     md = rf"""# Lyapunov analysis — Theorems 1 and 2, eqs. (13)–(31)
 
@@ -923,7 +924,8 @@ using (14), $V \le \tfrac12\lambda_{{\max}}(P)\lVert x\rVert^2 + \tfrac12\lambda
 
 $$\lambda(\gamma) = {lx(t1["lam"])}, \qquad \delta(\gamma) = {lx(t1["delta"])}.$$
 
-The comparison lemma turns (19) into (20), $V(t) \le {lx(t1["V_bound"])}$, and (14) gives the
+The comparison lemma turns (19) into (20), $V(t) \le \delta/\lambda + (V(0) - \delta/\lambda)
+e^{{-\lambda t}}$, and (14) gives the
 ultimate bounds
 
 $$\limsup \lVert x\rVert \le {lx(t1["x_bound"])}, \qquad

@@ -39,6 +39,8 @@ from .document import (
 from .error_system import lyapunov_design
 from .files import json_text, replace_directory, write_bytes, write_text
 from .inertia import inertia_bounds
+from .lyapunov import theorem2_constants
+from .notation import display
 from .scenario import PARAM_NAMES, Scenario, load_scenario, scenario_to_toml
 from .simulate import comparison_rows, run_simulations
 
@@ -292,6 +294,97 @@ def _symbols_18():
     return dict(zip(names, sp.symbols(" ".join(names), positive=True), strict=True))
 
 
+_CONSTANT_ROWS = (
+    ("lam_min_Q", "λ_min(Q)"), ("lam_max_P", "λ_max(P)"), ("lam_min_P", "λ_min(P)"),
+    ("PB_norm", "‖PB‖_F"), ("c0", "c₀ (11)"), ("m", "m (11)"), ("kappa", "κ (12)"),
+    ("kappa1", "κ₁ (26)"), ("kappa2", "κ₂ (27)"), ("nu", "ν (10)"),
+    ("lam_max_F_inv", "λ_max(F⁻¹)"), ("lam_max_Gamma_inv", "λ_max(Γ⁻¹)"),
+    ("W_norm", "‖W‖_F (ideal weights)"), ("eps_N", "ε_N on S"),
+    ("Delta_norm", "‖Δ‖"), ("gamma", "γ (Young)"), ("lam", "λ (18)"), ("delta", "δ (18)"),
+    ("x_bound", "limsup ‖x‖ ≤"), ("W_tilde_bound", "limsup ‖W̃‖ ≤"),
+)
+
+
+def _num(value) -> str:
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, (int, float)):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def _verify_stage(scenario: Scenario, work: Path, build: Path) -> tuple[list[Block], dict]:
+    """Run the verification of both theorems and turn its results into report blocks."""
+    from .verify import verify, write_verify
+
+    lines: list[str] = []
+    report = verify(scenario=scenario, controllers=("thm1", "thm2"), log=lines.append)
+    write_verify(report, out_dir=work / "verify")
+    data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
+    blocks: list[Block] = [
+        Heading(2, "6. Verification of the ultimate bound", "verification"),
+        Paragraph((f"`flnn-sym verify` builds the certificate of (18) — the ideal weights W "
+                   f"that minimise δ on a sampled set S (the scenario's box on x, the "
+                   f"trajectory and the uncertainty box, joined with the simulated states) and "
+                   f"ε_N, the largest residual there — and checks every link of "
+                   f"(15) ≤ (16) ≤ (17) ≤ (19), the bound (20), the ultimate bound, the "
+                   f"assumptions and the closure of the certificate along the simulated runs. "
+                   f"Verdict: **{data.get('verdict', '')}** (exit code "
+                   f"{report.exit_code}). A verdict is `proved` (symbolic or interval), `held "
+                   f"on samples` (every sample, not between them), `violated` (with the "
+                   f"counterexample) or `inconclusive` (with the reason).",)),
+    ]
+    tightness_rows = []
+    for controller, entry in data.get("controllers", {}).items():
+        certificates = entry.get("certificates", {})
+        paper = certificates.get("paper", {})
+        constants = paper.get("constants", {})
+        blocks.append(Heading(3, f"{'Theorem 1' if controller == 'thm1' else 'Theorem 2'} "
+                                 f"({controller}): verdict {paper.get('verdict', '?')}",
+                              f"verify-{controller}"))
+        blocks.append(Table(("constant", "value"), tuple(
+            (label, _num(constants[key])) for key, label in _CONSTANT_ROWS
+            if key in constants)))
+        blocks.append(Table(("check", "no.", "eq.", "verdict", "detail"), tuple(
+            (f"`{c.get('id', '')}`", str(c.get("check", "")), c.get("equation", ""),
+             c.get("status", ""), c.get("detail", "")) for c in paper.get("checks", []))))
+        for label, cert in certificates.items():
+            cons = cert.get("constants", {})
+            tightness_rows.append((controller, label, _num(cons.get("x_bound")),
+                                   _num(cert.get("observed_limsup_x")),
+                                   _num(cert.get("tightness_ratio")), cert.get("verdict", "")))
+        for name, caption in ((f"V_bound_{controller}.png",
+                               f"V(t) against the bound (20), {controller} (log scale)"),
+                              (f"x_bound_{controller}.png",
+                               f"‖x(t)‖ against the ultimate bound, {controller}")):
+            src = work / "verify" / "figures" / name
+            if src.exists():
+                blocks.append(Figure(_copy_figure(src, build, name), caption))
+    blocks += [
+        Heading(2, "7. Tightness: the paper's bound, the tightened bound, the observed value",
+                "tightness"),
+        Paragraph(("The tightened certificates stay sound: γ of the generalised Young step "
+                   "(derivations/lyapunov.md) and Q (hence P, hence a new controller, simulated "
+                   "and verified again) are optimised to minimise the guaranteed bound.",)),
+        Table(("controller", "certificate", "guaranteed limsup ‖x‖", "observed limsup ‖x‖",
+               "ratio", "verdict"), tuple(tightness_rows)),
+    ]
+    t2 = display(theorem2_constants())
+    blocks += [
+        Heading(2, "8. Theorem 2, completed", "theorem2"),
+        Paragraph(("The paper stops at 'proceed as in Theorem 1'; derivations/lyapunov.md "
+                   "completes the proof under A1 (‖f‖ ≤ η on the region), A2 (Γ diagonal "
+                   "positive and Δ̂(0) ≥ 0, which keep Δ̂ ≥ 0) and A3 (m ≤ λ_min(M⁻¹)):",
+                   Math(sp.Eq(sp.Symbol("lambda_2"), t2["lam"]), display=True),
+                   Math(sp.Eq(sp.Symbol("delta_2"), t2["delta"]), display=True),
+                   "and limsup ‖x‖ ≤ ", Math(t2["x_bound"]),
+                   ". There is no “− 1”: the adaptive robust term absorbs ε, so no Young "
+                   "step is needed.")),
+    ]
+    return blocks, {"verdict": data.get("verdict", ""), "exit_code": report.exit_code,
+                    "data": data}
+
+
 def _prototypes(header: str, prefix: str) -> str:
     """The function declarations of the generated wrapper header."""
     found = re.findall(rf"^(?:int |void |const char \*){prefix}_\w+\([^;]*\);", header,
@@ -413,7 +506,8 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     finally:
         shutil.rmtree(work, ignore_errors=True)
     failed = result["derivation"]["failed"] > 0
-    exit_code = 1 if failed else 0
+    verify_code = result.get("verification", {}).get("exit_code", 0)
+    exit_code = 1 if failed or verify_code == 1 else verify_code
     if not quiet:
         stream(f"report: wrote {out}/ (report.md, report.html, results.json, figures/); "
                f"derivation {result['derivation']['checks']} checks, "
@@ -510,9 +604,12 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
         for name, s in summaries.items()}
     results["simulation_failures"] = [str(f) for f in failures]
 
-    # 4. verify (filled in by the verification stage)
+    # 4. verify
     progress.start(3, total, "verify")
-    progress.done("not part of this report yet")
+    verify_blocks, verify_results = _verify_stage(scenario, work, build)
+    progress.done(verify_results["verdict"])
+    blocks += verify_blocks
+    results["verification"] = verify_results
 
     # 5. codegen
     progress.start(4, total, "codegen")
