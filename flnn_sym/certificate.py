@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 import casadi as ca
@@ -70,14 +70,34 @@ __all__ = [
     "closure_extent",
     "exact_level",
     "SOURCES",
+    "NESTED_SCALES",
+    "SEARCH_STARTS",
+    "SEARCH_ROUNDS",
+    "search_worst",
+    "cover_samples",
+    "fit_with_search",
     "FIT_TOL",
     "GAP_RTOL",
     "CORNER_TIMES",
     "EVAL_BLOCK",
 ]
 
-SOURCES = ("sobol", "corner", "run")
-"""Where a sample of S comes from: scrambled Sobol points, corners of the boxes, simulations."""
+SOURCES = ("sobol", "corner", "run", "search")
+"""Where a sample of S comes from: scrambled Sobol points, corners of the boxes, simulations,
+local maximisation of the fit's residual (:func:`search_worst`)."""
+
+NESTED_SCALES = (1.0, 0.25, 0.0625)
+"""The x-box is sampled at these scales (``verify.samples`` Sobol points each): S is a 9-D
+set, and a single Sobol set in the whole box puts few points near x = 0, where the runs
+spend most of their time and where η(‖x‖) of (23) is smallest."""
+
+SEARCH_STARTS = 16
+"""Local maximisations of the residual per round of :func:`search_worst`, started from the
+worst samples."""
+
+SEARCH_ROUNDS = 12
+"""Rounds of search-and-refit before a fit is accepted as is (each round adds the local
+maxima that break the current bound and refits)."""
 
 FIT_TOL = 1e-9
 """Relative violation ‖f_k − Wᵀφ_k‖² <= s (1 + FIT_TOL) below which the working set stops
@@ -439,9 +459,10 @@ def sample_set(scenario: Scenario, design: ControllerDesign, *,
     Returns
     -------
     SampleSet
-        ``verify.samples`` scrambled Sobol points of (t, x, varying arm parameters), every
-        corner of the x-box × arm box at :data:`CORNER_TIMES` times, and the joined runs;
-        each at every corner of the disturbance range.
+        ``verify.samples`` scrambled Sobol points of (t, x, varying arm parameters) in the
+        x-box scaled by each of :data:`NESTED_SCALES`, every corner of the x-box × arm box at
+        :data:`CORNER_TIMES` times, and the joined runs; each at every corner of the
+        disturbance range.
 
     Notes
     -----
@@ -454,14 +475,16 @@ def sample_set(scenario: Scenario, design: ControllerDesign, *,
     box = np.array(cfg.x_box)
     lo, hi = scenario.uncertainty.lower(), scenario.uncertainty.upper()
     varying = np.flatnonzero(lo < hi)
-    sobol = qmc.Sobol(d=1 + 4 + varying.size, scramble=True, seed=cfg.seed)
-    u = sobol.random_base2(int(round(math.log2(cfg.samples))))
-    t_parts = [u[:, 0] * T]
-    x_parts = [(2 * u[:, 1:5] - 1).T * box[:, None]]
-    p_s = np.tile(lo.reshape(-1, 1), (1, u.shape[0]))
-    p_s[varying] = lo[varying, None] + (hi - lo)[varying, None] * u[:, 5:].T
-    p_parts = [p_s]
-    source = [np.zeros(u.shape[0], dtype=np.int8)]
+    t_parts, x_parts, p_parts, source = [], [], [], []
+    for level, scale in enumerate(NESTED_SCALES):
+        sobol = qmc.Sobol(d=1 + 4 + varying.size, scramble=True, seed=cfg.seed + level)
+        u = sobol.random_base2(int(round(math.log2(cfg.samples))))
+        t_parts.append(u[:, 0] * T)
+        x_parts.append((2 * u[:, 1:5] - 1).T * (scale * box)[:, None])
+        p_s = np.tile(lo.reshape(-1, 1), (1, u.shape[0]))
+        p_s[varying] = lo[varying, None] + (hi - lo)[varying, None] * u[:, 5:].T
+        p_parts.append(p_s)
+        source.append(np.zeros(u.shape[0], dtype=np.int8))
     # corners of the x-box and the arm box, at CORNER_TIMES times
     signs = np.array(np.meshgrid(*[(-1.0, 1.0)] * 4, indexing="ij")).reshape(4, -1)
     arm_corners = np.array(np.meshgrid(*[(lo[i], hi[i]) for i in varying], indexing="ij")
@@ -501,7 +524,7 @@ def sample_set(scenario: Scenario, design: ControllerDesign, *,
 
 
 def join_runs(samples: SampleSet, scenario: Scenario, design: ControllerDesign,
-              runs: tuple) -> SampleSet:
+              runs: tuple, *, source: str = "run") -> SampleSet:
     """Return ``samples`` with the in-S states of more simulated runs joined.
 
     Parameters
@@ -514,6 +537,8 @@ def join_runs(samples: SampleSet, scenario: Scenario, design: ControllerDesign,
         For f and φ.
     runs : tuple of (t, x, p)
         As in :func:`sample_set`.
+    source : str
+        One of :data:`SOURCES`, recorded for the new points.
 
     Returns
     -------
@@ -543,10 +568,238 @@ def join_runs(samples: SampleSet, scenario: Scenario, design: ControllerDesign,
     phi, f = _evaluate(scenario, design, t, x, p, samples.d_corners)
     return SampleSet(t=np.concatenate([samples.t, t]), x=np.hstack([samples.x, x]),
                      p=np.hstack([samples.p, p]),
-                     source=np.concatenate([samples.source, np.full(t.size, 2, np.int8)]),
+                     source=np.concatenate([samples.source,
+                                            np.full(t.size, SOURCES.index(source), np.int8)]),
                      d_corners=samples.d_corners, phi=np.hstack([samples.phi, phi]),
                      f=np.concatenate([samples.f, f], axis=2), x_box=samples.x_box,
                      t_final=samples.t_final)
+
+
+# --------------------------------------------------------------------------- local search
+@functools.lru_cache(maxsize=16)
+def _search_solver(flnn, trajectory, kind: str, t_final: float, varying: tuple,
+                   constants: tuple) -> tuple[ca.Function, int]:
+    """IPOPT maximising the residual over (t, x, varying arm parameters) at fixed d."""
+    fn = model_error_function(flnn, trajectory)
+    n = flnn.neurons
+    z = ca.SX.sym("z", 1 + 4 + len(varying))
+    arm = ca.SX.sym("arm", len(PARAM_NAMES))         # base arm; the varying entries replaced
+    d = ca.SX.sym("d", 2)
+    p = ca.vertcat(*[z[5 + varying.index(i)] if i in varying else arm[i]
+                     for i in range(len(PARAM_NAMES))])
+    f, phi = fn(z[0], z[1:5], p, d, ca.DM(list(constants)))
+    if kind == "weights":
+        W = ca.SX.sym("W", n, 2)
+        objective = -ca.sumsqr(f - W.T @ phi)
+        par = ca.vertcat(ca.vec(W), arm, d)
+    else:
+        eta = ca.SX.sym("eta", 3)
+        r = ca.sqrt(ca.sumsqr(z[1:5]) + 1e-12)
+        objective = -(ca.sqrt(ca.sumsqr(f) + 1e-12) - (eta[0] + eta[1] * r + eta[2] * r**2))
+        par = ca.vertcat(eta, arm, d)
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": 200, "ipopt.tol": 1e-10}
+    solver = ca.nlpsol(f"flnn_verify_search_{kind}", "ipopt",
+                       {"x": z, "f": objective, "p": par}, opts)
+    return solver, len(varying)
+
+
+def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesign, *,
+                 W: np.ndarray | None = None, eta: np.ndarray | None = None,
+                 starts: int = SEARCH_STARTS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local maxima of the fit's residual on S, started from the worst samples.
+
+    Parameters
+    ----------
+    samples : SampleSet
+        Samples of S (the starts are their worst points).
+    scenario : Scenario
+        S's boxes and horizon.
+    design : ControllerDesign
+        The nominal arm and gains in f and φ.
+    W : (N, 2) ndarray or None
+        Maximise ‖f − Wᵀφ‖ (Theorem 1) ...
+    eta : (3,) ndarray or None
+        ... or ‖f‖ − η(‖x‖) (Theorem 2).
+    starts : int
+        Number of local maximisations.
+
+    Returns
+    -------
+    t : (M,) ndarray
+        Times of the local maxima. [s]
+    x : (4, M) ndarray
+        States.
+    p : (9, M) ndarray
+        Arms.
+
+    Notes
+    -----
+    IPOPT over t ∈ [0, t_final], x in the x-box, the varying arm parameters in the box, at
+    the disturbance corner of each start (the maximum over the range sits at a corner: the
+    residual is convex in d). Sampling alone can miss a sharp maximum between samples; the
+    search finds the nearby local maxima, which are then joined into S.
+    """
+    lo, hi = scenario.uncertainty.lower(), scenario.uncertainty.upper()
+    varying = tuple(int(i) for i in np.flatnonzero(lo < hi))
+    solver, nv = _search_solver(scenario.flnn, scenario.trajectory,
+                                "weights" if W is not None else "eta",
+                                float(samples.t_final), varying,
+                                tuple(float(v) for v in design.constants()))
+    if W is not None:
+        value = samples.residuals(W)
+    else:
+        r = np.sqrt(np.sum(samples.x**2, axis=0))
+        value = (np.sqrt(np.sum(samples.f**2, axis=1))
+                 - (eta[0] + eta[1] * r + eta[2] * r**2)[None])
+    order = np.argsort(-value, axis=None)
+    seen, picks = set(), []
+    for flat in order:
+        c, k = np.unravel_index(int(flat), value.shape)
+        if k not in seen:
+            seen.add(k)
+            picks.append((c, k))
+        if len(picks) >= starts:
+            break
+    box = samples.x_box
+    lbx = np.concatenate([[0.0], -box, lo[list(varying)]])
+    ubx = np.concatenate([[samples.t_final], box, hi[list(varying)]])
+    t_out, x_out, p_out = [], [], []
+    for c, k in picks:
+        z0 = np.concatenate([[samples.t[k]], samples.x[:, k], samples.p[list(varying), k]])
+        head = W.ravel(order="F") if W is not None else np.asarray(eta, dtype=float)
+        par = np.concatenate([head, samples.p[:, k], samples.d_corners[c]])
+        sol = solver(x0=z0, lbx=lbx, ubx=ubx, p=par)
+        z = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
+        arm = samples.p[:, k].copy()
+        arm[list(varying)] = z[5:5 + nv]
+        t_out.append(z[0])
+        x_out.append(z[1:5])
+        p_out.append(arm)
+    return np.array(t_out), np.array(x_out).T, np.array(p_out).T
+
+
+def fit_with_search(samples: SampleSet, scenario: Scenario, design: ControllerDesign, fit,
+                    *, rounds: int = SEARCH_ROUNDS):
+    """Alternate a fit with :func:`search_worst` until the search breaks no bound.
+
+    Parameters
+    ----------
+    samples : SampleSet
+        Samples of S.
+    scenario : Scenario
+        S.
+    design : ControllerDesign
+        f and φ.
+    fit : callable
+        ``fit(samples, previous) -> WeightFit or EtaFit``; ``previous`` is the last fit (or
+        None), for a warm start.
+    rounds : int
+        At most this many refits.
+
+    Returns
+    -------
+    fit : WeightFit or EtaFit
+        The last fit (on every sample, searched points included).
+    samples : SampleSet
+        ``samples`` with the searched points joined (source ``search``).
+    log : dict
+        ``rounds``, ``points_added``, ``settled`` (the last search found no point above the
+        bound), ``largest_found`` (the largest residual the last search reached) against
+        ``bound_before`` (ε_N, or 0 for η − ‖f‖, of the fit it searched), and
+        ``bound_after`` (ε_N, or δ₁, of the returned fit).
+
+    Notes
+    -----
+    The result is still established on samples only, but the samples now include the local
+    maxima of the residual near the worst samples, so a bound that the plain samples
+    underestimate between their points is caught and raised. When the last round still finds
+    a larger residual, W (the shape of η) is kept and ε_N (δ₁) raised to cover it, instead of
+    another refit: the returned bound holds at every known point.
+    """
+    added, result = 0, fit(samples, None)
+    found, bound, settled = 0.0, 0.0, False
+    for round_ in range(1, rounds + 1):
+        is_weights = isinstance(result, WeightFit)
+        t, x, p = search_worst(samples, scenario, design,
+                               W=result.W if is_weights else None,
+                               eta=None if is_weights else result.eta)
+        extra = join_runs(samples, scenario, design,
+                          tuple((t[i:i + 1], x[:, i:i + 1], p[:, i]) for i in range(t.size)),
+                          source="search")
+        new = slice(samples.size, extra.size)
+        if is_weights:
+            found = float(extra.residuals(result.W)[:, new].max())
+            bound = result.eps_N
+        else:
+            r = np.sqrt(np.sum(extra.x[:, new] ** 2, axis=0))
+            eta = result.eta
+            found = float((np.sqrt(np.sum(extra.f[:, :, new] ** 2, axis=1))
+                           - (eta[0] + eta[1] * r + eta[2] * r**2)[None]).max())
+            bound = 0.0
+        samples = extra
+        added += t.size
+        if found <= bound + FIT_TOL * max(1.0, abs(bound)):
+            settled = True
+            result = cover_samples(result, samples)   # exact at the last points too
+            break
+        if round_ < rounds:
+            result = fit(samples, result)  # optimal again on the enlarged set
+        else:
+            # the last search still broke the bound: keep W (η's shape) and raise ε_N (δ₁)
+            # to cover every sample, so that no known point of S breaks the bound
+            result = cover_samples(result, samples)
+    log = {"rounds": round_, "points_added": added, "settled": settled,
+           "largest_found": found, "bound_before": bound,
+           "bound_after": result.eps_N if isinstance(result, WeightFit) else
+           float(result.eta[0])}
+    return result, samples, log
+
+
+def cover_samples(result, samples: SampleSet):
+    """The same fit with its bound raised, if needed, to hold at every sample.
+
+    Parameters
+    ----------
+    result : WeightFit or EtaFit
+        A fit made on (a subset of) ``samples``.
+    samples : SampleSet
+        All samples.
+
+    Returns
+    -------
+    WeightFit or EtaFit
+        W unchanged and ε_N = max ‖f − Wᵀφ‖ over ``samples`` (Theorem 1), or δ₂, δ₃ unchanged
+        and δ₁ raised by the largest excess ‖f‖ − η (Theorem 2); the duality gap against the
+        fit's dual bound is recomputed.
+
+    Notes
+    -----
+    Used when points join S after a fit (searched maxima, a later run): the bound then holds
+    at every known sample, and the gap says how far from optimal the kept W is.
+    """
+    if isinstance(result, WeightFit):
+        residual = samples.residuals(result.W)
+        c, k = np.unravel_index(int(np.argmax(residual)), residual.shape)
+        eps_N = float(residual[c, k])
+        objective = 0.5 * result.kappa * float(np.sum(result.W**2)) + 0.5 * result.rho * eps_N**2
+        gap = (objective - result.dual) / objective if objective > 0 else 0.0
+        return replace(result, eps_N=eps_N, argmax=samples.describe(c, k, eps_N),
+                       objective=objective, gap=float(gap),
+                       optimal=bool(result.status == "Solve_Succeeded" and gap <= GAP_RTOL))
+    norm_f = np.sqrt(np.sum(samples.f**2, axis=1))
+    r = np.sqrt(np.sum(samples.x**2, axis=0))
+    eta = result.eta.copy()
+    excess = float((norm_f - (eta[0] + eta[1] * r + eta[2] * r**2)[None]).max())
+    if excess > 0:
+        eta[0] = math.nextafter(eta[0] + excess, math.inf)
+    slack = (eta[0] + eta[1] * r + eta[2] * r**2)[None] - norm_f
+    c, k = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    objective = 0.5 * float(eta @ eta)
+    gap = (objective - result.dual) / objective if objective > 0 else 0.0
+    return replace(result, eta=eta, tightest=samples.describe(c, k, float(slack[c, k])),
+                   worst_excess=-float(slack[c, k]), objective=objective, gap=float(gap),
+                   optimal=bool(result.status == "Solve_Succeeded" and gap <= GAP_RTOL))
 
 
 # --------------------------------------------------------------------------- the fits
@@ -674,22 +927,30 @@ def fit_ideal_weights(samples: SampleSet, *, kappa: float, rho: float,
     sub-optimality of W.
     """
     N = samples.phi.shape[0]
-    C = samples.d_corners.shape[0]
-    phi_all = np.tile(samples.phi, (1, C))                       # (N, C·K), corner-major
-    f_all = np.concatenate(list(samples.f), axis=1)              # (2, C·K)
+    K = samples.size
+    phi, f = samples.phi, samples.f                               # (N, K), (C, 2, K)
+
+    def squared_residuals(W: np.ndarray) -> np.ndarray:          # (C·K,), corner-major
+        return np.sum((f - (W.T @ phi)[None]) ** 2, axis=1).ravel()
+
+    def columns(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, k = np.divmod(flat, K)
+        return phi[:, k], f[c, :, k].T
+
     if W0 is None:
-        G = phi_all @ phi_all.T + 1e-9 * np.eye(N) * phi_all.shape[1]
-        W0 = np.linalg.solve(G, phi_all @ f_all.T)
-    r = np.sqrt(np.sum((f_all - W0.T @ phi_all) ** 2, axis=0))
-    working = np.union1d(np.argsort(-np.sqrt(np.sum(f_all**2, axis=0)))[:_WORKING_BLOCK],
-                         np.argsort(-r)[:_WORKING_BLOCK])
-    W, s = W0, float(r.max() ** 2)
+        G = f.shape[0] * (phi @ phi.T) + 1e-9 * np.eye(N) * f.shape[0] * K
+        W0 = np.linalg.solve(G, phi @ f.sum(axis=0).T)
+    r2 = squared_residuals(W0)
+    working = np.union1d(np.argsort(-np.sum(f**2, axis=1).ravel())[:_WORKING_BLOCK],
+                         np.argsort(-r2)[:_WORKING_BLOCK])
+    W, s = W0, float(r2.max())
     status, iterations, mu = "", 0, np.zeros(0)
     while iterations < 200:
         iterations += 1
         Wsym = ca.SX.sym("W", N, 2)
         ssym = ca.SX.sym("s")
-        R = ca.DM(f_all[:, working]) - ca.mtimes(Wsym.T, ca.DM(phi_all[:, working]))
+        phi_w, f_w = columns(working)
+        R = ca.DM(f_w) - ca.mtimes(Wsym.T, ca.DM(phi_w))
         g = ca.sum1(R**2).T - ssym
         nlp = {"x": ca.vertcat(ca.vec(Wsym), ssym), "f": 0.5 * kappa * ca.sumsqr(Wsym)
                + 0.5 * rho * ssym, "g": g}
@@ -699,7 +960,7 @@ def fit_ideal_weights(samples: SampleSet, *, kappa: float, rho: float,
         xs = np.array(sol["x"]).ravel()
         W, s = xs[:2 * N].reshape((N, 2), order="F"), float(xs[-1])
         mu = np.maximum(np.array(sol["lam_g"]).ravel(), 0.0)
-        r2 = np.sum((f_all - W.T @ phi_all) ** 2, axis=0)
+        r2 = squared_residuals(W)
         violators = np.flatnonzero(r2 > s * (1 + FIT_TOL))
         violators = violators[~np.isin(violators, working)]
         if violators.size == 0:
@@ -710,7 +971,7 @@ def fit_ideal_weights(samples: SampleSet, *, kappa: float, rho: float,
     c, k = np.unravel_index(int(np.argmax(residual)), residual.shape)
     eps_N = float(residual[c, k])
     objective = 0.5 * kappa * float(np.sum(W**2)) + 0.5 * rho * eps_N**2
-    dual = _weight_dual(phi_all[:, working], f_all[:, working], mu, kappa, rho)
+    dual = _weight_dual(*columns(working), mu, kappa, rho)
     gap = (objective - dual) / objective if objective > 0 else 0.0
     return WeightFit(W=W, eps_N=eps_N, argmax=samples.describe(c, k, eps_N), rho=float(rho),
                      kappa=float(kappa), objective=objective, dual=dual, gap=float(gap),

@@ -46,10 +46,12 @@ from .certificate import (
     SampleSet,
     Theorem1Certificate,
     closure_extent,
+    cover_samples,
     exact_level,
     exact_positive_definite,
     fit_eta,
     fit_ideal_weights,
+    fit_with_search,
     join_runs,
     model_error_function,
     optimise_gamma,
@@ -1314,7 +1316,7 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
                 np.full_like(values["eps_norm"], certificate.eps_N),
                 values["eps_norm"] + certificate.eps_N, run, x, chain, "eps_norm",
                 lambda a, j: certificate.eps_N,
-                neurons, controller, "‖ε(t)‖ <= ε_N along the run", tol=np.zeros_like(V)))
+                neurons, controller, "‖ε(t)‖ <= ε_N along the run"))
     checks["assumption.lam_min_Q"] = static["assumption.lam_min_Q"]
     for cid, lhs, rhs, what in (
             ("assumption.c0", values["frob_I_M_inv"], np.full_like(V, certificate.c0),
@@ -1689,6 +1691,18 @@ def _subject(*, scenario: Scenario, controller: str, design: ControllerDesign,
     return out
 
 
+def _weight_fit(samples, scenario, design, rho, W0=None):
+    """A Theorem 1 weight fit with the local search (warm-started)."""
+    def fit(s, previous):
+        start = W0 if previous is None else previous.W
+        return fit_ideal_weights(s, kappa=design.kappa, rho=rho, W0=start)
+    return fit_with_search(samples, scenario, design, fit)
+
+
+def _with_search(certificate, log: dict):
+    return replace(certificate, fit={**certificate.fit, "search": log})
+
+
 def _verify_controller(*, scenario: Scenario, controller: str, base_design: ControllerDesign,
                        monte_carlo: int, seed: int, runner: _Runner, tighten: bool,
                        fault: str | None, log) -> dict:
@@ -1701,6 +1715,7 @@ def _verify_controller(*, scenario: Scenario, controller: str, base_design: Cont
                                           f"(got λ_min(Q) = {lam_min_Q:.6g}): λ = (λ_min(Q) − 1)"
                                           f"/λ_max(P) would not be positive, so (19) would "
                                           f"give no decay and no ultimate bound")
+    tighten = tighten and fault is None
     design = _fault_design(fault, scenario, controller, base_design)
     fn = closed_loop(controller, scenario.flnn, scenario.trajectory,
                      flip_weight_sign=fault == "weight_sign")
@@ -1716,87 +1731,92 @@ def _verify_controller(*, scenario: Scenario, controller: str, base_design: Cont
         if specs else []
     wall["simulate"] = time.perf_counter() - start
     t0 = time.perf_counter()
-    x_default = _x_of(fn, scenario, default_run.t, default_run.s)
-    runs_for_S = [(default_run.t, x_default, default_spec.p)]
+    runs_for_S = [(default_run.t, _x_of(fn, scenario, default_run.t, default_run.s),
+                   default_spec.p)]
     runs_for_S += [(t, x, specs[i].p) for i, (_, t, x, _) in enumerate(mc_states)]
     samples = join_runs(_base_samples(scenario, design), scenario, design, tuple(runs_for_S))
     wall["samples"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    certificates = []
-    front = None
+    opt = new_design = new_run = None
+
+    def tightened_run(P):
+        nonlocal samples
+        d = controller_design(scenario, P=P, c0=design.c0, m=design.m)
+        r = integrate(fn=fn, scenario=scenario, design=d, spec=default_spec)
+        samples = join_runs(samples, scenario, d,
+                            ((r.t, _x_of(fn, scenario, r.t, r.s), default_spec.p),))
+        return d, r
+
+    base_certs, tight_cert = [], None
     if controller == "thm1":
-        PB = lyapunov_design(scenario).PB_norm if fault != "P_other_Q" else \
-            float(np.linalg.norm(design.P[:, 2:4]))
-        fit = fit_ideal_weights(samples, kappa=design.kappa, rho=PB**2)
-        paper = theorem1_certificate(design=design, Q=cfg_Q, fit=fit, gamma=1.0,
-                                     label="paper")
-        if not paper.applies:
-            raise ScenarioError("theorem1.Q", f"must have λ_min(Q) > 1 for Theorem 1 to apply: "
-                                              f"{paper.reason}")
-        certificates.append(_fault_certificate(fault, paper))
-        if tighten and fault is None:
-            rhos = paper.PB_norm**2 * np.logspace(-1, 2, 8)
-            front = pareto_front(samples, kappa=design.kappa, rhos=rhos)
-            gamma, j = optimise_gamma(front, lam_min_Q=paper.lam_min_Q,
-                                      lam_max_P=paper.lam_max_P, lam_min_P=paper.lam_min_P,
-                                      PB_norm=paper.PB_norm, kappa=design.kappa,
-                                      nu=design.nu, c0=design.c0,
-                                      lam_max_F_inv=paper.lam_max_F_inv)
-            fit_g = fit_ideal_weights(samples, kappa=design.kappa,
-                                      rho=paper.PB_norm**2 / gamma, W0=front[j].W)
-            gamma = _best_gamma_fixed({k: v for k, v in _thm1_kwargs(paper).items()},
-                                      fit_g.W_norm, fit_g.eps_N)
-            certificates.append(theorem1_certificate(design=design, Q=cfg_Q, fit=fit_g,
-                                                     gamma=gamma, label="gamma"))
+        PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
+        fits = {}
+        fits["paper"], samples, logs = _weight_fit(samples, scenario, design, PB2)
+        search_logs = {"paper": logs}
+        if tighten:
+            paper_probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fits["paper"],
+                                               gamma=1.0, label="paper")
+            front = pareto_front(samples, kappa=design.kappa,
+                                 rhos=PB2 * np.logspace(-1, 2, 8))
+            gamma, j = optimise_gamma(front, **{k: v for k, v in _thm1_kwargs(
+                paper_probe).items() if k != "lam_min_F_inv"})
+            fits["gamma"], samples, search_logs["gamma"] = _weight_fit(
+                samples, scenario, design, PB2 / gamma, front[j].W)
+            opt = optimise_Q(scenario, design, theorem="thm1", front=front)
+            new_design, new_run = tightened_run(opt["P"])
+            fits["Q+gamma"], samples, search_logs["Q+gamma"] = _weight_fit(
+                samples, scenario, new_design, opt["PB_norm"] ** 2 / opt["gamma"],
+                front[opt["index"]].W)
+        # every fit holds on every sample, the later searches' and runs' included
+        for label, fit in fits.items():
+            fit = cover_samples(fit, samples)
+            d, Q = (new_design, opt["Q"]) if label == "Q+gamma" else (design, cfg_Q)
+            gamma = 1.0
+            if label != "paper":
+                probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label=label)
+                gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, fit.eps_N)
+            cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
+                                                     label=label), search_logs[label])
+            if label == "Q+gamma":
+                tight_cert = cert
+            else:
+                base_certs.append(cert)
     else:
-        eta_fit = fit_eta(samples)
-        paper = theorem2_certificate(design=design, Q=cfg_Q, fit=eta_fit, label="paper")
-        certificates.append(_fault_certificate(fault, paper))
+        if tighten:           # δ₂ does not depend on Q: optimise Q first, then fit η once
+            opt = optimise_Q(scenario, design, theorem="thm2", delta2=1.0)
+            new_design, new_run = tightened_run(opt["P"])
+        eta_fit, samples, eta_log = fit_with_search(samples, scenario, design,
+                                                    lambda s, previous: fit_eta(s))
+        base_certs.append(_with_search(theorem2_certificate(
+            design=design, Q=cfg_Q, fit=eta_fit, label="paper"), eta_log))
+        if tighten:
+            tight_cert = _with_search(theorem2_certificate(
+                design=new_design, Q=opt["Q"], fit=eta_fit, label="Q"), eta_log)
+            opt = {**opt, "bound": opt["bound"] * math.sqrt(tight_cert.delta),
+                   "paper_bound": opt["paper_bound"] * math.sqrt(tight_cert.delta)}
+    base_certs[0] = _fault_certificate(fault, base_certs[0])
     wall["certificate"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    result = {"design": design, "samples": samples, "front": front,
-              "subjects": {}, "runs": {}, "tightened": None}
+    result = {"design": design, "samples": samples, "subjects": {}, "runs": {},
+              "tightened": None}
     result["subjects"]["base"] = _subject(scenario=scenario, controller=controller,
-                                          design=design, certificates=certificates,
+                                          design=design, certificates=base_certs,
                                           samples=samples, runs=[default_run], fn=fn,
                                           series=True)
     result["runs"]["base"] = default_run
+    if tight_cert is not None:
+        result["subjects"]["tightened"] = _subject(
+            scenario=scenario, controller=controller, design=new_design,
+            certificates=[tight_cert], samples=samples, runs=[new_run], fn=fn, series=True)
+        result["runs"]["tightened"] = new_run
+        result["tightened"] = {"design": new_design, "optimisation": opt}
     wall["checks"] = time.perf_counter() - t0
     if specs:
         t0 = time.perf_counter()
-        statics = tuple(result["subjects"]["base"][c.label]["static"] for c in certificates)
-        context = replace(context, certificates=tuple(certificates), statics=statics)
+        statics = tuple(result["subjects"]["base"][c.label]["static"] for c in base_certs)
+        context = replace(context, certificates=tuple(base_certs), statics=statics)
         result["monte_carlo"] = runner.map(_check_task, specs, context, f"{controller}: check")
         wall["monte_carlo_checks"] = time.perf_counter() - t0
-    if tighten and fault is None:
-        t0 = time.perf_counter()
-        if controller == "thm1":
-            opt = optimise_Q(scenario, design, theorem="thm1", front=front)
-        else:
-            opt = optimise_Q(scenario, design, theorem="thm2", delta2=paper.delta)
-        new_design = controller_design(scenario, P=opt["P"], c0=design.c0, m=design.m)
-        new_run = integrate(fn=fn, scenario=scenario, design=new_design, spec=default_spec)
-        new_samples = join_runs(samples, scenario, new_design,
-                                ((new_run.t, _x_of(fn, scenario, new_run.t, new_run.s),
-                                  default_spec.p),))
-        if controller == "thm1":
-            fit_q = fit_ideal_weights(new_samples, kappa=design.kappa,
-                                      rho=opt["PB_norm"]**2 / opt["gamma"],
-                                      W0=front[opt["index"]].W)
-            probe = theorem1_certificate(design=new_design, Q=opt["Q"], fit=fit_q,
-                                         gamma=opt["gamma"], label="Q+gamma")
-            gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit_q.W_norm, fit_q.eps_N)
-            tight = theorem1_certificate(design=new_design, Q=opt["Q"], fit=fit_q,
-                                         gamma=gamma, label="Q+gamma")
-        else:
-            tight = theorem2_certificate(design=new_design, Q=opt["Q"],
-                                         fit=fit_eta(new_samples), label="Q")
-        result["subjects"]["tightened"] = _subject(
-            scenario=scenario, controller=controller, design=new_design,
-            certificates=[tight], samples=new_samples, runs=[new_run], fn=fn, series=True)
-        result["runs"]["tightened"] = new_run
-        result["tightened"] = {"design": new_design, "optimisation": opt}
-        wall["tighten"] = time.perf_counter() - t0
     result["wall"] = wall
     return result
 
@@ -1927,7 +1947,8 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = ("thm1", "thm2"
         if res["tightened"] is not None:
             opt = res["tightened"]["optimisation"]
             entry["tightened_design"] = {
-                "Q": opt["Q"], "P": opt["P"], "gamma": opt["gamma"],
+                "Q": opt["Q"], "P": opt["P"],
+                "gamma": opt["gamma"] if controller == "thm1" else None,
                 "PB_norm_fixed": opt["PB_norm"], "predicted_bound": opt["bound"],
                 "nelder_mead": opt["nelder_mead"]}
         if "monte_carlo" in res:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from fractions import Fraction
 
@@ -116,7 +117,7 @@ def test_eta_fit_synthetic_line():
 # --------------------------------------------------------------------------- samples of S
 def test_sample_set_covers_S(paper_scenario, samples):
     counts = samples.counts()
-    assert counts["sobol"] == paper_scenario.verify.samples
+    assert counts["sobol"] == len(C.NESTED_SCALES) * paper_scenario.verify.samples
     assert counts["corner"] == 16 * 4 * C.CORNER_TIMES       # x corners × arm corners × times
     assert counts["disturbance_corners"] == 4
     box = np.array(paper_scenario.verify.x_box)
@@ -250,3 +251,34 @@ def test_exact_level_matches_float(design):
     expected = 0.5 * x0 @ design.P @ x0 + 0.5 * np.trace(W.T @ np.linalg.solve(design.F, W))
     assert float(V0) == pytest.approx(expected, rel=NUMERIC_RTOL)
     assert ratio == 4
+
+
+# --------------------------------------------------------------------------- local search
+def test_search_finds_what_sampling_misses_and_the_fit_covers_it(paper_scenario, design,
+                                                                 samples):
+    """On the default S the η of the samples alone is broken between them; the search finds
+    such points, and the searched fit holds at every sample, the found ones included."""
+    plain = C.fit_eta(samples)
+    t, x, p = C.search_worst(samples, paper_scenario, design, eta=plain.eta)
+    found = C.join_runs(samples, paper_scenario, design,
+                        tuple((t[i:i + 1], x[:, i:i + 1], p[:, i]) for i in range(t.size)),
+                        source="search")
+    assert found.counts()["search"] == t.size == C.SEARCH_STARTS
+    assert C.cover_samples(plain, found).eta[0] > plain.eta[0]      # sampling alone missed it
+    fit, searched, log = C.fit_with_search(samples, paper_scenario, design,
+                                           lambda s, previous: C.fit_eta(s))
+    norm_f = np.sqrt(np.sum(searched.f**2, axis=1))
+    r = np.linalg.norm(searched.x, axis=0)
+    assert np.all(norm_f <= (fit.eta[0] + fit.eta[1] * r + fit.eta[2] * r**2)[None])
+    assert log["points_added"] == searched.counts()["search"] > 0
+
+
+def test_cover_raises_eps_to_every_sample(design, samples):
+    subset = dataclasses.replace(samples, t=samples.t[:1000], x=samples.x[:, :1000],
+                                 p=samples.p[:, :1000], source=samples.source[:1000],
+                                 phi=samples.phi[:, :1000], f=samples.f[:, :, :1000])
+    fit = C.fit_ideal_weights(subset, kappa=design.kappa, rho=_PB_squared(design))
+    covered = C.cover_samples(fit, samples)
+    assert np.array_equal(covered.W, fit.W)
+    assert covered.eps_N == samples.residuals(fit.W).max() >= fit.eps_N
+    assert covered.dual == fit.dual and covered.gap >= fit.gap

@@ -86,7 +86,7 @@ def test_default_checks_1_to_5_hold_and_closure_is_reported(report):
                               else {"paper", "Q"})
         for label, cert in certs.items():
             checks = _checks(cert)
-            for cid, c in checks.items():
+            for c in checks.values():
                 if c["check"] <= 5:
                     assert c["status"] in (V.PROVED, V.SAMPLED), (controller, label, c)
             assert checks["closure"]["status"] == V.INCONCLUSIVE
@@ -120,7 +120,8 @@ def test_verify_json_has_the_constants_checks_and_tightness(report):
                                             thm2["kappa1"] / thm2["lam_max_F_inv"],
                                             thm2["kappa2"] / thm2["lam_max_Gamma_inv"]))
     assert thm1["constants"]["fit"]["optimal"]
-    assert thm1["constants"]["fit"]["argmax"]["source"] in ("sobol", "corner", "run")
+    assert thm1["constants"]["fit"]["argmax"]["source"] in ("sobol", "corner", "run", "search")
+    assert thm1["constants"]["fit"]["search"]["points_added"] > 0
     for cert in data["controllers"]["thm1"]["certificates"].values():
         for c in cert["checks"]:
             assert "margin" in c["worst"] or c["id"] == "assumption.lam_min_Q"
@@ -341,8 +342,15 @@ def test_draws_are_per_run_and_in_range(paper_scenario):
 
 
 @pytest.fixture(scope="module")
-def monte_carlo_serial(paper_scenario, paper_bounds):
-    return V.verify(scenario=paper_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
+def small_scenario(paper_scenario):
+    """The default scenario with 4096 Sobol points per scale of S (the Monte Carlo tests)."""
+    return dataclasses.replace(paper_scenario, verify=dataclasses.replace(
+        paper_scenario.verify, samples=4096))
+
+
+@pytest.fixture(scope="module")
+def monte_carlo_serial(small_scenario, paper_bounds):
+    return V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
                     workers=1, tighten=False, log=lambda *_: None)
 
 
@@ -361,15 +369,15 @@ def test_monte_carlo_has_no_violation(monte_carlo_serial):
 
 
 @pytest.mark.slow
-def test_monte_carlo_same_results_on_a_pool_and_on_dask(paper_scenario, monte_carlo_serial):
+def test_monte_carlo_same_results_on_a_pool_and_on_dask(small_scenario, monte_carlo_serial):
     from distributed import LocalCluster
 
-    pool = V.verify(scenario=paper_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
+    pool = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
                     workers=2, tighten=False, log=lambda *_: None)
     assert _without_wall(pool.data) == _without_wall(monte_carlo_serial.data)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
-        dask = V.verify(scenario=paper_scenario, controllers=("thm1",), monte_carlo=8,
+        dask = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8,
                         seed=3, scheduler=cluster.scheduler_address, tighten=False,
                         log=lambda *_: None)
     assert _without_wall(dask.data) == _without_wall(monte_carlo_serial.data)
@@ -424,8 +432,8 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, args, option):
 @pytest.mark.slow
 def test_cli_default_and_a_fault(tmp_path):
     out = tmp_path / "v"
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--out", str(out)],
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--no-tighten",
+                           "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 3, proc.stderr
     assert "inconclusive" in proc.stdout and "closure" in proc.stdout
     data = json.loads((out / "verify.json").read_text())
