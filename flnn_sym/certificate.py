@@ -1134,6 +1134,48 @@ def pareto_front(samples: SampleSet, *, kappa: float, rhos: np.ndarray) -> list[
 
 
 # --------------------------------------------------------------------------- the constants
+_THM1_NAMES = {"lam_min_Q": "lambda_minQ", "lam_max_P": "lambda_maxP",
+               "lam_min_P": "lambda_minP", "PB_norm": "PB", "c0": "c_0", "kappa": "kappa",
+               "nu": "nu", "lam_max_F_inv": "lambda_maxFinv", "lam_min_F_inv": "lambda_minFinv",
+               "W_norm": "W_norm", "eps_N": "epsilon_N", "gamma": "gamma"}
+_THM2_NAMES = {"lam_min_Q": "lambda_minQ", "lam_max_P": "lambda_maxP",
+               "lam_min_P": "lambda_minP", "kappa1": "kappa_1", "kappa2": "kappa_2",
+               "nu": "nu", "lam_max_F_inv": "lambda_maxFinv", "lam_min_F_inv": "lambda_minFinv",
+               "lam_max_Gamma_inv": "lambda_maxGammainv",
+               "lam_min_Gamma_inv": "lambda_minGammainv", "W_norm": "W_norm",
+               "Delta_norm": "Delta_norm"}
+
+
+@functools.lru_cache(maxsize=2)
+def _formulas(theorem: str):
+    """λ, δ and the bounds of :mod:`flnn_sym.lyapunov` (the proved ones), as float functions."""
+    import sympy as sp
+
+    from .lyapunov import theorem1_constants, theorem2_constants
+
+    if theorem == "thm1":
+        c, names, bounds = theorem1_constants(), _THM1_NAMES, ("x_bound", "W_tilde_bound")
+    else:
+        c, names = theorem2_constants(), _THM2_NAMES
+        bounds = ("x_bound", "W_tilde_bound", "Delta_tilde_bound")
+    args = [c["symbols"][name] for name in names.values()]
+    lam_delta = sp.lambdify(args, [c["lam"], c["delta"]], modules="math")
+    return lam_delta, sp.lambdify(args, [c[b] for b in bounds], modules="math"), bounds
+
+
+def _evaluate_formulas(theorem: str, values: dict) -> dict:
+    names = _THM1_NAMES if theorem == "thm1" else _THM2_NAMES
+    lam_delta, bound_fn, bounds = _formulas(theorem)
+    args = [float(values[key]) for key in names]
+    lam, delta = lam_delta(*args)
+    out = {"lam": float(lam), "delta": float(delta)}
+    if lam > 0:
+        out.update({b: float(v) for b, v in zip(bounds, bound_fn(*args), strict=True)})
+    else:
+        out.update({b: math.inf for b in bounds})
+    return out
+
+
 def theorem1_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float, PB_norm: float,
                      c0: float, kappa: float, nu: float, lam_max_F_inv: float,
                      lam_min_F_inv: float, W_norm: float, eps_N: float,
@@ -1164,24 +1206,24 @@ def theorem1_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float, PB
 
     Notes
     -----
-    λ(γ) = min{(λ_min(Q) − γ)/λ_max(P), κ/λ_max(F⁻¹)},
+    The formulas are those :mod:`flnn_sym.lyapunov` proves (``theorem1_constants``),
+    evaluated numerically: λ(γ) = min{(λ_min(Q) − γ)/λ_max(P), κ/λ_max(F⁻¹)},
     δ(γ) = ½κ‖W‖² + ‖PB‖²ε_N²/(2γ) + νc₀ (18), limsup ‖x‖ <= √(2δ/(λ λ_min(P))) and
     limsup ‖W̃‖ <= √(2δ/(λ λ_min(F⁻¹))) from (14) and (20). The theorem applies when
     λ_min(Q) > γ (λ_min(Q) > 1 for the paper's γ = 1).
     """
-    lam = min((lam_min_Q - gamma) / lam_max_P, kappa / lam_max_F_inv)
-    delta = 0.5 * kappa * W_norm**2 + PB_norm**2 * eps_N**2 / (2 * gamma) + nu * c0
-    applies = lam_min_Q > gamma and gamma > 0
-    if applies:
-        return {"lam": lam, "delta": delta,
-                "x_bound": math.sqrt(2 * delta / (lam * lam_min_P)),
-                "W_tilde_bound": math.sqrt(2 * delta / (lam * lam_min_F_inv)),
-                "applies": True, "reason": ""}
-    return {"lam": lam, "delta": delta, "x_bound": math.inf, "W_tilde_bound": math.inf,
-            "applies": False,
-            "reason": f"λ_min(Q) = {lam_min_Q:.6g} is not above γ = {gamma:g}, so "
-                      f"λ = (λ_min(Q) − γ)/λ_max(P) = {lam:.6g} is not positive and (19) "
-                      f"gives no decay"}
+    values = dict(lam_min_Q=lam_min_Q, lam_max_P=lam_max_P, lam_min_P=lam_min_P,
+                  PB_norm=PB_norm, c0=c0, kappa=kappa, nu=nu, lam_max_F_inv=lam_max_F_inv,
+                  lam_min_F_inv=lam_min_F_inv, W_norm=W_norm, eps_N=eps_N, gamma=gamma)
+    out = _evaluate_formulas("thm1", values)
+    applies = lam_min_Q > gamma and gamma > 0 and out["lam"] > 0
+    out["applies"] = applies
+    out["reason"] = "" if applies else (
+        f"λ_min(Q) = {lam_min_Q:.6g} is not above γ = {gamma:g}, so λ = (λ_min(Q) − γ)/"
+        f"λ_max(P) = {out['lam']:.6g} is not positive and (19) gives no decay")
+    if not applies:
+        out["x_bound"] = out["W_tilde_bound"] = math.inf
+    return out
 
 
 def theorem2_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float,
@@ -1214,17 +1256,20 @@ def theorem2_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float,
 
     Notes
     -----
-    λ₂ = min{λ_min(Q)/λ_max(P), κ₁/λ_max(F⁻¹), κ₂/λ_max(Γ⁻¹)},
+    The formulas of :mod:`flnn_sym.lyapunov` (``theorem2_constants``), evaluated
+    numerically: λ₂ = min{λ_min(Q)/λ_max(P), κ₁/λ_max(F⁻¹), κ₂/λ_max(Γ⁻¹)},
     δ₂ = ½κ₁‖W‖² + ½κ₂‖Δ‖² + ν, from V̇ <= −λ₂V + δ₂ for V of (28), assuming Δ̂ᵀΨ >= 0 and
     ‖f‖ <= η on the region.
     """
-    lam = min(lam_min_Q / lam_max_P, kappa1 / lam_max_F_inv, kappa2 / lam_max_Gamma_inv)
-    delta = 0.5 * kappa1 * W_norm**2 + 0.5 * kappa2 * float(np.sum(np.square(Delta))) + nu
-    return {"lam": lam, "delta": delta,
-            "x_bound": math.sqrt(2 * delta / (lam * lam_min_P)),
-            "W_tilde_bound": math.sqrt(2 * delta / (lam * lam_min_F_inv)),
-            "Delta_tilde_bound": math.sqrt(2 * delta / (lam * lam_min_Gamma_inv)),
-            "applies": True, "reason": ""}
+    values = dict(lam_min_Q=lam_min_Q, lam_max_P=lam_max_P, lam_min_P=lam_min_P,
+                  kappa1=kappa1, kappa2=kappa2, nu=nu, lam_max_F_inv=lam_max_F_inv,
+                  lam_min_F_inv=lam_min_F_inv, lam_max_Gamma_inv=lam_max_Gamma_inv,
+                  lam_min_Gamma_inv=lam_min_Gamma_inv, W_norm=W_norm,
+                  Delta_norm=float(np.linalg.norm(Delta)))
+    out = _evaluate_formulas("thm2", values)
+    out["applies"] = out["lam"] > 0
+    out["reason"] = "" if out["applies"] else "λ₂ is not positive"
+    return out
 
 
 @dataclass(frozen=True)

@@ -883,6 +883,48 @@ def _link_with_steps(values: dict, run: RunData, x: np.ndarray, chain, neurons: 
                    detail=whole.detail + f"; each of its {len(STEPS[theorem])} steps too")
 
 
+LEMMAS = {
+    "thm1": {"chain.16_17": ("lyapunov.trace_identity", "lyapunov.young",
+                             "lyapunov.eq16_to_eq17"),
+             "chain.17_19": ("lyapunov.eq17_to_eq19",),
+             "assumption.Delta_hat_Psi": ()},
+    "thm2": {"chain.16_17": ("lyapunov.trace_identity", "lyapunov.thm2_delta_identity",
+                             "lyapunov.thm2_chain"),
+             "chain.17_19": ("lyapunov.thm2_eq19",),
+             "assumption.Delta_hat_Psi": ("lyapunov.thm2_invariance",)},
+}
+"""The symbolic lemmas of :mod:`flnn_sym.lyapunov` behind each state-independent link; a
+link is proved when its lemmas are and its numeric conditions hold exactly."""
+
+
+@functools.lru_cache(maxsize=2)
+def _lemma_results(theorem: str) -> dict:
+    from .lyapunov import check_theorem1, check_theorem2
+
+    checks = check_theorem1() if theorem == "thm1" else check_theorem2()
+    if theorem == "thm2":            # Theorem 2 reuses Theorem 1's trace identity
+        checks = [*checks, *(c for c in check_theorem1() if c.id == "lyapunov.trace_identity")]
+    return {c.id: c for c in checks}
+
+
+def _with_lemmas(result: CheckResult, ids: tuple, theorem: str | None = None) -> CheckResult:
+    """Add the symbolic lemmas behind a link to its (exact, numeric) proof part."""
+    if not ids:
+        return result
+    theorem = theorem or ("thm2" if any(i.startswith("lyapunov.thm2") for i in ids)
+                          else "thm1")
+    lemmas = _lemma_results(theorem)
+    failed = [i for i in ids if i not in lemmas or not lemmas[i].passed]
+    part = {"what": "lemmas " + ", ".join(ids) + " (symbolic, flnn_sym.lyapunov)",
+            "status": VIOLATED if failed else PROVED, "decisive": True}
+    if failed:
+        return replace(result, status=VIOLATED, parts=result.parts + (part,),
+                       detail=f"the symbolic lemma(s) {', '.join(failed)} do not hold; "
+                              + result.detail)
+    return replace(result, parts=result.parts + (part,),
+                   detail=result.detail + f"; lemmas {', '.join(ids)} proved symbolically")
+
+
 def _box_corner_point(direction: np.ndarray, box: np.ndarray) -> np.ndarray:
     """The multiple of ``direction`` that touches the x-box (a counterexample inside S)."""
     direction = direction / np.linalg.norm(direction)
@@ -953,8 +995,7 @@ def static_checks(certificate, *, scenario: Scenario, design: ControllerDesign,
     if exact_positive_definite(shifted):
         out["chain.16_17"] = CheckResult(
             "chain.16_17", PROVED,
-            f"Q − {lam_min_Q:.12g}·I ≻ 0 (exact rational LDLᵀ), with the lemmas tr(W̃ᵀŴ) = "
-            f"½(‖W‖² − ‖W̃‖² − ‖Ŵ‖²) and Young's inequality",
+            f"Q − {lam_min_Q:.12g}·I ≻ 0 (exact rational LDLᵀ)",
             parts=({"what": "Q ⪰ λ_min(Q) I, exact", "status": PROVED, "decisive": True},))
     else:
         w, v = np.linalg.eigh(Q)
@@ -1009,6 +1050,8 @@ def static_checks(certificate, *, scenario: Scenario, design: ControllerDesign,
             worst={"margin": rhs - lhs, "x": [float(v) for v in xc], "lhs": lhs, "rhs": rhs,
                    "re_evaluated": {"lhs": lhs, "rhs": rhs}},
             parts=({"what": name, "status": VIOLATED, "decisive": True},))
+    for cid in ("chain.16_17", "chain.17_19"):
+        out[cid] = _with_lemmas(out[cid], LEMMAS[certificate.theorem][cid])
     # the assumption on S
     if thm2:
         norm_f = np.sqrt(np.sum(samples.f**2, axis=1))           # (C, K)
@@ -1301,8 +1344,10 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
                 controller, "‖f(t)‖ <= η(‖x(t)‖) along the run"))
         diag = np.allclose(certificate.Gamma, np.diag(np.diag(certificate.Gamma)), 0, 0)
         nonneg = bool(np.all(np.asarray(scenario.theorem2.Delta0) >= 0))
-        proof = (("Γ diagonal and Δ̂(0) >= 0: each Δ̂ᵢ̇ >= −Γᵢᵢκ₂Δ̂ᵢ keeps Δ̂ >= 0, and Ψ >= 0",
-                  PROVED, True) if diag and nonneg else
+        lemma = _lemma_results("thm2")["lyapunov.thm2_invariance"]
+        proof = (("Γ diagonal and Δ̂(0) >= 0: each Δ̂ᵢ̇ >= −Γᵢᵢκ₂Δ̂ᵢ keeps Δ̂ >= 0, and Ψ >= 0 "
+                  "(lemma lyapunov.thm2_invariance, symbolic)",
+                  PROVED if lemma.passed else VIOLATED, True) if diag and nonneg else
                  ("Γ not diagonal or Δ̂(0) has a negative entry: no proof", INCONCLUSIVE, False))
         checks["assumption.Delta_hat_Psi"] = _inequality(
             "assumption.Delta_hat_Psi", -values["psi"], np.zeros_like(values["psi"]),

@@ -446,3 +446,18 @@ def test_cli_default_and_a_fault(tmp_path):
                            str(tmp_path / "f")], capture_output=True, text=True)
     assert proc.returncode == 1
     assert "VIOLATED assumption.m" in proc.stdout
+
+
+def test_a_failing_symbolic_lemma_breaks_the_proof(paper_scenario, base, monkeypatch):
+    """The links proved by flnn_sym.lyapunov's lemmas fail when a lemma does (here a lemma
+    checked with the dropped '− 1', which lyapunov reports as failing)."""
+    from flnn_sym import lyapunov
+
+    broken = {c.id: c for c in lyapunov.check_theorem1(drop_minus_one=True)}
+    assert not broken["lyapunov.eq17_to_eq19"].passed
+    monkeypatch.setattr(V, "_lemma_results", lambda theorem: broken)
+    static = V.static_checks(base["cert"]["thm1"], scenario=paper_scenario,
+                             design=base["design"], samples=base["samples"])
+    assert static["chain.17_19"].status == V.VIOLATED
+    assert "lyapunov.eq17_to_eq19" in static["chain.17_19"].detail
+    assert static["chain.16_17"].status == V.PROVED
