@@ -84,7 +84,7 @@ def numpy_thm1_rhs(scenario: Scenario) -> Callable[[float, np.ndarray], np.ndarr
         u_c = -(1 / m) * c0 * (f_hat @ f_hat) / (np.linalg.norm(BtPx) * np.linalg.norm(f_hat)
                                                  + nu) * BtPx
         tau = M0 @ zeta + H0 - f_hat + u_c
-        M, H = model(a_true, scenario.robot_true.g, q, dq)
+        M, H = model(a_true, g_true, q, dq)
         ddq = np.linalg.solve(M, tau - H - tau_d)
         dW = F @ np.outer(phi, BtPx) - kappa * F @ W_hat
         return np.concatenate([dq, ddq, dW.T.ravel()])

@@ -41,7 +41,7 @@ from .files import json_text, replace_directory, write_bytes, write_text
 from .inertia import inertia_bounds
 from .lyapunov import theorem2_constants
 from .notation import display
-from .scenario import PARAM_NAMES, Scenario, load_scenario, scenario_to_toml
+from .scenario import Scenario, load_scenario, scenario_to_toml
 from .simulate import comparison_rows, run_simulations
 
 __all__ = ["ERRATA", "Progress", "ReportResult", "build_report", "scenario_rows",
@@ -553,7 +553,6 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
 
     bounds = inertia_bounds(scenario.uncertainty)
     lyap = lyapunov_design(scenario)
-    design = controller_design(scenario)
     results["design"] = {
         "c0": bounds.c0, "c0_attained": bounds.c0_sampled, "m": bounds.m,
         "m_attained": bounds.m_sampled, "P": lyap.P.tolist(), "lam_min_P": lyap.lam_min_P,
@@ -622,7 +621,6 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
 
     blocks += [Heading(2, "Scenario file", "scenario-file"),
                Code(scenario_to_toml(scenario), "toml")]
-    _ = design, PARAM_NAMES
     write_text(build / "report.md", to_markdown(blocks))
     write_text(build / "report.html",
                to_html(blocks, title=f"flnn_sym report: {scenario.name}", base_dir=build))
