@@ -86,14 +86,15 @@ SOURCES = ("sobol", "corner", "run", "search")
 """Where a sample of S comes from: scrambled Sobol points, corners of the boxes, simulations,
 local maximisation of the fit's residual (:func:`search_worst`)."""
 
-NESTED_SCALES = (1.0, 0.25, 0.0625)
+NESTED_SCALES = (1.0, 0.25, 0.0625, 0.015625)
 """The x-box is sampled at these scales (``verify.samples`` Sobol points each): S is a 9-D
 set, and a single Sobol set in the whole box puts few points near x = 0, where the runs
 spend most of their time and where η(‖x‖) of (23) is smallest."""
 
-SEARCH_STARTS = 16
-"""Local maximisations of the residual per round of :func:`search_worst`, started from the
-worst samples."""
+SEARCH_STARTS = 8
+"""Local maximisations of the residual per round and per nested box of :func:`search_worst`,
+started from the worst samples inside that box (so that a sharp maximum near x = 0 is
+searched even when the worst samples overall lie near the corners of a large box)."""
 
 SEARCH_ROUNDS = 12
 """Rounds of search-and-refit before a fit is accepted as is (each round adds the local
@@ -622,7 +623,7 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
     eta : (3,) ndarray or None
         ... or ‖f‖ − η(‖x‖) (Theorem 2).
     starts : int
-        Number of local maximisations.
+        Local maximisations per nested box of :data:`NESTED_SCALES`.
 
     Returns
     -------
@@ -635,8 +636,9 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
 
     Notes
     -----
-    IPOPT over t ∈ [0, t_final], x in the x-box, the varying arm parameters in the box, at
-    the disturbance corner of each start (the maximum over the range sits at a corner: the
+    IPOPT over t ∈ [0, t_final], x in the x-box, the varying arm parameters in the box,
+    started from the worst samples inside each nested box, at the disturbance corner of each
+    start (the maximum over the range sits at a corner: the
     residual is convex in d). Sampling alone can miss a sharp maximum between samples; the
     search finds the nearby local maxima, which are then joined into S.
     """
@@ -652,16 +654,24 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
         r = np.sqrt(np.sum(samples.x**2, axis=0))
         value = (np.sqrt(np.sum(samples.f**2, axis=1))
                  - (eta[0] + eta[1] * r + eta[2] * r**2)[None])
-    order = np.argsort(-value, axis=None)
-    seen, picks = set(), []
-    for flat in order:
-        c, k = np.unravel_index(int(flat), value.shape)
-        if k not in seen:
-            seen.add(k)
-            picks.append((c, k))
-        if len(picks) >= starts:
-            break
     box = samples.x_box
+    depth = np.max(np.abs(samples.x) / box[:, None], axis=0)      # smallest nested box
+    seen, picks = set(), []
+    for scale in NESTED_SCALES:
+        inside = np.flatnonzero(depth <= scale)
+        if inside.size == 0:
+            continue
+        order = np.argsort(-value[:, inside], axis=None)
+        taken = 0
+        for flat in order:
+            c, j = np.unravel_index(int(flat), (value.shape[0], inside.size))
+            k = int(inside[j])
+            if k not in seen:
+                seen.add(k)
+                picks.append((c, k))
+                taken += 1
+            if taken >= starts:
+                break
     lbx = np.concatenate([[0.0], -box, lo[list(varying)]])
     ubx = np.concatenate([[samples.t_final], box, hi[list(varying)]])
     t_out, x_out, p_out = [], [], []

@@ -1684,8 +1684,9 @@ _BASE_SAMPLES: dict = {}
 
 
 def _base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
+    # f of (5) and φ of (6) depend on the design only through k_p, k_v and the nominal arm
     key = (scenario.verify, scenario.uncertainty, scenario.simulation.t_final,
-           scenario.flnn, scenario.trajectory, _digest(design.constants()))
+           scenario.flnn, scenario.trajectory, _digest([design.kp, design.kv], design.p0))
     if key not in _BASE_SAMPLES:
         _BASE_SAMPLES[key] = sample_set(scenario, design)
     return _BASE_SAMPLES[key]

@@ -263,7 +263,7 @@ def test_search_finds_what_sampling_misses_and_the_fit_covers_it(paper_scenario,
     found = C.join_runs(samples, paper_scenario, design,
                         tuple((t[i:i + 1], x[:, i:i + 1], p[:, i]) for i in range(t.size)),
                         source="search")
-    assert found.counts()["search"] == t.size == C.SEARCH_STARTS
+    assert found.counts()["search"] == t.size == C.SEARCH_STARTS * len(C.NESTED_SCALES)
     assert C.cover_samples(plain, found).eta[0] > plain.eta[0]      # sampling alone missed it
     fit, searched, log = C.fit_with_search(samples, paper_scenario, design,
                                            lambda s, previous: C.fit_eta(s))

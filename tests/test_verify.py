@@ -430,10 +430,14 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, args, option):
 
 
 @pytest.mark.slow
-def test_cli_default_and_a_fault(tmp_path):
+def test_cli_default_and_a_fault(tmp_path, small_scenario):
+    """The command end to end (on the default scenario with a smaller S, for time)."""
+    scenario = tmp_path / "small.toml"
+    scenario.write_text(scenario_to_toml(small_scenario), encoding="utf-8")
     out = tmp_path / "v"
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--no-tighten",
-                           "--out", str(out)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--scenario",
+                           str(scenario), "--no-tighten", "--out", str(out)],
+                          capture_output=True, text=True)
     assert proc.returncode == 3, proc.stderr
     assert "inconclusive" in proc.stdout and "closure" in proc.stdout
     data = json.loads((out / "verify.json").read_text())
@@ -441,9 +445,10 @@ def test_cli_default_and_a_fault(tmp_path):
     for name in ("verify.md", "figures/V_bound_thm1.png", "figures/x_bound_thm1.png",
                  "figures/V_bound_thm2.png", "figures/x_bound_thm2.png"):
         assert (out / name).is_file()
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--controller",
-                           "thm1", "--no-tighten", "--fault", "m_nominal", "--out",
-                           str(tmp_path / "f")], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--scenario",
+                           str(scenario), "--controller", "thm1", "--no-tighten", "--fault",
+                           "m_nominal", "--out", str(tmp_path / "f")],
+                          capture_output=True, text=True)
     assert proc.returncode == 1
     assert "VIOLATED assumption.m" in proc.stdout
 
