@@ -2142,7 +2142,7 @@ def _markdown(data: dict) -> str:
                               f"{_fmt(where['e'][1])}, ė = {_fmt(where['de'][0])}, "
                               f"{_fmt(where['de'][1])}, arm {where['arm']}, d = {where['d']} "
                               f"({where['source']})."]
-            lines += ["", "| # | check | verdict | worst margin | detail |",
+            lines += ["", "| # | check | verdict | worst relative margin | detail |",
                       "|---|---|---|---|---|"]
             for chk in cert["checks"]:
                 margin = chk["worst"].get("relative_margin", chk["worst"].get("margin"))
