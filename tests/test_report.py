@@ -88,6 +88,9 @@ def test_progress_and_quiet(paper_scenario, tmp_path, monkeypatch):
     monkeypatch.setattr(report_module, "_codegen_stage",
                         lambda scenario, work, timing: ([], {"test_vectors_max_rel_error": 0.0},
                                                         {}))
+    monkeypatch.setattr(report_module, "_verify_stage",
+                        lambda scenario, work, build: ([], {"verdict": "not run here",
+                                                            "exit_code": 0, "data": {}}))
     build_report(scenario=paper_scenario, out_dir=tmp_path / "a", stream=lines.append,
                  measure_timing=False)
     assert any(line.startswith("[1/4] derive") for line in lines)
