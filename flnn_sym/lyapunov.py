@@ -29,6 +29,7 @@ from .error_system import (
     check_exact_identity,
     check_inequality,
     lyapunov_design,
+    symbolic_state_matrices,
 )
 from .notation import display
 from .scenario import Scenario
@@ -187,12 +188,10 @@ def state_matrices_symbolic(s: LyapunovSymbols) -> tuple[sp.Matrix, sp.Matrix]:
 
     Notes
     -----
-    The numeric A, B are checked against these in the error-system stage.
+    :func:`flnn_sym.error_system.symbolic_state_matrices` in this derivation's gain symbols;
+    the numeric A, B are checked against them in the error-system stage.
     """
-    eye, zero = sp.eye(2), sp.zeros(2, 2)
-    A = sp.Matrix(sp.BlockMatrix([[zero, eye], [-s.kp * eye, -s.kv * eye]]))
-    B = sp.Matrix.vstack(zero, eye)
-    return A, B
+    return symbolic_state_matrices(s.kp, s.kv)
 
 
 def weight_law(s: LyapunovSymbols, B: sp.Matrix, *, kappa: sp.Expr | None = None,
