@@ -26,7 +26,6 @@ from .checks import Check, StageResult
 from .controller import CONTROLLERS, controller_design, controller_functions
 from .dynamics import build_dynamics, model_functions, printed_model, robot_symbols
 from .inertia import InertiaBounds, inertia_bounds
-from .simulate import SimulationError
 from .scenario import (
     RobotParams,
     Scenario,
@@ -34,6 +33,7 @@ from .scenario import (
     load_scenario,
     scenario_to_toml,
 )
+from .simulate import SimulationError
 
 __all__ = [
     "Check",

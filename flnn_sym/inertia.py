@@ -25,8 +25,8 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from fractions import Fraction
+from pathlib import Path
 
 import mpmath
 import numpy as np

@@ -4,9 +4,9 @@ import json
 import subprocess
 import sys
 
-from flnn_sym.bench import BENCHES, bench_simulate_thm1, format_table
-
 from tolerances import BENCH_TRAJECTORY_ATOL
+
+from flnn_sym.bench import BENCHES, bench_simulate_thm1, format_table
 
 ENTRY_KEYS = {"name", "value", "unit", "baseline", "baseline_value", "ratio"}
 

@@ -46,7 +46,7 @@ from flnn_sym.codegen import (
 )
 from flnn_sym.controller import controller_design, controller_functions
 
-pytestmark = pytest.mark.needs_gcc
+pytestmark = pytest.mark.needs("gcc")
 
 GCC_MISSING = "gcc is required: these tests compile the generated C; install gcc (they fail, " \
               "never skip, without it)"
@@ -220,8 +220,8 @@ def test_object_has_no_mutable_globals_and_needs_only_libm(compiled):
     assert undefined <= LIBM, undefined - LIBM
 
 
+@pytest.mark.needs("cmake")
 def test_cmake_build(library, gcc, tmp_path):
-    assert shutil.which("cmake") is not None, "cmake is required (.ci/run installs it)"
     build = tmp_path / "cmake"
     env = dict(os.environ, CC=gcc)
     for command in (["cmake", "-S", str(library), "-B", str(build)],
@@ -409,6 +409,7 @@ def test_refuses_to_replace_a_directory_it_did_not_write(paper_scenario, design,
 
 
 # --------------------------------------------------------------------------- bench
+@pytest.mark.needs("valgrind")
 @pytest.mark.parametrize("controller", ["thm1", "thm2"])
 def test_bench_entry(paper_scenario, design, controller):
     entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=100_000,
@@ -418,7 +419,6 @@ def test_bench_entry(paper_scenario, design, controller):
     assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
     assert entry["ratio"] == entry["baseline_value"] / entry["value"]
     assert entry["ratio"] > 0 and entry["ratio_numpy"] > 0   # speed lives in flnn-sym bench
-    assert shutil.which("valgrind") is not None, "valgrind is required (.ci/run installs it)"
     assert entry["instructions"] is not None
     assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
     print(json.dumps(entry))

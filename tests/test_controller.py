@@ -3,6 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
+from tolerances import NUMERIC_ATOL, NUMERIC_RTOL
 
 from flnn_sym.bench import numpy_thm1_rhs
 from flnn_sym.controller import (
@@ -17,8 +18,6 @@ from flnn_sym.controller import (
 )
 from flnn_sym.flnn import flnn_function, norm
 from flnn_sym.scenario import FLNNConfig
-
-from tolerances import NUMERIC_ATOL, NUMERIC_RTOL
 
 
 def _alpha_model(a, g, q, dq):

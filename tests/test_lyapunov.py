@@ -5,11 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 import sympy as sp
+from tolerances import NUMERIC_RTOL
 
 from flnn_sym import lyapunov as L
 from flnn_sym.certificate import theorem1_numbers, theorem2_numbers
-
-from tolerances import NUMERIC_RTOL
 
 
 def _by_id(checks):

@@ -13,8 +13,7 @@ import pytest
 import sympy as sp
 
 from flnn_sym import report as report_module
-from flnn_sym.document import Figure, Heading, Math, Paragraph, Table, mathml, to_html, \
-    to_markdown
+from flnn_sym.document import Figure, Heading, Math, Paragraph, Table, mathml, to_html, to_markdown
 from flnn_sym.report import build_report
 
 REPO = Path(__file__).resolve().parent.parent
@@ -130,12 +129,11 @@ def test_document_renders_math_both_ways(tmp_path):
                                               ' display="block">')
 
 
-@pytest.mark.needs_chromium
+@pytest.mark.needs("chromium")
 def test_html_renders_math_and_figures_in_chromium(fresh_report, tmp_path):
     """Headless Chromium loads report.html (no network); every <math> gets a size and every
     figure decodes (the page's own load-time check), and a screenshot is written."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    assert chromium, "Chromium is required for this test (.ci/run installs it)"
     out, _ = fresh_report
     page = (out / "report.html").as_uri()
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

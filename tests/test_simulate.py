@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
 from flnn_sym.scenario import SimulationConfig, Trajectory, scenario_to_toml
 from flnn_sym.simulate import (
@@ -19,8 +20,6 @@ from flnn_sym.simulate import (
     simulate_batch,
     summarize,
 )
-
-from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
 SUMMARY_KEYS = {"controller", "t_final", "c0", "m", "e_final", "de_final", "max_abs_e_late",
                 "rms_e_late", "W_final_norm", "tau_max_abs", "tau_rms", "integrator", "wall_s"}
