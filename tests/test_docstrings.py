@@ -1,6 +1,6 @@
 """Every public name of every flnn_sym module has a numpydoc docstring (STYLE 7).
 
-Modules are discovered with pkgutil, so a new stage is checked as soon as it exists. For each
+Modules are discovered with pkgutil (subpackages too), so a new stage is checked as soon as it exists. For each
 function, class and public method listed in (or belonging to a class listed in) a module's
 ``__all__``: a docstring with a Notes section; a Parameters section that documents every
 argument, when there are arguments; a Returns section for functions and methods.
@@ -17,8 +17,9 @@ from numpydoc.docscrape import NumpyDocString
 
 import flnn_sym
 
-MODULES = sorted(info.name for info in pkgutil.iter_modules(flnn_sym.__path__,
+MODULES = sorted(info.name for info in pkgutil.walk_packages(flnn_sym.__path__,
                                                              prefix="flnn_sym."))
+"""Every module, subpackages (flnn_sym.verify, flnn_sym.codegen) included."""
 
 
 def test_modules_are_discovered():
