@@ -146,7 +146,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     out = _out_dir(args.out) if args.out is not None else default_report_dir(scenario)
     if out.exists() and not out.is_dir():
         raise UsageError("--out", f"must name a directory, and {out} is a file")
-    result = build_report(scenario=scenario, out_dir=out, quiet=args.quiet)
+    result = build_report(scenario=scenario, out_dir=out, quiet=args.quiet, strict=args.strict)
     return result.exit_code
 
 
@@ -278,13 +278,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and write report.md, a self-contained report.html (MathML, "
                                    "no network), results.json and figures/ into DIR (default "
                                    "reports/<scenario name>/). The directory is replaced only "
-                                   "when the new report is complete. Exit 1 if a check fails "
-                                   "or a bound is violated, 3 if the verification is "
-                                   "inconclusive.")
+                                   "when the new report is complete. Exit 0 when it is "
+                                   "complete and nothing failed or was violated (an "
+                                   "inconclusive certificate is a verdict in the report), 1 if "
+                                   "a check fails or a bound is violated, 3 if inconclusive "
+                                   "under --strict.")
     _scenario_option(p)
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output directory (default: reports/<scenario name>/)")
     p.add_argument("--quiet", action="store_true", help="print nothing (for scripts)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 3 when the verification is inconclusive (default: exit 0, the "
+                        "verdict is written in the report and printed)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("verify", help="check the ultimate bounds of Theorems 1 and 2 against "

@@ -175,8 +175,13 @@ class ReportResult:
         The content of ``results.json``.
     passed : bool
         Every derivation check passed and no verification check was violated.
+    verdict : str
+        The verification's verdict (``proved``, ``held on samples``, ``inconclusive``,
+        ``violated``, ...), as written in the report.
     exit_code : int
-        0 all good, 1 a check failed or a bound was violated, 3 inconclusive.
+        0 the report is complete and nothing failed or was violated (an inconclusive
+        certificate included, unless ``strict``), 1 a check failed or a bound was violated,
+        3 inconclusive under ``strict``.
 
     Notes
     -----
@@ -186,6 +191,7 @@ class ReportResult:
     out_dir: Path
     results: dict
     passed: bool
+    verdict: str
     exit_code: int
 
 
@@ -460,7 +466,7 @@ def _codegen_stage(scenario: Scenario, work: Path,
 
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
                  quiet: bool = False, stream: Callable[[str], None] = print,
-                 measure_timing: bool = True) -> ReportResult:
+                 measure_timing: bool = True, strict: bool = False) -> ReportResult:
     """Run derive → simulate → verify → codegen and write the report.
 
     Parameters
@@ -476,6 +482,9 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     measure_timing : bool
         Time the C step (``timing.json``); False skips the ~10 s of benchmarking (the
         report's other files do not depend on it).
+    strict : bool
+        Count an inconclusive verification as a failure (exit code 3); by default it is a
+        verdict written in the report, and the exit code is 0.
 
     Returns
     -------
@@ -506,13 +515,20 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     finally:
         shutil.rmtree(work, ignore_errors=True)
     failed = result["derivation"]["failed"] > 0
-    verify_code = result.get("verification", {}).get("exit_code", 0)
-    exit_code = 1 if failed or verify_code == 1 else verify_code
+    verification = result.get("verification", {})
+    verify_code = verification.get("exit_code", 0)
+    verdict = verification.get("verdict", "")
+    if failed or verify_code == 1:
+        exit_code = 1
+    else:
+        exit_code = verify_code if strict else 0
     if not quiet:
         stream(f"report: wrote {out}/ (report.md, report.html, results.json, figures/); "
                f"derivation {result['derivation']['checks']} checks, "
-               f"{result['derivation']['failed']} failed")
-    return ReportResult(out_dir=out, results=result, passed=exit_code == 0, exit_code=exit_code)
+               f"{result['derivation']['failed']} failed; verification: {verdict}"
+               + (" (--strict: exit 3)" if exit_code == 3 else ""))
+    return ReportResult(out_dir=out, results=result, passed=not failed and verify_code != 1,
+                        verdict=verdict, exit_code=exit_code)
 
 
 def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
