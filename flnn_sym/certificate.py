@@ -20,7 +20,7 @@ not say how to obtain them. This module does it:
 - :func:`theorem1_certificate` and :func:`theorem2_certificate` assemble every constant of
   (18) and of Theorem 2 with outward rounding: λ_min(Q), λ_min(P), λ_min(F⁻¹) are rounded
   down and λ_max(P), λ_max(F⁻¹), ‖PB‖_F up, each proved by exact rational arithmetic
-  (:func:`exact_positive_definite`), so that the algebraic links of the chain hold exactly.
+  (:mod:`flnn_sym.exact`), so that the algebraic links of the chain hold exactly.
 - :func:`optimise_gamma` and :func:`optimise_Q` tighten the bound: γ of the generalised
   Young step ‖x‖‖PB‖ε_N <= (γ/2)‖x‖² + ‖PB‖²ε_N²/(2γ), and Q (hence P, hence the
   controller) at fixed ‖PB‖_F.
@@ -42,6 +42,7 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import qmc
 
+from . import exact
 from .controller import DELTA_SIZE, ControllerDesign, controller_functions
 from .error_system import lyapunov_design, solve_lyapunov, state_matrices
 from .scenario import PARAM_NAMES, Scenario
@@ -65,8 +66,6 @@ __all__ = [
     "theorem2_numbers",
     "optimise_gamma",
     "optimise_Q",
-    "exact_positive_definite",
-    "certified_eigenvalue_bounds",
     "closure_extent",
     "exact_level",
     "SOURCES",
@@ -115,155 +114,6 @@ EVAL_BLOCK = 65536
 
 _WORKING_BLOCK = 256
 """Samples added to the working set per iteration of a fit (the worst violators)."""
-
-
-# --------------------------------------------------------------------------- exact arithmetic
-def _fractions(matrix: np.ndarray) -> list[list[Fraction]]:
-    return [[Fraction(float(v)) for v in row] for row in np.atleast_2d(matrix)]
-
-
-def _ldl_pivots(rows: list[list[Fraction]]) -> list[Fraction]:
-    """Pivots of the LDLᵀ factorisation (no pivoting) of a symmetric rational matrix."""
-    n = len(rows)
-    a = [list(r) for r in rows]
-    pivots = []
-    for j in range(n):
-        pivot = a[j][j]
-        pivots.append(pivot)
-        if pivot <= 0:
-            return pivots
-        for i in range(j + 1, n):
-            factor = a[i][j] / pivot
-            if factor:
-                for k in range(j + 1, n):
-                    a[i][k] -= factor * a[j][k]
-    return pivots
-
-
-def exact_positive_definite(matrix: np.ndarray | list[list[Fraction]]) -> bool:
-    """Decide, in exact rational arithmetic, whether a symmetric matrix is positive definite.
-
-    Parameters
-    ----------
-    matrix : (n, n) ndarray or list of list of Fraction
-        Symmetric; floats are taken as the exact binary rationals they are.
-
-    Returns
-    -------
-    bool
-        True when every pivot of LDLᵀ is > 0 (Sylvester's criterion), decided exactly.
-
-    Notes
-    -----
-    Used to prove the eigenvalue bounds of the certificate (e.g. Q − λ I ≻ 0 for the claimed
-    λ_min(Q) in (17)) with no rounding error at all.
-    """
-    rows = matrix if isinstance(matrix, list) else _fractions(matrix)
-    n = len(rows)
-    for i in range(n):
-        for j in range(i):
-            if rows[i][j] != rows[j][i]:
-                return False
-    return all(p > 0 for p in _ldl_pivots(rows))
-
-
-def _shifted(rows: list[list[Fraction]], scale: Fraction, shift: Fraction) -> list[list[Fraction]]:
-    """scale · M + shift · I, exactly."""
-    n = len(rows)
-    return [[scale * rows[i][j] + (shift if i == j else 0) for j in range(n)] for i in range(n)]
-
-
-def certified_eigenvalue_bounds(matrix: np.ndarray) -> tuple[float, float]:
-    """Floats lo <= λ_min and hi >= λ_max of a symmetric matrix, proved exactly.
-
-    Parameters
-    ----------
-    matrix : (n, n) ndarray
-        Symmetric (exactly, as floats).
-
-    Returns
-    -------
-    lo, hi : float
-        M − lo I ≻ 0 and hi I − M ≻ 0, both decided by :func:`exact_positive_definite`.
-
-    Notes
-    -----
-    Starts from LAPACK's eigenvalues moved outward by 1e-12 relative and widens until the
-    exact test passes; the certificate's λ_min(Q), λ_min(P), λ_max(P) of (18) come from here.
-    """
-    rows = _fractions(matrix)
-    eig = np.linalg.eigvalsh(np.asarray(matrix, dtype=float))
-    size = max(1.0, float(np.abs(eig).max()))
-    lo, hi = float(eig[0]), float(eig[-1])
-    step = 1e-12 * size
-    for _ in range(60):
-        if exact_positive_definite(_shifted(rows, Fraction(1), -Fraction(lo - step))):
-            lo = lo - step
-            break
-        step *= 4
-    else:  # pragma: no cover - LAPACK is never off by this much
-        raise ArithmeticError("could not certify λ_min")
-    step = 1e-12 * size
-    for _ in range(60):
-        if exact_positive_definite(_shifted(rows, Fraction(-1), Fraction(hi + step))):
-            hi = hi + step
-            break
-        step *= 4
-    else:  # pragma: no cover
-        raise ArithmeticError("could not certify λ_max")
-    return lo, hi
-
-
-def _inverse_bounds(matrix: np.ndarray) -> tuple[float, float]:
-    """lo <= λ_min(M⁻¹), hi >= λ_max(M⁻¹) for SPD M, proved exactly without inverting."""
-    lo_m, hi_m = certified_eigenvalue_bounds(matrix)
-    rows = _fractions(matrix)
-    hi = math.nextafter(1.0 / lo_m, math.inf)     # hi M − I ≻ 0  ⟺  hi I − M⁻¹ ≻ 0
-    while not exact_positive_definite(_shifted(rows, Fraction(hi), Fraction(-1))):
-        hi = math.nextafter(hi * (1 + 1e-15), math.inf)
-    lo = math.nextafter(1.0 / hi_m, 0.0)          # I − lo M ≻ 0  ⟺  M⁻¹ − lo I ≻ 0
-    while not exact_positive_definite(_shifted(rows, Fraction(-lo), Fraction(1))):
-        lo = math.nextafter(lo * (1 - 1e-15), 0.0)
-    return lo, hi
-
-
-def _frobenius_upper(matrix: np.ndarray) -> float:
-    """A float r with r² >= ‖M‖_F², decided exactly."""
-    exact = sum((Fraction(float(v)) ** 2 for v in np.asarray(matrix).ravel()), Fraction(0))
-    r = math.sqrt(float(exact))
-    while Fraction(r) ** 2 < exact:
-        r = math.nextafter(r, math.inf)
-    return r
-
-
-def _solve_exact(rows: list[list[Fraction]], rhs: list[list[Fraction]]) -> list[list[Fraction]]:
-    """Solve M X = R exactly (Gauss–Jordan; M nonsingular)."""
-    n = len(rows)
-    a = [list(rows[i]) + list(rhs[i]) for i in range(n)]
-    for j in range(n):
-        pivot_row = next(i for i in range(j, n) if a[i][j] != 0)
-        a[j], a[pivot_row] = a[pivot_row], a[j]
-        pivot = a[j][j]
-        a[j] = [v / pivot for v in a[j]]
-        for i in range(n):
-            if i != j and a[i][j] != 0:
-                factor = a[i][j]
-                a[i] = [vi - factor * vj for vi, vj in zip(a[i], a[j], strict=True)]
-    return [row[n:] for row in a]
-
-
-def _quadratic_exact(x: np.ndarray, rows: list[list[Fraction]]) -> Fraction:
-    xs = [Fraction(float(v)) for v in x]
-    return sum((xs[i] * rows[i][j] * xs[j] for i in range(len(xs)) for j in range(len(xs))),
-               Fraction(0))
-
-
-def _trace_form_inverse_exact(W: np.ndarray, F: np.ndarray) -> Fraction:
-    """tr(Wᵀ F⁻¹ W), exactly."""
-    Y = _solve_exact(_fractions(F), _fractions(W))
-    Wf = _fractions(W)
-    return sum((Wf[i][j] * Y[i][j] for i in range(len(Wf)) for j in range(len(Wf[0]))),
-               Fraction(0))
 
 
 # --------------------------------------------------------------------------- samples of S
@@ -1474,11 +1324,11 @@ class Theorem2Certificate(_Common):
 
 def _matrix_constants(Q: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
     B = np.vstack([np.zeros((2, 2)), np.eye(2)])
-    lam_min_Q, _ = certified_eigenvalue_bounds(Q)
-    lam_min_P, lam_max_P = certified_eigenvalue_bounds(P)
-    lam_min_F_inv, lam_max_F_inv = _inverse_bounds(F)
+    lam_min_Q, _ = exact.eigenvalue_bounds(Q)
+    lam_min_P, lam_max_P = exact.eigenvalue_bounds(P)
+    lam_min_F_inv, lam_max_F_inv = exact.inverse_eigenvalue_bounds(F)
     return {"lam_min_Q": lam_min_Q, "lam_max_P": lam_max_P, "lam_min_P": lam_min_P,
-            "PB_norm": _frobenius_upper(P @ B), "lam_max_F_inv": lam_max_F_inv,
+            "PB_norm": exact.frobenius_upper(P @ B), "lam_max_F_inv": lam_max_F_inv,
             "lam_min_F_inv": lam_min_F_inv}
 
 
@@ -1548,7 +1398,7 @@ def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit
     the robust term covers), and δ₂ grows with ‖W‖, so W = 0 gives the smallest bound.
     """
     mats = _matrix_constants(Q, design.P, design.F)
-    lam_min_G_inv, lam_max_G_inv = _inverse_bounds(design.Gamma)
+    lam_min_G_inv, lam_max_G_inv = exact.inverse_eigenvalue_bounds(design.Gamma)
     W = np.zeros((design.flnn.neurons, 2))
     Delta = np.array([*fit.eta, 0.0, design.c0])
     numbers = theorem2_numbers(
@@ -1673,8 +1523,8 @@ def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
     A1 = np.array([[0.0, 1.0], [-scenario.gains.kp, -scenario.gains.kv]])
     base = lyapunov_design(scenario)
     PB_target = base.PB_norm
-    lam_min_F_inv, lam_max_F_inv = _inverse_bounds(design.F)
-    lam_min_G_inv, lam_max_G_inv = _inverse_bounds(design.Gamma)
+    lam_min_F_inv, lam_max_F_inv = exact.inverse_eigenvalue_bounds(design.F)
+    lam_min_G_inv, lam_max_G_inv = exact.inverse_eigenvalue_bounds(design.Gamma)
 
     def bound_of(Q: np.ndarray, P: np.ndarray) -> tuple[float, float, int]:
         eq = np.linalg.eigvalsh(Q)
@@ -1740,10 +1590,8 @@ def closure_extent(*, P: np.ndarray, level: Fraction, x_box: np.ndarray) -> dict
     ellipsoid xᵀPx <= 2·level, whose extent along axis i is √(2·level·(P⁻¹)_ii); the test
     2·level·(P⁻¹)_ii <= x_box_i² is done in exact rational arithmetic.
     """
-    rows = _fractions(P)
-    eye = [[Fraction(int(i == j)) for j in range(4)] for i in range(4)]
-    P_inv = _solve_exact(rows, eye)
-    squared = [2 * level * P_inv[i][i] for i in range(4)]
+    P_inv = exact.solve(P, np.eye(4)).to_list()
+    squared = [2 * level * exact.as_fraction(P_inv[i][i]) for i in range(4)]
     inside = all(sq <= Fraction(float(b)) ** 2 for sq, b in zip(squared, x_box, strict=True))
     extent = [math.sqrt(float(sq)) for sq in squared]
     ratios = [e / float(b) for e, b in zip(extent, x_box, strict=True)]
@@ -1784,8 +1632,8 @@ def exact_level(*, x0: np.ndarray, P: np.ndarray, W_tilde0: np.ndarray, F: np.nd
     -----
     Feeds :func:`closure_extent`.
     """
-    V0 = _quadratic_exact(x0, _fractions(P)) / 2
-    V0 += _trace_form_inverse_exact(W_tilde0, F) / 2
+    V0 = exact.quadratic_form(x0, P) / 2
+    V0 += exact.trace_form_inverse(W_tilde0, F) / 2
     if Delta_tilde0 is not None:
-        V0 += _trace_form_inverse_exact(np.asarray(Delta_tilde0).reshape(-1, 1), Gamma) / 2
+        V0 += exact.trace_form_inverse(np.asarray(Delta_tilde0).reshape(-1, 1), Gamma) / 2
     return V0, Fraction(float(delta)) / Fraction(float(lam))

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from . import exact
 from .checks import Check, StageResult, check_table
 from .error_system import (
     Inequality,
@@ -791,14 +792,6 @@ def check_theorem2(*, drop_delta_law: bool = False, delta_sign: int = 1) -> list
     return checks
 
 
-def _exact_matrix(rows) -> sp.Matrix:
-    return sp.Matrix([[sp.Rational(float(v)) for v in row] for row in rows])
-
-
-def _positive_definite_exact(mat: sp.Matrix) -> bool:
-    return all(mat[:k, :k].det() > 0 for k in range(1, mat.shape[0] + 1))
-
-
 def check_assumptions(scenario: Scenario) -> list[Check]:
     """The assumptions of the two theorems, on the scenario's numbers, in exact arithmetic.
 
@@ -820,8 +813,7 @@ def check_assumptions(scenario: Scenario) -> list[Check]:
     as printed gives no bound (its λ would not be positive); the generalised Young step
     still gives one for any γ < λ_min(Q).
     """
-    Q = _exact_matrix(scenario.theorem1.Q)
-    applies = _positive_definite_exact(Q - sp.eye(4))
+    applies = exact.is_positive_definite(exact.shifted(scenario.theorem1.Q, shift=-1))
     lam_min = float(np.linalg.eigvalsh(np.array(scenario.theorem1.Q)).min())
     detail = (f"λ_min(Q) = {lam_min:.10g} > 1 (Q − I ≻ 0 by Sylvester, exact): Theorem 1 "
               f"applies with γ = 1" if applies else
@@ -830,9 +822,9 @@ def check_assumptions(scenario: Scenario) -> list[Check]:
               f"step gives one for any γ < λ_min(Q)")
     checks = [Check("lyapunov.theorem1_applies", "(17)–(18)", "bound", "symbolic", applies,
                     detail)]
-    G = _exact_matrix(scenario.theorem2.Gamma)
-    diagonal = all(G[i, j] == 0 for i in range(5) for j in range(5) if i != j)
-    positive = all(G[i, i] > 0 for i in range(5))
+    G = exact.rational_matrix(scenario.theorem2.Gamma).to_list()
+    diagonal = all(G[i][j] == 0 for i in range(5) for j in range(5) if i != j)
+    positive = all(G[i][i] > 0 for i in range(5))
     nonneg = all(v >= 0 for v in scenario.theorem2.Delta0)
     ok = diagonal and positive and nonneg
     checks.append(Check(

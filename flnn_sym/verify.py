@@ -48,7 +48,6 @@ from .certificate import (
     closure_extent,
     cover_samples,
     exact_level,
-    exact_positive_definite,
     fit_eta,
     fit_ideal_weights,
     fit_with_search,
@@ -73,6 +72,7 @@ from .controller import (
 )
 from .dynamics import model_functions
 from .error_system import lyapunov_design, state_matrices
+from .exact import is_positive_definite as exact_positive_definite
 from .files import json_text, write_bytes, write_text
 from .inertia import inertia_bounds
 from .scenario import PARAM_NAMES, Scenario, ScenarioError

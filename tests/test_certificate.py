@@ -8,7 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from tolerances import CLOSED_FORM_FIT_RTOL, DUALITY_GAP_RTOL, EIGEN_BOUND_RTOL, NUMERIC_RTOL
+from tolerances import CLOSED_FORM_FIT_RTOL, DUALITY_GAP_RTOL, NUMERIC_RTOL
 
 from flnn_sym import certificate as C
 from flnn_sym.controller import controller_design
@@ -33,29 +33,6 @@ def _synthetic(phi: np.ndarray, f: np.ndarray, x: np.ndarray | None = None) -> C
     return C.SampleSet(t=np.zeros(K), x=x, p=np.ones((9, K)), source=np.zeros(K, np.int8),
                        d_corners=np.ones((1, 2)), phi=phi, f=f[None], x_box=np.ones(4),
                        t_final=1.0)
-
-
-# --------------------------------------------------------------------------- exact arithmetic
-def test_exact_positive_definite_decides_exactly():
-    assert C.exact_positive_definite(np.diag([1.0, 2.0, 3.0]))
-    assert not C.exact_positive_definite(np.diag([1.0, 0.0, 3.0]))
-    # a positive definite matrix moved by one ulp below definiteness is caught
-    tiny = np.array([[1.0, 1.0], [1.0, 1.0 + 2.0**-52]])
-    assert C.exact_positive_definite(tiny)
-    assert not C.exact_positive_definite(np.array([[1.0, 1.0], [1.0, 1.0]]))
-    assert not C.exact_positive_definite(np.array([[2.0, 1.0], [0.0, 2.0]]))   # not symmetric
-
-
-def test_certified_eigenvalue_bounds_enclose_and_are_tight(rng):
-    A = rng.standard_normal((4, 4))
-    M = A @ A.T + np.eye(4)
-    lo, hi = C.certified_eigenvalue_bounds(M)
-    eig = np.linalg.eigvalsh(M)
-    assert lo < eig[0] and hi > eig[-1]
-    assert eig[0] - lo <= EIGEN_BOUND_RTOL * eig[-1]
-    assert hi - eig[-1] <= EIGEN_BOUND_RTOL * eig[-1]
-    # the exact test refuses the exact eigenvalue itself as a strict bound
-    assert not C.exact_positive_definite(np.diag([2.0, 3.0]) - 2.0 * np.eye(2))
 
 
 # --------------------------------------------------------------------------- the fits
