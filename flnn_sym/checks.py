@@ -8,10 +8,13 @@ vocabulary follows the issue tracker's schema: ``kind`` is ``identity``, ``inequ
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.rings import PolyRing
 
 __all__ = [
     "Check",
@@ -19,7 +22,13 @@ __all__ = [
     "KINDS",
     "METHODS",
     "prove_zero",
+    "prove_zero_exact",
+    "is_manifestly_nonnegative",
+    "is_manifestly_positive",
+    "Inequality",
+    "check_inequality",
     "check_identity",
+    "format_residual",
     "check_sampled_zero",
     "check_table",
 ]
@@ -151,6 +160,271 @@ def prove_zero(expr: sp.Expr | sp.MatrixBase) -> bool:
     return True
 
 
+# --------------------------------------------------------------------------- exact zero test
+def _atomize(expr: sp.Expr, atoms: dict) -> sp.Expr:
+    """Replace every non-rational sub-expression (a root, a function) by a fresh symbol."""
+    if expr.is_Atom:
+        return expr
+    if (expr.is_Pow and not expr.exp.is_Integer) or isinstance(expr, sp.Function):
+        if expr not in atoms:
+            atoms[expr] = sp.Dummy(f"atom{len(atoms)}")
+        return atoms[expr]
+    return expr.func(*[_atomize(a, atoms) for a in expr.args])
+
+
+def _zero_in_field(expr: sp.Expr) -> bool:
+    atoms: dict = {}
+    numerator = sp.numer(sp.together(_atomize(expr, atoms)))
+    generators = sorted(numerator.free_symbols, key=sp.default_sort_key)
+    if not generators:
+        return numerator == 0
+    try:
+        return PolyRing(generators, QQ).from_expr(numerator) == 0
+    except (ValueError, TypeError, NotImplementedError, sp.PolynomialError,
+            sp.polys.polyerrors.CoercionFailed):
+        return False
+
+
+def prove_zero_exact(expr: sp.Expr | sp.MatrixBase) -> bool:
+    """Decide whether ``expr`` is identically zero, exactly.
+
+    Parameters
+    ----------
+    expr : sympy expression or Matrix
+        The difference of the two sides of an identity; rational numbers only (no floats).
+
+    Returns
+    -------
+    bool
+        True only when every entry is proved to be zero.
+
+    Notes
+    -----
+    Three attempts, cheapest first. (i) Every root and function application is replaced by a
+    fresh symbol, the entry is put over one denominator and its numerator is converted into
+    the polynomial ring Q[generators], where zero is decided exactly; sound because an
+    identity that holds for independent symbols holds for every value of them.
+    (ii) ``together``, then the numerator is expanded (this sees √a·√a = a).
+    (iii) :func:`prove_zero`. A False answer means "not proved", never "proved false"; the
+    test suite shows that wrong inputs give False.
+    """
+    entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+    for entry in entries:
+        entry = sp.sympify(entry)
+        if entry == 0 or _zero_in_field(entry):
+            continue
+        if sp.expand(sp.numer(sp.together(entry))) == 0:
+            continue
+        if not prove_zero(entry):
+            return False
+    return True
+
+
+def _sign(expr: sp.Expr, strict: bool) -> bool:
+    """Structural sign test: True when ``expr`` is built so that it is >= 0 (> 0 if strict)."""
+    if expr.is_Number:
+        return bool(expr > 0) if strict else bool(expr >= 0)
+    if expr.is_Symbol:
+        return bool(expr.is_positive) if strict else bool(expr.is_nonnegative)
+    if expr.is_Add:
+        if not all(_sign(a, False) for a in expr.args):
+            return False
+        return any(_sign(a, True) for a in expr.args) if strict else True
+    if expr.is_Mul:
+        return all(_sign(a, strict) for a in expr.args)
+    if expr.is_Pow:
+        base, exponent = expr.args
+        if exponent.is_Integer and int(exponent) % 2 == 0 and int(exponent) > 0 \
+                and base.is_extended_real:
+            return _sign(base, True) if strict else True
+        if exponent.is_Rational and exponent > 0:
+            return _sign(base, strict)
+        if exponent.is_Rational and exponent < 0:
+            return _sign(base, True)
+        return False
+    if isinstance(expr, sp.exp):
+        return bool(expr.args[0].is_extended_real)
+    if isinstance(expr, sp.Abs):
+        return not strict
+    return False
+
+
+def is_manifestly_nonnegative(expr: sp.Expr) -> bool:
+    """Whether ``expr`` is non-negative by its construction alone.
+
+    Parameters
+    ----------
+    expr : sympy expression
+        Built from real symbols.
+
+    Returns
+    -------
+    bool
+        True when ``expr`` is a sum of products of non-negative factors: numbers >= 0,
+        symbols declared non-negative or positive, even powers of real expressions, positive
+        rational powers (roots included) of non-negative expressions, negative powers of
+        positive expressions, ``exp`` and ``Abs``.
+
+    Notes
+    -----
+    A purely syntactic test, so it is sound but incomplete: False means "not recognised".
+    It is what makes an SOS or product certificate a proof.
+    """
+    return _sign(sp.sympify(expr), False)
+
+
+def is_manifestly_positive(expr: sp.Expr) -> bool:
+    """Whether ``expr`` is strictly positive by its construction alone.
+
+    Parameters
+    ----------
+    expr : sympy expression
+        Built from real symbols.
+
+    Returns
+    -------
+    bool
+        True for positive numbers and symbols, products of positive factors, sums of
+        non-negative terms of which one is positive, and powers of positive bases.
+
+    Notes
+    -----
+    The strict companion of :func:`is_manifestly_nonnegative`; an even power of a real
+    expression counts as positive only when its base does.
+    """
+    return _sign(sp.sympify(expr), True)
+
+
+@dataclass(frozen=True)
+class Inequality:
+    """A claimed inequality lhs <= rhs (lhs < rhs if strict) with its certificate.
+
+    Parameters
+    ----------
+    id : str
+        Check identifier.
+    equation : str
+        Paper equation number(s).
+    lhs, rhs : sympy expression
+        The two sides.
+    certificate : sympy expression
+        A manifestly non-negative (positive if strict) expression with
+        ``multiplier · (rhs − lhs) = certificate`` once the placeholders are replaced.
+    statement : str
+        Human-readable statement.
+    multiplier : sympy expression
+        Manifestly non-negative; 1 unless the certificate needs one (Cauchy–Schwarz).
+    hypotheses : tuple of (sympy.Symbol, sympy expression, str)
+        Placeholders: a symbol declared non-negative (or positive) that stands for the
+        expression, and the reason that expression has that sign.
+    degenerate : str
+        Why rhs − lhs >= 0 also where the multiplier vanishes (empty when it cannot).
+    strict : bool
+        Prove a strict inequality.
+
+    Notes
+    -----
+    Where the multiplier is positive, ``multiplier · slack = certificate >= 0`` gives
+    slack >= 0; where it vanishes, ``degenerate`` says why the slack is still >= 0.
+    """
+
+    id: str
+    equation: str
+    lhs: sp.Expr
+    rhs: sp.Expr
+    certificate: sp.Expr
+    statement: str
+    multiplier: sp.Expr = sp.S.One
+    hypotheses: tuple[tuple[sp.Symbol, sp.Expr, str], ...] = field(default_factory=tuple)
+    degenerate: str = ""
+    strict: bool = False
+
+
+def check_inequality(claim: Inequality) -> Check:
+    """Prove an :class:`Inequality` from its certificate.
+
+    Parameters
+    ----------
+    claim : Inequality
+        The claim and its certificate.
+
+    Returns
+    -------
+    Check
+        ``kind="inequality"``, ``method="symbolic"``; passes when the certificate is
+        manifestly non-negative (positive if strict), the multiplier is manifestly
+        non-negative (positive if there is no ``degenerate`` reason), and
+        ``multiplier · (rhs − lhs) − certificate`` is exactly zero after the placeholders are
+        replaced by what they stand for.
+
+    Notes
+    -----
+    The placeholders carry the hypotheses of the step (for example c₀ − ‖I − M⁻¹‖_F >= 0,
+    eq. (11)); they are listed in the detail. The identity is decided by
+    :func:`prove_zero_exact`.
+    """
+    sign = is_manifestly_positive if claim.strict else is_manifestly_nonnegative
+    certificate_ok = sign(claim.certificate)
+    if claim.multiplier == 1:
+        multiplier_ok = True
+    elif claim.degenerate:
+        multiplier_ok = is_manifestly_nonnegative(claim.multiplier)
+    else:
+        multiplier_ok = is_manifestly_positive(claim.multiplier)
+    substitution = {symbol: expr for symbol, expr, _ in claim.hypotheses}
+    residual = (claim.multiplier * (claim.rhs - claim.lhs)).xreplace(substitution) \
+        - claim.certificate.xreplace(substitution)
+    identity_ok = prove_zero_exact(residual)
+    ok = certificate_ok and multiplier_ok and identity_ok
+    hyp = "; ".join(reason for _, _, reason in claim.hypotheses)
+    form = "slack" if claim.multiplier == 1 else "multiplier · slack"
+    if ok:
+        detail = (f"{claim.statement}: {form} = certificate, manifestly "
+                  f"{'positive' if claim.strict else 'non-negative'}")
+    else:
+        reasons = []
+        if not identity_ok:
+            reasons.append(f"{form} − certificate does not simplify to 0")
+        if not certificate_ok:
+            reasons.append("certificate not manifestly "
+                           f"{'positive' if claim.strict else 'non-negative'}")
+        if not multiplier_ok:
+            reasons.append("multiplier not manifestly non-negative")
+        detail = f"{claim.statement}: " + ", ".join(reasons)
+    if hyp:
+        detail += f" (hypotheses: {hyp})"
+    if claim.degenerate and ok:
+        detail += f"; where the multiplier is 0: {claim.degenerate}"
+    return Check(claim.id, claim.equation, "inequality", "symbolic", ok, detail)
+
+
+def format_residual(value: float) -> str:
+    """Format a small non-negative residual as the next power of ten above it.
+
+    Parameters
+    ----------
+    value : float
+        A residual or relative error.
+
+    Returns
+    -------
+    str
+        ``"0"``, ``"< 1e-15"`` and so on, or the value itself (3 digits) from 1e-3 up.
+
+    Notes
+    -----
+    Rounding up to a power of ten keeps the generated documents byte-identical across
+    platforms whose floating-point round-off differs in the last bits.
+    """
+    if value == 0:
+        return "0"
+    if not math.isfinite(value):
+        return str(value)
+    if value >= 1e-3:
+        return f"{value:.3g}"
+    return f"< 1e{math.floor(math.log10(value)) + 1}"
+
+
 def check_identity(
     *, id: str, equation: str, lhs: sp.Expr | sp.MatrixBase, rhs: sp.Expr | sp.MatrixBase,
     statement: str,
@@ -175,17 +449,20 @@ def check_identity(
 
     Notes
     -----
-    The residual ``lhs - rhs`` is handed to :func:`prove_zero`.
+    The residual ``lhs - rhs`` is handed to :func:`prove_zero_exact`, which decides it
+    exactly in a field of rational functions where it can (fast on the large multilinear
+    identities of the Lyapunov derivative) and falls back to :func:`prove_zero`'s
+    trigonometric simplification (the dynamics).
     """
     if isinstance(lhs, sp.MatrixBase) or isinstance(rhs, sp.MatrixBase):
-        if sp.Matrix(lhs).shape != sp.Matrix(rhs).shape:
+        left, right = sp.Matrix(lhs), sp.Matrix(rhs)
+        if left.shape != right.shape:
             return Check(id, equation, "identity", "symbolic", False,
-                         f"{statement}: shapes differ {sp.Matrix(lhs).shape} vs "
-                         f"{sp.Matrix(rhs).shape}")
-        residual = sp.Matrix(lhs) - sp.Matrix(rhs)
+                         f"{statement}: shapes differ {left.shape} vs {right.shape}")
+        residual = left - right
     else:
-        residual = lhs - rhs
-    ok = prove_zero(residual)
+        residual = sp.sympify(lhs) - sp.sympify(rhs)
+    ok = prove_zero_exact(residual)
     detail = f"{statement}: residual simplifies to 0" if ok else \
         f"{statement}: residual does not simplify to 0"
     return Check(id, equation, "identity", "symbolic", ok, detail)

@@ -21,25 +21,28 @@ against the exact rational solution and against the closed form. :func:`lyapunov
 bundles what the controllers and the bounds use (P, its extreme eigenvalues, ‖PB‖_F, the
 eigenvalues of A).
 
-Proof helpers used here and by :mod:`flnn_sym.lyapunov`: :func:`prove_zero_exact` (an exact
-zero test in a field of rational functions) and :func:`check_inequality` (an inequality
-proved as "multiplier · slack = certificate" with a manifestly non-negative certificate).
+The provers it uses (an exact zero test in a field of rational functions, inequalities
+proved from non-negative certificates) live in :mod:`flnn_sym.checks`.
 """
 
 from __future__ import annotations
 
 import functools
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import control
 import numpy as np
 import scipy.linalg
 import sympy as sp
-from sympy.polys.domains import QQ
-from sympy.polys.rings import PolyRing
 
-from .checks import Check, StageResult, check_table, prove_zero
+from .checks import (
+    Check,
+    StageResult,
+    check_identity,
+    check_table,
+    format_residual,
+    is_manifestly_positive,
+)
 from .scenario import Gains, Scenario, ScenarioError
 
 __all__ = [
@@ -49,12 +52,6 @@ __all__ = [
     "lyapunov_design",
     "LYAP_RTOL",
     "SAMPLED_RTOL",
-    "prove_zero_exact",
-    "is_manifestly_nonnegative",
-    "is_manifestly_positive",
-    "Inequality",
-    "check_inequality",
-    "check_exact_identity",
     "ErrorSymbols",
     "error_symbols",
     "inverse_2x2",
@@ -78,7 +75,6 @@ __all__ = [
     "check_lyapunov_solution",
     "check_hurwitz",
     "check_error_system_model",
-    "format_residual",
     "stage",
 ]
 
@@ -87,310 +83,6 @@ LYAP_RTOL = 1e-12
 
 SAMPLED_RTOL = 1e-10
 """Relative tolerance of a sampled identity (used only where a symbolic proof is out of reach)."""
-
-
-# --------------------------------------------------------------------------- proof helpers
-def _atomize(expr: sp.Expr, atoms: dict) -> sp.Expr:
-    """Replace every non-rational sub-expression (a root, a function) by a fresh symbol."""
-    if expr.is_Atom:
-        return expr
-    if (expr.is_Pow and not expr.exp.is_Integer) or isinstance(expr, sp.Function):
-        if expr not in atoms:
-            atoms[expr] = sp.Dummy(f"atom{len(atoms)}")
-        return atoms[expr]
-    return expr.func(*[_atomize(a, atoms) for a in expr.args])
-
-
-def _zero_in_field(expr: sp.Expr) -> bool:
-    atoms: dict = {}
-    numerator = sp.numer(sp.together(_atomize(expr, atoms)))
-    generators = sorted(numerator.free_symbols, key=sp.default_sort_key)
-    if not generators:
-        return numerator == 0
-    try:
-        return PolyRing(generators, QQ).from_expr(numerator) == 0
-    except (ValueError, TypeError, NotImplementedError, sp.PolynomialError,
-            sp.polys.polyerrors.CoercionFailed):
-        return False
-
-
-def prove_zero_exact(expr: sp.Expr | sp.MatrixBase) -> bool:
-    """Decide whether ``expr`` is identically zero, exactly.
-
-    Parameters
-    ----------
-    expr : sympy expression or Matrix
-        The difference of the two sides of an identity; rational numbers only (no floats).
-
-    Returns
-    -------
-    bool
-        True only when every entry is proved to be zero.
-
-    Notes
-    -----
-    Three attempts, cheapest first. (i) Every root and function application is replaced by a
-    fresh symbol, the entry is put over one denominator and its numerator is converted into
-    the polynomial ring Q[generators], where zero is decided exactly; sound because an
-    identity that holds for independent symbols holds for every value of them. (ii) ``together``, then the numerator
-    is expanded (this sees √a·√a = a). (iii) :func:`flnn_sym.checks.prove_zero`. A False
-    answer means "not proved", never "proved false"; the test suite shows that wrong inputs
-    give False.
-    """
-    entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
-    for entry in entries:
-        entry = sp.sympify(entry)
-        if entry == 0 or _zero_in_field(entry):
-            continue
-        if sp.expand(sp.numer(sp.together(entry))) == 0:
-            continue
-        if not prove_zero(entry):
-            return False
-    return True
-
-
-def _sign(expr: sp.Expr, strict: bool) -> bool:
-    """Structural sign test: True when ``expr`` is built so that it is >= 0 (> 0 if strict)."""
-    if expr.is_Number:
-        return bool(expr > 0) if strict else bool(expr >= 0)
-    if expr.is_Symbol:
-        return bool(expr.is_positive) if strict else bool(expr.is_nonnegative)
-    if expr.is_Add:
-        if not all(_sign(a, False) for a in expr.args):
-            return False
-        return any(_sign(a, True) for a in expr.args) if strict else True
-    if expr.is_Mul:
-        return all(_sign(a, strict) for a in expr.args)
-    if expr.is_Pow:
-        base, exponent = expr.args
-        if exponent.is_Integer and int(exponent) % 2 == 0 and int(exponent) > 0 \
-                and base.is_extended_real:
-            return _sign(base, True) if strict else True
-        if exponent.is_Rational and exponent > 0:
-            return _sign(base, strict)
-        if exponent.is_Rational and exponent < 0:
-            return _sign(base, True)
-        return False
-    if isinstance(expr, sp.exp):
-        return bool(expr.args[0].is_extended_real)
-    if isinstance(expr, sp.Abs):
-        return not strict
-    return False
-
-
-def is_manifestly_nonnegative(expr: sp.Expr) -> bool:
-    """Whether ``expr`` is non-negative by its construction alone.
-
-    Parameters
-    ----------
-    expr : sympy expression
-        Built from real symbols.
-
-    Returns
-    -------
-    bool
-        True when ``expr`` is a sum of products of non-negative factors: numbers >= 0,
-        symbols declared non-negative or positive, even powers of real expressions, positive
-        rational powers (roots included) of non-negative expressions, negative powers of
-        positive expressions, ``exp`` and ``Abs``.
-
-    Notes
-    -----
-    A purely syntactic test, so it is sound but incomplete: False means "not recognised".
-    It is what makes an SOS or product certificate a proof.
-    """
-    return _sign(sp.sympify(expr), False)
-
-
-def is_manifestly_positive(expr: sp.Expr) -> bool:
-    """Whether ``expr`` is strictly positive by its construction alone.
-
-    Parameters
-    ----------
-    expr : sympy expression
-        Built from real symbols.
-
-    Returns
-    -------
-    bool
-        True for positive numbers and symbols, products of positive factors, sums of
-        non-negative terms of which one is positive, and powers of positive bases.
-
-    Notes
-    -----
-    The strict companion of :func:`is_manifestly_nonnegative`; an even power of a real
-    expression counts as positive only when its base does.
-    """
-    return _sign(sp.sympify(expr), True)
-
-
-@dataclass(frozen=True)
-class Inequality:
-    """A claimed inequality lhs <= rhs (lhs < rhs if strict) with its certificate.
-
-    Parameters
-    ----------
-    id : str
-        Check identifier.
-    equation : str
-        Paper equation number(s).
-    lhs, rhs : sympy expression
-        The two sides.
-    certificate : sympy expression
-        A manifestly non-negative (positive if strict) expression with
-        ``multiplier · (rhs − lhs) = certificate`` once the placeholders are replaced.
-    statement : str
-        Human-readable statement.
-    multiplier : sympy expression
-        Manifestly non-negative; 1 unless the certificate needs one (Cauchy–Schwarz).
-    hypotheses : tuple of (sympy.Symbol, sympy expression, str)
-        Placeholders: a symbol declared non-negative (or positive) that stands for the
-        expression, and the reason that expression has that sign.
-    degenerate : str
-        Why rhs − lhs >= 0 also where the multiplier vanishes (empty when it cannot).
-    strict : bool
-        Prove a strict inequality.
-
-    Notes
-    -----
-    Where the multiplier is positive, ``multiplier · slack = certificate >= 0`` gives
-    slack >= 0; where it vanishes, ``degenerate`` says why the slack is still >= 0.
-    """
-
-    id: str
-    equation: str
-    lhs: sp.Expr
-    rhs: sp.Expr
-    certificate: sp.Expr
-    statement: str
-    multiplier: sp.Expr = sp.S.One
-    hypotheses: tuple[tuple[sp.Symbol, sp.Expr, str], ...] = field(default_factory=tuple)
-    degenerate: str = ""
-    strict: bool = False
-
-
-def check_inequality(claim: Inequality) -> Check:
-    """Prove an :class:`Inequality` from its certificate.
-
-    Parameters
-    ----------
-    claim : Inequality
-        The claim and its certificate.
-
-    Returns
-    -------
-    Check
-        ``kind="inequality"``, ``method="symbolic"``; passes when the certificate is
-        manifestly non-negative (positive if strict), the multiplier is manifestly
-        non-negative (positive if there is no ``degenerate`` reason), and
-        ``multiplier · (rhs − lhs) − certificate`` is exactly zero after the placeholders are
-        replaced by what they stand for.
-
-    Notes
-    -----
-    The placeholders carry the hypotheses of the step (for example c₀ − ‖I − M⁻¹‖_F >= 0,
-    eq. (11)); they are listed in the detail. The identity is decided by
-    :func:`prove_zero_exact`.
-    """
-    sign = is_manifestly_positive if claim.strict else is_manifestly_nonnegative
-    certificate_ok = sign(claim.certificate)
-    if claim.multiplier == 1:
-        multiplier_ok = True
-    elif claim.degenerate:
-        multiplier_ok = is_manifestly_nonnegative(claim.multiplier)
-    else:
-        multiplier_ok = is_manifestly_positive(claim.multiplier)
-    substitution = {symbol: expr for symbol, expr, _ in claim.hypotheses}
-    residual = (claim.multiplier * (claim.rhs - claim.lhs)).xreplace(substitution) \
-        - claim.certificate.xreplace(substitution)
-    identity_ok = prove_zero_exact(residual)
-    ok = certificate_ok and multiplier_ok and identity_ok
-    hyp = "; ".join(reason for _, _, reason in claim.hypotheses)
-    form = "slack" if claim.multiplier == 1 else "multiplier · slack"
-    if ok:
-        detail = (f"{claim.statement}: {form} = certificate, manifestly "
-                  f"{'positive' if claim.strict else 'non-negative'}")
-    else:
-        reasons = []
-        if not identity_ok:
-            reasons.append(f"{form} − certificate does not simplify to 0")
-        if not certificate_ok:
-            reasons.append("certificate not manifestly "
-                           f"{'positive' if claim.strict else 'non-negative'}")
-        if not multiplier_ok:
-            reasons.append("multiplier not manifestly non-negative")
-        detail = f"{claim.statement}: " + ", ".join(reasons)
-    if hyp:
-        detail += f" (hypotheses: {hyp})"
-    if claim.degenerate and ok:
-        detail += f"; where the multiplier is 0: {claim.degenerate}"
-    return Check(claim.id, claim.equation, "inequality", "symbolic", ok, detail)
-
-
-def check_exact_identity(*, id: str, equation: str, lhs: sp.Expr | sp.MatrixBase,
-                         rhs: sp.Expr | sp.MatrixBase, statement: str) -> Check:
-    """Prove ``lhs == rhs`` with :func:`prove_zero_exact` and return the check record.
-
-    Parameters
-    ----------
-    id : str
-        Check identifier.
-    equation : str
-        Paper equation number(s).
-    lhs, rhs : sympy expression or Matrix
-        The two sides; shapes must agree.
-    statement : str
-        Human-readable statement.
-
-    Returns
-    -------
-    Check
-        ``kind="identity"``, ``method="symbolic"``.
-
-    Notes
-    -----
-    Like :func:`flnn_sym.checks.check_identity`, but exact in a field of rational functions,
-    which is much faster on the large multilinear identities of the Lyapunov derivative.
-    """
-    if isinstance(lhs, sp.MatrixBase) or isinstance(rhs, sp.MatrixBase):
-        left, right = sp.Matrix(lhs), sp.Matrix(rhs)
-        if left.shape != right.shape:
-            return Check(id, equation, "identity", "symbolic", False,
-                         f"{statement}: shapes differ {left.shape} vs {right.shape}")
-        residual = left - right
-    else:
-        residual = sp.sympify(lhs) - sp.sympify(rhs)
-    ok = prove_zero_exact(residual)
-    return Check(id, equation, "identity", "symbolic", ok,
-                 f"{statement}: residual simplifies to 0" if ok else
-                 f"{statement}: residual does not simplify to 0")
-
-
-def format_residual(value: float) -> str:
-    """Format a small non-negative residual as the next power of ten above it.
-
-    Parameters
-    ----------
-    value : float
-        A residual or relative error.
-
-    Returns
-    -------
-    str
-        ``"0"``, ``"< 1e-15"`` and so on, or the value itself (3 digits) from 1e-3 up.
-
-    Notes
-    -----
-    Rounding up to a power of ten keeps the generated documents byte-identical across
-    platforms whose floating-point round-off differs in the last bits.
-    """
-    if value == 0:
-        return "0"
-    if not math.isfinite(value):
-        return str(value)
-    if value >= 1e-3:
-        return f"{value:.3g}"
-    return f"< 1e{math.floor(math.log10(value)) + 1}"
 
 
 # --------------------------------------------------------------------------- symbols
@@ -731,7 +423,7 @@ def check_computed_torque(s: ErrorSymbols) -> Check:
     ë is computed from the plant (1), never assumed.
     """
     edd = plant_error_acceleration(s, perfect_torque(s))
-    return check_exact_identity(id="error_system.eq3", equation="(2), (3)",
+    return check_identity(id="error_system.eq3", equation="(2), (3)",
                                 lhs=edd + s.kv * s.de + s.kp * s.e, rhs=sp.zeros(2, 1),
                                 statement="(1) with τ = M(q̈_d − k_v ė − k_p e) + H + τ_d gives "
                                           "ë + k_v ė + k_p e = 0")
@@ -757,7 +449,7 @@ def check_error_system(s: ErrorSymbols, f: sp.Matrix) -> Check:
     The test suite shows that the OCR's f (:func:`model_error_ocr`) fails it.
     """
     edd = plant_error_acceleration(s, nominal_torque(s))
-    return check_exact_identity(id="error_system.eq5", equation="(4), (5)",
+    return check_identity(id="error_system.eq5", equation="(4), (5)",
                                 lhs=edd + s.kv * s.de + s.kp * s.e, rhs=f,
                                 statement="(1) with τ = M₀ζ + H₀ gives ë + k_v ė + k_p e = "
                                           "M⁻¹[ΔMζ + ΔH − τ_d]")
@@ -786,7 +478,7 @@ def check_model_error_erratum(s: ErrorSymbols, f: sp.Matrix, f_ocr: sp.Matrix) -
     M = I, so the OCR bracket cannot be what (5) means.
     """
     difference = (inverse_2x2(s.M) - sp.eye(2)) * (s.H0 - s.H - s.tau_d)
-    return check_exact_identity(id="error_system.f_ocr_erratum", equation="(5)",
+    return check_identity(id="error_system.f_ocr_erratum", equation="(5)",
                                 lhs=f - f_ocr, rhs=difference,
                                 statement="f − f_OCR = (M⁻¹ − I)(ΔH − τ_d), not 0 unless M = I")
 
@@ -819,7 +511,7 @@ def check_state_space(s: ErrorSymbols, A: sp.Matrix, B: sp.Matrix,
     """
     edd = plant_error_acceleration(s, flnn_torque(s))
     x_dot = sp.Matrix.vstack(s.de, edd)
-    return check_exact_identity(id="error_system.eq9", equation="(8), (9)", lhs=x_dot,
+    return check_identity(id="error_system.eq9", equation="(8), (9)", lhs=x_dot,
                                 rhs=state_space_rhs(s, A, B, f),
                                 statement="(1) with τ = M₀ζ + H₀ − Ŵᵀφ + u_c gives ẋ = Ax + "
                                           "B(W̃ᵀφ + ε) + B(I − M⁻¹)Ŵᵀφ + BM⁻¹u_c, "
@@ -912,7 +604,7 @@ def check_lyapunov_closed_form(A: sp.Matrix, P: sp.Matrix, q: sp.Expr) -> list[C
     The minors are p₁₁, p₁₁², p₁₁·det P₂, (det P₂)²; det P₂ =
     q²(k_p(k_p + 1)² + k_p k_v²)/(4k_p²k_v²).
     """
-    checks = [check_exact_identity(id="error_system.P_closed_form", equation="(10)",
+    checks = [check_identity(id="error_system.P_closed_form", equation="(10)",
                                    lhs=A.T * P + P * A, rhs=-q * sp.eye(4),
                                    statement="AᵀP + PA = −qI for the closed-form P")]
     minors = _leading_minors(P)
@@ -1220,7 +912,7 @@ def check_hurwitz(A_symbolic: sp.Matrix, gain_symbols: tuple[sp.Symbol, sp.Symbo
     s_var = sp.Symbol("s")
     charpoly = (s_var * sp.eye(4) - A_symbolic).det()
     kp_sym, kv_sym = gain_symbols
-    checks = [check_exact_identity(id="error_system.A_charpoly", equation="(9)", lhs=charpoly,
+    checks = [check_identity(id="error_system.A_charpoly", equation="(9)", lhs=charpoly,
                                    rhs=(s_var**2 + kv_sym * s_var + kp_sym)**2,
                                    statement="det(sI − A) = (s² + k_v s + k_p)²")]
     kp_e, kv_e = _exact(kp), _exact(kv)

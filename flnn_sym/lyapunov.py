@@ -24,14 +24,8 @@ import numpy as np
 import sympy as sp
 
 from . import exact
-from .checks import Check, StageResult, check_table
-from .error_system import (
-    Inequality,
-    check_exact_identity,
-    check_inequality,
-    lyapunov_design,
-    symbolic_state_matrices,
-)
+from .checks import Check, Inequality, StageResult, check_identity, check_inequality, check_table
+from .error_system import lyapunov_design, symbolic_state_matrices
 from .notation import display
 from .scenario import Scenario
 
@@ -699,7 +693,7 @@ def check_theorem1(*, weight_sign: int = 1, drop: str = "", robust_slack_sign: i
         Vdot = vdot_by_differentiation(s, V, closed_loop_rhs(s, A, B), W_hat_dot)
         label = "N = 9, F diagonal" if not general else "N = 2, F general symmetric"
         suffix = "" if not general else "_general_F"
-        checks.append(check_exact_identity(
+        checks.append(check_identity(
             id=f"lyapunov.eq15{suffix}", equation="(13), (15)", lhs=Vdot,
             rhs=eq15_rhs(s, A, B, W_hat_dot, drop=drop),
             statement=f"V̇ of (13) along (9) with (12), by differentiation, equals (15) "
@@ -707,14 +701,14 @@ def check_theorem1(*, weight_sign: int = 1, drop: str = "", robust_slack_sign: i
         W_tilde = s.W - s.W_hat
         xPB = s.x.T * s.P * B
         lhs = (xPB * W_tilde.T * s.phi)[0] + (W_tilde.T * s.F_inv * (-W_hat_dot)).trace()
-        checks.append(check_exact_identity(
+        checks.append(check_identity(
             id=f"lyapunov.weight_law{suffix}", equation="(12), (15)–(16)", lhs=lhs,
             rhs=s.kappa * (W_tilde.T * s.W_hat).trace(),
             statement=f"the weight law cancels xᵀPBW̃ᵀφ: xᵀPBW̃ᵀφ + tr(W̃ᵀF⁻¹W̃̇) = "
                       f"κ tr(W̃ᵀŴ) ({label})"))
     s = lyapunov_symbols(9)
     W_tilde = s.W - s.W_hat
-    checks.append(check_exact_identity(
+    checks.append(check_identity(
         id="lyapunov.trace_identity", equation="(16)–(17)", lhs=(W_tilde.T * s.W_hat).trace(),
         rhs=((s.W.T * s.W).trace() - (W_tilde.T * W_tilde).trace()
              - (s.W_hat.T * s.W_hat).trace()) / 2,
@@ -726,7 +720,7 @@ def check_theorem1(*, weight_sign: int = 1, drop: str = "", robust_slack_sign: i
     c = consts["symbols"]
     lam, delta = sp.Symbol("lambda", positive=True), sp.Symbol("delta", positive=True)
     y = delta / lam + (c["V_0"] - delta / lam) * sp.exp(-lam * c["t"])
-    checks.append(check_exact_identity(
+    checks.append(check_identity(
         id="lyapunov.eq20", equation="(19)–(20)",
         lhs=sp.Matrix([sp.diff(y, c["t"]) + lam * y - delta, y.subs(c["t"], 0)]),
         rhs=sp.Matrix([0, c["V_0"]]),
@@ -735,7 +729,7 @@ def check_theorem1(*, weight_sign: int = 1, drop: str = "", robust_slack_sign: i
     lmp, lmf = c["lambda_minP"], c["lambda_minFinv"]
     xb = sp.sqrt(2 * delta / (lam * lmp))
     wb = sp.sqrt(2 * delta / (lam * lmf))
-    checks.append(check_exact_identity(
+    checks.append(check_identity(
         id="lyapunov.ultimate_bounds", equation="(14), (20)",
         lhs=sp.Matrix([lmp * xb**2 / 2, lmf * wb**2 / 2]), rhs=sp.Matrix([delta / lam] * 2),
         statement="½λ_min(P)‖x‖² ≤ V and ½λ_min(F⁻¹)‖W̃‖² ≤ V with V → δ/λ give limsup ‖x‖ ≤ "
@@ -773,16 +767,16 @@ def check_theorem2(*, drop_delta_law: bool = False, delta_sign: int = 1) -> list
     Vdot = vdot_by_differentiation(s, V2, closed_loop_rhs(s, A, B), W_hat_dot, D_hat_dot)
     D_tilde = s.Delta - s.Delta_hat
     rhs = eq15_rhs(s, A, B, W_hat_dot) + (D_tilde.T * s.Gamma.inv() * (-D_hat_dot))[0]
-    checks = [check_exact_identity(
+    checks = [check_identity(
         id="lyapunov.thm2_vdot", equation="(28)–(29)", lhs=Vdot, rhs=rhs,
         statement="V̇₂ of (28) along (9) with (26), (27), by differentiation, equals (15) with "
                   "κ₁ plus Δ̃ᵀΓ⁻¹Δ̃̇ (N = 9, F and Γ diagonal)")]
-    checks.append(check_exact_identity(
+    checks.append(check_identity(
         id="lyapunov.thm2_delta_law", equation="(27), (31)",
         lhs=nb * (D_tilde.T * s.Psi)[0] + (D_tilde.T * s.Gamma.inv() * (-D_hat_dot))[0],
         rhs=s.kappa2 * (D_tilde.T * s.Delta_hat)[0],
         statement="the Δ̂ law cancels ‖xᵀPB‖Δ̃ᵀΨ: ‖xᵀPB‖Δ̃ᵀΨ + Δ̃ᵀΓ⁻¹Δ̃̇ = κ₂Δ̃ᵀΔ̂"))
-    checks.append(check_exact_identity(
+    checks.append(check_identity(
         id="lyapunov.thm2_delta_identity", equation="(31)", lhs=(D_tilde.T * s.Delta_hat)[0],
         rhs=((s.Delta.T * s.Delta)[0] - (D_tilde.T * D_tilde)[0]
              - (s.Delta_hat.T * s.Delta_hat)[0]) / 2,

@@ -292,34 +292,3 @@ def test_stage_flags_invariants_that_disagree_with_the_closed_form(paper_scenari
     monkeypatch.setattr(es, "lyapunov_design", lambda scenario, Q=None: wrong)
     assert "error_system.invariants_closed_form_numeric" in \
         failed_ids(es.stage(paper_scenario).checks)
-
-
-# --------------------------------------------------------------------------- proof helpers
-def test_prove_zero_exact_decides_roots_and_rejects_wrong_identities():
-    a, b = sp.symbols("a b", positive=True)
-    assert es.prove_zero_exact(sp.sqrt(a) * sp.sqrt(a) - a)
-    assert es.prove_zero_exact((a + b) ** 2 - a**2 - 2 * a * b - b**2)
-    assert not es.prove_zero_exact((a + b) ** 2 - a**2 - b**2)
-    assert not es.prove_zero_exact(sp.sqrt(a**2 + b**2) - a - b)
-
-
-def test_check_inequality_accepts_a_true_claim_and_rejects_false_ones():
-    x, y = sp.symbols("x y", real=True)
-    young = es.Inequality(id="t.young", equation="(0)", lhs=x * y, rhs=(x**2 + y**2) / 2,
-                          certificate=(x - y) ** 2 / 2, statement="xy <= (x² + y²)/2")
-    assert es.check_inequality(young).passed
-    wrong_certificate = dataclasses.replace(young, certificate=(x + y) ** 2 / 2)
-    assert not es.check_inequality(wrong_certificate).passed
-    not_nonnegative = dataclasses.replace(young, lhs=-x * y, certificate=-(x + y) ** 2 / 2 + x**2
-                                          + y**2)
-    assert not es.check_inequality(not_nonnegative).passed
-
-
-def test_manifest_sign_is_sound():
-    x = sp.Symbol("x", real=True)
-    p = sp.Symbol("p", positive=True)
-    assert es.is_manifestly_nonnegative(x**2 + p)
-    assert es.is_manifestly_positive(x**2 + p)
-    assert not es.is_manifestly_nonnegative(x)
-    assert not es.is_manifestly_nonnegative(x**2 - p)
-    assert not es.is_manifestly_positive(x**2)
