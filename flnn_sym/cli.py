@@ -358,7 +358,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help and --version print and stop: their exit code
+            return int(exc.code or 0)
         func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
         if func is None:
             sub = f" {args.command}" if getattr(args, "command", None) else ""

@@ -1,4 +1,7 @@
-"""Tests of flnn_sym/cli.py: help texts, scenario show, and bad input (exit 2, one line)."""
+"""Tests of flnn_sym/cli.py: help texts, scenario show, and bad input (exit 2, one line).
+
+The command line runs in-process through :func:`flnn_sym.cli.main`; one smoke test per command
+runs it in a fresh interpreter, as a user's shell does."""
 
 from __future__ import annotations
 
@@ -17,6 +20,16 @@ def flnn_sym(*args: str) -> subprocess.CompletedProcess:
     """Run the command line in a fresh interpreter."""
     return subprocess.run([sys.executable, "-m", "flnn_sym.cli", *args], capture_output=True,
                           text=True, timeout=300)
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run the command line in-process; returns a CompletedProcess like :func:`flnn_sym`."""
+    def run(*args: str) -> subprocess.CompletedProcess:
+        code = main(list(args))
+        out = capsys.readouterr()
+        return subprocess.CompletedProcess(list(args), code, out.out, out.err)
+    return run
 
 
 def _commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
@@ -42,14 +55,16 @@ def _options(parser: argparse.ArgumentParser) -> list[str]:
 COMMANDS = [path for path, _ in _commands(build_parser())]
 
 
+@pytest.mark.fast
 def test_the_required_commands_exist():
     assert {(), ("derive",), ("scenario",), ("scenario", "show")} <= set(COMMANDS)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) or "flnn-sym" for p in COMMANDS])
-def test_help(path):
+def test_help(path, cli):
     parser = dict(_commands(build_parser()))[path]
-    result = flnn_sym(*path, "--help")
+    result = cli(*path, "--help")
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""
     assert result.stdout.startswith("usage: flnn-sym")
@@ -59,32 +74,36 @@ def test_help(path):
         assert option in result.stdout, f"{option} missing from the help of {path}"
 
 
-def test_derive_help_lists_its_options():
+@pytest.mark.fast
+def test_derive_help_lists_its_options(cli):
     """The brief's list, independent of the parser introspection above."""
-    result = flnn_sym("derive", "--help")
+    result = cli("derive", "--help")
     for option in ("--scenario", "--out", "--help"):
         assert option in result.stdout
 
 
+@pytest.mark.fast
 def test_console_script_is_declared():
     scripts = {ep.name: ep.value for ep in entry_points(group="console_scripts")}
     assert scripts.get("flnn-sym") == "flnn_sym.cli:run"
 
 
-def test_scenario_show_reloads_to_the_same_scenario(tmp_path):
-    result = flnn_sym("scenario", "show")
+@pytest.mark.fast
+def test_scenario_show_reloads_to_the_same_scenario(tmp_path, cli):
+    result = cli("scenario", "show")
     assert result.returncode == 0, result.stderr
     path = tmp_path / "shown.toml"
     path.write_text(result.stdout, encoding="utf-8")
     assert load_scenario(path) == load_scenario()
 
 
-def test_scenario_show_of_a_file_reloads_to_it(tmp_path):
+@pytest.mark.fast
+def test_scenario_show_of_a_file_reloads_to_it(tmp_path, cli):
     """Shown, saved, and shown again: the same text (a fixed point)."""
-    first = flnn_sym("scenario", "show").stdout
+    first = cli("scenario", "show").stdout
     path = tmp_path / "copy.toml"
     path.write_text(first, encoding="utf-8")
-    assert flnn_sym("scenario", "show", "--scenario", str(path)).stdout == first
+    assert cli("scenario", "show", "--scenario", str(path)).stdout == first
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
@@ -97,33 +116,39 @@ def assert_one_line_error(result: subprocess.CompletedProcess, *fragments: str) 
         assert fragment in lines[0]
 
 
-def test_derive_out_is_a_regular_file(tmp_path):
+@pytest.mark.fast
+def test_derive_out_is_a_regular_file(tmp_path, cli):
     target = tmp_path / "a-file"
     target.write_text("keep me", encoding="utf-8")
-    assert_one_line_error(flnn_sym("derive", "--out", str(target)), "--out", "is a file")
+    assert_one_line_error(cli("derive", "--out", str(target)), "--out", "is a file")
     assert target.read_text(encoding="utf-8") == "keep me"
 
 
-def test_derive_out_below_a_regular_file(tmp_path):
+@pytest.mark.fast
+def test_derive_out_below_a_regular_file(tmp_path, cli):
     """--out FILE/sub cannot be created either; found before any work is done."""
     target = tmp_path / "a-file"
     target.write_text("keep me", encoding="utf-8")
-    assert_one_line_error(flnn_sym("derive", "--out", str(target / "sub" / "dir")), "--out",
+    assert_one_line_error(cli("derive", "--out", str(target / "sub" / "dir")), "--out",
                           "is a file")
 
 
-def test_unknown_command():
-    assert_one_line_error(flnn_sym("derivee"), "invalid choice")
+@pytest.mark.fast
+def test_unknown_command(cli):
+    assert_one_line_error(cli("derivee"), "invalid choice")
 
 
-def test_unknown_option():
-    assert_one_line_error(flnn_sym("derive", "--outt", "x"), "unrecognized arguments")
+@pytest.mark.fast
+def test_unknown_option(cli):
+    assert_one_line_error(cli("derive", "--outt", "x"), "unrecognized arguments")
 
 
-def test_unknown_scenario_action():
-    assert_one_line_error(flnn_sym("scenario", "shw"), "invalid choice")
+@pytest.mark.fast
+def test_unknown_scenario_action(cli):
+    assert_one_line_error(cli("scenario", "shw"), "invalid choice")
 
 
+@pytest.mark.fast
 def test_no_command_is_a_usage_error(capsys):
     assert main([]) == 2
     err = capsys.readouterr().err
@@ -133,6 +158,7 @@ def test_no_command_is_a_usage_error(capsys):
     assert "flnn-sym scenario: a command is required" in capsys.readouterr().err
 
 
+@pytest.mark.fast
 def test_main_in_process_reports_a_bad_scenario(tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text("name = 'x'\n", encoding="utf-8")
@@ -140,3 +166,36 @@ def test_main_in_process_reports_a_bad_scenario(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("flnn-sym: error: scenario field 'description' is required")
     assert len(err.splitlines()) == 1
+
+
+SMOKE = {
+    "flnn-sym": (["--help"], 0, "usage: flnn-sym"),
+    "scenario show": (["scenario", "show"], 0, "name = "),
+    "derive": (["derive", "--out", "{tmp}/derive"], 0, "derive: "),
+    "simulate": (["simulate", "--controller", "ct", "--out", "{tmp}/sim"], 0, "simulate: wrote"),
+    "bench": (["bench", "--only", "no-such-bench"], 2, "--only"),
+    "codegen": (["codegen", "--prefix", "int", "--out", "{tmp}/c"], 2, "prefix"),
+    "verify": (["verify", "--monte-carlo", "-1", "--out", "{tmp}/v"], 2, "--monte-carlo"),
+    "report": (["report", "--scenario", "{tmp}/missing.toml"], 2, "missing.toml"),
+}
+"""One run per command in a fresh interpreter, as a shell runs it: a real run where it is
+cheap, otherwise a bad input that must be refused before any work (exit 2, one line)."""
+
+
+@pytest.mark.parametrize("name", sorted(SMOKE))
+def test_smoke_in_a_fresh_interpreter(name, tmp_path):
+    argv, code, fragment = SMOKE[name]
+    result = flnn_sym(*[a.format(tmp=tmp_path) for a in argv])
+    assert result.returncode == code, (result.stdout, result.stderr)
+    assert "Traceback" not in result.stderr
+    if code == 0:
+        assert fragment in result.stdout
+    else:
+        assert_one_line_error(result, fragment)
+
+
+@pytest.mark.fast
+def test_every_command_has_a_smoke_test():
+    names = {" ".join(path) for path in COMMANDS if path} | {"flnn-sym"}
+    leaves = {n for n in names if not any(m.startswith(n + " ") for m in names)}
+    assert leaves <= set(SMOKE), leaves - set(SMOKE)
