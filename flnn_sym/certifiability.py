@@ -1,0 +1,344 @@
+"""Whether any certificate of Theorem 1's form can close: a proved lower bound for every W.
+
+Theorem 1 bounds limsup ‖x‖ for ideal weights W and ε_N ≥ ‖f − Wᵀφ‖ on a compact set S.
+The bound is self-consistent only when the region it promises, the projection on x of
+{V ≤ max(V(0), δ/λ)}, lies inside S's x-box ("closure"). This module proves, for one
+controller (Q, P, F, κ, ν, c₀ fixed) and one box, that **no** choice of W, ε_N and Young
+weight γ closes, or says that it cannot prove it:
+
+1. :func:`residual_lower_bound`: for the points of a sample set (every point lies in S), the
+   linear program ``min_W max_{k,j} u_jᵀ(f_k − Wᵀφ_k)`` over J unit directions u_j is a lower
+   bound of ``min_W max_k ‖f_k − Wᵀφ_k‖`` (u_jᵀv ≤ ‖v‖). Its dual solution μ ≥ 0, Σμ = 1 is a
+   certificate: for **every** W, max over S of ‖f − Wᵀφ‖ ≥ Σ μ_kj u_jᵀf_k − ⟨W, R⟩ ≥
+   b − r‖W‖_F with R = Σ μ_kj φ_k u_jᵀ (zero up to the LP's round-off) and r ≥ ‖R‖_F.
+   b and r are re-evaluated at the dual's support points by outward-rounded interval
+   arithmetic on the model's own expression graph (:mod:`flnn_sym.tape`), so they are
+   proved, not sampled: any W has a point of S where the residual is at least b − r‖W‖_F.
+2. :func:`closure_lower_bound`: δ = ½κ‖W‖² + ½(‖PB‖²/γ)ε_N² + νc₀ ≥
+   ½κρb²/(κ + ρr²) + νc₀ (ρ = ‖PB‖²/γ, minimised over ‖W‖ in closed form), and
+   λ = min{(λ_min(Q) − γ)/λ_max(P), κ/λ_max(F⁻¹)}; a partition of γ ∈ (0, λ_min(Q)) gives a
+   proved lower bound L of δ/λ over every W and γ. The region then reaches at least
+   √(2L(P⁻¹)_ii) along axis i; where that exceeds the box on some axis, no certificate of
+   the theorem's form closes on that box. The spectral norm ‖PB‖₂ (≤ ‖PB‖_F) is used, so the
+   conclusion holds for the sharper form of the ε-step too.
+
+Every constant enters in the direction that weakens the conclusion (λ_min(Q) and the Rayleigh
+bounds rounded so that L can only be smaller); the comparisons are exact rationals.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import mpmath
+import numpy as np
+
+from . import exact
+from .certificate import SampleSet, model_error_function
+from .controller import ControllerDesign
+from .scenario import Scenario
+from .tape import interval_function
+
+__all__ = [
+    "ResidualLowerBound",
+    "ClosureLowerBound",
+    "residual_lower_bound",
+    "closure_lower_bound",
+]
+
+_iv = mpmath.iv
+
+DIRECTIONS = 32
+"""Unit directions of the polyhedral norm in the LP (it under-estimates ‖v‖ by at most
+1 − cos(π/J) = 0.5 %, which only weakens the bound)."""
+
+GAMMA_CELLS = 4000
+"""Cells of the partition of γ ∈ (0, λ_min(Q)) over which δ/λ is bounded below."""
+
+_SUPPORT_TOL = 1e-12
+"""Dual weights below this (relative to the largest) are dropped before the exact check
+(dropping mass only moves R and b by what the interval re-evaluation then accounts for)."""
+
+
+@dataclass(frozen=True)
+class ResidualLowerBound:
+    """A proved statement: every W has a point of S with ‖f − Wᵀφ‖ ≥ b − r‖W‖_F.
+
+    Parameters
+    ----------
+    b : float
+        Rounded down.
+    r : float
+        ≥ ‖R‖_F, rounded up (R = Σ μ φ uᵀ; zero up to the LP's round-off).
+    lp_value : float
+        The LP's optimal value on the samples (a float, for comparison with b).
+    support : tuple of dict
+        The points (t, x, arm, d) the dual puts weight on, each with its weight.
+    samples : int
+        Points × disturbance corners the LP saw.
+    directions : int
+        Unit directions of the polyhedral norm.
+
+    Notes
+    -----
+    b and r come from an outward-rounded re-evaluation of f and φ at the support points, so
+    the statement holds for the exact model, not only for its floating-point samples.
+    """
+
+    b: float
+    r: float
+    lp_value: float
+    support: tuple[dict, ...]
+    samples: int
+    directions: int
+
+    def as_dict(self) -> dict:
+        """Return the bound as JSON data.
+
+        Returns
+        -------
+        dict
+            Every field.
+        """
+        return {"b": self.b, "r": self.r, "lp_value": self.lp_value,
+                "support": list(self.support), "samples": self.samples,
+                "directions": self.directions,
+                "statement": "for every W: max over S of ||f - W^T phi|| >= b - r ||W||_F "
+                             "(proved: LP dual re-evaluated in interval arithmetic)"}
+
+
+@dataclass(frozen=True)
+class ClosureLowerBound:
+    """A proved lower bound of the region any certificate of Theorem 1's form promises.
+
+    Parameters
+    ----------
+    level : float
+        L ≤ δ/λ for every W, ε_N consistent with the residual bound, and γ; rounded down.
+    extent : tuple of float
+        √(2L(P⁻¹)_ii): the region reaches at least this along each axis of x.
+    x_box : tuple of float
+        The box of S.
+    closes_impossible : bool
+        True when the extent exceeds the box on some axis, decided exactly: then no
+        certificate of the theorem's form closes on this box.
+    worst_axis : int
+        The axis with the largest extent/box.
+    ratio : float
+        Extent/box on that axis.
+
+    Notes
+    -----
+    A False ``closes_impossible`` proves nothing: the lower bound may just be too weak.
+    """
+
+    level: float
+    extent: tuple[float, ...]
+    x_box: tuple[float, ...]
+    closes_impossible: bool
+    worst_axis: int
+    ratio: float
+
+    def as_dict(self) -> dict:
+        """Return the bound as JSON data.
+
+        Returns
+        -------
+        dict
+            Every field.
+        """
+        return {"level": self.level, "extent": list(self.extent), "x_box": list(self.x_box),
+                "closes_impossible": self.closes_impossible, "worst_axis": self.worst_axis,
+                "ratio": self.ratio}
+
+
+def _directions(count: int) -> np.ndarray:
+    """(J, 2) unit vectors shrunk by 2⁻⁴⁰, so ‖u_j‖ ≤ 1 holds exactly (checked)."""
+    angles = 2 * np.pi * np.arange(count) / count
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=1) * (1 - 2.0**-40)
+    for a, b in u:
+        if Fraction(float(a)) ** 2 + Fraction(float(b)) ** 2 > 1:  # pragma: no cover
+            raise ArithmeticError("a direction is longer than 1")
+    return u
+
+
+def _solve_lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray):
+    """min t s.t. u_jᵀ(f_k − Wᵀφ_k) ≤ t; returns (value, duals (K·J,), row index map)."""
+    from scipy.optimize import linprog
+
+    N, K = phi.shape
+    J = u.shape[0]
+    # variables: vec(W) (N·2, column-major by output) then t
+    rows_W = np.zeros((K * J, 2 * N))
+    rhs = np.zeros(K * J)
+    for j in range(J):
+        sl = slice(j * K, (j + 1) * K)
+        rows_W[sl, :N] = -u[j, 0] * phi.T
+        rows_W[sl, N:] = -u[j, 1] * phi.T
+        rhs[sl] = -(u[j] @ f)
+    A_ub = np.hstack([rows_W, -np.ones((K * J, 1))])
+    cost = np.zeros(2 * N + 1)
+    cost[-1] = 1.0
+    bounds = [(None, None)] * (2 * N + 1)
+    result = linprog(cost, A_ub=A_ub, b_ub=rhs, bounds=bounds, method="highs")
+    if result.status != 0:  # pragma: no cover - the LP is always feasible and bounded
+        raise ArithmeticError(f"the residual LP failed: {result.message}")
+    return float(result.fun), -np.asarray(result.ineqlin.marginals)
+
+
+def residual_lower_bound(samples: SampleSet, *, scenario: Scenario, design: ControllerDesign,
+                         directions: int = DIRECTIONS) -> ResidualLowerBound:
+    """Prove a lower bound of max over S of ‖f − Wᵀφ‖ that holds for every W.
+
+    Parameters
+    ----------
+    samples : SampleSet
+        Points of S with f and φ evaluated (every disturbance corner).
+    scenario : Scenario
+        Supplies the model (f and φ are re-evaluated exactly at the support points).
+    design : ControllerDesign
+        The nominal arm and gains f and φ depend on.
+    directions : int
+        Unit directions J of the polyhedral norm.
+
+    Returns
+    -------
+    ResidualLowerBound
+        b, r and the support points.
+
+    Notes
+    -----
+    The LP is solved in floating point by HiGHS; only its dual weights are used, and the
+    statement is re-derived from them in interval arithmetic, so a poor LP solution gives a
+    weaker bound, never a wrong one.
+    """
+    u = _directions(directions)
+    C, _, K = samples.f.shape
+    phi = np.tile(samples.phi, (1, C))
+    f = np.concatenate([samples.f[c] for c in range(C)], axis=1)
+    value, mu = _solve_lp(phi, f, u)
+    mu = np.where(mu > _SUPPORT_TOL * mu.max(), mu, 0.0)
+    picked = np.flatnonzero(mu)
+    weights = [Fraction(float(mu[i])) for i in picked]
+    total = sum(weights, Fraction(0))
+    weights = [w / total for w in weights]
+    fn = interval_function(model_error_function(scenario.flnn, scenario.trajectory))
+    k = [float(v) for v in np.asarray(design.constants()).ravel()]
+    b = _iv.mpf(0)
+    R = [[_iv.mpf(0), _iv.mpf(0)] for _ in range(samples.phi.shape[0])]
+    support = []
+    Kc = phi.shape[1]
+    for row, w in zip(picked, weights, strict=True):
+        j, col = divmod(int(row), Kc)
+        corner, index = divmod(col, K)
+        f_iv, phi_iv = fn([samples.t[index]], samples.x[:, index], samples.p[:, index],
+                          samples.d_corners[corner], k)
+        w_iv = _iv.mpf(w.numerator) / w.denominator
+        uj = [_iv.mpf(float(u[j, 0])), _iv.mpf(float(u[j, 1]))]
+        b += w_iv * (uj[0] * f_iv[0] + uj[1] * f_iv[1])
+        for n, ph in enumerate(phi_iv):
+            R[n][0] += w_iv * ph * uj[0]
+            R[n][1] += w_iv * ph * uj[1]
+        support.append({**samples.describe(corner, index, float(np.hypot(*f[:, col]))),
+                        "weight": float(w), "direction": j})
+    r_sq = _iv.mpf(0)
+    for row_R in R:
+        for entry in row_R:
+            r_sq += entry ** 2
+    r = float(_iv.sqrt(r_sq).b)
+    return ResidualLowerBound(b=float(b.a), r=r, lp_value=value, support=tuple(support),
+                              samples=int(phi.shape[1]), directions=directions)
+
+
+def _rayleigh(matrix: np.ndarray, which: int) -> Fraction:
+    """vᵀMv/vᵀv for LAPACK's eigenvector ``which`` (exact): ≥ λ_min and ≤ λ_max of M."""
+    _, vectors = np.linalg.eigh(matrix)
+    v = vectors[:, which]
+    return exact.quadratic_form(v, matrix) / exact.quadratic_form(v, np.eye(v.size))
+
+
+def _spectral_lower(matrix: np.ndarray) -> Fraction:
+    """A rational s² ≤ ‖M‖₂²: ‖Mv‖²/‖v‖² at the top right singular vector, exactly."""
+    v = np.linalg.svd(matrix)[2][0]
+    M = exact.rational_matrix(matrix)
+    vq = exact.rational_matrix(np.asarray(v, dtype=float).reshape(-1, 1))
+    Mv = M * vq
+    num = (Mv.transpose() * Mv).to_list()[0][0]
+    den = (vq.transpose() * vq).to_list()[0][0]
+    return exact.as_fraction(num) / exact.as_fraction(den)
+
+
+def closure_lower_bound(bound: ResidualLowerBound, *, design: ControllerDesign,
+                        Q: np.ndarray, x_box, cells: int = GAMMA_CELLS) -> ClosureLowerBound:
+    """Prove how far the region of any Theorem-1 certificate reaches, and compare with the box.
+
+    Parameters
+    ----------
+    bound : ResidualLowerBound
+        The residual lower bound on this S.
+    design : ControllerDesign
+        P, F, κ, ν, c₀ of the controller.
+    Q : (4, 4) ndarray
+        The Q that P solves AᵀP + PA = −Q for.
+    x_box : sequence of 4 float
+        The box of S.
+    cells : int
+        Cells of the partition of γ.
+
+    Returns
+    -------
+    ClosureLowerBound
+        The level L ≤ δ/λ, the extents and the exact verdict on the box.
+
+    Notes
+    -----
+    On a cell [γ_a, γ_b], δ is at least its value at γ_b (δ decreases in γ) and λ at most
+    its value at γ_a (λ decreases in γ), so δ(γ_b)/λ(γ_a) bounds δ/λ on the cell; L is the
+    least of these over the cells, in interval arithmetic and rounded down.
+    """
+    P = np.asarray(design.P, dtype=float)
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    # each constant bounded in the direction that can only make L smaller:
+    lam_Q = _rayleigh(np.asarray(Q, dtype=float), 0)                   # ≥ λ_min(Q)
+    lam_P = _rayleigh(P, -1)                                           # ≤ λ_max(P)
+    lam_F_inv = 1 / _rayleigh(np.asarray(design.F, dtype=float), 0)    # ≤ λ_max(F⁻¹)
+    PB_sq = _spectral_lower(P @ B)
+    kappa, nu, c0 = (Fraction(float(v)) for v in (design.kappa, design.nu, design.c0))
+    b = max(Fraction(bound.b), Fraction(0))
+    r = Fraction(bound.r)
+    iv = _iv.mpf
+
+    def frac(value: Fraction):
+        return iv(value.numerator) / value.denominator
+
+    lamQ, lamP, lamF = frac(lam_Q), frac(lam_P), frac(lam_F_inv)
+    kap, cnu = frac(kappa), frac(nu * c0)
+    pb, bb, rr = frac(PB_sq), frac(b), frac(r)
+    # geometric cells near both ends of (0, λ_min(Q))
+    edges = [float(lam_Q) * (0.5 * (1 + math.tanh(z)))
+             for z in np.linspace(-12.0, 12.0, cells + 1)]
+    edges[0], edges[-1] = 0.0, math.nextafter(float(lam_Q), math.inf)   # cover all of (0, λ)
+    best = None
+    for g_a, g_b in zip(edges[:-1], edges[1:], strict=True):
+        ga, gb = iv(g_a), iv(g_b)
+        rho = pb / gb
+        delta = kap * rho * bb**2 / (2 * (kap + rho * rr**2)) + cnu
+        lam_upper = min(((lamQ - ga) / lamP).b, (kap / lamF).b)   # λ ≤ this on the cell
+        if lam_upper <= 0:
+            continue
+        ratio = (delta / iv(lam_upper)).a
+        best = ratio if best is None else min(best, ratio)
+    level = Fraction(float(best)) if best is not None else Fraction(0)
+    level = Fraction(math.nextafter(float(level), 0.0)) if level > 0 else Fraction(0)
+    P_inv = exact.solve(P, np.eye(4)).to_list()
+    squared = [2 * level * exact.as_fraction(P_inv[i][i]) for i in range(4)]
+    box = [float(v) for v in x_box]
+    outside = [sq > Fraction(b_i) ** 2 for sq, b_i in zip(squared, box, strict=True)]
+    extent = tuple(math.sqrt(float(sq)) for sq in squared)
+    ratios = [e / b_i for e, b_i in zip(extent, box, strict=True)]
+    worst = int(np.argmax(ratios))
+    return ClosureLowerBound(level=float(level), extent=extent, x_box=tuple(box),
+                             closes_impossible=any(outside), worst_axis=worst,
+                             ratio=ratios[worst])
