@@ -6,27 +6,54 @@ ratio (how many times faster). ``simulate_thm1`` times the default Theorem 1 sim
 the same tolerances) over a NumPy right-hand side written directly from the paper's
 equations, and reports the largest difference of the two trajectories' tracking errors.
 ``simulate_batch_thm1`` times the batch map against one-by-one runs. Entries registered by
-other stages (the C controller step of :mod:`flnn_sym.codegen`) join the same list.
+other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` time one step of the
+generated C library (:mod:`flnn_sym.codegen`) against the same step through the Python
+``casadi.Function`` and through :func:`numpy_step`, plain NumPy from the paper's equations.
 """
 
 from __future__ import annotations
 
+import os
+import platform
+import re
+import shutil
 import statistics
+import subprocess
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from .controller import controller_design, initial_state
+from .codegen.build import CompileError, run_command
+from .codegen.kernels import kernel_functions
+from .codegen.library import generate_library
+from .codegen.literals import c_array, c_double
+from .codegen.names import DEFAULT_PREFIX, resolve_controllers
+from .codegen.render import render
+from .codegen.vectors import TEST_VECTOR_SEED
+from .controller import (
+    DELTA_SIZE,
+    ControllerDesign,
+    controller_design,
+    controller_functions,
+    initial_state,
+)
 from .expressions import T
-from .scenario import Scenario
+from .files import write_text
+from .scenario import RobotParams, Scenario
 from .simulate import simulate, simulate_batch
-from .trajectory import trajectory_expressions
+from .trajectory import trajectory_expressions, trajectory_function
 
-__all__ = ["BENCHES", "numpy_thm1_rhs", "bench_simulate_thm1", "bench_simulate_batch",
-           "run_benches", "format_table"]
+__all__ = ["BENCHES", "TARGET_STEP_NS", "numpy_thm1_rhs", "numpy_step", "bench_simulate_thm1",
+           "bench_simulate_batch", "bench_c_step", "run_benches", "format_table"]
+
+TARGET_STEP_NS = 150.0
+"""Target for one C controller step (torque + adaptation) on a 2-core CI machine. [ns]"""
 
 
 def numpy_thm1_rhs(scenario: Scenario) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -181,15 +208,287 @@ def bench_simulate_batch(*, scenario: Scenario, runs: int = 16, repeats: int = 3
             "ratio": single / batch, "runs": runs}
 
 
-def _codegen_benches() -> dict[str, Callable[..., dict]]:
+def numpy_step(*, controller: str, scenario: Scenario, design: ControllerDesign):
+    """One controller step written directly in NumPy from the paper's equations.
+
+    Parameters
+    ----------
+    controller : str
+        ``thm1`` or ``thm2``.
+    scenario : Scenario
+        Network (sigmoid with input weights V, or RBF).
+    design : ControllerDesign
+        The constants.
+
+    Returns
+    -------
+    callable
+        ``step(q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, h) -> (tau, u_c, f_hat, W_hat_next,
+        Delta_hat_next)``, W_hat (N, 2); the same step as ``<prefix>_torque`` followed by
+        ``<prefix>_step``.
+
+    Notes
+    -----
+    Independent of the SymPy/CasADi pipeline: M₀, H₀ are Section 4's printed matrices in
+    α₁…α₆ of the nominal arm (:meth:`RobotParams.alpha`); τ is (8) with u_c of (10) or
+    (25), the laws are (12) or (26)–(27), and the step is the semi-implicit Euler of the C
+    library with (I + hL)⁻¹ cached per h. It is the speed baseline of :func:`bench_c_step`
+    and a cross-check of the generated law.
+    """
+    controller = resolve_controllers((controller,))[0]
+    flnn = scenario.flnn
+    nominal = RobotParams.from_vector(design.p0)
+    a, g = nominal.alpha(), nominal.g
+    kp, kv, P, F, m, nu = design.kp, design.kv, design.P, design.F, design.m, design.nu
+    PB_T = P[2:4, :]                       # Bᵀ P, B = [0; I]
+    thm2 = controller == "thm2"
+    kappa = design.kappa1 if thm2 else design.kappa
+    if flnn.activation == "sigmoid":
+        V = np.array(flnn.input_weights) if flnn.input_weights else np.eye(9)
+
+        def phi_of(p_in):
+            return 1.0 / (1.0 + np.exp(-(V @ p_in)))
+    else:
+        centers, widths = np.array(flnn.centers), np.array(flnn.widths)
+
+        def phi_of(p_in):
+            return np.exp(-((p_in[None, :] - centers) ** 2).sum(axis=1) / (2 * widths ** 2))
+    cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def leakage(h):
+        if h not in cache:
+            cache[h] = (np.linalg.inv(np.eye(F.shape[0]) + h * kappa * F),
+                        np.linalg.inv(np.eye(DELTA_SIZE) + h * design.kappa2 * design.Gamma))
+        return cache[h]
+
+    def step(q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, h):
+        e, de = q - q_d, dq - dq_d
+        x = np.concatenate([e, de])
+        zeta = ddq_d - kv * de - kp * e
+        c2, s2 = np.cos(q[1]), np.sin(q[1])
+        M0 = np.array([[a[0] + 2 * a[3] * c2, a[2] + a[3] * c2], [a[2] + a[3] * c2, a[1]]])
+        C0 = np.array([[-a[3] * dq[1] * s2, -a[3] * (dq[0] + dq[1]) * s2],
+                       [a[3] * dq[0] * s2, 0.0]])
+        c12 = np.cos(q[0] + q[1])
+        G0 = np.array([a[4] * g * np.cos(q[0]) + a[5] * g * c12, a[5] * g * c12])
+        phi = phi_of(np.concatenate([[1.0], e, de, zeta, np.abs(q)]))
+        f_hat = W_hat.T @ phi
+        BtPx = PB_T @ x
+        r = np.sqrt(BtPx @ BtPx)
+        S_W, S_D = leakage(h)
+        dW = F @ np.outer(phi, BtPx) - kappa * (F @ W_hat)
+        if thm2:
+            xn = np.sqrt(x @ x)
+            Psi = np.array([1.0, xn, xn * xn, np.sqrt(phi @ phi), np.sqrt(f_hat @ f_hat)])
+            s = Delta_hat @ Psi
+            u_c = -(1.0 / m) * s * s / (r * s + nu) * BtPx
+            dD = design.Gamma @ (r * Psi) - design.kappa2 * (design.Gamma @ Delta_hat)
+            Delta_next = Delta_hat + h * (S_D @ dD)
+        else:
+            fn = np.sqrt(f_hat @ f_hat)
+            u_c = -(1.0 / m) * design.c0 * (f_hat @ f_hat) / (r * fn + nu) * BtPx
+            Delta_next = Delta_hat
+        tau = M0 @ zeta + C0 @ dq + G0 - f_hat + u_c
+        return tau, u_c, f_hat, W_hat + h * (S_W @ dW), Delta_next
+
+    return step
+
+
+def _machine() -> str:
+    """CPU model, logical CPUs and OS, for the record of a timing."""
+    model = platform.processor() or platform.machine()
     try:
-        from . import codegen
-    except ImportError:
-        return {}
-    bench = getattr(codegen, "bench_c_step", None)
-    if bench is None:
-        return {}
-    return {f"c_step_{c}": (lambda *, scenario, c=c: bench(scenario=scenario, controller=c))
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.machine()}"
+
+
+def _compiler_version(cc: str) -> str:
+    """The first line of ``cc --version`` (or ``cc`` itself)."""
+    try:
+        return run_command([cc, "--version"]).stdout.splitlines()[0]
+    except (OSError, CompileError, IndexError):
+        return cc
+
+
+def _callgrind_instructions(program: Path, counts: tuple[int, int]) -> float | None:
+    """Instructions per step: difference of two callgrind runs over the call difference."""
+    if shutil.which("valgrind") is None:
+        return None
+    totals = []
+    for calls in counts:
+        proc = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
+                               str(program), str(calls), "1"], check=False,
+                              capture_output=True, text=True, timeout=600)
+        match = re.search(r"Collected\s*:\s*(\d+)", proc.stderr)
+        if proc.returncode != 0 or match is None:
+            return None
+        totals.append(int(match.group(1)))
+    return (totals[1] - totals[0]) / (counts[1] - counts[0])
+
+
+def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
+                 repeats: int = 5, python_calls: int = 2000, cc: str = "gcc",
+                 instructions: bool = True, design: ControllerDesign | None = None) -> dict:
+    """Time one C controller step (torque + adaptation) against Python and NumPy.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (the default one for the reported numbers).
+    controller : str
+        ``thm1`` or ``thm2``.
+    calls : int
+        Steps per timed C run (at least 10⁶ for the reported number).
+    repeats : int
+        Timed C runs; the median is reported.
+    python_calls : int
+        Steps timed through the Python ``casadi.Function`` and through NumPy.
+    cc : str
+        The C compiler.
+    instructions : bool
+        Count the instructions per step with valgrind's callgrind.
+    design : ControllerDesign or None
+        The constants; default the scenario's design.
+
+    Returns
+    -------
+    dict
+        ``name`` (``c_step_<controller>``), ``value`` (ns per step, median), ``unit``
+        (``ns``), ``baseline`` (the Python ``casadi.Function`` step), ``baseline_value``
+        (ns), ``ratio`` (baseline / value: how many times faster C is), ``numpy_value``,
+        ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``, ``instructions`` (per step,
+        or None), ``instructions_method``, ``casadi_operations`` (SX operations of law +
+        update), ``target_ns``, ``meets_target``, ``period_fraction_10kHz`` (share of a
+        100 µs period), ``compiler``, ``cflags``, ``machine``.
+
+    Notes
+    -----
+    The harness is generated into a temporary directory with the library of ``controller``
+    and compiled with ``-std=c99 -O2``; it cycles through 256 seeded input sets near the
+    desired trajectory at h = 10⁻⁴ s (a 10 kHz loop). The Python step calls the verified
+    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
+    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
+    Instructions are the difference of two callgrind runs (2000 and 12000 steps) over
+    10000; without valgrind only ``casadi_operations`` is given.
+    """
+    controller = resolve_controllers((controller,))[0]
+    design = controller_design(scenario) if design is None else design
+    table = _bench_inputs(scenario)
+    cflags = ("-std=c99", "-O2")
+    per_step, count = _time_c(scenario=scenario, controller=controller, design=design,
+                              table=table, cc=cc, cflags=cflags, calls=calls, repeats=repeats,
+                              instructions=instructions)
+    value = statistics.median(per_step)
+    python_value, numpy_value = _time_python(scenario=scenario, controller=controller,
+                                             design=design, table=table, calls=python_calls)
+    kernels = kernel_functions(controller=controller, scenario=scenario, design=design)
+    operations = kernels.law.n_instructions() + kernels.update.n_instructions()
+    return {
+        "name": f"c_step_{controller}", "value": value, "unit": "ns",
+        "baseline": "the same step through the Python casadi.Function calls",
+        "baseline_value": python_value, "ratio": python_value / value,
+        "numpy_value": numpy_value, "ratio_numpy": numpy_value / value,
+        "min_value": min(per_step), "calls": calls, "repeats": repeats,
+        "instructions": count,
+        "instructions_method": ("valgrind callgrind, instructions per step (torque + step)"
+                                if count is not None else
+                                "not measured (no valgrind): see casadi_operations"),
+        "casadi_operations": operations, "target_ns": TARGET_STEP_NS,
+        "meets_target": value <= TARGET_STEP_NS,
+        "period_fraction_10kHz": value / 1e5, "compiler": _compiler_version(cc),
+        "cflags": " ".join(cflags), "machine": _machine(),
+    }
+
+
+_BENCH_H = 1e-4
+"""Sample period of the benchmarked steps (a 10 kHz loop). [s]"""
+
+
+def _bench_inputs(scenario: Scenario, sets: int = 256) -> np.ndarray:
+    """(sets, 10) seeded rows q, dq, q_d, dq_d, ddq_d near the desired trajectory."""
+    rng = np.random.default_rng(TEST_VECTOR_SEED)
+    traj = trajectory_function(scenario.trajectory)
+    table = []
+    for t in rng.uniform(0.0, scenario.simulation.t_final, sets):
+        q_d, dq_d, ddq_d, _ = (np.array(v, dtype=float).ravel() for v in traj(t))
+        table.append(np.concatenate([q_d + rng.normal(0, 0.05, 2), dq_d + rng.normal(0, 0.1, 2),
+                                     q_d, dq_d, ddq_d]))
+    return np.array(table)
+
+
+def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
+            table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
+            instructions: bool) -> tuple[list[float], float | None]:
+    """Generate, compile and run the C harness: ns per step of each run, instructions."""
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = Path(tmp) / "lib"
+        generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
+                         prefix=DEFAULT_PREFIX, design=design, test_vector_count=1)
+        write_text(lib / "bench.c", render(
+            "bench.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
+            cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
+            inputs=c_array("bench_inputs", table.ravel())))
+        program = Path(tmp) / "bench"
+        run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench.c"),
+                     str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+        run_command([str(program), str(min(calls, 10_000)), "1"])           # warm-up
+        proc = run_command([str(program), str(calls), str(repeats)])
+        per_step = [float(line.split()[1]) for line in proc.stdout.splitlines()
+                    if line.startswith("ns_per_step")]
+        count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
+    return per_step, count
+
+
+def _time_python(*, scenario: Scenario, controller: str, design: ControllerDesign,
+                 table: np.ndarray, calls: int) -> tuple[float, float]:
+    """ns per step through the Python casadi.Functions and through :func:`numpy_step`."""
+    h, sets = _BENCH_H, len(table)
+    fns = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    n = scenario.flnn.neurons
+    s0 = initial_state(scenario, controller)
+    D0 = s0[4 + 2 * n:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    kappa = design.kappa1 if controller == "thm2" else design.kappa
+    S_W = np.linalg.inv(np.eye(n) + h * kappa * design.F)
+    S_D = np.linalg.inv(np.eye(DELTA_SIZE) + h * design.kappa2 * design.Gamma) \
+        if controller == "thm2" else np.eye(DELTA_SIZE)
+    k_dm = ca.DM(design.constants())      # converted once, as a Python control loop would
+
+    def python_run(count: int) -> float:
+        W, D = np.zeros((n, 2)), D0
+        start = time.perf_counter()
+        for i in range(count):
+            x = table[i % sets]
+            args = (x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], W, D, k_dm)
+            fns.torque(*args)
+            dW, dD = fns.adaptation(*args)
+            W = W + h * (S_W @ dW.full())
+            D = D + h * (S_D @ dD.full().ravel())
+        return (time.perf_counter() - start) / count * 1e9
+
+    step = numpy_step(controller=controller, scenario=scenario, design=design)
+
+    def numpy_run(count: int) -> float:
+        W, D = np.zeros((n, 2)), D0
+        start = time.perf_counter()
+        for i in range(count):
+            x = table[i % sets]
+            _, _, _, W, D = step(x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], W, D, h)
+        return (time.perf_counter() - start) / count * 1e9
+
+    python_run(50)
+    numpy_run(50)
+    return (statistics.median(python_run(calls) for _ in range(3)),
+            statistics.median(numpy_run(calls) for _ in range(3)))
+
+
+def _codegen_benches() -> dict[str, Callable[..., dict]]:
+    """``c_step_thm1`` and ``c_step_thm2``: :func:`bench_c_step` of each controller."""
+    return {f"c_step_{c}": (lambda *, scenario, c=c: bench_c_step(scenario=scenario, controller=c))
             for c in ("thm1", "thm2")}
 
 

@@ -396,6 +396,7 @@ def _codegen_stage(scenario: Scenario, work: Path,
                    measure_timing: bool) -> tuple[list[Block], dict, dict]:
     """Generate, compile and check the C library; time one step (timing kept apart)."""
     from . import codegen
+    from .bench import bench_c_step
 
     lib_dir = work / "c"
     codegen.generate_library(scenario=scenario, out_dir=lib_dir)
@@ -411,7 +412,7 @@ def _codegen_stage(scenario: Scenario, work: Path,
                for c in codegen.CODEGEN_CONTROLLERS}
     operations = {c: k.law.n_instructions() + k.update.n_instructions()
                   for c, k in kernels.items()}
-    timing = {c: codegen.bench_c_step(scenario=scenario, controller=c)
+    timing = {c: bench_c_step(scenario=scenario, controller=c)
               for c in codegen.CODEGEN_CONTROLLERS} if measure_timing else {}
     header = (lib_dir / f"{codegen.DEFAULT_PREFIX}.h").read_text()
     results = {

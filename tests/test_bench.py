@@ -1,14 +1,29 @@
 """Tests of flnn_sym/bench.py: the reference agrees, the schema holds (no timing asserted)."""
 
 import json
-import subprocess
-import sys
 
-from tolerances import BENCH_TRAJECTORY_ATOL
+import numpy as np
+import pytest
+from tolerances import BENCH_TRAJECTORY_ATOL, NUMERIC_RTOL, STEP_INSTRUCTION_BUDGET
 
-from flnn_sym.bench import BENCHES, bench_simulate_thm1, format_table
+from flnn_sym.bench import BENCHES, bench_c_step, bench_simulate_thm1, format_table, numpy_step
+from flnn_sym.cli import main
+from flnn_sym.codegen.vectors import _semi_implicit_step
+from flnn_sym.controller import controller_design, controller_functions
 
 ENTRY_KEYS = {"name", "value", "unit", "baseline", "baseline_value", "ratio"}
+
+
+@pytest.fixture(scope="module")
+def design(paper_scenario, paper_bounds):
+    return controller_design(paper_scenario, c0=paper_bounds.c0, m=paper_bounds.m)
+
+
+def _rel_error(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = np.abs(b).max()
+    err = np.abs(a - b).max()
+    return float(err / scale) if scale > 0 else float(err)
 
 
 def test_simulate_thm1_matches_the_scipy_reference(paper_scenario, paper_bounds):
@@ -19,23 +34,55 @@ def test_simulate_thm1_matches_the_scipy_reference(paper_scenario, paper_bounds)
     assert "simulate_thm1" in format_table([entry])
 
 
+@pytest.mark.fast
 def test_bench_registry_starts_with_simulate_thm1():
     assert BENCHES[0] == "simulate_thm1"
     assert "simulate_batch_thm1" in BENCHES
+    assert {"c_step_thm1", "c_step_thm2"} <= set(BENCHES)
 
 
-def test_cli_only_rejects_unknown_names():
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "bench", "--only", "nope"],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert proc.stderr.startswith("flnn-sym: error: option '--only'")
-    assert len(proc.stderr.strip().splitlines()) == 1
+def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
+    """The bench's NumPy baseline computes what the CasADi functions compute."""
+    for controller in ("thm1", "thm2"):
+        step = numpy_step(controller=controller, scenario=paper_scenario, design=design)
+        fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
+        k = design.constants()
+        for _ in range(100):
+            signals = [rng.uniform(-2, 2, 2) for _ in range(5)]
+            W, D, h = rng.normal(size=(9, 2)), rng.uniform(0, 2, 5), 1e-3
+            tau, u_c, f_hat, W_next, D_next = step(*signals, W, D, h)
+            tau_ref, u_ref, f_ref = (np.array(v).ravel() for v in fns.torque(*signals, W, D, k))
+            dW, dD = (np.array(v) for v in fns.adaptation(*signals, W, D, k))
+            W_ref, D_ref = _semi_implicit_step(controller, design, h, W, D, dW, dD.ravel())
+            for got, want in ((tau, tau_ref), (u_c, u_ref), (f_hat, f_ref), (W_next, W_ref),
+                              (D_next, D_ref)):
+                assert _rel_error(got, want) <= NUMERIC_RTOL
 
 
-def test_cli_json_schema():
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "bench", "--json", "--only",
-                           "simulate_batch_thm1"], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    entries = json.loads(proc.stdout)
+@pytest.mark.needs("gcc", "valgrind")
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_c_step_entry(paper_scenario, design, controller):
+    entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=100_000,
+                         repeats=1, python_calls=50, design=design)
+    assert {"name", "value", "unit", "baseline", "baseline_value", "ratio", "ratio_numpy",
+            "numpy_value", "instructions"} <= set(entry)
+    assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
+    assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert entry["ratio"] > 0 and entry["ratio_numpy"] > 0   # speed lives in flnn-sym bench
+    assert entry["instructions"] is not None
+    assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
+    print(json.dumps(entry))
+
+
+def test_cli_only_rejects_unknown_names(capsys):
+    assert main(["bench", "--only", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flnn-sym: error: option '--only'")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_cli_json_schema(capsys):
+    assert main(["bench", "--json", "--only", "simulate_batch_thm1"]) == 0
+    entries = json.loads(capsys.readouterr().out)
     assert isinstance(entries, list) and len(entries) == 1
     assert ENTRY_KEYS <= set(entries[0]) and entries[0]["unit"] == "runs/s"

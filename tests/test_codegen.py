@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/codegen.py: the generated C library, compiled with gcc, against Python.
+"""Tests of flnn_sym/codegen/: the generated C library, compiled with gcc, against Python.
 
 Every test here needs gcc and says so: without it they fail (``test_gcc_is_installed`` and the
 fixtures assert it), they never skip. The library is generated and compiled once per session.
@@ -23,27 +23,26 @@ from tolerances import (
     CODEGEN_RTOL,
     FIXED_STEP_ATOL,
     FIXED_STEP_THM1_1KHZ_ATOL,
-    NUMERIC_RTOL,
-    STEP_INSTRUCTION_BUDGET,
 )
 
-from flnn_sym import codegen
 from flnn_sym.cli import main
 from flnn_sym.codegen import (
     SANITIZE_FLAGS,
     STATUS_CODES,
+    STATUS_TABLE,
     STRICT_CFLAGS,
     CodegenError,
-    bench_c_step,
+    TemplateError,
     compile_library,
     fixed_step_difference,
     generate_library,
     kernel_functions,
-    numpy_step,
     run_test_vectors,
     validate_c_identifier,
     write_test_vectors,
 )
+from flnn_sym.codegen import library as library_module
+from flnn_sym.codegen import render as render_module
 from flnn_sym.controller import controller_design, controller_functions
 
 pytestmark = pytest.mark.needs("gcc")
@@ -146,7 +145,8 @@ def test_scenario_name_reaches_c_only_as_a_checked_word(paper_scenario, design, 
 # --------------------------------------------------------------------------- files
 def test_library_files_and_manifest(library, paper_scenario):
     manifest = json.loads((library / "manifest.json").read_text())
-    expected = {"flnn.c", "flnn.h", "flnn_casadi.c", "flnn_casadi.h", "flnn_plant.c",
+    expected = {"flnn.c", "flnn.h", "flnn_config.h", "flnn_casadi.c", "flnn_casadi.h",
+                "flnn_plant.c",
                 "flnn_plant.h", "main.c", "test_vectors.c", "test_vectors.csv", "Makefile",
                 "CMakeLists.txt", "README.md", "scenario.toml"}
     assert set(manifest["files"]) == expected
@@ -159,7 +159,8 @@ def test_library_files_and_manifest(library, paper_scenario):
     for name in ("kp = 4.0", "kv = 16.0", "c0 = ", "m = ", "F: ", "kappa = 0.1", "nu = 0.05",
                  "Gamma: ", "semi-implicit", "FLNN_ERR_NONFINITE_INPUT"):
         assert name in header, name
-    source = (library / "flnn.c").read_text() + (library / "flnn_casadi.c").read_text()
+    source = "".join((library / name).read_text()
+                     for name in ("flnn.c", "flnn_config.h", "flnn_casadi.c"))
     assert "static const double flnn_k[139]" in source
     for forbidden in ("malloc", "calloc", "free(", "printf", "stdio.h"):
         assert forbidden not in source, forbidden
@@ -363,25 +364,6 @@ def test_fixed_step_loop_vs_continuous_simulation(compiled, paper_scenario, desi
     assert result["max_abs_e_difference"] <= bound
 
 
-def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
-    """The bench's NumPy baseline computes what the CasADi functions compute."""
-    for controller in ("thm1", "thm2"):
-        step = numpy_step(controller=controller, scenario=paper_scenario, design=design)
-        fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
-        k = design.constants()
-        for _ in range(100):
-            signals = [rng.uniform(-2, 2, 2) for _ in range(5)]
-            W, D, h = rng.normal(size=(9, 2)), rng.uniform(0, 2, 5), 1e-3
-            tau, u_c, f_hat, W_next, D_next = step(*signals, W, D, h)
-            tau_ref, u_ref, f_ref = (np.array(v).ravel() for v in fns.torque(*signals, W, D, k))
-            dW, dD = (np.array(v) for v in fns.adaptation(*signals, W, D, k))
-            W_ref, D_ref = codegen._semi_implicit_step(controller, design, h, W, D, dW,
-                                                       dD.ravel())
-            for got, want in ((tau, tau_ref), (u_c, u_ref), (f_hat, f_ref), (W_next, W_ref),
-                              (D_next, D_ref)):
-                assert _rel_error(got, want) <= NUMERIC_RTOL
-
-
 # --------------------------------------------------------------------------- output dir
 def test_failed_run_keeps_the_previous_library(library, paper_scenario, design, tmp_path,
                                                monkeypatch):
@@ -392,7 +374,7 @@ def test_failed_run_keeps_the_previous_library(library, paper_scenario, design, 
     def broken(**kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(codegen, "write_test_vectors", broken)
+    monkeypatch.setattr(library_module, "write_test_vectors", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         generate_library(scenario=paper_scenario, out_dir=out, design=design)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -408,20 +390,122 @@ def test_refuses_to_replace_a_directory_it_did_not_write(paper_scenario, design,
     assert (out / "precious.c").exists()
 
 
-# --------------------------------------------------------------------------- bench
-@pytest.mark.needs("valgrind")
-@pytest.mark.parametrize("controller", ["thm1", "thm2"])
-def test_bench_entry(paper_scenario, design, controller):
-    entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=100_000,
-                         repeats=1, python_calls=50, design=design)
-    assert {"name", "value", "unit", "baseline", "baseline_value", "ratio", "ratio_numpy",
-            "numpy_value", "instructions"} <= set(entry)
-    assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
-    assert entry["ratio"] == entry["baseline_value"] / entry["value"]
-    assert entry["ratio"] > 0 and entry["ratio_numpy"] > 0   # speed lives in flnn-sym bench
-    assert entry["instructions"] is not None
-    assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
-    print(json.dumps(entry))
+# --------------------------------------------------------------------------- C as C
+def _api_template() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("flnn_sym.codegen").joinpath("templates", "api.c")))
+
+
+def test_api_template_is_plain_c_over_the_config_header(library, compiled, gcc, tmp_path):
+    """api.c compiles as it is, against a generated <prefix>_config.h, with no rendering;
+    and flnn.c is that same code: the two objects define the same symbols."""
+    api = _api_template()
+    text = api.read_text()
+    assert "${" not in text and "flnn" not in text.lower().replace("flnn-sym", "")
+    obj = tmp_path / "api.o"
+    proc = subprocess.run([gcc, *STRICT_CFLAGS, "-include", str(library / "flnn_config.h"),
+                           "-I", str(library), "-c", str(api), "-o", str(obj)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+    def symbols(path):
+        out = subprocess.run(["nm", str(path)], check=True, capture_output=True,
+                             text=True).stdout
+        return sorted(line.split()[-2:] for line in out.splitlines() if line.strip())
+
+    assert symbols(obj) == symbols(compiled.build_dir / "flnn.o")
+    assert (library / "flnn.c").read_text().endswith(text)
+
+
+def test_api_template_alone_says_it_needs_the_config_header(gcc, tmp_path):
+    proc = subprocess.run([gcc, "-std=c99", "-fsyntax-only", str(_api_template())],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "configuration header" in proc.stderr
+
+
+def test_status_table_and_the_c_enum_agree(library, compiled, gcc, tmp_path):
+    """Every row of STATUS_TABLE is the enum value and the text the compiled library gives."""
+    lines = [f'    printf("%d|%s\\n", (int)FLNN_{code.name}, flnn_status_string(FLNN_{code.name}));'
+             for code in STATUS_TABLE]
+    program_c = tmp_path / "status.c"
+    program_c.write_text("#include <stdio.h>\n#include \"flnn.h\"\nint main(void)\n{\n"
+                         + "\n".join(lines)
+                         + '\n    printf("%s\\n", flnn_status_string(99));\n    return 0;\n}\n')
+    program = tmp_path / "status"
+    subprocess.run([gcc, *STRICT_CFLAGS, "-I", str(library), "-o", str(program), str(program_c),
+                    str(compiled.build_dir / "flnn.o"), "-lm"], check=True)
+    out = subprocess.run([str(program)], check=True, capture_output=True, text=True).stdout
+    *rows, unknown = out.splitlines()
+    assert [tuple(r.split("|", 1)) for r in rows] == \
+        [(str(code.value), code.text) for code in STATUS_TABLE]
+    assert unknown == "unknown status"
+    assert STATUS_CODES == {code.name: code.value for code in STATUS_TABLE}
+    assert len(set(STATUS_CODES.values())) == len(STATUS_TABLE)
+    header = (library / "flnn.h").read_text()
+    for code in STATUS_TABLE:      # the header comment documents each code with its value
+        assert f" *   FLNN_{code.name} ({code.value}) " in header, code.name
+        assert f"    FLNN_{code.name} = {code.value}" in header, code.name
+
+
+def test_manifest_records_the_design_hash(library, design):
+    import hashlib
+
+    manifest = json.loads((library / "manifest.json").read_text())
+    want = hashlib.sha256(np.asarray(design.constants(), dtype="<f8").tobytes()).hexdigest()
+    assert manifest["design_sha256"] == want
+    assert f'#define FLNN_DESIGN_SHA256 "{want}"' in (library / "flnn_config.h").read_text()
+    assert "flnn_config.h" in manifest["library"]
+
+
+def test_generation_is_deterministic(paper_scenario, design, tmp_path):
+    outs = [tmp_path / name for name in ("a", "b")]
+    for out in outs:
+        generate_library(scenario=paper_scenario, out_dir=out, controllers="thm1",
+                         prefix="arm", design=design, test_vector_count=3)
+    files = sorted(p.name for p in outs[0].iterdir())
+    assert files == sorted(p.name for p in outs[1].iterdir()) and "arm_config.h" in files
+    for name in files:
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+
+
+@pytest.mark.fast
+def test_missing_template_is_a_clear_error():
+    with pytest.raises(TemplateError, match=r"template nope\.c: is missing from the package"):
+        render_module.render("nope.c", p="flnn")
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("text, values, message", [
+    ("int ${p}_x;", {}, r"no value for \$\{p\}"),
+    ("int flnn_x;", {"p": "flnn"}, r"has no \$\{p\} placeholder"),
+    ("a\nb $(CC)", {}, r"line 2: a '\$' that is neither"),
+    ("int ${p}_x; ${q}", {"p": "flnn"}, r"no value for \$\{q\}"),
+])
+def test_corrupted_template_is_a_clear_error(text, values, message):
+    with pytest.raises(TemplateError, match=message) as err:
+        render_module.fill(text, "broken.c", **values)
+    assert str(err.value).startswith("template broken.c: ") and "\n" not in str(err.value)
+
+
+@pytest.mark.fast
+def test_templates_fill_with_dollars_escaped():
+    assert render_module.fill("$$(CC) ${p}.c $${X}", "t", p="flnn") == "$(CC) flnn.c ${X}"
+
+
+def test_a_corrupted_packaged_template_stops_generation(paper_scenario, design, tmp_path,
+                                                        monkeypatch):
+    real = render_module.template_text
+
+    def corrupted(name):
+        text = real(name)
+        return text.replace("${status_enum}", "${status_enm}") if name == "header.h" else text
+
+    monkeypatch.setattr(render_module, "template_text", corrupted)
+    with pytest.raises(TemplateError, match=r"template header\.h: no value for"):
+        generate_library(scenario=paper_scenario, out_dir=tmp_path / "lib", design=design,
+                         controllers="thm1", test_vector_count=1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []      # nothing left behind
 
 
 # --------------------------------------------------------------------------- command line

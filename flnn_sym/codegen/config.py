@@ -1,0 +1,129 @@
+"""The generated configuration header ``<prefix>_config.h``: what ``api.c`` is compiled over.
+
+``api.c`` (package data) is plain C, the same for every library; this header gives it the
+names (prefix macros), the controllers (an X-macro over the CasADi kernels), the status
+texts (from :data:`flnn_sym.codegen.status.STATUS_TABLE`), the design constants as
+``static const`` arrays, the generator's version and a SHA-256 of the design constants.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from .. import __version__
+from ..controller import DELTA_SIZE, ControllerDesign, initial_state
+from ..scenario import Scenario
+from .literals import c_array
+from .render import render
+from .status import STATUS_TABLE
+
+__all__ = ["design_sha256", "initial_weights", "config_header"]
+
+
+def design_sha256(design: ControllerDesign) -> str:
+    """SHA-256 of the design constants ``k``, as ``<PREFIX>_DESIGN_SHA256`` gives it.
+
+    Parameters
+    ----------
+    design : ControllerDesign
+        The constants.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+
+    Notes
+    -----
+    Over the bytes of ``k`` (ConstantsLayout order) as little-endian IEEE 754 doubles, so
+    the hash names the numbers, not their printing; ``manifest.json`` records it too.
+    """
+    k = np.ascontiguousarray(design.constants(), dtype="<f8")
+    return hashlib.sha256(k.tobytes()).hexdigest()
+
+
+def initial_weights(scenario: Scenario, controller: str) -> tuple[np.ndarray, np.ndarray]:
+    """Ŵ(0) (vec, column-major) and Δ̂(0) of ``controller``, as the library starts them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    controller : str
+        ``thm1`` or ``thm2``.
+
+    Returns
+    -------
+    tuple of ndarray
+        (2N,) zeros and (5,) Δ̂(0) (zeros for ``thm1``).
+
+    Raises
+    ------
+    ValueError
+        If Ŵ(0) is not zero (the header documents Ŵ(0) = 0).
+
+    Notes
+    -----
+    From :func:`flnn_sym.controller.initial_state`.
+    """
+    n = scenario.flnn.neurons
+    s0 = initial_state(scenario, controller)
+    W0 = s0[4:4 + 2 * n]
+    D0 = s0[4 + 2 * n:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    if np.any(W0 != 0):
+        raise ValueError("W_hat(0) must be zero")
+    return W0, D0
+
+
+def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
+    """The labelled runs of ``k``, one per constant of the layout."""
+    groups = []
+    for name, (r, c) in design.layout.shapes().items():
+        label = name if (r, c) == (1, 1) else f"{name} ({r}x{c}{', column-major' if c > 1 else ''})"
+        groups.append((label, r * c))
+    return groups
+
+
+def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
+                  controllers: tuple[str, ...]) -> str:
+    """The text of ``<prefix>_config.h``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (name, initial weights).
+    design : ControllerDesign
+        The constants baked in.
+    prefix : str
+        The library's prefix.
+    controllers : tuple of str
+        The controllers, in library order.
+
+    Returns
+    -------
+    str
+        The header (template ``config.h``).
+
+    Notes
+    -----
+    One line per controller in ``API_CONTROLLERS`` and per status code in
+    ``API_STATUS_TEXTS``; the arrays are exact (:func:`flnn_sym.codegen.literals.c_array`).
+    """
+    p, P = prefix, prefix.upper()
+    entries = [f"X({P}_{c.upper()}, {p}_{c})" for c in controllers]
+    statuses = [f'X({P}_{code.name}, "{code.text}")' for code in STATUS_TABLE]
+    arrays = []
+    for c in controllers:
+        W0, D0 = initial_weights(scenario, c)
+        arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
+        arrays.append(c_array(f"{p}_{c}_W_hat0", W0))
+        arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0))
+    return render(
+        "config.h", p=p, P=P, version=__version__, scenario=scenario.name,
+        k_size=str(design.layout.size), design_sha256=design_sha256(design),
+        controller_entries=" \\\n".join(f"    {e}" for e in entries),
+        status_entries=" \\\n".join(f"    {s}" for s in statuses),
+        k_array=c_array(f"{p}_k", design.constants(), groups=_k_groups(design)),
+        initial_arrays="\n".join(arrays))
