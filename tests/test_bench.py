@@ -74,6 +74,7 @@ def test_c_step_entry(paper_scenario, design, controller):
     print(json.dumps(entry))
 
 
+@pytest.mark.fast
 def test_cli_only_rejects_unknown_names(capsys):
     assert main(["bench", "--only", "nope"]) == 2
     err = capsys.readouterr().err

@@ -101,15 +101,18 @@ def _sanitizer_env() -> dict:
 
 
 # --------------------------------------------------------------------------- names
+@pytest.mark.fast
 def test_gcc_is_installed():
     assert shutil.which("gcc") is not None, GCC_MISSING
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("name", ["flnn", "robot_ctl", "A1", "arm2_thm", "x"])
 def test_valid_prefixes(name):
     assert validate_c_identifier(name) == name
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("name", ["", "1arm", "int", "while", "bool", "_Bool", "_arm", "arm_",
                                   "a__b", "__x", "casadi", "CasADi_x", "a-b", "a b", "arm.c",
                                   "çtl", "x" * 33, None, 7])
@@ -119,6 +122,7 @@ def test_invalid_prefixes_are_one_line_errors(name):
     assert "\n" not in str(err.value) and str(err.value).startswith("prefix ")
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("argv, option", [
     (["--prefix", "int"], "--prefix"), (["--prefix", "__flnn"], "--prefix"),
     (["--prefix", "9lives"], "--prefix"), (["--controller", "ct"], "--controller"),
