@@ -44,6 +44,7 @@ from .tape import interval_function
 __all__ = [
     "ResidualLowerBound",
     "ClosureLowerBound",
+    "model_evaluator",
     "residual_lower_bound",
     "closure_lower_bound",
 ]
@@ -164,31 +165,78 @@ def _directions(count: int) -> np.ndarray:
     return u
 
 
-def _solve_lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray):
-    """min t s.t. u_jᵀ(f_k − Wᵀφ_k) ≤ t; returns (value, duals (K·J,), row index map)."""
+def _lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray):
+    """min t s.t. u_jᵀ(f_k − Wᵀφ_k) ≤ t on the given points: (value, W (N, 2), duals (J, K))."""
     from scipy.optimize import linprog
 
     N, K = phi.shape
     J = u.shape[0]
-    # variables: vec(W) (N·2, column-major by output) then t
-    rows_W = np.zeros((K * J, 2 * N))
-    rhs = np.zeros(K * J)
-    for j in range(J):
-        sl = slice(j * K, (j + 1) * K)
-        rows_W[sl, :N] = -u[j, 0] * phi.T
-        rows_W[sl, N:] = -u[j, 1] * phi.T
-        rhs[sl] = -(u[j] @ f)
-    A_ub = np.hstack([rows_W, -np.ones((K * J, 1))])
+    A_W = np.concatenate([np.hstack([-u[j, 0] * phi.T, -u[j, 1] * phi.T]) for j in range(J)])
+    rhs = np.concatenate([-(u[j] @ f) for j in range(J)])
+    A_ub = np.hstack([A_W, -np.ones((K * J, 1))])
     cost = np.zeros(2 * N + 1)
     cost[-1] = 1.0
-    bounds = [(None, None)] * (2 * N + 1)
-    result = linprog(cost, A_ub=A_ub, b_ub=rhs, bounds=bounds, method="highs")
+    result = linprog(cost, A_ub=A_ub, b_ub=rhs, bounds=[(None, None)] * (2 * N + 1),
+                     method="highs")
     if result.status != 0:  # pragma: no cover - the LP is always feasible and bounded
         raise ArithmeticError(f"the residual LP failed: {result.message}")
-    return float(result.fun), -np.asarray(result.ineqlin.marginals)
+    W = np.stack([result.x[:N], result.x[N:2 * N]], axis=1)
+    return float(result.fun), W, (-np.asarray(result.ineqlin.marginals)).reshape(J, K)
 
 
-def residual_lower_bound(samples: SampleSet, *, scenario: Scenario, design: ControllerDesign,
+def _solve_lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray, *, start: int = 512,
+              add: int = 256, rounds: int = 40):
+    """The LP over all points by constraint generation: (value, duals (J, K) on all points).
+
+    Starts from the ``start`` points of largest ‖f‖ and adds the ``add`` worst violators of
+    the current W until none is left (then the working-set LP is the full LP). Its duals are
+    a valid certificate at every round, so stopping early only weakens the bound.
+    """
+    K = phi.shape[1]
+    working = np.argsort(-np.hypot(f[0], f[1]))[:min(start, K)]
+    for _ in range(rounds):
+        value, W, mu = _lp(phi[:, working], f[:, working], u)
+        residual = u @ (f - W.T @ phi)                     # (J, K)
+        worst = residual.max(axis=0)
+        worst[working] = -np.inf
+        violators = np.flatnonzero(worst > value * (1 + 1e-9) + 1e-12)
+        if violators.size == 0:
+            break
+        order = violators[np.argsort(-worst[violators])][:add]
+        working = np.concatenate([working, order])
+    full = np.zeros((u.shape[0], K))
+    full[:, working] = mu
+    return value, full
+
+
+def model_evaluator(samples: SampleSet, *, scenario: Scenario, design: ControllerDesign):
+    """Interval f and φ at a sample: the exact model's enclosure, for :func:`residual_lower_bound`.
+
+    Parameters
+    ----------
+    samples : SampleSet
+        The points.
+    scenario : Scenario
+        Supplies the model.
+    design : ControllerDesign
+        The nominal arm and gains.
+
+    Returns
+    -------
+    callable
+        ``evaluate(corner, index) -> (f, phi)``, lists of ``mpmath.iv.mpf`` enclosing the
+        exact f of (5) and φ of (6) at that point and disturbance corner.
+    """
+    fn = interval_function(model_error_function(scenario.flnn, scenario.trajectory))
+    k = [float(v) for v in np.asarray(design.constants()).ravel()]
+
+    def evaluate(corner: int, index: int):
+        return fn([samples.t[index]], samples.x[:, index], samples.p[:, index],
+                  samples.d_corners[corner], k)
+    return evaluate
+
+
+def residual_lower_bound(samples: SampleSet, *, evaluate,
                          directions: int = DIRECTIONS) -> ResidualLowerBound:
     """Prove a lower bound of max over S of ‖f − Wᵀφ‖ that holds for every W.
 
@@ -196,10 +244,9 @@ def residual_lower_bound(samples: SampleSet, *, scenario: Scenario, design: Cont
     ----------
     samples : SampleSet
         Points of S with f and φ evaluated (every disturbance corner).
-    scenario : Scenario
-        Supplies the model (f and φ are re-evaluated exactly at the support points).
-    design : ControllerDesign
-        The nominal arm and gains f and φ depend on.
+    evaluate : callable
+        ``evaluate(corner, index) -> (f, phi)`` as intervals that enclose the exact values
+        (:func:`model_evaluator`); the support points are re-evaluated with it.
     directions : int
         Unit directions J of the polyhedral norm.
 
@@ -219,13 +266,12 @@ def residual_lower_bound(samples: SampleSet, *, scenario: Scenario, design: Cont
     phi = np.tile(samples.phi, (1, C))
     f = np.concatenate([samples.f[c] for c in range(C)], axis=1)
     value, mu = _solve_lp(phi, f, u)
+    mu = mu.ravel()
     mu = np.where(mu > _SUPPORT_TOL * mu.max(), mu, 0.0)
     picked = np.flatnonzero(mu)
     weights = [Fraction(float(mu[i])) for i in picked]
     total = sum(weights, Fraction(0))
     weights = [w / total for w in weights]
-    fn = interval_function(model_error_function(scenario.flnn, scenario.trajectory))
-    k = [float(v) for v in np.asarray(design.constants()).ravel()]
     b = _iv.mpf(0)
     R = [[_iv.mpf(0), _iv.mpf(0)] for _ in range(samples.phi.shape[0])]
     support = []
@@ -233,8 +279,7 @@ def residual_lower_bound(samples: SampleSet, *, scenario: Scenario, design: Cont
     for row, w in zip(picked, weights, strict=True):
         j, col = divmod(int(row), Kc)
         corner, index = divmod(col, K)
-        f_iv, phi_iv = fn([samples.t[index]], samples.x[:, index], samples.p[:, index],
-                          samples.d_corners[corner], k)
+        f_iv, phi_iv = evaluate(corner, index)
         w_iv = _iv.mpf(w.numerator) / w.denominator
         uj = [_iv.mpf(float(u[j, 0])), _iv.mpf(float(u[j, 1]))]
         b += w_iv * (uj[0] * f_iv[0] + uj[1] * f_iv[1])

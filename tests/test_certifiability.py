@@ -1,0 +1,106 @@
+"""Tests of flnn_sym/certifiability.py: the LP lower bound holds for every W, and the closure
+bound proves that no Theorem 1 certificate closes on the default scenario's boxes, but does
+not claim it where a certificate can close."""
+
+import dataclasses
+
+import mpmath
+import numpy as np
+import pytest
+
+from flnn_sym import certifiability as cf
+from flnn_sym import certificate as C
+from flnn_sym.controller import controller_design
+
+iv = mpmath.iv
+
+
+def _synthetic(phi: np.ndarray, f: np.ndarray) -> C.SampleSet:
+    K = phi.shape[1]
+    return C.SampleSet(t=np.zeros(K), x=np.zeros((4, K)), p=np.ones((9, K)),
+                       source=np.zeros(K, np.int8), d_corners=np.zeros((1, 2)), phi=phi,
+                       f=f[None], x_box=np.ones(4), t_final=1.0)
+
+
+def _exact_evaluator(samples):
+    def evaluate(corner, index):
+        return ([iv.mpf(float(v)) for v in samples.f[corner, :, index]],
+                [iv.mpf(float(v)) for v in samples.phi[:, index]])
+    return evaluate
+
+
+@pytest.mark.fast
+def test_lp_bound_of_points_on_a_circle():
+    """φ ≡ 1: min over W of max ‖f_k − W‖ is the radius of the smallest enclosing circle."""
+    angles = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    f = 3.0 * np.stack([np.cos(angles), np.sin(angles)]) + np.array([[1.0], [-2.0]])
+    samples = _synthetic(np.ones((1, 64)), f)
+    bound = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    assert bound.b <= 3.0                                  # never above the true min-max
+    assert bound.b >= 3.0 * np.cos(np.pi / cf.DIRECTIONS) - 1e-9
+    assert bound.r < 1e-9
+
+
+@pytest.mark.fast
+def test_bound_holds_for_every_W(rng):
+    phi = rng.uniform(0, 1, (5, 300))
+    f = rng.normal(0, 4, (2, 300))
+    samples = _synthetic(phi, f)
+    bound = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    for scale in (0.0, 0.1, 1.0, 10.0, 100.0):
+        for _ in range(20):
+            W = rng.normal(0, scale, (5, 2))
+            worst = samples.residuals(W).max()
+            assert worst >= bound.b - bound.r * np.linalg.norm(W) - 1e-12
+
+
+@pytest.mark.fast
+def test_a_tampered_bound_is_refuted_by_some_W(rng):
+    """The same test catches a claimed b above the min-max: the LP's own W beats it."""
+    phi = rng.uniform(0, 1, (5, 300))
+    f = rng.normal(0, 4, (2, 300))
+    samples = _synthetic(phi, f)
+    bound = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    from scipy.optimize import minimize
+
+    W = minimize(lambda w: samples.residuals(w.reshape(5, 2)).max(), np.zeros(10),
+                 method="Nelder-Mead", options={"maxiter": 20000, "xatol": 1e-10}).x
+    assert samples.residuals(W.reshape(5, 2)).max() < 1.1 * bound.b   # the bound is near-tight
+
+
+@pytest.fixture(scope="module")
+def default_design(paper_scenario, paper_bounds):
+    return controller_design(paper_scenario, c0=paper_bounds.c0, m=paper_bounds.m)
+
+
+@pytest.mark.parametrize("scale", [0.125, 1.0, 4.0])
+def test_theorem1_cannot_close_on_the_default_scenario(paper_scenario, default_design, scale):
+    box = tuple(scale * v for v in paper_scenario.verify.x_box)
+    scenario = dataclasses.replace(paper_scenario, verify=dataclasses.replace(
+        paper_scenario.verify, x_box=box, samples=256))
+    samples = C.sample_set(scenario, default_design)
+    bound = cf.residual_lower_bound(samples, evaluate=cf.model_evaluator(
+        samples, scenario=scenario, design=default_design))
+    # the bound is at most the best W's sampled residual, and far above zero
+    assert 0 < bound.b <= bound.lp_value * (1 + 1e-9) + 1e-9
+    closure = cf.closure_lower_bound(bound, design=default_design,
+                                     Q=np.array(paper_scenario.theorem1.Q), x_box=box)
+    assert closure.closes_impossible is True
+    assert closure.worst_axis == 2 and closure.ratio > 10
+
+
+def test_closure_is_not_claimed_impossible_where_it_can_close(paper_scenario, default_design):
+    """A model error the network represents exactly (b = 0) on a large box closes."""
+    phi = np.ones((9, 10))
+    samples = _synthetic(phi, np.zeros((2, 10)))
+    bound = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    assert bound.b == 0
+    closure = cf.closure_lower_bound(bound, design=default_design,
+                                     Q=np.array(paper_scenario.theorem1.Q),
+                                     x_box=(10.0, 10.0, 30.0, 30.0))
+    assert closure.closes_impossible is False
+    # and on a tiny box ν c₀ alone rules it out (the audit's δ/λ ≥ 1.47)
+    tiny = cf.closure_lower_bound(bound, design=default_design,
+                                  Q=np.array(paper_scenario.theorem1.Q),
+                                  x_box=(0.5, 0.5, 1.5, 1.5))
+    assert tiny.closes_impossible is True and tiny.level > 1.0
