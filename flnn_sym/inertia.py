@@ -227,7 +227,7 @@ class Extreme:
 
 def certify_max(
     fn: BoundFunction, lower: np.ndarray, upper: np.ndarray, *, rtol: float = BOUND_RTOL,
-    max_boxes: int = 20_000,
+    max_boxes: int = 20_000, mean_value: bool = False,
 ) -> Extreme:
     """Certify the maximum of ``fn`` over the box [lower, upper] by branch and bound.
 
@@ -241,6 +241,10 @@ def certify_max(
         Relative gap at which to stop.
     max_boxes : int
         Budget; when it runs out the result is still sound but ``converged`` is False.
+    mean_value : bool
+        Also enclose each box by the mean-value form (the function at the centre plus the
+        enclosed gradient times the half-widths) and keep the smaller upper bound; it
+        converges quadratically where the natural extension suffers from dependency.
 
     Returns
     -------
@@ -268,14 +272,26 @@ def certify_max(
     def enclose(lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         lo, hi = lo.copy(), hi.copy()
         values, memo = env(lo, hi), {}
+        slopes = {}
         for k in np.flatnonzero(hi > lo):
             slope = _evaluate(fn.gradient[k], values, "iv", memo)
+            slopes[k] = slope
             if slope.a >= 0:
                 lo[k] = hi[k]
             elif slope.b <= 0:
                 hi[k] = lo[k]
         values = env(lo, hi)
-        return float(_evaluate(fn.expr, values, "iv").b), lo, hi
+        natural = float(_evaluate(fn.expr, values, "iv").b)
+        if not mean_value:
+            return natural, lo, hi
+        # mean-value form on the reduced box: f(X) ⊆ f(m) + Σ ∇_k f(X₀)(X_k − m_k), with the
+        # gradient enclosed on the unreduced box X₀ ⊇ X (sound, and quadratic in the width)
+        mid = 0.5 * (lo + hi)
+        form = _evaluate(fn.expr, env(mid, mid), "iv")
+        for k, slope in slopes.items():
+            if hi[k] > lo[k]:
+                form = form + slope * (_iv.mpf([float(lo[k]), float(hi[k])]) - float(mid[k]))
+        return min(natural, float(form.b)), lo, hi
 
     def point(x: np.ndarray) -> float:
         return float(_evaluate(fn.expr, dict(zip(variables, x, strict=True)), "float"))
