@@ -33,7 +33,8 @@ import numpy as np
 import sympy as sp
 
 from . import dynamics
-from .checks import Check, StageResult, check_table
+from .checks import Check, StageResult
+from .document import Checks, Heading, Math, Paragraph, Table, prose
 from .dynamics import derived_model, model_functions
 from .files import write_text
 from .scenario import PARAM_NAMES, RobotParams, Scenario, UncertaintyBox
@@ -543,7 +544,7 @@ def stage(scenario: Scenario) -> StageResult:
     Returns
     -------
     StageResult
-        Markdown table of certified and sampled values, and the checks.
+        Document blocks (the table of certified and sampled values) and the checks.
 
     Notes
     -----
@@ -552,29 +553,33 @@ def stage(scenario: Scenario) -> StageResult:
     """
     b = inertia_bounds(scenario.uncertainty)
     checks = check_inertia_bounds(b, scenario.uncertainty, true_arm=scenario.robot_true)
-    varying = [n for n in PARAM_NAMES
-               if getattr(scenario.uncertainty, n).lo < getattr(scenario.uncertainty, n).hi]
-    box_text = ", ".join(f"${n} \\in [{getattr(scenario.uncertainty, n).lo:g}, "
-                         f"{getattr(scenario.uncertainty, n).hi:g}]$" for n in varying) or \
-        "no parameter varies"
-    md = f"""## Inertia bounds over the uncertainty box, eq. (11)
-
-Scenario `{scenario.name}`. Box: {box_text}, and $q_2 \\in [-\\pi, \\pi]$ (that is
-$\\cos q_2 \\in [-1, 1]$, exactly). Certified values come from branch and bound with
-outward-rounded interval arithmetic (mpmath `iv`), stopped when the certified bound is within
-{BOUND_RTOL:.0e} (relative) of the attained value; the attained value is the best point found.
-
-| quantity | certified | attained | gap | boxes |
-|---|---|---|---|---|
-| $\\max \\lambda_{{\\max}}(M)$ | {b.lam_max_M.certified:.12g} | {b.lam_max_M.sampled:.12g} | {b.lam_max_M.gap:.1e} | {b.lam_max_M.boxes} |
-| $\\min \\lambda_{{\\min}}(M)$ | {-b.lam_min_M.certified:.12g} | {-b.lam_min_M.sampled:.12g} | {b.lam_min_M.gap:.1e} | {b.lam_min_M.boxes} |
-| $m = \\min \\lambda_{{\\min}}(M^{{-1}}) = 1/\\max\\lambda_{{\\max}}(M)$ | {b.m:.12g} (lower bound) | {b.m_sampled:.12g} | {b.m_sampled - b.m:.1e} | |
-| $c_0 = \\max \\lVert I - M^{{-1}}\\rVert_F$ | {b.c0:.12g} (upper bound) | {b.c0_sampled:.12g} | {b.c0 - b.c0_sampled:.1e} | {b.frobenius_sq.boxes} |
-
-The controller of Theorem 1 uses $m = {b.m:.12g}$ and $c_0 = {b.c0:.12g}$.
-
-### Checks
-
-{check_table(checks)}
-"""
-    return StageResult(name="inertia", markdown=md, checks=tuple(checks))
+    box = scenario.uncertainty
+    varying = [n for n in PARAM_NAMES if getattr(box, n).lo < getattr(box, n).hi]
+    box_parts: tuple = ()
+    for k, n in enumerate(varying):
+        box_parts += ((", " if k else ""),
+                      Math(rf"{n} \in [{getattr(box, n).lo:g}, {getattr(box, n).hi:g}]"))
+    blocks = (
+        Heading(2, "Inertia bounds over the uncertainty box, eq. (11)", "inertia"),
+        Paragraph((f"Scenario `{scenario.name}`. Box: ", *(box_parts or ("no parameter varies",)),
+                   *prose(rf""", and $q_2 \in [-\pi, \pi]$ (that is
+            $\cos q_2 \in [-1, 1]$, exactly). Certified values come from branch and bound with
+            outward-rounded interval arithmetic (mpmath `iv`), stopped when the certified bound
+            is within {BOUND_RTOL:.0e} (relative) of the attained value; the attained value is
+            the best point found."""))),
+        Table(("quantity", "certified", "attained", "gap", "boxes"), (
+            (Math(r"\max \lambda_{\max}(M)"), f"{b.lam_max_M.certified:.12g}",
+             f"{b.lam_max_M.sampled:.12g}", f"{b.lam_max_M.gap:.1e}", f"{b.lam_max_M.boxes}"),
+            (Math(r"\min \lambda_{\min}(M)"), f"{-b.lam_min_M.certified:.12g}",
+             f"{-b.lam_min_M.sampled:.12g}", f"{b.lam_min_M.gap:.1e}", f"{b.lam_min_M.boxes}"),
+            (Math(r"m = \min \lambda_{\min}(M^{-1}) = 1/\max\lambda_{\max}(M)"),
+             f"{b.m:.12g} (lower bound)", f"{b.m_sampled:.12g}", f"{b.m_sampled - b.m:.1e}", ""),
+            (Math(r"c_0 = \max \lVert I - M^{-1}\rVert_F"), f"{b.c0:.12g} (upper bound)",
+             f"{b.c0_sampled:.12g}", f"{b.c0 - b.c0_sampled:.1e}",
+             f"{b.frobenius_sq.boxes}"))),
+        Paragraph(prose(rf"The controller of Theorem 1 uses $m = {b.m:.12g}$ and "
+                        rf"$c_0 = {b.c0:.12g}$.")),
+        Heading(3, "Checks", "inertia-checks"),
+        Checks(tuple(checks)),
+    )
+    return StageResult(name="inertia", blocks=blocks, checks=tuple(checks))
