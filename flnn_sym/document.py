@@ -306,7 +306,13 @@ def prose(text: str, checks: dict[str, Check] | None = None) -> tuple:
                 raise ValueError(f"the text refers to the unknown check `{chunk}`")
             else:
                 out.append(f"`{chunk}`")
-    return tuple(p for p in out if not (isinstance(p, str) and not p))
+    merged: list = []
+    for part in out:
+        if isinstance(part, str) and merged and isinstance(merged[-1], str):
+            merged[-1] += part
+        elif part != "":
+            merged.append(part)
+    return tuple(merged)
 
 
 @dataclass(frozen=True)
@@ -598,8 +604,10 @@ figure { margin: 1rem 0; } figure img { max-width: 100%; }
 figcaption { font-style: italic; font-size: 0.9rem; }
 pre { background: #f5f5f5; padding: 0.6rem; overflow-x: auto; }
 code { font-family: 'DejaVu Sans Mono', monospace; font-size: 0.9em; }
+math { font-family: 'Latin Modern Math', 'STIX Two Math', 'DejaVu Math TeX Gyre', math; }
 math[display="block"] { margin: 0.6rem 0; }
-.equation { display: flex; align-items: center; justify-content: space-between; gap: 1rem; }
+.equation { display: flex; align-items: center; justify-content: space-between; gap: 1rem;
+            overflow-x: auto; }
 .equation math { flex: 1; }
 .eqno { white-space: nowrap; }
 .status.failed, tr.failed { color: #b00; font-weight: bold; }

@@ -270,7 +270,11 @@ class _LatexParser:
                 return inner
             if value in "}^_&":
                 raise self.error(f"unexpected {value!r}")
-            return _element("mo", {"-": "\u2212", "'": "\u2032", "*": "\u2217"}.get(value, value))
+            text = {"-": "\u2212", "'": "\u2032", "*": "\u2217"}.get(value, value)
+            if value in "()[]|":
+                # as in LaTeX, a bare delimiter keeps its size; \left, \big... stretch
+                return _element("mo", text, stretchy="false")
+            return _element("mo", text)
         return self.command(value)
 
     def command(self, name: str) -> str:
@@ -278,6 +282,8 @@ class _LatexParser:
             return _element("mi", _MI[name])
         if name in _UPPER_GREEK:
             return _element("mi", _UPPER_GREEK[name], mathvariant="normal")
+        if name in ("lVert", "rVert", "Vert", "|", "lvert", "rvert", "langle", "rangle"):
+            return _element("mo", _MO[name], stretchy="false")
         if name in _MO:
             return _element("mo", _MO[name])
         if name in _FUNCTIONS:

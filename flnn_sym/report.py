@@ -262,7 +262,21 @@ def _copy_figure(src: Path, build: Path, name: str) -> str:
     return f"figures/{name}"
 
 
+def _nested(blocks, *, levels: int) -> list[Block]:
+    """The blocks of a derivation document as a part of the report: headings ``levels``
+    deeper, anchors prefixed with ``derivation-`` (the report's own anchors stay unique)."""
+    out = []
+    for b in blocks:
+        if isinstance(b, Heading):
+            b = dataclasses.replace(b, level=b.level + levels,
+                                    anchor=f"derivation-{b.anchor}" if b.anchor else "")
+        out.append(b)
+    return out
+
+
 def _derivation_blocks(derivation: Derivation) -> list[Block]:
+    """Section 3: the summary of the checks, then the derivation itself, stage by stage,
+    from the same blocks as ``derivations/`` (each step with its checks and their status)."""
     kinds: dict[tuple[str, str], list[int]] = {}
     for c in derivation.checks:
         counts = kinds.setdefault((c.kind, c.method), [0, 0])
@@ -273,18 +287,20 @@ def _derivation_blocks(derivation: Derivation) -> list[Block]:
         Heading(2, "3. Derivation and its machine checks", "derivation"),
         Paragraph((f"`flnn-sym derive` derives the design stage by stage and checks every "
                    f"identity and inequality by machine: {len(derivation.checks)} checks, "
-                   f"{sum(1 for c in derivation.checks if not c.passed)} failed. The full "
-                   f"derivation, step by step with the paper's equation numbers, is in {docs} "
-                   f"and every check is in `derivations/checks.json`. Method `symbolic`: the "
+                   f"{sum(1 for c in derivation.checks if not c.passed)} failed. The "
+                   f"derivation follows, step by step with the paper's equation numbers and "
+                   f"each step's checks with their status; it is also written to {docs} "
+                   f"(and as HTML beside each), and every check is in "
+                   f"`derivations/checks.json`. Method `symbolic`: the "
                    f"difference of the two sides simplifies to exactly 0 (SymPy); `interval`: "
                    f"outward-rounded interval arithmetic (mpmath); `sampled`: evaluated at "
                    f"seeded random points, never reported as a proof.",)),
         Table(("kind", "method", "checks", "failed"),
               tuple((k, m, str(n), str(f)) for (k, m), (n, f) in sorted(kinds.items()))),
-        Table(("check", "eq.", "kind", "method", "result"),
-              tuple((f"`{c.id}`", c.equation, c.kind, c.method,
-                     "passed" if c.passed else "**FAILED**") for c in derivation.checks)),
     ]
+    for _, stages in DOCUMENTS:
+        for stage_name in stages:
+            blocks += _nested(derivation.stages[stage_name].blocks, levels=2)
     return blocks
 
 

@@ -1,23 +1,40 @@
 """Tests of flnn_sym/report.py and flnn_sym/document.py: determinism, freshness, atomicity,
-and the HTML rendered in a real browser."""
+the HTML checked by a real HTML and XML parser (no browser), and rendered in a real browser."""
 
+import base64
+import binascii
 import json
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
+from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
 import sympy as sp
 
 from flnn_sym import report as report_module
-from flnn_sym.document import Figure, Heading, Math, Paragraph, Table, mathml, to_html, to_markdown
+from flnn_sym.checks import Check
+from flnn_sym.document import (
+    Checks,
+    Figure,
+    Heading,
+    Math,
+    Paragraph,
+    Table,
+    mathml,
+    prose,
+    to_html,
+    to_markdown,
+)
 from flnn_sym.report import build_report
 
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / "reports" / "paper"
+DERIVATIONS = REPO / "derivations"
 DETERMINISTIC = ("report.md", "report.html", "results.json")
 """Every file of the report except timing.json (wall times) must be byte-identical."""
 
@@ -153,3 +170,228 @@ def test_html_renders_math_and_figures_in_chromium(fresh_report, tmp_path):
     subprocess.run([chromium, *flags, "--window-size=1200,3000", f"--screenshot={shot}", page],
                    capture_output=True, timeout=180)
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 50_000
+
+
+# --------------------------------------------------------------------------- HTML without a browser
+MATHML = "http://www.w3.org/1998/Math/MathML"
+MATHML_PRESENTATION = frozenset(
+    "math mrow mi mn mo ms mtext mspace msub msup msubsup mfrac msqrt mroot mover munder "
+    "munderover mtable mtr mtd mstyle mpadded mphantom menclose merror semantics annotation "
+    "mmultiscripts mprescripts none".split())
+"""MathML Core presentation elements (mfenced is not among them: no browser draws it)."""
+VOID = frozenset("area base br col embed hr img input link meta source track wbr".split())
+BLOCK = frozenset("address blockquote div dl figure footer form h1 h2 h3 h4 h5 h6 header hr "
+                  "ol p pre section table ul".split())
+THEOREM_CHAIN = ("lyapunov.eq15", "lyapunov.weight_law", "lyapunov.cauchy_schwarz",
+                 "lyapunov.frobenius_2x2", "lyapunov.minv_quadratic", "lyapunov.robust_term",
+                 "lyapunov.trace_identity", "lyapunov.young", "lyapunov.eq16_to_eq17",
+                 "lyapunov.eq17_to_eq19", "lyapunov.eq20", "lyapunov.ultimate_bounds",
+                 "lyapunov.thm2_vdot", "lyapunov.thm2_eq30", "lyapunov.thm2_invariance",
+                 "lyapunov.thm2_delta_law", "lyapunov.thm2_robust_term",
+                 "lyapunov.thm2_chain", "lyapunov.thm2_eq19")
+"""The Lyapunov chain of the paper's Theorems 1 and 2, step by step, in the order it is argued."""
+
+
+class _Structure(HTMLParser):
+    """Collects what the checks below need while parsing with the standard library."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack, self.problems, self.ids, self.links = [], [], [], []
+        self.images, self.math_starts, self.rows = [], 0, {}
+        self.tag_counts: dict[str, int] = {}
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        self.tag_counts[tag] = self.tag_counts.get(tag, 0) + 1
+        if tag in BLOCK and "p" in self.stack:
+            self.problems.append(f"<{tag}> inside <p> (a browser closes the paragraph)")
+        if "id" in attributes:
+            self.ids.append(attributes["id"])
+        for name in ("src", "href", "data", "poster", "action"):
+            value = (attributes.get(name) or "").strip().lower()
+            if value.startswith(("http:", "https:", "//", "ftp:")):
+                self.problems.append(f"external resource <{tag} {name}={value!r}>")
+        if tag == "link":
+            self.problems.append(f"<link> element: {attributes}")
+        if tag == "img":
+            self.images.append(attributes.get("src", ""))
+        if tag == "a" and (attributes.get("href") or "").startswith("#"):
+            self.links.append(attributes["href"][1:])
+        if tag == "tr" and "id" in attributes:
+            self.rows[attributes["id"]] = attributes.get("class", "")
+        if tag == "math":
+            self.math_starts += 1
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self.tag_counts[tag] = self.tag_counts.get(tag, 0) + 1
+
+    def handle_endtag(self, tag):
+        if tag in VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.problems.append(f"</{tag}> closes <{self.stack[-1] if self.stack else None}>")
+            if tag in self.stack:
+                del self.stack[len(self.stack) - 1 - self.stack[::-1].index(tag):]
+            return
+        self.stack.pop()
+
+
+def html_problems(text: str) -> tuple[list[str], _Structure]:
+    """Everything wrong with a self-contained HTML page with MathML, found by parsers alone:
+    the HTML structure (html.parser), each <math> element as XML in the MathML namespace with
+    presentation elements only (ElementTree), images as data URIs that decode, no external
+    resource, unique ids and links that land."""
+    parser = _Structure()
+    parser.feed(text)
+    parser.close()
+    problems = list(parser.problems)
+    if parser.stack:
+        problems.append(f"unclosed elements at the end: {parser.stack}")
+    for tag in ("html", "head", "body", "title"):
+        if parser.tag_counts.get(tag) != 1:
+            problems.append(f"{parser.tag_counts.get(tag, 0)} <{tag}> elements")
+    if re.search(r"@import|url\(\s*['\"]?(https?:)?//", text):
+        problems.append("the style sheet loads something")
+    maths = re.findall(r"<math\b.*?</math>", text, flags=re.DOTALL)
+    if len(maths) != parser.math_starts:
+        problems.append(f"{parser.math_starts} <math> start tags but {len(maths)} elements")
+    for k, source in enumerate(maths):
+        try:
+            root = ET.fromstring(source)
+        except ET.ParseError as error:
+            problems.append(f"<math> #{k} is not well-formed XML ({error}): {source[:120]}")
+            continue
+        for element in root.iter():
+            namespace, _, name = element.tag.rpartition("}")
+            if namespace != "{" + MATHML:
+                problems.append(f"<math> #{k}: <{element.tag}> is not in the MathML namespace")
+            elif name not in MATHML_PRESENTATION:
+                problems.append(f"<math> #{k}: <{name}> is not a MathML presentation element")
+        if root.get("display") not in ("block", "inline"):
+            problems.append(f"<math> #{k}: display={root.get('display')!r}")
+    for k, src in enumerate(parser.images):
+        match = re.fullmatch(r"data:image/png;base64,([A-Za-z0-9+/=]+)", src)
+        if not match:
+            problems.append(f"image #{k} is not a PNG data URI: {src[:60]!r}")
+            continue
+        try:
+            data = base64.b64decode(match.group(1), validate=True)
+        except binascii.Error as error:
+            problems.append(f"image #{k} does not decode: {error}")
+            continue
+        if not data.startswith(b"\x89PNG\r\n\x1a\n"):
+            problems.append(f"image #{k} is not a PNG")
+    duplicates = sorted({i for i in parser.ids if parser.ids.count(i) > 1})
+    if duplicates:
+        problems.append(f"duplicate ids: {duplicates}")
+    missing = sorted(set(parser.links) - set(parser.ids))
+    if missing:
+        problems.append(f"links to missing anchors: {missing}")
+    return problems, parser
+
+
+def _sample_page(tmp_path: Path) -> str:
+    png = tmp_path / "f.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 16)
+    check = Check("demo.step", "(1)", "identity", "symbolic", True, "holds")
+    blocks = [Heading(1, "Demo", "demo"),
+              Paragraph(prose(r"Step $\dot V \le -x^2$ by `demo.step`.", {check.id: check})),
+              Math((r"V = ", sp.Symbol("x") ** 2 / 2), display=True, tag="13"),
+              Figure("f.png", "a figure"), Checks((check,))]
+    return to_html(blocks, title="demo", base_dir=tmp_path)
+
+
+@pytest.mark.fast
+def test_html_check_accepts_a_good_page(tmp_path):
+    problems, parser = html_problems(_sample_page(tmp_path))
+    assert problems == []
+    assert parser.math_starts == 2 and parser.rows == {"check-demo.step": "check passed"}
+
+
+BREAKAGES = {
+    "not XML": ("<mi>x</mi>", "<mi>x</mo>"),
+    "HTML entity name": ("<mo>\u2264</mo>", "<mo>&le;</mo>"),
+    "no namespace": (' xmlns="http://www.w3.org/1998/Math/MathML" display="block"',
+                     ' display="block"'),
+    "not presentation MathML": ("<mi>x</mi>", "<mfenced><mi>x</mi></mfenced>"),
+    "HTML inside math": ("<mi>x</mi>", "<span>x</span>"),
+    "external image": ('src="data:image/png;base64,', 'src="https://example.org/f.png#'),
+    "image that does not decode": ("data:image/png;base64,", "data:image/png;base64,@@"),
+    "external style sheet": ("</head>", '<link rel="stylesheet" href="s.css"></head>'),
+    "unclosed element": ("</figcaption>", ""),
+    "block inside a paragraph": ("</p>", "<div>x</div></p>"),
+    "link to nowhere": ('href="#check-demo.step"', 'href="#check-demo.other"'),
+    "duplicate id": ('<h1 id="demo">', '<h1 id="check-demo.step">'),
+}
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("breakage", sorted(BREAKAGES))
+def test_html_check_rejects_a_broken_page(tmp_path, breakage):
+    page = _sample_page(tmp_path)
+    old, new = BREAKAGES[breakage]
+    assert old in page, breakage
+    problems, _ = html_problems(page.replace(old, new, 1))
+    assert problems, f"the check accepted a page with: {breakage}"
+
+
+def _checks_json() -> dict[str, bool]:
+    return {c["id"]: c["passed"] for c in
+            json.loads((DERIVATIONS / "checks.json").read_text(encoding="utf-8"))["checks"]}
+
+
+@pytest.mark.fast
+def test_committed_derivation_html_is_valid_and_carries_every_check():
+    """Each derivations/*.html parses, its MathML is well-formed presentation MathML, and
+    together they list every check of checks.json with its status."""
+    rows: dict[str, str] = {}
+    for page in sorted(DERIVATIONS.glob("*.html")):
+        problems, parser = html_problems(page.read_text(encoding="utf-8"))
+        assert problems == [], f"{page.name}: {problems}"
+        assert parser.math_starts >= 20, page.name
+        assert (DERIVATIONS / page.name.replace(".html", ".md")).is_file()
+        rows.update(parser.rows)
+    statuses = {f"check-{i}": "check passed" if ok else "check failed"
+                for i, ok in _checks_json().items()}
+    assert rows == statuses
+
+
+def _section(text: str, anchor: str) -> str:
+    start = text.index(f'<h2 id="{anchor}">')
+    end = text.find("<h2", start + 1)
+    return text[start:end if end > 0 else len(text)]
+
+
+def test_report_html_is_valid_and_carries_the_derivation(fresh_report):
+    """report.html parses without a browser, and its section 3 is the derivation itself:
+    the dynamics, the error system and the Lyapunov chain step by step, each step linked to
+    its check with its status, in MathML."""
+    out, _ = fresh_report
+    text = (out / "report.html").read_text(encoding="utf-8")
+    problems, parser = html_problems(text)
+    assert problems == []
+    assert len(parser.images) >= 3
+    section = _section(text, "derivation")
+    _, inner = html_problems(f"<html><head><title>s</title></head><body>{section}</body></html>")
+    assert inner.math_starts >= 150, "the derivation is missing its formulas"
+    for anchor in ("derivation-dynamics", "derivation-inertia", "derivation-error-system",
+                   "derivation-lyapunov", "derivation-lyapunov-theorem-2"):
+        assert f'id="{anchor}"' in section, anchor
+    for tag in ("(1)", "(3)", "(5)", "(9)", "(13)", "(15)", "(16)", "(18)", "(19)", "(28)"):
+        assert f'<span class="eqno">{tag}</span>' in section, tag
+    statuses = {f"check-{i}": "check passed" if ok else "check failed"
+                for i, ok in _checks_json().items()}
+    assert inner.rows == statuses, "every check, with its status, in the derivation section"
+    # the chain, step by step: each step names its check (linked, with its status), in order
+    refs = re.findall(r'<a class="check (passed|failed)" href="#check-([^"]+)">', section)
+    order = [i for _, i in refs]
+    positions = [order.index(step) for step in THEOREM_CHAIN]
+    assert positions == sorted(positions), "the chain's steps are out of order"
+    for status, cid in refs:
+        assert status == ("passed" if _checks_json()[cid] else "failed"), cid
+    md = (out / "report.md").read_text(encoding="utf-8")
+    for step in THEOREM_CHAIN:
+        assert f"`{step}` (passed)" in md, step
