@@ -102,6 +102,10 @@ class ResidualLowerBound:
         -------
         dict
             Every field.
+
+        Notes
+        -----
+        The support points make the bound re-checkable from the file.
         """
         return {"b": self.b, "r": self.r, "lp_value": self.lp_value,
                 "support": list(self.support), "samples": self.samples,
@@ -149,6 +153,10 @@ class ClosureLowerBound:
         -------
         dict
             Every field.
+
+        Notes
+        -----
+        ``closes_impossible`` is the exact verdict; the floats are for reading.
         """
         return {"level": self.level, "extent": list(self.extent), "x_box": list(self.x_box),
                 "closes_impossible": self.closes_impossible, "worst_axis": self.worst_axis,
@@ -226,6 +234,11 @@ def model_evaluator(samples: SampleSet, *, scenario: Scenario, design: Controlle
     callable
         ``evaluate(corner, index) -> (f, phi)``, lists of ``mpmath.iv.mpf`` enclosing the
         exact f of (5) and φ of (6) at that point and disturbance corner.
+
+    Notes
+    -----
+    The enclosures come from :func:`flnn_sym.tape.interval_function` on the same CasADi
+    function the samples were computed with.
     """
     fn = interval_function(model_error_function(scenario.flnn, scenario.trajectory))
     k = [float(v) for v in np.asarray(design.constants()).ravel()]

@@ -30,7 +30,6 @@ __all__ = [
     "check_identity",
     "format_residual",
     "check_sampled_zero",
-    "check_table",
 ]
 
 KINDS = ("identity", "inequality", "bound")
@@ -106,25 +105,33 @@ class StageResult:
     Parameters
     ----------
     name : str
-        Stage name; the document is written to ``<name>.md``.
-    markdown : str
-        The derivation document.
+        Stage name.
+    blocks : tuple of Block
+        The derivation document, as blocks of :mod:`flnn_sym.document` (rendered to
+        Markdown and to HTML by ``flnn-sym derive``, and carried into the report).
     checks : tuple of Check
         The checks the stage performed, in document order.
 
     Notes
     -----
-    Stages are pure: they return text and checks and write nothing themselves.
+    Stages are pure: they return blocks and checks and write nothing themselves.
     """
 
     name: str
-    markdown: str
+    blocks: tuple = ()
     checks: tuple[Check, ...] = field(default_factory=tuple)
 
     @property
     def passed(self) -> bool:
         """bool : True when every check of the stage passed."""
         return all(c.passed for c in self.checks)
+
+    @property
+    def markdown(self) -> str:
+        """str : The document as Markdown with LaTeX math."""
+        from .document import to_markdown  # the document model imports Check from here
+
+        return to_markdown(list(self.blocks))
 
 
 def prove_zero(expr: sp.Expr | sp.MatrixBase) -> bool:
@@ -507,28 +514,3 @@ def check_sampled_zero(
     return Check(id, equation, "identity", "sampled", ok,
                  f"{statement}: worst relative residual {worst:.3e} over {n} seeded samples "
                  f"(tolerance {rtol:.0e})")
-
-
-def check_table(checks: list[Check] | tuple[Check, ...]) -> str:
-    """Format checks as the Markdown table every derivation document ends with.
-
-    Parameters
-    ----------
-    checks : sequence of Check
-        The checks, in document order.
-
-    Returns
-    -------
-    str
-        A Markdown table: id, equation, kind, method, result and detail.
-
-    Notes
-    -----
-    A failed check is shown in bold so that a stale or broken derivation stands out.
-    """
-    rows = ["| check | eq. | kind | method | result |", "|---|---|---|---|---|"]
-    for c in checks:
-        detail = c.detail.replace("|", "\\|")
-        rows.append(f"| `{c.id}` | {c.equation} | {c.kind} | {c.method} | "
-                    f"{'passed' if c.passed else '**FAILED**'}: {detail} |")
-    return "\n".join(rows)

@@ -89,6 +89,10 @@ class TimeSup:
         -------
         dict
             Every field.
+
+        Notes
+        -----
+        ``lower`` is attained, so ``upper − lower`` is the gap.
         """
         return {"upper": self.upper, "lower": self.lower, "domain": self.domain,
                 "period": self.period, "cells": self.cells}
@@ -133,6 +137,10 @@ class EtaBound:
         -------
         dict
             ``eta``, ``arms``, ``domain``, ``terms``, ``status`` and ``method``.
+
+        Notes
+        -----
+        ``terms`` shows how tight each supremum is (upper bound against the value found).
         """
         return {"eta": list(self.eta), "arms": self.arms, "domain": self.domain,
                 "terms": self.terms, "status": "proved",
@@ -156,6 +164,11 @@ def common_period(exprs) -> sp.Expr | None:
         P > 0 with e(t + P) = e(t) for every e (proved by :func:`flnn_sym.checks.prove_zero`),
         or None when some e is not periodic or the periods are incommensurable. A constant
         has every period; if all are constant the period is 1.
+
+    Notes
+    -----
+    SymPy's ``periodicity`` proposes the period; it is accepted only when the identity
+    e(t + P) − e(t) = 0 is proved.
     """
     periods = []
     for e in exprs:
@@ -230,6 +243,10 @@ def sup_over_time(expr: sp.Expr, *, t_final: float, rtol: float = ETA_RTOL,
     -------
     TimeSup
         The bound, the best value found, the domain covered.
+
+    Notes
+    -----
+    With a checked period P the supremum over [0, P] is the supremum over all t ≥ 0.
     """
     from .expressions import to_casadi
 

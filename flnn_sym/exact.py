@@ -89,6 +89,10 @@ def as_fraction(value) -> Fraction:
     -------
     Fraction
         The same number, exactly.
+
+    Notes
+    -----
+    For exact comparisons with Python's ``fractions``.
     """
     q = rational(value)
     return Fraction(int(QQ.numer(q)), int(QQ.denom(q)))
@@ -106,6 +110,10 @@ def rational_matrix(matrix) -> DomainMatrix:
     -------
     DomainMatrix
         Over QQ, entry by entry exact (:func:`rational`).
+
+    Notes
+    -----
+    The entries are converted one by one with :func:`rational`.
     """
     if isinstance(matrix, DomainMatrix):
         return matrix.convert_to(QQ)
@@ -134,6 +142,10 @@ def is_symmetric(matrix) -> bool:
     -------
     bool
         Square and equal to its transpose, exactly.
+
+    Notes
+    -----
+    Positive definiteness is only defined here for symmetric matrices.
     """
     M = rational_matrix(matrix)
     return M.is_square and M == M.transpose()
@@ -152,6 +164,10 @@ def is_positive_definite(matrix) -> bool:
     bool
         True when the matrix is symmetric and every leading principal minor is > 0
         (Sylvester's criterion); False otherwise (also for a non-symmetric matrix).
+
+    Notes
+    -----
+    Exact: no tolerance, so a matrix one ulp from singular is decided correctly.
     """
     M = rational_matrix(matrix)
     if not (M.is_square and M == M.transpose()):
@@ -174,6 +190,10 @@ def shifted(matrix, *, scale=1, shift=0) -> DomainMatrix:
     -------
     DomainMatrix
         Over QQ.
+
+    Notes
+    -----
+    The shifted matrices of the eigenvalue tests (M − λI ≻ 0).
     """
     M = rational_matrix(matrix)
     n = M.shape[0]
@@ -231,6 +251,10 @@ def inverse_eigenvalue_bounds(matrix) -> tuple[float, float]:
     -------
     lo, hi : float
         ``hi·M − I ≻ 0`` (⟺ ``hi·I − M⁻¹ ≻ 0``) and ``I − lo·M ≻ 0`` (⟺ ``M⁻¹ − lo·I ≻ 0``).
+
+    Notes
+    -----
+    Used for λ_min(F⁻¹), λ_max(F⁻¹) and those of Γ⁻¹.
     """
     lo_m, hi_m = eigenvalue_bounds(matrix)
     M = rational_matrix(np.asarray(matrix, dtype=float))
@@ -255,6 +279,10 @@ def frobenius_upper(matrix) -> float:
     -------
     float
         The smallest float at or above √‖M‖_F² that passes the exact test.
+
+    Notes
+    -----
+    Used for ‖PB‖_F in the certificate's δ.
     """
     exact = sum((Fraction(float(v)) ** 2 for v in np.asarray(matrix, dtype=float).ravel()),
                 Fraction(0))
@@ -278,6 +306,10 @@ def solve(matrix, rhs) -> DomainMatrix:
     -------
     DomainMatrix
         (n, k) over QQ.
+
+    Notes
+    -----
+    LU over QQ: no pivot is ever rounded.
     """
     return rational_matrix(matrix).lu_solve(rational_matrix(rhs))
 
@@ -296,6 +328,10 @@ def quadratic_form(x, matrix) -> Fraction:
     -------
     Fraction
         The exact value.
+
+    Notes
+    -----
+    V(0) of (13) and (28) is built from it.
     """
     xs = rational_matrix(np.asarray(x, dtype=float).reshape(-1, 1))
     value = (xs.transpose() * rational_matrix(matrix) * xs).to_list()[0][0]
@@ -316,6 +352,10 @@ def trace_form_inverse(W, F) -> Fraction:
     -------
     Fraction
         The exact value.
+
+    Notes
+    -----
+    Solves F Y = W exactly, then sums W ∘ Y.
     """
     Wq = rational_matrix(W)
     Y = rational_matrix(F).lu_solve(Wq)

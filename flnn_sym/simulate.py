@@ -6,8 +6,8 @@ exact AD Jacobian), with dense output on the scenario's sampling grid, so the in
 calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
 state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
 the time and the state (the whole horizon is one CVODES call; a failed run is re-integrated
-sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over many initial errors,
-arms and disturbance amplitudes at once (CasADi ``map`` with threads).
+sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over
+many initial errors, arms and disturbance amplitudes at once (CasADi ``map`` with threads).
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
 :func:`write_comparison` writes the figures (the paper's Fig. 2 and Fig. 3, and all

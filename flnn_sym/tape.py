@@ -43,6 +43,10 @@ def widen(value: float):
     mpmath.iv.mpf
         ``[value, value]`` for an integer, ``[nextafter(value, −∞), nextafter(value, +∞)]``
         otherwise.
+
+    Notes
+    -----
+    A stored integer is exact; any other float may be the rounding of a real number.
     """
     if not math.isfinite(value):
         raise ValueError(f"a non-finite constant {value!r} in the tape")

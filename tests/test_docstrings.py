@@ -1,9 +1,10 @@
 """Every public name of every flnn_sym module has a numpydoc docstring (STYLE 7).
 
-Modules are discovered with pkgutil (subpackages too), so a new stage is checked as soon as it exists. For each
-function, class and public method listed in (or belonging to a class listed in) a module's
-``__all__``: a docstring with a Notes section; a Parameters section that documents every
-argument, when there are arguments; a Returns section for functions and methods.
+Modules are discovered with pkgutil (subpackages too), so a new stage is checked as soon as
+it exists. For each function, class and public method listed in (or belonging to a class
+listed in) a module's ``__all__``: a docstring with a Notes section; a Parameters section
+that documents every argument, when there are arguments; a Returns section for functions
+and methods.
 """
 
 from __future__ import annotations

@@ -274,7 +274,7 @@ def test_eq5_model_check_fails_for_a_wrong_plant(paper_scenario, monkeypatch):
     assert "error_system.eq5_model_sampled" in failed
 
 
-# --------------------------------------------------------------------------- stage-level inline checks
+# ------------------------------------------------------------------ stage-level inline checks
 def test_stage_flags_numeric_matrices_that_differ(paper_scenario, monkeypatch):
     real = es.state_matrices
 
