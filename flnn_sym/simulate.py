@@ -6,8 +6,10 @@ exact AD Jacobian), with dense output on the scenario's sampling grid, so the in
 calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
 state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
 the time and the state (the whole horizon is one CVODES call; a failed run is re-integrated
-sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over many initial errors,
-arms and disturbance amplitudes at once (CasADi ``map`` with threads).
+sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over
+many initial errors, arms and disturbance amplitudes at once (CasADi ``map`` with threads).
+The integrator is the one of :func:`flnn_sym.closed_loop.closed_loop_integrator`, shared with
+:mod:`flnn_sym.verify`.
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
 :func:`write_comparison` writes the figures (the paper's Fig. 2 and Fig. 3, and all
@@ -24,6 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .closed_loop import ClosedLoop, closed_loop_integrator
 from .controller import (
     CONTROLLERS,
     ControllerDesign,
@@ -33,7 +36,7 @@ from .controller import (
     unpack_state,
 )
 from .files import write_bytes, write_json, write_text
-from .scenario import PARAM_NAMES, Scenario
+from .scenario import Scenario
 
 __all__ = [
     "SimulationError",
@@ -134,33 +137,18 @@ class SimulationResult:
         return np.vstack([self.outputs["e"], self.outputs["de"]])
 
 
-@functools.lru_cache(maxsize=64)
 def _integrator(controller: str, flnn, trajectory, dt: float, samples: int, rtol: float,
                 atol: float, k: tuple[float, ...], pd: tuple[float, ...] = (),
                 error_on_fail: bool = True) -> ca.Function:
     """CVODES over ``samples`` output steps of ``dt`` from a start time t0.
 
-    The design constants ``k`` are built into the right-hand side (CasADi folds them, so a
-    diagonal F costs nothing). With ``pd`` = (p, d) the arm and disturbance are built in too
-    and the only parameter is t0; without, the parameter vector is [t0, p (9), d (2)], so
-    one integrator serves a batch of arms and disturbances.
+    The one builder, :func:`flnn_sym.closed_loop.closed_loop_integrator` (cached there): with
+    ``pd`` = (p, d) the arm and disturbance are built in and the only parameter is t0;
+    without, the parameter vector is [t0, p (9), d (2)].
     """
-    fn = controller_functions(controller, flnn, trajectory)
-    x = ca.SX.sym("x", fn.state_size)
-    tau = ca.SX.sym("tau")
-    if pd:
-        par = ca.SX.sym("par", 1)
-        values = ca.DM(list(pd))
-        p, d = values[0:9], values[9:11]
-    else:
-        par = ca.SX.sym("par", 1 + len(PARAM_NAMES) + 2)
-        p, d = par[1:10], par[10:12]
-    dae = {"x": x, "t": tau, "p": par,
-           "ode": fn.rhs(par[0] + tau, x, p, d, ca.DM(list(k)))}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
-            "error_on_fail": error_on_fail, "disable_internal_warnings": True}
-    grid = [dt * i for i in range(1, samples + 1)]
-    return ca.integrator(f"flnn_{controller}_integrator", "cvodes", dae, 0.0, grid, opts)
+    return closed_loop_integrator(ClosedLoop(controller, flnn, trajectory), dt=dt,
+                                  samples=samples, rtol=rtol, atol=atol, k=k, pd=pd,
+                                  error_on_fail=error_on_fail)
 
 
 @functools.lru_cache(maxsize=64)
