@@ -173,27 +173,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         raise UsageError("--scheduler", f"must be the address of a reachable Dask scheduler "
                                         f"({type(exc).__name__}: {exc})") from None
     write_verify(report, out_dir=out)
-    data = report.data
-    for controller, entry in data["controllers"].items():
-        for label, cert in entry["certificates"].items():
-            c = cert["constants"]
-            bad = [k for k in cert["checks"] if k["status"] in ("violated", "inconclusive")]
-            observed = cert["observed_limsup_x"]
-            print(f"verify: {controller} [{label}]: {cert['verdict']}; limsup ||x|| <= "
-                  f"{c['x_bound']:.4g} (observed {observed:.3g}, ratio "
-                  f"{cert['tightness_ratio']:.3g})" if observed else
-                  f"verify: {controller} [{label}]: {cert['verdict']}")
-            for k in bad:
-                print(f"  {k['status'].upper()} {k['id']} (check {k['check']}): {k['detail']}")
-        if "monte_carlo" in entry:
-            mc = entry["monte_carlo"]
-            for label in (k for k in mc if k not in ("runs", "failed_runs")):
-                violated = {k: v for k, v in mc[label]["violations"].items() if v}
-                print(f"verify: {controller} [{label}] Monte Carlo: {mc['runs']} runs, "
-                      f"violations {violated or 'none'}, tightness ratio median "
-                      f"{mc[label]['tightness_ratio'].get('median', float('nan')):.3g}")
-    print(f"verify: {data['verdict']} (exit {report.exit_code}); wrote {out}/verify.json, "
-          f"{out}/verify.md, {out}/figures/")
+    *lines, last = report.summary_lines()
+    for line in lines:
+        print(line)
+    print(f"{last}; wrote {out}/verify.json, {out}/verify.md, {out}/figures/")
     return report.exit_code
 
 

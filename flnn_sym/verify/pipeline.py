@@ -1,0 +1,370 @@
+"""The verification pipeline: simulate, build S and the certificates (tightened), check.
+
+:func:`verify` runs every controller asked for; each goes through
+:func:`_verify_controller`: the default run (and the Monte Carlo runs) are simulated, joined
+into S, the certificates of (18) are fitted on S (and tightened: γ, then Q), every check of
+the registry runs on the default run of each design and on every Monte Carlo run.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..certificate import (
+    SampleSet,
+    Theorem1Certificate,
+    cover_samples,
+    fit_eta,
+    fit_ideal_weights,
+    fit_with_search,
+    join_runs,
+    optimise_gamma,
+    optimise_Q,
+    pareto_front,
+    sample_set,
+    theorem1_certificate,
+    theorem1_numbers,
+    theorem2_certificate,
+)
+from ..closed_loop import ClosedLoop
+from ..controller import ControllerDesign, controller_design
+from ..scenario import Scenario, ScenarioError
+from ..theorem import Theorem
+from .chain import _Keyed, chain_function
+from .faults import FAULTS, fault_certificate, fault_design
+from .montecarlo import (
+    MonteCarloContext,
+    MonteCarloSummary,
+    Runner,
+    check_task,
+    draw_runs,
+    simulate_task,
+)
+from .registry import run_checks, static_checks
+from .results import CertificateVerification, ControllerVerification, VerifyReport
+from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
+from .verdict import digest
+
+__all__ = ["verify", "base_samples", "clear_caches"]
+
+
+def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
+    """The samples of S before any run is joined (cached).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The ``[verify]`` section, the uncertainty box, the network and the trajectory.
+    design : ControllerDesign
+        The controller (only k_p, k_v and the nominal arm matter).
+
+    Returns
+    -------
+    SampleSet
+        :func:`flnn_sym.certificate.sample_set`.
+
+    Notes
+    -----
+    f of (5) and φ of (6) depend on the design only through k_p, k_v and the nominal arm, so
+    the cache is keyed by those values (and the scenario's sections).
+    """
+    key = (scenario.verify, scenario.uncertainty, scenario.simulation.t_final,
+           scenario.flnn, scenario.trajectory, digest([design.kp, design.kv], design.p0))
+    return _base_samples(_Keyed(key, (scenario, design)))
+
+
+@functools.lru_cache(maxsize=8)
+def _base_samples(keyed: _Keyed) -> SampleSet:
+    scenario, design = keyed.value
+    return sample_set(scenario, design)
+
+
+def clear_caches() -> None:
+    """Empty the cache of :func:`base_samples`.
+
+    Returns
+    -------
+    None
+        The next call samples afresh.
+    """
+    _base_samples.cache_clear()
+
+
+def _best_gamma_fixed(certificate_kwargs: dict, W_norm: float, eps_N: float) -> float:
+    """γ minimising the thm1 bound for a fixed (‖W‖, ε_N)."""
+    from scipy.optimize import minimize_scalar
+
+    lam_min_Q = certificate_kwargs["lam_min_Q"]
+
+    def objective(log_gamma):
+        n = theorem1_numbers(W_norm=W_norm, eps_N=eps_N, gamma=math.exp(log_gamma),
+                             **certificate_kwargs)
+        return n["x_bound"] if n["applies"] and n["lam"] > 0 else math.inf
+
+    grid = np.linspace(math.log(lam_min_Q) - 8, math.log(lam_min_Q) - 1e-9, 400)
+    vals = [objective(g) for g in grid]
+    i = int(np.argmin(vals))
+    res = minimize_scalar(objective, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 399)]),
+                          method="bounded", options={"xatol": 1e-12})
+    return math.exp(float(res.x)) if res.fun <= vals[i] else math.exp(float(grid[i]))
+
+
+def _thm1_kwargs(certificate: Theorem1Certificate) -> dict:
+    return {"lam_min_Q": certificate.lam_min_Q, "lam_max_P": certificate.lam_max_P,
+            "lam_min_P": certificate.lam_min_P, "PB_norm": certificate.PB_norm,
+            "c0": certificate.c0, "kappa": certificate.kappa, "nu": certificate.nu,
+            "lam_max_F_inv": certificate.lam_max_F_inv,
+            "lam_min_F_inv": certificate.lam_min_F_inv}
+
+
+def _weight_fit(samples, scenario, design, rho, W0=None):
+    """A Theorem 1 weight fit with the local search (warm-started)."""
+    def fit(s, previous):
+        start = W0 if previous is None else previous.W
+        return fit_ideal_weights(s, kappa=design.kappa, rho=rho, W0=start)
+    return fit_with_search(samples, scenario, design, fit)
+
+
+def _with_search(certificate, log: dict):
+    return replace(certificate, fit={**certificate.fit, "search": log})
+
+
+@dataclass
+class _Work:
+    """The state of one controller's verification while its certificates are built."""
+
+    scenario: Scenario
+    theorem: Theorem
+    design: ControllerDesign
+    fn: ClosedLoop
+    spec: RunSpec
+    samples: SampleSet
+    tighten: bool
+    base_certs: list
+    tight_cert: object = None
+    opt: dict | None = None
+    new_design: ControllerDesign | None = None
+    new_run: RunData | None = None
+
+    def tightened_run(self, P: np.ndarray) -> None:
+        """The controller of P and its default run, joined into S."""
+        scenario, fn, spec = self.scenario, self.fn, self.spec
+        d = controller_design(scenario, P=P, c0=self.design.c0, m=self.design.m)
+        r = integrate(fn=fn, scenario=scenario, design=d, spec=spec)
+        self.samples = join_runs(self.samples, scenario, d,
+                                 ((r.t, x_of(scenario, r.t, r.s), spec.p),))
+        self.new_design, self.new_run = d, r
+
+
+def _thm1_certificates(work: _Work) -> None:
+    """Theorem 1: the paper's certificate, then γ, then Q and γ tightened."""
+    scenario, design = work.scenario, work.design
+    cfg_Q = scenario.matrix("theorem1.Q")
+    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
+    fits = {}
+    fits["paper"], work.samples, logs = _weight_fit(work.samples, scenario, design, PB2)
+    search_logs = {"paper": logs}
+    if work.tighten:
+        paper_probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fits["paper"],
+                                           gamma=1.0, label="paper")
+        front = pareto_front(work.samples, kappa=design.kappa,
+                             rhos=PB2 * np.logspace(-1, 2, 8))
+        gamma, j = optimise_gamma(front, **{k: v for k, v in _thm1_kwargs(
+            paper_probe).items() if k != "lam_min_F_inv"})
+        fits["gamma"], work.samples, search_logs["gamma"] = _weight_fit(
+            work.samples, scenario, design, PB2 / gamma, front[j].W)
+        opt = work.opt = optimise_Q(scenario, design, theorem=Theorem.THM1, front=front)
+        work.tightened_run(opt["P"])
+        fits["Q+gamma"], work.samples, search_logs["Q+gamma"] = _weight_fit(
+            work.samples, scenario, work.new_design, opt["PB_norm"] ** 2 / opt["gamma"],
+            front[opt["index"]].W)
+    # every fit holds on every sample, the later searches' and runs' included
+    for label, fit in fits.items():
+        fit = cover_samples(fit, work.samples)
+        d, Q = (work.new_design, work.opt["Q"]) if label == "Q+gamma" else (design, cfg_Q)
+        gamma = 1.0
+        if label != "paper":
+            probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label=label)
+            gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, fit.eps_N)
+        cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
+                                                 label=label), search_logs[label])
+        if label == "Q+gamma":
+            work.tight_cert = cert
+        else:
+            work.base_certs.append(cert)
+
+
+def _thm2_certificates(work: _Work) -> None:
+    """Theorem 2: δ₂ does not depend on Q, so optimise Q first, then fit η once."""
+    scenario, design = work.scenario, work.design
+    if work.tighten:
+        work.opt = optimise_Q(scenario, design, theorem=Theorem.THM2, delta2=1.0)
+        work.tightened_run(work.opt["P"])
+    eta_fit, work.samples, eta_log = fit_with_search(work.samples, scenario, design,
+                                                     lambda s, previous: fit_eta(s))
+    work.base_certs.append(_with_search(theorem2_certificate(
+        design=design, Q=scenario.matrix("theorem1.Q"), fit=eta_fit, label="paper"), eta_log))
+    if work.tighten:
+        cert = work.tight_cert = _with_search(theorem2_certificate(
+            design=work.new_design, Q=work.opt["Q"], fit=eta_fit, label="Q"), eta_log)
+        work.opt = {**work.opt, "bound": work.opt["bound"] * math.sqrt(cert.delta),
+                    "paper_bound": work.opt["paper_bound"] * math.sqrt(cert.delta)}
+
+
+def _subject(work: _Work, *, design: ControllerDesign, certificates: list, run: RunData,
+             label: str) -> list[CertificateVerification]:
+    """Check every certificate on one default run (of ``design``)."""
+    scenario, fn = work.scenario, work.fn
+    sim = scenario.simulation
+    out = []
+    for certificate in certificates:
+        static = static_checks(certificate, scenario=scenario, design=design,
+                               samples=work.samples)
+        chain = chain_function(fn, certificate, design, rtol=sim.rtol, atol=sim.atol)
+        checks, numbers = run_checks(certificate, run=run, chain=chain, scenario=scenario,
+                                     static=static, neurons=fn.neurons,
+                                     controller=work.theorem, series=True, fn=fn,
+                                     design=design)
+        out.append(CertificateVerification(label=certificate.label, design=label,
+                                           certificate=certificate, static=static,
+                                           checks=tuple(checks), numbers=numbers))
+    return out
+
+
+def _check_applies(scenario: Scenario, theorem: Theorem) -> None:
+    lam_min_Q = float(np.linalg.eigvalsh(scenario.matrix("theorem1.Q"))[0])
+    if theorem == Theorem.THM1 and lam_min_Q <= 1:
+        raise ScenarioError("theorem1.Q", f"must have λ_min(Q) > 1 for Theorem 1 to apply "
+                                          f"(got λ_min(Q) = {lam_min_Q:.6g}): λ = (λ_min(Q) − 1)"
+                                          f"/λ_max(P) would not be positive, so (19) would "
+                                          f"give no decay and no ultimate bound")
+
+
+def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: ControllerDesign,
+                       monte_carlo: int, seed: int, runner: Runner, tighten: bool,
+                       fault: str | None, log) -> ControllerVerification:
+    """One controller: simulate, build S and the certificates, check them (and Monte Carlo)."""
+    wall: dict = {}
+    start = time.perf_counter()
+    _check_applies(scenario, theorem)
+    design = fault_design(fault, scenario, base_design)
+    fn = closed_loop(theorem, scenario.flnn, scenario.trajectory,
+                     flip_weight_sign=fault == "weight_sign")
+    spec = default_spec(scenario, 3.0 * max(iv.hi for iv in scenario.verify.disturbance)
+                        if fault == "disturbance" else 1.0)
+    default_run = integrate(fn=fn, scenario=scenario, design=design, spec=spec)
+    if default_run.failure:
+        log(f"verify: {theorem}: the default run stopped early: {default_run.failure}")
+    specs = draw_runs(scenario, monte_carlo, seed) if monte_carlo else []
+    context = MonteCarloContext(scenario=scenario, controller=theorem, design=design,
+                                flip_weight_sign=fault == "weight_sign")
+    mc_states = runner.map(simulate_task, specs, context, f"{theorem}: simulate") \
+        if specs else []
+    wall["simulate"] = time.perf_counter() - start
+    t0 = time.perf_counter()
+    runs_for_S = [(default_run.t, x_of(scenario, default_run.t, default_run.s), spec.p)]
+    runs_for_S += [(t, x, specs[i].p) for i, (_, t, x, _) in enumerate(mc_states)]
+    samples = join_runs(base_samples(scenario, design), scenario, design, tuple(runs_for_S))
+    wall["samples"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
+                 samples=samples, tighten=tighten and fault is None, base_certs=[])
+    (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
+    work.base_certs[0] = fault_certificate(fault, work.base_certs[0])
+    wall["certificate"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    certificates = _subject(work, design=design, certificates=work.base_certs,
+                            run=default_run, label="scenario")
+    runs, tightened = {"base": default_run}, None
+    if work.tight_cert is not None:
+        certificates += _subject(work, design=work.new_design, certificates=[work.tight_cert],
+                                 run=work.new_run, label="tightened Q")
+        runs["tightened"] = work.new_run
+        tightened = {"design": work.new_design, "optimisation": work.opt}
+    wall["checks"] = time.perf_counter() - t0
+    summary = None
+    if specs:
+        t0 = time.perf_counter()
+        base = certificates[:len(work.base_certs)]
+        context = replace(context, certificates=tuple(work.base_certs),
+                          statics=tuple(c.static for c in base))
+        records = runner.map(check_task, specs, context, f"{theorem}: check")
+        summary = MonteCarloSummary(records=tuple(records),
+                                    labels=tuple(c.label for c in base))
+        wall["monte_carlo_checks"] = time.perf_counter() - t0
+    return ControllerVerification(theorem=theorem, design=design,
+                                  sample_counts=work.samples.counts(),
+                                  certificates=tuple(certificates), runs=runs,
+                                  tightened=tightened, monte_carlo=summary, wall=wall)
+
+
+def verify(*, scenario: Scenario, controllers: tuple[str, ...] = ("thm1", "thm2"),
+           monte_carlo: int = 0, seed: int = 0, workers: int | None = None,
+           scheduler: str | None = None, tighten: bool = True, fault: str | None = None,
+           log=print) -> VerifyReport:
+    """Verify the ultimate bounds of Theorems 1 and 2 against simulated trajectories.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``[verify]`` section defines S and the Monte Carlo ranges).
+    controllers : tuple of str or Theorem
+        ``thm1`` and/or ``thm2``.
+    monte_carlo : int
+        Number of Monte Carlo runs (0: the default run only).
+    seed : int
+        Root seed of the Monte Carlo draws.
+    workers : int or None
+        Local worker processes (default: the number of cores; 1 runs in-process).
+    scheduler : str or None
+        Address of a Dask scheduler; when given, the runs go to that cluster.
+    tighten : bool
+        Also optimise γ (Theorem 1) and Q (both) and verify the tightened certificates.
+    fault : str or None
+        Inject one of :data:`FAULTS` (no tightening then).
+    log : callable
+        Receives progress lines.
+
+    Returns
+    -------
+    VerifyReport
+        The typed results (``verify.json`` is its :meth:`~VerifyReport.as_dict`).
+
+    Raises
+    ------
+    ScenarioError
+        When Theorem 1 does not apply (λ_min(Q) <= 1) or ``fault`` is unknown.
+
+    Notes
+    -----
+    The certificate (18) is built on S joined with every simulated state in S; every check
+    of :data:`CHECK_TITLES` runs on the default run and on every Monte Carlo run, and the
+    same seed gives the same results on a local pool and on Dask (one seed per run).
+    """
+    if fault is not None and fault not in FAULTS:
+        raise ScenarioError("--fault", f"must be one of {', '.join(FAULTS)} (got {fault!r})")
+    theorems = tuple(Theorem(c) for c in controllers)
+    if fault == "lambda_no_minus_one" and Theorem.THM1 not in theorems:
+        raise ScenarioError("--fault", "lambda_no_minus_one applies to Theorem 1 only")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    t_start = time.perf_counter()
+    base_design = controller_design(scenario)
+    wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
+    runner = Runner(workers=workers if monte_carlo > 1 else 1,
+                    scheduler=scheduler if monte_carlo else None)
+    with runner:
+        results = tuple(_verify_controller(scenario=scenario, theorem=theorem,
+                                           base_design=base_design, monte_carlo=monte_carlo,
+                                           seed=seed, runner=runner, tighten=tighten,
+                                           fault=fault, log=log) for theorem in theorems)
+    for res in results:
+        wall[res.theorem] = res.wall
+    wall["total"] = time.perf_counter() - t_start
+    return VerifyReport(scenario=scenario.name, fault=fault, monte_carlo_runs=monte_carlo,
+                        seed=seed, controllers=results, wall_times=wall)
