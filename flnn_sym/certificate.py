@@ -45,6 +45,7 @@ from scipy.stats import qmc
 from .controller import DELTA_SIZE, ControllerDesign, controller_functions
 from .error_system import lyapunov_design, solve_lyapunov, state_matrices
 from .scenario import PARAM_NAMES, Scenario
+from .theorem import Theorem
 from .trajectory import trajectory_function
 
 __all__ = [
@@ -290,7 +291,7 @@ def model_error_function(flnn, trajectory) -> ca.Function:
     at q = q_d(t) + e, q̇ = q̇_d(t) + ė (Ŵ plays no part in f or φ), so f is exactly the model
     error of (5) that the closed loop sees.
     """
-    fn = controller_functions("thm1", flnn, trajectory)
+    fn = controller_functions(Theorem.THM1, flnn, trajectory)
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 4)
     p, d = ca.SX.sym("p", len(PARAM_NAMES)), ca.SX.sym("d", 2)
     k = ca.SX.sym("k", fn.outputs.size1_in(4))
@@ -1157,13 +1158,13 @@ _THM2_NAMES = {"lam_min_Q": "lambda_minQ", "lam_max_P": "lambda_maxP",
 
 
 @functools.lru_cache(maxsize=2)
-def _formulas(theorem: str):
+def _formulas(theorem: Theorem):
     """λ, δ and the bounds of :mod:`flnn_sym.lyapunov` (the proved ones), as float functions."""
     import sympy as sp
 
     from .lyapunov import theorem1_constants, theorem2_constants
 
-    if theorem == "thm1":
+    if theorem == Theorem.THM1:
         c, names, bounds = theorem1_constants(), _THM1_NAMES, ("x_bound", "W_tilde_bound")
     else:
         c, names = theorem2_constants(), _THM2_NAMES
@@ -1173,8 +1174,8 @@ def _formulas(theorem: str):
     return lam_delta, sp.lambdify(args, [c[b] for b in bounds], modules="math"), bounds
 
 
-def _evaluate_formulas(theorem: str, values: dict) -> dict:
-    names = _THM1_NAMES if theorem == "thm1" else _THM2_NAMES
+def _evaluate_formulas(theorem: Theorem, values: dict) -> dict:
+    names = _THM1_NAMES if theorem == Theorem.THM1 else _THM2_NAMES
     lam_delta, bound_fn, bounds = _formulas(theorem)
     args = [float(values[key]) for key in names]
     lam, delta = lam_delta(*args)
@@ -1225,7 +1226,7 @@ def theorem1_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float, PB
     values = dict(lam_min_Q=lam_min_Q, lam_max_P=lam_max_P, lam_min_P=lam_min_P,
                   PB_norm=PB_norm, c0=c0, kappa=kappa, nu=nu, lam_max_F_inv=lam_max_F_inv,
                   lam_min_F_inv=lam_min_F_inv, W_norm=W_norm, eps_N=eps_N, gamma=gamma)
-    out = _evaluate_formulas("thm1", values)
+    out = _evaluate_formulas(Theorem.THM1, values)
     applies = lam_min_Q > gamma and gamma > 0 and out["lam"] > 0
     out["applies"] = applies
     out["reason"] = "" if applies else (
@@ -1276,7 +1277,7 @@ def theorem2_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float,
                   lam_min_F_inv=lam_min_F_inv, lam_max_Gamma_inv=lam_max_Gamma_inv,
                   lam_min_Gamma_inv=lam_min_Gamma_inv, W_norm=W_norm,
                   Delta_norm=float(np.linalg.norm(Delta)))
-    out = _evaluate_formulas("thm2", values)
+    out = _evaluate_formulas(Theorem.THM2, values)
     out["applies"] = out["lam"] > 0
     out["reason"] = "" if out["applies"] else "λ₂ is not positive"
     return out
@@ -1361,7 +1362,7 @@ class Theorem1Certificate(_Common):
     eps_N: float = 0.0
     fit: dict = field(default_factory=dict)
 
-    theorem = "thm1"
+    theorem = Theorem.THM1
 
     @property
     def W_norm(self) -> float:
@@ -1435,7 +1436,7 @@ class Theorem2Certificate(_Common):
     Delta_tilde_bound: float = 0.0
     fit: dict = field(default_factory=dict)
 
-    theorem = "thm2"
+    theorem = Theorem.THM2
 
     @property
     def W_norm(self) -> float:
@@ -1637,7 +1638,7 @@ def _kron_Q(params: np.ndarray, A1: np.ndarray, PB_target: float) -> tuple[np.nd
     return np.kron(Q1 * scale, np.eye(2)), np.kron(P1 * scale, np.eye(2))
 
 
-def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
+def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: Theorem,
                front: list[WeightFit] | None = None, delta2: float = 0.0) -> dict:
     """Q (hence P) minimising the guaranteed ultimate bound on ‖x‖ at fixed ‖PB‖_F.
 
@@ -1647,7 +1648,7 @@ def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
         Gains k_p, k_v and the scenario's Q (the starting point and ‖PB‖_F).
     design : ControllerDesign
         κ, ν, c₀, F (and κ₁, κ₂, Γ).
-    theorem : str
+    theorem : Theorem
         ``thm1`` (with γ optimised over ``front`` at every Q) or ``thm2``.
     front : list of WeightFit or None
         The ‖W‖–ε_N trade-off (``thm1`` only).
@@ -1679,7 +1680,7 @@ def optimise_Q(scenario: Scenario, design: ControllerDesign, *, theorem: str,
     def bound_of(Q: np.ndarray, P: np.ndarray) -> tuple[float, float, int]:
         eq = np.linalg.eigvalsh(Q)
         ep = np.linalg.eigvalsh(P)
-        if theorem == "thm1":
+        if theorem == Theorem.THM1:
             kw = {"lam_min_Q": float(eq[0]), "lam_max_P": float(ep[-1]),
                   "lam_min_P": float(ep[0]),
                   "PB_norm": float(np.linalg.norm(P @ np.vstack([np.zeros((2, 2)),

@@ -183,6 +183,10 @@ def clear_caches() -> None:
     -------
     None
         The next call builds afresh.
+
+    Notes
+    -----
+    For tests and long sessions that change the scenario; results do not depend on it.
     """
     closed_loop_functions.cache_clear()
     closed_loop_integrator.cache_clear()

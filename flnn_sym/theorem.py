@@ -19,6 +19,8 @@ class Theorem(str, enum.Enum):
     ----------
     value : str
         ``"thm1"`` or ``"thm2"``; also the name of the theorem's controller.
+    names, module, qualname, type, start, boundary : optional
+        The functional API of :class:`enum.Enum` (not used here).
 
     Notes
     -----

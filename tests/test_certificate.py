@@ -14,6 +14,7 @@ from flnn_sym import certificate as C
 from flnn_sym.controller import controller_design
 from flnn_sym.error_system import lyapunov_design
 from flnn_sym.simulate import simulate
+from flnn_sym.theorem import Theorem
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +226,7 @@ def test_optimised_gamma_beats_the_paper_and_its_neighbours(design, samples):
 def test_optimised_Q_keeps_PB_and_tightens(paper_scenario, design, samples):
     PB2 = _PB_squared(design)
     front = C.pareto_front(samples, kappa=design.kappa, rhos=PB2 * np.logspace(-1, 2, 4))
-    opt = C.optimise_Q(paper_scenario, design, theorem="thm1", front=front)
+    opt = C.optimise_Q(paper_scenario, design, theorem=Theorem.THM1, front=front)
     assert opt["bound"] < opt["paper_bound"]
     assert np.linalg.norm(opt["P"][:, 2:4]) == pytest.approx(math.sqrt(PB2), rel=1e-9)
     assert np.linalg.eigvalsh(opt["Q"])[0] > opt["gamma"] > 0

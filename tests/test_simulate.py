@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
+from flnn_sym.closed_loop import ClosedLoop, closed_loop_integrator
 from flnn_sym.scenario import SimulationConfig, Trajectory, scenario_to_toml
 from flnn_sym.simulate import (
     CSV_COLUMNS,
@@ -29,6 +30,18 @@ SUMMARY_KEYS = {"controller", "t_final", "c0", "m", "e_final", "de_final", "max_
 def runs(paper_scenario, paper_bounds):
     return {c: simulate(scenario=paper_scenario, controller=c)
             for c in ("ct", "nn", "thm1", "thm2")}
+
+
+def test_simulate_uses_the_one_closed_loop_integrator(paper_scenario, runs):
+    """simulate builds its CVODES integrator through flnn_sym.closed_loop, cached by value."""
+    before = closed_loop_integrator.cache_info()
+    again = simulate(scenario=paper_scenario, controller="thm1")
+    after = closed_loop_integrator.cache_info()
+    assert after.misses == before.misses and after.hits > before.hits
+    assert np.array_equal(again.s, runs["thm1"].s)
+    loop = ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
+    assert loop == ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
+    assert loop.functions.rhs.name() == "flnn_thm1_rhs"
 
 
 def test_reproduces_the_papers_claim(runs):

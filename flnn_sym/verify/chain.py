@@ -238,6 +238,10 @@ def evaluate_chain(chain: ca.Function, run: RunData) -> dict:
     -------
     dict of str to (T,) ndarray
         One array per name of :data:`OUTPUTS`.
+
+    Notes
+    -----
+    One CasADi ``map`` over the samples (p, d repeated), so the loop is in C.
     """
     n = run.t.size
     mapped = chain.map("flnn_verify_chain_map", "serial", n, [2, 3], [])
@@ -268,5 +272,9 @@ def clear_caches() -> None:
     -------
     None
         The next call builds afresh.
+
+    Notes
+    -----
+    The cache is an ``lru_cache`` keyed by values.
     """
     _chain.cache_clear()

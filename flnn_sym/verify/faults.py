@@ -52,6 +52,10 @@ def fault_design(name: str | None, scenario: Scenario,
     -------
     ControllerDesign
         ``design`` itself for a fault that does not change it.
+
+    Notes
+    -----
+    ``m_nominal`` takes m = 1/max λ_max(M) over q₂ for the nominal arm.
     """
     if name == "P_other_Q":
         P = lyapunov_design(scenario, Q=2 * scenario.matrix("theorem1.Q")).P
@@ -101,6 +105,10 @@ def fault_certificate(name: str | None, certificate):
     -------
     Theorem1Certificate or Theorem2Certificate
         ``certificate`` itself for a fault that does not change it.
+
+    Notes
+    -----
+    The bound is recomputed from the broken constant, so only the check can tell.
     """
     if name == "eps_underestimated":
         return _eps_underestimated(certificate)

@@ -63,6 +63,10 @@ def with_lemmas(result: CheckResult, ids: tuple, theorem: Theorem | None = None)
     -------
     CheckResult
         Violated, naming the lemmas, when one does not hold.
+
+    Notes
+    -----
+    The lemma part is decisive: a failing lemma makes the link violated.
     """
     if not ids:
         return result

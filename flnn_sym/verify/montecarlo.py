@@ -75,6 +75,10 @@ class MonteCarloContext:
         The certificates to check (phase 2).
     statics : tuple of dict
         Their static checks.
+
+    Notes
+    -----
+    Scattered once to every worker (Dask) or pickled per task (pool).
     """
 
     scenario: Scenario
@@ -105,6 +109,10 @@ def simulate_task(spec: RunSpec, context: MonteCarloContext) -> tuple:
     -------
     tuple
         ``(index, t, x, failure)``.
+
+    Notes
+    -----
+    Only x(t) is returned: it is joined into S before the certificate is built.
     """
     run = integrate(fn=context.loop, scenario=context.scenario, design=context.design,
                     spec=spec)
@@ -128,6 +136,10 @@ def check_task(spec: RunSpec, context: MonteCarloContext) -> dict:
         The JSON-ready record of the run (crosses the process boundary): ``spec, failure,
         certificates`` (label → ``checks`` (id → status, margins, t, detail) and the run's
         numbers).
+
+    Notes
+    -----
+    Re-integrating is deterministic, so phase 2 needs no states from phase 1.
     """
     fn = context.loop
     run = integrate(fn=fn, scenario=context.scenario, design=context.design, spec=spec)
@@ -158,6 +170,10 @@ class MonteCarloSummary:
         :func:`check_task` of each run, in run order.
     labels : tuple of str
         The certificates checked.
+
+    Notes
+    -----
+    The records are JSON-ready dicts because they cross process boundaries.
     """
 
     records: tuple
@@ -170,6 +186,10 @@ class MonteCarloSummary:
         -------
         list of str
             The statuses.
+
+        Notes
+        -----
+        They enter the exit code of the report.
         """
         return [c["status"] for record in self.records for label in self.labels
                 for c in record["certificates"][label]["checks"].values()]
@@ -183,6 +203,10 @@ class MonteCarloSummary:
             ``runs, failed_runs`` and per certificate ``violations, inconclusive`` (id →
             count), ``checks`` (per-verdict counts, the worst relative margin and its run) and
             ``tightness_ratio`` (min, p05, median, p95, max).
+
+        Notes
+        -----
+        The ``monte_carlo`` entry of ``verify.json``.
         """
         out = {"runs": len(self.records),
                "failed_runs": [r["spec"]["index"] for r in self.records if r["failure"]]}
@@ -228,6 +252,10 @@ class MonteCarloSummary:
         -------
         list of str
             ``verify: <controller> [<label>] Monte Carlo: …``.
+
+        Notes
+        -----
+        Read from :meth:`as_dict`, as ``verify.json`` has it.
         """
         mc = jsonable(self.as_dict())
         lines = []
@@ -307,6 +335,10 @@ class Runner:
         -------
         list
             The results, in the order of ``specs``.
+
+        Notes
+        -----
+        Results are keyed by run index, so completion order does not matter.
         """
         results = {}
         bar = _progress(len(specs), description)

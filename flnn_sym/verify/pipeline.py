@@ -92,6 +92,10 @@ def clear_caches() -> None:
     -------
     None
         The next call samples afresh.
+
+    Notes
+    -----
+    The cache is an ``lru_cache`` keyed by values.
     """
     _base_samples.cache_clear()
 

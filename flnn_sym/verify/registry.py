@@ -49,6 +49,10 @@ def check_titles(registry: tuple[Check, ...] = REGISTRY) -> dict[str, tuple[int,
     -------
     dict of str to (int, str, str)
         One entry per id a check can report.
+
+    Notes
+    -----
+    :data:`CHECK_TITLES` is this of :data:`REGISTRY`.
     """
     return {cid: (check.number, statement, equation)
             for check in registry for cid, statement, equation in check.titles}
@@ -80,6 +84,10 @@ class RunNumbers:
         ``inside, ratio, level`` of check 6.
     series : dict or None
         Time series for the figures (``t, V, bound20, x_norm, envelope, x_bound, ratio``).
+
+    Notes
+    -----
+    Produced by :func:`run_checks` from the checks' :class:`Outcome` numbers.
     """
 
     V0: float
@@ -99,6 +107,10 @@ class RunNumbers:
         -------
         dict
             Every field but ``series``.
+
+        Notes
+        -----
+        The series stay out of the Monte Carlo records.
         """
         return {"V0": self.V0, "delta_over_lam": self.delta_over_lam, "x_bound": self.x_bound,
                 "limsup_x": self.limsup_x, "tightness_ratio": self.tightness_ratio,
@@ -132,6 +144,10 @@ def static_checks(certificate, *, scenario: Scenario, design: ControllerDesign,
         ``assumption.eps_N`` or ``assumption.eta`` on S, ``assumption.lam_min_Q``,
         ``assumption.c0`` and ``assumption.m`` (interval certificates), each a part that
         :func:`run_checks` merges with the samples along a run.
+
+    Notes
+    -----
+    Each check of the registry contributes its own static parts.
     """
     out: dict[str, CheckResult] = {}
     for check in registry:
@@ -179,6 +195,11 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
     numbers : RunNumbers
         V(0), δ/λ, the observed limsup, the tightness ratio, the entry times, the closure,
         and the series if asked.
+
+    Notes
+    -----
+    The checks share one :class:`~flnn_sym.verify.RunContext` (the chain is evaluated
+    once). Check 1's tolerance is described in :func:`flnn_sym.verify.checks.fd.run`.
     """
     ctx = RunContext(certificate=certificate, run=run, chain=chain, scenario=scenario,
                      static=static, neurons=neurons, controller=controller, fn=fn,

@@ -40,6 +40,10 @@ class CertificateVerification:
         The verdicts along the run, in report order.
     numbers : RunNumbers
         What the run measured.
+
+    Notes
+    -----
+    Built by :func:`flnn_sym.verify.verify`.
     """
 
     label: str
@@ -62,6 +66,10 @@ class CertificateVerification:
         dict
             ``constants, verdict, checks, tightness_ratio, observed_limsup_x, V0,
             delta_over_lam, entry_observed, entry_predicted, closure, design``.
+
+        Notes
+        -----
+        ``constants`` is :meth:`Theorem1Certificate.constants` (or Theorem 2's).
         """
         n = self.numbers
         return {"constants": self.certificate.constants(), "verdict": self.verdict,
@@ -79,6 +87,10 @@ class CertificateVerification:
         dict
             ``certificate, design, gamma, lam, delta, x_bound, observed_limsup_x,
             tightness_ratio, closure`` (inside S).
+
+        Notes
+        -----
+        One row of the ``tightness`` list of ``verify.json``.
         """
         c = self.certificate.constants()
         return {"certificate": self.label, "design": self.design, "gamma": c.get("gamma"),
@@ -99,6 +111,10 @@ class CertificateVerification:
         -------
         list of str
             ``verify: <controller> [<label>]: <verdict>; limsup ||x|| <= …``.
+
+        Notes
+        -----
+        The limsup part is left out when the run was cut short (no limsup).
         """
         head = f"verify: {controller} [{self.label}]: {self.verdict}"
         observed = jsonable(self.numbers.limsup_x)
@@ -133,6 +149,10 @@ class ControllerVerification:
         The Monte Carlo runs.
     wall : dict
         Wall times of the phases. [s]
+
+    Notes
+    -----
+    Built by :func:`flnn_sym.verify.verify`.
     """
 
     theorem: Theorem
@@ -151,6 +171,10 @@ class ControllerVerification:
         -------
         list of str
             The statuses.
+
+        Notes
+        -----
+        They give the report's exit code.
         """
         out = [c.status for cert in self.certificates for c in cert.checks]
         return out + (self.monte_carlo.statuses() if self.monte_carlo is not None else [])
@@ -167,6 +191,10 @@ class ControllerVerification:
         -------
         CertificateVerification
             The first with that label.
+
+        Notes
+        -----
+        Raises StopIteration for an unknown label.
         """
         return next(c for c in self.certificates if c.label == label)
 
@@ -179,6 +207,10 @@ class ControllerVerification:
             ``certificates`` (label → :meth:`CertificateVerification.as_dict`),
             ``sample_set``, ``tightened_design`` (if tightened), ``monte_carlo`` (if run),
             ``tightness`` (one row per certificate).
+
+        Notes
+        -----
+        The ``controllers.<thm>`` entry of ``verify.json``.
         """
         entry: dict = {"certificates": {c.label: c.as_dict() for c in self.certificates},
                        "sample_set": self.sample_counts}
@@ -201,6 +233,10 @@ class ControllerVerification:
         -------
         list of str
             Each certificate's lines, then the Monte Carlo lines.
+
+        Notes
+        -----
+        The CLI prints them; no nested dicts are formatted there.
         """
         lines = [line for c in self.certificates for line in c.summary_lines(self.theorem)]
         if self.monte_carlo is not None:
@@ -262,6 +298,10 @@ class VerifyReport:
         -------
         ControllerVerification
             Its results.
+
+        Notes
+        -----
+        A string is converted with :class:`~flnn_sym.theorem.Theorem`.
         """
         return next(c for c in self.controllers if c.theorem == Theorem(theorem))
 
@@ -280,6 +320,10 @@ class VerifyReport:
             ``scenario, fault, fault_description, monte_carlo_runs, seed, controllers,
             passed, violated, exit_code, verdict, tightness_ratio`` (of the first
             controller's paper certificate), ``wall_times_s``; JSON-ready.
+
+        Notes
+        -----
+        The JSON boundary: every value is converted by ``jsonable`` here.
         """
         from .faults import FAULTS
 
@@ -306,6 +350,10 @@ class VerifyReport:
         -------
         list of str
             The last line is ``verify: <verdict> (exit <code>)``.
+
+        Notes
+        -----
+        ``flnn-sym verify`` appends where it wrote the files to the last line.
         """
         lines = [line for c in self.controllers for line in c.summary_lines()]
         return lines + [f"verify: {self.verdict} (exit {self.exit_code})"]

@@ -139,6 +139,10 @@ def x_of(scenario: Scenario, t: np.ndarray, s: np.ndarray) -> np.ndarray:
     -------
     (4, T) ndarray
         The tracking error.
+
+    Notes
+    -----
+    q_d and q̇_d come from :func:`flnn_sym.trajectory.trajectory_function`.
     """
     from ..trajectory import trajectory_function
 
@@ -161,6 +165,10 @@ def default_spec(scenario: Scenario, d_scale: float = 1.0) -> RunSpec:
     -------
     RunSpec
         The run.
+
+    Notes
+    -----
+    The fault ``disturbance`` scales d beyond the range the certificate covers.
     """
     return RunSpec(index=-1, e0=np.array(scenario.initial.e),
                    de0=np.array(scenario.initial.de), p=scenario.robot_true.vector(),

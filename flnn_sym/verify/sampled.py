@@ -109,6 +109,10 @@ class RunContext:
         -------
         dict
             ``t, x, W_hat_norm`` (and ``Delta_hat``).
+
+        Notes
+        -----
+        Recorded with each worst sample.
         """
         return state_at(self.run, self.x, i, self.neurons, self.controller)
 
@@ -124,6 +128,10 @@ class RunContext:
         -------
         dict of str to float
             One value per chain output.
+
+        Notes
+        -----
+        Used to re-evaluate a counterexample at that point alone.
         """
         return chain_at(self.chain, self.run, i)
 
@@ -140,6 +148,10 @@ def merge_parts(parts) -> tuple[Part, ...]:
     -------
     tuple of Part
         The same parts.
+
+    Notes
+    -----
+    For parts given as plain tuples.
     """
     return tuple(Part(*p) for p in parts)
 
@@ -158,6 +170,10 @@ def sample_text(samples: int, worst: dict) -> str:
     -------
     str
         ``held at all … samples, smallest relative margin … at t = … s``.
+
+    Notes
+    -----
+    Appended to the detail of a proved check.
     """
     return (f"held at all {samples} samples, smallest relative margin "
             f"{worst['relative_margin']:.3g} at t = {worst['t']:.3f} s")
@@ -193,6 +209,11 @@ def inequality(ctx: RunContext, check_id: str, lhs: np.ndarray, rhs: np.ndarray,
     -------
     CheckResult
         The worst sample is the one of smallest relative margin (rhs − lhs)/scale.
+
+    Notes
+    -----
+    A violation is re-evaluated at the counterexample alone (``re_evaluated``);
+    a sampled part never makes the check proved, only ``decisive`` can.
     """
     slack = ROUNDING_RTOL * scale if tol is None else tol
     margin = rhs - lhs

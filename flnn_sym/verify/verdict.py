@@ -42,6 +42,10 @@ class Part(NamedTuple):
         One of :data:`STATUSES`.
     decisive : bool
         The part covers every state (a proof), not only samples.
+
+    Notes
+    -----
+    A tuple, so :func:`combine` takes plain ``(what, status, decisive)`` too.
     """
 
     what: str
@@ -55,6 +59,10 @@ class Part(NamedTuple):
         -------
         dict
             ``what, status, decisive``.
+
+        Notes
+        -----
+        One entry of a check's ``parts`` in ``verify.json``.
         """
         return {"what": self.what, "status": self.status, "decisive": self.decisive}
 
@@ -132,6 +140,10 @@ def jsonable(obj):
     -------
     object
         The same structure, JSON-ready (a str enum stays a str).
+
+    Notes
+    -----
+    Applied once, at the JSON boundary (:meth:`VerifyReport.as_dict`).
     """
     if isinstance(obj, dict):
         return {(str(k) if isinstance(k, str) else k): jsonable(v) for k, v in obj.items()}
@@ -192,6 +204,10 @@ def worst_status(statuses) -> str:
     -------
     str
         The last of them in the order of :data:`STATUSES`; ``proved`` for none.
+
+    Notes
+    -----
+    The verdict of a certificate is the worst of its checks.
     """
     rank = {s: i for i, s in enumerate(STATUSES)}
     statuses = list(statuses)

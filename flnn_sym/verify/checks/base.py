@@ -21,6 +21,10 @@ class Outcome:
         The verdicts, by id.
     numbers : dict
         Numbers the check measured for the report (e.g. the entry times of check 4).
+
+    Notes
+    -----
+    The numbers end up in :class:`flnn_sym.verify.RunNumbers`.
     """
 
     checks: dict
@@ -28,6 +32,28 @@ class Outcome:
 
 
 def _no_static(certificate, *, scenario, design, samples) -> dict:
+    """No static parts: the default ``static`` of a :class:`Check`.
+
+    Parameters
+    ----------
+    certificate : Theorem1Certificate or Theorem2Certificate
+        The claimed constants.
+    scenario : Scenario
+        The scenario.
+    design : ControllerDesign
+        The controller.
+    samples : SampleSet
+        The samples of S.
+
+    Returns
+    -------
+    dict
+        Empty.
+
+    Notes
+    -----
+    A check that only looks at runs needs no static part.
+    """
     return {}
 
 

@@ -35,6 +35,10 @@ def envelope(ctx: RunContext) -> np.ndarray:
     -------
     (T,) ndarray
         The envelope of ‖x(t)‖.
+
+    Notes
+    -----
+    From (14) and (20): λ_min(P)‖x‖²/2 <= V <= V̄.
     """
     return np.sqrt(2 * np.maximum(ctx.bound20, 0) / ctx.certificate.lam_min_P)
 
