@@ -16,6 +16,7 @@ import casadi as ca
 
 from .controller import ConstantsLayout, ControllerFunctions, controller_functions
 from .scenario import PARAM_NAMES, FLNNConfig, Trajectory
+from .theorem import Theorem
 
 __all__ = ["ClosedLoop", "closed_loop_functions", "closed_loop_integrator", "clear_caches"]
 
@@ -109,11 +110,11 @@ def closed_loop_functions(loop: ClosedLoop) -> ControllerFunctions:
     k = ca.SX.sym("k", layout.size)
     K = layout.unpack(k)
     ds = fn.rhs(t, s, p, d, k)
-    kappa = K["kappa1"] if controller == "thm2" else K["kappa"]
+    kappa = K["kappa1"] if controller == Theorem.THM2 else K["kappa"]
     W_hat = ca.reshape(s[4:4 + 2 * n], n, 2)
     flipped = -ds[4:4 + 2 * n] - 2 * kappa * ca.vec(K["F"] @ W_hat)
     parts = [ds[0:4], flipped]
-    if controller == "thm2":
+    if controller == Theorem.THM2:
         parts.append(ds[4 + 2 * n:])
     rhs = ca.Function(f"flnn_{controller}_rhs_weight_sign_flipped", [t, s, p, d, k],
                       [ca.vertcat(*parts)], ["t", "s", "p", "d", "k"], ["ds"])

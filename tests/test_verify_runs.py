@@ -27,10 +27,16 @@ def test_a_closed_loop_is_a_value(paper_scenario):
     a = V.closed_loop("thm1", sc.flnn, sc.trajectory)
     assert a == V.closed_loop(V.Theorem.THM1, sc.flnn, sc.trajectory)
     assert hash(a) == hash(V.closed_loop("thm1", sc.flnn, sc.trajectory))
+    assert V.closed_loop("thm1", sc.flnn, sc.trajectory, flip_weight_sign=True) != a
+
+
+def test_the_weight_sign_fault_is_its_own_loop(paper_scenario):
+    sc = paper_scenario
+    a = V.closed_loop("thm1", sc.flnn, sc.trajectory)
     flipped = V.closed_loop("thm1", sc.flnn, sc.trajectory, flip_weight_sign=True)
-    assert flipped != a
     assert flipped.rhs.name() == "flnn_thm1_rhs_weight_sign_flipped"
     assert a.rhs.name() == "flnn_thm1_rhs" and a.neurons == flipped.neurons
+    assert flipped.outputs is a.outputs and flipped.rhs is not a.rhs
 
 
 def test_integrate_reproduces_simulate(paper_scenario, base):

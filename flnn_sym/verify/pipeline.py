@@ -35,7 +35,7 @@ from ..certificate import (
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, controller_design
 from ..scenario import Scenario, ScenarioError
-from ..theorem import Theorem
+from ..theorem import THEOREMS, Theorem
 from .chain import _Keyed, chain_function
 from .faults import FAULTS, fault_certificate, fault_design
 from .montecarlo import (
@@ -308,7 +308,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   tightened=tightened, monte_carlo=summary, wall=wall)
 
 
-def verify(*, scenario: Scenario, controllers: tuple[str, ...] = ("thm1", "thm2"),
+def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
            monte_carlo: int = 0, seed: int = 0, workers: int | None = None,
            scheduler: str | None = None, tighten: bool = True, fault: str | None = None,
            log=print) -> VerifyReport:
