@@ -28,7 +28,8 @@ Modules, by concept:
 - :mod:`.verdict` — statuses, :class:`CheckResult`, :func:`combine`, :func:`exit_code`;
 - :mod:`.runs` — :class:`RunSpec`, :class:`RunData`, the closed loop, :func:`integrate`
   (the integrator is the one of :mod:`flnn_sym.closed_loop`, shared with simulate);
-- :mod:`.chain` — the symbolic chain as one ``casadi.Function``;
+- :mod:`.chain` — the symbolic chain as one ``casadi.Function``; :mod:`.cache` — caches
+  keyed by values;
 - :mod:`.sampled`, :mod:`.lemmas` — a sampled inequality, the run context, the lemmas;
 - :mod:`.checks` — one module per numbered check; :mod:`.registry` — their order,
   :func:`static_checks` and :func:`run_checks`;
@@ -38,6 +39,7 @@ Modules, by concept:
 
 from ..theorem import Theorem
 from . import chain as _chain
+from . import lemmas as _lemmas
 from . import pipeline as _pipeline
 from .chain import GLOBAL_ERROR_FACTOR, chain_function
 from .checks.base import Check, Outcome
@@ -128,4 +130,5 @@ def clear_caches() -> None:
 
     _chain.clear_caches()
     _pipeline.clear_caches()
+    _lemmas.lemma_results.cache_clear()
     clear_closed_loops()

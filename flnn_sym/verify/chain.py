@@ -7,7 +7,6 @@ compare at one state; :func:`evaluate_chain` maps it over a run's samples.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -17,8 +16,8 @@ from ..controller import ControllerDesign, unpack_state
 from ..dynamics import model_functions
 from ..scenario import PARAM_NAMES
 from ..theorem import Theorem
+from .cache import Keyed, digest
 from .runs import RunData
-from .verdict import digest
 
 __all__ = ["OUTPUTS", "GLOBAL_ERROR_FACTOR", "chain_function", "evaluate_chain",
            "clear_caches"]
@@ -35,14 +34,6 @@ OUTPUTS = ("V", "Vdot", "V_noise", "term_Q", "term_f", "term_I", "term_uc", "ter
            "frob_I_M_inv", "W_tilde_norm", "Delta_tilde_norm",
            *(f"step{i}_{side}" for i in range(4) for side in ("lhs", "rhs", "scale")))
 """The outputs of :func:`chain_function`, in order."""
-
-
-@dataclass(frozen=True)
-class _Keyed:
-    """A value that hashes and compares by a digest of its numbers (a cache key)."""
-
-    key: tuple
-    value: object = field(compare=False)
 
 
 def _cert_key(certificate) -> str:
@@ -90,11 +81,11 @@ def chain_function(fn: ClosedLoop, certificate, design: ControllerDesign, *,
     by value (the loop, a digest of the certificate's numbers, k, the tolerances).
     """
     k = tuple(float(v) for v in design.constants())
-    return _chain(fn, _Keyed((_cert_key(certificate),), certificate), k, rtol, atol)
+    return _chain(fn, Keyed((_cert_key(certificate),), certificate), k, rtol, atol)
 
 
 @functools.lru_cache(maxsize=64)
-def _chain(fn: ClosedLoop, keyed: _Keyed, k: tuple, rtol: float, atol: float) -> ca.Function:
+def _chain(fn: ClosedLoop, keyed: Keyed, k: tuple, rtol: float, atol: float) -> ca.Function:
     certificate = keyed.value
     t, s = ca.SX.sym("t"), ca.SX.sym("s", fn.state_size)
     p, d = ca.SX.sym("p", len(PARAM_NAMES)), ca.SX.sym("d", 2)

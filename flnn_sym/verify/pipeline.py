@@ -36,7 +36,8 @@ from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, controller_design
 from ..scenario import Scenario, ScenarioError
 from ..theorem import THEOREMS, Theorem
-from .chain import _Keyed, chain_function
+from .cache import Keyed, digest
+from .chain import chain_function
 from .faults import FAULTS, fault_certificate, fault_design
 from .montecarlo import (
     MonteCarloContext,
@@ -49,7 +50,6 @@ from .montecarlo import (
 from .registry import run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
-from .verdict import digest
 
 __all__ = ["verify", "base_samples", "clear_caches"]
 
@@ -76,11 +76,11 @@ def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
     """
     key = (scenario.verify, scenario.uncertainty, scenario.simulation.t_final,
            scenario.flnn, scenario.trajectory, digest([design.kp, design.kv], design.p0))
-    return _base_samples(_Keyed(key, (scenario, design)))
+    return _base_samples(Keyed(key, (scenario, design)))
 
 
 @functools.lru_cache(maxsize=8)
-def _base_samples(keyed: _Keyed) -> SampleSet:
+def _base_samples(keyed: Keyed) -> SampleSet:
     scenario, design = keyed.value
     return sample_set(scenario, design)
 

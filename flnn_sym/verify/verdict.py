@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -238,13 +237,3 @@ def exit_code(statuses) -> int:
         return 3
     return 0
 
-
-def digest(*arrays) -> str:
-    """A short SHA-256 of strings and the float bytes of arrays (a cache key)."""
-    h = hashlib.sha256()
-    for a in arrays:
-        if isinstance(a, str):
-            h.update(a.encode())
-        else:
-            h.update(np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes())
-    return h.hexdigest()[:16]
