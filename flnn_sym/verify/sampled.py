@@ -16,7 +16,7 @@ from .chain import chain_at, evaluate_chain, state_at
 from .runs import RunData, x_of
 from .verdict import PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
 
-__all__ = ["ROUNDING_RTOL", "RunContext", "inequality", "sample_text", "merge_parts"]
+__all__ = ["ROUNDING_RTOL", "RunContext", "inequality", "sample_text"]
 
 ROUNDING_RTOL = 1e-9
 """Floating-point slack of a link that holds exactly in real arithmetic: violated only when
@@ -136,26 +136,6 @@ class RunContext:
         return chain_at(self.chain, self.run, i)
 
 
-def merge_parts(parts) -> tuple[Part, ...]:
-    """Parts as :class:`Part` records.
-
-    Parameters
-    ----------
-    parts : iterable of (what, status, decisive)
-        The parts.
-
-    Returns
-    -------
-    tuple of Part
-        The same parts.
-
-    Notes
-    -----
-    For parts given as plain tuples.
-    """
-    return tuple(Part(*p) for p in parts)
-
-
 def sample_text(samples: int, worst: dict) -> str:
     """One line on a check that held at every sample.
 
@@ -250,21 +230,3 @@ def inequality(ctx: RunContext, check_id: str, lhs: np.ndarray, rhs: np.ndarray,
             detail = f"{decisive[0]}: proved; also {sample_text(lhs.size, worst)}"
     return CheckResult(id=check_id, status=combined, detail=detail, worst=worst,
                        samples=int(lhs.size), parts=tuple(parts))
-
-
-def assumption_merge(static: CheckResult, along: CheckResult) -> CheckResult:
-    """An assumption's static part (on S) merged with its samples along the run."""
-    status = combine(static.parts + along.parts)
-    worst = along.worst if along.status == VIOLATED or static.status != VIOLATED else \
-        static.worst
-    detail = static.detail + "; " + along.detail
-    if along.status == VIOLATED:
-        detail = along.detail + "; " + static.detail
-    return CheckResult(static.id, status, detail, worst, along.samples + static.samples,
-                       static.parts + along.parts)
-
-
-def box_corner_point(direction: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """The multiple of ``direction`` that touches the x-box (a counterexample inside S)."""
-    direction = direction / np.linalg.norm(direction)
-    return direction * float(np.min(box / np.maximum(np.abs(direction), 1e-300)))

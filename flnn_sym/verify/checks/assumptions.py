@@ -13,8 +13,8 @@ from ...inertia import inertia_bounds
 from ...scenario import PARAM_NAMES
 from ...theorem import Theorem
 from ..lemmas import lemma_results
-from ..sampled import RunContext, assumption_merge, inequality, sample_text
-from ..verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, CheckResult, Part
+from ..sampled import RunContext, inequality, sample_text
+from ..verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
 from .base import Check, Outcome
 
 __all__ = ["CHECK"]
@@ -118,9 +118,21 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
 
 
 # --------------------------------------------------------------------------- along a run
+def _merge(static: CheckResult, along: CheckResult) -> CheckResult:
+    """An assumption's static part (on S) merged with its samples along the run."""
+    status = combine(static.parts + along.parts)
+    worst = along.worst if along.status == VIOLATED or static.status != VIOLATED else \
+        static.worst
+    detail = static.detail + "; " + along.detail
+    if along.status == VIOLATED:
+        detail = along.detail + "; " + static.detail
+    return CheckResult(static.id, status, detail, worst, along.samples + static.samples,
+                       static.parts + along.parts)
+
+
 def _thm2_assumptions(ctx: RunContext) -> dict[str, CheckResult]:
     values, certificate = ctx.values, ctx.certificate
-    out = {"assumption.eta": assumption_merge(ctx.static["assumption.eta"], inequality(
+    out = {"assumption.eta": _merge(ctx.static["assumption.eta"], inequality(
         ctx, "assumption.eta", values["f_norm"], values["eta"], values["f_norm"] + values["eta"],
         "f_norm", "eta", "‖f(t)‖ <= η(‖x(t)‖) along the run"))}
     diag = np.allclose(certificate.Gamma, np.diag(np.diag(certificate.Gamma)), 0, 0)
@@ -139,7 +151,7 @@ def _thm2_assumptions(ctx: RunContext) -> dict[str, CheckResult]:
 
 def _thm1_assumptions(ctx: RunContext) -> dict[str, CheckResult]:
     values, eps_N = ctx.values, ctx.certificate.eps_N
-    return {"assumption.eps_N": assumption_merge(ctx.static["assumption.eps_N"], inequality(
+    return {"assumption.eps_N": _merge(ctx.static["assumption.eps_N"], inequality(
         ctx, "assumption.eps_N", values["eps_norm"], np.full_like(values["eps_norm"], eps_N),
         values["eps_norm"] + eps_N, "eps_norm", lambda a, j: eps_N,
         "‖ε(t)‖ <= ε_N along the run"))}

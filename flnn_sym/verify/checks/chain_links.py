@@ -18,7 +18,6 @@ from ..lemmas import LEMMAS, with_lemmas
 from ..sampled import (
     ROUNDING_RTOL,
     RunContext,
-    box_corner_point,
     inequality,
     sample_text,
 )
@@ -47,6 +46,12 @@ step is an identity (up to rounding), an ``le`` step an inequality."""
 
 
 # --------------------------------------------------------------------------- static parts
+def _box_corner_point(direction: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """The multiple of ``direction`` that touches the x-box (a counterexample inside S)."""
+    direction = direction / np.linalg.norm(direction)
+    return direction * float(np.min(box / np.maximum(np.abs(direction), 1e-300)))
+
+
 def _fractions(matrix) -> list[list[Fraction]]:
     return [[Fraction(float(v)) for v in row] for row in matrix]
 
@@ -61,7 +66,7 @@ def _static_eq15(certificate, A: np.ndarray, box: np.ndarray) -> CheckResult:
                            parts=(Part("AᵀP + PA = −Q", SAMPLED, False),))
     w, v = np.linalg.eigh(0.5 * (R + R.T))
     j = int(np.argmax(np.abs(w)))
-    xc = box_corner_point(v[:, j], box)
+    xc = _box_corner_point(v[:, j], box)
     lhs = 0.5 * float(xc @ (A.T @ P + P @ A) @ xc)      # the true −½xᵀQ_P x term
     rhs = -0.5 * float(xc @ Q @ xc)
     return CheckResult(
@@ -86,7 +91,7 @@ def _static_16_17(certificate, box: np.ndarray) -> CheckResult:
                            f"Q − {lam_min_Q:.12g}·I ≻ 0 (exact rational LDLᵀ)",
                            parts=(Part("Q ⪰ λ_min(Q) I, exact", PROVED, True),))
     w, v = np.linalg.eigh(Q)
-    xc = box_corner_point(v[:, 0], box)
+    xc = _box_corner_point(v[:, 0], box)
     lhs, rhs = -0.5 * float(xc @ Q @ xc), -0.5 * lam_min_Q * float(xc @ xc)
     return CheckResult(
         "chain.16_17", VIOLATED,
@@ -132,7 +137,7 @@ def _static_17_19(certificate, box: np.ndarray) -> CheckResult:
     name, _, kind = failed[0]
     if kind == "x":
         w, v = np.linalg.eigh(certificate.P)
-        xc = box_corner_point(v[:, -1], box)
+        xc = _box_corner_point(v[:, -1], box)
         lhs = -0.5 * x_coef * float(xc @ xc) + certificate.delta
         rhs = -lam * 0.5 * float(xc @ certificate.P @ xc) + certificate.delta
         where = f"x = {np.round(xc, 6).tolist()}, W̃ = 0" + (", Δ̃ = 0" if thm2 else "")
