@@ -1201,6 +1201,9 @@ class Theorem1Certificate(_Common):
         max ‖f − Wᵀφ‖ on the samples of S.
     fit : dict
         :meth:`WeightFit.summary`.
+    proof : dict
+        What is proved beyond the fit, by key: ``certifiability``
+        (:mod:`flnn_sym.certifiability`, whether any certificate of the form can close).
 
     Notes
     -----
@@ -1211,6 +1214,7 @@ class Theorem1Certificate(_Common):
     gamma: float = 1.0
     eps_N: float = 0.0
     fit: dict = field(default_factory=dict)
+    proof: dict = field(default_factory=dict)
 
     theorem = Theorem.THM1
 
@@ -1242,7 +1246,8 @@ class Theorem1Certificate(_Common):
                 "x_bound": self.x_bound if self.applies else None,
                 "W_tilde_bound": self.W_tilde_bound if self.applies else None,
                 "applies": self.applies, "reason": self.reason,
-                "Q": [[float(v) for v in row] for row in self.Q], "fit": self.fit}
+                "Q": [[float(v) for v in row] for row in self.Q], "fit": self.fit,
+                **({"proof": self.proof} if self.proof else {})}
 
 
 @dataclass(frozen=True)
@@ -1269,7 +1274,10 @@ class Theorem2Certificate(_Common):
     Delta_tilde_bound : float
         Ultimate bound on ‖Δ̃‖.
     fit : dict
-        :meth:`EtaFit.summary`.
+        :meth:`EtaFit.summary` (or the proof's summary when η is proved).
+    proof : dict
+        What is proved beyond the fit, by key: ``eta`` (:func:`flnn_sym.eta_bound.prove_eta`:
+        η of (23) for every x, every t and the stated arms).
 
     Notes
     -----
@@ -1285,6 +1293,7 @@ class Theorem2Certificate(_Common):
     Delta: np.ndarray = field(default_factory=lambda: np.zeros(DELTA_SIZE))
     Delta_tilde_bound: float = 0.0
     fit: dict = field(default_factory=dict)
+    proof: dict = field(default_factory=dict)
 
     theorem = Theorem.THM2
 
@@ -1320,12 +1329,23 @@ class Theorem2Certificate(_Common):
                 "x_bound": self.x_bound, "W_tilde_bound": self.W_tilde_bound,
                 "Delta_tilde_bound": self.Delta_tilde_bound, "applies": self.applies,
                 "reason": self.reason, "Q": [[float(v) for v in row] for row in self.Q],
-                "fit": self.fit}
+                "fit": self.fit, **({"proof": self.proof} if self.proof else {})}
 
 
-def _matrix_constants(Q: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
+def _state_matrix(kp: float, kv: float) -> np.ndarray:
+    """A of (9) for the gains (exact floats: 0, 1, −k_p, −k_v)."""
+    I = np.eye(2)
+    return np.block([[np.zeros((2, 2)), I], [-kp * I, -kv * I]])
+
+
+def _matrix_constants(Q: np.ndarray, P: np.ndarray, F: np.ndarray, *, kp: float,
+                      kv: float) -> dict:
+    """The outward-rounded constants of the matrices; λ_min(Q) for the Q the stored P solves
+    exactly (:func:`flnn_sym.exact.lyapunov_rhs`), not only for the Q it was computed from."""
     B = np.vstack([np.zeros((2, 2)), np.eye(2)])
     lam_min_Q, _ = exact.eigenvalue_bounds(Q)
+    lam_min_Q = exact.lower_eigenvalue_bound(exact.lyapunov_rhs(_state_matrix(kp, kv), P),
+                                             lam_min_Q)
     lam_min_P, lam_max_P = exact.eigenvalue_bounds(P)
     lam_min_F_inv, lam_max_F_inv = exact.inverse_eigenvalue_bounds(F)
     return {"lam_min_Q": lam_min_Q, "lam_max_P": lam_max_P, "lam_min_P": lam_min_P,
@@ -1360,7 +1380,7 @@ def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: Weight
     Nothing here checks that P solves AᵀP + PA = −Q: :mod:`flnn_sym.verify` does, at every
     sample, so that a certificate for a different Q is caught rather than silently fixed.
     """
-    mats = _matrix_constants(Q, design.P, design.F)
+    mats = _matrix_constants(Q, design.P, design.F, kp=design.kp, kv=design.kv)
     numbers = theorem1_numbers(c0=design.c0, kappa=design.kappa, nu=design.nu,
                                W_norm=fit.W_norm, eps_N=fit.eps_N, gamma=gamma, **mats)
     return Theorem1Certificate(label=label, Q=np.array(Q, dtype=float), P=design.P,
@@ -1374,7 +1394,7 @@ def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: Weight
 
 
 def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit,
-                         label: str) -> Theorem2Certificate:
+                         label: str, proof: dict | None = None) -> Theorem2Certificate:
     """Assemble the certificate of Theorem 2 for ``design`` from an η fit.
 
     Parameters
@@ -1383,10 +1403,13 @@ def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit
         The controller (P, F, Γ, c₀, m, κ₁, κ₂, ν).
     Q : (4, 4) ndarray
         The Q of the bound.
-    fit : EtaFit
-        δ₁, δ₂, δ₃ of (23).
+    fit : EtaFit or EtaBound
+        δ₁, δ₂, δ₃ of (23): fitted on samples, or proved
+        (:class:`flnn_sym.eta_bound.EtaBound`).
     label : str
         Name of this certificate.
+    proof : dict or None
+        What is proved beyond the fit (see :class:`Theorem2Certificate`).
 
     Returns
     -------
@@ -1398,7 +1421,7 @@ def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit
     The proof of Theorem 2 holds for every W (ε = f − Wᵀφ is bounded by η + ‖W‖‖φ‖, which
     the robust term covers), and δ₂ grows with ‖W‖, so W = 0 gives the smallest bound.
     """
-    mats = _matrix_constants(Q, design.P, design.F)
+    mats = _matrix_constants(Q, design.P, design.F, kp=design.kp, kv=design.kv)
     lam_min_G_inv, lam_max_G_inv = exact.inverse_eigenvalue_bounds(design.Gamma)
     W = np.zeros((design.flnn.neurons, 2))
     Delta = np.array([*fit.eta, 0.0, design.c0])
@@ -1415,7 +1438,8 @@ def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit
         applies=numbers["applies"], reason=numbers["reason"], kappa1=design.kappa1,
         kappa2=design.kappa2, Gamma=design.Gamma, lam_max_Gamma_inv=lam_max_G_inv,
         lam_min_Gamma_inv=lam_min_G_inv, eta=fit.eta, Delta=Delta,
-        Delta_tilde_bound=numbers["Delta_tilde_bound"], fit=fit.summary(), **mats)
+        Delta_tilde_bound=numbers["Delta_tilde_bound"], fit=fit.summary(),
+        proof=dict(proof or {}), **mats)
 
 
 # --------------------------------------------------------------------------- tightening

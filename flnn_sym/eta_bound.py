@@ -26,6 +26,7 @@ symbolically; the combination is rounded upward.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 from dataclasses import dataclass
@@ -126,9 +127,24 @@ class EtaBound:
     terms: dict
 
     @property
-    def eta(self) -> tuple[float, float, float]:
-        """tuple of float : (δ₁, δ₂, δ₃)."""
-        return (self.delta1, self.delta2, self.delta3)
+    def eta(self) -> np.ndarray:
+        """(3,) ndarray : (δ₁, δ₂, δ₃)."""
+        return np.array([self.delta1, self.delta2, self.delta3])
+
+    def summary(self) -> dict:
+        """The bound as the ``fit`` entry of a Theorem 2 certificate.
+
+        Returns
+        -------
+        dict
+            :meth:`as_dict`.
+
+        Notes
+        -----
+        Lets :func:`flnn_sym.certificate.theorem2_certificate` take a proved η in place of
+        a fitted one.
+        """
+        return self.as_dict()
 
     def as_dict(self) -> dict:
         """Return the bound as JSON data.
@@ -142,7 +158,7 @@ class EtaBound:
         -----
         ``terms`` shows how tight each supremum is (upper bound against the value found).
         """
-        return {"eta": list(self.eta), "arms": self.arms, "domain": self.domain,
+        return {"eta": [float(v) for v in self.eta], "arms": self.arms, "domain": self.domain,
                 "terms": self.terms, "status": "proved",
                 "method": "structural bound of f over all x; suprema over (q2, arm) by "
                           "interval branch and bound, over t by interval branch and bound "
@@ -338,8 +354,9 @@ def _up(value) -> float:
     return math.nextafter(float(value), math.inf)
 
 
-def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL) -> EtaBound:
-    """Prove η of (23) for every x, every t (≥ 0 when periodic) and every arm.
+def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL,
+              max_boxes: int = 20_000) -> EtaBound:
+    """Prove η of (23) for every x, every t (≥ 0 when periodic) and every arm (cached).
 
     Parameters
     ----------
@@ -350,6 +367,9 @@ def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL) 
         ``"box"`` for every arm of the uncertainty box, ``"true"`` for the true arm.
     rtol : float
         Relative gap of each branch and bound.
+    max_boxes : int
+        Budget of each branch and bound over (q₂, arm); a search that runs out of it is still
+        sound, only looser (its ``converged`` is False in ``terms``).
 
     Returns
     -------
@@ -358,11 +378,29 @@ def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL) 
 
     Notes
     -----
-    See the module docstring for the inequalities; each is a norm bound that holds for all
-    states, so no sample enters the result.
+    Cached per process by the scenario sections it depends on; see :func:`_prove_eta`.
     """
     if arms not in ("box", "true"):
         raise ValueError(f"arms must be 'box' or 'true', got {arms!r}")
+    return _prove_eta_cached(scenario.robot_true, scenario.robot_nominal, scenario.uncertainty,
+                             scenario.gains, scenario.trajectory, scenario.verify.disturbance,
+                             scenario.simulation.t_final, arms, rtol, max_boxes)
+
+
+@functools.lru_cache(maxsize=8)
+def _prove_eta_cached(robot_true, robot_nominal, uncertainty, gains, trajectory, disturbance,
+                      t_final, arms, rtol, max_boxes) -> EtaBound:
+    from types import SimpleNamespace
+
+    view = SimpleNamespace(robot_true=robot_true, robot_nominal=robot_nominal,
+                           uncertainty=uncertainty, gains=gains, trajectory=trajectory,
+                           verify=SimpleNamespace(disturbance=disturbance),
+                           simulation=SimpleNamespace(t_final=t_final))
+    return _prove_eta(view, arms=arms, rtol=rtol, max_boxes=max_boxes)
+
+
+def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int) -> EtaBound:
+    """The work of :func:`prove_eta` (see the module docstring for the inequalities)."""
     nominal = dict(zip(PARAM_NAMES, scenario.robot_nominal.vector(), strict=True))
     if arms == "box":
         lo, hi = scenario.uncertainty.lower(), scenario.uncertainty.upper()
@@ -375,7 +413,7 @@ def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL) 
     upper = np.concatenate([[1.0], hi[varying]])
     sups = {}
     for name, fn in functions.items():
-        ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=20_000)
+        ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=max_boxes)
         sups[name[:-3]] = (math.sqrt(_up(ext.certified)) if ext.certified > 0 else 0.0,
                            math.sqrt(max(ext.sampled, 0.0)), ext.converged)
     ex = trajectory_expressions(scenario.trajectory)

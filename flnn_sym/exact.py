@@ -33,6 +33,8 @@ __all__ = [
     "inverse_eigenvalue_bounds",
     "is_positive_definite",
     "is_symmetric",
+    "lower_eigenvalue_bound",
+    "lyapunov_rhs",
     "quadratic_form",
     "rational",
     "rational_matrix",
@@ -363,3 +365,53 @@ def trace_form_inverse(W, F) -> Fraction:
     for a, b in zip(Wq.to_list_flat(), Y.to_list_flat(), strict=True):
         total += a * b
     return as_fraction(total)
+
+
+def lyapunov_rhs(A, P) -> DomainMatrix:
+    """``−(AᵀP + PA)`` exactly: the Q that a (floating-point) P really solves AᵀP + PA = −Q for.
+
+    Parameters
+    ----------
+    A : (n, n) matrix
+        The state matrix.
+    P : (n, n) matrix
+        The controller's P, as the floats it is stored in.
+
+    Returns
+    -------
+    DomainMatrix
+        Over QQ.
+
+    Notes
+    -----
+    V = ½xᵀPx with the stored P has V̇ = −½xᵀ(this)x + …, so a proof of (17) must bound this
+    matrix, not the Q that P was computed from (they differ by the solver's round-off).
+    """
+    A_q, P_q = rational_matrix(A), rational_matrix(P)
+    return -(A_q.transpose() * P_q + P_q * A_q)
+
+
+def lower_eigenvalue_bound(matrix, start: float) -> float:
+    """The first of start, start − s, start − 4s, … (s = 1e-12·max(1, |start|)) that is a
+    proved lower bound of λ_min.
+
+    Parameters
+    ----------
+    matrix : DomainMatrix or matrix
+        Symmetric.
+    start : float
+        A candidate (e.g. LAPACK's eigenvalue moved outward).
+
+    Returns
+    -------
+    float
+        lo with ``M − lo·I ≻ 0``, decided by :func:`is_positive_definite`.
+
+    Notes
+    -----
+    Raises ``ArithmeticError`` when sixty widenings do not reach a bound.
+    """
+    M = rational_matrix(matrix)
+    return _widen(lambda v: is_positive_definite(shifted(M, shift=-Fraction(v))), start,
+                  -1e-12 * max(1.0, abs(start)), "λ_min") if not \
+        is_positive_definite(shifted(M, shift=-Fraction(start))) else start

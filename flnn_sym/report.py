@@ -345,16 +345,23 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path) -> tuple[list[Blo
     data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
     blocks: list[Block] = [
         Heading(2, "6. Verification of the ultimate bound", "verification"),
-        Paragraph((f"`flnn-sym verify` builds the certificate of (18) — the ideal weights W "
-                   f"that minimise δ on a sampled set S (the scenario's box on x, the "
-                   f"trajectory and the uncertainty box, joined with the simulated states) and "
-                   f"ε_N, the largest residual there — and checks every link of "
-                   f"(15) ≤ (16) ≤ (17) ≤ (19), the bound (20), the ultimate bound, the "
-                   f"assumptions and the closure of the certificate along the simulated runs. "
-                   f"Verdict: **{data.get('verdict', '')}** (exit code "
-                   f"{report.exit_code}). A verdict is `proved` (symbolic or interval), `held "
-                   f"on samples` (every sample, not between them), `violated` (with the "
-                   f"counterexample) or `inconclusive` (with the reason).",)),
+        Paragraph((f"`flnn-sym verify` builds the certificates of Theorems 1 and 2 and checks "
+                   f"every link of (15) ≤ (16) ≤ (17) ≤ (19), the bound (20), the ultimate "
+                   f"bound, the assumptions and the closure along the simulated runs. Theorem "
+                   f"1: the ideal weights W minimise δ on a sampled set S (the scenario's box "
+                   f"on x, the trajectory, the uncertainty box, the simulated states) and ε_N "
+                   f"is the largest residual there (sampled); a linear-programming lower bound "
+                   f"on the residual that every W must reach, re-evaluated in interval "
+                   f"arithmetic, then proves whether any certificate of the theorem's form can "
+                   f"close, at box scales from 1/8 to 32. Theorem 2: η of (23) is proved for "
+                   f"every state x and every t ≥ 0 (the trajectory's periods checked "
+                   f"symbolically), for the true arm, from the structure of f with interval "
+                   f"branch and bound; the certificate then needs no box and its bound is a "
+                   f"theorem. Verdict: **{data.get('verdict', '')}** (exit code "
+                   f"{report.exit_code}). A verdict is `proved` (every constant the bound "
+                   f"rests on is proved), `held on samples` (every sample, not between them), "
+                   f"`not certifiable` (proved: no certificate of the theorem's form closes), "
+                   f"`violated` (with the counterexample) or `inconclusive` (with the reason).",)),
     ]
     tightness_rows = []
     for controller, entry in data.get("controllers", {}).items():
@@ -537,8 +544,8 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     verdict = verification.get("verdict", "")
     if failed or verify_code == 1:
         exit_code = 1
-    else:
-        exit_code = verify_code if strict else 0
+    else:   # "not certifiable" (verify's 4) is a conclusive verdict, like "proved"
+        exit_code = 3 if strict and verify_code == 3 else 0
     if not quiet:
         stream(f"report: wrote {out}/ (report.md, report.html, results.json, figures/); "
                f"derivation {result['derivation']['checks']} checks, "

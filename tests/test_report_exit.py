@@ -25,6 +25,7 @@ def _stub(monkeypatch, verdict: str, code: int, failed: int = 0) -> None:
     ("proved", 0, True, 0),
     ("violated", 1, False, 1),
     ("violated", 1, True, 1),
+    ("nothing is violated, and it is proved that no certificate closes", 4, True, 0),
 ])
 def test_exit_code(monkeypatch, tmp_path, capsys, verdict, code, strict, expected):
     _stub(monkeypatch, verdict, code)

@@ -24,9 +24,11 @@ def report(paper_scenario, paper_bounds):
 
 
 # --------------------------------------------------------------------------- the default
-def test_default_checks_1_to_5_hold_and_closure_is_reported(report):
-    assert report.exit_code == 3
-    assert report.data["exit_code"] == 3 and not report.data["passed"]
+def test_default_verdicts_are_conclusive(report):
+    """Theorem 1: proved that no certificate of its form closes; Theorem 2: proved (η holds
+    for every x, so no box is needed). Nothing is inconclusive."""
+    assert report.exit_code == 4
+    assert report.data["exit_code"] == 4 and not report.data["passed"]
     assert not report.data["violated"]
     for controller in ("thm1", "thm2"):
         certs = report.data["controllers"][controller]["certificates"]
@@ -37,18 +39,31 @@ def test_default_checks_1_to_5_hold_and_closure_is_reported(report):
             for c in checks.values():
                 if c["check"] <= 5:
                     assert c["status"] in (V.PROVED, V.SAMPLED), (controller, label, c)
-            assert checks["closure"]["status"] == V.INCONCLUSIVE
-            assert "not self-consistent" in checks["closure"]["detail"]
-            assert checks["closure"]["worst"]["ratio"] > 1
-            assert cert["verdict"] == V.INCONCLUSIVE
+            if controller == "thm1":
+                assert checks["closure"]["status"] == V.NOT_CERTIFIABLE
+                assert "not certifiable (proved)" in checks["closure"]["detail"]
+                assert checks["closure"]["worst"]["ratio"] > 1
+                scan = cert["constants"]["proof"]["certifiability"]
+                assert scan["impossible"] and len(scan["scales"]) >= 4
+                assert all(r["closes_impossible"] and r["b"] > 0 for r in scan["scales"])
+                assert cert["verdict"] == V.NOT_CERTIFIABLE
+            else:
+                assert checks["closure"]["status"] == V.PROVED
+                assert checks["assumption.eta"]["status"] == V.PROVED
+                assert cert["constants"]["proof"]["eta"]["domain"] == "t >= 0"
+                assert cert["verdict"] == V.PROVED
 
 
 def test_sampled_checks_are_never_reported_as_proved(report):
-    for entry in report.data["controllers"].values():
+    for controller, entry in report.data["controllers"].items():
         for cert in entry["certificates"].values():
             for c in cert["checks"]:
-                if c["id"] in SAMPLED_CHECKS:
+                proved_eta = controller == "thm2" and c["id"] in ("assumption.eta",
+                                                                  "assumption.in_S")
+                if c["id"] in SAMPLED_CHECKS and not proved_eta:
                     assert c["status"] != V.PROVED, c
+                if proved_eta:     # proved only by a decisive part, never by the samples
+                    assert any(p["decisive"] and p["status"] == V.PROVED for p in c["parts"])
             checks = checks_by_id(cert)
             # the state-independent algebra and the interval certificates are proofs
             for cid in ("chain.16_17", "chain.17_19", "assumption.c0", "assumption.m",
@@ -91,9 +106,10 @@ def test_the_typed_report_agrees_with_its_json(report):
         "thm1"]["certificates"]["paper"]["checks"]]
     assert report.verdict == report.data["verdict"]
     lines = report.summary_lines()
-    assert lines[-1] == f"verify: {report.data['verdict']} (exit 3)"
-    assert lines[0].startswith("verify: thm1 [paper]: inconclusive; limsup ||x|| <= ")
-    assert "  INCONCLUSIVE closure (check 6): not self-consistent" in "\n".join(lines)
+    assert lines[-1] == f"verify: {report.data['verdict']} (exit 4)"
+    assert lines[0].startswith("verify: thm1 [paper]: not certifiable; limsup ||x|| <= ")
+    assert "  NOT CERTIFIABLE closure (check 6): not certifiable (proved)" in "\n".join(lines)
+    assert any(line.startswith("verify: thm2 [paper]: proved; ") for line in lines)
 
 
 def test_tightening_lowers_the_guaranteed_bound(report):
@@ -166,9 +182,7 @@ def test_verify_section_rules(paper_scenario, tmp_path, key, value, field, rule)
 # --------------------------------------------------------------------------- the command
 @pytest.mark.fast
 def test_cli_help(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["verify", "--help"])
-    assert info.value.code == 0
+    assert main(["verify", "--help"]) == 0
     out = capsys.readouterr().out
     for option in ("--scenario", "--controller", "--monte-carlo", "--seed", "--scheduler",
                    "--out"):
@@ -203,12 +217,13 @@ def test_cli_smoke_in_a_subprocess(tmp_path, small_scenario_file):
     proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--scenario",
                            str(small_scenario_file), "--no-tighten", "--out", str(out)],
                           capture_output=True, text=True)
-    assert proc.returncode == 3, proc.stderr
-    assert "inconclusive" in proc.stdout and "closure" in proc.stdout
+    assert proc.returncode == 4, proc.stderr
+    assert "not certifiable" in proc.stdout and "closure" in proc.stdout
     assert proc.stdout.splitlines()[-1].startswith(
-        "verify: nothing is violated, but the certificate is inconclusive (exit 3); wrote ")
+        "verify: nothing is violated, and it is proved that no certificate of the theorem's "
+        "form closes for a design (exit 4); wrote ")
     data = json.loads((out / "verify.json").read_text())
-    assert data["passed"] is False and data["exit_code"] == 3 and data["tightness_ratio"] > 1
+    assert data["passed"] is False and data["exit_code"] == 4 and data["tightness_ratio"] > 1
     for name in ("verify.md", "figures/V_bound_thm1.png", "figures/x_bound_thm1.png",
                  "figures/V_bound_thm2.png", "figures/x_bound_thm2.png"):
         assert (out / name).is_file()

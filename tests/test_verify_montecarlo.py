@@ -47,7 +47,8 @@ def test_monte_carlo_has_no_violation(monte_carlo_serial):
     assert mc["runs"] == 8 and mc["failed_runs"] == []
     paper = mc["paper"]
     assert all(n == 0 for n in paper["violations"].values()), paper["violations"]
-    assert paper["inconclusive"]["closure"] == 8
+    # closure fails in every run, and it is proved that no certificate of the form closes
+    assert paper["not_certifiable"]["closure"] == 8 and paper["inconclusive"]["closure"] == 0
     assert 1 < paper["tightness_ratio"]["min"] <= paper["tightness_ratio"]["max"]
     assert monte_carlo_serial.data["controllers"]["thm1"]["sample_set"]["run"] == 9 * 2001
     summary = monte_carlo_serial.controller("thm1").monte_carlo

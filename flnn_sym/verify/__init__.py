@@ -56,6 +56,7 @@ from .runs import RunData, RunSpec, closed_loop, default_spec, integrate
 from .sampled import ROUNDING_RTOL, RunContext
 from .verdict import (
     INCONCLUSIVE,
+    NOT_CERTIFIABLE,
     PROVED,
     SAMPLED,
     STATUSES,
@@ -71,6 +72,7 @@ __all__ = [
     "SAMPLED",
     "VIOLATED",
     "INCONCLUSIVE",
+    "NOT_CERTIFIABLE",
     "STATUSES",
     "CHECK_TITLES",
     "REGISTRY",

@@ -16,7 +16,7 @@ from ..scenario import Scenario
 from .chain import chain_function
 from .registry import run_checks
 from .runs import RunSpec, closed_loop, integrate, x_of
-from .verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, jsonable
+from .verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, SAMPLED, VIOLATED, jsonable
 
 __all__ = ["draw_runs", "MonteCarloContext", "MonteCarloSummary", "Runner", "simulate_task",
            "check_task"]
@@ -222,8 +222,8 @@ class MonteCarloSummary:
             if cert.get("tightness_ratio") is not None:
                 ratios.append(cert["tightness_ratio"])
             for cid, c in cert["checks"].items():
-                entry = per_check.setdefault(cid, {VIOLATED: 0, INCONCLUSIVE: 0, SAMPLED: 0,
-                                                   PROVED: 0,
+                entry = per_check.setdefault(cid, {VIOLATED: 0, INCONCLUSIVE: 0,
+                                                   NOT_CERTIFIABLE: 0, SAMPLED: 0, PROVED: 0,
                                                    "worst_relative_margin": None,
                                                    "worst_run": None, "worst_margin": None})
                 entry[c["status"]] += 1
@@ -236,6 +236,7 @@ class MonteCarloSummary:
         q = np.quantile(ratios, [0.0, 0.05, 0.5, 0.95, 1.0]).tolist() if ratios else []
         return {"violations": {cid: e["violated"] for cid, e in per_check.items()},
                 "inconclusive": {cid: e["inconclusive"] for cid, e in per_check.items()},
+                "not_certifiable": {cid: e[NOT_CERTIFIABLE] for cid, e in per_check.items()},
                 "checks": per_check,
                 "tightness_ratio": dict(zip(("min", "p05", "median", "p95", "max"), q,
                                             strict=True)) if q else {}}

@@ -20,7 +20,6 @@ from ..certificate import (
     SampleSet,
     Theorem1Certificate,
     cover_samples,
-    fit_eta,
     fit_ideal_weights,
     fit_with_search,
     join_runs,
@@ -34,6 +33,7 @@ from ..certificate import (
 )
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, controller_design
+from ..eta_bound import prove_eta
 from ..scenario import Scenario, ScenarioError
 from ..theorem import THEOREMS, Theorem
 from .cache import Keyed, digest
@@ -151,6 +151,7 @@ class _Work:
     samples: SampleSet
     tighten: bool
     base_certs: list
+    arms: str = "true"
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
@@ -164,6 +165,66 @@ class _Work:
         self.samples = join_runs(self.samples, scenario, d,
                                  ((r.t, x_of(scenario, r.t, r.s), spec.p),))
         self.new_design, self.new_run = d, r
+
+
+CERTIFIABILITY_SCALES = (0.125, 1.0, 8.0, 32.0)
+"""Box scales (times the scenario's x_box) at which Theorem 1's closure is proved impossible
+for every W, ε_N and γ (:mod:`flnn_sym.certifiability`)."""
+
+CERTIFIABILITY_SAMPLES = 256
+"""Sobol points per nested scale of each box for the LP lower bound (fewer points only weaken
+the bound, never invalidate it)."""
+
+
+def certifiability(scenario: Scenario, design: ControllerDesign, Q: np.ndarray) -> dict:
+    """Whether any Theorem 1 certificate can close for this controller, at each box scale.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        S (its box is scaled), the model.
+    design : ControllerDesign
+        The controller (P, F, κ, ν, c₀).
+    Q : (4, 4) ndarray
+        The Q its P solves for.
+
+    Returns
+    -------
+    dict
+        ``scales`` (one row per scale: the proved residual bound b, r, the region's least
+        extent and whether closure is impossible), ``impossible`` (at every scale),
+        ``method``.
+
+    Notes
+    -----
+    Cached by the scenario sections and the design's numbers.
+    """
+    # the scan sets its own sample count, so scenarios that differ only in it share the proof
+    cfg = replace(scenario.verify, samples=CERTIFIABILITY_SAMPLES)
+    key = (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
+           scenario.trajectory, digest(design.constants(), Q))
+    return _certifiability(Keyed(key, (scenario, design, np.asarray(Q, dtype=float))))
+
+
+@functools.lru_cache(maxsize=8)
+def _certifiability(keyed: Keyed) -> dict:
+    from ..certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
+
+    scenario, design, Q = keyed.value
+    rows = []
+    for scale in CERTIFIABILITY_SCALES:
+        box = tuple(scale * v for v in scenario.verify.x_box)
+        scaled = replace(scenario, verify=replace(scenario.verify, x_box=box,
+                                                  samples=CERTIFIABILITY_SAMPLES))
+        samples = sample_set(scaled, design)
+        bound = residual_lower_bound(samples, evaluate=model_evaluator(
+            samples, scenario=scaled, design=design))
+        closure = closure_lower_bound(bound, design=design, Q=Q, x_box=box)
+        rows.append({"scale": scale, "b": bound.b, "r": bound.r, "lp_value": bound.lp_value,
+                     "support": list(bound.support), **closure.as_dict()})
+    return {"scales": rows, "impossible": all(r["closes_impossible"] for r in rows),
+            "method": "LP dual on samples of S re-evaluated in interval arithmetic (every W), "
+                      "closure lower bound over every gamma (exact)"}
 
 
 def _thm1_certificates(work: _Work) -> None:
@@ -198,6 +259,8 @@ def _thm1_certificates(work: _Work) -> None:
             gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, fit.eps_N)
         cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
                                                  label=label), search_logs[label])
+        if work.tighten or label == "paper":
+            cert = replace(cert, proof={"certifiability": certifiability(scenario, d, Q)})
         if label == "Q+gamma":
             work.tight_cert = cert
         else:
@@ -205,18 +268,20 @@ def _thm1_certificates(work: _Work) -> None:
 
 
 def _thm2_certificates(work: _Work) -> None:
-    """Theorem 2: δ₂ does not depend on Q, so optimise Q first, then fit η once."""
+    """Theorem 2: η of (23) proved for every x and t (so no box, and closure holds), for the
+    true arm, or for every arm of the box when Monte Carlo runs draw arms from it; δ₂ does
+    not depend on Q, so Q is optimised first."""
     scenario, design = work.scenario, work.design
     if work.tighten:
         work.opt = optimise_Q(scenario, design, theorem=Theorem.THM2, delta2=1.0)
         work.tightened_run(work.opt["P"])
-    eta_fit, work.samples, eta_log = fit_with_search(work.samples, scenario, design,
-                                                     lambda s, previous: fit_eta(s))
-    work.base_certs.append(_with_search(theorem2_certificate(
-        design=design, Q=scenario.matrix("theorem1.Q"), fit=eta_fit, label="paper"), eta_log))
+    eta = prove_eta(scenario, arms=work.arms)
+    proof = {"eta": {**eta.as_dict(), "global": True}}
+    work.base_certs.append(theorem2_certificate(
+        design=design, Q=scenario.matrix("theorem1.Q"), fit=eta, label="paper", proof=proof))
     if work.tighten:
-        cert = work.tight_cert = _with_search(theorem2_certificate(
-            design=work.new_design, Q=work.opt["Q"], fit=eta_fit, label="Q"), eta_log)
+        cert = work.tight_cert = theorem2_certificate(
+            design=work.new_design, Q=work.opt["Q"], fit=eta, label="Q", proof=proof)
         work.opt = {**work.opt, "bound": work.opt["bound"] * math.sqrt(cert.delta),
                     "paper_bound": work.opt["paper_bound"] * math.sqrt(cert.delta)}
 
@@ -278,7 +343,8 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     wall["samples"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
-                 samples=samples, tighten=tighten and fault is None, base_certs=[])
+                 samples=samples, tighten=tighten and fault is None, base_certs=[],
+                 arms="box" if monte_carlo else "true")
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     work.base_certs[0] = fault_certificate(fault, work.base_certs[0])
     wall["certificate"] = time.perf_counter() - t0

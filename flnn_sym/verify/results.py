@@ -13,13 +13,34 @@ from ..controller import ControllerDesign
 from ..theorem import Theorem
 from .montecarlo import MonteCarloSummary
 from .registry import RunNumbers
-from .verdict import INCONCLUSIVE, VIOLATED, CheckResult, exit_code, jsonable, worst_status
+from .verdict import (
+    INCONCLUSIVE,
+    NOT_CERTIFIABLE,
+    PROVED,
+    VIOLATED,
+    CheckResult,
+    exit_code,
+    jsonable,
+    worst_status,
+)
 
 __all__ = ["CertificateVerification", "ControllerVerification", "VerifyReport", "VERDICTS"]
 
 VERDICTS = {0: "every check holds", 1: "a check is violated",
-            3: "nothing is violated, but the certificate is inconclusive"}
+            3: "nothing is violated, but the certificate is inconclusive",
+            4: "nothing is violated, and it is proved that no certificate of the theorem's "
+               "form closes for a design"}
 """The overall verdict of each exit code."""
+
+PROOF_CHECKS = {
+    "thm1": ("chain.16_17", "chain.17_19", "assumption.eps_N", "assumption.lam_min_Q",
+             "assumption.c0", "assumption.m", "closure"),
+    "thm2": ("chain.16_17", "chain.17_19", "assumption.eta", "assumption.Delta_hat_Psi",
+             "assumption.lam_min_Q", "assumption.c0", "assumption.m", "closure"),
+}
+"""The checks the ultimate bound rests on as a theorem: with every one ``proved`` (and the
+symbolic lemmas of (15)–(19) passing), the certificate's bound is proved; the other checks
+(the chain along the run, V(t) against (20), the envelope) corroborate it on samples."""
 
 
 @dataclass(frozen=True)
@@ -55,8 +76,23 @@ class CertificateVerification:
 
     @property
     def verdict(self) -> str:
-        """str : The worst status of its checks."""
-        return worst_status(c.status for c in self.checks)
+        """str : ``violated`` if a check is; ``not certifiable`` if closure is proved
+        impossible; ``proved`` when every check of :data:`PROOF_CHECKS` is proved and the
+        lemmas pass; else the worst status of its checks."""
+        from .lemmas import lemma_results
+
+        statuses = [c.status for c in self.checks]
+        if VIOLATED in statuses:
+            return VIOLATED
+        if NOT_CERTIFIABLE in statuses:
+            return NOT_CERTIFIABLE
+        by_id = {c.id: c.status for c in self.checks}
+        needed = PROOF_CHECKS[str(self.certificate.theorem)]
+        lemmas = lemma_results(self.certificate.theorem)
+        if all(by_id.get(cid) == PROVED for cid in needed) and \
+                all(r.passed for r in lemmas.values()):
+            return PROVED
+        return worst_status(statuses)
 
     def as_dict(self) -> dict:
         """Return the certificate's entry of ``verify.json``.
@@ -123,7 +159,8 @@ class CertificateVerification:
             head += (f"; limsup ||x|| <= {x_bound:.4g} (observed {observed:.3g}, ratio "
                      f"{self.numbers.tightness_ratio:.3g})")
         return [head] + [f"  {c.status.upper()} {c.id} (check {c.check}): {c.detail}"
-                         for c in self.checks if c.status in (VIOLATED, INCONCLUSIVE)]
+                         for c in self.checks
+                         if c.status in (VIOLATED, INCONCLUSIVE, NOT_CERTIFIABLE)]
 
 
 @dataclass(frozen=True)
@@ -278,7 +315,8 @@ class VerifyReport:
 
     @property
     def exit_code(self) -> int:
-        """int : 1 a check is violated, 3 none violated but one inconclusive, else 0."""
+        """int : 1 a check is violated, 3 none violated but one inconclusive, 4 a design is
+        not certifiable, else 0."""
         return exit_code(s for c in self.controllers for s in c.statuses())
 
     @property

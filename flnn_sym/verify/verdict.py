@@ -13,6 +13,7 @@ __all__ = [
     "SAMPLED",
     "VIOLATED",
     "INCONCLUSIVE",
+    "NOT_CERTIFIABLE",
     "STATUSES",
     "Part",
     "CheckResult",
@@ -26,7 +27,10 @@ PROVED = "proved"
 SAMPLED = "held on samples"
 VIOLATED = "violated"
 INCONCLUSIVE = "inconclusive"
-STATUSES = (PROVED, SAMPLED, INCONCLUSIVE, VIOLATED)
+NOT_CERTIFIABLE = "not certifiable"
+"""Proved that no certificate of the theorem's form closes (at every box scale tried): a
+conclusive verdict, unlike ``inconclusive``."""
+STATUSES = (PROVED, SAMPLED, NOT_CERTIFIABLE, INCONCLUSIVE, VIOLATED)
 """Verdicts, from best to worst; a combined verdict is the worst of its parts."""
 
 
@@ -224,7 +228,8 @@ def exit_code(statuses) -> int:
     Returns
     -------
     int
-        1 if any is ``violated``, 3 if none is but one is ``inconclusive``, else 0.
+        1 if any is ``violated``, 3 if none is but one is ``inconclusive``, 4 if neither but
+        one is ``not certifiable``, else 0.
 
     Notes
     -----
@@ -235,5 +240,7 @@ def exit_code(statuses) -> int:
         return 1
     if INCONCLUSIVE in statuses:
         return 3
+    if NOT_CERTIFIABLE in statuses:
+        return 4
     return 0
 

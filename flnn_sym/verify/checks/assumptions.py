@@ -30,6 +30,12 @@ def _static_on_S(certificate, scenario, design, samples) -> CheckResult:
         r = np.sqrt(np.sum(samples.x**2, axis=0))
         eta = certificate.eta[0] + certificate.eta[1] * r + certificate.eta[2] * r**2
         excess = norm_f - eta[None]
+        proof = global_eta(certificate)
+        if proof is not None and proof["arms"] == "true":
+            # η is claimed for the true arm only: the samples of other arms are not its S
+            true_arm = np.asarray(scenario.robot_true.vector(), dtype=float)
+            other = ~np.all(samples.p == true_arm[:, None], axis=0)
+            excess[:, other] = -np.inf
         c, kk = np.unravel_index(int(np.argmax(excess)), excess.shape)
         cid, claim = "assumption.eta", "η"
         bound_value, attained = float(eta[kk]), float(norm_f[c, kk])
@@ -39,7 +45,7 @@ def _static_on_S(certificate, scenario, design, samples) -> CheckResult:
         cid, claim = "assumption.eps_N", "ε_N"
         bound_value, attained = certificate.eps_N, float(res[c, kk])
     where = samples.describe(c, kk, attained)
-    total = samples.counts()["total"]
+    total = int(np.sum(np.isfinite(excess))) if thm2 else samples.counts()["total"]
     if attained <= bound_value:
         return CheckResult(
             cid, SAMPLED, f"on S: {claim} = {bound_value:.8g} >= the maximum "
@@ -74,6 +80,29 @@ def _static_lam_min_Q(certificate) -> CheckResult:
         parts=(Part("Q − γI ≻ 0, exact", PROVED if ok else VIOLATED, True),))
 
 
+def global_eta(certificate) -> dict | None:
+    """The proof of η for every x that a Theorem 2 certificate carries, if it covers the
+    certificate's own η (a changed η is not covered by the proof of another)."""
+    proof = getattr(certificate, "proof", {}).get("eta")
+    if certificate.theorem != Theorem.THM2 or not proof or not proof.get("global"):
+        return None
+    if np.any(np.asarray(certificate.eta, dtype=float) < np.asarray(proof["eta"], dtype=float)):
+        return None
+    return proof
+
+
+def _with_eta_proof(result: CheckResult, proof: dict) -> CheckResult:
+    """Add the decisive part "η proved for every x" to the sampled check of η on S."""
+    part = Part(f"η proved for every x, {proof['domain']}, arms: {proof['arms']} "
+                f"(flnn_sym.eta_bound: structural bound, interval branch and bound)",
+                PROVED, True)
+    parts = result.parts + (part,)
+    return replace(result, status=combine(parts),
+                   detail=f"proved for every x ({proof['domain']}, {proof['arms']} arm"
+                          f"{'s of the box' if proof['arms'] == 'box' else ''}); "
+                          + result.detail, parts=parts)
+
+
 def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     """The parts of check 5 on the certificate and S.
 
@@ -96,6 +125,9 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     """
     out = {}
     on_S = _static_on_S(certificate, scenario, design, samples)
+    proof = global_eta(certificate)
+    if proof is not None and on_S.status != VIOLATED:
+        on_S = _with_eta_proof(on_S, proof)
     out[on_S.id] = on_S
     out["assumption.lam_min_Q"] = _static_lam_min_Q(certificate)
     bounds = inertia_bounds(scenario.uncertainty)
@@ -180,8 +212,37 @@ def _inertia(ctx: RunContext) -> dict[str, CheckResult]:
     return out
 
 
+def _in_S_global(ctx: RunContext, proof: dict) -> CheckResult:
+    """The run in S when η holds for every x: only the arm and d matter (exact)."""
+    run, scenario = ctx.run, ctx.scenario
+    p, d = run.spec.p, run.spec.d
+    if proof["arms"] == "true":
+        arm_ok = bool(np.array_equal(p, np.asarray(scenario.robot_true.vector(), dtype=float)))
+        arm_text = "the true arm"
+    else:
+        arm_ok = bool(np.all(p >= scenario.uncertainty.lower())
+                      and np.all(p <= scenario.uncertainty.upper()))
+        arm_text = "an arm of the uncertainty box"
+    d_ok = all(scenario.verify.disturbance[i].contains(float(d[i])) for i in range(2))
+    if arm_ok and d_ok:
+        return CheckResult("assumption.in_S", PROVED,
+                           f"η holds for every x, so S has no x-box; the run's arm is "
+                           f"{arm_text} and d is in the disturbance range (exact)",
+                           parts=(Part("arm and d in their sets, exact", PROVED, True),))
+    problems = ([] if arm_ok else [f"the run's arm is not {arm_text}"]) + \
+        ([] if d_ok else [f"the disturbance amplitude d = {[float(v) for v in d]} lies outside "
+                          f"the range {[[iv.lo, iv.hi] for iv in scenario.verify.disturbance]}"])
+    return CheckResult("assumption.in_S", VIOLATED,
+                       "the run is outside S, where η was proved: " + "; ".join(problems),
+                       samples=int(run.t.size),
+                       parts=(Part("arm and d in their sets, exact", VIOLATED, True),))
+
+
 def _in_S(ctx: RunContext) -> CheckResult:
     """The run in S: arm in the box, d in its range (exact), x(t) in the x-box (samples)."""
+    proof = global_eta(ctx.certificate)
+    if proof is not None:
+        return _in_S_global(ctx, proof)
     run, x, scenario = ctx.run, ctx.x, ctx.scenario
     cfg = scenario.verify
     box = np.array(cfg.x_box)

@@ -77,12 +77,15 @@ def _static_eq15(certificate, A: np.ndarray, box: np.ndarray) -> CheckResult:
         parts=(Part("AᵀP + PA = −Q", VIOLATED, True),))
 
 
-def _static_16_17(certificate, box: np.ndarray) -> CheckResult:
-    """Q − λ_min(Q)I ≻ 0, exact (else a counterexample along Q's bottom eigenvector)."""
+def _static_16_17(certificate, A: np.ndarray, box: np.ndarray) -> CheckResult:
+    """Q_P − λ_min(Q)I ≻ 0 for Q_P = −(AᵀP + PA) of the stored P, exact (else a
+    counterexample along Q's bottom eigenvector)."""
     Q, lam_min_Q = certificate.Q, certificate.lam_min_Q
-    if exact.is_positive_definite(exact.shifted(Q, shift=-Fraction(lam_min_Q))):
+    Q_P = exact.lyapunov_rhs(A, certificate.P)
+    if exact.is_positive_definite(exact.shifted(Q_P, shift=-Fraction(lam_min_Q))):
         return CheckResult("chain.16_17", PROVED,
-                           f"Q − {lam_min_Q:.12g}·I ≻ 0 (exact rational arithmetic)",
+                           f"Q_P − {lam_min_Q:.12g}·I ≻ 0 for Q_P = −(AᵀP + PA) of the "
+                           f"controller's own P (exact rational arithmetic)",
                            parts=(Part("Q ⪰ λ_min(Q) I, exact", PROVED, True),))
     w, v = np.linalg.eigh(Q)
     xc = _box_corner_point(v[:, 0], box)
@@ -176,7 +179,7 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     box = np.array(scenario.verify.x_box)
     A, _ = state_matrices(replace(scenario.gains, kp=design.kp, kv=design.kv))
     out = {"chain.eq15": _static_eq15(certificate, A, box),
-           "chain.16_17": _static_16_17(certificate, box),
+           "chain.16_17": _static_16_17(certificate, A, box),
            "chain.17_19": _static_17_19(certificate, box)}
     for cid in ("chain.16_17", "chain.17_19"):
         out[cid] = with_lemmas(out[cid], LEMMAS[certificate.theorem][cid])

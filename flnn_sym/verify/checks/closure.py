@@ -8,12 +8,19 @@ from ...certificate import closure_extent, exact_level
 from ...controller import unpack_state
 from ...theorem import Theorem
 from ..sampled import RunContext
-from ..verdict import INCONCLUSIVE, PROVED, CheckResult, Part
+from ..verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, CheckResult, Part
+from .assumptions import global_eta
 from .base import Check, Outcome
 
 __all__ = ["CHECK"]
 
 _AXES = ("e₁", "e₂", "ė₁", "ė₂")
+
+
+def _not_certifiable(certificate) -> bool:
+    """Whether the certificate carries a proof that no certificate of its form closes."""
+    scan = getattr(certificate, "proof", {}).get("certifiability")
+    return bool(scan and scan["impossible"])
 
 
 def run(ctx: RunContext) -> Outcome:
@@ -39,6 +46,13 @@ def run(ctx: RunContext) -> Outcome:
         level_parts["Gamma"] = certificate.Gamma
     V0_exact, ratio_exact = exact_level(**level_parts)
     level = max(V0_exact, ratio_exact)
+    if global_eta(certificate) is not None:
+        closure = CheckResult("closure", PROVED,
+                              f"η holds for every x (proved), so the certificate needs no box "
+                              f"of S: the region V <= {float(level):.6g} lies in S",
+                              parts=(Part("η proved on all of R⁴", PROVED, True),))
+        return Outcome({"closure": closure}, {"closure": {"inside": True, "ratio": 0.0,
+                                                          "level": float(level)}})
     ext = closure_extent(P=certificate.P, level=level,
                          x_box=np.array(ctx.scenario.verify.x_box))
     axis = ext["worst_axis"]
@@ -49,6 +63,22 @@ def run(ctx: RunContext) -> Outcome:
                               f"{ext['ratio']:.3g} of the x-box (exact arithmetic)",
                               worst=worst,
                               parts=(Part("ellipsoid in box, exact", PROVED, True),))
+    elif _not_certifiable(certificate):
+        scan = certificate.proof["certifiability"]
+        row = next(r for r in scan["scales"] if r["scale"] == 1.0) \
+            if any(r["scale"] == 1.0 for r in scan["scales"]) else scan["scales"][0]
+        scales = ", ".join(f"{r['scale']:g}" for r in scan["scales"])
+        ratios = ", ".join(f"{r['ratio']:.3g}" for r in scan["scales"])
+        closure = CheckResult(
+            "closure", NOT_CERTIFIABLE,
+            f"not certifiable (proved): for every W, ε_N and γ the region of the bound reaches "
+            f"at least {row['ratio']:.3g} times the box along {_AXES[row['worst_axis']]} (LP "
+            f"lower bound of the residual {row['b']:.4g} on S, re-evaluated in interval "
+            f"arithmetic), and closure is impossible at every box scale tried "
+            f"({scales} × x_box: ratio {ratios}); this certificate's "
+            f"own region reaches {ext['ratio']:.3g} times the box",
+            worst=worst, parts=(Part("no certificate of the form closes, proved",
+                                     NOT_CERTIFIABLE, True),))
     else:
         closure = CheckResult(
             "closure", INCONCLUSIVE,
