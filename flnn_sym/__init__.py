@@ -2,12 +2,14 @@
 
 Pipeline stages, each a module that imports only earlier ones:
 
+- :mod:`flnn_sym.caches` — the one cache policy: registered caches, read-only arrays.
 - :mod:`flnn_sym.checks` — the record of a machine check and the symbolic prover.
 - :mod:`flnn_sym.expressions` — safe expressions of time; SymPy → CasADi.
 - :mod:`flnn_sym.scenario` — TOML scenarios as validated frozen dataclasses.
 - :mod:`flnn_sym.dynamics` — M, C, G from the Lagrangian, proved against Section 4.
 - :mod:`flnn_sym.inertia` — certified m and c₀ of eq. (11) by interval arithmetic.
-- :mod:`flnn_sym.error_system` — (3), (5), (9); A, B and P of AᵀP + PA = −Q.
+- :mod:`flnn_sym.lyapunov_design` — the numeric A, B and P of AᵀP + PA = −Q.
+- :mod:`flnn_sym.error_system` — (3), (5), (9) proved; the checks of P.
 - :mod:`flnn_sym.lyapunov` — Theorem 1's chain (13)–(20) and the completed Theorem 2.
 - :mod:`flnn_sym.derive` — runs the symbolic stages and writes ``derivations/``.
 - :mod:`flnn_sym.trajectory` — q_d(t), τ_d(t) and their derivatives as CasADi functions.
@@ -20,39 +22,53 @@ Pipeline stages, each a module that imports only earlier ones:
 - :mod:`flnn_sym.bench` — speed against baselines run in the same process.
 - :mod:`flnn_sym.document`, :mod:`flnn_sym.report` — the report, Markdown and HTML.
 - :mod:`flnn_sym.cli` — the ``flnn-sym`` command.
+
+The names below are re-exported lazily (PEP 562): ``import flnn_sym`` loads none of the
+stages, so ``flnn-sym --help`` does not pay for CasADi, SymPy or python-control; a name's
+module is imported on first access.
 """
 
-from .checks import Check, StageResult
-from .controller import CONTROLLERS, controller_design, controller_functions
-from .dynamics import build_dynamics, model_functions, printed_model, robot_symbols
-from .inertia import InertiaBounds, inertia_bounds
-from .scenario import (
-    RobotParams,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-    scenario_to_toml,
-)
-from .simulate import SimulationError
+from __future__ import annotations
 
-__all__ = [
-    "Check",
-    "StageResult",
-    "RobotParams",
-    "Scenario",
-    "ScenarioError",
-    "load_scenario",
-    "scenario_to_toml",
-    "robot_symbols",
-    "build_dynamics",
-    "printed_model",
-    "model_functions",
-    "InertiaBounds",
-    "inertia_bounds",
-    "CONTROLLERS",
-    "controller_design",
-    "controller_functions",
-    "SimulationError",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Check": "checks",
+    "StageResult": "checks",
+    "clear_caches": "caches",
+    "RobotParams": "scenario",
+    "Scenario": "scenario",
+    "ScenarioError": "scenario",
+    "load_scenario": "scenario",
+    "scenario_to_toml": "scenario",
+    "robot_symbols": "dynamics",
+    "build_dynamics": "dynamics",
+    "printed_model": "dynamics",
+    "model_functions": "dynamics",
+    "InertiaBounds": "inertia",
+    "inertia_bounds": "inertia",
+    "CONTROLLERS": "controller",
+    "controller_design": "controller",
+    "controller_functions": "controller",
+    "SimulationError": "simulate",
+}
+
+__all__ = list(_EXPORTS)
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    """Import the stage that defines ``name`` on first access (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'flnn_sym' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's names, with the lazy re-exports."""
+    return sorted(set(globals()) | set(__all__))

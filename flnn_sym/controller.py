@@ -16,16 +16,16 @@ The augmented state is s = (q, q̇, vec Ŵ, Δ̂), vec column-major; ``ct`` has 
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from .caches import cached, freeze_arrays
 from .dynamics import model_functions
-from .error_system import lyapunov_design
 from .flnn import activation, flnn_input, norm
 from .inertia import inertia_bounds
+from .lyapunov_design import lyapunov_design
 from .scenario import PARAM_NAMES, FLNNConfig, Scenario, Trajectory
 from .trajectory import trajectory_function
 
@@ -168,7 +168,8 @@ class ControllerDesign:
     Notes
     -----
     Built by :func:`controller_design`; :meth:`constants` packs it into the ``k`` input of
-    every controller function (layout :class:`ConstantsLayout`).
+    every controller function (layout :class:`ConstantsLayout`). Its arrays are read-only
+    copies (:func:`flnn_sym.caches.freeze_arrays`).
     """
 
     kp: float
@@ -184,6 +185,9 @@ class ControllerDesign:
     kappa2: float
     Gamma: np.ndarray
     flnn: FLNNConfig
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
 
     @property
     def layout(self) -> ConstantsLayout:
@@ -227,7 +231,7 @@ def controller_design(
 
     Notes
     -----
-    By default P solves AᵀP + PA = −Q (:func:`flnn_sym.error_system.lyapunov_design`) and
+    By default P solves AᵀP + PA = −Q (:func:`flnn_sym.lyapunov_design.lyapunov_design`) and
     c₀, m are :func:`flnn_sym.inertia.inertia_bounds` over the uncertainty box.
     """
     bounds = inertia_bounds(scenario.uncertainty) if c0 is None or m is None else None
@@ -405,7 +409,7 @@ def _law(controller: str, flnn: FLNNConfig, q, dq, q_d, dq_d, ddq_d, W_hat, Delt
     return tau, u_c, f_hat, dW_hat, dDelta, phi
 
 
-@functools.lru_cache(maxsize=64)
+@cached(maxsize=64)
 def controller_functions(controller: str, flnn: FLNNConfig,
                          trajectory: Trajectory) -> ControllerFunctions:
     """Build the CasADi functions of ``controller`` (cached).

@@ -15,12 +15,12 @@ G, H, M⁻¹ and the forward dynamics, with the parameter vector ``p`` (order
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import casadi as ca
 import sympy as sp
 
+from .caches import cached
 from .checks import Check, StageResult, check_identity, check_table
 from .expressions import to_casadi
 from .scenario import PARAM_NAMES
@@ -404,7 +404,7 @@ class ModelFunctions:
     forward: ca.Function
 
 
-@functools.lru_cache(maxsize=1)
+@cached(maxsize=1)
 def _derived() -> tuple[RobotSymbols, Dynamics]:
     sym = robot_symbols()
     return sym, build_dynamics(sym)
@@ -419,7 +419,7 @@ def _matrix_to_casadi(mat: sp.Matrix, symbols: dict) -> ca.SX:
     return out
 
 
-@functools.lru_cache(maxsize=1)
+@cached(maxsize=1)
 def model_functions() -> ModelFunctions:
     """Build the numeric model functions once from the derived symbolic model.
 

@@ -14,12 +14,10 @@ With x = [e; ė] and the gains k_p, k_v,
 
     A = [[0, I], [−k_p I, −k_v I]],   B = [0; I],   AᵀP + PA = −Q.
 
-:func:`lyapunov_closed_form` solves the Lyapunov equation for Q = q·I in closed form;
-:func:`state_matrices` builds A and B numerically, :func:`solve_lyapunov` solves for P with
-python-control's ``lyap`` and :func:`check_lyapunov_solution` checks that P against SciPy,
-against the exact rational solution and against the closed form. :func:`lyapunov_design`
-bundles what the controllers and the bounds use (P, its extreme eigenvalues, ‖PB‖_F, the
-eigenvalues of A).
+:func:`lyapunov_closed_form` solves the Lyapunov equation for Q = q·I in closed form; the
+numeric A, B and P (:func:`flnn_sym.lyapunov_design.lyapunov_design`) have their own module,
+and :func:`check_lyapunov_solution` checks that P against SciPy, against the exact rational
+solution and against the closed form.
 
 Proof helpers used here and by :mod:`flnn_sym.lyapunov`: :func:`prove_zero_exact` (an exact
 zero test in a field of rational functions) and :func:`check_inequality` (an inequality
@@ -28,11 +26,9 @@ proved as "multiplier · slack = certificate" with a manifestly non-negative cer
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 import scipy.linalg
 import sympy as sp
@@ -40,14 +36,9 @@ from sympy.polys.domains import QQ
 from sympy.polys.rings import PolyRing
 
 from .checks import Check, StageResult, check_table, prove_zero
-from .scenario import Gains, Scenario, ScenarioError
+from .scenario import Scenario
 
 __all__ = [
-    "LyapunovDesign",
-    "state_matrices",
-    "solve_lyapunov",
-    "lyapunov_design",
-    "LYAP_RTOL",
     "SAMPLED_RTOL",
     "prove_zero_exact",
     "is_manifestly_nonnegative",
@@ -81,9 +72,6 @@ __all__ = [
     "format_residual",
     "stage",
 ]
-
-LYAP_RTOL = 1e-12
-"""Largest accepted relative residual ‖AᵀP + PA + Q‖ / ‖Q‖ of a computed P."""
 
 SAMPLED_RTOL = 1e-10
 """Relative tolerance of a sampled identity (used only where a symbolic proof is out of reach)."""
@@ -927,158 +915,13 @@ def check_lyapunov_closed_form(A: sp.Matrix, P: sp.Matrix, q: sp.Expr) -> list[C
 
 
 # --------------------------------------------------------------------------- numeric P
-def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
-    """A and B of the state-space error system (9).
-
-    Parameters
-    ----------
-    gains : Gains
-        k_p and k_v.
-
-    Returns
-    -------
-    A : (4, 4) ndarray
-        [[0, I], [−k_p I, −k_v I]].
-    B : (4, 2) ndarray
-        [0; I].
-
-    Notes
-    -----
-    Eq. (9); x = [e; ė]. The symbolic twin is :func:`symbolic_state_matrices`.
-    """
-    eye, zero = np.eye(2), np.zeros((2, 2))
-    A = np.block([[zero, eye], [-gains.kp * eye, -gains.kv * eye]])
-    B = np.vstack([zero, eye])
-    return A, B
-
-
-def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """Solve AᵀP + PA = −Q for the symmetric P.
-
-    Parameters
-    ----------
-    A : (n, n) ndarray
-        Hurwitz matrix.
-    Q : (n, n) ndarray
-        Symmetric positive definite.
-
-    Returns
-    -------
-    P : (n, n) ndarray
-        Symmetric positive definite solution.
-
-    Raises
-    ------
-    ValueError
-        When the residual exceeds :data:`LYAP_RTOL` or P is not positive definite.
-
-    Notes
-    -----
-    python-control's ``lyap(A, Q)`` solves A X + X Aᵀ + Q = 0, so it is called with Aᵀ.
-    The result is symmetrised (it is symmetric up to rounding).
-    """
-    P = np.asarray(control.lyap(A.T, Q), dtype=float)
-    P = 0.5 * (P + P.T)
-    residual = np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q)
-    if not residual <= LYAP_RTOL:
-        raise ValueError(f"Lyapunov residual {residual:.2e} exceeds {LYAP_RTOL:.0e}")
-    if np.linalg.eigvalsh(P).min() <= 0:
-        raise ValueError("P is not positive definite (A is not Hurwitz)")
-    return P
-
-
-@dataclass(frozen=True)
-class LyapunovDesign:
-    """A, B, Q, P of a scenario and the numbers the bounds use.
-
-    Parameters
-    ----------
-    A : (4, 4) ndarray
-        State matrix of (9).
-    B : (4, 2) ndarray
-        Input matrix of (9).
-    Q : (4, 4) ndarray
-        From the scenario (``theorem1.Q``).
-    P : (4, 4) ndarray
-        AᵀP + PA = −Q.
-    eig_A : (4,) ndarray
-        Eigenvalues of A, sorted by real part (complex).
-    lam_min_P, lam_max_P : float
-        Extreme eigenvalues of P.
-    lam_min_Q : float
-        Smallest eigenvalue of Q.
-    PB_norm : float
-        ‖PB‖_F (the paper's matrix norm is Frobenius).
-    residual : float
-        ‖AᵀP + PA + Q‖_F / ‖Q‖_F.
-
-    Notes
-    -----
-    Built by :func:`lyapunov_design` (cached per gains and Q); the Lyapunov equation is that of
-    (10)–(12), and :mod:`flnn_sym.lyapunov` takes λ_min(P), λ_max(P), λ_min(Q) and ‖PB‖_F of
-    (14)–(18) from here.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    Q: np.ndarray
-    P: np.ndarray
-    eig_A: np.ndarray
-    lam_min_P: float
-    lam_max_P: float
-    lam_min_Q: float
-    PB_norm: float
-    residual: float
-
-
-def _design(gains: Gains, Q_rows: tuple[tuple[float, ...], ...]) -> LyapunovDesign:
-    A, B = state_matrices(gains)
-    Q = np.array(Q_rows, dtype=float)
-    eig_A = np.linalg.eigvals(A)
-    eig_A = eig_A[np.lexsort((eig_A.imag, eig_A.real))]
-    if not np.all(eig_A.real < 0):
-        raise ScenarioError("gains", f"must make A Hurwitz (eigenvalues {eig_A})")
-    P = solve_lyapunov(A, Q)
-    eig_P = np.linalg.eigvalsh(P)
-    residual = float(np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q))
-    return LyapunovDesign(A=A, B=B, Q=Q, P=P, eig_A=eig_A, lam_min_P=float(eig_P[0]),
-                          lam_max_P=float(eig_P[-1]),
-                          lam_min_Q=float(np.linalg.eigvalsh(Q)[0]),
-                          PB_norm=float(np.linalg.norm(P @ B)), residual=residual)
-
-
-@functools.lru_cache(maxsize=64)
-def _cached_design(gains: Gains, Q_rows: tuple[tuple[float, ...], ...]) -> LyapunovDesign:
-    return _design(gains, Q_rows)
-
-
-def lyapunov_design(scenario: Scenario, *, Q: np.ndarray | None = None) -> LyapunovDesign:
-    """A, B, P and their derived numbers for ``scenario``.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Supplies k_p, k_v and Q.
-    Q : (4, 4) ndarray or None
-        Use this Q instead of the scenario's (the verification optimises Q).
-
-    Returns
-    -------
-    LyapunovDesign
-        Cached per (gains, Q).
-
-    Raises
-    ------
-    ScenarioError
-        When A is not Hurwitz.
-
-    Notes
-    -----
-    With k_p, k_v > 0 (the scenario enforces it) A is always Hurwitz; the check remains for
-    designs built outside a scenario.
-    """
-    rows = scenario.theorem1.Q if Q is None else tuple(tuple(float(v) for v in r) for r in Q)
-    return _cached_design(scenario.gains, rows)
+from .lyapunov_design import (  # noqa: E402, F401 - moved there; re-exported for importers
+    LYAP_RTOL,
+    LyapunovDesign,
+    lyapunov_design,
+    solve_lyapunov,
+    state_matrices,
+)
 
 
 def _exact(value: float) -> sp.Rational:

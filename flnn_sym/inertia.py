@@ -18,7 +18,6 @@ the interval enclosures tight.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import heapq
 import json
@@ -33,6 +32,7 @@ import numpy as np
 import sympy as sp
 
 from . import dynamics
+from .caches import cached
 from .checks import Check, StageResult, check_table
 from .dynamics import derived_model, model_functions
 from .files import write_text
@@ -150,7 +150,7 @@ def _even_in_c_form(det: sp.Expr) -> sp.Expr:
     return sp.expand(A + B) + sp.expand(-B) * (1 - _C**2)
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, BoundFunction]:
     """λ_max(M), −λ_min(M) and ‖I − M⁻¹‖_F² of the derived M, with gradients.
 
@@ -352,7 +352,7 @@ def _box(box: UncertaintyBox) -> tuple[np.ndarray, np.ndarray, tuple[tuple[str, 
     return (np.concatenate([[-1.0], lo[varying]]), np.concatenate([[1.0], hi[varying]]), fixed)
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBounds:
     """Certify λ_max(M), λ_min(M), m and c₀ over ``box`` and all q₂ ∈ [−π, π].
 

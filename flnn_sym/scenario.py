@@ -19,8 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .expressions import ExpressionError, parse_time_expression
-
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
@@ -683,6 +681,8 @@ def _uncertainty(raw: object, field: str, nominal: RobotParams,
 
 
 def _expressions(raw: object, field: str) -> tuple[str, str]:
+    from .expressions import ExpressionError, parse_time_expression  # SymPy: imported when used
+
     if not isinstance(raw, list) or len(raw) != 2 or not all(isinstance(s, str) for s in raw):
         raise ScenarioError(field, "must be a list of two expression strings")
     for i, text in enumerate(raw):

@@ -6,11 +6,10 @@ obtained here by symbolic differentiation, never asked of the user.
 
 from __future__ import annotations
 
-import functools
-
 import casadi as ca
 import sympy as sp
 
+from .caches import cached
 from .expressions import T, parse_time_expression, to_casadi
 from .scenario import Trajectory
 
@@ -37,7 +36,7 @@ class TrajectoryExpressions:
         self.tau_d = sp.Matrix([parse_time_expression(s) for s in trajectory.tau_d])
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def trajectory_expressions(trajectory: Trajectory) -> TrajectoryExpressions:
     """Parse and differentiate the scenario's trajectory (cached).
 
@@ -58,7 +57,7 @@ def trajectory_expressions(trajectory: Trajectory) -> TrajectoryExpressions:
     return TrajectoryExpressions(trajectory)
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def trajectory_function(trajectory: Trajectory) -> ca.Function:
     """q_d, q̇_d, q̈_d and τ_d as one named CasADi function of t.
 

@@ -190,12 +190,6 @@ def test_exact_P_positive_definiteness_fails_for_negative_Q(paper_design):
         failed_ids(es.check_lyapunov_solution(paper_design.A, Q, P))
 
 
-def test_solve_lyapunov_rejects_a_non_hurwitz_A():
-    A, _ = es.state_matrices(Gains(kp=4.0, kv=-16.0))
-    with pytest.raises(ValueError, match="not positive definite"):
-        es.solve_lyapunov(A, 10.0 * np.eye(4))
-
-
 def test_exact_solution_is_independent_of_scipy(paper_design):
     P_exact = es.exact_lyapunov_solution(paper_design.A, paper_design.Q)
     A = sp.Matrix(paper_design.A.tolist()).applyfunc(sp.nsimplify)
