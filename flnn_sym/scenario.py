@@ -39,6 +39,14 @@ __all__ = [
     "VerifyConfig",
     "Scenario",
     "PARAM_NAMES",
+    "MAX_MAGNITUDE",
+    "ROBOT_RANGE",
+    "MAX_T_FINAL",
+    "MIN_DT",
+    "MAX_SAMPLES",
+    "MIN_ATOL",
+    "GAIN_CONDITION_MAX",
+    "gain_condition",
     "load_scenario",
     "parse_scenario",
     "scenario_to_toml",
@@ -49,6 +57,37 @@ PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g")
 """Order of the physical parameters in every parameter vector ``p``."""
 
 Matrix = tuple[tuple[float, ...], ...]
+
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of any number of a scenario (``simulation.x_max`` excepted). The bounds
+of Theorems 1 and 2 multiply and square up to four scenario numbers (‖PB‖²c₀²/m², say);
+within ±1e12 those stay far inside double precision (1.8e308)."""
+
+ROBOT_RANGE = (1e-6, 1e6)
+"""Range of the masses, lengths and g of an arm, and bound of its inertias and centres of
+mass [SI units]. M(q) holds products such as m₂l₁l_c2 and the inertia bounds of (11) take
+their squares and inverses; outside this range they leave double precision."""
+
+MAX_T_FINAL = 1e6
+"""Longest horizon [s]: the time t of a sample keeps a resolution of eps·t ≤ 2.2e-10 s."""
+
+MIN_DT = 1e-6
+"""Shortest output period [s]: a thousand times finer than a 1 kHz real-time loop."""
+
+MAX_SAMPLES = 10_000_000
+"""Most output samples of a run, t_final / dt."""
+
+MIN_ATOL = 1e-20
+"""Smallest integrator absolute tolerance. CVODES cannot control the error of components
+that start at 0 (Ŵ(0) = 0, Δ̂(0) = 0) much below this, and states of order one are only
+resolved to eps ≈ 2.2e-16 anyway."""
+
+GAIN_CONDITION_MAX = 1e3
+"""Largest condition number κ(k_p, k_v) = ‖A‖₂‖P_I‖₂ of the Lyapunov equation (P_I solves
+AᵀP + PA = −I). A backward-stable solver leaves a relative residual of about c·eps·κ for any
+Q (P ≤ λ_max(Q)·P_I), with c < 2 measured over k_p, k_v ∈ [1e-8, 1e8]; κ ≤ 1e3 keeps it
+below 2·2.2e-16·1e3 ≈ 4.4e-13, inside the residual tolerance 1e-12 that
+:func:`flnn_sym.lyapunov_design.solve_lyapunov` enforces."""
 
 
 class ScenarioError(ValueError):
@@ -566,17 +605,30 @@ class Scenario:
 
 
 # --------------------------------------------------------------------------- validation
-def _number(value: object, field: str) -> float:
+def _number(value: object, field: str, limit: float = MAX_MAGNITUDE) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(field, f"must be a number (got {value!r})")
-    value = float(value)
+        raise ScenarioError(field, f"must be a number (got {_short(value)})")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ScenarioError(field, f"must lie within +-{limit:g} (got an integer of "
+                                   f"{len(str(abs(value)))} digits)") from None
     if not math.isfinite(value):
         raise ScenarioError(field, f"must be finite (got {value})")
+    if abs(value) > limit:
+        raise ScenarioError(field, f"must lie within +-{limit:g} (got {value:g}); larger "
+                                   f"numbers overflow the products of the bounds")
     return value
 
 
-def _positive(value: object, field: str) -> float:
-    v = _number(value, field)
+def _short(value: object) -> str:
+    """repr of a value, cut to one short line for a message."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _positive(value: object, field: str, limit: float = MAX_MAGNITUDE) -> float:
+    v = _number(value, field, limit)
     if v <= 0:
         raise ScenarioError(field, f"must be positive (got {v})")
     return v
@@ -589,10 +641,53 @@ def _nonnegative(value: object, field: str) -> float:
     return v
 
 
+def _in_robot_range(v: float, field: str, positive: bool) -> float:
+    lo, hi = ROBOT_RANGE
+    if v > hi or (positive and v < lo):
+        span = f"[{lo:g}, {hi:g}]" if positive else f"0 or (0, {hi:g}]"
+        raise ScenarioError(field, f"must lie in {span} SI units (got {v:g}): outside, the "
+                                   f"products in M(q) and the inertia bounds of (11) leave "
+                                   f"double precision")
+    return v
+
+
 def _vector(value: object, field: str, length: int) -> tuple[float, ...]:
     if not isinstance(value, list) or len(value) != length:
-        raise ScenarioError(field, f"must be a list of {length} numbers (got {value!r})")
+        raise ScenarioError(field, f"must be a list of {length} numbers (got {_short(value)})")
     return tuple(_number(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+
+def gain_condition(kp: float, kv: float) -> float:
+    """Condition number κ = ‖A‖₂‖P_I‖₂ of the Lyapunov equation of the gains.
+
+    Parameters
+    ----------
+    kp, kv : float
+        Positive gains of (4).
+
+    Returns
+    -------
+    float
+        κ; inf when a product overflows.
+
+    Notes
+    -----
+    A = [[0, I], [−k_p I, −k_v I]] is A₂ ⊗ I with A₂ = [[0, 1], [−k_p, −k_v]], so the
+    solution of AᵀP + PA = −I is P₂ ⊗ I with the closed form p₁₂ = 1/(2k_p),
+    p₂₂ = (k_p + 1)/(2k_p k_v), p₁₁ = (k_v² + k_p² + k_p)/(2k_p k_v) (this is
+    :func:`flnn_sym.error_system.lyapunov_closed_form` at q = 1); the 2-norms of A and P are
+    those of A₂ and P₂. :data:`GAIN_CONDITION_MAX` bounds it.
+    """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        p12 = 1.0 / (2.0 * kp)
+        p22 = (kp + 1.0) / (2.0 * kp * kv)
+        p11 = (kv * kv + kp * kp + kp) / (2.0 * kp * kv)
+        P2 = np.array([[p11, p12], [p12, p22]])
+        A2 = np.array([[0.0, 1.0], [-kp, -kv]])
+        if not (np.all(np.isfinite(P2)) and np.all(np.isfinite(A2))):
+            return math.inf
+        value = float(np.linalg.norm(A2, 2) * np.linalg.norm(P2, 2))
+    return value if math.isfinite(value) else math.inf
 
 
 def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> dict:
@@ -635,11 +730,14 @@ def _robot(raw: object, field: str) -> RobotParams:
     raw = _table(raw, field, PARAM_NAMES, PARAM_NAMES)
     values = {}
     for name in ("m1", "m2", "l1", "l2", "g"):
-        values[name] = _positive(raw[name], f"{field}.{name}")
+        values[name] = _in_robot_range(_positive(raw[name], f"{field}.{name}"),
+                                       f"{field}.{name}", True)
     for name in ("I1", "I2"):
-        values[name] = _nonnegative(raw[name], f"{field}.{name}")
+        values[name] = _in_robot_range(_nonnegative(raw[name], f"{field}.{name}"),
+                                       f"{field}.{name}", False)
     for name, link in (("lc1", "l1"), ("lc2", "l2")):
-        v = _nonnegative(raw[name], f"{field}.{name}")
+        v = _in_robot_range(_nonnegative(raw[name], f"{field}.{name}"), f"{field}.{name}",
+                            False)
         if v > values[link]:
             raise ScenarioError(f"{field}.{name}", f"must lie within its link, 0 <= {name} <= "
                                                   f"{link} = {values[link]} (got {v})")
@@ -667,6 +765,9 @@ def _uncertainty(raw: object, field: str, nominal: RobotParams,
             raise ScenarioError(f, f"must be positive (got lo = {lo})")
         if lo < 0:
             raise ScenarioError(f, f"must be >= 0 (got lo = {lo})")
+        positive = name in ("m1", "m2", "l1", "l2", "g")
+        _in_robot_range(lo, f, positive)
+        _in_robot_range(hi, f, positive)
         interval = Interval(lo=lo, hi=hi)
         for label, arm in (("nominal", nominal), ("true", true)):
             if not interval.contains(getattr(arm, name)):
@@ -827,6 +928,13 @@ def parse_scenario(raw: dict) -> Scenario:
 
     g = _table(raw["gains"], "gains", ("kp", "kv"), ("kp", "kv"))
     gains = Gains(kp=_positive(g["kp"], "gains.kp"), kv=_positive(g["kv"], "gains.kv"))
+    condition = gain_condition(gains.kp, gains.kv)
+    if not condition <= GAIN_CONDITION_MAX:
+        raise ScenarioError("gains", f"must keep the Lyapunov equation AᵀP + PA = −Q "
+                                     f"well-conditioned, ||A|| ||P_I|| <= "
+                                     f"{GAIN_CONDITION_MAX:g} (got {condition:.3g} for kp = "
+                                     f"{gains.kp:g}, kv = {gains.kv:g}); else P cannot be "
+                                     f"solved to its residual tolerance 1e-12")
 
     tr = _table(raw["trajectory"], "trajectory", ("q_d", "tau_d"), ("q_d", "tau_d"))
     trajectory = Trajectory(q_d=_expressions(tr["q_d"], "trajectory.q_d"),
@@ -863,16 +971,33 @@ def parse_scenario(raw: dict) -> Scenario:
                            dt=_positive(s["dt"], "simulation.dt"),
                            rtol=_positive(s["rtol"], "simulation.rtol"),
                            atol=_positive(s["atol"], "simulation.atol"),
-                           x_max=_positive(s["x_max"], "simulation.x_max"))
+                           x_max=_positive(s["x_max"], "simulation.x_max", math.inf))
+    if sim.t_final > MAX_T_FINAL:
+        raise ScenarioError("simulation.t_final", f"must be at most {MAX_T_FINAL:g} s (got "
+                                                  f"{sim.t_final:g}); t must keep a "
+                                                  f"resolution of eps*t <= 2.2e-10 s")
+    if sim.dt < MIN_DT:
+        raise ScenarioError("simulation.dt", f"must be at least {MIN_DT:g} s (got "
+                                             f"{sim.dt:g}), a thousand times finer than a "
+                                             f"1 kHz loop")
     if sim.dt > sim.t_final:
         raise ScenarioError("simulation.dt", f"must not exceed t_final = {sim.t_final}")
     steps = sim.t_final / sim.dt
-    if abs(steps - round(steps)) > 1e-9 * steps or round(steps) > 10_000_000:
+    if not steps <= MAX_SAMPLES or abs(steps - round(steps)) > 1e-9 * steps:
         raise ScenarioError("simulation.dt", "must divide t_final into a whole number "
                                              "(at most 1e7) of samples")
     for key in ("rtol", "atol"):
         if getattr(sim, key) >= 1:
             raise ScenarioError(f"simulation.{key}", "must be below 1")
+    if sim.atol < MIN_ATOL:
+        raise ScenarioError("simulation.atol", f"must be at least {MIN_ATOL:g} (got "
+                                               f"{sim.atol:g}); CVODES cannot control the "
+                                               f"error of states that start at 0 below it")
+    x0_norm = math.hypot(*initial.e, *initial.de)
+    if not sim.x_max > x0_norm:
+        raise ScenarioError("simulation.x_max", f"must exceed ||x(0)|| = {x0_norm:g} (got "
+                                                f"{sim.x_max:g}), or every run is divergent "
+                                                f"at t = 0")
 
     verify = _verify(raw["verify"], "verify", initial)
 

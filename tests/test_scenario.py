@@ -274,6 +274,93 @@ BAD_VALUES = [
 ]
 
 
+# Extreme finite values (issue 10): found by setting every numeric field of the default
+# scenario to ±1e308, 1e300, 1e-300, 1e-320, 5e-324, 1e12, 1e6, 1e-12, 0, 2**63, 10**400, nan
+# and inf, then loading it and running the cheap downstream steps (lyapunov_design,
+# controller_design, a three-sample simulate, the numeric checks of the error system). Each
+# crashed with a traceback (OverflowError, "Lyapunov residual ... exceeds 1e-12") before.
+EXTREME_VALUES = [
+    ("robot.true", "l1", "1e308", "robot.true.l1", "must lie within +-1e+12"),
+    ("robot.true", "l1", "1e300", "robot.true.l1", "must lie within +-1e+12"),
+    ("robot.nominal", "l1", "1e11", "robot.nominal.l1", "must lie in [1e-06, 1e+06] SI units"),
+    ("robot.true", "m1", "1e-7", "robot.true.m1", "must lie in [1e-06, 1e+06] SI units"),
+    ("robot.true", "I2", "2e6", "robot.true.I2", "must lie in 0 or (0, 1e+06] SI units"),
+    ("robot.uncertainty", "m1", "[0.4, 1e7]", "robot.uncertainty.m1",
+     "must lie in [1e-06, 1e+06] SI units"),
+    ("simulation", "t_final", "1e308", "simulation.t_final", "must lie within +-1e+12"),
+    ("simulation", "t_final", "1e7", "simulation.t_final", "must be at most 1e+06 s"),
+    ("simulation", "dt", "1e-320", "simulation.dt", "must be at least 1e-06 s"),
+    ("simulation", "dt", "5e-324", "simulation.dt", "must be at least 1e-06 s"),
+    ("simulation", "dt", "1e-6", "simulation.dt", "must divide t_final into a whole number "
+     "(at most 1e7)"),
+    ("simulation", "atol", "1e-300", "simulation.atol", "must be at least 1e-20"),
+    ("simulation", "x_max", "1e-12", "simulation.x_max", "must exceed ||x(0)|| = 0.424264"),
+    ("gains", "kp", "1e6", "gains", "must keep the Lyapunov equation"),
+    ("gains", "kv", "1e6", "gains", "||A|| ||P_I|| <= 1000 (got 1.25e+11"),
+    ("gains", "kp", "1e-12", "gains", "P cannot be solved to its residual tolerance 1e-12"),
+    ("gains", "kv", "1e-8", "gains", "must keep the Lyapunov equation"),
+    ("gains", "kp", "1e300", "gains.kp", "must lie within +-1e+12"),
+    ("theorem1", "Q", "[1e308, 10.0, 10.0, 10.0]", "theorem1.Q[0]", "must lie within +-1e+12"),
+    ("theorem1", "kappa", "9223372036854775807", "theorem1.kappa", "must lie within +-1e+12"),
+    ("theorem1", "F", "-1e300", "theorem1.F", "must lie within +-1e+12"),
+]
+
+
+@pytest.mark.parametrize(("section", "key", "value", "field", "rule"), EXTREME_VALUES,
+                         ids=[f"{f}={v}" for _, _, v, f, _ in EXTREME_VALUES])
+def test_extreme_finite_value_is_rejected(tmp_path, section, key, value, field, rule):
+    assert_rejected(tmp_path, edit(_canonical_text(), section, key, value), field, rule)
+
+
+@pytest.mark.fast
+def test_a_huge_integer_is_rejected_without_overflow():
+    raw = tomllib.loads(_canonical_text())
+    raw["gains"]["kp"] = 10**400  # tomllib reads integers of any length
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(raw)
+    assert info.value.field == "gains.kp"
+    assert "must lie within +-1e+12 (got an integer of 401 digits)" in str(info.value)
+
+
+@pytest.mark.fast
+def test_gain_condition_is_the_lyapunov_closed_form():
+    """κ = ‖A‖₂‖P_I‖₂ from the closed form equals the norms of a numeric A and P."""
+    from flnn_sym.lyapunov_design import solve_lyapunov, state_matrices
+    from flnn_sym.scenario import Gains, gain_condition
+
+    for kp, kv in ((4.0, 16.0), (100.0, 20.0), (0.5, 0.3)):
+        A, _ = state_matrices(Gains(kp=kp, kv=kv))
+        P = solve_lyapunov(A, np.eye(4))
+        assert gain_condition(kp, kv) == pytest.approx(
+            np.linalg.norm(A, 2) * np.linalg.norm(P, 2), rel=1e-9)
+    assert gain_condition(1e300, 1e300) == float("inf")
+
+
+@pytest.mark.fast
+def test_gain_condition_limit_keeps_the_residual_inside_the_tolerance():
+    """The derivation of GAIN_CONDITION_MAX: c·eps·κ_max within LYAP_RTOL with c = 2."""
+    from flnn_sym.lyapunov_design import LYAP_RTOL
+    from flnn_sym.scenario import GAIN_CONDITION_MAX
+
+    assert 2 * np.finfo(float).eps * GAIN_CONDITION_MAX <= LYAP_RTOL / 2
+
+
+def test_gains_at_the_condition_limit_solve_to_the_tolerance():
+    """Gains just inside the limit, over five decades, pass solve_lyapunov's residual check."""
+    from flnn_sym.lyapunov_design import solve_lyapunov, state_matrices
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition
+
+    accepted = 0
+    for kp in np.logspace(-3, 3, 13):
+        for kv in np.logspace(-3, 3, 13):
+            if gain_condition(kp, kv) <= GAIN_CONDITION_MAX:
+                A, _ = state_matrices(Gains(kp=kp, kv=kv))
+                for Q in (np.eye(4), np.diag([1e3, 1.0, 1e-3, 10.0])):
+                    solve_lyapunov(A, Q)  # raises when the residual exceeds 1e-12
+                accepted += 1
+    assert accepted >= 20
+
+
 @pytest.mark.parametrize(("section", "key", "value", "field", "rule"), BAD_VALUES,
                          ids=[f"{f}:{r}" for _, _, _, f, r in BAD_VALUES])
 def test_rule(tmp_path, section, key, value, field, rule):
