@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import heapq
+import itertools
 import json
 import math
 import os
@@ -377,12 +378,15 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     ``~/.cache/flnn_sym``) keyed by the box, the tolerance and the source of this module and
     of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound; set
     ``FLNN_SYM_CACHE_DIR=off`` to always recompute. A changed model or algorithm changes the
-    key.
+    key. A cached certificate is data, not proof: what is read back is re-checked
+    (:func:`_recheck`: the attained points reproduce, the gaps are within ``rtol``, no corner
+    or the centre of the box exceeds a certified bound), and a file that fails is recomputed
+    and overwritten.
     """
     cache = _cache_file(box, rtol)
-    cached = _read_cache(cache)
-    if cached is not None:
-        return cached
+    from_disk = _read_cache(cache)
+    if from_disk is not None and _recheck(from_disk, box, rtol):
+        return from_disk
     lo, hi, fixed = _box(box)
     fns = bound_functions(fixed)
     lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
@@ -423,6 +427,55 @@ def _read_cache(path: Path | None) -> InertiaBounds | None:
     except (OSError, ValueError, KeyError, TypeError):
         return None
     return _assemble(*parts)
+
+
+def _point_value(fn: BoundFunction, x: np.ndarray) -> float:
+    """``fn`` at the point ``x`` of the box coordinates, in floating point."""
+    return float(_evaluate(fn.expr, dict(zip(fn.variables, x, strict=True)), "float"))
+
+
+_RECHECK_RTOL = 1e-12
+"""A cached attained value must reproduce to this relative error (it is the same float
+evaluation, so it reproduces exactly on one machine); also the rounding allowed between a
+float value at a point and an interval bound."""
+
+
+def _recheck(bounds: InertiaBounds, box: UncertaintyBox, rtol: float) -> bool:
+    """Re-check bounds read from the disk cache against the box; False means recompute.
+
+    For each extreme: its argmax lies in the box and the function there reproduces
+    ``sampled`` (so the attained value is real); certified >= sampled, within ``rtol`` when
+    converged (so the certified value can only exceed the true maximum by the gap); and no
+    corner of the box nor its centre gives a larger value than ``certified``. This costs a
+    few dozen float evaluations instead of the branch and bound; it detects an edited or
+    corrupted file, though it is not the interval proof itself.
+    """
+    lo, hi, fixed = _box(box)
+    fns = bound_functions(fixed)
+    probes = [0.5 * (lo + hi)]
+    if lo.size <= 10:
+        probes += [np.array(corner) for corner in itertools.product(*zip(lo, hi, strict=True))]
+    extremes = (("lam_max", bounds.lam_max_M), ("neg_lam_min", bounds.lam_min_M),
+                ("frobenius_sq", bounds.frobenius_sq))
+    for name, ext in extremes:
+        fn = fns[name]
+        x = np.asarray(ext.argmax, dtype=float)
+        if (x.shape != lo.shape or not np.all(np.isfinite(x)) or np.any(x < lo)
+                or np.any(x > hi)):
+            return False
+        if not (math.isfinite(ext.certified) and math.isfinite(ext.sampled)):
+            return False
+        if not math.isclose(_point_value(fn, x), ext.sampled, rel_tol=_RECHECK_RTOL,
+                            abs_tol=0.0):
+            return False
+        rounding = _RECHECK_RTOL * max(1.0, abs(ext.certified))  # float vs interval value
+        if not ext.certified >= ext.sampled - rounding:
+            return False
+        if ext.converged and ext.certified - ext.sampled > rtol * max(1.0, abs(ext.sampled)):
+            return False
+        if any(_point_value(fn, probe) > ext.certified + rounding for probe in probes):
+            return False
+    return bounds.lam_max_M.certified > 0 and bounds.frobenius_sq.certified >= 0
 
 
 def _write_cache(path: Path | None, bounds: InertiaBounds) -> None:

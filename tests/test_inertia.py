@@ -291,3 +291,76 @@ def test_cache_round_trip_and_corrupt_file(paper_scenario, paper_bounds, tmp_pat
     assert inertia._read_cache(path) is None
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", "off")
     assert inertia._cache_file(paper_scenario.uncertainty, inertia.BOUND_RTOL) is None
+
+
+def _tampered(path, **changes):
+    """Rewrite the cache file at ``path`` with ``changes`` per extreme: {name: {key: value}}."""
+    import json
+
+    data = json.loads(path.read_text())
+    for name, fields in changes.items():
+        data[name].update(fields)
+    path.write_text(json.dumps(data))
+
+
+TAMPERINGS = {
+    # c0 = sqrt(certified): a certified value below the attained one
+    "c0 below the attained value": {"frobenius_sq": {"certified": 100.0}},
+    # attained and certified lowered together: the argmax no longer reproduces
+    "c0 and its attained value": {"frobenius_sq": {"certified": 100.0, "sampled": 100.0}},
+    # m = 1/certified: a larger m from a smaller lambda_max
+    "m from a smaller lambda_max": {"lam_max_M": {"certified": 10.0, "sampled": 10.0}},
+    "argmax outside the box": {"lam_min_M": {"argmax": [2.0, 0.5, 2.0]}},
+    "a gap wider than the tolerance": {"frobenius_sq": {"certified": 1e6}},
+}
+
+
+@pytest.mark.parametrize("label", TAMPERINGS)
+def test_a_tampered_cache_is_detected_and_recomputed(label, paper_scenario, paper_bounds,
+                                                     tmp_path, monkeypatch):
+    """A cached certificate is data, not proof: an edited file gives the true bounds."""
+    from flnn_sym import inertia
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    box = paper_scenario.uncertainty
+    path = inertia._cache_file(box, inertia.BOUND_RTOL)
+    inertia._write_cache(path, paper_bounds)
+    _tampered(path, **TAMPERINGS[label])
+    tampered = inertia._read_cache(path)
+    assert tampered is not None and tampered != paper_bounds
+    assert not inertia._recheck(tampered, box, inertia.BOUND_RTOL)
+    bounds = inertia.inertia_bounds.__wrapped__(box)  # past the in-memory cache
+    assert bounds.c0 == paper_bounds.c0 and bounds.m == paper_bounds.m
+    assert inertia._read_cache(path) == paper_bounds  # the file is rewritten
+
+
+def test_an_intact_cache_passes_the_recheck_and_is_used(paper_scenario, paper_bounds, tmp_path,
+                                                        monkeypatch):
+    from flnn_sym import inertia
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    box = paper_scenario.uncertainty
+    path = inertia._cache_file(box, inertia.BOUND_RTOL)
+    inertia._write_cache(path, paper_bounds)
+    assert inertia._recheck(inertia._read_cache(path), box, inertia.BOUND_RTOL)
+    monkeypatch.setattr(inertia, "certify_max", lambda *a, **k: pytest.fail("recomputed"))
+    assert inertia.inertia_bounds.__wrapped__(box) == paper_bounds
+
+
+def test_a_self_consistent_certificate_of_a_lower_point_is_detected(paper_scenario, paper_bounds,
+                                                                   tmp_path, monkeypatch):
+    """argmax, sampled and certified all moved to the box's centre: a corner exceeds them."""
+    from flnn_sym import inertia
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    box = paper_scenario.uncertainty
+    lo, hi, fixed = inertia._box(box)
+    centre = 0.5 * (lo + hi)
+    value = inertia._point_value(inertia.bound_functions(fixed)["frobenius_sq"], centre)
+    assert value < paper_bounds.frobenius_sq.sampled
+    path = inertia._cache_file(box, inertia.BOUND_RTOL)
+    inertia._write_cache(path, paper_bounds)
+    _tampered(path, frobenius_sq={"argmax": centre.tolist(), "sampled": value,
+                                  "certified": value})
+    assert not inertia._recheck(inertia._read_cache(path), box, inertia.BOUND_RTOL)
+    assert inertia.inertia_bounds.__wrapped__(box).c0 == paper_bounds.c0
