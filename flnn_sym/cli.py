@@ -59,6 +59,8 @@ def _scenario_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _out_dir(value: str, option: str = "--out") -> Path:
+    if not value or "\0" in value:
+        raise UsageError(option, "must name a directory (got an empty name or a NUL byte)")
     path = Path(value)
     if path.exists() and not path.is_dir():
         raise UsageError(option, f"must name a directory, and {path} is a file")
@@ -155,10 +157,12 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
     if args.fault is not None and args.fault not in FAULTS:
         raise UsageError("--fault", f"must be one of {', '.join(FAULTS)} (got {args.fault!r})")
-    for option, value, low in (("--monte-carlo", args.monte_carlo, 0), ("--seed", args.seed, 0),
-                               ("--workers", args.workers, 1)):
-        if value is not None and value < low:
-            raise UsageError(option, f"must be an integer >= {low} (got {value})")
+    for option, value, low, high in (("--monte-carlo", args.monte_carlo, 0, 10**6),
+                                     ("--seed", args.seed, 0, 2**64 - 1),
+                                     ("--workers", args.workers, 1, 1024)):
+        if value is not None and not low <= value <= high:
+            raise UsageError(option, f"must be an integer in [{low}, {high}] (got "
+                                     f"{value if abs(value) < 10**30 else 'a huge integer'})")
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)
     controllers = ("thm1", "thm2") if args.controller == "both" else (args.controller,)

@@ -39,6 +39,7 @@ __all__ = [
     "VerifyConfig",
     "Scenario",
     "PARAM_NAMES",
+    "MAX_FILE_BYTES",
     "MAX_MAGNITUDE",
     "ROBOT_RANGE",
     "MAX_T_FINAL",
@@ -57,6 +58,9 @@ PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g")
 """Order of the physical parameters in every parameter vector ``p``."""
 
 Matrix = tuple[tuple[float, ...], ...]
+
+MAX_FILE_BYTES = 1_000_000
+"""Largest scenario file read (the default is 4 kB); a device such as /dev/zero never ends."""
 
 MAX_MAGNITUDE = 1e12
 """Largest magnitude of any number of a scenario (``simulation.x_max`` excepted). The bounds
@@ -695,7 +699,9 @@ def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str,
         raise ScenarioError(field, "must be a table")
     for key in raw:
         if key not in allowed:
-            raise ScenarioError(f"{field}.{key}" if field else key,
+            name = key if key and all(c.isalnum() or c in "-_" for c in key) else \
+                _short(key)  # quoted, so that an empty or multi-line key stays visible
+            raise ScenarioError(f"{field}.{name}" if field else name,
                                 f"is not a known key (allowed: {', '.join(allowed)})")
     for key in required:
         if key not in raw:
@@ -1044,12 +1050,18 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     -----
     TOML is read with the standard library's :mod:`tomllib`.
     """
+    if path is not None and (not str(path) or "\0" in str(path)):
+        raise ScenarioError("--scenario", "must name a file (got an empty name or a NUL byte)")
     file = default_scenario_path() if path is None else Path(path)
     try:
-        text = file.read_text(encoding="utf-8")
+        with file.open("rb") as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError("--scenario", f"must name a readable UTF-8 file ({file}: "
                                           f"{type(exc).__name__})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError("--scenario", f"must be at most {MAX_FILE_BYTES} bytes ({file})")
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

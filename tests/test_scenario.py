@@ -486,3 +486,14 @@ def test_singular_inertia_matrix_is_rejected(changes, tmp_path):
         parse_scenario(raw)
     assert info.value.field == "robot.true"
     assert "positive definite inertia matrix" in str(info.value)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("key", "field"), [("", "''"), ("a\nb", "'a\\nb'"), ("x y", "'x y'")])
+def test_an_odd_unknown_key_is_named_on_one_line(key, field):
+    raw = tomllib.loads(_canonical_text())
+    raw["gains"][key] = 1.0
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(raw)
+    assert info.value.field == f"gains.{field}"
+    assert "is not a known key" in str(info.value) and "\n" not in str(info.value)
