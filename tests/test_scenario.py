@@ -497,3 +497,34 @@ def test_an_odd_unknown_key_is_named_on_one_line(key, field):
         parse_scenario(raw)
     assert info.value.field == f"gains.{field}"
     assert "is not a known key" in str(info.value) and "\n" not in str(info.value)
+
+
+HEAVY_LIBRARIES = ("casadi", "control", "sympy", "scipy", "matplotlib", "dask")
+"""Imported where they are used, never by ``import flnn_sym.cli`` (issue 10: ``flnn-sym
+--help`` took 3.9 s, 3.0 s of it importing python-control)."""
+
+
+@pytest.mark.fast
+def test_the_command_line_imports_no_heavy_library():
+    code = ("import sys, flnn_sym, flnn_sym.cli, flnn_sym.scenario; "
+            f"print(' '.join(m for m in {HEAVY_LIBRARIES!r} if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, check=True)
+    assert result.stdout.strip() == "", f"imported at start-up: {result.stdout}"
+    result = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "--help"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and "derive" in result.stdout
+
+
+@pytest.mark.fast
+def test_lazy_reexports_resolve_to_the_stage_objects():
+    import flnn_sym
+    from flnn_sym import caches, controller, inertia, scenario
+
+    assert flnn_sym.load_scenario is scenario.load_scenario
+    assert flnn_sym.inertia_bounds is inertia.inertia_bounds
+    assert flnn_sym.controller_design is controller.controller_design
+    assert flnn_sym.clear_caches is caches.clear_caches
+    assert set(flnn_sym.__all__) <= set(dir(flnn_sym))
+    with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
+        flnn_sym.not_a_name  # noqa: B018
