@@ -69,8 +69,9 @@ within ±1e12 those stay far inside double precision (1.8e308)."""
 
 ROBOT_RANGE = (1e-6, 1e6)
 """Range of the masses, lengths and g of an arm, and bound of its inertias and centres of
-mass [SI units]. M(q) holds products such as m₂l₁l_c2 and the inertia bounds of (11) take
-their squares and inverses; outside this range they leave double precision."""
+mass [SI units]. No physical arm lies outside; there M(q) (products such as m₂l₁l_c2), M(q)⁻¹
+and the inertia bounds of (11) (their squares and inverses) approach the limits of double
+precision (l₁ = 1e300 overflowed l₁²)."""
 
 MAX_T_FINAL = 1e6
 """Longest horizon [s]: the time t of a sample keeps a resolution of eps·t ≤ 2.2e-10 s."""
@@ -649,9 +650,9 @@ def _in_robot_range(v: float, field: str, positive: bool) -> float:
     lo, hi = ROBOT_RANGE
     if v > hi or (positive and v < lo):
         span = f"[{lo:g}, {hi:g}]" if positive else f"0 or (0, {hi:g}]"
-        raise ScenarioError(field, f"must lie in {span} SI units (got {v:g}): outside, the "
-                                   f"products in M(q) and the inertia bounds of (11) leave "
-                                   f"double precision")
+        raise ScenarioError(field, f"must lie in {span} SI units (got {v:g}): no physical "
+                                   f"arm lies outside, and there M(q), its inverse and the "
+                                   f"bounds of (11) approach the limits of double precision")
     return v
 
 
@@ -916,6 +917,11 @@ def parse_scenario(raw: dict) -> Scenario:
     every number finite; F, Q, Γ symmetric positive definite; k_p, k_v, κ, κ₁, κ₂, ν > 0;
     expressions of t from the whitelist only; the [verify] box contains x(0) and the Monte
     Carlo ranges, its disturbance range contains 1, its sample count is a power of two.
+    Extreme finite values are rejected too, so that every accepted number is usable
+    downstream: every number within ±:data:`MAX_MAGNITUDE`; the arms within
+    :data:`ROBOT_RANGE`; t_final <= :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT`, at most
+    :data:`MAX_SAMPLES` samples; atol >= :data:`MIN_ATOL`; x_max above ‖x(0)‖; the gains'
+    Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
     """
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
            "theorem1", "theorem2", "simulation", "verify")
