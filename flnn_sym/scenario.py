@@ -785,6 +785,17 @@ def _uncertainty(raw: object, field: str, nominal: RobotParams,
         if boxes[name].hi > boxes[link].lo:
             raise ScenarioError(f"{field}.{name}", f"must lie within its link for every arm of "
                                                   f"the box ({name}.hi <= {link}.lo)")
+    # det M(q) = a2(m1 lc1^2 + I1) + m2 l1^2 I2 + (m2 l1 lc2 sin q2)^2 with a2 = m2 lc2^2 + I2:
+    # smallest at q2 = 0 and non-decreasing in every (non-negative) parameter, so the lower
+    # corner of the box is its worst arm.
+    low = {name: boxes[name].lo for name in PARAM_NAMES}
+    a2 = low["m2"] * low["lc2"] ** 2 + low["I2"]
+    det_min = (a2 * (low["m1"] * low["lc1"] ** 2 + low["I1"])
+               + low["m2"] * low["l1"] ** 2 * low["I2"])
+    if not (a2 > 0 and det_min > 0):
+        raise ScenarioError(field, "must have a positive definite inertia matrix for every arm "
+                                   "of the box: (m2*lc2^2 + I2)(m1*lc1^2 + I1) + m2*l1^2*I2 > 0 "
+                                   "at the lower ends (det M at q2 = 0, its smallest value)")
     return UncertaintyBox(**boxes)
 
 

@@ -303,6 +303,11 @@ EXTREME_VALUES = [
     ("theorem1", "Q", "[1e308, 10.0, 10.0, 10.0]", "theorem1.Q[0]", "must lie within +-1e+12"),
     ("theorem1", "kappa", "9223372036854775807", "theorem1.kappa", "must lie within +-1e+12"),
     ("theorem1", "F", "-1e300", "theorem1.F", "must lie within +-1e+12"),
+    # a box reaching a singular arm (lc1 = I1 = I2 = 0): the inertia bounds divided by zero
+    ("robot.uncertainty", "lc1", "[0.0, 1.0]", "robot.uncertainty",
+     "must have a positive definite inertia matrix for every arm of the box"),
+    ("robot.uncertainty", "lc2", "[5e-324, 1.0]", "robot.uncertainty",
+     "must have a positive definite inertia matrix for every arm of the box"),
 ]
 
 
