@@ -37,7 +37,7 @@ from .caches import cached
 from .checks import Check, StageResult, check_table
 from .dynamics import derived_model, model_functions
 from .files import write_text
-from .scenario import PARAM_NAMES, RobotParams, Scenario, UncertaintyBox
+from .scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
 
 __all__ = [
     "Extreme",
@@ -369,6 +369,12 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     InertiaBounds
         Certified and sampled values.
 
+    Raises
+    ------
+    ScenarioError
+        When a certified bound is still infinite after the box budget (a box so wide that
+        the interval enclosure of λ_max(M) reaches 0): c₀ or m would be unusable.
+
     Notes
     -----
     Rounding goes the safe way: m is rounded down and c₀ up by one unit in the last place
@@ -392,6 +398,13 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
     lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol)
     frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol)
+    for label, ext in (("lambda_max(M)", lam_max), ("-lambda_min(M)", lam_min),
+                       ("||I - M^-1||_F^2", frob)):
+        if not math.isfinite(ext.certified):
+            raise ScenarioError("robot.uncertainty", f"is too wide for the inertia bounds of "
+                                                     f"(11): after {ext.boxes} boxes the "
+                                                     f"interval bound on {label} is still "
+                                                     f"infinite (c0, m unusable); narrow it")
     bounds = _assemble(lam_max, lam_min, frob)
     _write_cache(cache, bounds)
     return bounds

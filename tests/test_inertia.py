@@ -364,3 +364,21 @@ def test_a_self_consistent_certificate_of_a_lower_point_is_detected(paper_scenar
                                   "certified": value})
     assert not inertia._recheck(inertia._read_cache(path), box, inertia.BOUND_RTOL)
     assert inertia.inertia_bounds.__wrapped__(box).c0 == paper_bounds.c0
+
+
+def test_a_box_too_wide_to_certify_is_a_scenario_error(paper_scenario, tmp_path, monkeypatch):
+    """m2 in [1.15, 1000]: the enclosure of λ_max(M) reaches 0, the bounds stay infinite."""
+    import functools
+
+    from flnn_sym import inertia
+    from flnn_sym.scenario import ScenarioError
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(inertia, "certify_max",
+                        functools.partial(inertia.certify_max, max_boxes=40))  # for time
+    box = dataclasses.replace(paper_scenario.uncertainty, m2=Interval(lo=1.15, hi=1000.0))
+    with pytest.raises(ScenarioError) as info:
+        inertia.inertia_bounds.__wrapped__(box)
+    assert info.value.field == "robot.uncertainty"
+    assert "is still infinite (c0, m unusable); narrow it" in str(info.value)
+    assert not list(tmp_path.iterdir())  # nothing cached
