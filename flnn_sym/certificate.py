@@ -32,7 +32,6 @@ established on samples of S, not proven between them.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -43,8 +42,9 @@ from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import qmc
 
 from . import exact
+from .caches import cached
 from .controller import DELTA_SIZE, ControllerDesign, controller_functions
-from .error_system import lyapunov_design, solve_lyapunov, state_matrices
+from .lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
 from .scenario import PARAM_NAMES, Scenario
 from .theorem import Theorem
 from .trajectory import trajectory_function
@@ -118,7 +118,7 @@ _WORKING_BLOCK = 256
 
 
 # --------------------------------------------------------------------------- samples of S
-@functools.lru_cache(maxsize=16)
+@cached(maxsize=16)
 def model_error_function(flnn, trajectory) -> ca.Function:
     """f of (5) and φ of (6) at a point (t, x, p, d) of S, as a named CasADi function.
 
@@ -428,7 +428,7 @@ def join_runs(samples: SampleSet, scenario: Scenario, design: ControllerDesign,
 
 
 # --------------------------------------------------------------------------- local search
-@functools.lru_cache(maxsize=16)
+@cached(maxsize=16)
 def _search_solver(flnn, trajectory, kind: str, t_final: float, varying: tuple,
                    constants: tuple) -> tuple[ca.Function, int]:
     """IPOPT maximising the residual over (t, x, varying arm parameters) at fixed d."""
@@ -1007,7 +1007,7 @@ _THM2_NAMES = {"lam_min_Q": "lambda_minQ", "lam_max_P": "lambda_maxP",
                "Delta_norm": "Delta_norm"}
 
 
-@functools.lru_cache(maxsize=2)
+@cached(maxsize=2)
 def _formulas(theorem: Theorem):
     """λ, δ and the bounds of :mod:`flnn_sym.lyapunov` (the proved ones), as float functions."""
     import sympy as sp

@@ -9,11 +9,11 @@ identity-keyed caches). :func:`clear_caches` empties both caches.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, replace
 
 import casadi as ca
 
+from .caches import cached
 from .controller import ConstantsLayout, ControllerFunctions, controller_functions
 from .scenario import PARAM_NAMES, FLNNConfig, Trajectory
 from .theorem import Theorem
@@ -77,7 +77,7 @@ class ClosedLoop:
         return self.functions.state_size
 
 
-@functools.lru_cache(maxsize=16)
+@cached(maxsize=16)
 def closed_loop_functions(loop: ClosedLoop) -> ControllerFunctions:
     """The functions of ``loop``, with the weight law broken when the loop says so.
 
@@ -121,7 +121,7 @@ def closed_loop_functions(loop: ClosedLoop) -> ControllerFunctions:
     return replace(fn, rhs=rhs)
 
 
-@functools.lru_cache(maxsize=256)
+@cached(maxsize=256)
 def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: float,
                            atol: float, k: tuple[float, ...], pd: tuple[float, ...] = (),
                            error_on_fail: bool = True) -> ca.Function:

@@ -26,7 +26,6 @@ symbolically; the combination is rounded upward.
 
 from __future__ import annotations
 
-import functools
 import heapq
 import math
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ import mpmath
 import numpy as np
 import sympy as sp
 
+from .caches import cached
 from .checks import prove_zero
 from .dynamics import derived_model
 from .expressions import T
@@ -387,7 +387,7 @@ def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL,
                              scenario.simulation.t_final, arms, rtol, max_boxes)
 
 
-@functools.lru_cache(maxsize=8)
+@cached(maxsize=8)
 def _prove_eta_cached(robot_true, robot_nominal, uncertainty, gains, trajectory, disturbance,
                       t_final, arms, rtol, max_boxes) -> EtaBound:
     from types import SimpleNamespace

@@ -18,9 +18,9 @@ the interval enclosures tight.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import heapq
+import itertools
 import json
 import math
 import os
@@ -33,11 +33,12 @@ import numpy as np
 import sympy as sp
 
 from . import dynamics
+from .caches import cached
 from .checks import Check, StageResult
 from .document import Checks, Heading, Math, Paragraph, Table, prose
 from .dynamics import derived_model, model_functions
 from .files import write_text
-from .scenario import PARAM_NAMES, RobotParams, Scenario, UncertaintyBox
+from .scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
 
 __all__ = [
     "Extreme",
@@ -151,7 +152,7 @@ def _even_in_c_form(det: sp.Expr) -> sp.Expr:
     return sp.expand(A + B) + sp.expand(-B) * (1 - _C**2)
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, BoundFunction]:
     """λ_max(M), −λ_min(M) and ‖I − M⁻¹‖_F² of the derived M, with gradients.
 
@@ -369,7 +370,7 @@ def _box(box: UncertaintyBox) -> tuple[np.ndarray, np.ndarray, tuple[tuple[str, 
     return (np.concatenate([[-1.0], lo[varying]]), np.concatenate([[1.0], hi[varying]]), fixed)
 
 
-@functools.lru_cache(maxsize=32)
+@cached(maxsize=32)
 def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBounds:
     """Certify λ_max(M), λ_min(M), m and c₀ over ``box`` and all q₂ ∈ [−π, π].
 
@@ -385,6 +386,12 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     InertiaBounds
         Certified and sampled values.
 
+    Raises
+    ------
+    ScenarioError
+        When a certified bound is still infinite after the box budget (a box so wide that
+        the interval enclosure of λ_max(M) reaches 0): c₀ or m would be unusable.
+
     Notes
     -----
     Rounding goes the safe way: m is rounded down and c₀ up by one unit in the last place
@@ -394,17 +401,27 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
     ``~/.cache/flnn_sym``) keyed by the box, the tolerance and the source of this module and
     of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound; set
     ``FLNN_SYM_CACHE_DIR=off`` to always recompute. A changed model or algorithm changes the
-    key.
+    key. A cached certificate is data, not proof: what is read back is re-checked
+    (:func:`_recheck`: the attained points reproduce, the gaps are within ``rtol``, no corner
+    or the centre of the box exceeds a certified bound), and a file that fails is recomputed
+    and overwritten.
     """
     cache = _cache_file(box, rtol)
-    cached = _read_cache(cache)
-    if cached is not None:
-        return cached
+    from_disk = _read_cache(cache)
+    if from_disk is not None and _recheck(from_disk, box, rtol):
+        return from_disk
     lo, hi, fixed = _box(box)
     fns = bound_functions(fixed)
     lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
     lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol)
     frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol)
+    for label, ext in (("lambda_max(M)", lam_max), ("-lambda_min(M)", lam_min),
+                       ("||I - M^-1||_F^2", frob)):
+        if not math.isfinite(ext.certified):
+            raise ScenarioError("robot.uncertainty", f"is too wide for the inertia bounds of "
+                                                     f"(11): after {ext.boxes} boxes the "
+                                                     f"interval bound on {label} is still "
+                                                     f"infinite (c0, m unusable); narrow it")
     bounds = _assemble(lam_max, lam_min, frob)
     _write_cache(cache, bounds)
     return bounds
@@ -440,6 +457,55 @@ def _read_cache(path: Path | None) -> InertiaBounds | None:
     except (OSError, ValueError, KeyError, TypeError):
         return None
     return _assemble(*parts)
+
+
+def _point_value(fn: BoundFunction, x: np.ndarray) -> float:
+    """``fn`` at the point ``x`` of the box coordinates, in floating point."""
+    return float(_evaluate(fn.expr, dict(zip(fn.variables, x, strict=True)), "float"))
+
+
+_RECHECK_RTOL = 1e-12
+"""A cached attained value must reproduce to this relative error (it is the same float
+evaluation, so it reproduces exactly on one machine); also the rounding allowed between a
+float value at a point and an interval bound."""
+
+
+def _recheck(bounds: InertiaBounds, box: UncertaintyBox, rtol: float) -> bool:
+    """Re-check bounds read from the disk cache against the box; False means recompute.
+
+    For each extreme: its argmax lies in the box and the function there reproduces
+    ``sampled`` (so the attained value is real); certified >= sampled, within ``rtol`` when
+    converged (so the certified value can only exceed the true maximum by the gap); and no
+    corner of the box nor its centre gives a larger value than ``certified``. This costs a
+    few dozen float evaluations instead of the branch and bound; it detects an edited or
+    corrupted file, though it is not the interval proof itself.
+    """
+    lo, hi, fixed = _box(box)
+    fns = bound_functions(fixed)
+    probes = [0.5 * (lo + hi)]
+    if lo.size <= 10:
+        probes += [np.array(corner) for corner in itertools.product(*zip(lo, hi, strict=True))]
+    extremes = (("lam_max", bounds.lam_max_M), ("neg_lam_min", bounds.lam_min_M),
+                ("frobenius_sq", bounds.frobenius_sq))
+    for name, ext in extremes:
+        fn = fns[name]
+        x = np.asarray(ext.argmax, dtype=float)
+        if (x.shape != lo.shape or not np.all(np.isfinite(x)) or np.any(x < lo)
+                or np.any(x > hi)):
+            return False
+        if not (math.isfinite(ext.certified) and math.isfinite(ext.sampled)):
+            return False
+        if not math.isclose(_point_value(fn, x), ext.sampled, rel_tol=_RECHECK_RTOL,
+                            abs_tol=0.0):
+            return False
+        rounding = _RECHECK_RTOL * max(1.0, abs(ext.certified))  # float vs interval value
+        if not ext.certified >= ext.sampled - rounding:
+            return False
+        if ext.converged and ext.certified - ext.sampled > rtol * max(1.0, abs(ext.sampled)):
+            return False
+        if any(_point_value(fn, probe) > ext.certified + rounding for probe in probes):
+            return False
+    return bounds.lam_max_M.certified > 0 and bounds.frobenius_sq.certified >= 0
 
 
 def _write_cache(path: Path | None, bounds: InertiaBounds) -> None:

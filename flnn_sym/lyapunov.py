@@ -26,7 +26,8 @@ import sympy as sp
 from . import exact
 from .checks import Check, Inequality, StageResult, check_identity, check_inequality
 from .document import Bullets, Checks, Heading, Math, Paragraph, prose
-from .error_system import lyapunov_design, symbolic_state_matrices
+from .error_system import symbolic_state_matrices
+from .lyapunov_design import lyapunov_design
 from .notation import display
 from .scenario import Scenario
 

@@ -36,10 +36,10 @@ from .document import (
     to_html,
     to_markdown,
 )
-from .error_system import lyapunov_design
 from .files import json_text, replace_directory, write_bytes, write_text
 from .inertia import inertia_bounds
 from .lyapunov import theorem2_constants
+from .lyapunov_design import lyapunov_design
 from .notation import display
 from .scenario import Scenario, load_scenario, scenario_to_toml
 from .simulate import comparison_rows, run_simulations

@@ -18,7 +18,6 @@ controllers overlaid) and ``comparison.md``.
 
 from __future__ import annotations
 
-import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .caches import cached
 from .closed_loop import ClosedLoop, closed_loop_integrator
 from .controller import (
     CONTROLLERS,
@@ -151,7 +151,7 @@ def _integrator(controller: str, flnn, trajectory, dt: float, samples: int, rtol
                                   error_on_fail=error_on_fail)
 
 
-@functools.lru_cache(maxsize=64)
+@cached(maxsize=64)
 def _mapped_outputs(fn_outputs: ca.Function, n: int, constants: tuple[float, ...]) -> ca.Function:
     """``fn_outputs`` mapped over n samples, with (p, d, k) built in (folded)."""
     t = ca.SX.sym("t", 1, n)

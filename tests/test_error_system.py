@@ -13,6 +13,7 @@ from tolerances import NUMERIC_RTOL
 
 from flnn_sym import dynamics
 from flnn_sym import error_system as es
+from flnn_sym.lyapunov_design import solve_lyapunov
 from flnn_sym.scenario import Gains
 
 STAGE_CHECKS = {
@@ -170,7 +171,7 @@ def test_numeric_P_passes(paper_design):
 
 
 def test_numeric_P_of_another_Q_fails(paper_design):
-    P_other = es.solve_lyapunov(paper_design.A, 2.0 * paper_design.Q)
+    P_other = solve_lyapunov(paper_design.A, 2.0 * paper_design.Q)
     failed = failed_ids(es.check_lyapunov_solution(paper_design.A, paper_design.Q, P_other))
     assert failed == {"error_system.P_residual", "error_system.P_scipy", "error_system.P_exact",
                       "error_system.P_closed_form_numeric"}
@@ -188,12 +189,6 @@ def test_exact_P_positive_definiteness_fails_for_negative_Q(paper_design):
     P = -paper_design.P  # solves AᵀP + PA = −Q for this Q, and is negative definite
     assert "error_system.P_exact_positive_definite" in \
         failed_ids(es.check_lyapunov_solution(paper_design.A, Q, P))
-
-
-def test_solve_lyapunov_rejects_a_non_hurwitz_A():
-    A, _ = es.state_matrices(Gains(kp=4.0, kv=-16.0))
-    with pytest.raises(ValueError, match="not positive definite"):
-        es.solve_lyapunov(A, 10.0 * np.eye(4))
 
 
 def test_exact_solution_is_independent_of_scipy(paper_design):

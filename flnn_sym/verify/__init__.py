@@ -38,9 +38,6 @@ Modules, by concept:
 """
 
 from ..theorem import Theorem
-from . import chain as _chain
-from . import lemmas as _lemmas
-from . import pipeline as _pipeline
 from .chain import GLOBAL_ERROR_FACTOR, chain_function
 from .checks.base import Check, Outcome
 from .checks.chain_links import LYAP_CONSISTENCY_RTOL, STEPS
@@ -117,7 +114,7 @@ __all__ = [
 
 
 def clear_caches() -> None:
-    """Empty the caches of the verification: the chains, the samples of S, the closed loops.
+    """Empty every cache of flnn_sym (the verification's included).
 
     Returns
     -------
@@ -126,11 +123,10 @@ def clear_caches() -> None:
 
     Notes
     -----
-    Every cache is a ``functools.lru_cache`` keyed by values (no identity-keyed dicts).
+    The one cache policy (:mod:`flnn_sym.caches`): every cache is a registered
+    ``functools.lru_cache`` keyed by values (no identity-keyed dicts), and this is
+    :func:`flnn_sym.caches.clear_caches`.
     """
-    from ..closed_loop import clear_caches as clear_closed_loops
+    from ..caches import clear_caches as clear_every_cache
 
-    _chain.clear_caches()
-    _pipeline.clear_caches()
-    _lemmas.lemma_results.cache_clear()
-    clear_closed_loops()
+    clear_every_cache()

@@ -6,11 +6,10 @@ compare at one state; :func:`evaluate_chain` maps it over a run's samples.
 
 from __future__ import annotations
 
-import functools
-
 import casadi as ca
 import numpy as np
 
+from ..caches import cached
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, unpack_state
 from ..dynamics import model_functions
@@ -84,7 +83,7 @@ def chain_function(fn: ClosedLoop, certificate, design: ControllerDesign, *,
     return _chain(fn, Keyed((_cert_key(certificate),), certificate), k, rtol, atol)
 
 
-@functools.lru_cache(maxsize=64)
+@cached(maxsize=64)
 def _chain(fn: ClosedLoop, keyed: Keyed, k: tuple, rtol: float, atol: float) -> ca.Function:
     certificate = keyed.value
     t, s = ca.SX.sym("t"), ca.SX.sym("s", fn.state_size)

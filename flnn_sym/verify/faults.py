@@ -10,7 +10,7 @@ import numpy as np
 from ..certificate import theorem1_numbers
 from ..controller import ControllerDesign, controller_design
 from ..dynamics import model_functions
-from ..error_system import lyapunov_design
+from ..lyapunov_design import lyapunov_design
 from ..scenario import Scenario
 from ..theorem import Theorem
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import functools
 from dataclasses import replace
 
+from ..caches import cached
 from ..theorem import Theorem
 from .verdict import PROVED, VIOLATED, CheckResult, Part
 
@@ -24,7 +24,7 @@ LEMMAS = {
 link is proved when its lemmas are and its numeric conditions hold exactly."""
 
 
-@functools.lru_cache(maxsize=2)
+@cached(maxsize=2)
 def lemma_results(theorem: Theorem) -> dict:
     """The lemma checks of ``theorem`` by id (cached).
 

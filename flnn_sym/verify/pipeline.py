@@ -8,7 +8,6 @@ the registry runs on the default run of each design and on every Monte Carlo run
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import time
@@ -16,6 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..caches import cached
 from ..certificate import (
     SampleSet,
     Theorem1Certificate,
@@ -79,7 +79,7 @@ def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
     return _base_samples(Keyed(key, (scenario, design)))
 
 
-@functools.lru_cache(maxsize=8)
+@cached(maxsize=8)
 def _base_samples(keyed: Keyed) -> SampleSet:
     scenario, design = keyed.value
     return sample_set(scenario, design)
@@ -206,7 +206,7 @@ def certifiability(scenario: Scenario, design: ControllerDesign, Q: np.ndarray) 
     return _certifiability(Keyed(key, (scenario, design, np.asarray(Q, dtype=float))))
 
 
-@functools.lru_cache(maxsize=8)
+@cached(maxsize=8)
 def _certifiability(keyed: Keyed) -> dict:
     from ..certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
 

@@ -13,7 +13,7 @@ from fractions import Fraction
 import numpy as np
 
 from ... import exact
-from ...error_system import state_matrices
+from ...lyapunov_design import state_matrices
 from ...theorem import Theorem
 from ..lemmas import LEMMAS, with_lemmas
 from ..sampled import (
@@ -29,7 +29,7 @@ __all__ = ["STEPS", "LYAP_CONSISTENCY_RTOL", "CHECK"]
 
 LYAP_CONSISTENCY_RTOL = 1e-10
 """‖AᵀP + PA + Q‖_F/‖Q‖_F above which the certificate's Q is not the one the controller's P
-was solved for (error_system.LYAP_RTOL accepts 1e-12 for a solved P)."""
+was solved for (lyapunov_design.LYAP_RTOL accepts 1e-12 for a solved P)."""
 
 STEPS = {
     Theorem.THM1: (
