@@ -393,7 +393,8 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path) -> tuple[list[Blo
 
 def _prototypes(header: str, prefix: str) -> str:
     """The function declarations of the generated wrapper header."""
-    found = re.findall(rf"^(?:int |void |const char \*){prefix}_\w+\([^;]*\);", header,
+    found = re.findall(rf"^(?:int |void |const char \*|{prefix}_status ){prefix}_\w+\([^;]*\);",
+                       header,
                        flags=re.MULTILINE)
     return "\n".join(" ".join(d.split()) for d in found)
 

@@ -23,8 +23,10 @@ from .sources import EXAMPLE_RATE
 __all__ = ["STRICT_CFLAGS", "SANITIZE_FLAGS", "CompileError", "CompiledLibrary", "run_command",
            "compile_library", "run_test_vectors", "fixed_step_difference"]
 
-STRICT_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
-"""The flags the library, the example and the test driver must compile cleanly with."""
+STRICT_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+                 "-Wshadow", "-Wdouble-promotion", "-Werror")
+"""The flags the library, the example and the test driver must compile cleanly with (gcc and
+clang, double and float)."""
 
 SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                   "-fno-omit-frame-pointer", "-g")
@@ -68,7 +70,8 @@ class CompiledLibrary:
     test_vectors : Path
         ``test_vectors.c``: the check against ``test_vectors.csv``.
     shared : Path or None
-        ``lib<prefix>.so`` (for ``casadi.external`` and ctypes), when asked for.
+        ``lib<prefix>.so`` (the API, and CasADi's ``<prefix>_casadi.c`` with its exported
+        kernels for ``casadi.external``), when asked for.
 
     Notes
     -----
@@ -136,7 +139,9 @@ def compile_library(*, library_dir: str | Path, build_dir: str | Path | None = N
     ldflags : tuple of str
         Extra link flags (e.g. the sanitizers).
     shared : bool
-        Also build ``lib<prefix>.so`` with ``-fPIC``.
+        Also build ``lib<prefix>.so`` with ``-fPIC`` from ``<prefix>.c`` and CasADi's
+        ``<prefix>_casadi.c`` (whose kernels ``casadi.external`` loads; built with the
+        ``cflags`` minus the warning flags, as CasADi wrote it).
 
     Returns
     -------
@@ -166,12 +171,16 @@ def compile_library(*, library_dir: str | Path, build_dir: str | Path | None = N
     for name, source in (("example", "main.c"), ("test_vectors", "test_vectors.c")):
         programs[name] = build / name
         run_command([cc, *cflags, *ldflags, "-I", str(src), "-o", str(programs[name]),
-              str(src / source), str(obj), "-lm"])
+                     str(src / source), str(obj), "-lm"])
     lib = None
     if shared:
         lib = build / f"lib{prefix}.so"
+        casadi_obj = build / f"{prefix}_casadi.o"
+        plain = [f for f in cflags if not f.startswith("-W")]
+        run_command([cc, *plain, "-fPIC", "-c", str(src / f"{prefix}_casadi.c"), "-o",
+                     str(casadi_obj)])
         run_command([cc, *cflags, *ldflags, "-fPIC", "-shared", "-I", str(src), "-o", str(lib),
-              str(src / f"{prefix}.c"), "-lm"])
+                     str(src / f"{prefix}.c"), str(casadi_obj), "-lm"])
     return CompiledLibrary(build_dir=build, prefix=prefix, example=programs["example"],
                            test_vectors=programs["test_vectors"], shared=lib)
 

@@ -15,7 +15,7 @@ import numpy as np
 from .. import __version__
 from ..controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import Scenario
-from .literals import c_array
+from .literals import c_array, c_real
 from .render import render
 from .status import STATUS_TABLE
 
@@ -87,7 +87,8 @@ def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
 
 
 def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
-                  controllers: tuple[str, ...]) -> str:
+                  controllers: tuple[str, ...], real: str = "double",
+                  tau_max: tuple[float, float] | None = None) -> str:
     """The text of ``<prefix>_config.h``.
 
     Parameters
@@ -100,6 +101,10 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         The library's prefix.
     controllers : tuple of str
         The controllers, in library order.
+    real : str
+        ``double`` or ``float``: the type of the arrays.
+    tau_max : tuple of float or None
+        Torque limits (defines ``API_TAU_MAX``), or None for none. [N m]
 
     Returns
     -------
@@ -118,12 +123,18 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     for c in controllers:
         W0, D0 = initial_weights(scenario, c)
         arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
-        arrays.append(c_array(f"{p}_{c}_W_hat0", W0))
-        arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0))
+        arrays.append(c_array(f"{p}_{c}_W_hat0", W0, real=real))
+        arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0, real=real))
+    tau_max_config = ""
+    if tau_max is not None:
+        limits = ", ".join(c_real(v, real) for v in tau_max)
+        tau_max_config = (f"/* Torque limits [N m] (flnn-sym codegen --tau-max): the torque is "
+                          f"clamped, the\n * adaptation frozen while it is. */\n"
+                          f"#define API_TAU_MAX {{{limits}}}\n")
     return render(
         "config.h", p=p, P=P, version=__version__, scenario=scenario.name,
-        k_size=str(design.layout.size), design_sha256=design_sha256(design),
+        k_size=str(design.layout.size), tau_max_config=tau_max_config,
         controller_entries=" \\\n".join(f"    {e}" for e in entries),
         status_entries=" \\\n".join(f"    {s}" for s in statuses),
-        k_array=c_array(f"{p}_k", design.constants(), groups=_k_groups(design)),
+        k_array=c_array(f"{p}_k", design.constants(), groups=_k_groups(design), real=real),
         initial_arrays="\n".join(arrays))

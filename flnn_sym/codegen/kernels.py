@@ -238,3 +238,89 @@ def kernel_sizes(header: str, name: str) -> dict[str, int]:
             raise RuntimeError(f"generated header has no {name}_{key}")
         out[key] = int(match.group(1))
     return out
+
+
+REAL_TYPES = ("double", "float")
+"""The floating-point types the library can be written in (``flnn-sym codegen --real``)."""
+
+_LIBM_CALL = re.compile(r"\b(sin|cos|tan|exp|log|sqrt|fabs|tanh|atan|atan2|pow|floor|ceil|"
+                        r"fmin|fmax|sinh|cosh|asin|acos|erf)\(")
+_REAL_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+_WRAPPER = re.compile(r"^CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, "
+                      r"casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, int mem\)\{\n"
+                      r"  return (casadi_f\d+)\(arg, res, iw, w, mem\);\n\}", re.M)
+_BODY = re.compile(r"^static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                   r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)^\}\n", re.M | re.S)
+
+
+def _kernel_body(name: str, body: str, n_in: int, n_out: int, real: str) -> str:
+    """One CasADi function body as a static function over restrict pointers."""
+    lines = body.rstrip("\n").split("\n")
+    if not lines or lines[-1].strip() != "return 0;":
+        raise RuntimeError(f"{name}: CasADi's body does not end with 'return 0;'")
+    text = "\n".join(lines[:-1])
+    text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"in\1[\2]", text)
+    text = re.sub(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=", r"out\1[\2]=", text)
+    text = re.sub(r"\((a\d+)\?", r"((\1!=0)?", text)          # no float-to-bool conversion
+    text = text.replace("casadi_real", real).replace("casadi_fabs(", "fabs(")
+    if real == "float":
+        text = _LIBM_CALL.sub(lambda m: f"{m.group(1)}f(", text)
+        text = _REAL_LITERAL.sub(lambda m: f"{m.group(1)}f", text)
+    leftover = re.search(r"\b(arg|res|iw|w|mem)\b|\bcasadi_(?!sq\()\w*", text)
+    if leftover is not None:
+        raise RuntimeError(f"{name}: CasADi's code uses {leftover.group(0)!r}, which the "
+                           "internal kernels do not support")
+    params = [f"const {real} *restrict in{i}" for i in range(n_in)]
+    params += [f"{real} *restrict out{i}" for i in range(n_out)]
+    unused = [f"    (void)in{i};" for i in range(n_in) if f"in{i}[" not in text]
+    unused += [f"    (void)out{i};" for i in range(n_out) if f"out{i}[" not in text]
+    head = f"static void {name}(" + ",\n        ".join(params) + ")\n{\n"
+    return head + "\n".join(unused + [text]) + "\n}\n"
+
+
+def internal_kernels(c_text: str, functions: list[ca.Function], *, real: str = "double") -> str:
+    """CasADi's code of ``functions`` as static C functions for the library's one compile unit.
+
+    Parameters
+    ----------
+    c_text : str
+        A file written by :func:`generate_casadi` that contains ``functions``.
+    functions : list of casadi.Function
+        The kernels the API calls, by name.
+    real : str
+        ``double`` or ``float`` (:data:`REAL_TYPES`): the type of every number; with
+        ``float`` the literals get an ``f`` suffix and libm's calls their float versions.
+
+    Returns
+    -------
+    str
+        A helper ``casadi_sq`` and ``static void <name>(const real *restrict in0, …,
+        real *restrict out0, …)`` per function, in order.
+
+    Raises
+    ------
+    RuntimeError
+        If CasADi's code has a shape this rewriting does not know (work arrays, other
+        helpers): generation stops rather than write different arithmetic.
+
+    Notes
+    -----
+    The statements are CasADi's, in CasADi's order; only the access to the arguments
+    changes (``arg[i]? arg[i][j] : 0`` becomes ``in<i>[j]``, ``if (res[i]!=0) res[i][j]=``
+    becomes ``out<i>[j]=``) and ``(a?b:0)`` tests ``a!=0`` explicitly (the same value, no
+    implicit float-to-bool conversion). Static, so no kernel is visible outside the
+    library's object and two libraries never collide; restrict and the fixed arguments
+    let the compiler inline them into the API.
+    """
+    if real not in REAL_TYPES:
+        raise ValueError(f"real must be one of {', '.join(REAL_TYPES)} (got {real!r})")
+    wrappers = dict(_WRAPPER.findall(c_text))
+    bodies = dict(_BODY.findall(c_text))
+    parts = [f"static {real} casadi_sq({real} x)\n{{\n    return x * x;\n}}\n"]
+    for fn in functions:
+        inner = wrappers.get(fn.name())
+        if inner is None or inner not in bodies:
+            raise RuntimeError(f"{fn.name()} is not in CasADi's generated code")
+        parts.append(f"/* {fn.name()}: CasADi's {inner} */\n"
+                     + _kernel_body(fn.name(), bodies[inner], fn.n_in(), fn.n_out(), real))
+    return "\n".join(parts)

@@ -20,7 +20,7 @@ from ..files import replace_directory, write_json, write_text
 from ..scenario import Scenario, scenario_to_toml
 from ..trajectory import trajectory_function
 from .config import config_header, design_sha256
-from .kernels import generate_casadi, kernel_functions, renamed
+from .kernels import REAL_TYPES, generate_casadi, internal_kernels, kernel_functions, renamed
 from .names import (
     CODEGEN_CONTROLLERS,
     DEFAULT_PREFIX,
@@ -28,7 +28,9 @@ from .names import (
     check_scenario_name,
     resolve_controllers,
     validate_c_identifier,
+    validate_tau_max,
 )
+from .render import render
 from .sources import (
     build_files,
     example_source,
@@ -48,7 +50,7 @@ GENERATOR = "flnn-sym codegen"
 
 
 def library_files(prefix: str) -> list[str]:
-    """The files a program links: the API, its configuration and CasADi's kernels.
+    """The files a program compiles: the API, its configuration and its internal kernels.
 
     Parameters
     ----------
@@ -58,15 +60,14 @@ def library_files(prefix: str) -> list[str]:
     Returns
     -------
     list of str
-        ``<prefix>.c``, ``.h``, ``_config.h``, ``_casadi.c``, ``_casadi.h``.
+        ``<prefix>.c``, ``.h``, ``_config.h``, ``_kernels.h``.
 
     Notes
     -----
-    The manifest's ``library`` entry; everything else is the example, the tests and the
-    build files.
+    The manifest's ``library`` entry; everything else (CasADi's own ``<prefix>_casadi.c``
+    for ``casadi.external``, the example, the tests, the build files) is optional.
     """
-    return [f"{prefix}.c", f"{prefix}.h", f"{prefix}_config.h", f"{prefix}_casadi.c",
-            f"{prefix}_casadi.h"]
+    return [f"{prefix}.c", f"{prefix}.h", f"{prefix}_config.h", f"{prefix}_kernels.h"]
 
 
 def manifest_prefix(out: Path) -> str | None:
@@ -105,13 +106,15 @@ def _check_out_dir(out: Path) -> None:
 
 
 def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
-             controllers: tuple[str, ...], build: Path) -> dict[str, str]:
+             controllers: tuple[str, ...], build: Path, real: str,
+             tau_max: tuple[float, float] | None) -> dict[str, str]:
     """Write CasADi's files into ``build``; return the texts of all the others."""
     kernels = {c: kernel_functions(controller=c, scenario=scenario, design=design,
                                    prefix=prefix) for c in controllers}
     functions = [fn for kf in kernels.values() for fn in kf.all()]
-    _, casadi_header = generate_casadi(functions, name=f"{prefix}_casadi.c",
+    casadi_source, _ = generate_casadi(functions, name=f"{prefix}_casadi.c",
                                        internal_prefix=f"{prefix}_casadi_", directory=build)
+    called = [fn for kf in kernels.values() for fn in (kf.law, kf.leakage, kf.update)]
     model = model_functions()
     traj = trajectory_function(scenario.trajectory)
     plant = [renamed(model.forward, f"{prefix}_dynamics_forward"),
@@ -121,15 +124,18 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
                                       directory=build)
     texts = {
         f"{prefix}.h": header_source(scenario=scenario, design=design, prefix=prefix,
-                                     kernels=kernels),
+                                     kernels=kernels, real=real, tau_max=tau_max),
         f"{prefix}_config.h": config_header(scenario=scenario, design=design, prefix=prefix,
-                                            controllers=controllers),
-        f"{prefix}.c": library_source(scenario=scenario, prefix=prefix, kernels=kernels,
-                                      casadi_header=casadi_header),
+                                            controllers=controllers, real=real,
+                                            tau_max=tau_max),
+        f"{prefix}_kernels.h": render(
+            "kernels.h", p=prefix, version=__version__, scenario=scenario.name, real=real,
+            kernels=internal_kernels(casadi_source, called, real=real).rstrip("\n")),
+        f"{prefix}.c": library_source(scenario=scenario, prefix=prefix),
         "main.c": example_source(scenario=scenario, prefix=prefix, controllers=controllers,
                                  plant_header=plant_header),
         "test_vectors.c": vectors_driver_source(scenario=scenario, prefix=prefix,
-                                             controllers=controllers),
+                                                controllers=controllers),
     }
     texts.update(build_files(scenario=scenario, prefix=prefix, controllers=controllers))
     texts["scenario.toml"] = scenario_to_toml(scenario)
@@ -137,13 +143,15 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
 
 
 def _write_manifest(build: Path, *, scenario: Scenario, design: ControllerDesign, prefix: str,
-                    controllers: tuple[str, ...]) -> list[str]:
+                    controllers: tuple[str, ...], real: str,
+                    tau_max: tuple[float, float] | None) -> list[str]:
     """Write ``manifest.json`` over the files in ``build``; return their names."""
     files = sorted(f.name for f in build.iterdir() if f.is_file())
     digests = {name: hashlib.sha256((build / name).read_bytes()).hexdigest() for name in files}
     write_json(build / MANIFEST, {
         "generator": GENERATOR, "version": __version__, "scenario": scenario.name,
-        "prefix": prefix, "controllers": list(controllers),
+        "prefix": prefix, "controllers": list(controllers), "real": real,
+        "tau_max": None if tau_max is None else list(tau_max),
         "design_sha256": design_sha256(design), "library": library_files(prefix),
         "files": digests})
     return files
@@ -152,7 +160,8 @@ def _write_manifest(build: Path, *, scenario: Scenario, design: ControllerDesign
 def generate_library(*, scenario: Scenario, out_dir: str | Path,
                      controllers: tuple[str, ...] | str = CODEGEN_CONTROLLERS,
                      prefix: str = DEFAULT_PREFIX, design: ControllerDesign | None = None,
-                     test_vector_count: int = TEST_VECTOR_COUNT) -> list[Path]:
+                     test_vector_count: int = TEST_VECTOR_COUNT, real: str = "double",
+                     tau_max: tuple[float, float] | None = None) -> list[Path]:
     """Write the C library of ``controllers`` to ``out_dir``.
 
     Parameters
@@ -172,6 +181,13 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
         c₀ and m).
     test_vector_count : int
         Random rows per controller in ``test_vectors.csv``.
+    real : str
+        ``double`` or ``float`` (:data:`~flnn_sym.codegen.kernels.REAL_TYPES`): the type
+        of every number of the library (single precision for an FPU without doubles).
+    tau_max : tuple of float or None
+        Optional torque limits (T1, T2) > 0: the torque is clamped and the adaptation
+        frozen while it is (anti-windup; outside the theorems' assumptions). Default none.
+        [N m]
 
     Returns
     -------
@@ -181,7 +197,7 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     Raises
     ------
     CodegenError
-        A bad prefix, controller or output directory.
+        A bad prefix, controller, real type, torque limit or output directory.
     ScenarioError
         A scenario name that cannot appear in C.
 
@@ -194,6 +210,9 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     """
     validate_c_identifier(prefix)
     controllers = resolve_controllers(controllers)
+    if real not in REAL_TYPES:
+        raise CodegenError("real", f"must be one of {', '.join(REAL_TYPES)} (got {real!r})")
+    tau_max = validate_tau_max(tau_max)
     check_scenario_name(scenario)
     out = Path(out_dir)
     _check_out_dir(out)
@@ -202,13 +221,13 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     build = Path(tempfile.mkdtemp(prefix=f".{out.name}.build.", dir=out.parent))
     try:
         texts = _sources(scenario=scenario, design=design, prefix=prefix,
-                         controllers=controllers, build=build)
+                         controllers=controllers, build=build, real=real, tau_max=tau_max)
         for name, text in texts.items():
             write_text(build / name, text)
         write_test_vectors(path=build / "test_vectors.csv", scenario=scenario, design=design,
-                           controllers=controllers, count=test_vector_count)
+                           controllers=controllers, count=test_vector_count, real=real)
         files = _write_manifest(build, scenario=scenario, design=design, prefix=prefix,
-                                controllers=controllers)
+                                controllers=controllers, real=real, tau_max=tau_max)
         replace_directory(out, build)
     except BaseException:
         shutil.rmtree(build, ignore_errors=True)

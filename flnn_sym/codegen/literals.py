@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["c_double", "c_array", "c_string_lines", "comment_safe", "number_text",
+__all__ = ["c_double", "c_real", "c_array", "c_string_lines", "comment_safe", "number_text",
            "matrix_text"]
 
 
@@ -113,9 +113,35 @@ def comment_safe(text: str) -> str:
     return text.replace("*/", "* /")
 
 
+def c_real(value: float, real: str = "double") -> str:
+    """A literal of C type ``real`` that reads back to ``value`` rounded to ``real``.
+
+    Parameters
+    ----------
+    value : float
+        A finite number.
+    real : str
+        ``double`` or ``float``.
+
+    Returns
+    -------
+    str
+        :func:`c_double`; for ``float``, that of ``value`` rounded to single precision,
+        with an ``f`` suffix.
+
+    Notes
+    -----
+    The float's decimal form is exact, so the literal is the float nearest ``value``
+    (no double rounding).
+    """
+    if real == "float":
+        return c_double(float(np.float32(value))) + "f"
+    return c_double(value)
+
+
 def c_array(name: str, values: np.ndarray, *, groups: list[tuple[str, int]] | None = None,
-            indent: str = "    ") -> str:
-    """A ``static const double name[n] = {...};`` definition, six values a line.
+            indent: str = "    ", real: str = "double") -> str:
+    """A ``static const <real> name[n] = {...};`` definition, six values a line.
 
     Parameters
     ----------
@@ -127,6 +153,9 @@ def c_array(name: str, values: np.ndarray, *, groups: list[tuple[str, int]] | No
         Consecutive runs of values, each under a ``/* label */`` line.
     indent : str
         Indentation of the value lines.
+    real : str
+        The element type, ``double`` or ``float`` (any other text is used as the type
+        name, with double literals).
 
     Returns
     -------
@@ -135,20 +164,21 @@ def c_array(name: str, values: np.ndarray, *, groups: list[tuple[str, int]] | No
 
     Notes
     -----
-    Values are :func:`c_double` literals (exact).
+    Values are :func:`c_real` literals (exact).
     """
     values = np.asarray(values, dtype=float).ravel()
     if groups is None:
         groups = [("", values.size)]
     body, start = [], 0
     for label, count in groups:
-        chunk = [c_double(v) for v in values[start:start + count]]
+        chunk = [c_real(v, "float" if real == "float" else "double")
+                 for v in values[start:start + count]]
         rows = [", ".join(chunk[i:i + 6]) for i in range(0, len(chunk), 6)]
         if label:
             body.append(f"{indent}/* {label} */")
         body.extend(f"{indent}{row}," for row in rows)
         start += count
-    return f"static const double {name}[{values.size}] = {{\n" + "\n".join(body) + "\n};"
+    return f"static const {real} {name}[{values.size}] = {{\n" + "\n".join(body) + "\n};"
 
 
 def c_string_lines(text: str, width: int = 80) -> str:

@@ -6,6 +6,7 @@ Every generated symbol and file starts with a prefix (STYLE 5: ``flnn_<stage>_<q
 
 from __future__ import annotations
 
+import math
 import re
 
 from ..scenario import Scenario, ScenarioError
@@ -16,7 +17,9 @@ __all__ = [
     "C_KEYWORDS",
     "CONTROLLER_IDS",
     "CodegenError",
+    "STANDARD_HEADERS",
     "validate_c_identifier",
+    "validate_tau_max",
     "resolve_controllers",
     "check_scenario_name",
 ]
@@ -36,6 +39,18 @@ C_KEYWORDS = frozenset("""
     _Decimal128
 """.split())
 """Keywords of C99, C11, C17 and C23."""
+
+STANDARD_HEADERS = frozenset("""
+    assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal
+    stdalign stdarg stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib stdnoreturn
+    string tgmath threads time uchar wchar wctype
+""".split())
+"""The standard headers of C99 to C23, without ``.h``: a prefix must not name one, or the
+library's ``<prefix>.h`` would shadow it for every file compiled beside it."""
+
+_RESERVED_FUTURE = re.compile(r"(str|mem|wcs|is|to)[a-z]|E[A-Z0-9]|(atomic|memory|cnd|mtx|thrd|"
+                              r"tss|cr|FE|LC|SIG|PRI|SCN|INT|UINT|ATOMIC|TIME)_|SIG[A-Z]")
+"""C's reserved future-library names (C17 7.31) as a prefix of ``p`` or of ``P``."""
 
 CONTROLLER_IDS = {"thm1": 1, "thm2": 2}
 """Value of each controller's ``<PREFIX>_<CONTROLLER>`` constant in the C API."""
@@ -92,7 +107,13 @@ def validate_c_identifier(name: object, *, field: str = "prefix") -> str:
     to C23 (:data:`C_KEYWORDS`); not starting or ending with ``_`` and without ``__``
     (a leading underscore is reserved to the implementation, ``__`` to C++, and a trailing
     one would make ``__`` in the generated names); not starting with ``casadi`` (the
-    namespace of CasADi's own generated symbols); at most 32 characters.
+    namespace of CasADi's own generated symbols); at most 32 characters; not the name of
+    a standard header (:data:`STANDARD_HEADERS`: ``math.h`` beside the sources would shadow
+    ``<math.h>``) and not starting a name C reserves for future library use (C17 7.31:
+    ``str``, ``mem``, ``wcs``, ``is``, ``to`` and a lower-case letter; ``E`` and a digit or
+    upper-case letter, which also rules out every prefix whose upper-case form, the macros'
+    prefix, starts so; ``atomic_``, ``memory_``, ``cnd_``, ``mtx_``, ``thrd_``, ``tss_``,
+    ``cr_``, ``FE_``, ``LC_``, ``SIG``, ``PRI``, ``SCN``, ``INT``/``UINT`` … ``_``).
     """
     if not isinstance(name, str) or not name:
         raise CodegenError(field, f"must be a non-empty C identifier (got {name!r})")
@@ -107,10 +128,52 @@ def validate_c_identifier(name: object, *, field: str = "prefix") -> str:
     if name.lower().startswith("casadi"):
         raise CodegenError(field, f"must not start with 'casadi', the namespace of CasADi's "
                                   f"generated symbols (got {name!r})")
+    if name.lower() in STANDARD_HEADERS:
+        raise CodegenError(field, f"must not name a standard C header: {name}.h would shadow "
+                                  f"<{name.lower()}.h> (got {name!r})")
+    for candidate in (name, name.upper()):
+        if _RESERVED_FUTURE.match(candidate + "_"):
+            raise CodegenError(field, f"must not start like a name C reserves for future "
+                                      f"library use (str…, mem…, is…, to…, E[A-Z0-9]…; C17 "
+                                      f"7.31) (got {name!r})")
     if len(name) > _MAX_PREFIX:
         raise CodegenError(field, f"must have at most {_MAX_PREFIX} characters "
                                   f"(got {len(name)})")
     return name
+
+
+def validate_tau_max(tau_max: object) -> tuple[float, float] | None:
+    """Check optional torque limits: two finite numbers > 0, or None.
+
+    Parameters
+    ----------
+    tau_max : object
+        None, or a pair (T1, T2) of joint torque limits. [N m]
+
+    Returns
+    -------
+    tuple of float or None
+        ``(T1, T2)`` as floats, or None.
+
+    Raises
+    ------
+    CodegenError
+        ``tau_max`` field: not a pair of finite positive numbers.
+
+    Notes
+    -----
+    A limit of 0 or below would clamp every torque; a non-finite one limits nothing.
+    """
+    if tau_max is None:
+        return None
+    try:
+        values = tuple(float(v) for v in tau_max)        # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise CodegenError("tau_max", f"must be two numbers T1,T2 (got {tau_max!r})") from None
+    if len(values) != 2 or not all(math.isfinite(v) and v > 0 for v in values):
+        raise CodegenError("tau_max", f"must be two finite numbers > 0, T1,T2 in N m "
+                                      f"(got {tau_max!r})")
+    return values
 
 
 def resolve_controllers(controllers: tuple[str, ...] | list[str] | str) -> tuple[str, ...]:

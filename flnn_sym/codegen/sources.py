@@ -13,18 +13,30 @@ import numpy as np
 from .. import __version__
 from ..controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import PARAM_NAMES, Scenario
+from .config import design_sha256
 from .kernels import KernelFunctions, kernel_sizes
-from .literals import c_array, c_double, c_string_lines, comment_safe, matrix_text, number_text
+from .literals import (
+    c_array,
+    c_double,
+    c_real,
+    c_string_lines,
+    comment_safe,
+    matrix_text,
+    number_text,
+)
 from .names import CONTROLLER_IDS
 from .render import fill, render, template_text
-from .status import STATUS_TABLE
+from .status import SIGNAL_LIMIT, STATUS_TABLE
 from .vectors import vector_csv_columns
 
-__all__ = ["EXAMPLE_RATE", "API_TEMPLATE", "header_source", "library_source",
+__all__ = ["EXAMPLE_RATE", "LIBM_CALLS", "API_TEMPLATE", "header_source", "library_source",
            "example_source", "vectors_driver_source", "build_files"]
 
 EXAMPLE_RATE = 1000.0
 """Sample rate of the example's fixed-step loop. [Hz]"""
+
+LIBM_CALLS = ("exp", "sin", "cos", "sqrt", "fabs")
+"""The libm functions the kernels call (``f`` versions in single precision)."""
 
 API_TEMPLATE = "api.c"
 """The template of the API: plain C over ``<prefix>_config.h``, copied into ``<prefix>.c``."""
@@ -71,7 +83,8 @@ def _status_lines(P: str, p: str) -> str:
 
 
 def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
-                  kernels: dict[str, KernelFunctions]) -> str:
+                  kernels: dict[str, KernelFunctions], real: str = "double",
+                  tau_max: tuple[float, float] | None = None) -> str:
     """The text of ``<prefix>.h``, the API a control loop includes.
 
     Parameters
@@ -84,6 +97,10 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         The library's prefix.
     kernels : dict
         Controller → :class:`~flnn_sym.codegen.kernels.KernelFunctions`, in library order.
+    real : str
+        ``double`` or ``float``: ``<prefix>_real``.
+    tau_max : tuple of float or None
+        The torque limits, or None. [N m]
 
     Returns
     -------
@@ -102,8 +119,25 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     if "thm2" in controllers:
         D0 = initial_state(scenario, "thm2")[4 + 2 * scenario.flnn.neurons:]
         delta0 = "[" + ", ".join(number_text(v) for v in D0) + "] (thm2)"
+    tau_max_doc = tau_max_macro = ""
+    if tau_max is not None:
+        limits = ", ".join(number_text(v) for v in tau_max)
+        tau_max_macro = (f"\n#define {P}_TAU_MAX_1 {c_real(tau_max[0], real)}   /* torque limits "
+                         f"[N m] */\n#define {P}_TAU_MAX_2 {c_real(tau_max[1], real)}")
+        tau_max_doc = (f"\n *\n * TORQUE LIMITS (flnn-sym codegen --tau-max): |tau_i| <= "
+                       f"[{limits}] N m."
+                       f"\n * A torque beyond a limit is clamped to it and, while it is, the "
+                       f"adaptation is\n * frozen (anti-windup: the step keeps W_hat and "
+                       f"Delta_hat; state->saturated is 1).\n * Saturation is outside the "
+                       f"assumptions of Theorems 1 and 2: their guarantees do not\n * cover "
+                       f"a saturating loop.")
+    libm = ", ".join(f"{f}f" if real == "float" else f for f in LIBM_CALLS)
     return render(
-        "header.h", p=p, P=P, version=__version__, scenario=scenario.name,
+        "header.h", p=p, P=P, version=__version__, scenario=scenario.name, real=real,
+        real_bits="32" if real == "float" else "64", design_sha256=design_sha256(design),
+        signal_limit=c_real(SIGNAL_LIMIT, real), libm=libm, tau_max_doc=tau_max_doc,
+        tau_max_macro=tau_max_macro,
+        weights_indent=" " * len(f"{p}_status {p}_set_weights("),
         description=comment_safe(scenario.description),
         controller_lines="\n".join(f" *   {P}_{c.upper()}: {_DESCRIBE[c]}."
                                     for c in controllers),
@@ -118,11 +152,10 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         controller_enum=",\n".join(f"    {P}_{c.upper()} = {CONTROLLER_IDS[c]}"
                                     for c in controllers),
         status_enum=",\n".join(f"    {P}_{code.name} = {code.value}" for code in STATUS_TABLE),
-        torque_indent=" " * len(f"int {p}_torque("))
+        torque_indent=" " * len(f"{p}_status {p}_torque("))
 
 
-def library_source(*, scenario: Scenario, prefix: str, kernels: dict[str, KernelFunctions],
-                   casadi_header: str) -> str:
+def library_source(*, scenario: Scenario, prefix: str) -> str:
     """The text of ``<prefix>.c``: the configuration include, then the package's ``api.c``.
 
     Parameters
@@ -131,28 +164,16 @@ def library_source(*, scenario: Scenario, prefix: str, kernels: dict[str, Kernel
         The scenario (its name, for the comment).
     prefix : str
         The library's prefix.
-    kernels : dict
-        Controller → kernels; each must be in ``casadi_header``.
-    casadi_header : str
-        Text of ``<prefix>_casadi.h``.
 
     Returns
     -------
     str
         The source (template ``library.c``).
 
-    Raises
-    ------
-    RuntimeError
-        If a kernel's work sizes are missing from the CasADi header.
-
     Notes
     -----
     ``api.c`` is inserted unchanged: the only prefix-dependent line is the include.
     """
-    for kf in kernels.values():
-        for fn in (kf.law, kf.leakage, kf.update):
-            kernel_sizes(casadi_header, fn.name())     # present, or fail early
     return render("library.c", p=prefix, version=__version__, scenario=scenario.name,
                   api=template_text(API_TEMPLATE).rstrip("\n"))
 

@@ -9,7 +9,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-__all__ = ["StatusCode", "STATUS_TABLE", "STATUS_CODES"]
+__all__ = ["SIGNAL_LIMIT", "StatusCode", "STATUS_TABLE", "STATUS_CODES"]
+
+SIGNAL_LIMIT = 1.0e4
+"""Largest |q|, |dq|, |q_d|, |dq_d|, |ddq_d| the library accepts (``<PREFIX>_SIGNAL_LIMIT``).
+
+In SI units (rad, rad/s, rad/s²) no arm reaches it; beyond it the torque of (8) grows
+without meaning (q1 = 1e300 gave τ = 2e301 N m) and libm's argument reduction slows down."""
+
 
 
 @dataclass(frozen=True)
@@ -58,9 +65,10 @@ class StatusCode:
 STATUS_TABLE = (
     StatusCode("OK", 0, "ok", ("success.",)),
     StatusCode("ERR_ARGUMENT", 1,
-               "bad argument (NULL pointer, unknown controller, or h not finite and > 0)",
-               ("a NULL pointer, an unknown controller, or h not finite and",
-                "> 0. Nothing changes (tau_out, if not NULL, is zero).")),
+               "bad argument (NULL pointer, unknown controller, or h not a finite number > 0)",
+               ("a NULL pointer, an unknown controller, or an h that is not a",
+                "finite number > 0. Nothing changes (tau_out, if not NULL, is",
+                "zero).")),
     StatusCode("ERR_NONFINITE_INPUT", 2, "non-finite input: torque zero, adaptation frozen",
                ("t, q, dq, q_d, dq_d or ddq_d holds a NaN or an infinity:",
                 "tau_out = 0 and the adaptation is frozen (the next",
@@ -73,8 +81,13 @@ STATUS_TABLE = (
     StatusCode("ERR_NO_TORQUE", 4, "step without a successful torque since the last step",
                ("${p}_step without a successful ${p}_torque since the last",
                 "step: nothing changes.")),
+    StatusCode("ERR_INPUT_RANGE", 5, "input out of range: torque zero, adaptation frozen",
+               ("q, dq, q_d, dq_d or ddq_d is finite but beyond",
+                "${P}_SIGNAL_LIMIT in magnitude (no arm turns, moves or",
+                "accelerates that far in SI units; such a value is a fault):",
+                "tau_out = 0 and the adaptation is frozen as above.")),
 )
 """Every status code of the C API, in value order."""
 
 STATUS_CODES = {code.name: code.value for code in STATUS_TABLE}
-"""Name → value of :data:`STATUS_TABLE` (``<PREFIX>_OK`` … ``<PREFIX>_ERR_NO_TORQUE``)."""
+"""Name → value of :data:`STATUS_TABLE` (``<PREFIX>_OK`` … ``<PREFIX>_ERR_INPUT_RANGE``)."""

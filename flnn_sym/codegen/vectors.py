@@ -16,7 +16,7 @@ from ..files import write_text
 from ..scenario import Scenario
 from ..trajectory import trajectory_function
 from .names import CODEGEN_CONTROLLERS, resolve_controllers
-from .status import STATUS_CODES
+from .status import SIGNAL_LIMIT, STATUS_CODES
 
 __all__ = ["TEST_VECTOR_SEED", "TEST_VECTOR_COUNT", "vector_csv_columns",
            "write_test_vectors"]
@@ -64,8 +64,19 @@ def vector_csv_columns(neurons: int) -> list[str]:
 
 
 def _reference_row(controller: str, scenario: Scenario, design: ControllerDesign, *,
-                   h: float, t: float, q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat) -> list:
-    """Inputs and the Python functions' outputs, as the C driver expects them."""
+                   h: float, t: float, q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat,
+                   real: str = "double") -> list:
+    """Inputs and the Python functions' outputs, as the C driver expects them.
+
+    With ``real="float"`` the inputs are first rounded to single precision (the library
+    sees those), and a result beyond the largest float counts as non-finite."""
+    if real == "float":
+        with np.errstate(over="ignore"):
+            h, t = float(np.float32(h)), float(np.float32(t))
+            q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat = (
+                np.asarray(v, dtype=np.float32).astype(float)
+                for v in (q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat))
+    big = float(np.finfo(np.float32).max) if real == "float" else np.inf
     n = scenario.flnn.neurons
     fns = controller_functions(controller, scenario.flnn, scenario.trajectory)
     k = design.constants()
@@ -78,20 +89,23 @@ def _reference_row(controller: str, scenario: Scenario, design: ControllerDesign
         if not (np.isfinite(t) and all(np.all(np.isfinite(v)) for v in signals)):
             status, step_status, outputs = STATUS_CODES["ERR_NONFINITE_INPUT"], \
                 STATUS_CODES["ERR_NO_TORQUE"], zeros
+        elif any(np.any(np.abs(v) > SIGNAL_LIMIT) for v in signals):
+            status, step_status, outputs = STATUS_CODES["ERR_INPUT_RANGE"], \
+                STATUS_CODES["ERR_NO_TORQUE"], zeros
         else:
             tau, u_c, f_hat = (np.array(v, dtype=float).ravel()
                                for v in fns.torque(*signals, W_hat, Delta_hat, k))
             dW, dD = fns.adaptation(*signals, W_hat, Delta_hat, k)
             dW, dD = np.array(dW, dtype=float), np.array(dD, dtype=float).ravel()
             outputs = [tau, u_c, f_hat, dW.ravel(order="F"), dD]
-            if not all(np.all(np.isfinite(v)) for v in outputs[:3]):
+            if not all(np.all(np.abs(v) < big) for v in outputs[:3]):
                 status, step_status, outputs = STATUS_CODES["ERR_NONFINITE_OUTPUT"], \
                     STATUS_CODES["ERR_NO_TORQUE"], zeros
             else:   # a non-finite derivative with a finite torque is the step's to refuse
                 status = STATUS_CODES["OK"]
                 W_new, D_new = _semi_implicit_step(controller, design, h, W_hat, Delta_hat,
                                                    dW, dD)
-                if np.all(np.isfinite(W_new)) and np.all(np.isfinite(D_new)):
+                if np.all(np.abs(W_new) < big) and np.all(np.abs(D_new) < big):
                     step_status = STATUS_CODES["OK"]
                     W_next, Delta_next = W_new.ravel(order="F"), D_new
                 else:
@@ -140,11 +154,12 @@ def _random_case(rng: np.random.Generator, controller: str, scenario: Scenario) 
                 Delta_hat=Delta_hat)
 
 
-def _nonfinite_cases(base: dict) -> list[dict]:
-    """``base`` with a NaN, an infinity or an overflowing value in one input each."""
+def _nonfinite_cases(base: dict, real: str = "double") -> list[dict]:
+    """``base`` with a NaN, an infinity, an out-of-range or overflowing value in one input."""
     cases = []
+    huge, overflow = (1e30, 3e38) if real == "float" else (1e308, 1e200)
     for key, index, value in (("q", 0, np.nan), ("ddq_d", 1, np.inf), ("dq", 1, -np.inf),
-                              ("q_d", 0, 1e308), ("W_hat", None, 1e200)):
+                              ("q_d", 0, huge), ("W_hat", None, overflow)):
         case = {k: (np.array(v, dtype=float) if isinstance(v, np.ndarray) else v)
                 for k, v in base.items()}
         if index is None:
@@ -159,7 +174,7 @@ def _nonfinite_cases(base: dict) -> list[dict]:
 def write_test_vectors(*, path: str | Path, scenario: Scenario, design: ControllerDesign,
                        controllers: tuple[str, ...] = CODEGEN_CONTROLLERS,
                        count: int = TEST_VECTOR_COUNT, seed: int = TEST_VECTOR_SEED,
-                       nonfinite: bool = True) -> Path:
+                       nonfinite: bool = True, real: str = "double") -> Path:
     """Write the CSV of inputs and Python outputs that ``test_vectors.c`` checks.
 
     Parameters
@@ -177,7 +192,12 @@ def write_test_vectors(*, path: str | Path, scenario: Scenario, design: Controll
     seed : int
         Seed.
     nonfinite : bool
-        Also add the rows with NaN, infinite and overflowing inputs (6 per controller).
+        Also add the rows with NaN, infinite, out-of-range and overflowing inputs (6 per
+        controller).
+    real : str
+        The library's real type: with ``float`` every input is rounded to single precision
+        before the reference is computed (in double), and the overflow rows overflow a
+        float.
 
     Returns
     -------
@@ -198,8 +218,8 @@ def write_test_vectors(*, path: str | Path, scenario: Scenario, design: Controll
     for controller in controllers:
         cases = [_random_case(rng, controller, scenario) for _ in range(count)]
         if nonfinite:
-            cases += _nonfinite_cases(_random_case(rng, controller, scenario))
+            cases += _nonfinite_cases(_random_case(rng, controller, scenario), real)
         for case in cases:
-            row = _reference_row(controller, scenario, design, **case)
+            row = _reference_row(controller, scenario, design, real=real, **case)
             lines.append(",".join([row[0]] + [repr(float(v)) for v in row[1:]]))
     return write_text(path, "\n".join(lines) + "\n")

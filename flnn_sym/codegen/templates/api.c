@@ -1,148 +1,113 @@
-/* api.c -- the API of <prefix>.h over the CasADi-generated kernels of <prefix>_casadi.c.
+/* api.c -- the API of <prefix>.h over the internal kernels of <prefix>_kernels.h.
  *
- * Plain C, the same for every scenario, controller set and prefix: flnn-sym writes it into
- * <prefix>.c after `#include "<prefix>_config.h"`, the header that holds what changes (the
- * names, the controllers, the design constants, the status texts). To compile or lint it on
- * its own, include a configuration header first:
+ * Plain C, the same for every scenario, controller set, prefix and real type: flnn-sym
+ * writes it into <prefix>.c after `#include "<prefix>_config.h"`, the header that holds what
+ * changes (the names, the controllers, the design constants, the status texts). To compile
+ * or lint it on its own, include a configuration header first:
  *
  *     gcc -std=c99 -Wall -Wextra -Wpedantic -include DIR/<prefix>_config.h -I DIR -c api.c
  *
  * Names it takes from the configuration header:
  *   API_NAME(x)         the prefixed lower-case name: API_NAME(init) is <prefix>_init
  *   API_CONST(X)        the prefixed upper-case name: API_CONST(OK) is <PREFIX>_OK
- *   API_CASADI_HEADER, API_CASADI_SOURCE   the CasADi-generated files, as "..." strings
+ *   API_KERNELS         the internal kernels (static functions), as a "..." string
  *   API_CONTROLLERS(X)  X(id, kernel) for each controller: its enum constant and the stem
  *                       of its kernels kernel##_law, kernel##_leakage, kernel##_update and
  *                       of its initial weights kernel##_W_hat0, kernel##_Delta_hat0
  *   API_STATUS_TEXTS(X) X(code, text) for each status code
  *   API_NAME(k)         the design constants (static const)
+ *   API_TAU_MAX         (optional) the torque limits, {T1, T2}
+ * and from <prefix>.h: API_NAME(real), the real type, and API_CONST(REAL_BITS), 32 or 64.
  */
 #ifndef API_CONFIG
 #error "api.c is compiled over a configuration header: include <prefix>_config.h first"
 #endif
 
 #include <math.h>
+#include <stdint.h>
 
 #if defined(__FAST_MATH__)
-#error "the controller library needs IEEE arithmetic for its non-finite checks: do not use -ffast-math"
+#error "the controller library is written for IEEE arithmetic: do not use -ffast-math (-ffinite-math-only alone is harmless: the finiteness checks read the bits)"
 #endif
 
-/* CasADi's calling convention passes iw, w and mem, which these SX kernels leave unused:
- * -Wunused-parameter is the one warning switched off, for the generated file only. */
-#if defined(__GNUC__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-parameter"
-#endif
-#include API_CASADI_HEADER
-#include API_CASADI_SOURCE
-#if defined(__GNUC__)
-#pragma GCC diagnostic pop
+typedef API_NAME(real) api_real;
+
+/* The internal kernels: static functions of this compile unit only. */
+#include API_KERNELS
+
+/* Finiteness on the bit pattern: an IEEE 754 number is a NaN or an infinity exactly when
+ * its exponent bits are all ones. Integer arithmetic, so no floating-point flag
+ * (-ffinite-math-only, -fno-honor-nans, -fno-honor-infinities) can remove the check; a
+ * union reads the bits (C99 6.5.2.3), so no memcpy is needed. */
+#if API_CONST(REAL_BITS) == 32
+typedef uint32_t api_bits;
+#define API_EXPONENT_MASK UINT32_C(0x7F800000)
+#else
+typedef uint64_t api_bits;
+#define API_EXPONENT_MASK UINT64_C(0x7FF0000000000000)
 #endif
 
-/* 1 when every x[i] is finite. x - x is exactly 0 for a finite x and NaN for a NaN or an
- * infinity (IEEE 754), so the sum is 0 exactly when all are finite; branch-free, so the
- * cost does not depend on the data. */
-static int API_NAME(all_finite)(const double *x, int n)
+static uint32_t API_NAME(finite)(api_real x)
 {
-    double zero = 0.0;
-    int i;
-    for (i = 0; i < n; ++i) {
-        zero += x[i] - x[i];
-    }
-    return zero == 0.0;
+    union {
+        api_real real;
+        api_bits bits;
+    } v;
+    v.real = x;
+    return (uint32_t)((v.bits & API_EXPONENT_MASK) != API_EXPONENT_MASK);
 }
 
-static void API_NAME(fill)(double *x, int n, double value)
+/* 1 when every x[i] is finite; branch-free, so the cost does not depend on the data. */
+static uint32_t API_NAME(all_finite)(const api_real *x, uint32_t n)
 {
-    int i;
+    uint32_t ok = 1u, i;
     for (i = 0; i < n; ++i) {
-        x[i] = value;
+        ok &= API_NAME(finite)(x[i]);
+    }
+    return ok;
+}
+
+/* 1 when every |x[i]| <= API_CONST(SIGNAL_LIMIT) (x finite). */
+static uint32_t API_NAME(all_in_range)(const api_real *x, uint32_t n)
+{
+    const api_real limit = API_CONST(SIGNAL_LIMIT);
+    uint32_t ok = 1u, i;
+    for (i = 0; i < n; ++i) {
+        ok &= (uint32_t)(x[i] <= limit) & (uint32_t)(x[i] >= -limit);
+    }
+    return ok;
+}
+
+static void API_NAME(fill)(api_real *x, uint32_t n)
+{
+    uint32_t i;
+    for (i = 0; i < n; ++i) {
+        x[i] = 0;
     }
 }
 
-static void API_NAME(copy)(double *dst, const double *src, int n)
+static void API_NAME(copy)(api_real *dst, const api_real *src, uint32_t n)
 {
-    int i;
+    uint32_t i;
     for (i = 0; i < n; ++i) {
         dst[i] = src[i];
     }
 }
 
-/* Each kernel is inlined into its one caller (GCC and Clang: flatten), where the compiler
- * can see that CasADi's argument pointers are never NULL and drop its checks. */
-#if defined(__GNUC__)
-#define API_FLATTEN __attribute__((flatten))
-#else
-#define API_FLATTEN
-#endif
-
-/* The work arrays of CasADi kernel `fn`, on the stack (sizes from <prefix>_casadi.h). */
-#define API_KERNEL_FRAME(fn)                  \
-    const casadi_real *arg[fn##_SZ_ARG];      \
-    casadi_real *res[fn##_SZ_RES];            \
-    casadi_int iw[fn##_SZ_IW + 1];            \
-    casadi_real w[fn##_SZ_W + 1]
-
-/* One call wrapper per kernel of a controller: law (torque and adaptation derivative),
- * leakage ((I + h L)^-1) and update (the semi-implicit step). */
-#define API_DEFINE_KERNELS(id, kernel)                                                        \
-    API_FLATTEN static int kernel##_law_call(                                                 \
-        const double *q, const double *dq, const double *q_d, const double *dq_d,             \
-        const double *ddq_d, const double *W_hat, const double *Delta_hat, const double *k,   \
-        double *tau, double *u_c, double *f_hat, double *dW_hat, double *dDelta_hat)          \
-    {                                                                                         \
-        API_KERNEL_FRAME(kernel##_law);                                                       \
-        arg[0] = q;                                                                           \
-        arg[1] = dq;                                                                          \
-        arg[2] = q_d;                                                                         \
-        arg[3] = dq_d;                                                                        \
-        arg[4] = ddq_d;                                                                       \
-        arg[5] = W_hat;                                                                       \
-        arg[6] = Delta_hat;                                                                   \
-        arg[7] = k;                                                                           \
-        res[0] = tau;                                                                         \
-        res[1] = u_c;                                                                         \
-        res[2] = f_hat;                                                                       \
-        res[3] = dW_hat;                                                                      \
-        res[4] = dDelta_hat;                                                                  \
-        return kernel##_law(arg, res, iw, w, 0);                                              \
-    }                                                                                         \
-                                                                                              \
-    API_FLATTEN static int kernel##_leakage_call(const double *h, const double *k,            \
-                                                 double *S_W, double *S_Delta)                \
-    {                                                                                         \
-        API_KERNEL_FRAME(kernel##_leakage);                                                   \
-        arg[0] = h;                                                                           \
-        arg[1] = k;                                                                           \
-        res[0] = S_W;                                                                         \
-        res[1] = S_Delta;                                                                     \
-        return kernel##_leakage(arg, res, iw, w, 0);                                          \
-    }                                                                                         \
-                                                                                              \
-    API_FLATTEN static int kernel##_update_call(                                              \
-        const double *h, const double *W_hat, const double *Delta_hat, const double *dW_hat,  \
-        const double *dDelta_hat, const double *S_W, const double *S_Delta, double *W_next,   \
-        double *Delta_next)                                                                   \
-    {                                                                                         \
-        API_KERNEL_FRAME(kernel##_update);                                                    \
-        arg[0] = h;                                                                           \
-        arg[1] = W_hat;                                                                       \
-        arg[2] = Delta_hat;                                                                   \
-        arg[3] = dW_hat;                                                                      \
-        arg[4] = dDelta_hat;                                                                  \
-        arg[5] = S_W;                                                                         \
-        arg[6] = S_Delta;                                                                     \
-        res[0] = W_next;                                                                      \
-        res[1] = Delta_next;                                                                  \
-        return kernel##_update(arg, res, iw, w, 0);                                           \
-    }
-
-API_CONTROLLERS(API_DEFINE_KERNELS)
-
 /* `case id:` for every controller of the library. */
 #define API_KNOWN_CASE(id, kernel) case id:
 
-int API_NAME(init)(API_NAME(state) *state, API_NAME(controller) controller)
+static uint32_t API_NAME(known)(uint32_t controller)
+{
+    switch (controller) {
+    API_CONTROLLERS(API_KNOWN_CASE)
+        return 1u;
+    default:
+        return 0u;
+    }
+}
+
+API_NAME(status) API_NAME(init)(API_NAME(state) *state, API_NAME(controller) controller)
 {
     if (state == NULL) {
         return API_CONST(ERR_ARGUMENT);
@@ -150,7 +115,7 @@ int API_NAME(init)(API_NAME(state) *state, API_NAME(controller) controller)
     switch (controller) {
 #define API_INIT_CASE(id, kernel)                                                            \
     case id:                                                                                 \
-        state->controller = controller;                                                      \
+        state->controller = (uint32_t)controller;                                            \
         API_NAME(copy)(state->W_hat, kernel##_W_hat0, API_CONST(W_HAT_SIZE));                \
         API_NAME(copy)(state->Delta_hat, kernel##_Delta_hat0, API_CONST(DELTA_HAT_SIZE));    \
         break;
@@ -159,63 +124,112 @@ int API_NAME(init)(API_NAME(state) *state, API_NAME(controller) controller)
     default:
         return API_CONST(ERR_ARGUMENT);
     }
-    state->k = API_NAME(k);
-    state->t = 0.0;
-    API_NAME(fill)(state->tau, 2, 0.0);
-    API_NAME(fill)(state->u_c, 2, 0.0);
-    API_NAME(fill)(state->f_hat, 2, 0.0);
-    API_NAME(fill)(state->dW_hat, API_CONST(W_HAT_SIZE), 0.0);
-    API_NAME(fill)(state->dDelta_hat, API_CONST(DELTA_HAT_SIZE), 0.0);
-    state->derivative_valid = 0;
-    state->h = 0.0;
-    API_NAME(fill)(state->S_W, API_CONST(S_W_SIZE), 0.0);
-    API_NAME(fill)(state->S_Delta, API_CONST(S_DELTA_SIZE), 0.0);
+    state->t = 0;
+    API_NAME(fill)(state->tau, 2);
+    API_NAME(fill)(state->u_c, 2);
+    API_NAME(fill)(state->f_hat, 2);
+    API_NAME(fill)(state->dW_hat, API_CONST(W_HAT_SIZE));
+    API_NAME(fill)(state->dDelta_hat, API_CONST(DELTA_HAT_SIZE));
+    state->derivative_valid = 0u;
+    state->saturated = 0u;
+    state->h = 0;
+    API_NAME(fill)(state->S_W, API_CONST(S_W_SIZE));
+    API_NAME(fill)(state->S_Delta, API_CONST(S_DELTA_SIZE));
+    return API_CONST(OK);
+}
+
+API_NAME(status) API_NAME(set_weights)(API_NAME(state) *state,
+                                       const api_real W_hat[API_CONST(W_HAT_SIZE)],
+                                       const api_real Delta_hat[API_CONST(DELTA_HAT_SIZE)])
+{
+    if (state == NULL || W_hat == NULL || Delta_hat == NULL || !API_NAME(known)(state->controller)) {
+        return API_CONST(ERR_ARGUMENT);
+    }
+    if (!(API_NAME(all_finite)(W_hat, API_CONST(W_HAT_SIZE))
+          & API_NAME(all_finite)(Delta_hat, API_CONST(DELTA_HAT_SIZE)))) {
+        return API_CONST(ERR_NONFINITE_INPUT);
+    }
+    API_NAME(copy)(state->W_hat, W_hat, API_CONST(W_HAT_SIZE));
+    API_NAME(copy)(state->Delta_hat, Delta_hat, API_CONST(DELTA_HAT_SIZE));
+    state->derivative_valid = 0u;
     return API_CONST(OK);
 }
 
 static void API_NAME(clear_outputs)(API_NAME(state) *state)
 {
-    API_NAME(fill)(state->tau, 2, 0.0);
-    API_NAME(fill)(state->u_c, 2, 0.0);
-    API_NAME(fill)(state->f_hat, 2, 0.0);
-    API_NAME(fill)(state->dW_hat, API_CONST(W_HAT_SIZE), 0.0);
-    API_NAME(fill)(state->dDelta_hat, API_CONST(DELTA_HAT_SIZE), 0.0);
-    state->derivative_valid = 0;
+    API_NAME(fill)(state->tau, 2);
+    API_NAME(fill)(state->u_c, 2);
+    API_NAME(fill)(state->f_hat, 2);
+    API_NAME(fill)(state->dW_hat, API_CONST(W_HAT_SIZE));
+    API_NAME(fill)(state->dDelta_hat, API_CONST(DELTA_HAT_SIZE));
+    state->derivative_valid = 0u;
+    state->saturated = 0u;
 }
 
-int API_NAME(torque)(API_NAME(state) *state, double t, const double q[2], const double dq[2],
-                     const double q_d[2], const double dq_d[2], const double ddq_d[2],
-                     double tau_out[2])
+/* The torque limits (anti-windup): clamp tau to [-tau_max, tau_max] and, when a joint is
+ * limited, freeze the adaptation (its derivative becomes zero, so the next step keeps
+ * W_hat and Delta_hat). Outside the assumptions of Theorems 1 and 2. */
+#ifdef API_TAU_MAX
+static void API_NAME(saturate)(API_NAME(state) *state)
 {
-    int rc = -1;
+    static const api_real tau_max[2] = API_TAU_MAX;
+    uint32_t i, limited = 0u;
+    for (i = 0; i < 2; ++i) {
+        if (state->tau[i] > tau_max[i]) {
+            state->tau[i] = tau_max[i];
+            limited = 1u;
+        }
+        else if (state->tau[i] < -tau_max[i]) {
+            state->tau[i] = -tau_max[i];
+            limited = 1u;
+        }
+    }
+    state->saturated = limited;
+    if (limited) {
+        API_NAME(fill)(state->dW_hat, API_CONST(W_HAT_SIZE));
+        API_NAME(fill)(state->dDelta_hat, API_CONST(DELTA_HAT_SIZE));
+    }
+}
+#endif
+
+API_NAME(status) API_NAME(torque)(API_NAME(state) *state, api_real t, const api_real q[2],
+                                  const api_real dq[2], const api_real q_d[2],
+                                  const api_real dq_d[2], const api_real ddq_d[2],
+                                  api_real tau_out[2])
+{
+    /* The signals are copied first, so tau_out may alias any of them. */
+    api_real x[10];
     if (tau_out == NULL) {
         return API_CONST(ERR_ARGUMENT);
     }
-    tau_out[0] = 0.0;
-    tau_out[1] = 0.0;
     if (state == NULL || q == NULL || dq == NULL || q_d == NULL || dq_d == NULL
-        || ddq_d == NULL) {
+        || ddq_d == NULL || !API_NAME(known)(state->controller)) {
+        tau_out[0] = 0;
+        tau_out[1] = 0;
         return API_CONST(ERR_ARGUMENT);
     }
-    switch (state->controller) {
-    API_CONTROLLERS(API_KNOWN_CASE)
-        break;
-    default:
-        return API_CONST(ERR_ARGUMENT);
-    }
-    state->derivative_valid = 0;
-    if (!((isfinite(t) != 0) & API_NAME(all_finite)(q, 2) & API_NAME(all_finite)(dq, 2)
-          & API_NAME(all_finite)(q_d, 2) & API_NAME(all_finite)(dq_d, 2)
-          & API_NAME(all_finite)(ddq_d, 2))) {
+    API_NAME(copy)(x, q, 2);
+    API_NAME(copy)(x + 2, dq, 2);
+    API_NAME(copy)(x + 4, q_d, 2);
+    API_NAME(copy)(x + 6, dq_d, 2);
+    API_NAME(copy)(x + 8, ddq_d, 2);
+    tau_out[0] = 0;
+    tau_out[1] = 0;
+    state->derivative_valid = 0u;
+    if (!(API_NAME(finite)(t) & API_NAME(all_finite)(x, 10))) {
         API_NAME(clear_outputs)(state);
         return API_CONST(ERR_NONFINITE_INPUT);
+    }
+    if (!API_NAME(all_in_range)(x, 10)) {
+        API_NAME(clear_outputs)(state);
+        return API_CONST(ERR_INPUT_RANGE);
     }
     switch (state->controller) {
 #define API_LAW_CASE(id, kernel)                                                             \
     case id:                                                                                 \
-        rc = kernel##_law_call(q, dq, q_d, dq_d, ddq_d, state->W_hat, state->Delta_hat,      \
-                               state->k, state->tau, state->u_c, state->f_hat,               \
-                               state->dW_hat, state->dDelta_hat);                            \
+        kernel##_law(x, x + 2, x + 4, x + 6, x + 8, state->W_hat, state->Delta_hat,          \
+                     API_NAME(k), state->tau, state->u_c, state->f_hat, state->dW_hat,       \
+                     state->dDelta_hat);                                                     \
         break;
     API_CONTROLLERS(API_LAW_CASE)
 #undef API_LAW_CASE
@@ -224,49 +238,46 @@ int API_NAME(torque)(API_NAME(state) *state, double t, const double q[2], const 
     }
     /* A non-finite derivative with a finite torque is caught by the step, which then
      * returns ERR_NONFINITE_OUTPUT and commits nothing. */
-    if (rc != 0 || !(API_NAME(all_finite)(state->tau, 2) & API_NAME(all_finite)(state->u_c, 2)
-                     & API_NAME(all_finite)(state->f_hat, 2))) {
+    if (!(API_NAME(all_finite)(state->tau, 2) & API_NAME(all_finite)(state->u_c, 2)
+          & API_NAME(all_finite)(state->f_hat, 2))) {
         API_NAME(clear_outputs)(state);
         return API_CONST(ERR_NONFINITE_OUTPUT);
     }
+#ifdef API_TAU_MAX
+    API_NAME(saturate)(state);
+#endif
     state->t = t;
-    state->derivative_valid = 1;
+    state->derivative_valid = 1u;
     tau_out[0] = state->tau[0];
     tau_out[1] = state->tau[1];
     return API_CONST(OK);
 }
 
-int API_NAME(step)(API_NAME(state) *state, double h)
+API_NAME(status) API_NAME(step)(API_NAME(state) *state, api_real h)
 {
-    double W_next[API_CONST(W_HAT_SIZE)], Delta_next[API_CONST(DELTA_HAT_SIZE)];
-    int rc = -1;
-    if (state == NULL || !isfinite(h) || !(h > 0.0)) {
-        return API_CONST(ERR_ARGUMENT);
-    }
-    switch (state->controller) {
-    API_CONTROLLERS(API_KNOWN_CASE)
-        break;
-    default:
+    api_real W_next[API_CONST(W_HAT_SIZE)], Delta_next[API_CONST(DELTA_HAT_SIZE)];
+    if (state == NULL || !API_NAME(finite)(h) || !(h > 0)
+        || !API_NAME(known)(state->controller)) {
         return API_CONST(ERR_ARGUMENT);
     }
     if (!state->derivative_valid) {
         return API_CONST(ERR_NO_TORQUE);
     }
-    state->derivative_valid = 0;
+    state->derivative_valid = 0u;
     if (h != state->h) {           /* (I + h L)^-1 for a new period */
-        state->h = 0.0;
+        state->h = 0;
         switch (state->controller) {
 #define API_LEAKAGE_CASE(id, kernel)                                                         \
         case id:                                                                             \
-            rc = kernel##_leakage_call(&h, state->k, state->S_W, state->S_Delta);            \
+            kernel##_leakage(&h, API_NAME(k), state->S_W, state->S_Delta);                   \
             break;
         API_CONTROLLERS(API_LEAKAGE_CASE)
 #undef API_LEAKAGE_CASE
         default:
             return API_CONST(ERR_ARGUMENT);
         }
-        if (rc != 0 || !(API_NAME(all_finite)(state->S_W, API_CONST(S_W_SIZE))
-                         & API_NAME(all_finite)(state->S_Delta, API_CONST(S_DELTA_SIZE)))) {
+        if (!(API_NAME(all_finite)(state->S_W, API_CONST(S_W_SIZE))
+              & API_NAME(all_finite)(state->S_Delta, API_CONST(S_DELTA_SIZE)))) {
             return API_CONST(ERR_NONFINITE_OUTPUT);
         }
         state->h = h;
@@ -274,17 +285,16 @@ int API_NAME(step)(API_NAME(state) *state, double h)
     switch (state->controller) {
 #define API_UPDATE_CASE(id, kernel)                                                          \
     case id:                                                                                 \
-        rc = kernel##_update_call(&h, state->W_hat, state->Delta_hat, state->dW_hat,         \
-                                  state->dDelta_hat, state->S_W, state->S_Delta, W_next,     \
-                                  Delta_next);                                               \
+        kernel##_update(&h, state->W_hat, state->Delta_hat, state->dW_hat, state->dDelta_hat, \
+                        state->S_W, state->S_Delta, W_next, Delta_next);                     \
         break;
     API_CONTROLLERS(API_UPDATE_CASE)
 #undef API_UPDATE_CASE
     default:
         return API_CONST(ERR_ARGUMENT);
     }
-    if (rc != 0 || !(API_NAME(all_finite)(W_next, API_CONST(W_HAT_SIZE))
-                     & API_NAME(all_finite)(Delta_next, API_CONST(DELTA_HAT_SIZE)))) {
+    if (!(API_NAME(all_finite)(W_next, API_CONST(W_HAT_SIZE))
+          & API_NAME(all_finite)(Delta_next, API_CONST(DELTA_HAT_SIZE)))) {
         return API_CONST(ERR_NONFINITE_OUTPUT);
     }
     API_NAME(copy)(state->W_hat, W_next, API_CONST(W_HAT_SIZE));
@@ -292,9 +302,9 @@ int API_NAME(step)(API_NAME(state) *state, double h)
     return API_CONST(OK);
 }
 
-const char *API_NAME(status_string)(int status)
+const char *API_NAME(status_string)(API_NAME(status) status)
 {
-    switch (status) {
+    switch ((int)status) {
 #define API_STATUS_CASE(code, text)                                                          \
     case code:                                                                               \
         return text;

@@ -108,12 +108,19 @@ static void rk4(double t, double h, double y[4], const double tau[2])
     for (i = 0; i < 4; ++i) y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
-static double norm(const double *x, int n)
+static double norm(const ${p}_real *x, int n)
 {
     double s = 0.0;
     int i;
-    for (i = 0; i < n; ++i) s += x[i] * x[i];
+    for (i = 0; i < n; ++i) s += (double)x[i] * (double)x[i];
     return sqrt(s);
+}
+
+/* The signals as the library's real type (${p}_real). */
+static void to_real(const double *x, ${p}_real *out, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) out[i] = (${p}_real)x[i];
 }
 
 static int run(${p}_controller controller, const char *name, FILE *csv, double rate)
@@ -121,8 +128,10 @@ static int run(${p}_controller controller, const char *name, FILE *csv, double r
     ${p}_state ctl;
     double y[4], q_d[2], dq_d[2], ddq_d[2], tau_d[2], tau[2] = {0.0, 0.0};
     double e[2] = {0.0, 0.0}, de[2] = {0.0, 0.0}, max_tail = 0.0, t = 0.0, h = 1.0 / rate;
-    long i, steps = (long)floor(EXAMPLE_T_FINAL * rate + 0.5);
-    int status, failures = 0;
+    ${p}_real x[10], tau_r[2] = {0, 0};
+    long i, steps = (long)floor(EXAMPLE_T_FINAL * rate + 0.5), saturated = 0;
+    ${p}_status status;
+    int failures = 0;
     if (${p}_init(&ctl, controller) != ${P}_OK) {
         fprintf(stderr, "example: cannot initialise %s\n", name);
         return 1;
@@ -140,7 +149,14 @@ static int run(${p}_controller controller, const char *name, FILE *csv, double r
             if (!(ne <= max_tail)) max_tail = ne;
         }
         if (i < steps) {
-            status = ${p}_torque(&ctl, t, y, y + 2, q_d, dq_d, ddq_d, tau);
+            to_real(y, x, 4);
+            to_real(q_d, x + 4, 2);
+            to_real(dq_d, x + 6, 2);
+            to_real(ddq_d, x + 8, 2);
+            status = ${p}_torque(&ctl, (${p}_real)t, x, x + 2, x + 4, x + 6, x + 8, tau_r);
+            tau[0] = (double)tau_r[0];
+            tau[1] = (double)tau_r[1];
+            saturated += (long)ctl.saturated;
             if (status != ${P}_OK) {
                 ++failures;
                 fprintf(stderr, "example: %s torque at t = %g: %s\n", name, t,
@@ -154,7 +170,7 @@ static int run(${p}_controller controller, const char *name, FILE *csv, double r
         }
         if (i == steps) break;
         rk4(t, h, y, tau);
-        status = ${p}_step(&ctl, h);
+        status = ${p}_step(&ctl, (${p}_real)h);
         if (status != ${P}_OK) {
             ++failures;
             fprintf(stderr, "example: %s step at t = %g: %s\n", name, t,
@@ -163,8 +179,8 @@ static int run(${p}_controller controller, const char *name, FILE *csv, double r
     }
     printf("%s: %ld steps of h = %g s to t = %g s; final e = [%.6e, %.6e] rad, "
            "de = [%.6e, %.6e] rad/s; max |e| over the last quarter = %.6e rad; "
-           "|W_hat| = %.6g; %d faults\n", name, steps, h, t, e[0], e[1],
-           de[0], de[1], max_tail, norm(ctl.W_hat, ${P}_W_HAT_SIZE), failures);
+           "|W_hat| = %.6g; %ld saturated; %d faults\n", name, steps, h, t, e[0], e[1],
+           de[0], de[1], max_tail, norm(ctl.W_hat, ${P}_W_HAT_SIZE), saturated, failures);
     return failures == 0 && isfinite(max_tail) ? 0 : 1;
 }
 

@@ -56,45 +56,84 @@ static int check(int ok, const char *what, int *failures)
 
 static int api_contract(${p}_controller controller)
 {
-    ${p}_state s;
-    double z[2] = {0.0, 0.0}, tau[2] = {1.0, 1.0}, W0[NW];
+    ${p}_state s, copy;
+    const ${p}_real ms = (${p}_real)1e-3, big = (${p}_real)2e4;
+    ${p}_real z[2] = {0, 0}, tau[2] = {1, 1}, W0[NW], D0[ND], q[2], sig[2];
     int failures = 0, i;
     check(${p}_init(NULL, controller) == ${P}_ERR_ARGUMENT, "init(NULL)", &failures);
     check(${p}_init(&s, (${p}_controller)0) == ${P}_ERR_ARGUMENT, "init(0)", &failures);
     check(${p}_init(&s, (${p}_controller)99) == ${P}_ERR_ARGUMENT, "init(99)", &failures);
     check(${p}_init(&s, controller) == ${P}_OK, "init", &failures);
-    check(${p}_step(&s, 1e-3) == ${P}_ERR_NO_TORQUE, "step before torque", &failures);
+    check(${p}_step(&s, ms) == ${P}_ERR_NO_TORQUE, "step before torque", &failures);
     check(${p}_torque(&s, 0.0, NULL, z, z, z, z, tau) == ${P}_ERR_ARGUMENT
-          && tau[0] == 0.0 && tau[1] == 0.0, "torque(q = NULL) zeroes tau", &failures);
+          && tau[0] == 0 && tau[1] == 0, "torque(q = NULL) zeroes tau", &failures);
     check(${p}_torque(NULL, 0.0, z, z, z, z, z, tau) == ${P}_ERR_ARGUMENT, "torque(NULL)",
           &failures);
     check(${p}_torque(&s, 0.0, z, z, z, z, z, NULL) == ${P}_ERR_ARGUMENT,
           "torque(tau_out = NULL)", &failures);
     check(${p}_torque(&s, 0.0, z, z, z, z, z, tau) == ${P}_OK, "torque", &failures);
-    check(${p}_step(&s, 0.0) == ${P}_ERR_ARGUMENT, "step(h = 0)", &failures);
-    check(${p}_step(&s, -1e-3) == ${P}_ERR_ARGUMENT, "step(h < 0)", &failures);
-    check(${p}_step(&s, NAN) == ${P}_ERR_ARGUMENT, "step(h = NaN)", &failures);
-    check(${p}_step(&s, INFINITY) == ${P}_ERR_ARGUMENT, "step(h = inf)", &failures);
-    check(${p}_step(NULL, 1e-3) == ${P}_ERR_ARGUMENT, "step(NULL)", &failures);
-    check(${p}_step(&s, 1e-3) == ${P}_OK, "step", &failures);
-    check(${p}_step(&s, 1e-3) == ${P}_ERR_NO_TORQUE, "second step", &failures);
+    check(${p}_step(&s, 0) == ${P}_ERR_ARGUMENT, "step(h = 0)", &failures);
+    check(${p}_step(&s, -ms) == ${P}_ERR_ARGUMENT, "step(h < 0)", &failures);
+    check(${p}_step(&s, (${p}_real)NAN) == ${P}_ERR_ARGUMENT, "step(h = NaN)", &failures);
+    check(${p}_step(&s, (${p}_real)INFINITY) == ${P}_ERR_ARGUMENT, "step(h = inf)", &failures);
+    check(${p}_step(NULL, ms) == ${P}_ERR_ARGUMENT, "step(NULL)", &failures);
+    check(${p}_step(&s, ms) == ${P}_OK, "step", &failures);
+    check(${p}_step(&s, ms) == ${P}_ERR_NO_TORQUE, "second step", &failures);
     for (i = 0; i < NW; ++i) W0[i] = s.W_hat[i];
-    tau[0] = tau[1] = 1.0;
-    check(${p}_torque(&s, NAN, z, z, z, z, z, tau) == ${P}_ERR_NONFINITE_INPUT
-          && tau[0] == 0.0 && tau[1] == 0.0, "torque(t = NaN) zeroes tau", &failures);
-    check(${p}_step(&s, 1e-3) == ${P}_ERR_NO_TORQUE, "step after a non-finite input",
+    tau[0] = tau[1] = 1;
+    check(${p}_torque(&s, (${p}_real)NAN, z, z, z, z, z, tau) == ${P}_ERR_NONFINITE_INPUT
+          && tau[0] == 0 && tau[1] == 0, "torque(t = NaN) zeroes tau", &failures);
+    check(${p}_step(&s, ms) == ${P}_ERR_NO_TORQUE, "step after a non-finite input",
           &failures);
     for (i = 0; i < NW; ++i) {
         check(s.W_hat[i] == W0[i], "W_hat frozen after a non-finite input", &failures);
     }
     check(${p}_torque(&s, 0.0, z, z, z, z, z, tau) == ${P}_OK, "torque again", &failures);
-    s.dW_hat[0] = INFINITY;   /* a non-finite derivative: the step refuses it */
-    check(${p}_step(&s, 1e-3) == ${P}_ERR_NONFINITE_OUTPUT, "step(dW_hat = inf)", &failures);
+    s.dW_hat[0] = (${p}_real)INFINITY;   /* a non-finite derivative: the step refuses it */
+    check(${p}_step(&s, ms) == ${P}_ERR_NONFINITE_OUTPUT, "step(dW_hat = inf)", &failures);
     for (i = 0; i < NW; ++i) {
         check(s.W_hat[i] == W0[i], "W_hat kept after a refused step", &failures);
     }
-    for (i = 0; i <= 5; ++i) {
-        check(${p}_status_string(i) != NULL, "status_string", &failures);
+    /* a finite signal beyond the limit: a status, a zero torque, no adaptation */
+    sig[0] = big;
+    sig[1] = 0;
+    tau[0] = tau[1] = 1;
+    check(${p}_torque(&s, 0, sig, z, z, z, z, tau) == ${P}_ERR_INPUT_RANGE
+          && tau[0] == 0 && tau[1] == 0, "torque(q1 = 2e4) is out of range", &failures);
+    check(${p}_step(&s, ms) == ${P}_ERR_NO_TORQUE, "step after an out-of-range input",
+          &failures);
+    sig[0] = ${P}_SIGNAL_LIMIT;
+    check(${p}_torque(&s, 0, z, sig, z, z, z, tau) == ${P}_OK, "torque at the limit",
+          &failures);
+    /* tau_out may alias an input: the same torque as with separate arrays */
+    q[0] = (${p}_real)0.3;
+    q[1] = (${p}_real)-0.2;
+    sig[0] = q[0];
+    sig[1] = q[1];
+    copy = s;
+    check(${p}_torque(&s, 0, q, z, z, z, z, tau) == ${P}_OK, "torque(q)", &failures);
+    check(${p}_torque(&copy, 0, sig, z, z, z, z, sig) == ${P}_OK
+          && sig[0] == tau[0] && sig[1] == tau[1], "tau_out == q gives the same torque",
+          &failures);
+    /* warm start */
+    for (i = 0; i < NW; ++i) W0[i] = (${p}_real)(0.01 * (double)(i + 1));
+    for (i = 0; i < ND; ++i) D0[i] = (${p}_real)(0.5 * (double)i);
+    check(${p}_set_weights(NULL, W0, D0) == ${P}_ERR_ARGUMENT, "set_weights(NULL)", &failures);
+    check(${p}_set_weights(&s, NULL, D0) == ${P}_ERR_ARGUMENT, "set_weights(W = NULL)",
+          &failures);
+    check(${p}_set_weights(&s, W0, D0) == ${P}_OK, "set_weights", &failures);
+    for (i = 0; i < NW; ++i) check(s.W_hat[i] == W0[i], "set_weights sets W_hat", &failures);
+    for (i = 0; i < ND; ++i) {
+        check(s.Delta_hat[i] == D0[i], "set_weights sets Delta_hat", &failures);
+    }
+    check(${p}_step(&s, ms) == ${P}_ERR_NO_TORQUE, "set_weights needs a new torque",
+          &failures);
+    W0[1] = (${p}_real)NAN;
+    check(${p}_set_weights(&s, W0, D0) == ${P}_ERR_NONFINITE_INPUT
+          && s.W_hat[0] == W0[0] && s.W_hat[1] == s.W_hat[1],
+          "set_weights refuses NaN and keeps W_hat", &failures);
+    for (i = 0; i <= 6; ++i) {
+        check(${p}_status_string((${p}_status)i) != NULL, "status_string", &failures);
     }
     return failures;
 }
@@ -153,7 +192,8 @@ int main(int argc, char **argv)
     while (fgets(line, sizeof line, file) != NULL) {
         ${p}_controller controller;
         char *cursor = strchr(line, ',');
-        double *in, *expect, got[G_COUNT][NW > 5 ? NW : 5], tau[2], tau_other[2];
+            double *in, *expect, got[G_COUNT][NW > 5 ? NW : 5];
+        ${p}_real x[12 + NW + ND], tau[2], tau_other[2];
         int i, status, step_status, expect_status, expect_step;
         if (line[0] == '\n' || line[0] == '\0') continue;
         if (cursor == NULL) {
@@ -180,23 +220,26 @@ int main(int argc, char **argv)
         expect_step = (int)v[1];
         in = v + 2;              /* h, t, q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat */
         expect = in + 12 + NW + ND;
+        for (i = 0; i < 12 + NW + ND; ++i) x[i] = (${p}_real)in[i];
         ${p}_init(&s, controller);
-        for (i = 0; i < NW; ++i) s.W_hat[i] = in[12 + i];
-        for (i = 0; i < ND; ++i) s.Delta_hat[i] = in[12 + NW + i];
-        status = ${p}_torque(&s, in[1], in + 2, in + 4, in + 6, in + 8, in + 10, tau);
-        /* a second controller works in between */
-        ${p}_torque(&other, in[1], in + 4, in + 2, in + 8, in + 6, in + 10, tau_other);
-        ${p}_step(&other, 1e-3);
-        for (i = 0; i < 2; ++i) {
-            got[G_TAU][i] = tau[i];
-            got[G_U_C][i] = s.u_c[i];
-            got[G_F_HAT][i] = s.f_hat[i];
+        if (${p}_set_weights(&s, x + 12, x + 12 + NW) != ${P}_OK) {
+            fprintf(stderr, "test_vectors: row %d: set_weights failed\n", rows);
+            ++failures;
         }
-        for (i = 0; i < NW; ++i) got[G_DW][i] = s.dW_hat[i];
-        for (i = 0; i < ND; ++i) got[G_DDELTA][i] = s.dDelta_hat[i];
-        step_status = ${p}_step(&s, in[0]);
-        for (i = 0; i < NW; ++i) got[G_W_NEXT][i] = s.W_hat[i];
-        for (i = 0; i < ND; ++i) got[G_DELTA_NEXT][i] = s.Delta_hat[i];
+        status = (int)${p}_torque(&s, x[1], x + 2, x + 4, x + 6, x + 8, x + 10, tau);
+        /* a second controller works in between */
+        ${p}_torque(&other, x[1], x + 4, x + 2, x + 8, x + 6, x + 10, tau_other);
+        ${p}_step(&other, (${p}_real)1e-3);
+        for (i = 0; i < 2; ++i) {
+            got[G_TAU][i] = (double)tau[i];
+            got[G_U_C][i] = (double)s.u_c[i];
+            got[G_F_HAT][i] = (double)s.f_hat[i];
+        }
+        for (i = 0; i < NW; ++i) got[G_DW][i] = (double)s.dW_hat[i];
+        for (i = 0; i < ND; ++i) got[G_DDELTA][i] = (double)s.dDelta_hat[i];
+        step_status = (int)${p}_step(&s, x[0]);
+        for (i = 0; i < NW; ++i) got[G_W_NEXT][i] = (double)s.W_hat[i];
+        for (i = 0; i < ND; ++i) got[G_DELTA_NEXT][i] = (double)s.Delta_hat[i];
         if (status != expect_status || step_status != expect_step) {
             fprintf(stderr, "test_vectors: row %d: status %d/%d, expected %d/%d\n", rows,
                     status, step_status, expect_status, expect_step);
