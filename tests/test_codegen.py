@@ -538,3 +538,241 @@ def test_cli_codegen_then_make_then_example(gcc, tmp_path):
     subprocess.run(["make", "-C", str(out), f"CC={gcc}"], check=True, capture_output=True)
     run = subprocess.run([str(out / "example")], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0 and run.stdout.startswith("thm1: 20000 steps"), run.stderr
+
+
+# --------------------------------------------------------------------------- issue 13
+FINITE_MATH_FLAGS = ("-ffinite-math-only",
+                     "-ffinite-math-only -fno-signed-zeros -fno-trapping-math -fno-math-errno")
+"""gcc's flags that let it assume no NaN or infinity: the bit-pattern checks survive them."""
+
+CLANG_FINITE_MATH_FLAGS = ("-ffinite-math-only", "-fno-honor-nans", "-fno-honor-infinities")
+"""clang's."""
+
+
+def _build_with_library_flags(library: Path, cc: str, extra: list[str], build: Path) -> Path:
+    """The test driver, with flnn.c compiled under ``extra`` and the driver without."""
+    build.mkdir(parents=True, exist_ok=True)
+    obj = build / "flnn.o"
+    subprocess.run([cc, *STRICT_CFLAGS, *extra, "-I", str(library), "-c",
+                    str(library / "flnn.c"), "-o", str(obj)], check=True)
+    program = build / "test_vectors"
+    subprocess.run([cc, *STRICT_CFLAGS, "-I", str(library), "-o", str(program),
+                    str(library / "test_vectors.c"), str(obj), "-lm"], check=True)
+    return program
+
+
+@pytest.mark.parametrize("flag", FINITE_MATH_FLAGS)
+def test_finiteness_checks_survive_finite_math_flags(library, gcc, tmp_path, flag):
+    """-ffinite-math-only once removed every check (134 of 656 robustness checks failed)."""
+    program = _build_with_library_flags(library, gcc, flag.split(), tmp_path)
+    result = run_test_vectors(executable=program, csv=library / "test_vectors.csv",
+                              rtol=CODEGEN_RTOL)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert result["api_failures"] == 0 and result["status_failures"] == 0
+    assert result["value_failures"] == 0
+
+
+@pytest.mark.needs("clang")
+@pytest.mark.parametrize("flag", CLANG_FINITE_MATH_FLAGS)
+def test_finiteness_checks_survive_finite_math_flags_under_clang(library, tmp_path, flag):
+    program = _build_with_library_flags(library, "clang", [flag], tmp_path)
+    result = run_test_vectors(executable=program, csv=library / "test_vectors.csv",
+                              rtol=CODEGEN_RTOL)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert result["status_failures"] == 0 and result["api_failures"] == 0
+
+
+@pytest.mark.parametrize("flag", ["-ffast-math", "-Ofast"])
+def test_fast_math_is_refused_at_compile_time(library, gcc, tmp_path, flag):
+    proc = subprocess.run([gcc, "-std=c99", flag, "-I", str(library), "-c",
+                           str(library / "flnn.c"), "-o", str(tmp_path / "x.o")],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "do not use -ffast-math" in proc.stderr
+
+
+@pytest.mark.needs("clang")
+def test_every_compile_unit_passes_clang_strict(library, float_library, tmp_path):
+    """clang -Wall -Wextra -Wconversion … -Werror: library, example and driver, double and
+    float (CasADi's (a?b:0) once gave 76 -Wfloat-conversion errors)."""
+    assert "-Wconversion" in STRICT_CFLAGS and "-Werror" in STRICT_CFLAGS
+    for lib, rtol in ((library, CODEGEN_RTOL), (float_library, None)):
+        built = compile_library(library_dir=lib, build_dir=tmp_path / lib.name, cc="clang")
+        result = run_test_vectors(executable=built.test_vectors, csv=lib / "test_vectors.csv",
+                                  rtol=rtol if rtol is not None else 1.0)
+        assert result["returncode"] == 0, result["stderr"][-2000:]
+        assert result["status_failures"] == 0 and result["api_failures"] == 0
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("name", ["math", "stddef", "stdint", "string", "Math", "time",
+                                  "strlen", "memo", "isx", "tolerance", "wcsfoo", "Eval",
+                                  "engine", "e1", "EX", "sig", "LC_x", "atomic_arm",
+                                  "cnd_x", "int_ctl"])
+def test_prefixes_naming_standard_headers_or_reserved_names_are_refused(name):
+    with pytest.raises(CodegenError) as err:
+        validate_c_identifier(name)
+    assert "\n" not in str(err.value) and str(err.value).startswith("prefix ")
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("name", ["flnn_thm1", "str", "is", "to", "robot", "arm_e",
+                                  "my_string", "mathlib_x"])
+def test_prefixes_near_the_reserved_ones_are_allowed(name):
+    assert validate_c_identifier(name) == name
+
+
+@pytest.mark.fast
+def test_cli_refuses_prefix_math(tmp_path, capsys):
+    assert main(["codegen", "--prefix", "math", "--out", str(tmp_path / "lib")]) == 2
+    err = capsys.readouterr().err
+    assert "--prefix" in err and "math.h" in err
+
+
+@pytest.mark.needs("cmake")
+def test_cmake_install_exports_a_target(library, gcc, tmp_path):
+    """install() with an exported target; the public include directory holds flnn.h only."""
+    build, prefix, app = tmp_path / "build", tmp_path / "usr", tmp_path / "app"
+    env = dict(os.environ, CC=gcc)
+    for command in (["cmake", "-S", str(library), "-B", str(build)],
+                    ["cmake", "--build", str(build)],
+                    ["cmake", "--install", str(build), "--prefix", str(prefix)]):
+        proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert sorted(p.name for p in (prefix / "include").iterdir()) == ["flnn.h"]
+    assert sorted(p.name for p in (build / "include").iterdir()) == ["flnn.h"]
+    app.mkdir()
+    (app / "CMakeLists.txt").write_text(textwrap.dedent("""\
+        cmake_minimum_required(VERSION 3.10)
+        project(app LANGUAGES C)
+        find_package(flnn REQUIRED)
+        add_executable(app app.c)
+        target_link_libraries(app PRIVATE flnn::flnn)
+        """))
+    (app / "app.c").write_text(textwrap.dedent("""\
+        #include <math.h>
+        #include "flnn.h"
+        int main(void)
+        {
+            flnn_state s;
+            double z[2] = {0.0, 0.0}, tau[2];
+            if (flnn_init(&s, FLNN_THM1) != FLNN_OK) return 1;
+            return flnn_torque(&s, 0.0, z, z, z, z, z, tau) == FLNN_OK && isfinite(tau[0])
+                   ? 0 : 1;
+        }
+        """))
+    for command in (["cmake", "-S", str(app), "-B", str(app / "build"),
+                     f"-DCMAKE_PREFIX_PATH={prefix}"],
+                    ["cmake", "--build", str(app / "build")]):
+        proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert subprocess.run([str(app / "build" / "app")]).returncode == 0
+
+
+def test_make_lib_builds_the_archive_only(library, gcc, tmp_path):
+    build = tmp_path / "make"
+    shutil.copytree(library, build)
+    subprocess.run(["make", "-C", str(build), f"CC={gcc}", "lib"], check=True,
+                   capture_output=True, text=True)
+    assert (build / "libflnn.a").exists() and not (build / "example").exists()
+
+
+@pytest.mark.fast
+def test_status_texts_say_what_they_mean():
+    texts = {code.name: code.text for code in STATUS_TABLE}
+    assert "h not a finite number > 0" in texts["ERR_ARGUMENT"]
+    assert "not finite and > 0" not in texts["ERR_ARGUMENT"]
+    assert STATUS_CODES["ERR_INPUT_RANGE"] == 5
+
+
+def test_header_documents_the_real_time_fine_print(library):
+    header = " ".join((library / "flnn.h").read_text().replace("\n * ", "\n").split())
+    for phrase in ("sincos", "memcpy or memset", "libm's exp, sin and cos do cost more",
+                   "tau_out may be the same array", "no pointer", "flnn_set_weights",
+                   "FLNN_SIGNAL_LIMIT", "#define FLNN_VERSION", "#define FLNN_DESIGN_SHA256",
+                   "typedef double flnn_real", "uint32_t controller"):
+        assert phrase in header, phrase
+    struct = header[header.index("typedef struct flnn_state"):header.index("} flnn_state;")]
+    assert "*" not in struct.replace("/*", "").replace("*/", "")   # no pointer in the state
+
+
+def test_out_of_range_signal_is_a_status_not_a_huge_torque(library):
+    """q1 = 1e300 once returned OK with tau = 2e301 N m."""
+    with open(library / "test_vectors.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    huge = [r for r in rows if abs(float(r["q_d1"])) > 1e4 and np.isfinite(float(r["q_d1"]))]
+    assert huge and all(int(float(r["status"])) == STATUS_CODES["ERR_INPUT_RANGE"]
+                        for r in huge)
+
+
+# --------------------------------------------------------------------------- single precision
+@pytest.fixture(scope="session")
+def float_library(tmp_path_factory, paper_scenario, design) -> Path:
+    out = tmp_path_factory.mktemp("codegen_float") / "flnn"
+    generate_library(scenario=paper_scenario, out_dir=out, design=design, real="float")
+    return out
+
+
+@pytest.fixture(scope="session")
+def float_compiled(float_library, gcc, tmp_path_factory):
+    return compile_library(library_dir=float_library,
+                           build_dir=tmp_path_factory.mktemp("float_strict"), cc=gcc)
+
+
+def test_float_library_is_single_precision_throughout(float_library):
+    manifest = json.loads((float_library / "manifest.json").read_text())
+    assert manifest["real"] == "float"
+    header = (float_library / "flnn.h").read_text()
+    assert "typedef float flnn_real;" in header and "#define FLNN_REAL_BITS 32" in header
+    for name in ("flnn_kernels.h", "flnn_config.h"):
+        code = (float_library / name).read_text()
+        body = code[code.index("*/") + 2:]
+        assert " double" not in body and "(double)" not in body, name
+        for fn in ("sin(", "cos(", "exp(", "sqrt("):
+            assert f" {fn}" not in body and f"={fn}" not in body, (name, fn)
+
+
+def test_float_library_meets_its_derived_tolerance(float_library, float_compiled,
+                                                   paper_scenario, design):
+    """The float test vectors against a first-order rounding-error bound of CasADi's own
+    instructions in single precision (flnn_sym.codegen.precision), not a guessed rtol."""
+    from flnn_sym.codegen.precision import float_tolerance
+
+    derived = float_tolerance(csv=float_library / "test_vectors.csv",
+                              scenario=paper_scenario, design=design)
+    assert derived["rows"] >= 2 * 40
+    assert 1e-7 < derived["rtol"] < 1e-3      # single precision, not double, not garbage
+    result = run_test_vectors(executable=float_compiled.test_vectors,
+                              csv=float_library / "test_vectors.csv", rtol=derived["rtol"])
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert result["status_failures"] == 0 and result["api_failures"] == 0
+    for group, err in result["max_rel_error"].items():
+        assert err <= derived["by_group"][group], (group, err, derived["by_group"][group])
+    assert max(result["max_rel_error"].values()) > 1e-9     # really float arithmetic
+    print(f"float vectors: max relative error {result['max_rel_error']}, derived bounds "
+          f"{derived['by_group']}")
+
+
+FLOAT_LOOP_RATE = 4000.0
+"""Issue 13: the Cortex-M4F loop runs at 4 kHz."""
+
+
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_float_closed_loop_at_4khz_follows_the_double_one(compiled, float_compiled, controller,
+                                                          tmp_path):
+    """20 s at 4 kHz against the simulated arm: float and double libraries, same plant (RK4
+    in double). The float API quantizes q itself to u_f |q| ~ 1e-7 rad; the loop must not
+    amplify that (bound: ten times it)."""
+    from flnn_sym.codegen.precision import FLOAT_UNIT_ROUNDOFF
+
+    runs = {}
+    for name, built in (("double", compiled), ("float", float_compiled)):
+        csv_path = tmp_path / f"{name}.csv"
+        subprocess.run([str(built.example), controller, str(csv_path), repr(FLOAT_LOOP_RATE)],
+                       check=True, capture_output=True, text=True, timeout=300)
+        runs[name] = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    d, f = runs["double"], runs["float"]
+    assert d.shape == f.shape and d.shape[0] == 80001
+    deviation = float(np.abs(d[:, 1:3] - f[:, 1:3]).max())
+    q_scale = 4.0          # |q| stays below 4 rad on the paper's trajectory
+    assert deviation <= 10 * FLOAT_UNIT_ROUNDOFF * q_scale, deviation
+    print(f"{controller}: max |e_float - e_double| over 20 s at 4 kHz = {deviation:.3g} rad")
