@@ -130,10 +130,11 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     names = CODEGEN_CONTROLLERS if args.controller == "all" else (args.controller,)
     try:
+        tau_max = None if args.tau_max is None else tuple(args.tau_max.split(","))
         files = generate_library(scenario=scenario, out_dir=out, controllers=names,
-                                 prefix=args.prefix)
+                                 prefix=args.prefix, real=args.real, tau_max=tau_max)
     except CodegenError as exc:
-        raise UsageError(f"--{exc.field}", exc.rule) from None
+        raise UsageError(f"--{exc.field.replace('_', '-')}", exc.rule) from None
     print(f"codegen: wrote {len(files)} files ({', '.join(names)}, prefix {args.prefix}) to "
           f"{out}/; build and run: make -C {out} && {out}/example")
     return 0
@@ -270,6 +271,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", required=True,
                    help="output directory; replaced as a whole, so it must be new, empty or "
                         "an earlier codegen output")
+    p.add_argument("--real", choices=("double", "float"), default="double",
+                   help="the library's number type: float for an FPU with single precision "
+                        "only, e.g. Cortex-M4F (default: double)")
+    p.add_argument("--tau-max", metavar="T1,T2", default=None,
+                   help="optional joint torque limits in N m: the torque is clamped and the "
+                        "adaptation frozen while it is (anti-windup; outside the theorems' "
+                        "assumptions). Default: no limit")
     p.set_defaults(func=_cmd_codegen)
 
     p = sub.add_parser("report", help="derive, simulate, verify and generate C, then write "

@@ -776,3 +776,67 @@ def test_float_closed_loop_at_4khz_follows_the_double_one(compiled, float_compil
     q_scale = 4.0          # |q| stays below 4 rad on the paper's trajectory
     assert deviation <= 10 * FLOAT_UNIT_ROUNDOFF * q_scale, deviation
     print(f"{controller}: max |e_float - e_double| over 20 s at 4 kHz = {deviation:.3g} rad")
+
+
+# --------------------------------------------------------------------------- torque limits
+TAU_MAX = (50.0, 26.0)
+"""Below the unsaturated 4 kHz loop's peaks (≈ 104 and 46 N m in Theorem 1's transient, 53 and
+27 in Theorem 2's), near the 99th percentiles of its torques (≈ 50 and 26 N m)."""
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("tau_max", [(0.0, 1.0), (1.0, -2.0), (1.0, float("inf")),
+                                     (float("nan"), 1.0), (1.0,), (1.0, 2.0, 3.0), "x", 5])
+def test_bad_torque_limits_are_refused(tau_max):
+    from flnn_sym.codegen.names import validate_tau_max
+
+    with pytest.raises(CodegenError) as err:
+        validate_tau_max(tau_max)
+    assert str(err.value).startswith("tau_max ")
+
+
+@pytest.mark.fast
+def test_cli_refuses_bad_tau_max(tmp_path, capsys):
+    assert main(["codegen", "--tau-max", "10", "--out", str(tmp_path / "lib")]) == 2
+    assert "--tau-max" in capsys.readouterr().err
+    assert not (tmp_path / "lib").exists()
+
+
+def test_saturation_is_off_by_default(library):
+    assert "API_TAU_MAX" not in (library / "flnn_config.h").read_text()
+    assert json.loads((library / "manifest.json").read_text())["tau_max"] is None
+
+
+@pytest.fixture(scope="session")
+def saturated_compiled(tmp_path_factory, paper_scenario, design, gcc):
+    out = tmp_path_factory.mktemp("codegen_sat") / "flnn"
+    generate_library(scenario=paper_scenario, out_dir=out, design=design, tau_max=TAU_MAX,
+                     test_vector_count=4)
+    return compile_library(library_dir=out, build_dir=tmp_path_factory.mktemp("sat"), cc=gcc)
+
+
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_saturated_closed_loop_clamps_freezes_and_still_tracks(saturated_compiled, compiled,
+                                                               controller, tmp_path):
+    """20 s at 4 kHz with --tau-max: |tau| within the limits, W_hat unchanged by every step
+    after a limited torque, and the tail error no worse than 1.5 times the free loop's."""
+    runs = {}
+    for name, built in (("free", compiled), ("limited", saturated_compiled)):
+        path = tmp_path / f"{name}.csv"
+        proc = subprocess.run([str(built.example), controller, str(path),
+                               repr(FLOAT_LOOP_RATE)], check=True, capture_output=True,
+                              text=True, timeout=300)
+        runs[name] = (np.loadtxt(path, delimiter=",", skiprows=1), proc.stdout)
+    data, stdout = runs["limited"]
+    tau, w_norm = data[:-1, 5:7], data[:, 7]
+    assert np.all(np.abs(tau) <= np.array(TAU_MAX))               # clamped
+    at_limit = np.any(np.abs(tau) == np.array(TAU_MAX), axis=1)
+    assert 0 < at_limit.sum() < 0.5 * len(at_limit), at_limit.sum()   # it did saturate
+    steps = np.flatnonzero(at_limit)
+    assert np.all(w_norm[steps + 1] == w_norm[steps])              # adaptation frozen
+    assert " 0 faults" in stdout and " 0 saturated" not in stdout
+    free_tail = np.abs(runs["free"][0][:, 1:3][data[:, 0] >= 15]).max()
+    tail = np.abs(data[:, 1:3][data[:, 0] >= 15]).max()
+    assert tail <= 1.5 * free_tail + 1e-3, (tail, free_tail)       # still tracks
+    print(f"{controller}: {at_limit.sum()} saturated samples; tail max |e| {tail:.3g} rad "
+          f"(free {free_tail:.3g})")
