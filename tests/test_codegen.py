@@ -840,3 +840,82 @@ def test_saturated_closed_loop_clamps_freezes_and_still_tracks(saturated_compile
     assert tail <= 1.5 * free_tail + 1e-3, (tail, free_tail)       # still tracks
     print(f"{controller}: {at_limit.sum()} saturated samples; tail max |e| {tail:.3g} rad "
           f"(free {free_tail:.3g})")
+
+
+# --------------------------------------------------------------------------- Cortex-M4F
+CORTEX_M4F_FLAGS = ("-std=c99", "-Os", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
+                    "-mfloat-abi=hard")
+"""Issue 13: a Cortex-M4F-class part, single-precision FPU only."""
+
+ARM_MAIN = """\
+#include "flnn.h"
+int main(void)
+{
+    static flnn_state s;
+    static const flnn_real z[2] = {0.0f, 0.0f};
+    flnn_real tau[2];
+    unsigned i, bad = 0u;
+    bad |= (unsigned)flnn_init(&s, FLNN_THM2);
+    for (i = 0; i < 8u; ++i) {
+        bad |= (unsigned)flnn_torque(&s, 0.0f, z, z, z, z, z, tau);
+        bad |= (unsigned)flnn_step(&s, 2.5e-4f);
+    }
+    return (int)bad;
+}
+"""
+
+
+def _arm_size(path: Path) -> dict:
+    out = subprocess.run(["arm-none-eabi-size", str(path)], check=True, capture_output=True,
+                         text=True).stdout.splitlines()[1].split()
+    return {"text": int(out[0]), "data": int(out[1]), "bss": int(out[2])}
+
+
+@pytest.mark.needs("arm-none-eabi-gcc")
+def test_float_library_cross_builds_for_cortex_m4f(float_library, library, tmp_path):
+    """arm-none-eabi-gcc, hard float ABI, -Os, warnings as errors: no double arithmetic
+    (no __aeabi_d* software floating point), libm's float functions only, API symbols only;
+    and a whole program (newlib, libm) links. The double library, for contrast, needs
+    software floating point on this FPU."""
+    warnings = [f for f in STRICT_CFLAGS if f.startswith("-W")]
+    obj = tmp_path / "flnn.o"
+    subprocess.run(["arm-none-eabi-gcc", *CORTEX_M4F_FLAGS, *warnings, "-I", str(float_library),
+                    "-c", str(float_library / "flnn.c"), "-o", str(obj)], check=True)
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], check=True,
+                               capture_output=True, text=True).stdout.split()
+    undefined = {u for u in undefined if u != "U"}
+    assert undefined <= {"sinf", "cosf", "expf", "sqrtf", "fabsf", "memcpy", "memset"}, undefined
+    defined = subprocess.run(["arm-none-eabi-nm", "-g", "--defined-only", str(obj)], check=True,
+                             capture_output=True, text=True).stdout.split()
+    assert {d for d in defined if d.startswith("flnn")} == {
+        "flnn_init", "flnn_set_weights", "flnn_torque", "flnn_step", "flnn_status_string"}
+    library_size = _arm_size(obj)
+    main_c = tmp_path / "main.c"
+    main_c.write_text(ARM_MAIN)
+    elf = tmp_path / "controller.elf"
+    subprocess.run(["arm-none-eabi-gcc", *CORTEX_M4F_FLAGS, *warnings, "-I", str(float_library),
+                    str(main_c), str(obj), "--specs=nosys.specs", "-Wl,--gc-sections", "-lm",
+                    "-o", str(elf)], check=True)
+    program = _arm_size(elf)
+    assert library_size["data"] == 0 and library_size["bss"] == 0
+    assert library_size["text"] < 16 * 1024 and program["text"] + program["data"] < 64 * 1024
+    double_obj = tmp_path / "flnn_double.o"
+    subprocess.run(["arm-none-eabi-gcc", *CORTEX_M4F_FLAGS, "-I", str(library), "-c",
+                    str(library / "flnn.c"), "-o", str(double_obj)], check=True)
+    soft = subprocess.run(["arm-none-eabi-nm", "-u", str(double_obj)], check=True,
+                          capture_output=True, text=True).stdout
+    assert "__aeabi_dmul" in soft and "__aeabi_dmul" not in " ".join(undefined)
+    print(f"Cortex-M4F, -Os: float library {library_size['text']} bytes of flash "
+          f"(double: {_arm_size(double_obj)['text']}, with software floating point); a whole "
+          f"program with newlib's libm: {program['text'] + program['data']} bytes of flash, "
+          f"{program['data'] + program['bss']} of RAM")
+
+
+@pytest.mark.needs("arm-none-eabi-gcc")
+def test_make_lib_cross_builds(float_library, tmp_path):
+    build = tmp_path / "make"
+    shutil.copytree(float_library, build)
+    flags = " ".join(CORTEX_M4F_FLAGS + ("-Wall", "-Wextra", "-Werror"))
+    subprocess.run(["make", "-C", str(build), "CC=arm-none-eabi-gcc", "AR=arm-none-eabi-ar",
+                    f"CFLAGS={flags}", "lib"], check=True, capture_output=True, text=True)
+    assert (build / "libflnn.a").stat().st_size > 0
