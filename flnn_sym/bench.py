@@ -29,6 +29,7 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
+from . import __version__
 from .codegen.build import CompileError, run_command
 from .codegen.kernels import kernel_functions
 from .codegen.library import generate_library
@@ -49,7 +50,8 @@ from .scenario import RobotParams, Scenario
 from .simulate import simulate, simulate_batch
 from .trajectory import trajectory_expressions, trajectory_function
 
-__all__ = ["BENCHES", "TARGET_STEP_NS", "numpy_thm1_rhs", "numpy_step", "bench_simulate_thm1",
+__all__ = ["BENCHES", "TARGET_STEP_NS", "numpy_thm1_rhs", "numpy_step", "hand_source",
+           "bench_simulate_thm1",
            "bench_simulate_batch", "bench_c_step", "run_benches", "format_table"]
 
 TARGET_STEP_NS = 150.0
@@ -364,7 +366,11 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
         ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``, ``instructions`` (per step,
         or None), ``instructions_method``, ``casadi_operations`` (SX operations of law +
         update), ``target_ns``, ``meets_target``, ``period_fraction_10kHz`` (share of a
-        100 µs period), ``compiler``, ``cflags``, ``machine``.
+        100 µs period), ``hand_value`` (ns per step of the hand-written C law, same run),
+        ``hand_ratio`` (value / hand_value: ≤ 1 when the generated step is as fast),
+        ``hand_instructions``, ``hand_instructions_ratio``, ``checksum_difference``
+        (relative, of the summed torques of the two), ``compiler``, ``cflags``,
+        ``machine``.
 
     Notes
     -----
@@ -374,16 +380,26 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
     and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
     Instructions are the difference of two callgrind runs (2000 and 12000 steps) over
-    10000; without valgrind only ``casadi_operations`` is given.
+    10000; without valgrind only ``casadi_operations`` is given. The baseline that tells an
+    embedded user something is C against C: :func:`hand_source`, the law written by hand,
+    timed and counted by the same harness in the same run; the two must agree (the sums of
+    their torques over 10⁴ steps to 10⁻⁹ relative) or this raises ``RuntimeError``.
     """
     controller = resolve_controllers((controller,))[0]
     design = controller_design(scenario) if design is None else design
     table = _bench_inputs(scenario)
     cflags = ("-std=c99", "-O2")
-    per_step, count = _time_c(scenario=scenario, controller=controller, design=design,
-                              table=table, cc=cc, cflags=cflags, calls=calls, repeats=repeats,
-                              instructions=instructions)
+    per_step, count, checksum = _time_c(
+        scenario=scenario, controller=controller, design=design, table=table, cc=cc,
+        cflags=cflags, calls=calls, repeats=repeats, instructions=instructions)
+    hand_step, hand_count, hand_checksum = _time_hand(
+        scenario=scenario, controller=controller, design=design, table=table, cc=cc,
+        cflags=cflags, calls=calls, repeats=repeats, instructions=instructions)
+    if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
+        raise RuntimeError(f"{controller}: the library and the hand-written law disagree "
+                           f"(checksums {checksum!r}, {hand_checksum!r})")
     value = statistics.median(per_step)
+    hand_value = statistics.median(hand_step)
     python_value, numpy_value = _time_python(scenario=scenario, controller=controller,
                                              design=design, table=table, calls=python_calls)
     kernels = kernel_functions(controller=controller, scenario=scenario, design=design)
@@ -398,6 +414,13 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
         "instructions_method": ("valgrind callgrind, instructions per step (torque + step)"
                                 if count is not None else
                                 "not measured (no valgrind): see casadi_operations"),
+        "hand_baseline": "the same law written by hand in C from SPEC.md (hand.c), same "
+                         "harness, same compiler and flags, same run",
+        "hand_value": hand_value, "hand_ratio": value / hand_value,
+        "hand_instructions": hand_count,
+        "hand_instructions_ratio": (count / hand_count if count is not None
+                                    and hand_count is not None else None),
+        "checksum_difference": abs(checksum - hand_checksum) / abs(hand_checksum),
         "casadi_operations": operations, "target_ns": TARGET_STEP_NS,
         "meets_target": value <= TARGET_STEP_NS,
         "period_fraction_10kHz": value / 1e5, "compiler": _compiler_version(cc),
@@ -421,6 +444,89 @@ def _bench_inputs(scenario: Scenario, sets: int = 256) -> np.ndarray:
     return np.array(table)
 
 
+def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign) -> str:
+    """The hand-written C law of ``controller`` (template ``hand.c``): the speed baseline.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (network size, nominal arm).
+    controller : str
+        ``thm1`` or ``thm2``.
+    design : ControllerDesign
+        The constants, baked in as numbers.
+
+    Returns
+    -------
+    str
+        C source of ``hand_init``, ``hand_torque`` and ``hand_step``.
+
+    Raises
+    ------
+    ValueError
+        If F or Γ is not diagonal or the activation is not the paper's sigmoid of p (the
+        hand code is written for those).
+
+    Notes
+    -----
+    Written from SPEC.md's equations, not from CasADi's code: the C a careful embedded
+    engineer would write (about 75 lines, no checks), the baseline the generated step is
+    compared with in :func:`bench_c_step`.
+    """
+    controller = resolve_controllers((controller,))[0]
+    flnn = scenario.flnn
+    if flnn.activation != "sigmoid" or flnn.input_weights:
+        raise ValueError("the hand-written law is for the sigmoid of p with V = I")
+    F, Gamma = np.asarray(design.F), np.asarray(design.Gamma)
+    if not (np.array_equal(F, np.diag(np.diag(F)))
+            and np.array_equal(Gamma, np.diag(np.diag(Gamma)))):
+        raise ValueError("the hand-written law is for diagonal F and Gamma")
+    alpha = RobotParams.from_vector(design.p0).alpha()
+    thm2 = controller == "thm2"
+    values = {f"a{i + 1}": c_double(a) for i, a in enumerate(alpha)}
+    values.update(
+        controller=controller, version=__version__, scenario=scenario.name,
+        neurons=str(flnn.neurons), kp=c_double(design.kp), kv=c_double(design.kv),
+        c0=c_double(design.c0), m=c_double(design.m), nu=c_double(design.nu),
+        g=c_double(design.p0[-1]), kappa=c_double(design.kappa1 if thm2 else design.kappa),
+        kappa2=c_double(design.kappa2), thm2="1" if thm2 else "0",
+        P_array=c_array("P", np.asarray(design.P).ravel(order="F")),
+        F_array=c_array("F", np.diag(F)), Gamma_array=c_array("Gamma", np.diag(Gamma)))
+    return render("hand.c", **values)
+
+
+def _time_hand(*, scenario: Scenario, controller: str, design: ControllerDesign,
+               table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
+               instructions: bool) -> tuple[list[float], float | None, float]:
+    """The hand-written law in the same harness: ns per step, instructions, checksum."""
+    s0 = initial_state(scenario, controller)
+    D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp)
+        write_text(src / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                               design=design))
+        write_text(src / "bench_hand.c", render(
+            "bench_hand.c", sets=str(len(table)), h=c_double(_BENCH_H),
+            inputs=c_array("bench_inputs", table.ravel()),
+            delta0=c_array("hand_delta0", D0)))
+        program = src / "bench_hand"
+        run_command([cc, *cflags, "-I", str(src), "-o", str(program),
+                     str(src / "bench_hand.c"), "-lm"])
+        run_command([str(program), str(min(calls, 10_000)), "1"])           # warm-up
+        proc = run_command([str(program), str(calls), str(repeats)])
+        per_step = [float(line.split()[1]) for line in proc.stdout.splitlines()
+                    if line.startswith("ns_per_step")]
+        checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
+        count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
+    return per_step, count, checksum
+
+
+def _checksum(stdout: str) -> float:
+    """The ``checksum`` line of a bench harness."""
+    return next(float(line.split()[1]) for line in stdout.splitlines()
+                if line.startswith("checksum"))
+
+
 def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
             instructions: bool) -> tuple[list[float], float | None]:
@@ -440,8 +546,9 @@ def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
         proc = run_command([str(program), str(calls), str(repeats)])
         per_step = [float(line.split()[1]) for line in proc.stdout.splitlines()
                     if line.startswith("ns_per_step")]
+        checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
         count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
-    return per_step, count
+    return per_step, count, checksum
 
 
 def _time_python(*, scenario: Scenario, controller: str, design: ControllerDesign,

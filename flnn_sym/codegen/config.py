@@ -88,7 +88,8 @@ def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
 
 def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
                   controllers: tuple[str, ...], real: str = "double",
-                  tau_max: tuple[float, float] | None = None) -> str:
+                  tau_max: tuple[float, float] | None = None,
+                  adapts_delta: dict[str, bool] | None = None) -> str:
     """The text of ``<prefix>_config.h``.
 
     Parameters
@@ -105,6 +106,9 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         ``double`` or ``float``: the type of the arrays.
     tau_max : tuple of float or None
         Torque limits (defines ``API_TAU_MAX``), or None for none. [N m]
+    adapts_delta : dict or None
+        Controller → whether its step changes Δ̂ (``<prefix>_<c>_ADAPTS_DELTA``); default
+        all.
 
     Returns
     -------
@@ -122,6 +126,9 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     arrays = []
     for c in controllers:
         W0, D0 = initial_weights(scenario, c)
+        adapts = True if adapts_delta is None else adapts_delta[c]
+        arrays.append(f"/* {c} steps Delta_hat: {'yes' if adapts else 'no (its law is zero)'} */")
+        arrays.append(f"#define {p}_{c}_ADAPTS_DELTA {1 if adapts else 0}")
         arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
         arrays.append(c_array(f"{p}_{c}_W_hat0", W0, real=real))
         arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0, real=real))

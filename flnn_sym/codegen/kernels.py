@@ -43,6 +43,9 @@ class KernelFunctions:
     update : casadi.Function
         ``(h, W_hat, Delta_hat, dW_hat, dDelta_hat, S_W, S_Delta) -> (W_hat_next,
         Delta_hat_next)``: the semi-implicit Euler step.
+    adapts_delta : bool
+        False when the law's Δ̂ derivative is exactly zero (Theorem 1): the step then keeps
+        Δ̂ (``Delta_hat_next`` is ``Delta_hat``) and the library skips it.
 
     Notes
     -----
@@ -55,6 +58,7 @@ class KernelFunctions:
     law: ca.Function
     leakage: ca.Function
     update: ca.Function
+    adapts_delta: bool = True
 
     def all(self) -> tuple[ca.Function, ...]:
         """Return the five functions in code generation order.
@@ -142,6 +146,12 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
                              for i in range(k_values.size)])
     args = list(inputs[:-1]) + [k_pattern]
     outs = ca.cse(list(fns.torque.call(args)) + list(fns.adaptation.call(args)))
+    # A law that leaves Delta_hat alone (Theorem 1: its derivative is exactly zero) has that
+    # output structurally zero, and its step is the identity: the library spends nothing on
+    # Delta_hat (its state stays at the zeros init writes).
+    adapts_delta = not all(ca.is_equal(outs[4][i], 0) for i in range(DELTA_SIZE))
+    if not adapts_delta:
+        outs[4] = ca.SX(DELTA_SIZE, 1)
     law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
                       list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
 
@@ -165,13 +175,13 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     S_W_u = ca.SX.sym("S_W", S_W.sparsity())
     S_D_u = ca.SX.sym("S_Delta", S_Delta.sparsity())
     W_next = W_u + h * ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
-    D_next = D_u + h * ca.mtimes(S_D_u, dD_u)
+    D_next = D_u + h * ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
     update = ca.Function(f"{prefix}_{controller}_update",
                          [h, W_u, D_u, dW_u, dD_u, S_W_u, S_D_u], [W_next, D_next],
                          ["h", "W_hat", "Delta_hat", "dW_hat", "dDelta_hat", "S_W", "S_Delta"],
                          ["W_hat_next", "Delta_hat_next"])
     return KernelFunctions(controller=controller, torque=torque, adaptation=adaptation,
-                           law=law, leakage=leakage, update=update)
+                           law=law, leakage=leakage, update=update, adapts_delta=adapts_delta)
 
 
 def generate_casadi(functions: list[ca.Function], *, name: str, internal_prefix: str,

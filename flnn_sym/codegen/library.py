@@ -125,9 +125,10 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     texts = {
         f"{prefix}.h": header_source(scenario=scenario, design=design, prefix=prefix,
                                      kernels=kernels, real=real, tau_max=tau_max),
-        f"{prefix}_config.h": config_header(scenario=scenario, design=design, prefix=prefix,
-                                            controllers=controllers, real=real,
-                                            tau_max=tau_max),
+        f"{prefix}_config.h": config_header(
+            scenario=scenario, design=design, prefix=prefix, controllers=controllers,
+            real=real, tau_max=tau_max,
+            adapts_delta={c: kf.adapts_delta for c, kf in kernels.items()}),
         f"{prefix}_kernels.h": render(
             "kernels.h", p=prefix, version=__version__, scenario=scenario.name, real=real,
             kernels=internal_kernels(casadi_source, called, real=real).rstrip("\n")),

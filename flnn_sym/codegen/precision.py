@@ -226,6 +226,8 @@ def float_tolerance(*, csv: str | Path, scenario: Scenario, design: ControllerDe
         bounds = law_e + upd_e
         refs = law_v + upd_v
         for g, e, v in zip(groups, bounds, refs, strict=True):
+            if v.shape[0] == 0:          # structurally zero (Theorem 1's dDelta_hat)
+                continue
             den = np.abs(v).max(axis=0)
             rel = np.where(den > 0, e.max(axis=0) / np.where(den > 0, den, 1), e.max(axis=0))
             worst[g] = max(worst[g], float(rel.max()))
