@@ -71,6 +71,13 @@ def test_c_step_entry(paper_scenario, design, controller):
     assert entry["ratio"] > 0 and entry["ratio_numpy"] > 0   # speed lives in flnn-sym bench
     assert entry["instructions"] is not None
     assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
+    # Issue 13: C against C, the hand-written law in the same run and harness; the two agree
+    assert {"hand_value", "hand_ratio", "hand_instructions", "hand_instructions_ratio",
+            "checksum_difference"} <= set(entry)
+    assert entry["checksum_difference"] <= 1e-9
+    assert entry["hand_instructions"] is not None and entry["hand_instructions"] > 500
+    assert entry["hand_instructions_ratio"] == entry["instructions"] / entry["hand_instructions"]
+    assert entry["hand_instructions_ratio"] <= 1.0      # generated C does not lose to hand C
     print(json.dumps(entry))
 
 

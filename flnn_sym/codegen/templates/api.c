@@ -95,11 +95,11 @@ static uint32_t API_NAME(any_nonfinite)(const api_real *x, uint32_t n)
     return API_TOP_BIT(acc);
 }
 
-/* 1 when the sum of the x[i] is a NaN or an infinity: when some x[i] is (IEEE 754
- * arithmetic propagates them, whatever the compiler assumes), or when the sum overflows
- * (|x| near the largest number: a result to refuse as well). One addition per number and
- * one bit test: the cheap check of the results the library commits. */
-static uint32_t API_NAME(sum_nonfinite)(const api_real *x, uint32_t n)
+/* The sum of the x[i]: a NaN or an infinity when some x[i] is one (IEEE 754 arithmetic
+ * propagates them, whatever the compiler assumes), or when the sum overflows (|x| near the
+ * largest number: a result to refuse as well). One addition per number and one bit test
+ * (API_NAME(finite)) check the results the library commits. */
+static api_real API_NAME(sum)(const api_real *x, uint32_t n)
 {
     api_real sum = 0;
     uint32_t i;
@@ -107,7 +107,7 @@ static uint32_t API_NAME(sum_nonfinite)(const api_real *x, uint32_t n)
     for (i = 0; i < n; ++i) {
         sum += x[i];
     }
-    return (uint32_t)(API_NAME(finite)(sum) == 0u);
+    return sum;
 }
 
 /* 1 when some signal is not a finite number with |x| <= API_CONST(SIGNAL_LIMIT) (NaNs and
@@ -312,8 +312,9 @@ API_NAME(status) API_NAME(torque)(API_NAME(state) *state, api_real t, const api_
     }
     /* A non-finite derivative with a finite torque is caught by the step, which then
      * returns ERR_NONFINITE_OUTPUT and commits nothing. */
-    if (!API_NAME(finite)(state->tau[0] + state->tau[1] + state->u_c[0] + state->u_c[1]
-                          + state->f_hat[0] + state->f_hat[1])) {     /* see sum_nonfinite */
+    /* tau = tau0 - f_hat + u_c (8) adds u_c and f_hat into tau, so a NaN or an infinity in
+     * either reaches tau (inf - inf is NaN): the sum of tau covers all three. */
+    if (!API_NAME(finite)(state->tau[0] + state->tau[1])) {       /* see API_NAME(sum) */
         API_NAME(clear_outputs)(state);
         tau_out[0] = 0;
         tau_out[1] = 0;
@@ -371,8 +372,9 @@ API_NAME(status) API_NAME(step)(API_NAME(state) *state, api_real h)
     default:
         return API_CONST(ERR_ARGUMENT);
     }
-    if (API_NAME(sum_nonfinite)(W_next, API_CONST(W_HAT_SIZE))
-        | (adapts_delta ? API_NAME(sum_nonfinite)(Delta_next, API_CONST(DELTA_HAT_SIZE)) : 0u)) {
+    if (!API_NAME(finite)(API_NAME(sum)(W_next, API_CONST(W_HAT_SIZE))
+                          + (adapts_delta ? API_NAME(sum)(Delta_next, API_CONST(DELTA_HAT_SIZE))
+                                          : 0))) {
         return API_CONST(ERR_NONFINITE_OUTPUT);
     }
     API_NAME(copy)(state->W_hat, W_next, API_CONST(W_HAT_SIZE));
