@@ -919,3 +919,21 @@ def test_make_lib_cross_builds(float_library, tmp_path):
     subprocess.run(["make", "-C", str(build), "CC=arm-none-eabi-gcc", "AR=arm-none-eabi-ar",
                     f"CFLAGS={flags}", "lib"], check=True, capture_output=True, text=True)
     assert (build / "libflnn.a").stat().st_size > 0
+
+
+def test_float_make_check_uses_the_derived_tolerance(float_library, gcc, tmp_path,
+                                                     paper_scenario, design):
+    """make check (no RTOL argument) passes for the float library: the driver's default is
+    the derived bound, baked in at generation."""
+    from flnn_sym.codegen.precision import float_tolerance
+
+    build = tmp_path / "make"
+    shutil.copytree(float_library, build)
+    proc = subprocess.run(["make", "-C", str(build), f"CC={gcc}",
+                           f"CFLAGS={' '.join(STRICT_CFLAGS)}", "check"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "value failures: 0" in proc.stdout and "status failures: 0" in proc.stdout
+    rtol = float_tolerance(csv=float_library / "test_vectors.csv", scenario=paper_scenario,
+                           design=design)["rtol"]
+    assert f": {rtol!r};" in (float_library / "test_vectors.c").read_text()

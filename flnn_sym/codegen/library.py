@@ -30,6 +30,7 @@ from .names import (
     validate_c_identifier,
     validate_tau_max,
 )
+from .precision import float_tolerance
 from .render import render
 from .sources import (
     build_files,
@@ -135,8 +136,6 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         f"{prefix}.c": library_source(scenario=scenario, prefix=prefix),
         "main.c": example_source(scenario=scenario, prefix=prefix, controllers=controllers,
                                  plant_header=plant_header),
-        "test_vectors.c": vectors_driver_source(scenario=scenario, prefix=prefix,
-                                                controllers=controllers),
     }
     texts.update(build_files(scenario=scenario, prefix=prefix, controllers=controllers))
     texts["scenario.toml"] = scenario_to_toml(scenario)
@@ -225,8 +224,13 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
                          controllers=controllers, build=build, real=real, tau_max=tau_max)
         for name, text in texts.items():
             write_text(build / name, text)
-        write_test_vectors(path=build / "test_vectors.csv", scenario=scenario, design=design,
-                           controllers=controllers, count=test_vector_count, real=real)
+        csv = write_test_vectors(path=build / "test_vectors.csv", scenario=scenario,
+                                 design=design, controllers=controllers,
+                                 count=test_vector_count, real=real)
+        rtol = 1e-12 if real == "double" else \
+            float_tolerance(csv=csv, scenario=scenario, design=design)["rtol"]
+        write_text(build / "test_vectors.c", vectors_driver_source(
+            scenario=scenario, prefix=prefix, controllers=controllers, default_rtol=rtol))
         files = _write_manifest(build, scenario=scenario, design=design, prefix=prefix,
                                 controllers=controllers, real=real, tau_max=tau_max)
         replace_directory(out, build)

@@ -226,8 +226,8 @@ def example_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, .
         names=", ".join(controllers), controller_table=_controller_table(p, controllers))
 
 
-def vectors_driver_source(*, scenario: Scenario, prefix: str,
-                       controllers: tuple[str, ...]) -> str:
+def vectors_driver_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, ...],
+                          default_rtol: float = 1e-12) -> str:
     """The text of ``test_vectors.c``, the driver that checks the library against the CSV.
 
     Parameters
@@ -238,6 +238,10 @@ def vectors_driver_source(*, scenario: Scenario, prefix: str,
         The library's prefix.
     controllers : tuple of str
         The library's controllers.
+    default_rtol : float
+        The relative tolerance without a command-line argument (``make check``, ``ctest``):
+        1e-12 in double, the derived bound of
+        :func:`flnn_sym.codegen.precision.float_tolerance` in float.
 
     Returns
     -------
@@ -252,7 +256,7 @@ def vectors_driver_source(*, scenario: Scenario, prefix: str,
     num_values = len(header) - 1
     return render(
         "test_vectors.c", p=prefix, P=prefix.upper(), version=__version__,
-        scenario=scenario.name, num_values=str(num_values),
+        scenario=scenario.name, num_values=str(num_values), default_rtol=repr(float(default_rtol)),
         line_max=str(32 * (num_values + 1) + 256), header=c_string_lines(",".join(header)),
         controller_table=_controller_table(prefix, controllers))
 

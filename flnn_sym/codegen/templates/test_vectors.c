@@ -162,7 +162,7 @@ static int parse_controller(const char *name, ${p}_controller *out)
 int main(int argc, char **argv)
 {
     const char *path = argc > 1 ? argv[1] : "test_vectors.csv";
-    double rtol = argc > 2 ? strtod(argv[2], NULL) : 1e-12;
+    double rtol = argc > 2 ? strtod(argv[2], NULL) : ${default_rtol};
     double worst[G_COUNT] = {0.0};
     char line[LINE_MAX_CHARS];
     double v[NUM_VALUES];
