@@ -444,7 +444,7 @@ def _codegen_stage(scenario: Scenario, work: Path,
                    "test vectors. No dynamic allocation, no mutable globals, libm only; the "
                    "design constants are `static const`. The API:",)),
         Code(_prototypes(header, codegen.DEFAULT_PREFIX), "c"),
-        Paragraph((f"Compiled with gcc -std=c99 -O2 -Wall -Wextra -Wpedantic -Werror; the test "
+        Paragraph((f"Compiled with gcc {' '.join(codegen.STRICT_CFLAGS)}; the test "
                    f"driver checks {vectors['rows']} seeded rows of test vectors (torque and "
                    f"adaptation step) against the Python functions: worst relative error "
                    f"{worst:.1e}, {results['test_vector_failures']} failures. The 1 kHz "
@@ -461,7 +461,9 @@ def _codegen_stage(scenario: Scenario, work: Path,
     ]
     timing_out = {c: {k: t[k] for k in ("value", "unit", "baseline_value", "ratio",
                                         "numpy_value", "ratio_numpy", "instructions",
-                                        "meets_target", "machine") if k in t}
+                                        "hand_value", "hand_ratio", "hand_instructions",
+                                        "hand_instructions_ratio", "meets_target", "machine")
+                      if k in t}
                   for c, t in timing.items()}
     return blocks, results, timing_out
 
