@@ -383,18 +383,18 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     10000; without valgrind only ``casadi_operations`` is given. The baseline that tells an
     embedded user something is C against C: :func:`hand_source`, the law written by hand,
     timed and counted by the same harness in the same run; the two must agree (the sums of
-    their torques over 10⁴ steps to 10⁻⁹ relative) or this raises ``RuntimeError``.
+    their torques over 10⁴ steps to 10⁻⁹ relative) or this raises ``RuntimeError``. The
+    timed runs of the two alternate, so the machine's load hits both alike.
     """
     controller = resolve_controllers((controller,))[0]
     design = controller_design(scenario) if design is None else design
     table = _bench_inputs(scenario)
     cflags = ("-std=c99", "-O2")
-    per_step, count, checksum = _time_c(
-        scenario=scenario, controller=controller, design=design, table=table, cc=cc,
-        cflags=cflags, calls=calls, repeats=repeats, instructions=instructions)
-    hand_step, hand_count, hand_checksum = _time_hand(
-        scenario=scenario, controller=controller, design=design, table=table, cc=cc,
-        cflags=cflags, calls=calls, repeats=repeats, instructions=instructions)
+    runs = _time_c(scenario=scenario, controller=controller, design=design, table=table,
+                   cc=cc, cflags=cflags, calls=calls, repeats=repeats,
+                   instructions=instructions)
+    per_step, count, checksum = runs["library"]
+    hand_step, hand_count, hand_checksum = runs["hand"]
     if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
         raise RuntimeError(f"{controller}: the library and the hand-written law disagree "
                            f"(checksums {checksum!r}, {hand_checksum!r})")
@@ -495,32 +495,6 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     return render("hand.c", **values)
 
 
-def _time_hand(*, scenario: Scenario, controller: str, design: ControllerDesign,
-               table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
-               instructions: bool) -> tuple[list[float], float | None, float]:
-    """The hand-written law in the same harness: ns per step, instructions, checksum."""
-    s0 = initial_state(scenario, controller)
-    D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp)
-        write_text(src / "hand.c", hand_source(scenario=scenario, controller=controller,
-                                               design=design))
-        write_text(src / "bench_hand.c", render(
-            "bench_hand.c", sets=str(len(table)), h=c_double(_BENCH_H),
-            inputs=c_array("bench_inputs", table.ravel()),
-            delta0=c_array("hand_delta0", D0)))
-        program = src / "bench_hand"
-        run_command([cc, *cflags, "-I", str(src), "-o", str(program),
-                     str(src / "bench_hand.c"), "-lm"])
-        run_command([str(program), str(min(calls, 10_000)), "1"])           # warm-up
-        proc = run_command([str(program), str(calls), str(repeats)])
-        per_step = [float(line.split()[1]) for line in proc.stdout.splitlines()
-                    if line.startswith("ns_per_step")]
-        checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
-        count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
-    return per_step, count, checksum
-
-
 def _checksum(stdout: str) -> float:
     """The ``checksum`` line of a bench harness."""
     return next(float(line.split()[1]) for line in stdout.splitlines()
@@ -529,26 +503,48 @@ def _checksum(stdout: str) -> float:
 
 def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
-            instructions: bool) -> tuple[list[float], float | None]:
-    """Generate, compile and run the C harness: ns per step of each run, instructions."""
+            instructions: bool) -> dict:
+    """Build the library's harness and the hand-written law's; time them alternately.
+
+    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``: run r of one
+    follows run r of the other, so a change of the machine's load hits both alike.
+    """
+    s0 = initial_state(scenario, controller)
+    D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     with tempfile.TemporaryDirectory() as tmp:
-        lib = Path(tmp) / "lib"
+        lib, hand = Path(tmp) / "lib", Path(tmp) / "hand"
         generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                          prefix=DEFAULT_PREFIX, design=design, test_vector_count=1)
         write_text(lib / "bench.c", render(
             "bench.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
             cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
             inputs=c_array("bench_inputs", table.ravel())))
-        program = Path(tmp) / "bench"
-        run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench.c"),
-                     str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
-        run_command([str(program), str(min(calls, 10_000)), "1"])           # warm-up
-        proc = run_command([str(program), str(calls), str(repeats)])
-        per_step = [float(line.split()[1]) for line in proc.stdout.splitlines()
-                    if line.startswith("ns_per_step")]
-        checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
-        count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
-    return per_step, count, checksum
+        hand.mkdir()
+        write_text(hand / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                                design=design))
+        write_text(hand / "bench_hand.c", render(
+            "bench_hand.c", sets=str(len(table)), h=c_double(_BENCH_H),
+            inputs=c_array("bench_inputs", table.ravel()),
+            delta0=c_array("hand_delta0", D0)))
+        programs = {"library": Path(tmp) / "bench", "hand": Path(tmp) / "bench_hand"}
+        run_command([cc, *cflags, "-I", str(lib), "-o", str(programs["library"]),
+                     str(lib / "bench.c"), str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+        run_command([cc, *cflags, "-I", str(hand), "-o", str(programs["hand"]),
+                     str(hand / "bench_hand.c"), "-lm"])
+        per_step: dict[str, list[float]] = {name: [] for name in programs}
+        for program in programs.values():
+            run_command([str(program), str(min(calls, 10_000)), "1"])       # warm-up
+        for _ in range(repeats):
+            for name, program in programs.items():
+                proc = run_command([str(program), str(calls), "1"])
+                per_step[name] += [float(line.split()[1]) for line in proc.stdout.splitlines()
+                                   if line.startswith("ns_per_step")]
+        out = {}
+        for name, program in programs.items():
+            checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
+            count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
+            out[name] = (per_step[name], count, checksum)
+    return out
 
 
 def _time_python(*, scenario: Scenario, controller: str, design: ControllerDesign,
