@@ -937,3 +937,14 @@ def test_float_make_check_uses_the_derived_tolerance(float_library, gcc, tmp_pat
     rtol = float_tolerance(csv=float_library / "test_vectors.csv", scenario=paper_scenario,
                            design=design)["rtol"]
     assert f": {rtol!r};" in (float_library / "test_vectors.c").read_text()
+
+
+def test_cli_codegen_real_float_and_tau_max(tmp_path, capsys):
+    out = tmp_path / "lib"
+    assert main(["codegen", "--controller", "thm1", "--real", "float", "--tau-max", "50,26",
+                 "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["real"] == "float" and manifest["tau_max"] == [50.0, 26.0]
+    config = (out / "flnn_config.h").read_text()
+    assert "#define API_TAU_MAX {50.0f, 26.0f}" in config
+    assert "TORQUE LIMITS" in (out / "flnn.h").read_text()
