@@ -948,3 +948,20 @@ def test_cli_codegen_real_float_and_tau_max(tmp_path, capsys):
     config = (out / "flnn_config.h").read_text()
     assert "#define API_TAU_MAX {50.0f, 26.0f}" in config
     assert "TORQUE LIMITS" in (out / "flnn.h").read_text()
+
+
+def test_float_library_under_finite_math_and_sanitizers(float_library, gcc, tmp_path):
+    """The float library's checks survive -ffinite-math-only too; ASan and UBSan are quiet."""
+    program = _build_with_library_flags(float_library, gcc, ["-ffinite-math-only"],
+                                        tmp_path / "fm")
+    result = run_test_vectors(executable=program, csv=float_library / "test_vectors.csv",
+                              rtol=1.0)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert result["status_failures"] == 0 and result["api_failures"] == 0
+    built = compile_library(library_dir=float_library, build_dir=tmp_path / "san", cc=gcc,
+                            cflags=STRICT_CFLAGS + SANITIZE_FLAGS, ldflags=SANITIZE_FLAGS)
+    result = run_test_vectors(executable=built.test_vectors,
+                              csv=float_library / "test_vectors.csv", env=_sanitizer_env(),
+                              rtol=1.0)
+    assert result["returncode"] == 0, result["stderr"][-2000:]
+    assert "runtime error" not in result["stderr"] and result["status_failures"] == 0
