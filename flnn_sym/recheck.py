@@ -1,0 +1,1018 @@
+"""Re-checking a certificate file from scratch: ``flnn-sym check-certificate``.
+
+A stage after :mod:`flnn_sym.verify`: it reads ``certificate.json``
+(:mod:`flnn_sym.verify.certificate_file`) and re-verifies every claim in it without caches
+and, where it can, by a different code path from the one that built it:
+
+- the scenario is read back from the file's own ``scenario_toml`` (unless one is given);
+- λ_min(Q): Q_eff = −(AᵀP + PA) is formed *exactly* in rationals from the file's float P
+  (A from k_p, k_v), and Q_eff − λ_min(Q)·I ≻ 0 is decided exactly (:mod:`flnn_sym.exact`):
+  the V̇ of the proof uses that very P. That P solves its Lyapunov equation for the file's Q is
+  checked exactly too. Every other eigenvalue bound and ‖PB‖_F is decided exactly; a false
+  one is refuted by a vector whose exact Rayleigh quotient breaks it;
+- c₀ and m are re-derived by the interval branch and bound of :mod:`flnn_sym.inertia` with
+  its disk and memory caches bypassed;
+- λ, δ and the ultimate bounds are recomputed from the claimed constants in outward-rounded
+  interval arithmetic (:mod:`mpmath`), and the closure in exact rationals;
+- ε_N (Theorem 1) and η (Theorem 2) are attacked: ‖f − Wᵀφ‖ − ε_N (‖f‖ − η(‖x‖)) is
+  evaluated at scrambled Sobol points of S (seeded, not the verifier's seeds) at every corner
+  of the disturbance box, then maximised locally (L-BFGS-B within the box) from the best of
+  them and from the file's own worst sample; a point whose interval enclosure
+  (:mod:`flnn_sym.tape`) lies wholly above the claim refutes it. When none is found the
+  claim is *not proved* — unless a prover (:func:`prove_eps_N`, :func:`prove_eta`) proves it.
+
+Each item is ``proved``, ``refuted`` (with a counterexample) or ``not proved``; the file is
+refuted if any item is, proved if every item is, else not proved (exit 1, 0, 3).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import casadi as ca
+import mpmath
+import numpy as np
+import tomllib
+from scipy.optimize import minimize
+from scipy.stats import qmc
+from sympy.polys.matrices import DomainMatrix
+
+from . import exact
+from .certificate import model_error_function
+from .controller import DELTA_SIZE, ControllerDesign
+from .scenario import PARAM_NAMES, Interval, Scenario, ScenarioError, UncertaintyBox, parse_scenario
+from .tape import interval_function
+from .verify.certificate_file import FORMAT
+
+__all__ = [
+    "PROVED",
+    "REFUTED",
+    "NOT_PROVED",
+    "EXIT_CODES",
+    "SEARCH_POINTS",
+    "SEARCH_STARTS",
+    "SEARCH_SEED",
+    "SEARCH_SCALES",
+    "START_SEPARATION",
+    "CORNER_TIMES",
+    "LYAPUNOV_RTOL",
+    "CertificateFileError",
+    "RecheckItem",
+    "CertificateRecheck",
+    "RecheckResult",
+    "check_certificate",
+    "prove_eps_N",
+    "prove_eta",
+]
+
+PROVED, REFUTED, NOT_PROVED = "proved", "refuted", "not proved"
+"""The three outcomes of an item, of a certificate and of a file."""
+
+EXIT_CODES = {PROVED: 0, REFUTED: 1, NOT_PROVED: 3}
+"""``flnn-sym check-certificate`` exits with these (2: a missing or malformed file)."""
+
+SEARCH_POINTS = 8192
+"""Scrambled Sobol points of S per scale of :data:`SEARCH_SCALES` (each at every corner of
+the disturbance box) in the search for a point above ε_N or η."""
+
+SEARCH_STARTS = 24
+"""Local maximisations (L-BFGS-B within S) started from the best points searched, each at
+least :data:`START_SEPARATION` from the others (else they climb the same maximum)."""
+
+START_SEPARATION = 0.05
+"""Least distance between two starts, as a fraction of the width of S along some axis."""
+
+CORNER_TIMES = 257
+"""Times (uniform on [0, T]) at which every corner of the x-box × arm box is searched: the
+largest residuals sit on the faces of S."""
+
+SEARCH_SEED = 20011
+"""Root seed of the search (other than the verifier's, so its points are new)."""
+
+SEARCH_SCALES = (1.0, 0.25, 0.0625)
+"""The x-box is searched at these scales: η(‖x‖) is smallest near x = 0."""
+
+LYAPUNOV_RTOL = 1e-9
+"""Largest exact residual max|AᵀP + PA + Q| / max|Q| accepted as "P solves its Lyapunov
+equation" (a float solve leaves ~1e-15; a changed P leaves far more)."""
+
+
+class CertificateFileError(ValueError):
+    """A missing or malformed field of a certificate file (``str``: one line naming it).
+
+    Parameters
+    ----------
+    field : str
+        The field, e.g. ``certificates[0].P``.
+    rule : str
+        What is wrong with it.
+
+    Notes
+    -----
+    ``flnn-sym check-certificate`` prints it and exits 2.
+    """
+
+    def __init__(self, field: str, rule: str) -> None:
+        self.field = field
+        self.rule = rule
+        super().__init__(f"certificate field '{field}' {rule}")
+
+
+@dataclass(frozen=True)
+class RecheckItem:
+    """One re-checked claim.
+
+    Parameters
+    ----------
+    id : str
+        The claim, e.g. ``lam_min_Q`` or ``eps_N``.
+    status : str
+        ``proved``, ``refuted`` or ``not proved``.
+    detail : str
+        Why, in one line.
+    counterexample : dict or None
+        For a refutation: the point (or vector) that breaks the claim.
+
+    Notes
+    -----
+    Built by :func:`check_certificate`.
+    """
+
+    id: str
+    status: str
+    detail: str
+    counterexample: dict | None = None
+
+    def as_dict(self) -> dict:
+        """Return the item as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            ``id, status, detail`` and ``counterexample`` when there is one.
+
+        Notes
+        -----
+        The counterexample's numbers are floats.
+        """
+        out = {"id": self.id, "status": self.status, "detail": self.detail}
+        if self.counterexample is not None:
+            out["counterexample"] = self.counterexample
+        return out
+
+
+def _overall(statuses) -> str:
+    statuses = list(statuses)
+    if REFUTED in statuses:
+        return REFUTED
+    return PROVED if statuses and all(s == PROVED for s in statuses) else NOT_PROVED
+
+
+@dataclass(frozen=True)
+class CertificateRecheck:
+    """The re-check of one certificate of the file.
+
+    Parameters
+    ----------
+    theorem : str
+        ``thm1`` or ``thm2``.
+    name : str
+        The certificate's name (``paper``, ``gamma``, ...).
+    items : tuple of RecheckItem
+        Every claim re-checked.
+
+    Notes
+    -----
+    Its status is refuted if an item is, proved if every item is, else not proved.
+    """
+
+    theorem: str
+    name: str
+    items: tuple[RecheckItem, ...]
+
+    @property
+    def status(self) -> str:
+        """str : The certificate's outcome."""
+        return _overall(i.status for i in self.items)
+
+    def item(self, id: str) -> RecheckItem:
+        """The item ``id``.
+
+        Parameters
+        ----------
+        id : str
+            E.g. ``eps_N``.
+
+        Returns
+        -------
+        RecheckItem
+            The item.
+
+        Notes
+        -----
+        Raises StopIteration for an unknown id.
+        """
+        return next(i for i in self.items if i.id == id)
+
+    def as_dict(self) -> dict:
+        """Return the re-check as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            ``theorem, name, status, items``.
+
+        Notes
+        -----
+        One entry of :meth:`RecheckResult.as_dict`'s ``certificates``.
+        """
+        return {"theorem": self.theorem, "name": self.name, "status": self.status,
+                "items": [i.as_dict() for i in self.items]}
+
+
+@dataclass(frozen=True)
+class RecheckResult:
+    """The re-check of a whole certificate file.
+
+    Parameters
+    ----------
+    scenario : str
+        The scenario's name.
+    certificates : tuple of CertificateRecheck
+        One per certificate of the file.
+    search : dict
+        What the search for counterexamples covered (points, local maximisations, seed).
+
+    Notes
+    -----
+    Returned by :func:`check_certificate`; ``exit_code`` is what the CLI exits with.
+    """
+
+    scenario: str
+    certificates: tuple[CertificateRecheck, ...]
+    search: dict = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """str : ``proved``, ``refuted`` or ``not proved``."""
+        return _overall(c.status for c in self.certificates)
+
+    @property
+    def exit_code(self) -> int:
+        """int : 0 proved, 1 refuted, 3 not proved."""
+        return EXIT_CODES[self.status]
+
+    def certificate(self, theorem: str, name: str) -> CertificateRecheck:
+        """The re-check of one certificate.
+
+        Parameters
+        ----------
+        theorem : str
+            ``thm1`` or ``thm2``.
+        name : str
+            Its name.
+
+        Returns
+        -------
+        CertificateRecheck
+            The first match.
+
+        Notes
+        -----
+        Raises StopIteration when there is none.
+        """
+        return next(c for c in self.certificates if c.theorem == theorem and c.name == name)
+
+    def as_dict(self) -> dict:
+        """Return the result as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            ``scenario, status, exit_code, search, certificates``.
+
+        Notes
+        -----
+        ``flnn-sym check-certificate --json`` could print it; the CLI prints the summary.
+        """
+        return {"scenario": self.scenario, "status": self.status,
+                "exit_code": self.exit_code, "search": self.search,
+                "certificates": [c.as_dict() for c in self.certificates]}
+
+    def summary_lines(self) -> list[str]:
+        """What ``flnn-sym check-certificate`` prints.
+
+        Returns
+        -------
+        list of str
+            Per certificate a status line and one line per item that is not proved; the
+            last line is ``check-certificate: <status> (exit <code>)``.
+
+        Notes
+        -----
+        A refuted item's line carries its counterexample.
+        """
+        lines = []
+        for c in self.certificates:
+            lines.append(f"check-certificate: {c.theorem} [{c.name}]: {c.status}")
+            for i in c.items:
+                if i.status == PROVED:
+                    continue
+                line = f"  {i.status.upper()} {i.id}: {i.detail}"
+                if i.counterexample is not None:
+                    line += f"; counterexample {_point_text(i.counterexample)}"
+                lines.append(line)
+        return lines + [f"check-certificate: {self.status} (exit {self.exit_code})"]
+
+
+def _point_text(point: dict) -> str:
+    parts = []
+    for key, value in point.items():
+        if isinstance(value, float):
+            parts.append(f"{key} = {value:.6g}")
+        elif isinstance(value, list) and all(isinstance(v, float) for v in value):
+            parts.append(f"{key} = ({', '.join(f'{v:.6g}' for v in value)})")
+        elif isinstance(value, dict):
+            parts.append(f"{key} = {value}")
+    return ", ".join(parts)
+
+
+# --------------------------------------------------------------------------- the file
+def _need(obj: dict, key: str, where: str):
+    if not isinstance(obj, dict) or key not in obj:
+        raise CertificateFileError(f"{where}{key}", "is missing")
+    return obj[key]
+
+
+def _float(obj: dict, key: str, where: str) -> float:
+    value = _need(obj, key, where)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(float(value)):
+        raise CertificateFileError(f"{where}{key}", f"must be a finite number (got {value!r})")
+    return float(value)
+
+
+def _array(obj: dict, key: str, where: str, shape: tuple) -> np.ndarray:
+    value = _need(obj, key, where)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise CertificateFileError(f"{where}{key}", "must be numbers") from None
+    if any(s is not None and s != n for s, n in zip(shape, arr.shape, strict=False)) \
+            or arr.ndim != len(shape):
+        raise CertificateFileError(f"{where}{key}",
+                                   f"must have shape {shape} (got {arr.shape})")
+    if not np.all(np.isfinite(arr)):
+        raise CertificateFileError(f"{where}{key}", "must be finite")
+    return arr
+
+
+def _scenario_of(document: dict, scenario: Scenario | None) -> Scenario:
+    if scenario is not None:
+        return scenario
+    text = _need(document, "scenario_toml", "")
+    if not isinstance(text, str):
+        raise CertificateFileError("scenario_toml", "must be a TOML string")
+    try:
+        return parse_scenario(tomllib.loads(text))
+    except tomllib.TOMLDecodeError as exc:
+        raise CertificateFileError("scenario_toml", f"is not TOML: {exc}") from None
+    except ScenarioError as exc:
+        raise CertificateFileError("scenario_toml", f"is not a valid scenario: {exc}") from None
+
+
+@dataclass(frozen=True)
+class _Set:
+    """The set S of the file."""
+
+    x_box: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    disturbance: np.ndarray
+    t_final: float
+
+    @property
+    def varying(self) -> np.ndarray:
+        return np.flatnonzero(self.lower < self.upper)
+
+    def corners(self) -> np.ndarray:
+        axes = [sorted({a, b}) for a, b in self.disturbance]
+        return np.array([[a, b] for a in axes[0] for b in axes[1]], dtype=float)
+
+
+def _read_set(document: dict) -> _Set:
+    S = _need(document, "S", "")
+    arm = _need(S, "arm", "S.")
+    n = len(PARAM_NAMES)
+    lower = _array(arm, "lower", "S.arm.", (n,))
+    upper = _array(arm, "upper", "S.arm.", (n,))
+    if np.any(lower > upper):
+        raise CertificateFileError("S.arm", "must have lower <= upper")
+    x_box = _array(S, "x_box", "S.", (4,))
+    if np.any(x_box <= 0):
+        raise CertificateFileError("S.x_box", "must be positive")
+    disturbance = _array(S, "disturbance", "S.", (2, 2))
+    time = _need(S, "time", "S.")
+    t_final = _float(time, "t_final", "S.time.")
+    return _Set(x_box=x_box, lower=lower, upper=upper, disturbance=disturbance,
+                t_final=t_final)
+
+
+_COMMON_FLOATS = ("kp", "kv", "nu", "c0", "m", "lam_min_Q", "lam_max_P", "lam_min_P",
+                  "PB_norm", "lam_max_F_inv", "lam_min_F_inv")
+
+
+def _read_certificate(raw: dict, index: int, neurons: int) -> dict:
+    where = f"certificates[{index}]."
+    theorem = _need(raw, "theorem", where)
+    if theorem not in ("thm1", "thm2"):
+        raise CertificateFileError(f"{where}theorem", f"must be thm1 or thm2 (got {theorem!r})")
+    name = _need(raw, "name", where)
+    c = {"theorem": theorem, "name": str(name), "raw": raw}
+    for key in _COMMON_FLOATS:
+        c[key] = _float(raw, key, where)
+    c["W"] = _array(raw, "W", where, (neurons, 2))
+    for key in ("P", "Q"):
+        c[key] = _array(raw, key, where, (4, 4))
+    c["F"] = _array(raw, "F", where, (neurons, neurons))
+    for key in ("lam", "delta", "x_bound", "W_tilde_bound"):
+        value = _need(raw, key, where)
+        c[key] = None if value is None else _float(raw, key, where)
+    c["applies"] = bool(_need(raw, "applies", where))
+    if theorem == "thm1":
+        for key in ("eps_N", "kappa", "gamma"):
+            c[key] = _float(raw, key, where)
+        c["argmax"] = raw.get("eps_N_argmax")
+    else:
+        for key in ("kappa1", "kappa2", "lam_max_Gamma_inv", "lam_min_Gamma_inv"):
+            c[key] = _float(raw, key, where)
+        c["eta"] = _array(raw, "eta", where, (3,))
+        c["Delta"] = _array(raw, "Delta", where, (DELTA_SIZE,))
+        c["Gamma"] = _array(raw, "Gamma", where, (DELTA_SIZE, DELTA_SIZE))
+        value = _need(raw, "Delta_tilde_bound", where)
+        c["Delta_tilde_bound"] = None if value is None else _float(raw, "Delta_tilde_bound",
+                                                                   where)
+    return c
+
+
+# --------------------------------------------------------------------------- exact matrices
+def _to_float(M: DomainMatrix) -> np.ndarray:
+    return np.array([[float(exact.as_fraction(v)) for v in row] for row in M.to_list()])
+
+
+def _rayleigh(S: DomainMatrix, x: np.ndarray) -> Fraction:
+    xs = exact.rational_matrix(np.asarray(x, dtype=float).reshape(-1, 1))
+    return exact.as_fraction((xs.transpose() * S * xs).to_list()[0][0])
+
+
+def _definite_item(id: str, S: DomainMatrix, claim: str) -> RecheckItem:
+    """``claim`` holds iff the exact symmetric S is ≻ 0 (proved); refuted by xᵀSx < 0."""
+    if exact.is_positive_definite(S):
+        return RecheckItem(id, PROVED, f"{claim}: decided exactly (Sylvester)")
+    values, vectors = np.linalg.eigh(_to_float(S))
+    x = vectors[:, 0]
+    if _rayleigh(S, x) < 0:
+        return RecheckItem(id, REFUTED, f"{claim} is false: the exact xᵀ(·)x = "
+                                        f"{float(_rayleigh(S, x)):.6g} < 0 at the vector x",
+                           counterexample={"x": [float(v) for v in x]})
+    return RecheckItem(id, NOT_PROVED, f"{claim}: the matrix is singular or too near it "
+                                       f"(smallest eigenvalue ≈ {values[0]:.3g})")
+
+
+def _symmetric_item(id: str, M: np.ndarray) -> RecheckItem | None:
+    if exact.is_symmetric(M):
+        return None
+    i, j = np.unravel_index(int(np.argmax(np.abs(M - M.T))), M.shape)
+    return RecheckItem(id, REFUTED, f"{id} is not symmetric: entry ({i}, {j}) is {M[i, j]!r}"
+                                    f", ({j}, {i}) is {M[j, i]!r}",
+                       counterexample={"entry": [float(i), float(j)]})
+
+
+def _state_matrix(kp: float, kv: float) -> DomainMatrix:
+    zero, one = np.zeros((2, 2)), np.eye(2)
+    return exact.rational_matrix(np.block([[zero, one], [-kp * one, -kv * one]]))
+
+
+def _matrix_items(c: dict) -> list[RecheckItem]:
+    items = []
+    matrices = [("P", c["P"]), ("Q", c["Q"]), ("F", c["F"])]
+    if c["theorem"] == "thm2":
+        matrices.append(("Gamma", c["Gamma"]))
+    broken = [it for name, M in matrices if (it := _symmetric_item(name, M)) is not None]
+    if broken:
+        return broken
+    A = _state_matrix(c["kp"], c["kv"])
+    P = exact.rational_matrix(c["P"])
+    lyap = A.transpose() * P + P * A                       # AᵀP + PA = −Q_eff
+    residual = _to_float(lyap + exact.rational_matrix(c["Q"]))
+    scale = float(np.abs(c["Q"]).max())
+    rel = float(np.abs(residual).max()) / scale
+    if rel <= LYAPUNOV_RTOL:
+        items.append(RecheckItem("lyapunov", PROVED, f"P solves AᵀP + PA = −Q: exact residual "
+                                                     f"{rel:.2g} of max|Q| "
+                                                     f"(<= {LYAPUNOV_RTOL:g})"))
+    else:
+        i, j = np.unravel_index(int(np.argmax(np.abs(residual))), residual.shape)
+        items.append(RecheckItem("lyapunov", REFUTED,
+                                 f"P does not solve AᵀP + PA = −Q for the file's Q: exact "
+                                 f"residual {residual[i, j]:.6g} at ({i}, {j}), {rel:.3g} of "
+                                 f"max|Q|", counterexample={"entry": [float(i), float(j)],
+                                                            "residual": float(residual[i, j])}))
+    Q_eff = lyap * exact.rational(-1)
+    items.append(_definite_item("lam_min_Q", exact.shifted(Q_eff, shift=-Fraction(
+        c["lam_min_Q"])), f"λ_min(−(AᵀP + PA)) > lam_min_Q = {c['lam_min_Q']!r}"))
+    items.append(_definite_item("lam_max_P", exact.shifted(P, scale=-1, shift=Fraction(
+        c["lam_max_P"])), f"λ_max(P) < lam_max_P = {c['lam_max_P']!r}"))
+    items.append(_definite_item("lam_min_P", exact.shifted(P, shift=-Fraction(
+        c["lam_min_P"])), f"λ_min(P) > lam_min_P = {c['lam_min_P']!r}"))
+    PB_sq = sum((Fraction(float(v)) ** 2 for v in c["P"][:, 2:4].ravel()), Fraction(0))
+    if PB_sq <= Fraction(c["PB_norm"]) ** 2:
+        items.append(RecheckItem("PB_norm", PROVED, f"‖PB‖_F² = {float(PB_sq):.17g} <= "
+                                                    f"PB_norm² exactly"))
+    else:
+        items.append(RecheckItem("PB_norm", REFUTED, f"‖PB‖_F² = {float(PB_sq):.17g} > "
+                                                     f"PB_norm² = {c['PB_norm'] ** 2:.17g}",
+                                 counterexample={"PB_norm_squared": float(PB_sq)}))
+    inverse = [("F", c["F"], "lam_max_F_inv", "lam_min_F_inv")]
+    if c["theorem"] == "thm2":
+        inverse.append(("Gamma", c["Gamma"], "lam_max_Gamma_inv", "lam_min_Gamma_inv"))
+    for name, M, hi_key, lo_key in inverse:
+        items.append(_definite_item(hi_key, exact.shifted(M, scale=Fraction(c[hi_key]),
+                                                          shift=-1),
+                                    f"λ_max({name}⁻¹) < {hi_key} = {c[hi_key]!r}"))
+        items.append(_definite_item(lo_key, exact.shifted(M, scale=-Fraction(c[lo_key]),
+                                                          shift=1),
+                                    f"λ_min({name}⁻¹) > {lo_key} = {c[lo_key]!r}"))
+    return items
+
+
+# --------------------------------------------------------------------------- design and S
+def _design_items(c: dict, scenario: Scenario, S: _Set) -> list[RecheckItem]:
+    """The certificate is for the scenario's controller, and S is the scenario's set."""
+    expected = {"kp": scenario.gains.kp, "kv": scenario.gains.kv, "nu": scenario.theorem1.nu}
+    matrices = {"F": scenario.matrix("theorem1.F")}
+    if c["theorem"] == "thm1":
+        expected["kappa"] = scenario.theorem1.kappa
+    else:
+        expected.update({"kappa1": scenario.theorem2.kappa1, "kappa2": scenario.theorem2.kappa2})
+        matrices["Gamma"] = scenario.matrix("theorem2.Gamma")
+    wrong = [f"{k} = {c[k]!r} (the scenario's {float(v)!r})" for k, v in expected.items()
+             if c[k] != float(v)]
+    wrong += [f"{k} differs from the scenario's" for k, v in matrices.items()
+              if not np.array_equal(c[k], np.asarray(v, dtype=float))]
+    items = []
+    if wrong:
+        items.append(RecheckItem("design", REFUTED, "not the scenario's controller: "
+                                 + "; ".join(wrong)))
+    else:
+        items.append(RecheckItem("design", PROVED, "gains, κ, ν and F (Γ) are the scenario's"))
+    box = scenario.uncertainty
+    same = (np.array_equal(S.x_box, np.asarray(scenario.verify.x_box, dtype=float))
+            and np.array_equal(S.lower, box.lower()) and np.array_equal(S.upper, box.upper())
+            and np.array_equal(S.disturbance, [[iv.lo, iv.hi] for iv in
+                                               scenario.verify.disturbance])
+            and S.t_final == float(scenario.simulation.t_final))
+    items.append(RecheckItem("S", PROVED if same else NOT_PROVED,
+                             "S is the scenario's set" if same else
+                             "S differs from the scenario's [verify] set; the claims are "
+                             "re-checked on the file's S"))
+    gamma_ok = c["theorem"] == "thm2" or (c["gamma"] > 0 and c["kappa"] > 0)
+    positive = c["nu"] > 0 and c["m"] > 0 and c["c0"] >= 0 and gamma_ok
+    items.append(RecheckItem("signs", PROVED if positive else REFUTED,
+                             "ν, m, κ (κ₁, κ₂), γ > 0 and c₀ >= 0" if positive else
+                             "a constant that must be positive is not"))
+    return items
+
+
+@contextmanager
+def _no_disk_cache():
+    old = os.environ.get("FLNN_SYM_CACHE_DIR")
+    os.environ["FLNN_SYM_CACHE_DIR"] = "off"
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("FLNN_SYM_CACHE_DIR", None)
+        else:
+            os.environ["FLNN_SYM_CACHE_DIR"] = old
+
+
+def _inertia(S: _Set):
+    """c₀ and m over the file's arm box, recomputed (no memory or disk cache)."""
+    from .inertia import inertia_bounds
+
+    box = UncertaintyBox(**{n: Interval(lo=float(lo), hi=float(hi)) for n, lo, hi
+                            in zip(PARAM_NAMES, S.lower, S.upper, strict=True)})
+    with _no_disk_cache():
+        return inertia_bounds.__wrapped__(box)
+
+
+def _inertia_items(c: dict, bounds) -> list[RecheckItem]:
+    items = []
+    if c["c0"] >= bounds.c0:
+        items.append(RecheckItem("c0", PROVED, f"c0 = {c['c0']!r} >= the re-derived bound "
+                                               f"{bounds.c0!r} (interval branch and bound)"))
+    elif c["c0"] < bounds.c0_sampled * (1 - 1e-9):
+        arg = bounds.frobenius_sq.argmax
+        items.append(RecheckItem("c0", REFUTED, f"c0 = {c['c0']!r} < ‖I − M⁻¹M₀‖_F = "
+                                                f"{bounds.c0_sampled!r} attained on the box",
+                                 counterexample={"q2_and_arm": [float(v) for v in arg],
+                                                 "value": float(bounds.c0_sampled)}))
+    else:
+        items.append(RecheckItem("c0", NOT_PROVED, f"c0 = {c['c0']!r} lies between the "
+                                                   f"attained {bounds.c0_sampled!r} and the "
+                                                   f"proved {bounds.c0!r}"))
+    if c["m"] <= bounds.m:
+        items.append(RecheckItem("m", PROVED, f"m = {c['m']!r} <= the re-derived bound "
+                                              f"{bounds.m!r} (interval branch and bound)"))
+    elif c["m"] > bounds.m_sampled * (1 + 1e-9):
+        arg = bounds.lam_max_M.argmax
+        items.append(RecheckItem("m", REFUTED, f"m = {c['m']!r} > 1/λ_max(M) = "
+                                               f"{bounds.m_sampled!r} attained on the box",
+                                 counterexample={"q2_and_arm": [float(v) for v in arg],
+                                                 "value": float(bounds.m_sampled)}))
+    else:
+        items.append(RecheckItem("m", NOT_PROVED, f"m = {c['m']!r} lies between the proved "
+                                                  f"{bounds.m!r} and the attained "
+                                                  f"{bounds.m_sampled!r}"))
+    return items
+
+
+# --------------------------------------------------------------------------- λ, δ, bounds
+_iv = mpmath.iv
+
+
+def _derived_item(id: str, claim: float | None, value, direction: str) -> RecheckItem:
+    """``claim`` against the enclosure ``value``: ``lower`` claims must be <= it."""
+    lo, hi = float(value.a), float(value.b)
+    if claim is None:
+        return RecheckItem(id, NOT_PROVED, f"no {id} is claimed (the theorem does not apply)")
+    text = f"{id} = {claim!r}, recomputed in [{lo!r}, {hi!r}]"
+    if direction == "lower":
+        safe, wrong = value.a >= claim, value.b < claim
+    else:
+        safe, wrong = value.b <= claim, value.a > claim
+    if safe:
+        return RecheckItem(id, PROVED, text + " (interval arithmetic)")
+    if wrong:
+        side = "above" if direction == "lower" else "below"
+        return RecheckItem(id, REFUTED, text + f": the claim is {side} it",
+                           counterexample={"recomputed": [lo, hi], "claimed": claim})
+    return RecheckItem(id, NOT_PROVED, text + ": within rounding of the claim")
+
+
+def _derived_items(c: dict) -> list[RecheckItem]:
+    v = {k: _iv.mpf(c[k]) for k in ("lam_min_Q", "lam_max_P", "lam_min_P", "PB_norm",
+                                    "lam_max_F_inv", "lam_min_F_inv", "nu", "c0")}
+    W_sq = sum((_iv.mpf(float(w)) ** 2 for w in c["W"].ravel()), _iv.mpf(0))
+    if c["theorem"] == "thm1":
+        gamma, kappa, eps = _iv.mpf(c["gamma"]), _iv.mpf(c["kappa"]), _iv.mpf(c["eps_N"])
+        a, b = (v["lam_min_Q"] - gamma) / v["lam_max_P"], kappa / v["lam_max_F_inv"]
+        lam = _iv.mpf([min(a.a, b.a), min(a.b, b.b)])
+        delta = kappa * W_sq / 2 + v["PB_norm"] ** 2 * eps ** 2 / (2 * gamma) + v["nu"] * v["c0"]
+        floors = [("x_bound", v["lam_min_P"]), ("W_tilde_bound", v["lam_min_F_inv"])]
+    else:
+        k1, k2 = _iv.mpf(c["kappa1"]), _iv.mpf(c["kappa2"])
+        parts = [v["lam_min_Q"] / v["lam_max_P"], k1 / v["lam_max_F_inv"],
+                 k2 / _iv.mpf(c["lam_max_Gamma_inv"])]
+        lam = _iv.mpf([min(p.a for p in parts), min(p.b for p in parts)])
+        Delta_sq = sum((_iv.mpf(float(e)) ** 2 for e in c["eta"]), _iv.mpf(0)) + W_sq \
+            + v["c0"] ** 2
+        delta = k1 * W_sq / 2 + k2 * Delta_sq / 2 + v["nu"]
+        floors = [("x_bound", v["lam_min_P"]), ("W_tilde_bound", v["lam_min_F_inv"]),
+                  ("Delta_tilde_bound", _iv.mpf(c["lam_min_Gamma_inv"]))]
+    items = [_derived_item("lam", c["lam"], lam, "lower"),
+             _derived_item("delta", c["delta"], delta, "upper")]
+    if c["lam"] is None or c["delta"] is None or c["lam"] <= 0:
+        items.append(RecheckItem("applies", NOT_PROVED, "λ is not positive: no bound follows"))
+        return items
+    lam_c, delta_c = _iv.mpf(c["lam"]), _iv.mpf(c["delta"])
+    for key, floor in floors:
+        items.append(_derived_item(key, c[key], _iv.sqrt(2 * delta_c / (lam_c * floor)),
+                                   "upper"))
+    return items
+
+
+def _closure_item(c: dict, scenario: Scenario, S: _Set) -> RecheckItem:
+    """{V <= max(V(0), δ/λ)} projected on x inside the x-box of S, exactly."""
+    if c["lam"] is None or c["delta"] is None or c["lam"] <= 0:
+        return RecheckItem("closure", NOT_PROVED, "no λ > 0: no region to close")
+    x0 = np.array([*scenario.initial.e, *scenario.initial.de], dtype=float)
+    P = exact.rational_matrix(c["P"])
+    xq = exact.rational_matrix(x0.reshape(-1, 1))
+    V0 = exact.as_fraction((xq.transpose() * P * xq).to_list()[0][0]) / 2
+    W = exact.rational_matrix(c["W"])                      # W̃(0) = W − Ŵ(0), Ŵ(0) = 0
+    Y = exact.solve(c["F"], c["W"])
+    V0 += sum((exact.as_fraction(a) * exact.as_fraction(b) for a, b in
+               zip(W.to_list_flat(), Y.to_list_flat(), strict=True)), Fraction(0)) / 2
+    if c["theorem"] == "thm2":
+        D = c["Delta"] - np.asarray(scenario.theorem2.Delta0, dtype=float)
+        Dq = exact.rational_matrix(D.reshape(-1, 1))
+        Z = exact.solve(c["Gamma"], D.reshape(-1, 1))
+        V0 += sum((exact.as_fraction(a) * exact.as_fraction(b) for a, b in
+                   zip(Dq.to_list_flat(), Z.to_list_flat(), strict=True)), Fraction(0)) / 2
+    level = max(V0, Fraction(c["delta"]) / Fraction(c["lam"]))
+    P_inv = exact.solve(c["P"], np.eye(4)).to_list()
+    squared = [2 * level * exact.as_fraction(P_inv[i][i]) for i in range(4)]
+    ratios = [math.sqrt(float(sq)) / float(b) for sq, b in zip(squared, S.x_box, strict=True)]
+    worst = int(np.argmax(ratios))
+    if all(sq <= Fraction(float(b)) ** 2 for sq, b in zip(squared, S.x_box, strict=True)):
+        return RecheckItem("closure", PROVED, f"{{V <= {float(level):.6g}}} reaches at most "
+                                              f"{ratios[worst]:.3g} of the x-box (exact)")
+    return RecheckItem("closure", NOT_PROVED,
+                       f"{{V <= max(V(0), δ/λ) = {float(level):.6g}}} reaches {ratios[worst]:.3g}"
+                       f" times the x-box along axis {worst} (exact), so the trajectory may "
+                       f"leave S, where ε_N/η were established")
+
+
+# --------------------------------------------------------------------------- ε_N and η
+def prove_eps_N(document_cert: dict, scenario: Scenario) -> dict | None:
+    """A proof of ε_N >= ‖f − Wᵀφ‖ on all of S, when a prover is attached.
+
+    Parameters
+    ----------
+    document_cert : dict
+        The certificate's object of the file.
+    scenario : Scenario
+        The scenario (f, φ, S).
+
+    Returns
+    -------
+    dict or None
+        ``{"status": "proved", "method": ...}`` when proved; None when no prover is
+        attached or it did not conclude (today: always None).
+
+    Notes
+    -----
+    The hook for the branch-and-bound prover of :mod:`flnn_sym.proof`.
+    """
+    return None
+
+
+def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
+    """A proof of ‖f‖ <= η(‖x‖) = δ₁ + δ₂‖x‖ + δ₃‖x‖² on all of S, when a prover is attached.
+
+    Parameters
+    ----------
+    document_cert : dict
+        The certificate's object of the file.
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict or None
+        ``{"status": "proved", "method": ...}`` or None (today: always None).
+
+    Notes
+    -----
+    The hook for a prover of (23) (such as :mod:`flnn_sym.eta_bound`).
+    """
+    return None
+
+
+def _excess_function(scenario: Scenario, S: _Set, c: dict) -> ca.Function:
+    """z = (t, x, varying arm) ↦ ‖f − Wᵀφ‖ − ε_N (or ‖f‖ − η(‖x‖)) and its gradient."""
+    fn = model_error_function(scenario.flnn, scenario.trajectory)
+    varying = S.varying
+    z = ca.SX.sym("z", 5 + varying.size)
+    d = ca.SX.sym("d", 2)
+    k = ca.SX.sym("k", fn.size1_in(4))
+    p = ca.SX(ca.DM(S.lower))
+    for j, i in enumerate(varying):
+        p[int(i)] = z[5 + j]
+    f, phi = fn(z[0], z[1:5], p, d, k)
+    if c["theorem"] == "thm1":
+        r = f - ca.DM(c["W"]).T @ phi
+        excess = ca.norm_2(r) - c["eps_N"]
+    else:
+        x_norm = ca.norm_2(z[1:5])
+        d1, d2, d3 = (float(v) for v in c["eta"])
+        excess = ca.norm_2(f) - (d1 + d2 * x_norm + d3 * x_norm ** 2)
+    return ca.Function("flnn_recheck_excess", [z, d, k], [excess, ca.gradient(excess, z)],
+                       ["z", "d", "k"], ["excess", "grad"])
+
+
+def _design_constants(c: dict, scenario: Scenario) -> np.ndarray:
+    return ControllerDesign(
+        kp=c["kp"], kv=c["kv"], P=c["P"], c0=c["c0"], m=c["m"], F=c["F"],
+        kappa=c.get("kappa", c.get("kappa1")), nu=c["nu"],
+        p0=scenario.robot_nominal.vector(), kappa1=c.get("kappa1", scenario.theorem2.kappa1),
+        kappa2=c.get("kappa2", scenario.theorem2.kappa2),
+        Gamma=c.get("Gamma", scenario.matrix("theorem2.Gamma")), flnn=scenario.flnn,
+    ).constants()
+
+
+def _bounds(S: _Set) -> tuple[np.ndarray, np.ndarray]:
+    v = S.varying
+    lo = np.concatenate([[0.0], -S.x_box, S.lower[v]])
+    hi = np.concatenate([[S.t_final], S.x_box, S.upper[v]])
+    return lo, hi
+
+
+def _start_points(S: _Set, points: int) -> np.ndarray:
+    lo, hi = _bounds(S)
+    dim = lo.size
+    out = []
+    for level, scale in enumerate(SEARCH_SCALES):
+        u = qmc.Sobol(d=dim, scramble=True, seed=SEARCH_SEED + level).random_base2(
+            max(1, int(round(math.log2(max(points, 2))))))
+        z = lo + (hi - lo) * u
+        z[:, 1:5] *= scale
+        out.append(z)
+    return np.vstack(out)
+
+
+def _argmax_point(c: dict, S: _Set) -> tuple[np.ndarray, np.ndarray] | None:
+    arg = c.get("argmax")
+    if not isinstance(arg, dict):
+        return None
+    try:
+        arm = S.lower.copy()
+        for name, value in dict(arg.get("arm", {})).items():
+            arm[PARAM_NAMES.index(name)] = float(value)
+        z = np.concatenate([[float(arg["t"])], [float(v) for v in arg["e"]],
+                            [float(v) for v in arg["de"]], arm[S.varying]])
+        d = np.array([float(v) for v in arg["d"]])
+    except (KeyError, TypeError, ValueError):
+        return None
+    lo, hi = _bounds(S)
+    return np.clip(z, lo, hi), d
+
+
+def _describe(z: np.ndarray, d: np.ndarray, S: _Set) -> dict:
+    return {"t": float(z[0]), "e": [float(v) for v in z[1:3]],
+            "de": [float(v) for v in z[3:5]],
+            "arm": {PARAM_NAMES[int(i)]: float(z[5 + j]) for j, i in enumerate(S.varying)},
+            "d": [float(v) for v in d]}
+
+
+def _enclosure(scenario: Scenario, S: _Set, c: dict, k: np.ndarray, z: np.ndarray,
+               d: np.ndarray):
+    """The residual (‖f − Wᵀφ‖ or ‖f‖) and its threshold at z, as intervals (the tape)."""
+    tape = interval_function(model_error_function(scenario.flnn, scenario.trajectory))
+    p = S.lower.copy()
+    p[S.varying] = z[5:]
+    f, phi = tape([z[0]], z[1:5], p, d, k)
+    if c["theorem"] == "thm1":
+        W = c["W"]
+        r = [f[i] - sum((_iv.mpf(float(W[a, i])) * phi[a] for a in range(W.shape[0])),
+                        _iv.mpf(0)) for i in range(2)]
+        threshold = _iv.mpf(c["eps_N"])
+    else:
+        r = list(f)
+        x_norm = _iv.sqrt(sum((_iv.mpf(float(v)) ** 2 for v in z[1:5]), _iv.mpf(0)))
+        d1, d2, d3 = (_iv.mpf(float(v)) for v in c["eta"])
+        threshold = d1 + d2 * x_norm + d3 * x_norm ** 2
+    return _iv.sqrt(r[0] ** 2 + r[1] ** 2), threshold
+
+
+def _corner_grid(S: _Set) -> np.ndarray:
+    """Every corner of the x-box × the arm box at :data:`CORNER_TIMES` times of [0, T]."""
+    signs = np.array(np.meshgrid(*[(-1.0, 1.0)] * 4, indexing="ij")).reshape(4, -1).T
+    v = S.varying
+    arms = (np.array(np.meshgrid(*[(S.lower[i], S.upper[i]) for i in v], indexing="ij"))
+            .reshape(v.size, -1).T if v.size else np.zeros((1, 0)))
+    return np.array([np.concatenate([[t], s * S.x_box, a])
+                     for t in np.linspace(0.0, S.t_final, CORNER_TIMES)
+                     for s in signs for a in arms])
+
+
+def _diverse_starts(Z: np.ndarray, values: np.ndarray, corners: np.ndarray,
+                    width: np.ndarray) -> list:
+    """The best points, skipping any within :data:`START_SEPARATION` of a chosen one."""
+    chosen: list = []
+    for o in np.argsort(values, axis=None)[::-1]:
+        ci, j = np.unravel_index(o, values.shape)
+        if not np.isfinite(values[ci, j]):
+            break
+        if any(cj == ci and np.max(np.abs(Z[j] - z) / width) < START_SEPARATION
+               for cj, z in ((c, z) for z, d, c in chosen)):
+            continue
+        chosen.append((Z[j].copy(), corners[ci], ci))
+        if len(chosen) >= SEARCH_STARTS:
+            break
+    return [(z, d) for z, d, _ in chosen]
+
+
+def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict) -> RecheckItem:
+    """Refute ε_N (η) by a point of S above it, else ask the prover; else not proved."""
+    what = "eps_N" if c["theorem"] == "thm1" else "eta"
+    fn = _excess_function(scenario, S, c)
+    k = _design_constants(c, scenario)
+    corners = S.corners()
+    Z = np.vstack([_start_points(S, points), _corner_grid(S)])
+    lo, hi = _bounds(S)
+    mapped = fn.map(Z.shape[0], "serial")
+    values = np.vstack([np.array(mapped(Z.T, np.tile(d.reshape(2, 1), (1, Z.shape[0])), k)[0]
+                                 ).ravel() for d in corners])          # (C, K)
+    values = np.where(np.isfinite(values), values, -np.inf)
+    width = np.where(hi > lo, hi - lo, 1.0)
+    starts = _diverse_starts(Z, values, corners, width)
+    known = _argmax_point(c, S)
+    if known is not None:
+        starts.insert(0, known)
+    top = np.unravel_index(int(np.argmax(values)), values.shape)
+    candidates = [(float(values[top]), Z[top[1]], corners[top[0]])]
+    for z0, d in starts:
+        def objective(z, d=d):
+            e, g = fn(z, d, k)
+            e = float(e)
+            if not math.isfinite(e):
+                return 1e300, np.zeros_like(z)
+            return -e, -np.array(g).ravel()
+
+        res = minimize(objective, z0, jac=True, method="L-BFGS-B",
+                       bounds=list(zip(lo, hi, strict=True)),
+                       options={"maxiter": 200, "ftol": 1e-14, "gtol": 1e-10})
+        z = np.clip(res.x, lo, hi)
+        candidates.append((float(fn(z, d, k)[0]), z, d))
+    candidates.sort(key=lambda item: -item[0])
+    log[f"{c['theorem']}/{c['name']}"] = {"points": int(Z.shape[0]),
+                                          "disturbance_corners": int(corners.shape[0]),
+                                          "local_maximisations": len(starts),
+                                          "best_excess": candidates[0][0]}
+    claim = (f"eps_N = {c['eps_N']!r}" if what == "eps_N" else
+             f"eta = ({', '.join(repr(float(v)) for v in c['eta'])})")
+    for value, z, d in candidates[:4]:
+        if value <= 0:
+            break
+        residual, threshold = _enclosure(scenario, S, c, k, z, d)
+        excess = residual - threshold
+        if excess.a > 0:
+            point = _describe(z, d, S)
+            point.update({"residual": float(residual.a), "threshold": float(threshold.b),
+                          "residual_enclosure": [float(residual.a), float(residual.b)]})
+            name = "‖f − Wᵀφ‖" if what == "eps_N" else "‖f‖"
+            bound = "ε_N" if what == "eps_N" else "η(‖x‖)"
+            return RecheckItem(what, REFUTED,
+                               f"{claim} is exceeded on S: {name} >= {float(residual.a):.8g} "
+                               f"> {bound} = {float(threshold.b):.8g} (interval enclosure)",
+                               counterexample=point)
+    best_value, best_z, best_d = candidates[0]
+    prover = prove_eps_N if what == "eps_N" else prove_eta
+    proof = prover(c["raw"], scenario)
+    if proof and proof.get("status") == PROVED:
+        return RecheckItem(what, PROVED, f"{claim}: {proof.get('method', 'proved')}")
+    said = c["raw"].get("status", {}).get(what, {}).get("status")
+    return RecheckItem(what, NOT_PROVED,
+                       f"{claim}: no point of S found above it ({Z.shape[0]} points × "
+                       f"{corners.shape[0]} disturbance corners, {len(starts)} local "
+                       f"maximisations; best margin {-best_value:.6g} at "
+                       f"{_point_text(_describe(best_z, best_d, S))}), but it is not proved "
+                       f"between the points (the file says {said!r}; no prover attached)")
+
+
+# --------------------------------------------------------------------------- the whole file
+def check_certificate(document: dict, *, scenario: Scenario | None = None,
+                      search_points: int = SEARCH_POINTS) -> RecheckResult:
+    """Re-verify a certificate file from scratch.
+
+    Parameters
+    ----------
+    document : dict
+        The parsed ``certificate.json``.
+    scenario : Scenario or None
+        The scenario; None reads the file's own ``scenario_toml``.
+    search_points : int
+        Sobol points of S per scale of :data:`SEARCH_SCALES` in the search for a point
+        above ε_N or η (rounded to a power of two).
+
+    Returns
+    -------
+    RecheckResult
+        Every claim of every certificate: proved, refuted (with a counterexample) or not
+        proved.
+
+    Notes
+    -----
+    Raises :class:`CertificateFileError` (one line naming the field) for a missing or
+    malformed field. Nothing is read from a cache: c₀ and m are re-derived by the interval
+    branch and bound, the matrices decided exactly, λ, δ and the bounds recomputed in
+    interval arithmetic.
+    """
+    if not isinstance(document, dict):
+        raise CertificateFileError("", "the file must hold a JSON object")
+    if _need(document, "format", "") != FORMAT:
+        raise CertificateFileError("format", f"must be {FORMAT!r} (got "
+                                             f"{document.get('format')!r})")
+    scenario = _scenario_of(document, scenario)
+    S = _read_set(document)
+    raw = _need(document, "certificates", "")
+    if not isinstance(raw, list) or not raw:
+        raise CertificateFileError("certificates", "must be a non-empty list")
+    certs = [_read_certificate(r, i, scenario.flnn.neurons) for i, r in enumerate(raw)]
+    bounds = _inertia(S)
+    log: dict = {"seed": SEARCH_SEED, "scales": list(SEARCH_SCALES)}
+    out = []
+    for c in certs:
+        items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds)
+        items += _derived_items(c)
+        items.append(_closure_item(c, scenario, S))
+        items.append(_search_item(c, scenario, S, search_points, log))
+        out.append(CertificateRecheck(theorem=c["theorem"], name=c["name"], items=tuple(items)))
+    return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log)
