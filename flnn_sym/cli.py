@@ -3,7 +3,8 @@
 Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
 runs the closed loop under each controller; ``bench`` measures speed against baselines in
 the same process; ``codegen`` writes the controller as a C99 library; ``verify`` checks
-the ultimate bounds of Theorems 1 and 2 against simulated runs; ``scenario show``
+the ultimate bounds of Theorems 1 and 2 against simulated runs; ``check-certificate``
+re-verifies the certificate file ``verify`` writes, from scratch; ``scenario show``
 prints the resolved scenario as TOML. Every command is a thin layer over a public function
 of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -172,12 +173,36 @@ def _cmd_verify(args: argparse.Namespace) -> int:
             raise
         raise UsageError("--scheduler", f"must be the address of a reachable Dask scheduler "
                                         f"({type(exc).__name__}: {exc})") from None
-    write_verify(report, out_dir=out)
+    write_verify(report, out_dir=out, scenario=scenario)
     *lines, last = report.summary_lines()
     for line in lines:
         print(line)
-    print(f"{last}; wrote {out}/verify.json, {out}/verify.md, {out}/figures/")
+    print(f"{last}; wrote {out}/verify.json, {out}/verify.md, {out}/certificate.json, "
+          f"{out}/figures/")
     return report.exit_code
+
+
+def _cmd_check_certificate(args: argparse.Namespace) -> int:
+    import json
+
+    from .recheck import CertificateFileError, check_certificate
+
+    path = Path(args.file)
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UsageError("FILE", f"must name a certificate file, and {path} does not "
+                                 f"exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError("FILE", f"must be a JSON certificate file ({path}: {exc})") from None
+    scenario = load_scenario(args.scenario) if args.scenario is not None else None
+    try:
+        result = check_certificate(document, scenario=scenario)
+    except CertificateFileError as exc:
+        raise UsageError("", f"{path}: {exc}") from None
+    for line in result.summary_lines():
+        print(line)
+    return result.exit_code
 
 
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
@@ -308,6 +333,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "lambda_no_minus_one, disturbance")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser("check-certificate", help="re-verify a certificate.json from scratch",
+                       description="Re-verify a certificate file written by 'flnn-sym verify' "
+                                   "(DIR/certificate.json) from scratch, without caches: P "
+                                   "against its Lyapunov equation and every eigenvalue bound "
+                                   "in exact arithmetic, c0 and m by interval branch and "
+                                   "bound, lam, delta and the bounds in interval arithmetic, "
+                                   "the closure exactly, and a search of S for a point above "
+                                   "eps_N (eta). Exit 0 proved, 1 refuted (with a "
+                                   "counterexample), 3 not proved, 2 a missing or malformed "
+                                   "file.")
+    p.add_argument("file", metavar="FILE", help="the certificate file (certificate.json)")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario TOML file (default: the one stored in the certificate)")
+    p.set_defaults(func=_cmd_check_certificate)
 
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")

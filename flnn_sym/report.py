@@ -341,7 +341,7 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path) -> tuple[list[Blo
 
     lines: list[str] = []
     report = verify(scenario=scenario, controllers=("thm1", "thm2"), log=lines.append)
-    write_verify(report, out_dir=work / "verify")
+    write_verify(report, out_dir=work / "verify", scenario=scenario)
     data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
     blocks: list[Block] = [
         Heading(2, "6. Verification of the ultimate bound", "verification"),

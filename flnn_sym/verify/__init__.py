@@ -34,13 +34,15 @@ Modules, by concept:
 - :mod:`.checks` — one module per numbered check; :mod:`.registry` — their order,
   :func:`static_checks` and :func:`run_checks`;
 - :mod:`.faults`, :mod:`.montecarlo`, :mod:`.pipeline` (:func:`verify`), :mod:`.results`
-  (the typed results), :mod:`.output` (:func:`write_verify`).
+  (the typed results), :mod:`.output` (:func:`write_verify`), :mod:`.certificate_file`
+  (``certificate.json``, re-checked by :mod:`flnn_sym.recheck`).
 """
 
 from ..theorem import Theorem
 from . import chain as _chain
 from . import lemmas as _lemmas
 from . import pipeline as _pipeline
+from .certificate_file import certificate_document, write_certificate
 from .chain import GLOBAL_ERROR_FACTOR, chain_function
 from .checks.base import Check, Outcome
 from .checks.chain_links import LYAP_CONSISTENCY_RTOL, STEPS
@@ -109,6 +111,8 @@ __all__ = [
     "draw_runs",
     "verify",
     "write_verify",
+    "certificate_document",
+    "write_certificate",
     "exit_code",
     "clear_caches",
 ]

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..files import json_text, write_bytes, write_text
+from ..scenario import Scenario
+from .certificate_file import write_certificate
 from .results import VerifyReport
 
 __all__ = ["write_verify", "markdown"]
@@ -179,8 +181,9 @@ def markdown(data: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_verify(report: VerifyReport, *, out_dir: str | Path) -> list[Path]:
-    """Write ``verify.json``, ``verify.md`` and the figures.
+def write_verify(report: VerifyReport, *, out_dir: str | Path,
+                 scenario: Scenario | None = None) -> list[Path]:
+    """Write ``verify.json``, ``verify.md``, the figures and (given the scenario) the certificate.
 
     Parameters
     ----------
@@ -188,6 +191,9 @@ def write_verify(report: VerifyReport, *, out_dir: str | Path) -> list[Path]:
         From :func:`flnn_sym.verify.verify`.
     out_dir : str or Path
         Output directory.
+    scenario : Scenario or None
+        The scenario verified; when given, ``certificate.json`` is written too
+        (:func:`flnn_sym.verify.certificate_file.write_certificate`).
 
     Returns
     -------
@@ -205,4 +211,6 @@ def write_verify(report: VerifyReport, *, out_dir: str | Path) -> list[Path]:
     written = [write_text(out / "verify.json", json_text(data)),
                write_text(out / "verify.md", markdown(data))]
     written += _figures(report, out)
+    if scenario is not None:
+        written.append(write_certificate(report, scenario, out_dir=out))
     return written
