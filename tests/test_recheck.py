@@ -1,0 +1,249 @@
+"""Tests of flnn_sym.recheck: a certificate file re-checked from scratch (issue 11).
+
+One real ``certificate.json`` is built once (the paper scenario's Theorem 1 certificate), then
+tampered with: each tampering must be refuted with a counterexample, and a file whose ε_N is
+still above every point must not be.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flnn_sym import recheck as R
+from flnn_sym.certificate import model_error_function, theorem1_numbers
+from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
+from flnn_sym.tape import interval_function
+from flnn_sym.verify import certificate_document, verify
+from flnn_sym.verify.certificate_file import FORMAT
+
+AUDIT_POINT = {"t": 16.010, "e": (-0.5, -0.174), "de": (-1.5, -1.5),
+               "arm": {"m1": 0.4, "m2": 3.45}, "d": (0.0, 1.0)}
+"""The audit's counterexample to the paper certificate of Theorem 1 (issue 11)."""
+
+AUDIT_RESIDUAL = 82.956
+"""‖f − Wᵀφ‖ there, as the audit printed it (three decimals, so ± 0.0005)."""
+
+AUDIT_SAMPLED_EPS = 82.1447
+"""The sampled ε_N it exceeds, as the audit printed it."""
+
+SEARCH = 256
+"""Sobol points per scale in these tests (the corner grid of S is searched in full anyway)."""
+
+
+@pytest.fixture(scope="module")
+def document(paper_scenario):
+    """The certificate file of the paper scenario's Theorem 1 (no tightening): ~30-60 s."""
+    report = verify(scenario=paper_scenario, controllers=("thm1",), tighten=False,
+                    log=lambda *_: None)
+    # through JSON, as check-certificate reads it
+    return json.loads(json.dumps(certificate_document(report, paper_scenario)))
+
+
+@pytest.fixture(scope="module")
+def inertia(document, tmp_path_factory):
+    """The re-derived c₀, m bounds (the real, uncached branch and bound, run once here)."""
+    cache = tmp_path_factory.mktemp("cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FLNN_SYM_CACHE_DIR", str(cache))
+        bounds = R._inertia(R._read_set(document))
+    assert list(cache.iterdir()) == []          # no disk cache was read or written
+    return bounds
+
+
+@pytest.fixture
+def check(inertia, monkeypatch):
+    """check_certificate with the module's re-derived inertia bounds (saves ~10 s a call)."""
+    monkeypatch.setattr(R, "_inertia", lambda S: inertia)
+
+    def run(doc):
+        return R.check_certificate(doc, search_points=SEARCH)
+    return run
+
+
+@pytest.fixture(scope="module")
+def untampered(document, inertia):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(R, "_inertia", lambda S: inertia)
+        return R.check_certificate(document, search_points=SEARCH)
+
+
+def _residual(doc: dict, point: dict, scenario) -> float:
+    """‖f − Wᵀφ‖ at a point of S in floats (the CasADi model, not the search's function)."""
+    cert = doc["certificates"][0]
+    arm = np.array(doc["S"]["arm"]["lower"], dtype=float)
+    for name, value in point["arm"].items():
+        arm[PARAM_NAMES.index(name)] = value
+    k = R._design_constants(R._read_certificate(cert, 0, scenario.flnn.neurons), scenario)
+    fn = model_error_function(scenario.flnn, scenario.trajectory)
+    f, phi = fn(point["t"], [*point["e"], *point["de"]], arm, point["d"], k)
+    W = np.array(cert["W"])
+    return float(np.linalg.norm(np.array(f).ravel() - W.T @ np.array(phi).ravel()))
+
+
+def _with_eps(doc: dict, eps: float) -> dict:
+    """``doc`` with ε_N set to ``eps`` and δ and the bounds re-derived consistently."""
+    doc = copy.deepcopy(doc)
+    c = doc["certificates"][0]
+    c["eps_N"] = eps
+    n = theorem1_numbers(lam_min_Q=c["lam_min_Q"], lam_max_P=c["lam_max_P"],
+                         lam_min_P=c["lam_min_P"], PB_norm=c["PB_norm"], c0=c["c0"],
+                         kappa=c["kappa"], nu=c["nu"], lam_max_F_inv=c["lam_max_F_inv"],
+                         lam_min_F_inv=c["lam_min_F_inv"],
+                         W_norm=float(np.linalg.norm(c["W"])), eps_N=eps, gamma=c["gamma"])
+    for key in ("delta", "x_bound", "W_tilde_bound"):
+        c[key] = n[key] * (1 + 1e-9)            # outward, as the file's numbers are
+    c.pop("eps_N_argmax", None)
+    return doc
+
+
+def test_untampered_paper_certificate_is_refuted_at_the_audit_point(untampered, document,
+                                                                     paper_scenario):
+    # The brief expected exit 3 (ε_N only sampled). In fact the sampled ε_N is false: the
+    # audit's point is still above it for the file's W, and the search finds it.
+    cert = untampered.certificate("thm1", "paper")
+    eps = cert.item("eps_N")
+    assert untampered.exit_code == 1 and eps.status == R.REFUTED, eps.detail
+    point = eps.counterexample
+    assert point["residual"] > document["certificates"][0]["eps_N"]
+    assert point["residual"] >= AUDIT_RESIDUAL - 5e-4
+    assert _residual(document, point, paper_scenario) > document["certificates"][0]["eps_N"]
+    # every other claim but the closure is proved (the closure fails: not a refutation)
+    assert {i.id for i in cert.items if i.status != R.PROVED} == {"eps_N", "closure"}
+    assert cert.item("closure").status == R.NOT_PROVED
+
+
+def test_audit_point_exceeds_the_sampled_eps_in_interval_arithmetic(document, paper_scenario):
+    """The regression: at the audit's point the enclosure of ‖f − Wᵀφ‖ lies above ε_N."""
+    cert = document["certificates"][0]
+    assert cert["eps_N"] == pytest.approx(AUDIT_SAMPLED_EPS, abs=5e-5)
+    arm = np.array(document["S"]["arm"]["lower"], dtype=float)
+    for name, value in AUDIT_POINT["arm"].items():
+        arm[PARAM_NAMES.index(name)] = value
+    c = R._read_certificate(cert, 0, paper_scenario.flnn.neurons)
+    tape = interval_function(model_error_function(paper_scenario.flnn,
+                                                  paper_scenario.trajectory))
+    f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]], arm,
+                  AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
+    W = c["W"]
+    r = [f[i] - sum(phi[a] * float(W[a, i]) for a in range(W.shape[0])) for i in range(2)]
+    low = float((r[0] ** 2 + r[1] ** 2).a)
+    assert math.sqrt(low) > cert["eps_N"]
+
+
+def test_eps_below_the_largest_known_residual_is_refuted(check, document, untampered,
+                                                         paper_scenario):
+    largest = untampered.certificate("thm1", "paper").item("eps_N").counterexample["residual"]
+    doc = _with_eps(document, 0.995 * largest)
+    result = check(doc)
+    item = result.certificate("thm1", "paper").item("eps_N")
+    assert result.exit_code == 1 and item.status == R.REFUTED
+    claimed = doc["certificates"][0]["eps_N"]
+    assert item.counterexample["residual"] > claimed
+    assert _residual(doc, item.counterexample, paper_scenario) > claimed
+
+
+def test_changed_W_is_refuted(check, document, paper_scenario):
+    doc = copy.deepcopy(document)
+    doc["certificates"][0]["W"][0][0] += 50.0
+    result = check(doc)
+    item = result.certificate("thm1", "paper").item("eps_N")
+    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert _residual(doc, item.counterexample, paper_scenario) > doc["certificates"][0]["eps_N"]
+
+
+def test_P_that_does_not_solve_its_lyapunov_equation_is_refuted(check, document):
+    doc = copy.deepcopy(document)
+    doc["certificates"][0]["P"][0][0] *= 1.01
+    result = check(doc)
+    item = result.certificate("thm1", "paper").item("lyapunov")
+    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert item.counterexample["entry"] is not None
+
+
+def test_eps_lowered_but_above_every_point_is_not_refuted(check, document, untampered):
+    largest = untampered.certificate("thm1", "paper").item("eps_N").counterexample["residual"]
+    high = _with_eps(document, largest + 1.0)
+    lowered = _with_eps(document, largest + 0.05)
+    for doc in (high, lowered):
+        result = check(doc)
+        cert = result.certificate("thm1", "paper")
+        assert result.exit_code == 3, result.summary_lines()
+        assert cert.item("eps_N").status == R.NOT_PROVED
+        assert cert.item("delta").status == R.PROVED
+
+
+def test_c0_and_m_are_rederived(inertia, document):
+    c = R._read_certificate(document["certificates"][0], 0, 9)
+    assert [i.status for i in R._inertia_items(c, inertia)] == [R.PROVED, R.PROVED]
+    low = {**c, "c0": 0.5 * inertia.c0_sampled, "m": 2 * inertia.m_sampled}
+    items = R._inertia_items(low, inertia)
+    assert [i.status for i in items] == [R.REFUTED, R.REFUTED]
+
+
+# --------------------------------------------------------------------------- quick ones
+def _minimal(paper_scenario) -> dict:
+    box = paper_scenario.uncertainty
+    return {"format": FORMAT, "scenario_toml": scenario_to_toml(paper_scenario),
+            "S": {"x_box": list(paper_scenario.verify.x_box),
+                  "arm": {"lower": list(box.lower()), "upper": list(box.upper())},
+                  "disturbance": [[0.0, 1.0], [0.0, 1.0]], "time": {"t_final": 20.0}},
+            "certificates": [{"theorem": "thm1", "name": "x"}]}
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("tamper, field", [
+    (lambda d: d["certificates"][0], "certificates[0].kp"),
+    (lambda d: d.pop("S"), "'S'"),
+    (lambda d: d.__setitem__("format", "other"), "'format'"),
+    (lambda d: d.__setitem__("scenario_toml", "name = ["), "'scenario_toml'"),
+    (lambda d: d["S"]["arm"].__setitem__("lower", [1.0]), "S.arm.lower"),
+])
+def test_a_malformed_file_is_one_line_naming_the_field(paper_scenario, tamper, field):
+    doc = _minimal(paper_scenario)
+    tamper(doc)
+    with pytest.raises(R.CertificateFileError) as err:
+        R.check_certificate(doc)
+    assert field in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.fast
+def test_a_false_definiteness_claim_is_refuted_by_a_vector():
+    from flnn_sym import exact
+
+    S = exact.rational_matrix(np.diag([1.0, -1e-3]))
+    item = R._definite_item("x", S, "claim")
+    assert item.status == R.REFUTED
+    x = np.array(item.counterexample["x"])
+    assert x @ np.diag([1.0, -1e-3]) @ x < 0
+    assert R._definite_item("x", exact.rational_matrix(np.eye(2)), "claim").status == R.PROVED
+    assert R._definite_item("x", exact.rational_matrix(np.diag([1.0, 0.0])),
+                            "claim").status == R.NOT_PROVED
+
+
+@pytest.mark.fast
+def test_derived_claims_are_judged_against_the_enclosure():
+    import mpmath
+
+    value = mpmath.iv.mpf([1.0, 1.0 + 1e-15])
+    assert R._derived_item("lam", 0.5, value, "lower").status == R.PROVED
+    assert R._derived_item("lam", 1.5, value, "lower").status == R.REFUTED
+    assert R._derived_item("lam", 1.0 + 5e-16, value, "lower").status == R.NOT_PROVED
+    assert R._derived_item("delta", 1.5, value, "upper").status == R.PROVED
+    assert R._derived_item("delta", 0.5, value, "upper").status == R.REFUTED
+
+
+@pytest.mark.fast
+def test_the_overall_status():
+    item = {s: R.RecheckItem("x", s, "") for s in (R.PROVED, R.REFUTED, R.NOT_PROVED)}
+    cert = R.CertificateRecheck("thm1", "a", (item[R.PROVED], item[R.NOT_PROVED]))
+    assert cert.status == R.NOT_PROVED
+    result = R.RecheckResult("s", (cert, R.CertificateRecheck("thm1", "b", (item[R.REFUTED],))))
+    assert result.exit_code == 1 and result.summary_lines()[-1].endswith("(exit 1)")
+    assert R.RecheckResult("s", (R.CertificateRecheck("thm1", "a", (item[R.PROVED],)),)
+                           ).exit_code == 0
+    assert json.loads(json.dumps(result.as_dict()))["status"] == R.REFUTED
