@@ -580,11 +580,13 @@ def _design_items(c: dict, scenario: Scenario, S: _Set) -> list[RecheckItem]:
                              "S is the scenario's set" if same else
                              "S differs from the scenario's [verify] set; the claims are "
                              "re-checked on the file's S"))
-    gamma_ok = c["theorem"] == "thm2" or (c["gamma"] > 0 and c["kappa"] > 0)
-    positive = c["nu"] > 0 and c["m"] > 0 and c["c0"] >= 0 and gamma_ok
-    items.append(RecheckItem("signs", PROVED if positive else REFUTED,
-                             "ν, m, κ (κ₁, κ₂), γ > 0 and c₀ >= 0" if positive else
-                             "a constant that must be positive is not"))
+    must = ["nu", "m", "lam_min_P", "lam_min_F_inv"] + (
+        ["gamma", "kappa"] if c["theorem"] == "thm1" else
+        ["kappa1", "kappa2", "lam_min_Gamma_inv"])
+    wrong = [k for k in must if not c[k] > 0] + (["c0"] if c["c0"] < 0 else [])
+    items.append(RecheckItem("signs", REFUTED if wrong else PROVED,
+                             f"must be positive (c0: >= 0) and is not: {', '.join(wrong)}"
+                             if wrong else f"{', '.join(must)} > 0 and c0 >= 0"))
     return items
 
 
