@@ -613,17 +613,23 @@ def _inertia(S: _Set):
         return inertia_bounds.__wrapped__(box)
 
 
-def _inertia_items(c: dict, bounds) -> list[RecheckItem]:
+def _inertia_point(argmax: tuple, S: _Set) -> dict:
+    """Where an extreme of the inertia bounds is attained: cos q₂ and the varying arm."""
+    return {"cos_q2": float(argmax[0]),
+            "arm": {PARAM_NAMES[int(i)]: float(v) for i, v in zip(S.varying, argmax[1:],
+                                                                   strict=True)}}
+
+
+def _inertia_items(c: dict, bounds, S: _Set) -> list[RecheckItem]:
     items = []
     if c["c0"] >= bounds.c0:
         items.append(RecheckItem("c0", PROVED, f"c0 = {c['c0']!r} >= the re-derived bound "
                                                f"{bounds.c0!r} (interval branch and bound)"))
     elif c["c0"] < bounds.c0_sampled * (1 - 1e-9):
-        arg = bounds.frobenius_sq.argmax
-        items.append(RecheckItem("c0", REFUTED, f"c0 = {c['c0']!r} < ‖I − M⁻¹M₀‖_F = "
+        point = _inertia_point(bounds.frobenius_sq.argmax, S)
+        items.append(RecheckItem("c0", REFUTED, f"c0 = {c['c0']!r} < ‖I − M⁻¹‖_F = "
                                                 f"{bounds.c0_sampled!r} attained on the box",
-                                 counterexample={"q2_and_arm": [float(v) for v in arg],
-                                                 "value": float(bounds.c0_sampled)}))
+                                 counterexample={**point, "value": float(bounds.c0_sampled)}))
     else:
         items.append(RecheckItem("c0", NOT_PROVED, f"c0 = {c['c0']!r} lies between the "
                                                    f"attained {bounds.c0_sampled!r} and the "
@@ -632,11 +638,10 @@ def _inertia_items(c: dict, bounds) -> list[RecheckItem]:
         items.append(RecheckItem("m", PROVED, f"m = {c['m']!r} <= the re-derived bound "
                                               f"{bounds.m!r} (interval branch and bound)"))
     elif c["m"] > bounds.m_sampled * (1 + 1e-9):
-        arg = bounds.lam_max_M.argmax
+        point = _inertia_point(bounds.lam_max_M.argmax, S)
         items.append(RecheckItem("m", REFUTED, f"m = {c['m']!r} > 1/λ_max(M) = "
                                                f"{bounds.m_sampled!r} attained on the box",
-                                 counterexample={"q2_and_arm": [float(v) for v in arg],
-                                                 "value": float(bounds.m_sampled)}))
+                                 counterexample={**point, "value": float(bounds.m_sampled)}))
     else:
         items.append(RecheckItem("m", NOT_PROVED, f"m = {c['m']!r} lies between the proved "
                                                   f"{bounds.m!r} and the attained "
@@ -1012,7 +1017,7 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     log: dict = {"seed": SEARCH_SEED, "scales": list(SEARCH_SCALES)}
     out = []
     for c in certs:
-        items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds)
+        items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds, S)
         items += _derived_items(c)
         items.append(_closure_item(c, scenario, S))
         items.append(_search_item(c, scenario, S, search_points, log))

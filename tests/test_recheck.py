@@ -179,10 +179,12 @@ def test_eps_lowered_but_above_every_point_is_not_refuted(check, document, untam
 
 def test_c0_and_m_are_rederived(inertia, document):
     c = R._read_certificate(document["certificates"][0], 0, 9)
-    assert [i.status for i in R._inertia_items(c, inertia)] == [R.PROVED, R.PROVED]
+    S = R._read_set(document)
+    assert [i.status for i in R._inertia_items(c, inertia, S)] == [R.PROVED, R.PROVED]
     low = {**c, "c0": 0.5 * inertia.c0_sampled, "m": 2 * inertia.m_sampled}
-    items = R._inertia_items(low, inertia)
+    items = R._inertia_items(low, inertia, S)
     assert [i.status for i in items] == [R.REFUTED, R.REFUTED]
+    assert set(items[1].counterexample["arm"]) == {"m1", "m2"}
 
 
 # --------------------------------------------------------------------------- quick ones

@@ -54,7 +54,7 @@ _STATUS_COMMON = {
                       "upper"),
     "lam_min_F_inv": ("proved", _PROVED_EIGEN + ": I - lam_min_F_inv F is positive definite",
                       "lower"),
-    "c0": ("proved", "interval branch and bound of max ||I - M^-1 M0||_F over the arm box and "
+    "c0": ("proved", "interval branch and bound of max ||I - M^-1||_F over the arm box and "
                      "q2 in [-pi, pi] (flnn_sym.inertia)", "upper"),
     "m": ("proved", "interval branch and bound of 1/max lam_max(M) over the arm box and q2 "
                     "(flnn_sym.inertia)", "lower"),
