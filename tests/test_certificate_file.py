@@ -119,3 +119,25 @@ def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
     assert result.exit_code == 3, result.summary_lines()
     assert {i.id for i in cert.items if i.status != R.PROVED} <= {"eta", "closure"}
     assert cert.item("eta").status == R.NOT_PROVED
+
+
+def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds, monkeypatch):
+    from flnn_sym.certificate import model_error_function
+
+    monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
+    doc = json.loads(json.dumps(document))
+    doc["certificates"][0]["eta"][0] *= 0.9
+    result = R.check_certificate(doc, search_points=256)
+    item = result.certificates[0].item("eta")
+    assert result.exit_code == 1 and item.status == R.REFUTED
+    point = item.counterexample
+    c = R._read_certificate(doc["certificates"][0], 0, scenario.flnn.neurons)
+    arm = scenario.uncertainty.lower()
+    for name, value in point["arm"].items():
+        arm[list(doc["S"]["arm"]["names"]).index(name)] = value
+    f, _ = model_error_function(scenario.flnn, scenario.trajectory)(
+        point["t"], [*point["e"], *point["de"]], arm, point["d"],
+        R._design_constants(c, scenario))
+    x = np.linalg.norm([*point["e"], *point["de"]])
+    d1, d2, d3 = doc["certificates"][0]["eta"]
+    assert np.linalg.norm(np.array(f).ravel()) > d1 + d2 * x + d3 * x ** 2

@@ -249,3 +249,20 @@ def test_the_overall_status():
     assert R.RecheckResult("s", (R.CertificateRecheck("thm1", "a", (item[R.PROVED],)),)
                            ).exit_code == 0
     assert json.loads(json.dumps(result.as_dict()))["status"] == R.REFUTED
+
+
+def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, tmp_path,
+                                                capsys):
+    from flnn_sym.cli import main
+
+    original = R.check_certificate
+    monkeypatch.setattr(R, "_inertia", lambda S: inertia)
+    monkeypatch.setattr(R, "check_certificate",
+                        lambda doc, **kw: original(doc, search_points=SEARCH, **kw))
+    doc = copy.deepcopy(document)
+    doc["certificates"][0]["P"][0][0] *= 1.01
+    path = tmp_path / "certificate.json"
+    path.write_text(json.dumps(doc))
+    assert main(["check-certificate", str(path)]) == 1
+    out = capsys.readouterr().out
+    assert "REFUTED lyapunov" in out and out.rstrip().endswith("refuted (exit 1)")
