@@ -704,10 +704,15 @@ def _derived_items(c: dict) -> list[RecheckItem]:
     return items
 
 
-def _closure_item(c: dict, scenario: Scenario, S: _Set) -> RecheckItem:
-    """{V <= max(V(0), δ/λ)} projected on x inside the x-box of S, exactly."""
+def _closure_item(c: dict, scenario: Scenario, S: _Set, *, eta_proved: bool = False
+                  ) -> RecheckItem:
+    """{V <= max(V(0), δ/λ)} projected on x inside the x-box of S, exactly (automatic when η
+    is proved for every x: S then has no x-box)."""
     if c["lam"] is None or c["delta"] is None or c["lam"] <= 0:
         return RecheckItem("closure", NOT_PROVED, "no λ > 0: no region to close")
+    if eta_proved:
+        return RecheckItem("closure", PROVED, "η is proved for every x, so S has no x-box and "
+                                              "every sublevel set of V lies in it")
     x0 = np.array([*scenario.initial.e, *scenario.initial.de], dtype=float)
     P = exact.rational_matrix(c["P"])
     xq = exact.rational_matrix(x0.reshape(-1, 1))
@@ -761,7 +766,7 @@ def prove_eps_N(document_cert: dict, scenario: Scenario) -> dict | None:
 
 
 def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
-    """A proof of ‖f‖ <= η(‖x‖) = δ₁ + δ₂‖x‖ + δ₃‖x‖² on all of S, when a prover is attached.
+    """A proof of ‖f‖ <= η(‖x‖) = δ₁ + δ₂‖x‖ + δ₃‖x‖², when the file claims one for every x.
 
     Parameters
     ----------
@@ -773,13 +778,55 @@ def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
     Returns
     -------
     dict or None
-        ``{"status": "proved", "method": ...}`` or None (today: always None).
+        ``{"status": "proved", "method": ...}`` when the file says η holds for every x
+        (status ``eta.global``) and η, re-derived from the scenario from scratch (no cache)
+        by :mod:`flnn_sym.eta_bound`, is at most the claimed one, entry by entry; else None.
 
     Notes
     -----
-    The hook for a prover of (23) (such as :mod:`flnn_sym.eta_bound`).
+    The re-derivation repeats the structural bound and its branch and bounds; it does not
+    read the file's suprema.
     """
+    claim = _global_eta(document_cert)
+    if claim is None:
+        return None
+    from .eta_bound import ETA_RTOL, _prove_eta
+
+    fresh = _prove_eta(scenario, arms=claim["arms"], rtol=ETA_RTOL, max_boxes=20_000)
+    claimed = np.asarray(document_cert["eta"], dtype=float)
+    if np.all(claimed >= fresh.eta):
+        return {"status": PROVED,
+                "method": f"re-derived from the scenario (flnn_sym.eta_bound, no cache): η = "
+                          f"({', '.join(f'{v:.6g}' for v in fresh.eta)}) <= the claim, for "
+                          f"every x, {fresh.domain}, {claim['arms']} arm(s)"}
     return None
+
+
+def _global_eta(document_cert: dict) -> dict | None:
+    """The file's claim that η holds for every x (``status.eta.global``), if it makes one."""
+    status = document_cert.get("status", {}).get("eta", {})
+    if document_cert.get("theorem") != "thm2" or not status.get("global"):
+        return None
+    if status.get("arms") not in ("true", "box"):
+        raise CertificateFileError("status.eta.arms", "must be 'true' or 'box' for a global η")
+    return status
+
+
+GLOBAL_SEARCH_SCALE = 20.0
+"""How far beyond S's x-box the search for a counterexample to a global η looks."""
+
+
+def _search_set(c: dict, scenario: Scenario, S: _Set) -> _Set:
+    """The set the search for a counterexample covers: S, or for a global η every x (a box
+    :data:`GLOBAL_SEARCH_SCALE` times S's) and only the arms the claim is for."""
+    claim = _global_eta(c["raw"])
+    if claim is None:
+        return S
+    lower, upper = S.lower, S.upper
+    if claim["arms"] == "true":
+        lower = upper = np.asarray(scenario.robot_true.vector(), dtype=float)
+    return _Set(x_box=S.x_box * GLOBAL_SEARCH_SCALE, lower=lower, upper=upper,
+                disturbance=S.disturbance, t_final=S.t_final)
 
 
 def _excess_function(scenario: Scenario, S: _Set, c: dict) -> ca.Function:
@@ -1019,7 +1066,9 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     for c in certs:
         items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds, S)
         items += _derived_items(c)
-        items.append(_closure_item(c, scenario, S))
-        items.append(_search_item(c, scenario, S, search_points, log))
+        search = _search_item(c, scenario, _search_set(c, scenario, S), search_points, log)
+        eta_proved = _global_eta(c["raw"]) is not None and search.status == PROVED
+        items.append(_closure_item(c, scenario, S, eta_proved=eta_proved))
+        items.append(search)
         out.append(CertificateRecheck(theorem=c["theorem"], name=c["name"], items=tuple(items)))
     return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log)

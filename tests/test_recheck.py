@@ -266,3 +266,35 @@ def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, 
     assert main(["check-certificate", str(path)]) == 1
     out = capsys.readouterr().out
     assert "REFUTED lyapunov" in out and out.rstrip().endswith("refuted (exit 1)")
+
+
+# --------------------------------------------------------------------------- Theorem 2
+@pytest.fixture(scope="module")
+def document_thm2(paper_scenario):
+    """The certificate file of the paper scenario's Theorem 2 (η proved for every x)."""
+    report = verify(scenario=paper_scenario, controllers=("thm2",), tighten=False,
+                    log=lambda *_: None)
+    return json.loads(json.dumps(certificate_document(report, paper_scenario)))
+
+
+def test_theorem2_certificate_with_a_global_eta_is_proved(document_thm2, inertia, monkeypatch):
+    monkeypatch.setattr(R, "_inertia", lambda S: inertia)
+    cert = document_thm2["certificates"][0]
+    assert cert["status"]["eta"]["status"] == "proved" and cert["status"]["eta"]["global"]
+    result = R.check_certificate(document_thm2, search_points=SEARCH)
+    assert result.exit_code == 0, result.summary_lines()
+    items = {i.id: i for i in result.certificates[0].items}
+    assert items["eta"].status == R.PROVED and items["closure"].status == R.PROVED
+
+
+def test_theorem2_eta_lowered_is_refuted_on_the_true_arm(document_thm2, inertia, monkeypatch):
+    monkeypatch.setattr(R, "_inertia", lambda S: inertia)
+    doc = copy.deepcopy(document_thm2)
+    cert = doc["certificates"][0]
+    cert["eta"] = [cert["eta"][0] * 0.5, cert["eta"][1], cert["eta"][2]]
+    result = R.check_certificate(doc, search_points=SEARCH)
+    assert result.exit_code == 1
+    items = {i.id: i for i in result.certificates[0].items}
+    assert items["eta"].status == R.REFUTED
+    point = items["eta"].counterexample
+    assert point["arm"] == {} and point["residual"] > point["threshold"]   # the true arm
