@@ -63,12 +63,14 @@ def test_every_certificate_is_written_with_its_constants(document, report):
 
 def test_each_constant_has_a_status_method_and_direction(document):
     status = document["certificates"][0]["status"]
-    assert status["eta"]["status"] == "sampled" and status["eta"]["direction"] == "upper"
+    # η is proved for every x (flnn_sym.eta_bound), and the file says so and for which arms
+    assert status["eta"]["status"] == "proved" and status["eta"]["direction"] == "upper"
+    assert status["eta"]["global"] is True and status["eta"]["arms"] == "true"
     assert status["c0"]["status"] == "proved" and status["m"]["direction"] == "lower"
     assert status["lam_min_Q"] == {"status": "proved", "method": status["lam_min_Q"]["method"],
                                    "direction": "lower"}
     assert status["x_bound"]["status"] == "derived"
-    assert all(set(s) == {"status", "method", "direction"} for s in status.values())
+    assert all({"status", "method", "direction"} <= set(s) for s in status.values())
 
 
 def test_a_proof_attached_to_a_certificate_is_merged(report, scenario):
@@ -112,13 +114,12 @@ def test_write_verify_writes_the_certificate_deterministically(report, scenario,
 
 
 def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
-    """Theorem 2's file: nothing refuted (η only sampled, the closure fails: not proved)."""
+    """Theorem 2's file: proved (η re-derived for every x, so closure needs no box)."""
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
     result = R.check_certificate(json.loads(json.dumps(document)), search_points=256)
     cert = result.certificates[0]
-    assert result.exit_code == 3, result.summary_lines()
-    assert {i.id for i in cert.items if i.status != R.PROVED} <= {"eta", "closure"}
-    assert cert.item("eta").status == R.NOT_PROVED
+    assert result.exit_code == 0, result.summary_lines()
+    assert all(i.status == R.PROVED for i in cert.items), result.summary_lines()
 
 
 def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds, monkeypatch):
@@ -126,13 +127,15 @@ def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds,
 
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
     doc = json.loads(json.dumps(document))
-    doc["certificates"][0]["eta"][0] *= 0.9
+    # halved: below the largest ‖f(x = 0)‖ of the true arm (a 10 % cut is still true there,
+    # only no longer proved: the proved η has slack)
+    doc["certificates"][0]["eta"][0] *= 0.5
     result = R.check_certificate(doc, search_points=256)
     item = result.certificates[0].item("eta")
     assert result.exit_code == 1 and item.status == R.REFUTED
     point = item.counterexample
     c = R._read_certificate(doc["certificates"][0], 0, scenario.flnn.neurons)
-    arm = scenario.uncertainty.lower()
+    arm = np.asarray(scenario.robot_true.vector(), dtype=float)   # the claim's arm
     for name, value in point["arm"].items():
         arm[list(doc["S"]["arm"]["names"]).index(name)] = value
     f, _ = model_error_function(scenario.flnn, scenario.trajectory)(

@@ -65,17 +65,9 @@ def test_report_contents(fresh_report):
     assert results["scenario"] == "paper" and "wall_s" not in json.dumps(results)
 
 
-def test_report_is_deterministic(fresh_report, paper_scenario, tmp_path):
-    out, _ = fresh_report
-    again = tmp_path / "again"
-    build_report(scenario=paper_scenario, out_dir=again, quiet=True, measure_timing=False)
-    first, second = _files(out), _files(again)
-    assert first.keys() == second.keys()
-    for name in first:
-        assert first[name] == second[name], f"{name} differs between two runs"
-
-
 def test_committed_report_is_fresh(fresh_report):
+    """Same input, same bytes: a fresh build equals the committed one, which an earlier
+    process built (this is also the report's determinism test)."""
     out, _ = fresh_report
     assert COMMITTED.is_dir(), "reports/paper/ is missing: run `flnn-sym report`"
     committed, fresh = _files(COMMITTED), _files(out)
