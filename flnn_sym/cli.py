@@ -215,22 +215,8 @@ def _cmd_scenario_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the ``flnn-sym`` argument parser.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        With one sub-parser per command.
-
-    Notes
-    -----
-    Each sub-parser sets ``func``, the function that runs the command.
-    """
-    parser = _Parser(prog="flnn-sym", description=__doc__,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
+def _add_derive(sub) -> None:
+    """Add the ``derive`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("derive", help="derive the design symbolically and check every step",
                        description="Derive the dynamics, the error system and the Lyapunov "
                                    "bounds; write Markdown documents and checks.json. Exit 1 "
@@ -240,6 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory (default: derivations/)")
     p.set_defaults(func=_cmd_derive)
 
+
+def _add_simulate(sub) -> None:
+    """Add the ``simulate`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("simulate", help="simulate the closed loop under each controller",
                        description="Simulate the true arm under plain computed torque (ct), "
                                    "CT + FLNN without u_c (nn), Theorem 1 (thm1) and Theorem 2 "
@@ -252,6 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     p.set_defaults(func=_cmd_simulate)
 
+
+def _add_bench(sub) -> None:
+    """Add the ``bench`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("bench", help="time flnn_sym against baselines run in the same process",
                        description="Time each bench entry against a straightforward baseline "
                                    "run in the same process and print the ratio (how many "
@@ -266,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", metavar="NAME", default=None, help="run just this entry")
     p.set_defaults(func=_cmd_bench)
 
+
+def _add_codegen(sub) -> None:
+    """Add the ``codegen`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("codegen", help="write the controller as a C99 library for a real-time "
                                        "loop",
                        description="Write a self-contained C99 library of the Theorem 1 and/or "
@@ -292,6 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "assumptions). Default: no limit")
     p.set_defaults(func=_cmd_codegen)
 
+
+def _add_report(sub) -> None:
+    """Add the ``report`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("report", help="derive, simulate, verify and generate C, then write "
                                       "one report",
                        description="Run derive -> simulate -> verify -> codegen on the scenario "
@@ -312,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "verdict is written in the report and printed)")
     p.set_defaults(func=_cmd_report)
 
+
+def _add_verify(sub) -> None:
+    """Add the ``verify`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("verify", help="check the ultimate bounds of Theorems 1 and 2 against "
                                       "simulated runs",
                        description="Build the certificate of Theorem 1 (ideal weights W and "
@@ -346,6 +347,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     p.set_defaults(func=_cmd_verify)
 
+
+def _add_check_certificate(sub) -> None:
+    """Add the ``check-certificate`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("check-certificate", help="re-verify a certificate.json from scratch",
                        description="Re-verify a certificate file written by 'flnn-sym verify' "
                                    "(DIR/certificate.json) from scratch, without caches: P "
@@ -361,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario TOML file (default: the one stored in the certificate)")
     p.set_defaults(func=_cmd_check_certificate)
 
+
+def _add_scenario(sub) -> None:
+    """Add the ``scenario`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("scenario", help="work with scenario files",
                        description="Work with scenario files.")
     scenario_sub = p.add_subparsers(dest="scenario_command", metavar="ACTION",
@@ -370,6 +377,31 @@ def build_parser() -> argparse.ArgumentParser:
                                                "and edit.")
     _scenario_option(show)
     show.set_defaults(func=_cmd_scenario_show)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the ``flnn-sym`` argument parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With one sub-parser per command.
+
+    Notes
+    -----
+    Each sub-parser sets ``func``, the function that runs the command.
+    """
+    parser = _Parser(prog="flnn-sym", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    _add_derive(sub)
+    _add_simulate(sub)
+    _add_bench(sub)
+    _add_codegen(sub)
+    _add_report(sub)
+    _add_verify(sub)
+    _add_check_certificate(sub)
+    _add_scenario(sub)
     return parser
 
 
