@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import pytest
 from verify_helpers import SAMPLED_CHECKS, checks_by_id, default_report
@@ -211,21 +209,22 @@ def small_scenario_file(paper_scenario, tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_cli_smoke_in_a_subprocess(tmp_path, small_scenario_file):
-    """The command end to end in a fresh interpreter (the one subprocess test of verify)."""
+def test_cli_end_to_end(tmp_path, small_scenario_file, capsys):
+    """The command end to end, in-process (tests/test_cli.py runs it in a fresh interpreter)."""
     out = tmp_path / "v"
-    proc = subprocess.run([sys.executable, "-m", "flnn_sym.cli", "verify", "--scenario",
-                           str(small_scenario_file), "--no-tighten", "--out", str(out)],
-                          capture_output=True, text=True)
-    assert proc.returncode == 4, proc.stderr
-    assert "not certifiable" in proc.stdout and "closure" in proc.stdout
-    assert proc.stdout.splitlines()[-1].startswith(
+    code = main(["verify", "--scenario", str(small_scenario_file), "--no-tighten", "--out",
+                 str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 4
+    assert "not certifiable" in stdout and "closure" in stdout
+    assert stdout.splitlines()[-1].startswith(
         "verify: nothing is violated, and it is proved that no certificate of the theorem's "
         "form closes for a design (exit 4); wrote ")
     data = json.loads((out / "verify.json").read_text())
     assert data["passed"] is False and data["exit_code"] == 4 and data["tightness_ratio"] > 1
-    for name in ("verify.md", "figures/V_bound_thm1.png", "figures/x_bound_thm1.png",
-                 "figures/V_bound_thm2.png", "figures/x_bound_thm2.png"):
+    for name in ("verify.md", "certificate.json", "figures/V_bound_thm1.png",
+                 "figures/x_bound_thm1.png", "figures/V_bound_thm2.png",
+                 "figures/x_bound_thm2.png"):
         assert (out / name).is_file()
 
 
