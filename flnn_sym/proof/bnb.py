@@ -220,10 +220,14 @@ def _box_bounds(ps: ProofSet, obj: Objective, lo: np.ndarray, hi: np.ndarray,
     worst = np.argmax(U, axis=0)
     B = lo.shape[0]
     a = np.stack([q.a for q in forms])[worst, np.arange(B)]        # (B, n)
+    w = np.stack([q.weights() for q in forms])[worst, np.arange(B)]
     e = np.stack([q.e for q in forms])[worst, np.arange(B)]
-    w = (hi - lo) / root_width
-    share = w / np.maximum(np.sum(w, axis=1, keepdims=True), 1e-300)
-    score = np.abs(a) + np.where(np.isfinite(e), e, 1e300)[:, None] * share
+    width = (hi - lo) / root_width
+    share = width / np.maximum(np.sum(width, axis=1, keepdims=True), 1e-300)
+    # affine sensitivity plus the nonlinear error attributed to each coordinate; a box whose
+    # error is not finite is cut along its relatively widest coordinate
+    score = np.abs(a) + np.where(np.isfinite(w), w, 0.0) + np.where(
+        np.isfinite(e), 0.0, 1.0)[:, None] * share
     score = np.where(hi > lo, score, -1.0)
     return np.max(U, axis=0), np.argmax(score, axis=1)
 

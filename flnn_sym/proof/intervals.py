@@ -371,6 +371,23 @@ class Affine:
     c: np.ndarray
     a: np.ndarray
     e: np.ndarray
+    w: np.ndarray | None = None
+
+    def weights(self) -> np.ndarray:
+        """Attribution of e to the coordinates (B, n): a heuristic for bisection only.
+
+        Returns
+        -------
+        (B, n) ndarray
+            Non-negative weights whose sum is about e; never used in a bound.
+        """
+        return np.zeros_like(self.a) if self.w is None else self.w
+
+    def _share(self) -> np.ndarray:
+        """Each coordinate's share of the form's radius (heuristic)."""
+        raw = np.abs(self.a) + self.weights()
+        total = np.sum(raw, axis=1, keepdims=True)
+        return raw / np.where(total > 0, total, 1.0)
 
     @classmethod
     def variables(cls, mid: np.ndarray, rad: np.ndarray) -> list[Affine]:
@@ -491,14 +508,15 @@ class Affine:
         if o is None:
             s = float(other)
             c = self.c + s
-            return Affine(c, self.a, up(self.e + COEFF_REL * np.abs(c)))
+            return Affine(c, self.a, up(self.e + COEFF_REL * np.abs(c)), self.w)
         c, a = self.c + o.c, self.a + o.a
-        return Affine(c, a, up(self.e + o.e + self._rounding(c, a)))
+        return Affine(c, a, up(self.e + o.e + self._rounding(c, a)),
+                      self.weights() + o.weights())
 
     __radd__ = __add__
 
     def __neg__(self) -> Affine:
-        return Affine(-self.c, -self.a, self.e)
+        return Affine(-self.c, -self.a, self.e, self.w)
 
     def __sub__(self, other) -> Affine:
         return self + (-other if isinstance(other, Affine) else -float(other))
@@ -522,7 +540,8 @@ class Affine:
         s = np.asarray(s, dtype=float)
         c = self.c * s
         a = self.a * (s[..., None] if s.ndim else s)
-        return Affine(c, a, up(self.e * np.abs(s) + self._rounding(c, a)))
+        w = self.weights() * (np.abs(s)[..., None] if s.ndim else abs(float(s)))
+        return Affine(c, a, up(self.e * np.abs(s) + self._rounding(c, a)), w)
 
     def __mul__(self, other) -> Affine:
         o = self._coerce(other)
@@ -534,7 +553,10 @@ class Affine:
         rx, ry = sum_a + self.e, sum_b + o.e
         e = (np.abs(self.c) * o.e + np.abs(o.c) * self.e + rx * ry
              + COEFF_REL * (np.abs(c) + np.abs(self.c) * sum_b + np.abs(o.c) * sum_a))
-        return Affine(c, a, up(e))
+        wx, wy = self.weights(), o.weights()
+        w = (np.abs(self.c)[:, None] * wy + np.abs(o.c)[:, None] * wx
+             + 0.5 * ((np.abs(self.a) + wx) * ry[:, None] + rx[:, None] * (np.abs(o.a) + wy)))
+        return Affine(c, a, up(e), w)
 
     __rmul__ = __mul__
 
@@ -553,14 +575,17 @@ class Affine:
         a = (2.0 * self.c)[:, None] * self.a
         e = (2.0 * np.abs(self.c) * self.e + h + 2.0**-50 * R * R
              + COEFF_REL * (np.abs(c) + 2.0 * np.abs(self.c) * sum_a))
-        return Affine(c, a, up(e))
+        wx = self.weights()
+        w = 2.0 * np.abs(self.c)[:, None] * wx + 0.5 * R[:, None] * (np.abs(self.a) + wx)
+        return Affine(c, a, up(e), w)
 
     def _linear(self, alpha: np.ndarray, zeta: np.ndarray, delta: np.ndarray) -> Affine:
         """α x + ζ ± δ: the linear approximation of a function with remainder ≤ δ."""
         c = alpha * self.c + zeta
         a = alpha[:, None] * self.a
         e = np.abs(alpha) * self.e + delta + self._rounding(c, a)
-        return Affine(c, a, up(e))
+        w = np.abs(alpha)[:, None] * self.weights() + delta[:, None] * self._share()
+        return Affine(c, a, up(e), w)
 
     def _choose(self, approx: Affine, hull: Interval) -> Affine:
         """Per box, the linear approximation, or the plain range where its whole radius is
@@ -569,9 +594,11 @@ class Affine:
         use = plain.e < approx.e
         if not use.any():
             return approx
+        w_plain = np.where(np.isfinite(plain.e), plain.e, 0.0)[:, None] * self._share()
         return Affine(np.where(use, plain.c, approx.c),
                       np.where(use[:, None], plain.a, approx.a),
-                      np.where(use, plain.e, approx.e))
+                      np.where(use, plain.e, approx.e),
+                      np.where(use[:, None], w_plain, approx.weights()))
 
     def sin(self) -> Affine:
         """sin x: first-order Taylor at c, |remainder| ≤ R²/2 · min(1, |sin c| + R).
@@ -604,11 +631,11 @@ class Affine:
         approx = self._linear(slope, value - slope * self.c, delta)
         # the centre ζ = f(c) − α c is a float; its rounding is part of the remainder:
         approx = Affine(approx.c, approx.a, up(approx.e + COEFF_REL * (
-            np.abs(value) + np.abs(slope * self.c))))
+            np.abs(value) + np.abs(slope * self.c))), approx.w)
         big = np.abs(self.c) + R > LIBM_MAX_ARG
         if big.any():
             approx = Affine(np.where(big, 0.0, approx.c), np.where(big[:, None], 0.0, approx.a),
-                            np.where(big, 1.0, approx.e))
+                            np.where(big, 1.0, approx.e), approx.w)
         return self._choose(approx, interval_f(self.interval()))
 
     def sigmoid(self) -> Affine:
@@ -629,7 +656,7 @@ class Affine:
         delta = up(err + err * R + 0.5 * SIGMOID_D2 * R * R)
         approx = self._linear(slope, s - slope * self.c, delta)
         approx = Affine(approx.c, approx.a, up(approx.e + COEFF_REL * (
-            np.abs(s) + np.abs(slope * self.c))))
+            np.abs(s) + np.abs(slope * self.c))), approx.w)
         return self._choose(approx, self.interval().sigmoid())
 
     def reciprocal(self, lower=None) -> Affine:
@@ -675,7 +702,7 @@ class Affine:
         out = self._linear(alpha, sign * zeta, delta)
         if bad.any():
             out = Affine(np.where(bad, 0.0, out.c), np.where(bad[:, None], 0.0, out.a),
-                         np.where(bad, _INF, out.e))
+                         np.where(bad, _INF, out.e), out.w)
         return out
 
     def __truediv__(self, other) -> Affine:
