@@ -79,6 +79,10 @@ class Objective:
         -------
         dict
             Kind and its constants.
+
+        Notes
+        -----
+        The upper bound is sound whatever the budget; see the module docstring.
         """
         return {"kind": self.kind,
                 "W": None if self.W is None else self.W.tolist(),
@@ -97,6 +101,10 @@ def residual_objective(W) -> Objective:
     -------
     Objective
         The objective.
+
+    Notes
+    -----
+    The upper bound is sound whatever the budget; see the module docstring.
     """
     return Objective(kind="residual", W=np.array(W, dtype=float))
 
@@ -118,6 +126,10 @@ def eta_objective(delta) -> Objective:
     ------
     ValueError
         When a δ is negative (η must be non-decreasing in ‖x‖).
+
+    Notes
+    -----
+    The upper bound is sound whatever the budget; see the module docstring.
     """
     delta = np.array(delta, dtype=float)
     if delta.shape != (3,) or np.any(delta < 0):
@@ -186,6 +198,10 @@ class ProvedBound:
         -------
         dict
             Every field.
+
+        Notes
+        -----
+        The upper bound is sound whatever the budget; see the module docstring.
         """
         return {"objective": self.objective, "label": self.label, "upper": self.upper,
                 "lower": self.lower, "argmax": self.argmax, "gap": self.gap,
@@ -386,6 +402,10 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     -------
     ProvedBound
         The proved upper bound, the best point, the gap and the cost.
+
+    Notes
+    -----
+    The upper bound is sound whatever the budget; see the module docstring.
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)

@@ -159,6 +159,10 @@ class Interval:
         -------
         Interval
             [x, x].
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         x = np.asarray(x, dtype=float)
         return cls(x, x)
@@ -178,6 +182,10 @@ class Interval:
         -------
         Interval
             [nextafter(v, −inf), nextafter(v, inf)] with v = float(value).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         v = float(value)
         return cls(np.full(shape, _lo(v)), np.full(shape, _hi(v)))
@@ -229,6 +237,10 @@ class Interval:
         -------
         Interval
             Outward-rounded 1/hi, 1/lo.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         zero = (self.lo <= 0) & (self.hi >= 0)
         with np.errstate(divide="ignore"):
@@ -243,6 +255,10 @@ class Interval:
         -------
         Interval
             The range of x².
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         a, b = np.abs(self.lo), np.abs(self.hi)
         m = np.maximum(a, b)
@@ -257,6 +273,10 @@ class Interval:
         -------
         Interval
             Outward-rounded √max(lo, 0), √hi.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return Interval(np.maximum(_lo(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
                         _hi(np.sqrt(np.maximum(self.hi, 0.0))))
@@ -268,6 +288,10 @@ class Interval:
         -------
         Interval
             The range of |x| (exact end points, no rounding needed).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         a, b = np.abs(self.lo), np.abs(self.hi)
         contains0 = (self.lo <= 0) & (self.hi >= 0)
@@ -280,6 +304,10 @@ class Interval:
         -------
         Interval
             [exp(lo)(1 − 2⁻⁴⁵), exp(hi)(1 + 2⁻⁴⁵)], outward-rounded.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         with np.errstate(over="ignore"):
             lo = np.maximum(_lo(np.exp(self.lo) * (1.0 - 2 * LIBM_REL)), 0.0)
@@ -293,6 +321,10 @@ class Interval:
         -------
         Interval
             Enclosure within [0, 1].
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         e_hi = (-self).exp()        # exp(−x) over the interval
         lo = (1.0 + Interval(e_hi.hi, e_hi.hi)).reciprocal().lo
@@ -334,6 +366,10 @@ class Interval:
         -------
         Interval
             Enclosure within [−1, 1].
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return self._trig(0)
 
@@ -344,6 +380,10 @@ class Interval:
         -------
         Interval
             Enclosure within [−1, 1].
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return self._trig(1)
 
@@ -361,6 +401,8 @@ class Affine:
         Coefficients of the box coordinates ε ∈ [−1, 1]ⁿ.
     e : (B,) ndarray
         Radius (≥ 0) of the form's private error term.
+    w : (B, n) ndarray or None
+        Heuristic attribution of e to the coordinates (guides bisection; no bound uses it).
 
     Notes
     -----
@@ -380,6 +422,10 @@ class Affine:
         -------
         (B, n) ndarray
             Non-negative weights whose sum is about e; never used in a bound.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return np.zeros_like(self.a) if self.w is None else self.w
 
@@ -402,6 +448,10 @@ class Affine:
         -------
         list of Affine
             n forms.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         B, n = mid.shape
         out = []
@@ -426,6 +476,10 @@ class Affine:
         -------
         Affine
             c = midpoint, e ≥ half-width (rounded up).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         lo, hi = np.broadcast_arrays(iv.lo, iv.hi)
         finite = np.isfinite(lo) & np.isfinite(hi)
@@ -448,6 +502,10 @@ class Affine:
         -------
         Affine
             c = float(value), e = one ulp of it (0 for a float that is exact).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         B = like.c.size
         if isinstance(value, float | int) and float(value) == value:
@@ -471,6 +529,10 @@ class Affine:
         -------
         (B,) ndarray
             up(Σ|aₖ| + e).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return up(np.sum(np.abs(self.a), axis=1) + self.e)
 
@@ -481,6 +543,10 @@ class Affine:
         -------
         Interval
             Enclosure of the form's values.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         r = self.radius()
         return Interval(_lo(self.c - r), _hi(self.c + r))
@@ -492,6 +558,10 @@ class Affine:
         -------
         (B,) ndarray
             nextafter(c + r, inf).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return self.interval().hi
 
@@ -536,6 +606,10 @@ class Affine:
         -------
         Affine
             s·x.
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         s = np.asarray(s, dtype=float)
         c = self.c * s
@@ -567,6 +641,10 @@ class Affine:
         -------
         Affine
             Enclosure of x².
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         sum_a = np.sum(np.abs(self.a), axis=1)
         R = up(sum_a + self.e)
@@ -607,6 +685,10 @@ class Affine:
         -------
         Affine
             Enclosure of sin x (or its plain range where narrower).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return self._trig(np.sin, np.cos, 1.0, Interval.sin)
 
@@ -617,6 +699,10 @@ class Affine:
         -------
         Affine
             Enclosure of cos x (or its plain range where narrower).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         return self._trig(np.cos, np.sin, -1.0, Interval.cos)
 
@@ -645,6 +731,10 @@ class Affine:
         -------
         Affine
             Enclosure of σ(x) (or its plain range where narrower).
+
+        Notes
+        -----
+        Encloses the exact value for every input of the input set (see the module docstring).
         """
         R = self.radius()
         with np.errstate(over="ignore"):

@@ -127,6 +127,10 @@ class TimeDomain:
         -------
         dict
             The fields.
+
+        Notes
+        -----
+        The set S of the proof; the module docstring lists the forms that avoid cancellation.
         """
         return {"kind": self.kind, "names": list(self.names), "lower": list(self.lower),
                 "upper": list(self.upper), "periods": list(self.periods),
@@ -157,6 +161,10 @@ def time_domain(scenario: Scenario, kind: str = "auto") -> TimeDomain:
     ------
     ValueError
         For ``phases`` when q_d or τ_d is not periodic.
+
+    Notes
+    -----
+    The set S of the proof; the module docstring lists the forms that avoid cancellation.
     """
     ex = trajectory_expressions(scenario.trajectory)
     pq = period_of(list(ex.q_d))
@@ -245,6 +253,10 @@ class ProofSet:
         -------
         dict
             Coordinates, box, time domain and disturbance corners.
+
+        Notes
+        -----
+        The set S of the proof; the module docstring lists the forms that avoid cancellation.
         """
         return {"names": list(self.names), "lower": self.lower.tolist(),
                 "upper": self.upper.tolist(), "time": self.time.as_dict(),
@@ -275,6 +287,10 @@ def proof_set(scenario: Scenario, *, time: str = "horizon", x_box=None,
     ------
     ValueError
         For an activation other than the sigmoid (the RBF layer has no box model yet).
+
+    Notes
+    -----
+    The set S of the proof; the module docstring lists the forms that avoid cancellation.
     """
     if scenario.flnn.activation != "sigmoid":
         raise ValueError("only the sigmoid layer has a box model")
