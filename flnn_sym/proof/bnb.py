@@ -316,30 +316,20 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
         if val > state.best:
             state.best, state.best_x = val, x
     U, split = _box_bounds(ps, obj, lo0[None], hi0[None], root_width)
-    pool_lo, pool_hi, pool_U, pool_k = lo0[None].copy(), hi0[None].copy(), U, split
+    pool = _Pool(n)
+    pool.push(lo0[None], hi0[None], U, split)
     state.boxes = 1
     t_start = time.perf_counter()
     rounds = 0
     while True:
-        keep = pool_U > state.best
-        if not keep.all():
-            state.dropped = max(state.dropped, float(np.max(pool_U[~keep])))
-            pool_lo, pool_hi, pool_U, pool_k = (pool_lo[keep], pool_hi[keep], pool_U[keep],
-                                                pool_k[keep])
-        top = float(np.max(pool_U)) if pool_U.size else -math.inf
-        upper = max(top, state.dropped)
+        state.dropped = max(state.dropped, pool.prune(state.best))
+        upper = max(pool.top(), state.dropped)
         if upper - state.best <= rtol * max(abs(state.best), scale):
             return upper, state, True
         if state.boxes >= max_boxes or time.perf_counter() - t_start > time_limit:
             return upper, state, False
-        m = min(batch, pool_U.size)
-        if m < pool_U.size:
-            sel = np.argpartition(pool_U, pool_U.size - m)[pool_U.size - m:]
-        else:
-            sel = np.arange(pool_U.size)
-        rest = np.ones(pool_U.size, dtype=bool)
-        rest[sel] = False
-        lo, hi, k = pool_lo[sel], pool_hi[sel], pool_k[sel]
+        lo, hi, k = pool.take(batch)
+        m = lo.shape[0]
         rows = np.arange(m)
         mid = 0.5 * (lo[rows, k] + hi[rows, k])
         left_hi, right_lo = hi.copy(), lo.copy()
@@ -359,10 +349,65 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
             val, x = _local_max(ps, obj, state.best_x, lo0, hi0)
             if val > state.best:
                 state.best, state.best_x = val, x
-        pool_lo = np.vstack([pool_lo[rest], c_lo])
-        pool_hi = np.vstack([pool_hi[rest], c_hi])
-        pool_U = np.concatenate([pool_U[rest], U])
-        pool_k = np.concatenate([pool_k[rest], split])
+        pool.push(c_lo, c_hi, U, split)
+
+
+class _Pool:
+    """The queued boxes: preallocated arrays, dead slots marked by U = −inf, compacted
+    when half are dead (so a round costs O(batch + pool/rounds), not a copy of the pool)."""
+
+    def __init__(self, n: int, capacity: int = 1 << 14) -> None:
+        self.lo = np.empty((capacity, n))
+        self.hi = np.empty((capacity, n))
+        self.U = np.full(capacity, -math.inf)
+        self.k = np.zeros(capacity, dtype=np.int64)
+        self.size = 0
+        self.dead = 0
+
+    def push(self, lo, hi, U, k) -> None:
+        m = lo.shape[0]
+        if self.size + m > self.U.size:
+            self._compact(self.size + m)
+        sl = slice(self.size, self.size + m)
+        self.lo[sl], self.hi[sl], self.U[sl], self.k[sl] = lo, hi, U, k
+        self.size += m
+
+    def _compact(self, need: int) -> None:
+        alive = np.flatnonzero(self.U[:self.size] > -math.inf)
+        capacity = max(self.U.size, 2 * (alive.size + need - self.size))
+        lo, hi = np.empty((capacity, self.lo.shape[1])), np.empty((capacity, self.lo.shape[1]))
+        U, k = np.full(capacity, -math.inf), np.zeros(capacity, dtype=np.int64)
+        a = alive.size
+        lo[:a], hi[:a], U[:a], k[:a] = (self.lo[alive], self.hi[alive], self.U[alive],
+                                        self.k[alive])
+        self.lo, self.hi, self.U, self.k, self.size, self.dead = lo, hi, U, k, a, 0
+
+    def prune(self, best: float) -> float:
+        """Drop the boxes whose bound is ≤ best; return the largest dropped bound."""
+        U = self.U[:self.size]
+        drop = (U <= best) & (U > -math.inf)
+        if not drop.any():
+            return -math.inf
+        worst = float(np.max(U[drop]))
+        U[drop] = -math.inf
+        self.dead += int(drop.sum())
+        return worst
+
+    def top(self) -> float:
+        return float(np.max(self.U[:self.size])) if self.size else -math.inf
+
+    def take(self, m: int):
+        """Remove and return the m boxes with the largest bounds (lo, hi, split coordinate)."""
+        alive = self.size - self.dead
+        m = min(m, alive)
+        U = self.U[:self.size]
+        sel = np.argpartition(U, self.size - m)[self.size - m:]
+        out = self.lo[sel].copy(), self.hi[sel].copy(), self.k[sel].copy()
+        U[sel] = -math.inf
+        self.dead += m
+        if self.dead > self.size // 2 and self.size > 4096:
+            self._compact(0)
+        return out
 
 
 def _worker(args):
