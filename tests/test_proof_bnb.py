@@ -16,7 +16,7 @@ import pytest
 
 from flnn_sym.certificate import model_error_function
 from flnn_sym.controller import controller_design
-from flnn_sym.proof import eta_objective, proof_set, prove_max, residual_objective
+from flnn_sym.proof import eta_objective, proof_set, prove_max, proved_eta, residual_objective
 from flnn_sym.scenario import PARAM_NAMES, load_scenario
 
 DATA = json.loads((Path(__file__).parent / "data" / "paper_weights.json").read_text())
@@ -122,6 +122,21 @@ def test_eta_excess_is_proved_on_a_small_box(scenario, casadi_residual):
         eta = delta[0] + delta[1] * nx + delta[2] * nx**2
         assert max(norm_f(x, d) for d in ps.d_corners) - eta <= r.upper
     assert r.converged
+    raised = proved_eta(delta, r)
+    assert raised[0] >= delta[0] + max(r.upper, 0.0) and raised[1:] == tuple(delta[1:])
+    with pytest.raises(ValueError):
+        proved_eta(delta * 0.5, r)
+
+
+def test_two_workers_give_a_sound_bound(audit_box, audit_bound, casadi_residual):
+    value, _ = casadi_residual
+    r = prove_max(audit_box, residual_objective(W_PAPER), rtol=GAP, max_boxes=100_000,
+                  batch=256, time_limit=20.0, workers=2)
+    assert r.workers == 2
+    assert r.upper >= audit_bound.lower and audit_bound.upper >= r.lower
+    x = np.array([r.argmax[n] for n in audit_box.names])
+    assert value(x, W_PAPER, r.argmax["d"]) == pytest.approx(r.lower, rel=1e-9)
+    assert json.loads(json.dumps(r.as_dict()))["constants"]["W"] == W_PAPER.tolist()
 
 
 @pytest.mark.fast

@@ -27,7 +27,15 @@ Modules: :mod:`~flnn_sym.proof.intervals` (arithmetic), :mod:`~flnn_sym.proof.mo
 over boxes and at points, the time domain), :mod:`~flnn_sym.proof.bnb` (branch and bound).
 """
 
-from .bnb import METHOD, Objective, ProvedBound, eta_objective, prove_max, residual_objective
+from .bnb import (
+    METHOD,
+    Objective,
+    ProvedBound,
+    eta_objective,
+    prove_max,
+    proved_eta,
+    residual_objective,
+)
 from .model import ProofSet, TimeDomain, proof_set, time_domain
 
 __all__ = [
@@ -38,6 +46,7 @@ __all__ = [
     "TimeDomain",
     "eta_objective",
     "prove_max",
+    "proved_eta",
     "proof_set",
     "residual_objective",
     "time_domain",

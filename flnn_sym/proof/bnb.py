@@ -42,6 +42,7 @@ __all__ = [
     "residual_objective",
     "eta_objective",
     "prove_max",
+    "proved_eta",
     "METHOD",
 ]
 
@@ -170,6 +171,8 @@ class ProvedBound:
         Processes used.
     label : str
         ``proved``: ``upper`` holds on all of S by outward-rounded arithmetic.
+    constants : dict
+        The objective's constants (W or δ), so that the result can be re-checked.
 
     Notes
     -----
@@ -190,6 +193,7 @@ class ProvedBound:
     method: str = METHOD
     workers: int = 1
     label: str = "proved"
+    constants: dict = field(default_factory=dict, repr=False)
 
     def as_dict(self) -> dict:
         """Return the result as a JSON-ready dict.
@@ -207,7 +211,7 @@ class ProvedBound:
                 "lower": self.lower, "argmax": self.argmax, "gap": self.gap,
                 "boxes": self.boxes, "seconds": self.seconds, "converged": self.converged,
                 "rtol": self.rtol, "domain": self.domain, "method": self.method,
-                "workers": self.workers}
+                "workers": self.workers, "constants": self.constants}
 
 
 # --------------------------------------------------------------------------- box bounds
@@ -483,5 +487,37 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
                        argmax=argmax, gap=float(gap), boxes=int(sum(p[3] for p in parts)),
                        seconds=time.perf_counter() - t0,
                        converged=bool(gap <= rtol or all(p[4] for p in parts)), rtol=rtol,
-                       domain=ps.as_dict(), workers=max(1, workers))
+                       domain=ps.as_dict(), workers=max(1, workers),
+                       constants=objective.as_dict())
+
+
+def proved_eta(delta, bound: ProvedBound) -> tuple[float, float, float]:
+    """η of (23) raised so that ‖f‖ ≤ η holds on all of S.
+
+    Parameters
+    ----------
+    delta : (3,) array_like
+        The fitted δ₁, δ₂, δ₃.
+    bound : ProvedBound
+        :func:`prove_max` of :func:`eta_objective` (delta) over S.
+
+    Returns
+    -------
+    tuple of float
+        (δ₁ + max(U, 0) rounded up, δ₂, δ₃): ‖f‖ ≤ δ₁' + δ₂‖x‖ + δ₃‖x‖² on S.
+
+    Raises
+    ------
+    ValueError
+        When ``bound`` is not a bound of ‖f‖ − η for these δ.
+
+    Notes
+    -----
+    ‖f‖ − η ≤ U on S gives ‖f‖ ≤ (δ₁ + U) + δ₂‖x‖ + δ₃‖x‖²; the sum is rounded up.
+    """
+    delta = [float(v) for v in delta]
+    if bound.objective != "eta_excess" or bound.constants.get("delta") != delta:
+        raise ValueError("the bound is not the eta excess of these coefficients")
+    raised = math.nextafter(delta[0] + max(bound.upper, 0.0), math.inf)
+    return raised, delta[1], delta[2]
 
