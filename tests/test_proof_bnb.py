@@ -143,3 +143,13 @@ def test_two_workers_give_a_sound_bound(audit_box, audit_bound, casadi_residual)
 def test_eta_needs_non_negative_coefficients():
     with pytest.raises(ValueError):
         eta_objective([1.0, -0.5, 0.0])
+
+
+def test_command_line_prints_a_sound_bound(capsys):
+    from flnn_sym.proof.__main__ import main
+    assert main(["--weights", str(Path(__file__).parent / "data" / "paper_weights.json"),
+                 "--seconds", "0.5", "--batch", "256"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["label"] == "proved" and out["objective"] == "residual"
+    assert out["upper"] >= AUDIT_VALUE          # sound even when far from converged
+    assert out["domain"]["time"]["kind"] == "horizon"
