@@ -17,7 +17,8 @@ exactly), and the largest enclosure still queued is the proved upper bound.
   affine coefficient (its sensitivity to coordinate k over the box), e its nonlinear
   error radius and wₖ the box's width relative to the root box.
 - Lower bound: the objective at every child's centre in floating point, and local
-  maximisation (L-BFGS-B from SciPy) from the best point every few rounds. The gap
+  maximisation (L-BFGS-B from SciPy) every 25 rounds from the best point and from the
+  centre of the child with the largest enclosure. The gap
   (upper − lower)/|lower| says how tight the proved bound is.
 - Boxes whose enclosure is below the best value found are dropped; the largest dropped
   enclosure is kept, so the result is max(largest queued, largest dropped) and never rests
@@ -350,9 +351,12 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
             state.best, state.best_x = float(v[i]), centres[i].copy()
         rounds += 1
         if rounds % 25 == 0:
-            val, x = _local_max(ps, obj, state.best_x, lo0, hi0)
-            if val > state.best:
-                state.best, state.best_x = val, x
+            # from the best point, and from the centre of the child with the largest bound
+            # (where an unseen maximum most likely sits)
+            for x0 in (state.best_x, centres[int(np.argmax(U))]):
+                val, x = _local_max(ps, obj, x0, lo0, hi0)
+                if val > state.best:
+                    state.best, state.best_x = val, x
         pool.push(c_lo, c_hi, U, split)
 
 
