@@ -230,7 +230,7 @@ def test_cli_end_to_end(tmp_path, small_scenario_file, capsys):
 
 @pytest.mark.slow
 def test_cli_names_the_violated_check(tmp_path, small_scenario_file, capsys):
-    code = main(["verify", "--scenario", str(small_scenario_file), "--controller", "thm1",
+    code = main(["verify", "--scenario", str(small_scenario_file), "--controller", "thm2",
                  "--no-tighten", "--fault", "m_nominal", "--out", str(tmp_path / "f")])
     assert code == 1
     assert "VIOLATED assumption.m" in capsys.readouterr().out
