@@ -4,7 +4,7 @@ Stage after :mod:`flnn_sym.controller`, before :mod:`flnn_sym.simulate` and
 :mod:`flnn_sym.verify`, which both integrate through :func:`closed_loop_integrator`: a
 closed loop is named by hashable values (:class:`ClosedLoop`), and every integrator is built
 once per (loop, grid, tolerances, constants) and reused (``functools.lru_cache``, no
-identity-keyed caches). :func:`clear_caches` empties both caches.
+identity-keyed caches). :func:`flnn_sym.clear_caches` empties both caches.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from .controller import ConstantsLayout, ControllerFunctions, controller_functio
 from .scenario import PARAM_NAMES, FLNNConfig, Trajectory
 from .theorem import Theorem
 
-__all__ = ["ClosedLoop", "closed_loop_functions", "closed_loop_integrator", "clear_caches"]
+__all__ = ["ClosedLoop", "closed_loop_functions", "closed_loop_integrator"]
 
 
 @dataclass(frozen=True)
@@ -175,19 +175,3 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
     suffix = "_weight_sign_flipped" if loop.flip_weight_sign else ""
     return ca.integrator(f"flnn_{loop.controller}{suffix}_integrator", "cvodes", dae, 0.0,
                          grid, opts)
-
-
-def clear_caches() -> None:
-    """Empty the caches of :func:`closed_loop_functions` and :func:`closed_loop_integrator`.
-
-    Returns
-    -------
-    None
-        The next call builds afresh.
-
-    Notes
-    -----
-    For tests and long sessions that change the scenario; results do not depend on it.
-    """
-    closed_loop_functions.cache_clear()
-    closed_loop_integrator.cache_clear()

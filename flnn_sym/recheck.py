@@ -36,8 +36,12 @@ from fractions import Fraction
 import casadi as ca
 import mpmath
 import numpy as np
-import tomllib
 from scipy.optimize import minimize
+
+try:                                    # the same fallback as flnn_sym.scenario (Python 3.10)
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 from scipy.stats import qmc
 from sympy.polys.matrices import DomainMatrix
 

@@ -10,10 +10,10 @@ import pytest
 from tolerances import INTEGRATE_MATCH_RTOL
 from verify_helpers import pieces
 
+import flnn_sym
 from flnn_sym import verify as V
 from flnn_sym.closed_loop import closed_loop_integrator
 from flnn_sym.simulate import simulate
-from flnn_sym.verify import chain as verify_chain
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +67,6 @@ def test_the_chain_is_cached_by_value(paper_scenario, base):
     other = V.chain_function(fn, dataclasses.replace(cert, delta=2 * cert.delta), design, **kw)
     assert other is not chain
     assert chain.name() == "flnn_verify_chain_thm1"
-    verify_chain.clear_caches()
+    flnn_sym.clear_caches()
     rebuilt = V.chain_function(fn, cert, design, **kw)
     assert rebuilt is not chain and rebuilt.name_out() == chain.name_out()

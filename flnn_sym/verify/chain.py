@@ -18,8 +18,7 @@ from ..theorem import Theorem
 from .cache import Keyed, digest
 from .runs import RunData
 
-__all__ = ["OUTPUTS", "GLOBAL_ERROR_FACTOR", "chain_function", "evaluate_chain",
-           "clear_caches"]
+__all__ = ["OUTPUTS", "GLOBAL_ERROR_FACTOR", "chain_function", "evaluate_chain"]
 
 GLOBAL_ERROR_FACTOR = 10.0
 """Factor from CVODES's local error control (rtol·|s_i| + atol per state) to the global error
@@ -253,18 +252,3 @@ def state_at(run: RunData, x: np.ndarray, i: int, neurons: int, controller: str)
     if "Delta_hat" in parts:
         out["Delta_hat"] = [float(v) for v in parts["Delta_hat"]]
     return out
-
-
-def clear_caches() -> None:
-    """Empty the cache of :func:`chain_function`.
-
-    Returns
-    -------
-    None
-        The next call builds afresh.
-
-    Notes
-    -----
-    The cache is an ``lru_cache`` keyed by values.
-    """
-    _chain.cache_clear()

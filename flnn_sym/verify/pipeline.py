@@ -51,7 +51,7 @@ from .registry import run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
 
-__all__ = ["verify", "base_samples", "clear_caches"]
+__all__ = ["verify", "base_samples"]
 
 
 def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
@@ -83,21 +83,6 @@ def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
 def _base_samples(keyed: Keyed) -> SampleSet:
     scenario, design = keyed.value
     return sample_set(scenario, design)
-
-
-def clear_caches() -> None:
-    """Empty the cache of :func:`base_samples`.
-
-    Returns
-    -------
-    None
-        The next call samples afresh.
-
-    Notes
-    -----
-    The cache is an ``lru_cache`` keyed by values.
-    """
-    _base_samples.cache_clear()
 
 
 def _best_gamma_fixed(certificate_kwargs: dict, W_norm: float, eps_N: float) -> float:
