@@ -598,6 +598,7 @@ def _codegen_benches() -> dict[str, Callable[..., dict]]:
 def _registry() -> dict[str, Callable[..., dict]]:
     out = {"simulate_thm1": bench_simulate_thm1, "simulate_batch_thm1": bench_simulate_batch}
     out.update(_codegen_benches())
+    out["eps_proof_stored"] = lambda **kw: bench_eps_proof(**kw)   # defined below
     return out
 
 
@@ -669,3 +670,57 @@ def format_table(entries: list[dict]) -> str:
                      f"{e['baseline_value']:>10.4g} {e['unit']:<3} {e['ratio']:>8.1f}x  "
                      f"{e['baseline']}")
     return "\n".join(lines)
+
+
+def bench_eps_proof(*, scenario: Scenario, runs: int = 3) -> dict:
+    """A stored proof of ε_N (read, re-checked, transferred) against proving it again.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario; its S is shrunk to a tenth of the x-box and t ∈ [0, 1] so that the
+        branch and bound takes seconds.
+    runs : int
+        Repeats of the stored read; the median is reported.
+
+    Returns
+    -------
+    dict
+        ``name, value, unit, baseline, baseline_value, ratio, eps_N, upper``.
+
+    Notes
+    -----
+    The baseline is :func:`flnn_sym.proof.prove_max` at the verify's target gap, from
+    scratch, in this process; the value is :func:`flnn_sym.proof.store.proved_eps_N` with
+    that proof stored, on weights moved by 1e-6 (so the transfer is exercised).
+    """
+    from dataclasses import replace
+
+    from .proof import proof_set, prove_max, residual_objective, store
+    from .verify.pipeline import EPS_RTOL
+
+    small = replace(scenario, verify=replace(scenario.verify, x_box=tuple(
+        0.1 * v for v in scenario.verify.x_box)), simulation=replace(scenario.simulation,
+                                                                      t_final=1.0))
+    ps = proof_set(small, time="horizon")
+    W = np.linspace(-1.0, 1.0, 2 * scenario.flnn.neurons).reshape(-1, 2)
+    start = time.perf_counter()
+    bound = prove_max(ps, residual_objective(W), rtol=EPS_RTOL, workers=1)
+    baseline = time.perf_counter() - start
+    previous = os.environ.get("FLNN_SYM_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["FLNN_SYM_CACHE_DIR"] = tmp
+        try:
+            store._write(store.entry_document(ps, W, bound), store.set_key(ps), W)
+            value, proof = _median_time(lambda: store.proved_eps_N(ps, W + 1e-6), runs)
+        finally:
+            if previous is None:
+                os.environ.pop("FLNN_SYM_CACHE_DIR", None)
+            else:
+                os.environ["FLNN_SYM_CACHE_DIR"] = previous
+    if proof.bound.upper != bound.upper or not proof.eps_N > bound.upper:
+        raise RuntimeError("the stored proof was not used")
+    return {"name": "eps_proof_stored", "value": value, "unit": "s",
+            "baseline": "the same branch and bound of eps_N run again (small S)",
+            "baseline_value": baseline, "ratio": baseline / value, "runs": runs,
+            "eps_N": proof.eps_N, "upper": bound.upper}

@@ -1166,7 +1166,8 @@ class Theorem1Certificate(_Common):
     Parameters
     ----------
     label : str
-        ``paper`` (γ = 1, the scenario's Q), ``gamma`` (γ optimised) or ``Q+gamma``.
+        ``paper`` (γ = 1, the scenario's Q), ``gamma`` (γ optimised), ``spectral`` (the
+        paper's W and ε_N with ‖PB‖₂, γ optimised) or ``Q+gamma``.
     Q : (4, 4) ndarray
         The Q the bound uses (AᵀP + PA = −Q must hold for the controller's P).
     P : (4, 4) ndarray
@@ -1198,12 +1199,14 @@ class Theorem1Certificate(_Common):
     gamma : float
         γ of the Young step.
     eps_N : float
-        max ‖f − Wᵀφ‖ on the samples of S.
+        The bound on ‖f − Wᵀφ‖ on S: proved (``proof["eps_N"]``) or, without a proof,
+        the maximum on the samples of S.
     fit : dict
         :meth:`WeightFit.summary`.
     proof : dict
-        What is proved beyond the fit, by key: ``certifiability``
-        (:mod:`flnn_sym.certifiability`, whether any certificate of the form can close).
+        What is proved beyond the fit, by key: ``eps_N`` (:mod:`flnn_sym.proof.store`, a
+        branch and bound over S) and ``certifiability`` (:mod:`flnn_sym.certifiability`,
+        whether any certificate of the form can close).
 
     Notes
     -----
@@ -1354,7 +1357,9 @@ def _matrix_constants(Q: np.ndarray, P: np.ndarray, F: np.ndarray, *, kp: float,
 
 
 def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: WeightFit,
-                         gamma: float, label: str) -> Theorem1Certificate:
+                         gamma: float, label: str, eps_N: float | None = None,
+                         proof: dict | None = None, spectral: bool = False
+                         ) -> Theorem1Certificate:
     """Assemble the certificate of Theorem 1 for ``design`` from a weight fit.
 
     Parameters
@@ -1369,6 +1374,13 @@ def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: Weight
         γ of the Young step.
     label : str
         Name of this certificate.
+    eps_N : float or None
+        ε_N to use instead of the fit's (sampled) one: a proved bound for ``fit.W``.
+    proof : dict or None
+        What is proved beyond the fit (see :class:`Theorem1Certificate`).
+    spectral : bool
+        Bound the ε-step xᵀPBε <= ‖x‖‖PB‖ε_N with the spectral ‖PB‖₂ (the sharper
+        analysis) instead of the paper's Frobenius ‖PB‖_F; both are proved exactly.
 
     Returns
     -------
@@ -1381,16 +1393,24 @@ def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: Weight
     sample, so that a certificate for a different Q is caught rather than silently fixed.
     """
     mats = _matrix_constants(Q, design.P, design.F, kp=design.kp, kv=design.kv)
+    proof = dict(proof or {})
+    if spectral:
+        B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+        mats["PB_norm"] = exact.spectral_upper(design.P @ B)
+        proof["PB_norm"] = {"status": "proved", "direction": "upper", "kind": "spectral",
+                            "method": "exact: PB_norm^2 I - (PB)^T PB is positive definite "
+                                      "(Sylvester, flnn_sym.exact), so PB_norm > ||PB||_2"}
+    eps_N = fit.eps_N if eps_N is None else float(eps_N)
     numbers = theorem1_numbers(c0=design.c0, kappa=design.kappa, nu=design.nu,
-                               W_norm=fit.W_norm, eps_N=fit.eps_N, gamma=gamma, **mats)
+                               W_norm=fit.W_norm, eps_N=eps_N, gamma=gamma, **mats)
     return Theorem1Certificate(label=label, Q=np.array(Q, dtype=float), P=design.P,
                                F=design.F, c0=design.c0, m=design.m, nu=design.nu,
                                W=fit.W, lam=numbers["lam"], delta=numbers["delta"],
                                x_bound=numbers["x_bound"],
                                W_tilde_bound=numbers["W_tilde_bound"],
                                applies=numbers["applies"], reason=numbers["reason"],
-                               kappa=design.kappa, gamma=float(gamma), eps_N=fit.eps_N,
-                               fit=fit.summary(), **mats)
+                               kappa=design.kappa, gamma=float(gamma), eps_N=eps_N,
+                               fit=fit.summary(), proof=proof, **mats)
 
 
 def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit,

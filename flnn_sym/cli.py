@@ -13,6 +13,7 @@ the rule, and exit code 2.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -200,9 +201,13 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
                                  f"exist") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UsageError("FILE", f"must be a JSON certificate file ({path}: {exc})") from None
+    seconds = args.prove_seconds
+    if not (math.isfinite(seconds) and 0 <= seconds <= 86_400):
+        raise UsageError("--prove-seconds", f"must be a number of seconds in [0, 86400] "
+                                            f"(got {seconds!r})")
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     try:
-        result = check_certificate(document, scenario=scenario)
+        result = check_certificate(document, scenario=scenario, prove_seconds=seconds)
     except CertificateFileError as exc:
         raise UsageError("", f"{path}: {exc}") from None
     for line in result.summary_lines():
@@ -356,13 +361,17 @@ def _add_check_certificate(sub) -> None:
                                    "against its Lyapunov equation and every eigenvalue bound "
                                    "in exact arithmetic, c0 and m by interval branch and "
                                    "bound, lam, delta and the bounds in interval arithmetic, "
-                                   "the closure exactly, and a search of S for a point above "
-                                   "eps_N (eta). Exit 0 proved, 1 refuted (with a "
+                                   "the closure exactly, a search of S for a point above "
+                                   "eps_N (eta), and eps_N re-proved by branch and bound "
+                                   "(eta re-derived). Exit 0 proved, 1 refuted (with a "
                                    "counterexample), 3 not proved, 2 a missing or malformed "
                                    "file.")
     p.add_argument("file", metavar="FILE", help="the certificate file (certificate.json)")
     p.add_argument("--scenario", metavar="FILE", default=None,
                    help="scenario TOML file (default: the one stored in the certificate)")
+    p.add_argument("--prove-seconds", metavar="S", type=float, default=600.0,
+                   help="time limit per worker of the branch and bound that re-proves each "
+                        "eps_N from scratch (default 600; 0: search only, no proof)")
     p.set_defaults(func=_cmd_check_certificate)
 
 

@@ -39,6 +39,7 @@ __all__ = [
     "rational",
     "rational_matrix",
     "shifted",
+    "spectral_upper",
     "solve",
     "trace_form_inverse",
 ]
@@ -292,6 +293,33 @@ def frobenius_upper(matrix) -> float:
     while Fraction(r) ** 2 < exact:
         r = math.nextafter(r, math.inf)
     return r
+
+
+def spectral_upper(matrix) -> float:
+    """A float r with r² I − MᵀM ≻ 0, so r > ‖M‖₂, decided exactly.
+
+    Parameters
+    ----------
+    matrix : (m, n) ndarray
+        Any matrix (floats taken as the exact binary rationals they are).
+
+    Returns
+    -------
+    float
+        LAPACK's largest singular value moved up until the exact test passes.
+
+    Notes
+    -----
+    Used for the spectral ‖PB‖₂ of the sharper ε-step: xᵀPBε <= ‖x‖‖PB‖₂‖ε‖, a factor up
+    to √(rank) below the Frobenius norm.
+    """
+    M = rational_matrix(np.asarray(matrix, dtype=float))
+    gram = M.transpose() * M
+    sigma = float(np.linalg.norm(np.asarray(matrix, dtype=float), 2))
+    size = max(1.0, sigma)
+    return _widen(lambda v: is_positive_definite(shifted(gram, scale=-1,
+                                                         shift=Fraction(v) ** 2)),
+                  sigma, 1e-12 * size, "‖M‖₂")
 
 
 def solve(matrix, rhs) -> DomainMatrix:

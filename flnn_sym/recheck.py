@@ -534,13 +534,16 @@ def _matrix_items(c: dict) -> list[RecheckItem]:
     items.append(_definite_item("lam_min_P", exact.shifted(P, shift=-Fraction(
         c["lam_min_P"])), f"λ_min(P) > lam_min_P = {c['lam_min_P']!r}"))
     PB_sq = sum((Fraction(float(v)) ** 2 for v in c["P"][:, 2:4].ravel()), Fraction(0))
+    # the ε-step needs PB_norm >= ‖PB‖₂ (implied by ‖PB‖_F <= PB_norm, the paper's form)
     if PB_sq <= Fraction(c["PB_norm"]) ** 2:
         items.append(RecheckItem("PB_norm", PROVED, f"‖PB‖_F² = {float(PB_sq):.17g} <= "
-                                                    f"PB_norm² exactly"))
+                                                    f"PB_norm² exactly (so ‖PB‖₂ <= PB_norm)"))
     else:
-        items.append(RecheckItem("PB_norm", REFUTED, f"‖PB‖_F² = {float(PB_sq):.17g} > "
-                                                     f"PB_norm² = {c['PB_norm'] ** 2:.17g}",
-                                 counterexample={"PB_norm_squared": float(PB_sq)}))
+        PB = exact.rational_matrix(c["P"][:, 2:4])
+        items.append(_definite_item("PB_norm", exact.shifted(
+            PB.transpose() * PB, scale=-1, shift=Fraction(c["PB_norm"]) ** 2),
+            f"‖PB‖₂ < PB_norm = {c['PB_norm']!r} (PB_norm² I − (PB)ᵀPB ≻ 0; ‖PB‖_F² = "
+            f"{float(PB_sq):.17g} is above PB_norm², the spectral form)"))
     inverse = [("F", c["F"], "lam_max_F_inv", "lam_min_F_inv")]
     if c["theorem"] == "thm2":
         inverse.append(("Gamma", c["Gamma"], "lam_max_Gamma_inv", "lam_min_Gamma_inv"))
@@ -736,7 +739,21 @@ def _closure_item(c: dict, scenario: Scenario, S: _Set, *, eta_proved: bool = Fa
     squared = [2 * level * exact.as_fraction(P_inv[i][i]) for i in range(4)]
     ratios = [math.sqrt(float(sq)) / float(b) for sq, b in zip(squared, S.x_box, strict=True)]
     worst = int(np.argmax(ratios))
-    if all(sq <= Fraction(float(b)) ** 2 for sq, b in zip(squared, S.x_box, strict=True)):
+    closes = all(sq <= Fraction(float(b)) ** 2 for sq, b in zip(squared, S.x_box, strict=True))
+    if c["raw"].get("verdict") == "not certifiable":
+        # the file claims that no certificate of the theorem's form closes; this one must not
+        if closes:
+            return RecheckItem("closure", REFUTED,
+                               f"the file says 'not certifiable', but {{V <= "
+                               f"{float(level):.6g}}} lies inside the x-box (at most "
+                               f"{ratios[worst]:.3g} of it, exact)")
+        return RecheckItem("closure", PROVED,
+                           f"does not close, as the file's verdict 'not certifiable' says: "
+                           f"{{V <= max(V(0), δ/λ) = {float(level):.6g}}} reaches "
+                           f"{ratios[worst]:.3g} times the x-box along axis {worst} (exact); "
+                           f"that no W, ε_N, γ closes rests on verify's LP proof "
+                           f"(status.certifiability), which is not re-run here")
+    if closes:
         return RecheckItem("closure", PROVED, f"{{V <= {float(level):.6g}}} reaches at most "
                                               f"{ratios[worst]:.3g} of the x-box (exact)")
     return RecheckItem("closure", NOT_PROVED,
@@ -746,26 +763,70 @@ def _closure_item(c: dict, scenario: Scenario, S: _Set, *, eta_proved: bool = Fa
 
 
 # --------------------------------------------------------------------------- ε_N and η
-def prove_eps_N(document_cert: dict, scenario: Scenario) -> dict | None:
-    """A proof of ε_N >= ‖f − Wᵀφ‖ on all of S, when a prover is attached.
+PROVE_SECONDS = 600.0
+"""Default time limit (per worker) of the branch and bound that re-proves a file's ε_N."""
+
+
+def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, *,
+                seconds: float = PROVE_SECONDS, workers: int = 2) -> dict | None:
+    """A proof of ε_N >= ‖f − Wᵀφ‖ on all of S, from scratch.
 
     Parameters
     ----------
     document_cert : dict
-        The certificate's object of the file.
+        The certificate's object of the file (its ``W`` and ``eps_N``).
     scenario : Scenario
-        The scenario (f, φ, S).
+        The scenario (f and φ; its ``[verify]`` box must be the file's S).
+    S : _Set or None
+        The file's S (x-box, arm box, disturbance range, horizon); None uses the scenario's.
+    seconds : float
+        Time limit per worker; 0 attaches no prover.
+    workers : int
+        Processes.
 
     Returns
     -------
     dict or None
-        ``{"status": "proved", "method": ...}`` when proved; None when no prover is
-        attached or it did not conclude (today: always None).
+        ``{"status": "proved", "method": ...}`` when a branch and bound over S
+        (:func:`flnn_sym.proof.prove_max`, outward-rounded affine arithmetic, no stored
+        proof) brings the upper bound down to the file's ε_N; ``{"status": "refuted",
+        "point": ...}`` when it finds a point above it; None when it ran out of time.
 
     Notes
     -----
-    The hook for the branch-and-bound prover of :mod:`flnn_sym.proof`.
+    The branch and bound stops at the file's ε_N (not at a gap), so a claim with slack is
+    proved sooner than the original proof. It models f independently of the CasADi path
+    that built the certificate (:mod:`flnn_sym.proof.model`).
     """
+    if seconds <= 0 or document_cert.get("theorem") != "thm1":
+        return None
+    from dataclasses import replace
+
+    from .proof import proof_set, prove_max, residual_objective
+
+    if S is not None:
+        if scenario.flnn.activation != "sigmoid":
+            return None
+        box = scenario.uncertainty
+        if not (np.array_equal(np.asarray(box.lower()), S.lower)
+                and np.array_equal(np.asarray(box.upper()), S.upper)):
+            return None
+        scenario = replace(scenario, simulation=replace(scenario.simulation,
+                                                        t_final=float(S.t_final)),
+                           verify=replace(scenario.verify,
+                                          x_box=tuple(float(v) for v in S.x_box)))
+    claim = float(document_cert["eps_N"])
+    ps = proof_set(scenario, time="horizon")
+    bound = prove_max(ps, residual_objective(document_cert["W"]), target=claim,
+                      time_limit=seconds, workers=workers, max_boxes=10**9)
+    if bound.lower > claim:
+        return {"status": "refuted", "point": bound.argmax, "value": bound.lower}
+    if bound.upper <= claim:
+        return {"status": PROVED,
+                "method": f"branch and bound over S from scratch (flnn_sym.proof, affine "
+                          f"arithmetic, no stored proof): ‖f − Wᵀφ‖ <= {bound.upper:.8g} "
+                          f"<= ε_N on {ps.time.statement}; {bound.boxes} boxes, "
+                          f"{bound.seconds:.0f} s"}
     return None
 
 
@@ -957,7 +1018,8 @@ def _diverse_starts(Z: np.ndarray, values: np.ndarray, corners: np.ndarray,
     return [(z, d) for z, d, _ in chosen]
 
 
-def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict) -> RecheckItem:
+def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
+                 prove_seconds: float = PROVE_SECONDS) -> RecheckItem:
     """Refute ε_N (η) by a point of S above it, else ask the prover; else not proved."""
     what = "eps_N" if c["theorem"] == "thm1" else "eta"
     fn = _excess_function(scenario, S, c)
@@ -1012,8 +1074,15 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict) -
                                f"> {bound} = {float(threshold.b):.8g} (interval enclosure)",
                                counterexample=point)
     best_value, best_z, best_d = candidates[0]
-    prover = prove_eps_N if what == "eps_N" else prove_eta
-    proof = prover(c["raw"], scenario)
+    if what == "eps_N":
+        proof = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
+    else:
+        proof = prove_eta(c["raw"], scenario)
+    if proof and proof.get("status") == "refuted":
+        return RecheckItem(what, REFUTED,
+                           f"{claim} is exceeded on S: the branch and bound found ‖f − Wᵀφ‖ "
+                           f"= {proof['value']:.8g} > ε_N (floating point at the point)",
+                           counterexample=proof["point"])
     if proof and proof.get("status") == PROVED:
         return RecheckItem(what, PROVED, f"{claim}: {proof.get('method', 'proved')}")
     said = c["raw"].get("status", {}).get(what, {}).get("status")
@@ -1022,12 +1091,14 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict) -
                        f"{corners.shape[0]} disturbance corners, {len(starts)} local "
                        f"maximisations; best margin {-best_value:.6g} at "
                        f"{_point_text(_describe(best_z, best_d, S))}), but it is not proved "
-                       f"between the points (the file says {said!r}; no prover attached)")
+                       f"between the points (the file says {said!r}; the prover did not "
+                       f"conclude in its time limit)")
 
 
 # --------------------------------------------------------------------------- the whole file
 def check_certificate(document: dict, *, scenario: Scenario | None = None,
-                      search_points: int = SEARCH_POINTS) -> RecheckResult:
+                      search_points: int = SEARCH_POINTS,
+                      prove_seconds: float = PROVE_SECONDS) -> RecheckResult:
     """Re-verify a certificate file from scratch.
 
     Parameters
@@ -1039,6 +1110,9 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     search_points : int
         Sobol points of S per scale of :data:`SEARCH_SCALES` in the search for a point
         above ε_N or η (rounded to a power of two).
+    prove_seconds : float
+        Time limit (per worker) of the branch and bound that re-proves each ε_N
+        (:func:`prove_eps_N`); 0 attaches no prover.
 
     Returns
     -------
@@ -1070,7 +1144,8 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     for c in certs:
         items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds, S)
         items += _derived_items(c)
-        search = _search_item(c, scenario, _search_set(c, scenario, S), search_points, log)
+        search = _search_item(c, scenario, _search_set(c, scenario, S), search_points, log,
+                              prove_seconds)
         eta_proved = _global_eta(c["raw"]) is not None and search.status == PROVED
         items.append(_closure_item(c, scenario, S, eta_proved=eta_proved))
         items.append(search)

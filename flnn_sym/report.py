@@ -68,7 +68,8 @@ ERRATA: tuple[tuple[str, str, str], ...] = (
      "bounds over all q₂ ∈ [−π, π] and the whole uncertainty box, certified by interval "
      "arithmetic; the matrix norm is Frobenius, as the paper says"),
     ("(18)", "W and ε_N are not said how to get", "the certificate of `flnn-sym verify`: W "
-     "minimises δ on the sampled set S, ε_N is the largest residual there"),
+     "minimises δ on samples of S, and ε_N is proved on all of S by a branch and bound in "
+     "outward-rounded affine arithmetic (`flnn_sym.proof`)"),
     ("Thm. 2", "the proof stops at 'proceed as in Theorem 1'",
      "completed in derivations/lyapunov.md, with its assumptions (Δ̂ ≥ 0 kept by a diagonal Γ)"),
 )

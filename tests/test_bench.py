@@ -94,3 +94,13 @@ def test_cli_json_schema(capsys):
     entries = json.loads(capsys.readouterr().out)
     assert isinstance(entries, list) and len(entries) == 1
     assert ENTRY_KEYS <= set(entries[0]) and entries[0]["unit"] == "runs/s"
+
+
+def test_eps_proof_entry_reuses_the_stored_proof(paper_scenario):
+    from flnn_sym.bench import bench_eps_proof
+
+    entry = bench_eps_proof(scenario=paper_scenario, runs=1)
+    assert entry["name"] == "eps_proof_stored" and "eps_proof_stored" in BENCHES
+    # the stored read transfers the proof (a larger bound), and costs less than the proof
+    assert entry["eps_N"] > entry["upper"] > 0
+    assert entry["value"] < entry["baseline_value"]

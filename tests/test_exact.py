@@ -75,3 +75,18 @@ def test_solve_quadratic_and_trace_forms_are_exact(rng):
                                              for i in range(2) for j in range(2))
     identity = exact.rational_matrix(np.eye(2))
     assert exact.rational_matrix(P) * exact.solve(P, np.eye(2)) == identity
+
+
+@pytest.mark.fast
+def test_spectral_upper_is_proved_and_tight():
+    rng = np.random.default_rng(7)
+    M = rng.standard_normal((4, 2))
+    r = exact.spectral_upper(M)
+    sigma = np.linalg.svd(M, compute_uv=False)[0]
+    assert sigma <= r <= sigma * (1 + 1e-9)
+    gram = exact.rational_matrix(M).transpose() * exact.rational_matrix(M)
+    assert exact.is_positive_definite(exact.shifted(gram, scale=-1, shift=Fraction(r) ** 2))
+    below = sigma * (1 - 1e-9)
+    assert not exact.is_positive_definite(exact.shifted(gram, scale=-1,
+                                                        shift=Fraction(below) ** 2))
+    assert r < exact.frobenius_upper(M)

@@ -8,8 +8,10 @@ still above every point must not be.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,11 +59,13 @@ def inertia(document, tmp_path_factory):
 
 @pytest.fixture
 def check(inertia, monkeypatch):
-    """check_certificate with the module's re-derived inertia bounds (saves ~10 s a call)."""
+    """check_certificate with the module's re-derived inertia bounds (saves ~10 s a call)
+    and the search only (the branch and bound that re-proves ε_N takes minutes on the full
+    S; :func:`test_the_prover_proves_a_true_eps_and_refutes_a_false_one` runs it)."""
     monkeypatch.setattr(R, "_inertia", lambda S: inertia)
 
-    def run(doc):
-        return R.check_certificate(doc, search_points=SEARCH)
+    def run(doc, **kw):
+        return R.check_certificate(doc, search_points=SEARCH, **{"prove_seconds": 0, **kw})
     return run
 
 
@@ -69,7 +73,7 @@ def check(inertia, monkeypatch):
 def untampered(document, inertia):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(R, "_inertia", lambda S: inertia)
-        return R.check_certificate(document, search_points=SEARCH)
+        return R.check_certificate(document, search_points=SEARCH, prove_seconds=0)
 
 
 def _residual(doc: dict, point: dict, scenario) -> float:
@@ -85,11 +89,14 @@ def _residual(doc: dict, point: dict, scenario) -> float:
     return float(np.linalg.norm(np.array(f).ravel() - W.T @ np.array(phi).ravel()))
 
 
-def _with_eps(doc: dict, eps: float) -> dict:
-    """``doc`` with ε_N set to ``eps`` and δ and the bounds re-derived consistently."""
+def _with_eps(doc: dict, eps: float, W=None) -> dict:
+    """``doc`` with ε_N set to ``eps`` (and W to ``W``), δ and the bounds re-derived
+    consistently, and no proof claimed."""
     doc = copy.deepcopy(doc)
     c = doc["certificates"][0]
     c["eps_N"] = eps
+    if W is not None:
+        c["W"] = np.asarray(W, dtype=float).tolist()
     n = theorem1_numbers(lam_min_Q=c["lam_min_Q"], lam_max_P=c["lam_max_P"],
                          lam_min_P=c["lam_min_P"], PB_norm=c["PB_norm"], c0=c["c0"],
                          kappa=c["kappa"], nu=c["nu"], lam_max_F_inv=c["lam_max_F_inv"],
@@ -98,46 +105,60 @@ def _with_eps(doc: dict, eps: float) -> dict:
     for key in ("delta", "x_bound", "W_tilde_bound"):
         c[key] = n[key] * (1 + 1e-9)            # outward, as the file's numbers are
     c.pop("eps_N_argmax", None)
+    c["status"]["eps_N"] = {"status": "sampled", "method": "tampered", "direction": "upper"}
     return doc
 
 
-def test_untampered_paper_certificate_is_refuted_at_the_audit_point(untampered, document,
-                                                                     paper_scenario):
-    # The brief expected exit 3 (ε_N only sampled). In fact the sampled ε_N is false: the
-    # audit's point is still above it for the file's W, and the search finds it.
-    cert = untampered.certificate("thm1", "paper")
-    eps = cert.item("eps_N")
-    assert untampered.exit_code == 1 and eps.status == R.REFUTED, eps.detail
-    point = eps.counterexample
-    assert point["residual"] > document["certificates"][0]["eps_N"]
-    assert point["residual"] >= AUDIT_RESIDUAL - 5e-4
-    assert _residual(document, point, paper_scenario) > document["certificates"][0]["eps_N"]
-    # every other claim but the closure is proved (the closure fails: not a refutation)
-    assert {i.id for i in cert.items if i.status != R.PROVED} == {"eps_N", "closure"}
-    assert cert.item("closure").status == R.NOT_PROVED
-
-
-def test_audit_point_exceeds_the_sampled_eps_in_interval_arithmetic(document, paper_scenario):
-    """The regression: at the audit's point the enclosure of ‖f − Wᵀφ‖ lies above ε_N."""
-    cert = document["certificates"][0]
-    assert cert["eps_N"] == pytest.approx(AUDIT_SAMPLED_EPS, abs=5e-5)
-    arm = np.array(document["S"]["arm"]["lower"], dtype=float)
+def _audit_arm(doc: dict) -> np.ndarray:
+    arm = np.array(doc["S"]["arm"]["lower"], dtype=float)
     for name, value in AUDIT_POINT["arm"].items():
         arm[PARAM_NAMES.index(name)] = value
+    return arm
+
+
+def test_the_file_eps_is_proved_and_holds_at_the_audit_point(untampered, document,
+                                                              paper_scenario):
+    """The regression: verify's ε_N is proved on S, and the audit's point (which broke the
+    sampled ε_N) is below it in interval arithmetic; no point of S is found above it."""
+    cert = document["certificates"][0]
+    status = cert["status"]["eps_N"]
+    assert status["status"] == "proved" and status["upper"] >= status["lower"]
+    assert cert["eps_N"] >= status["upper"]
     c = R._read_certificate(cert, 0, paper_scenario.flnn.neurons)
     tape = interval_function(model_error_function(paper_scenario.flnn,
                                                   paper_scenario.trajectory))
-    f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]], arm,
-                  AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
+    f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]],
+                  _audit_arm(document), AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
     W = c["W"]
     r = [f[i] - sum(phi[a] * float(W[a, i]) for a in range(W.shape[0])) for i in range(2)]
-    low = float((r[0] ** 2 + r[1] ** 2).a)
-    assert math.sqrt(low) > cert["eps_N"]
+    assert math.sqrt(float((r[0] ** 2 + r[1] ** 2).b)) <= cert["eps_N"]
+    item = untampered.certificate("thm1", "paper").item("eps_N")
+    assert item.status == R.NOT_PROVED, item.detail        # the prover was not attached
 
 
-def test_eps_below_the_largest_known_residual_is_refuted(check, document, untampered,
-                                                         paper_scenario):
-    largest = untampered.certificate("thm1", "paper").item("eps_N").counterexample["residual"]
+def test_the_old_sampled_eps_is_refuted_at_the_audit_point(check, document, paper_scenario):
+    """The sampled certificate of before (W and ε_N = 82.1447 of tests/data) is refuted, and
+    the audit's point exceeds it in interval arithmetic."""
+    data = json.loads((Path(__file__).parent / "data" / "paper_weights.json").read_text())
+    assert data["eps_N_sampled"] == pytest.approx(AUDIT_SAMPLED_EPS, abs=5e-5)
+    doc = _with_eps(document, data["eps_N_sampled"], W=data["W"])
+    c = R._read_certificate(doc["certificates"][0], 0, paper_scenario.flnn.neurons)
+    tape = interval_function(model_error_function(paper_scenario.flnn,
+                                                  paper_scenario.trajectory))
+    f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]],
+                  _audit_arm(doc), AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
+    W = c["W"]
+    r = [f[i] - sum(phi[a] * float(W[a, i]) for a in range(W.shape[0])) for i in range(2)]
+    assert math.sqrt(float((r[0] ** 2 + r[1] ** 2).a)) > data["eps_N_sampled"]
+    result = check(doc)
+    item = result.certificate("thm1", "paper").item("eps_N")
+    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert item.counterexample["residual"] >= AUDIT_RESIDUAL - 5e-4
+    assert _residual(doc, item.counterexample, paper_scenario) > data["eps_N_sampled"]
+
+
+def test_eps_below_the_largest_known_residual_is_refuted(check, document, paper_scenario):
+    largest = document["certificates"][0]["status"]["eps_N"]["lower"]
     doc = _with_eps(document, 0.995 * largest)
     result = check(doc)
     item = result.certificate("thm1", "paper").item("eps_N")
@@ -165,16 +186,50 @@ def test_P_that_does_not_solve_its_lyapunov_equation_is_refuted(check, document)
     assert item.counterexample["entry"] is not None
 
 
-def test_eps_lowered_but_above_every_point_is_not_refuted(check, document, untampered):
-    largest = untampered.certificate("thm1", "paper").item("eps_N").counterexample["residual"]
-    high = _with_eps(document, largest + 1.0)
-    lowered = _with_eps(document, largest + 0.05)
-    for doc in (high, lowered):
-        result = check(doc)
+def test_eps_lowered_but_above_every_point_is_not_refuted(check, document):
+    largest = document["certificates"][0]["status"]["eps_N"]["lower"]
+    for eps in (largest + 1.0, largest + 0.05):
+        result = check(_with_eps(document, eps))
         cert = result.certificate("thm1", "paper")
         assert result.exit_code == 3, result.summary_lines()
         assert cert.item("eps_N").status == R.NOT_PROVED
         assert cert.item("delta").status == R.PROVED
+
+
+def test_a_not_certifiable_file_is_consistent_and_a_false_verdict_refuted(check, document):
+    """The file says 'not certifiable': its certificate must not close (proved exactly), and
+    a file that claims so for a certificate that does close is refuted."""
+    cert = check(document).certificate("thm1", "paper")
+    assert document["certificates"][0]["verdict"] == "not certifiable"
+    assert cert.item("closure").status == R.PROVED
+    doc = copy.deepcopy(document)
+    doc["S"]["x_box"] = [1e4 * v for v in doc["S"]["x_box"]]
+    assert check(doc).certificate("thm1", "paper").item("closure").status == R.REFUTED
+
+
+def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_scenario):
+    """The branch and bound of :func:`flnn_sym.recheck.prove_eps_N` on a small S (so that
+    it takes seconds): a claim above its proved maximum is proved, one below a point of S is
+    refuted with that point."""
+    from flnn_sym.proof import proof_set, prove_max, residual_objective
+
+    small = {"x_box": [0.02, 0.02, 0.05, 0.05], "t_final": 0.5}
+    cert = copy.deepcopy(document["certificates"][0])
+    S = R._read_set({**document, "S": {**document["S"], "x_box": small["x_box"],
+                                       "time": {"t_final": small["t_final"]}}})
+    scenario = dataclasses.replace(
+        paper_scenario, verify=dataclasses.replace(paper_scenario.verify,
+                                                   x_box=tuple(small["x_box"])),
+        simulation=dataclasses.replace(paper_scenario.simulation, t_final=small["t_final"]))
+    truth = prove_max(proof_set(scenario), residual_objective(np.array(cert["W"])),
+                      rtol=0.02, workers=1, time_limit=60)
+    cert["eps_N"] = truth.upper * 1.03
+    proof = R.prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
+    assert proof is not None and proof["status"] == R.PROVED, proof
+    cert["eps_N"] = truth.lower * 0.99
+    proof = R.prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
+    assert proof is not None and proof["status"] == "refuted" and proof["value"] > cert["eps_N"]
+    assert R.prove_eps_N(cert, paper_scenario, S, seconds=0) is None
 
 
 def test_c0_and_m_are_rederived(inertia, document):
@@ -258,7 +313,8 @@ def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, 
     original = R.check_certificate
     monkeypatch.setattr(R, "_inertia", lambda S: inertia)
     monkeypatch.setattr(R, "check_certificate",
-                        lambda doc, **kw: original(doc, search_points=SEARCH, **kw))
+                        lambda doc, **kw: original(doc, search_points=SEARCH,
+                                                   **{**kw, "prove_seconds": 0}))
     doc = copy.deepcopy(document)
     doc["certificates"][0]["P"][0][0] *= 1.01
     path = tmp_path / "certificate.json"
@@ -298,3 +354,17 @@ def test_theorem2_eta_lowered_is_refuted_on_the_true_arm(document_thm2, inertia,
     assert items["eta"].status == R.REFUTED
     point = items["eta"].counterexample
     assert point["arm"] == {} and point["residual"] > point["threshold"]   # the true arm
+
+
+def test_a_spectral_PB_norm_is_accepted_and_one_below_it_refuted(document):
+    """The sharper certificate claims only PB_norm >= ‖PB‖₂; a value below is refuted."""
+    c = R._read_certificate(document["certificates"][0], 0, 9)
+    PB = c["P"][:, 2:4]
+    sigma = float(np.linalg.svd(PB, compute_uv=False)[0])
+    assert sigma < 0.99 * float(np.linalg.norm(PB))
+    ok = {i.id: i for i in R._matrix_items({**c, "PB_norm": sigma * (1 + 1e-9)})}
+    assert ok["PB_norm"].status == R.PROVED
+    bad = {i.id: i for i in R._matrix_items({**c, "PB_norm": sigma * (1 - 1e-6)})}
+    assert bad["PB_norm"].status == R.REFUTED
+    x = np.array(bad["PB_norm"].counterexample["x"])
+    assert np.linalg.norm(PB @ x) > sigma * (1 - 1e-6) * np.linalg.norm(x)

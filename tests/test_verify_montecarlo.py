@@ -35,7 +35,7 @@ def small_scenario(paper_scenario):
 @pytest.fixture(scope="module")
 def monte_carlo_serial(small_scenario, paper_bounds):
     return V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
-                    workers=1, tighten=False, log=lambda *_: None)
+                    workers=1, tighten=False, prove_eps=False, log=lambda *_: None)
 
 
 def _without_wall(data: dict) -> dict:
@@ -63,11 +63,12 @@ def test_monte_carlo_same_results_on_a_pool_and_on_dask(small_scenario, monte_ca
     from distributed import LocalCluster
 
     pool = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
-                    workers=2, tighten=False, log=lambda *_: None)
+                    workers=2, tighten=False, prove_eps=False, log=lambda *_: None)
     assert _without_wall(pool.data) == _without_wall(monte_carlo_serial.data)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         dask = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8,
                         seed=3, scheduler=cluster.scheduler_address, tighten=False,
+                        prove_eps=False,
                         log=lambda *_: None)
     assert _without_wall(dask.data) == _without_wall(monte_carlo_serial.data)

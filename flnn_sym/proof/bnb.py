@@ -301,15 +301,11 @@ class _State:
     dropped: float = -math.inf
 
 
-def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, rtol: float,
-            max_boxes: int, batch: int, seed: int, hints: np.ndarray | None,
-            time_limit: float, scale: float) -> tuple[float, _State, bool]:
-    """Best-first branch and bound on one box; returns (upper, state, converged)."""
+def _first_best(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *,
+                seed: int, hints: np.ndarray | None) -> _State:
+    """The best point of random starts, hints and a few local maximisations in a box."""
     rng = np.random.default_rng(seed)
-    n = ps.n
-    root_width = np.where(ps.upper > ps.lower, ps.upper - ps.lower, 1.0)
-    # starting points: random points, the box corners of e and ė at random times, hints
-    starts = lo0 + (hi0 - lo0) * rng.random((2048, n))
+    starts = lo0 + (hi0 - lo0) * rng.random((2048, ps.n))
     if hints is not None and len(hints):
         hints = np.clip(np.atleast_2d(hints), lo0, hi0)
         starts = np.vstack([starts, hints])
@@ -320,6 +316,23 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
         val, x = _local_max(ps, obj, starts[i], lo0, hi0)
         if val > state.best:
             state.best, state.best_x = val, x
+    return state
+
+
+def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, rtol: float,
+            max_boxes: int, batch: int, seed: int, hints: np.ndarray | None,
+            time_limit: float, scale: float, floor: float = -math.inf,
+            target: float | None = None) -> tuple[float, _State, bool]:
+    """Best-first branch and bound on one box; returns (upper, state, converged).
+
+    ``floor`` is a value attained elsewhere in S (another worker's slab): boxes below it
+    cannot hold the maximum over S and the gap is measured against it. With ``target`` the
+    search stops as soon as the upper bound is at most the target (proved) or a point
+    exceeds it (refuted).
+    """
+    n = ps.n
+    root_width = np.where(ps.upper > ps.lower, ps.upper - ps.lower, 1.0)
+    state = _first_best(ps, obj, lo0, hi0, seed=seed, hints=hints)
     U, split = _box_bounds(ps, obj, lo0[None], hi0[None], root_width)
     pool = _Pool(n)
     pool.push(lo0[None], hi0[None], U, split)
@@ -327,9 +340,12 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
     t_start = time.perf_counter()
     rounds = 0
     while True:
-        state.dropped = max(state.dropped, pool.prune(state.best))
+        best = max(state.best, floor)
+        state.dropped = max(state.dropped, pool.prune(best))
         upper = max(pool.top(), state.dropped)
-        if upper - state.best <= rtol * max(abs(state.best), scale):
+        if target is not None and (upper <= target or state.best > target):
+            return upper, state, True
+        if target is None and upper - best <= rtol * max(abs(best), scale):
             return upper, state, True
         if state.boxes >= max_boxes or time.perf_counter() - t_start > time_limit:
             return upper, state, False
@@ -426,7 +442,8 @@ def _worker(args):
 
 def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
               max_boxes: int = 200_000, batch: int = 512, seed: int = 0, hints=None,
-              time_limit: float = math.inf, workers: int = 1) -> ProvedBound:
+              time_limit: float = math.inf, workers: int = 1,
+              target: float | None = None) -> ProvedBound:
     """Prove an upper bound on max over S of ``objective`` by branch and bound.
 
     Parameters
@@ -449,7 +466,11 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     time_limit : float
         Seconds (per worker) after which the search stops (still sound).
     workers : int
-        Processes; the root box is cut into that many slabs along its widest coordinate.
+        Processes; the root box is cut into that many slabs along its widest coordinate,
+        after a first search of the whole box whose best value every slab prunes against.
+    target : float or None
+        Stop as soon as the upper bound is at most ``target`` (a claim proved) or a point
+        exceeds it (refuted), instead of at the gap ``rtol``.
 
     Returns
     -------
@@ -462,9 +483,15 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)
-    kwargs = dict(rtol=rtol, max_boxes=max_boxes, batch=batch, seed=seed,
-                  hints=None if hints is None else np.asarray(hints, dtype=float),
-                  time_limit=time_limit, scale=scale)
+    hints = None if hints is None else np.atleast_2d(np.asarray(hints, dtype=float))
+    kwargs = dict(rtol=rtol, max_boxes=max_boxes, batch=batch, seed=seed, hints=hints,
+                  time_limit=time_limit, scale=scale, target=target)
+    first = None
+    if workers > 1:
+        first = _first_best(ps, objective, ps.lower, ps.upper, seed=seed, hints=hints)
+        extra = first.best_x[None]
+        kwargs.update(floor=first.best,
+                      hints=extra if hints is None else np.vstack([hints, extra]))
     if workers <= 1:
         upper, state, converged = _search(ps, objective, ps.lower, ps.upper, **kwargs)
         parts = [(upper, state.best, state.best_x, state.boxes, converged)]
@@ -480,6 +507,8 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
             jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}))
         with ProcessPoolExecutor(max_workers=workers) as pool:
             parts = list(pool.map(_worker, jobs))
+    if first is not None:
+        parts.append((first.best, first.best, first.best_x, 0, True))
     upper = max(p[0] for p in parts)
     j = int(np.argmax([p[1] for p in parts]))
     best, best_x = parts[j][1], parts[j][2]
@@ -490,7 +519,9 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     return ProvedBound(objective=objective.kind, upper=float(upper), lower=float(best),
                        argmax=argmax, gap=float(gap), boxes=int(sum(p[3] for p in parts)),
                        seconds=time.perf_counter() - t0,
-                       converged=bool(gap <= rtol or all(p[4] for p in parts)), rtol=rtol,
+                       converged=bool(all(p[4] for p in parts) if target is not None
+                                      else gap <= rtol or all(p[4] for p in parts)),
+                       rtol=rtol,
                        domain=ps.as_dict(), workers=max(1, workers),
                        constants=objective.as_dict())
 

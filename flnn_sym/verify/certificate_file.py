@@ -66,8 +66,9 @@ _STATUS_COMMON = {
 
 _STATUS_THM1 = {
     "eps_N": ("sampled", "max of ||f - W^T phi|| over the samples of S (Sobol points, corners "
-                         "of the boxes, simulated states, local maximisation), at every corner "
-                         "of the disturbance box; not proved between the samples", "upper"),
+                         "of the boxes, local maximisation), at every corner of the "
+                         "disturbance box; not proved between the samples (a certificate with "
+                         "a proof says so here: status proved, with its method)", "upper"),
 }
 
 _STATUS_THM2 = {

@@ -137,18 +137,22 @@ class _Work:
     tighten: bool
     base_certs: list
     arms: str = "true"
+    workers: int = 2
+    log: object = print
+    prove: bool = True
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
     new_run: RunData | None = None
 
     def tightened_run(self, P: np.ndarray) -> None:
-        """The controller of P and its default run, joined into S."""
+        """The controller of P and its default run (joined into S for Theorem 2)."""
         scenario, fn, spec = self.scenario, self.fn, self.spec
         d = controller_design(scenario, P=P, c0=self.design.c0, m=self.design.m)
         r = integrate(fn=fn, scenario=scenario, design=d, spec=spec)
-        self.samples = join_runs(self.samples, scenario, d,
-                                 ((r.t, x_of(scenario, r.t, r.s), spec.p),))
+        if self.theorem == Theorem.THM2 or not self.prove:
+            self.samples = join_runs(self.samples, scenario, d,
+                                     ((r.t, x_of(scenario, r.t, r.s), spec.p),))
         self.new_design, self.new_run = d, r
 
 
@@ -212,6 +216,87 @@ def _certifiability(keyed: Keyed) -> dict:
                       "closure lower bound over every gamma (exact)"}
 
 
+EPS_RTOL = 0.05
+"""Target gap of a new branch and bound of ε_N (the proof is sound at any gap)."""
+
+EPS_SECONDS = 600.0
+"""Time limit per worker of a new branch and bound of ε_N (sound when it is hit; the gap is
+then larger); ``$FLNN_SYM_EPS_SECONDS`` overrides it."""
+
+
+def _eps_seconds() -> float:
+    raw = os.environ.get("FLNN_SYM_EPS_SECONDS")
+    if raw is None:
+        return EPS_SECONDS
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ScenarioError("FLNN_SYM_EPS_SECONDS", f"must be a positive number of seconds "
+                                                    f"(got {raw!r})")
+    return value
+
+
+def _eps_proof_set(scenario: Scenario):
+    """S of Theorem 1's ε_N as the prover's box: the x-box, every arm of the uncertainty box,
+    the disturbance range and t in [0, T] (the samples' horizon; no limsup is claimed)."""
+    from ..proof import proof_set
+
+    return proof_set(scenario, time="horizon")
+
+
+def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
+               workers: int = 2, log=print) -> dict:
+    """A proof of ε_N for the weights W on S (stored, transferred or computed).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        S and the model.
+    W : (N, 2) ndarray
+        The ideal weights.
+    hint : dict or None
+        A point of large residual (:meth:`SampleSet.describe`), to start the lower bound.
+    workers : int
+        Processes of a new branch and bound.
+    log : callable
+        Receives a line when a proof is computed.
+
+    Returns
+    -------
+    dict
+        The ``eps_N`` entry of a certificate's ``proof``: ``status`` (``proved``),
+        ``method``, the proved ``eps_N``, the prover's ``upper``, ``lower`` (attained),
+        ``gap``, ``time`` (the statement of the time domain), its cost and provenance.
+
+    Notes
+    -----
+    :func:`flnn_sym.proof.store.proved_eps_N` does the work and the caching.
+    """
+    from ..proof.store import proved_eps_N
+
+    ps = _eps_proof_set(scenario)
+    hints = None
+    if hint:
+        point = {"t": hint["t"], "e1": hint["e"][0], "e2": hint["e"][1],
+                 "de1": hint["de"][0], "de2": hint["de"][1]}
+        point.update(hint.get("arm", {}))
+        if all(n in point for n in ps.names):
+            hints = np.array([[point[n] for n in ps.names]], dtype=float)
+    proof = proved_eps_N(ps, W, rtol=EPS_RTOL, workers=workers, time_limit=_eps_seconds(),
+                         hints=hints, log=log)
+    d = proof.as_dict()
+    transfer = (f" + √N‖W − W_c‖_F = {proof.transfer:.3g} (a stored proof for nearby "
+                f"weights W_c; every φ_i is in (0, 1), so ‖φ‖ < √N)" if proof.transfer else "")
+    method = (f"branch and bound over S in outward-rounded affine arithmetic "
+              f"(flnn_sym.proof): ‖f − Wᵀφ‖ <= {proof.bound.upper:.8g}{transfer} on "
+              f"{d['time']['statement']}, every arm of the box, every disturbance in range; "
+              f"attained {proof.bound.lower:.8g} (gap {proof.bound.gap:.2%}), "
+              f"{proof.bound.boxes} boxes")
+    return {**d, "status": "proved", "method": method, "direction": "upper"}
+
+
 def _thm1_certificates(work: _Work) -> None:
     """Theorem 1: the paper's certificate, then γ, then Q and γ tightened."""
     scenario, design = work.scenario, work.design
@@ -234,19 +319,41 @@ def _thm1_certificates(work: _Work) -> None:
         fits["Q+gamma"], work.samples, search_logs["Q+gamma"] = _weight_fit(
             work.samples, scenario, work.new_design, opt["PB_norm"] ** 2 / opt["gamma"],
             front[opt["index"]].W)
-    # every fit holds on every sample, the later searches' and runs' included
+    # the fit's sampled maximum covers every sample; ε_N itself is proved on all of S
     for label, fit in fits.items():
         fit = cover_samples(fit, work.samples)
         d, Q = (work.new_design, work.opt["Q"]) if label == "Q+gamma" else (design, cfg_Q)
+        proof, eps_N = {}, fit.eps_N
+        if work.prove:
+            proof["eps_N"] = proved_eps(scenario, fit.W, hint=fit.argmax,
+                                        workers=work.workers, log=work.log)
+            eps_N = proof["eps_N"]["eps_N"]
         gamma = 1.0
         if label != "paper":
             probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label=label)
-            gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, fit.eps_N)
-        cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
-                                                 label=label), search_logs[label])
+            gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
         if work.tighten or label == "paper":
-            cert = replace(cert, proof={"certifiability": certifiability(scenario, d, Q)})
-        if label == "Q+gamma":
+            proof["certifiability"] = certifiability(scenario, d, Q)
+            lp = next(r for r in proof["certifiability"]["scales"] if r["scale"] == 1.0)
+            any_W = lp["b"] - lp["r"] * fit.W_norm
+            if "eps_N" in proof:
+                proof["eps_N"]["lower_any_W"] = any_W
+                proof["eps_N"]["optimality_gap"] = ((eps_N - any_W) / any_W if any_W > 0
+                                                    else None)
+        cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
+                                                 label=label, eps_N=eps_N, proof=proof),
+                            search_logs[label])
+        if label == "paper" and work.tighten:
+            # the sharper analysis of the same controller, W and ε_N: the spectral ‖PB‖₂ in
+            # the ε-step and γ optimised for it
+            probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label="spectral",
+                                         spectral=True)
+            sharp_gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
+            sharp = _with_search(theorem1_certificate(
+                design=d, Q=Q, fit=fit, gamma=sharp_gamma, label="spectral", eps_N=eps_N,
+                proof=proof, spectral=True), search_logs[label])
+            work.base_certs.extend((cert, sharp))
+        elif label == "Q+gamma":
             work.tight_cert = cert
         else:
             work.base_certs.append(cert)
@@ -302,7 +409,8 @@ def _check_applies(scenario: Scenario, theorem: Theorem) -> None:
 
 def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: ControllerDesign,
                        monte_carlo: int, seed: int, runner: Runner, tighten: bool,
-                       fault: str | None, log) -> ControllerVerification:
+                       fault: str | None, log, proof_workers: int = 2,
+                       prove_eps: bool = True) -> ControllerVerification:
     """One controller: simulate, build S and the certificates, check them (and Monte Carlo)."""
     wall: dict = {}
     start = time.perf_counter()
@@ -322,14 +430,21 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
         if specs else []
     wall["simulate"] = time.perf_counter() - start
     t0 = time.perf_counter()
-    runs_for_S = [(default_run.t, x_of(scenario, default_run.t, default_run.s), spec.p)]
-    runs_for_S += [(t, x, specs[i].p) for i, (_, t, x, _) in enumerate(mc_states)]
-    samples = join_runs(base_samples(scenario, design), scenario, design, tuple(runs_for_S))
+    # Theorem 1 fits W on samples of S that no run contributed to, so that the checks of ε
+    # along the runs use states held out from the fit (ε_N is proved on the box); Theorem 2's
+    # η does not rest on samples, and its check on S also looks at the runs' states
+    samples = base_samples(scenario, design)
+    prove = prove_eps and fault is None
+    if theorem == Theorem.THM2 or not prove:
+        runs_for_S = [(default_run.t, x_of(scenario, default_run.t, default_run.s), spec.p)]
+        runs_for_S += [(t, x, specs[i].p) for i, (_, t, x, _) in enumerate(mc_states)]
+        samples = join_runs(samples, scenario, design, tuple(runs_for_S))
     wall["samples"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
-                 arms="box" if monte_carlo else "true")
+                 arms="box" if monte_carlo else "true", workers=proof_workers, log=log,
+                 prove=prove)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     work.base_certs[0] = fault_certificate(fault, work.base_certs[0])
     wall["certificate"] = time.perf_counter() - t0
@@ -362,7 +477,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
 def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
            monte_carlo: int = 0, seed: int = 0, workers: int | None = None,
            scheduler: str | None = None, tighten: bool = True, fault: str | None = None,
-           log=print) -> VerifyReport:
+           prove_eps: bool = True, log=print) -> VerifyReport:
     """Verify the ultimate bounds of Theorems 1 and 2 against simulated trajectories.
 
     Parameters
@@ -382,7 +497,11 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     tighten : bool
         Also optimise γ (Theorem 1) and Q (both) and verify the tightened certificates.
     fault : str or None
-        Inject one of :data:`FAULTS` (no tightening then).
+        Inject one of :data:`FAULTS` (no tightening and no proof of ε_N then: the run shows
+        which check catches the fault, with ε_N sampled on S and the runs, as labelled).
+    prove_eps : bool
+        Prove Theorem 1's ε_N on S (:func:`proved_eps`; stored proofs are reused). Without
+        it ε_N is the maximum over the samples and the runs, labelled ``sampled``.
     log : callable
         Receives progress lines.
 
@@ -417,7 +536,10 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
         results = tuple(_verify_controller(scenario=scenario, theorem=theorem,
                                            base_design=base_design, monte_carlo=monte_carlo,
                                            seed=seed, runner=runner, tighten=tighten,
-                                           fault=fault, log=log) for theorem in theorems)
+                                           fault=fault, log=log,
+                                           proof_workers=max(1, min(workers, 4)),
+                                           prove_eps=prove_eps)
+                        for theorem in theorems)
     for res in results:
         wall[res.theorem] = res.wall
     wall["total"] = time.perf_counter() - t_start

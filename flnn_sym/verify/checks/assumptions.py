@@ -3,6 +3,7 @@ valid for the true M, and the run inside S."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from fractions import Fraction
 
@@ -91,6 +92,31 @@ def global_eta(certificate) -> dict | None:
     return proof
 
 
+def proved_eps(certificate) -> dict | None:
+    """The proof of ε_N on S that a Theorem 1 certificate carries, if it covers the
+    certificate's own W and ε_N (a changed W or a lowered ε_N is not covered)."""
+    from ...proof.store import _transfer
+
+    proof = getattr(certificate, "proof", {}).get("eps_N")
+    if certificate.theorem != Theorem.THM1 or not proof or proof.get("status") != PROVED:
+        return None
+    W_c = np.asarray(proof["W_proved"], dtype=float)
+    transfer = _transfer(np.asarray(certificate.W, dtype=float), W_c)
+    if not math.isfinite(transfer) or certificate.eps_N < proof["upper"] + transfer:
+        return None
+    return proof
+
+
+def _with_eps_proof(result: CheckResult, proof: dict) -> CheckResult:
+    """Add the decisive part "ε_N proved on S" to the sampled check of ε_N on S."""
+    part = Part(f"ε_N proved on S ({proof['time']['statement']}; branch and bound, "
+                f"flnn_sym.proof)", PROVED, True)
+    parts = result.parts + (part,)
+    return replace(result, status=combine(parts),
+                   detail=f"proved on S by branch and bound (<= {proof['upper']:.8g}, "
+                          f"attained {proof['lower']:.8g}); " + result.detail, parts=parts)
+
+
 def _with_eta_proof(result: CheckResult, proof: dict) -> CheckResult:
     """Add the decisive part "η proved for every x" to the sampled check of η on S."""
     part = Part(f"η proved for every x, {proof['domain']}, arms: {proof['arms']} "
@@ -128,6 +154,9 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     proof = global_eta(certificate)
     if proof is not None and on_S.status != VIOLATED:
         on_S = _with_eta_proof(on_S, proof)
+    eps_proof = proved_eps(certificate)
+    if eps_proof is not None and on_S.status != VIOLATED:
+        on_S = _with_eps_proof(on_S, eps_proof)
     out[on_S.id] = on_S
     out["assumption.lam_min_Q"] = _static_lam_min_Q(certificate)
     bounds = inertia_bounds(scenario.uncertainty)
