@@ -807,6 +807,12 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
     if S is not None:
         if scenario.flnn.activation != "sigmoid":
             return None
+        if np.array_equal(S.lower, S.upper):
+            from .verify.pipeline import true_arm_scenario
+
+            if not np.array_equal(S.lower, np.asarray(scenario.robot_true.vector())):
+                return None
+            scenario = true_arm_scenario(scenario)
         box = scenario.uncertainty
         if not (np.array_equal(np.asarray(box.lower()), S.lower)
                 and np.array_equal(np.asarray(box.upper()), S.upper)):
@@ -881,11 +887,23 @@ GLOBAL_SEARCH_SCALE = 20.0
 """How far beyond S's x-box the search for a counterexample to a global η looks."""
 
 
+def _eps_arms(document_cert: dict) -> str:
+    """``true`` when the file claims ε_N for the true arm only (``status.eps_N.arms``)."""
+    arms = document_cert.get("status", {}).get("eps_N", {}).get("arms", "box")
+    if arms not in ("true", "box"):
+        raise CertificateFileError("status.eps_N.arms", "must be 'true' or 'box'")
+    return arms
+
+
 def _search_set(c: dict, scenario: Scenario, S: _Set) -> _Set:
     """The set the search for a counterexample covers: S, or for a global η every x (a box
     :data:`GLOBAL_SEARCH_SCALE` times S's) and only the arms the claim is for."""
     claim = _global_eta(c["raw"])
     if claim is None:
+        if c["theorem"] == "thm1" and _eps_arms(c["raw"]) == "true":
+            arm = np.asarray(scenario.robot_true.vector(), dtype=float)
+            return _Set(x_box=S.x_box, lower=arm, upper=arm, disturbance=S.disturbance,
+                        t_final=S.t_final)
         return S
     lower, upper = S.lower, S.upper
     if claim["arms"] == "true":
@@ -1075,7 +1093,13 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
                                counterexample=point)
     best_value, best_z, best_d = candidates[0]
     if what == "eps_N":
-        proof = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
+        # certificates that share W and ε_N (the spectral one shares the paper's) share the
+        # branch and bound of this run of the check (no cache across runs)
+        memo = log.setdefault("_eps_proofs", {})
+        key = (np.asarray(c["W"], dtype=float).tobytes(), float(c["eps_N"]))
+        if key not in memo:
+            memo[key] = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
+        proof = memo[key]
     else:
         proof = prove_eta(c["raw"], scenario)
     if proof and proof.get("status") == "refuted":
@@ -1150,4 +1174,5 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
         items.append(_closure_item(c, scenario, S, eta_proved=eta_proved))
         items.append(search)
         out.append(CertificateRecheck(theorem=c["theorem"], name=c["name"], items=tuple(items)))
+    log.pop("_eps_proofs", None)
     return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log)

@@ -34,9 +34,13 @@ def _under_ci() -> bool:
 
 
 def pytest_configure(config):
-    """Give the session its own cache of inertia bounds (inherited by subprocesses), so the
-    suite computes the bounds once and never trusts a cache left by another checkout."""
+    """Give the session its own cache of inertia bounds and proofs (inherited by
+    subprocesses), so the suite computes them once and never trusts a cache left by another
+    checkout."""
     os.environ["FLNN_SYM_CACHE_DIR"] = tempfile.mkdtemp(prefix="flnn_sym_test_cache_")
+    # a proof of ε_N that is not shipped (flnn_sym/proof/proved/) stops after this many
+    # seconds per worker: still sound, only looser; the default scenario's are shipped
+    os.environ.setdefault("FLNN_SYM_EPS_SECONDS", "30")
 
 
 def pytest_runtest_setup(item):

@@ -4,7 +4,12 @@ import json
 
 import numpy as np
 import pytest
-from tolerances import BENCH_TRAJECTORY_ATOL, NUMERIC_RTOL, STEP_INSTRUCTION_BUDGET
+from tolerances import (
+    BENCH_TRAJECTORY_ATOL,
+    COMPILED_MATCH_ATOL,
+    NUMERIC_RTOL,
+    STEP_INSTRUCTION_BUDGET,
+)
 
 from flnn_sym.bench import BENCHES, bench_c_step, bench_simulate_thm1, format_table, numpy_step
 from flnn_sym.cli import main
@@ -27,10 +32,15 @@ def _rel_error(a, b) -> float:
 
 
 def test_simulate_thm1_matches_the_scipy_reference(paper_scenario, paper_bounds):
-    entry = bench_simulate_thm1(scenario=paper_scenario, runs=1)
+    """The timed simulation (compiled where a compiler exists) agrees with LSODA/NumPy, and
+    with the interpreted fallback timed in the same entry."""
+    entry = bench_simulate_thm1(scenario=paper_scenario, runs=1, compile_time=False)
     assert ENTRY_KEYS <= set(entry) and entry["name"] == "simulate_thm1"
     assert entry["max_error_difference"] < BENCH_TRAJECTORY_ATOL
     assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert entry["ratio_interpreted"] == entry["interpreted_value"] / entry["value"]
+    assert entry["compiled_interpreted_difference"] < COMPILED_MATCH_ATOL
+    assert entry["compile_s"] is None and entry["load_s"] is None
     assert "simulate_thm1" in format_table([entry])
 
 
@@ -94,6 +104,8 @@ def test_cli_json_schema(capsys):
     entries = json.loads(capsys.readouterr().out)
     assert isinstance(entries, list) and len(entries) == 1
     assert ENTRY_KEYS <= set(entries[0]) and entries[0]["unit"] == "runs/s"
+    assert {"one_thread_value", "thread_speedup", "threads", "implementation"} <= set(entries[0])
+    assert entries[0]["thread_speedup"] > 0
 
 
 def test_eps_proof_entry_reuses_the_stored_proof(paper_scenario):

@@ -30,8 +30,8 @@ def test_default_verdicts_are_conclusive(report):
     assert not report.data["violated"]
     for controller in ("thm1", "thm2"):
         certs = report.data["controllers"][controller]["certificates"]
-        assert set(certs) == ({"paper", "gamma", "Q+gamma"} if controller == "thm1"
-                              else {"paper", "Q"})
+        assert set(certs) == ({"paper", "gamma", "spectral", "Q+gamma"}
+                              if controller == "thm1" else {"paper", "Q"})
         for label, cert in certs.items():
             checks = checks_by_id(cert)
             for c in checks.values():
@@ -45,6 +45,12 @@ def test_default_verdicts_are_conclusive(report):
                 assert scan["impossible"] and len(scan["scales"]) >= 4
                 assert all(r["closes_impossible"] and r["b"] > 0 for r in scan["scales"])
                 assert cert["verdict"] == V.NOT_CERTIFIABLE
+                # ε_N is proved on S (branch and bound), and it is no sample maximum
+                eps = cert["constants"]["proof"]["eps_N"]
+                assert checks["assumption.eps_N"]["status"] == V.PROVED
+                assert eps["status"] == V.PROVED and eps["upper"] >= eps["lower"] > 0
+                assert cert["constants"]["eps_N"] >= eps["upper"]
+                assert cert["constants"]["eps_N"] >= cert["constants"]["fit"]["eps_N"]
             else:
                 assert checks["closure"]["status"] == V.PROVED
                 assert checks["assumption.eta"]["status"] == V.PROVED
@@ -56,8 +62,9 @@ def test_sampled_checks_are_never_reported_as_proved(report):
     for controller, entry in report.data["controllers"].items():
         for cert in entry["certificates"].values():
             for c in cert["checks"]:
-                proved_eta = controller == "thm2" and c["id"] in ("assumption.eta",
-                                                                  "assumption.in_S")
+                proved_eta = (controller == "thm2" and c["id"] in ("assumption.eta",
+                                                                   "assumption.in_S")
+                              or controller == "thm1" and c["id"] == "assumption.eps_N")
                 if c["id"] in SAMPLED_CHECKS and not proved_eta:
                     assert c["status"] != V.PROVED, c
                 if proved_eta:     # proved only by a decisive part, never by the samples
@@ -115,10 +122,37 @@ def test_tightening_lowers_the_guaranteed_bound(report):
     assert rows["paper"]["gamma"] == 1.0
     assert rows["gamma"]["x_bound"] < rows["paper"]["x_bound"]
     assert rows["Q+gamma"]["x_bound"] < rows["gamma"]["x_bound"]
+    # the sharper analysis of the same controller: the spectral ‖PB‖₂ in the ε-step
+    assert rows["spectral"]["x_bound"] < rows["gamma"]["x_bound"]
+    consts = {k: report.data["controllers"]["thm1"]["certificates"][k]["constants"]
+              for k in ("paper", "spectral")}
+    assert consts["spectral"]["PB_norm"] < consts["paper"]["PB_norm"]
+    assert consts["spectral"]["eps_N"] == consts["paper"]["eps_N"]
     rows2 = {r["certificate"]: r for r in report.data["controllers"]["thm2"]["tightness"]}
     assert rows2["Q"]["x_bound"] < rows2["paper"]["x_bound"]
     for r in [*rows.values(), *rows2.values()]:
         assert r["tightness_ratio"] > 1          # the bound is sound and loose on this run
+
+
+def test_shipped_proofs_cover_the_default_certificates(report):
+    """Freshness of flnn_sym/proof/proved/: every ε_N of the default verification comes
+    from a shipped proof (when this fails, S, the fit or the prover changed: run
+    ``python -m flnn_sym.proof.store`` and commit the new entries)."""
+    from flnn_sym.proof.store import SHIPPED
+
+    shipped = [json.loads(p.read_text()) for p in sorted(SHIPPED.glob("eps-*.json"))]
+    assert shipped
+    for cv in report.controller(V.Theorem.THM1).certificates:
+        proof = cv.certificate.proof["eps_N"]
+        assert any(e["key"] == proof["key"] and e["W"] == proof["W_proved"] for e in shipped), \
+            (cv.label, "stale shipped proofs: run python -m flnn_sym.proof.store")
+
+
+def test_theorem1_fits_on_states_no_run_contributed(report):
+    """The checks of ε along the runs use states held out from the fit of W."""
+    counts = report.controller(V.Theorem.THM1).sample_counts
+    assert counts.get("run", 0) == 0 and counts["total"] > 0
+    assert report.controller(V.Theorem.THM2).sample_counts.get("run", 0) > 0
 
 
 def test_outputs_are_deterministic(report, tmp_path):

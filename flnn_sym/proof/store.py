@@ -298,3 +298,63 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
     _write(entry_document(ps, W, bound), key, W)
     return EpsProof(eps_N=bound.upper, bound=bound, W_proved=W, transfer=0.0,
                     source="computed", key=key)
+
+
+def ship(*, seconds: float = 1500.0, log=print) -> list[Path]:
+    """Prove the default scenario's ε_N afresh and store the proofs in :data:`SHIPPED`.
+
+    Parameters
+    ----------
+    seconds : float
+        Time limit per worker of each branch and bound.
+    log : callable
+        Receives progress lines.
+
+    Returns
+    -------
+    list of Path
+        The entries written (the old ones are removed).
+
+    Notes
+    -----
+    Runs ``flnn-sym verify --controller thm1`` on the default scenario with an empty cache,
+    so every proof is computed, then replaces the shipped entries with the ones it wrote.
+    ``python -m flnn_sym.proof.store`` calls it; a test fails when the shipped entries no
+    longer cover the default certificates (after a change of S, the fit or the prover).
+    """
+    import shutil
+
+    from ..scenario import load_scenario
+    from ..verify import verify
+
+    saved = {k: os.environ.get(k) for k in ("FLNN_SYM_CACHE_DIR", "FLNN_SYM_EPS_SECONDS")}
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["FLNN_SYM_CACHE_DIR"] = tmp
+        os.environ["FLNN_SYM_EPS_SECONDS"] = repr(float(seconds))
+        try:
+            verify(scenario=load_scenario(), controllers=("thm1",), log=log)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        SHIPPED.mkdir(exist_ok=True)
+        for old in SHIPPED.glob("eps-*.json"):
+            old.unlink()
+        written = []
+        for path in sorted((Path(tmp) / "proofs").glob("eps-*.json")):
+            shutil.copyfile(path, SHIPPED / path.name)
+            written.append(SHIPPED / path.name)
+    return written
+
+
+if __name__ == "__main__":  # pragma: no cover - the maintainer's command
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Prove the default scenario's ε_N afresh "
+                                                 "and ship the proofs with the package.")
+    parser.add_argument("--seconds", type=float, default=1500.0,
+                        help="time limit per worker of each branch and bound")
+    for entry in ship(seconds=parser.parse_args().seconds):
+        print(entry)

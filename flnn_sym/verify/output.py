@@ -120,6 +120,19 @@ def _certificate_md(label: str, cert: dict) -> list[str]:
                       f"{_fmt(where['e'][1])}, ė = {_fmt(where['de'][0])}, "
                       f"{_fmt(where['de'][1])}, arm {where['arm']}, d = {where['d']} "
                       f"({where['source']})."]
+    eps = c.get("proof", {}).get("eps_N")
+    if eps:
+        arms = "the true arm" if eps.get("arms") == "true" else "every arm of the box"
+        any_W = eps.get("lower_any_W")
+        best = (f" No W of the network can do better than {_fmt(any_W, 5)} on S (the LP "
+                f"dual on samples of S, in interval arithmetic), so ε_N is "
+                f"{_fmt(eps['eps_N'] / any_W, 3)}× the least of its form."
+                if any_W and any_W > 0 else "")
+        lines += ["", f"ε_N proved: ‖f − Wᵀφ‖ <= {_fmt(eps['eps_N'], 8)} on S "
+                      f"({eps['time']['statement']}; {arms}; every disturbance in range), by "
+                      f"branch and bound in outward-rounded affine arithmetic over "
+                      f"{eps['boxes']} boxes; a point attains {_fmt(eps['lower'], 8)} "
+                      f"(gap {eps['gap']:.2%}).{best}"]
     lines += ["", "| # | check | verdict | worst relative margin | detail |",
               "|---|---|---|---|---|"]
     for chk in cert["checks"]:

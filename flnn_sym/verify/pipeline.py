@@ -1,9 +1,13 @@
 """The verification pipeline: simulate, build S and the certificates (tightened), check.
 
 :func:`verify` runs every controller asked for; each goes through
-:func:`_verify_controller`: the default run (and the Monte Carlo runs) are simulated, joined
-into S, the certificates of (18) are fitted on S (and tightened: γ, then Q), every check of
-the registry runs on the default run of each design and on every Monte Carlo run.
+:func:`_verify_controller`: the default run (and the Monte Carlo runs) are simulated; the
+certificates of (18) are fitted on samples of S (and tightened: γ, then Q; for Theorem 1 also
+the sharper ``spectral`` analysis and the ``true arm`` reading), Theorem 1's ε_N is proved on
+all of S by branch and bound (:func:`proved_eps`; stored proofs are reused), Theorem 2's η for
+every x and t (:mod:`flnn_sym.eta_bound`); every check of the registry runs on the default run
+of each design and on every Monte Carlo run. Theorem 1's W is fitted on samples no run
+contributed to, so the checks of ε along the runs use held-out states.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from ..certificate import (
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, controller_design
 from ..eta_bound import prove_eta
-from ..scenario import Scenario, ScenarioError
+from ..scenario import PARAM_NAMES, Scenario, ScenarioError
 from ..theorem import THEOREMS, Theorem
 from .cache import Keyed, digest
 from .chain import chain_function
@@ -140,6 +144,7 @@ class _Work:
     workers: int = 2
     log: object = print
     prove: bool = True
+    true_samples: SampleSet | None = None
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
@@ -238,6 +243,32 @@ def _eps_seconds() -> float:
     return value
 
 
+def true_arm_scenario(scenario: Scenario) -> Scenario:
+    """The scenario with its uncertainty box shrunk to the true arm: S for the reading of
+    Theorem 1 "for the plant there is an ideal W" (f, W and ε_N of the true arm alone).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    Scenario
+        The same scenario, ``uncertainty`` a point box at ``robot_true``.
+
+    Notes
+    -----
+    Used for the samples, the fit, the proof of ε_N and the certifiability scan of the
+    ``true arm`` certificate only; c₀ and m stay those of the whole box (the controller's).
+    """
+    from ..scenario import Interval, UncertaintyBox
+
+    point = {n: Interval(lo=float(v), hi=float(v))
+             for n, v in zip(PARAM_NAMES, scenario.robot_true.vector(), strict=True)}
+    return replace(scenario, uncertainty=UncertaintyBox(**point))
+
+
 def _eps_proof_set(scenario: Scenario):
     """S of Theorem 1's ε_N as the prover's box: the x-box, every arm of the uncertainty box,
     the disturbance range and t in [0, T] (the samples' horizon; no limsup is claimed)."""
@@ -289,12 +320,16 @@ def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
     d = proof.as_dict()
     transfer = (f" + √N‖W − W_c‖_F = {proof.transfer:.3g} (a stored proof for nearby "
                 f"weights W_c; every φ_i is in (0, 1), so ‖φ‖ < √N)" if proof.transfer else "")
+    true_arm = bool(np.array_equal(scenario.uncertainty.lower(),
+                                   scenario.uncertainty.upper()))
+    arms = "the true arm" if true_arm else "every arm of the box"
     method = (f"branch and bound over S in outward-rounded affine arithmetic "
               f"(flnn_sym.proof): ‖f − Wᵀφ‖ <= {proof.bound.upper:.8g}{transfer} on "
-              f"{d['time']['statement']}, every arm of the box, every disturbance in range; "
+              f"{d['time']['statement']}, {arms}, every disturbance in range; "
               f"attained {proof.bound.lower:.8g} (gap {proof.bound.gap:.2%}), "
               f"{proof.bound.boxes} boxes")
-    return {**d, "status": "proved", "method": method, "direction": "upper"}
+    return {**d, "status": "proved", "method": method, "direction": "upper",
+            "arms": "true" if true_arm else "box"}
 
 
 def _thm1_certificates(work: _Work) -> None:
@@ -359,6 +394,27 @@ def _thm1_certificates(work: _Work) -> None:
             work.base_certs.append(cert)
 
 
+def _thm1_true_arm(work: _Work) -> None:
+    """Theorem 1 for the true arm alone (the theorem's own reading: an ideal W for the plant):
+    the paper's controller and Q, W fitted and ε_N proved on S with the true arm."""
+    scenario, design = true_arm_scenario(work.scenario), work.design
+    cfg_Q = scenario.matrix("theorem1.Q")
+    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
+    samples = base_samples(scenario, design)
+    fit, samples, log = _weight_fit(samples, scenario, design, PB2)
+    fit = cover_samples(fit, samples)
+    proof = {"eps_N": proved_eps(scenario, fit.W, hint=fit.argmax, workers=work.workers,
+                                 log=work.log)}
+    proof["certifiability"] = certifiability(scenario, design, cfg_Q)
+    eps_N = proof["eps_N"]["eps_N"]
+    probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fit, gamma=1.0, label="true arm")
+    gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
+    work.base_certs.append(_with_search(theorem1_certificate(
+        design=design, Q=cfg_Q, fit=fit, gamma=gamma, label="true arm", eps_N=eps_N,
+        proof=proof), log))
+    work.true_samples = samples
+
+
 def _thm2_certificates(work: _Work) -> None:
     """Theorem 2: η of (23) proved for every x and t (so no box, and closure holds), for the
     true arm, or for every arm of the box when Monte Carlo runs draw arms from it; δ₂ does
@@ -385,8 +441,10 @@ def _subject(work: _Work, *, design: ControllerDesign, certificates: list, run: 
     sim = scenario.simulation
     out = []
     for certificate in certificates:
-        static = static_checks(certificate, scenario=scenario, design=design,
-                               samples=work.samples)
+        true_arm = certificate.label == "true arm"
+        static = static_checks(certificate, scenario=true_arm_scenario(scenario) if true_arm
+                               else scenario, design=design,
+                               samples=work.true_samples if true_arm else work.samples)
         chain = chain_function(fn, certificate, design, rtol=sim.rtol, atol=sim.atol)
         checks, numbers = run_checks(certificate, run=run, chain=chain, scenario=scenario,
                                      static=static, neurons=fn.neurons,
@@ -431,8 +489,9 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     wall["simulate"] = time.perf_counter() - start
     t0 = time.perf_counter()
     # Theorem 1 fits W on samples of S that no run contributed to, so that the checks of ε
-    # along the runs use states held out from the fit (ε_N is proved on the box); Theorem 2's
-    # η does not rest on samples, and its check on S also looks at the runs' states
+    # along the runs use states held out from the fit (ε_N is proved on the box; without the
+    # proof, ε_N is sampled and the runs join S as before); Theorem 2's η does not rest on
+    # samples, and its check on S also looks at the runs' states
     samples = base_samples(scenario, design)
     prove = prove_eps and fault is None
     if theorem == Theorem.THM2 or not prove:
@@ -446,6 +505,9 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                  arms="box" if monte_carlo else "true", workers=proof_workers, log=log,
                  prove=prove)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
+    if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
+        # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
+        _thm1_true_arm(work)
     work.base_certs[0] = fault_certificate(fault, work.base_certs[0])
     wall["certificate"] = time.perf_counter() - t0
     t0 = time.perf_counter()
