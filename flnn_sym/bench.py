@@ -50,7 +50,8 @@ from .scenario import RobotParams, Scenario
 from .simulate import simulate, simulate_batch
 from .trajectory import trajectory_expressions, trajectory_function
 
-__all__ = ["BENCHES", "TARGET_STEP_NS", "numpy_thm1_rhs", "numpy_step", "hand_source",
+__all__ = ["BENCHES", "TARGET_STEP_NS", "HAND_RATIO_LIMIT", "numpy_thm1_rhs", "numpy_step",
+           "hand_source",
            "bench_simulate_thm1",
            "bench_simulate_batch", "bench_c_step", "run_benches", "format_table"]
 
@@ -317,14 +318,14 @@ def _compiler_version(cc: str) -> str:
         return cc
 
 
-def _callgrind_instructions(program: Path, counts: tuple[int, int]) -> float | None:
-    """Instructions per step: difference of two callgrind runs over the call difference."""
+def _callgrind_instructions(program: Path, law: str, counts: tuple[int, int]) -> float | None:
+    """Instructions per step of ``law``: two callgrind runs' difference over the steps'."""
     if shutil.which("valgrind") is None:
         return None
     totals = []
     for calls in counts:
         proc = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
-                               str(program), str(calls), "1"], check=False,
+                               str(program), str(calls), "1", law], check=False,
                               capture_output=True, text=True, timeout=600)
         match = re.search(r"Collected\s*:\s*(\d+)", proc.stderr)
         if proc.returncode != 0 or match is None:
@@ -333,10 +334,14 @@ def _callgrind_instructions(program: Path, counts: tuple[int, int]) -> float | N
     return (totals[1] - totals[0]) / (counts[1] - counts[0])
 
 
-def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
-                 repeats: int = 5, python_calls: int = 2000, cc: str = "gcc",
+HAND_RATIO_LIMIT = 1.0
+"""The generated step may cost at most this times the hand-written C law's (issue 13)."""
+
+
+def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
+                 repeats: int = 201, python_calls: int = 2000, cc: str = "gcc",
                  instructions: bool = True, design: ControllerDesign | None = None) -> dict:
-    """Time one C controller step (torque + adaptation) against Python and NumPy.
+    """Time one C controller step (torque + adaptation) against hand-written C and Python.
 
     Parameters
     ----------
@@ -345,9 +350,9 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     controller : str
         ``thm1`` or ``thm2``.
     calls : int
-        Steps per timed C run (at least 10⁶ for the reported number).
+        Steps per timed run (a run is a few ms: shorter than the machine's load changes).
     repeats : int
-        Timed C runs; the median is reported.
+        Pairs of timed runs (library, hand-written law) in one process.
     python_calls : int
         Steps timed through the Python ``casadi.Function`` and through NumPy.
     cc : str
@@ -360,46 +365,58 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
     Returns
     -------
     dict
-        ``name`` (``c_step_<controller>``), ``value`` (ns per step, median), ``unit``
-        (``ns``), ``baseline`` (the Python ``casadi.Function`` step), ``baseline_value``
-        (ns), ``ratio`` (baseline / value: how many times faster C is), ``numpy_value``,
-        ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``, ``instructions`` (per step,
-        or None), ``instructions_method``, ``casadi_operations`` (SX operations of law +
-        update), ``target_ns``, ``meets_target``, ``period_fraction_10kHz`` (share of a
-        100 µs period), ``hand_value`` (ns per step of the hand-written C law, same run),
-        ``hand_ratio`` (value / hand_value: ≤ 1 when the generated step is as fast),
-        ``hand_instructions``, ``hand_instructions_ratio``, ``checksum_difference``
-        (relative, of the summed torques of the two), ``compiler``, ``cflags``,
-        ``machine``.
+        ``name`` (``c_step_<controller>``), ``value`` (ns per step, median over the runs),
+        ``unit`` (``ns``), ``baseline`` (the Python ``casadi.Function`` step),
+        ``baseline_value`` (ns), ``ratio`` (baseline / value: how many times faster C is),
+        ``numpy_value``, ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``,
+        ``instructions`` (per step, or None), ``instructions_method``, ``casadi_operations``
+        (SX operations of law + update), ``target_ns``, ``meets_target``,
+        ``period_fraction_10kHz`` (share of a 100 µs period), ``hand_value`` (ns per step
+        of the hand-written C law, median), ``hand_ratio`` (the median over the pairs of
+        library / hand-written ns: ≤ 1 when the generated step is as fast),
+        ``hand_ratio_quartiles`` (the 25th and 75th percentiles of those ratios),
+        ``hand_ratio_min_time`` (fastest library run over fastest hand-written run),
+        ``hand_instructions``, ``hand_instructions_ratio``, ``hand_ratio_limit``,
+        ``meets_hand`` (both ratios within the limit), ``checksum_difference`` (relative,
+        of the summed torques of the two), ``compiler``, ``cflags``, ``machine``.
 
     Notes
     -----
-    The harness is generated into a temporary directory with the library of ``controller``
-    and compiled with ``-std=c99 -O2``; it cycles through 256 seeded input sets near the
-    desired trajectory at h = 10⁻⁴ s (a 10 kHz loop). The Python step calls the verified
-    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
-    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
-    Instructions are the difference of two callgrind runs (2000 and 12000 steps) over
-    10000; without valgrind only ``casadi_operations`` is given. The baseline that tells an
-    embedded user something is C against C: :func:`hand_source`, the law written by hand,
-    timed and counted by the same harness in the same run; the two must agree (the sums of
-    their torques over 10⁴ steps to 10⁻⁹ relative) or this raises ``RuntimeError``. The
-    timed runs of the two alternate, so the machine's load hits both alike.
+    The harness (template ``bench_pair.c``) links the library of ``controller`` (its
+    ``flnn.c`` compiled on its own) and the law written by hand, :func:`hand_source`
+    (included into the harness, so the compiler may inline it), with ``-std=c99 -O2``; both
+    cycle through 256 seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz
+    loop) from the initial state. One process runs ``repeats`` pairs of ``calls`` steps,
+    library and hand-written law back to back in alternating order, so a change of the
+    machine's load or clock hits both runs of a pair alike; the ratio is the median of the
+    pairs' ratios, its spread the quartiles. Instructions are the difference of two
+    callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on a loaded
+    machine (``perf stat`` needs a hardware counter, which a virtual machine often lacks).
+    The two laws must agree (the sums of their torques over ``calls`` steps to 10⁻⁹
+    relative) or this raises ``RuntimeError``. The Python step calls the verified
+    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM``
+    once) and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
     """
     controller = resolve_controllers((controller,))[0]
+    if calls < 1 or repeats < 1:
+        raise ValueError(f"calls and repeats must be >= 1 (got {calls}, {repeats})")
     design = controller_design(scenario) if design is None else design
     table = _bench_inputs(scenario)
     cflags = ("-std=c99", "-O2")
     runs = _time_c(scenario=scenario, controller=controller, design=design, table=table,
                    cc=cc, cflags=cflags, calls=calls, repeats=repeats,
                    instructions=instructions)
-    per_step, count, checksum = runs["library"]
-    hand_step, hand_count, hand_checksum = runs["hand"]
+    (per_step, count, checksum), (hand_step, hand_count, hand_checksum) = (
+        runs["library"], runs["hand"])
     if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
         raise RuntimeError(f"{controller}: the library and the hand-written law disagree "
                            f"(checksums {checksum!r}, {hand_checksum!r})")
     value = statistics.median(per_step)
     hand_value = statistics.median(hand_step)
+    ratios = np.array(per_step) / np.array(hand_step)
+    hand_ratio = float(np.median(ratios))
+    instructions_ratio = (count / hand_count if count is not None and hand_count is not None
+                          else None)
     python_value, numpy_value = _time_python(scenario=scenario, controller=controller,
                                              design=design, table=table, calls=python_calls)
     kernels = kernel_functions(controller=controller, scenario=scenario, design=design)
@@ -415,11 +432,14 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 1_000_000,
                                 if count is not None else
                                 "not measured (no valgrind): see casadi_operations"),
         "hand_baseline": "the same law written by hand in C from SPEC.md (hand.c), same "
-                         "harness, same compiler and flags, same run",
-        "hand_value": hand_value, "hand_ratio": value / hand_value,
-        "hand_instructions": hand_count,
-        "hand_instructions_ratio": (count / hand_count if count is not None
-                                    and hand_count is not None else None),
+                         "harness, compiler and flags, runs interleaved in one process",
+        "hand_value": hand_value, "hand_ratio": hand_ratio,
+        "hand_ratio_quartiles": [float(q) for q in np.percentile(ratios, [25, 75])],
+        "hand_ratio_min_time": min(per_step) / min(hand_step),
+        "hand_instructions": hand_count, "hand_instructions_ratio": instructions_ratio,
+        "hand_ratio_limit": HAND_RATIO_LIMIT,
+        "meets_hand": bool(hand_ratio <= HAND_RATIO_LIMIT and instructions_ratio is not None
+                           and instructions_ratio <= HAND_RATIO_LIMIT),
         "checksum_difference": abs(checksum - hand_checksum) / abs(hand_checksum),
         "casadi_operations": operations, "target_ns": TARGET_STEP_NS,
         "meets_target": value <= TARGET_STEP_NS,
@@ -495,55 +515,40 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     return render("hand.c", **values)
 
 
-def _checksum(stdout: str) -> float:
-    """The ``checksum`` line of a bench harness."""
-    return next(float(line.split()[1]) for line in stdout.splitlines()
-                if line.startswith("checksum"))
-
-
 def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
             instructions: bool) -> dict:
-    """Build the library's harness and the hand-written law's; time them alternately.
+    """Build ``bench_pair.c`` with the library and the hand-written law; time them in pairs.
 
-    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``: run r of one
-    follows run r of the other, so a change of the machine's load hits both alike.
+    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``; run r of
+    the one and run r of the other are pair r of one process.
     """
     s0 = initial_state(scenario, controller)
     D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     with tempfile.TemporaryDirectory() as tmp:
-        lib, hand = Path(tmp) / "lib", Path(tmp) / "hand"
+        lib = Path(tmp) / "lib"
         generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                          prefix=DEFAULT_PREFIX, design=design, test_vector_count=1)
-        write_text(lib / "bench.c", render(
-            "bench.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
+        write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                               design=design))
+        write_text(lib / "bench_pair.c", render(
+            "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
             cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
-            inputs=c_array("bench_inputs", table.ravel())))
-        hand.mkdir()
-        write_text(hand / "hand.c", hand_source(scenario=scenario, controller=controller,
-                                                design=design))
-        write_text(hand / "bench_hand.c", render(
-            "bench_hand.c", sets=str(len(table)), h=c_double(_BENCH_H),
             inputs=c_array("bench_inputs", table.ravel()),
             delta0=c_array("hand_delta0", D0)))
-        programs = {"library": Path(tmp) / "bench", "hand": Path(tmp) / "bench_hand"}
-        run_command([cc, *cflags, "-I", str(lib), "-o", str(programs["library"]),
-                     str(lib / "bench.c"), str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
-        run_command([cc, *cflags, "-I", str(hand), "-o", str(programs["hand"]),
-                     str(hand / "bench_hand.c"), "-lm"])
-        per_step: dict[str, list[float]] = {name: [] for name in programs}
-        for program in programs.values():
-            run_command([str(program), str(min(calls, 10_000)), "1"])       # warm-up
-        for _ in range(repeats):
-            for name, program in programs.items():
-                proc = run_command([str(program), str(calls), "1"])
-                per_step[name] += [float(line.split()[1]) for line in proc.stdout.splitlines()
-                                   if line.startswith("ns_per_step")]
+        program = Path(tmp) / "bench_pair"
+        run_command([cc, *cflags, "-I", str(lib), "-o", str(program),
+                     str(lib / "bench_pair.c"), str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+        run_command([str(program), str(min(calls, 10_000)), "2"])            # warm-up
+        stdout = run_command([str(program), str(calls), str(repeats)]).stdout
+        pairs = [line.split()[1:] for line in stdout.splitlines() if line.startswith("pair ")]
+        sums = {name: float(line.split()[1]) for line in stdout.splitlines()
+                for name in ("library", "hand") if line.startswith(f"checksum_{name} ")}
         out = {}
-        for name, program in programs.items():
-            checksum = _checksum(run_command([str(program), "10000", "1"]).stdout)
-            count = _callgrind_instructions(program, (2000, 12000)) if instructions else None
-            out[name] = (per_step[name], count, checksum)
+        for i, name in enumerate(("library", "hand")):
+            count = (_callgrind_instructions(program, name, (2000, 12000)) if instructions
+                     else None)
+            out[name] = ([float(p[i]) for p in pairs], count, sums[name])
     return out
 
 
