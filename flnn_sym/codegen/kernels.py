@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,8 +20,8 @@ from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
-__all__ = ["KernelFunctions", "renamed", "kernel_functions", "generate_casadi",
-           "kernel_sizes"]
+__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "kernel_functions",
+           "generate_casadi", "kernel_sizes"]
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,78 @@ def renamed(fn: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, fn.call(inputs), fn.name_in(), fn.name_out())
 
 
+def shared_reciprocals(fn: ca.Function) -> ca.Function:
+    """The same SX program with x / y written x · (1 / y) where y divides more than once.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names; every other instruction as in ``fn``, in its order.
+
+    Notes
+    -----
+    CasADi simplifies x · (1 / y) to x / y as it builds an expression, so the law's
+    sigmoid φᵢ = 1 / (1 + e^(−pᵢ)) becomes a division in each of f̂ = Ŵᵀφ (two), ‖φ‖,
+    and the weight law (two): 34 divisions per Theorem 2 step where hand-written C has one
+    per neuron. A division costs one instruction but several times a multiplication's
+    latency and throughput. This replays ``fn``'s instructions (``instruction_id`` …) with
+    CasADi's simplification off, computing 1 / y once for each denominator y of two or more
+    divisions (or of a division and a reciprocal) and multiplying by it; the value of
+    x · (1 / y) differs from x / y by at most one more rounding (relative 2u), which the
+    double test vectors' tolerance and the float one derived from this very program
+    (:mod:`flnn_sym.codegen.precision`) cover. The zeros, ones and common subexpressions
+    were removed before (they stay removed: nothing is re-simplified).
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}           # work register -> instruction that wrote it
+    uses: Counter[int] = Counter()          # instruction -> divisions and inverses by it
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op == ca.OP_DIV:
+            uses[producer[args[1]]] += 1
+        elif op == ca.OP_INV:
+            uses[producer[args[0]]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    origin: dict[int, int] = {}
+    inverse: dict[int, ca.SX] = {}
+    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            if op == ca.OP_INPUT:
+                value = inputs[args[0]].nz[args[1]]
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value = ca.SX(fn.instruction_constant(k))
+            elif op in (ca.OP_DIV, ca.OP_INV) and uses[origin[args[-1]]] >= 2:
+                y = origin[args[-1]]
+                if y not in inverse:
+                    inverse[y] = ca.SX.unary(ca.OP_INV, work[args[-1]])
+                value = (inverse[y] if op == ca.OP_INV
+                         else ca.SX.binary(ca.OP_MUL, work[args[0]], inverse[y]))
+            elif len(args) == 1:
+                value = ca.SX.unary(op, work[args[0]])
+            else:
+                value = ca.SX.binary(op, work[args[0]], work[args[1]])
+            work[res[0]], origin[res[0]] = value, k
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -152,8 +225,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     adapts_delta = not all(ca.is_equal(outs[4][i], 0) for i in range(DELTA_SIZE))
     if not adapts_delta:
         outs[4] = ca.SX(DELTA_SIZE, 1)
-    law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
-                      list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
+    law = shared_reciprocals(ca.Function(
+        f"{prefix}_{controller}_law", inputs, outs, names_in,
+        list(fns.torque.name_out()) + list(fns.adaptation.name_out())))
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]

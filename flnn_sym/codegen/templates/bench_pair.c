@@ -25,7 +25,7 @@ ${delta0}
 static double now_ns(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);   /* not the time other processes take */
     return 1e9 * (double)ts.tv_sec + (double)ts.tv_nsec;
 }
 
