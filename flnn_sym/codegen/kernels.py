@@ -39,11 +39,13 @@ class KernelFunctions:
         ``(q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, k) -> (tau, u_c, f_hat, dW_hat,
         dDelta_hat)``: both, fused, with the design's structural zeros of ``k`` compiled out.
     leakage : casadi.Function
-        ``(h, k) -> (S_W, S_Delta)``: S = (I + h L)⁻¹ per block, L = −∂(derivative)/∂(state)
-        of the adaptation law (its diagonal blocks).
+        ``(h, k) -> (S_W, S_Delta)``: S = h (I + h L)⁻¹ per block, L =
+        −∂(derivative)/∂(state) of the adaptation law (its diagonal blocks); the factor h
+        is taken once per period, not once per weight and step.
     update : casadi.Function
         ``(h, W_hat, Delta_hat, dW_hat, dDelta_hat, S_W, S_Delta) -> (W_hat_next,
-        Delta_hat_next)``: the semi-implicit Euler step.
+        Delta_hat_next)``: the semi-implicit Euler step z + S ż (``h`` is unused: S holds
+        it).
     adapts_delta : bool
         False when the law's Δ̂ derivative is exactly zero (Theorem 1): the step then keeps
         Δ̂ (``Delta_hat_next`` is ``Delta_hat``) and the library skips it.
@@ -202,7 +204,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     ``law`` evaluates the verified ``torque`` and ``adaptation`` on the same symbols with
     every entry of ``k`` that is exactly zero in ``design`` replaced by a structural zero
     (F, P and Γ are mostly zero in the default design), then shares common subexpressions
-    (``casadi.cse``): the nonzero constants are still read from ``k``. The leakage
+    (``casadi.cse``), and divides by each shared denominator once
+    (:func:`shared_reciprocals`): the nonzero constants are still read from ``k``. The leakage
     L = blockdiag(−∂Ŵ̇/∂Ŵ, −∂Δ̂̇/∂Δ̂) = blockdiag(I₂ ⊗ κF, κ₂Γ) comes from CasADi's AD of the
     same adaptation function.
     """
@@ -238,8 +241,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
         raise ValueError(f"{controller}: the adaptation leakage depends on the signals; the "
                          "semi-implicit step needs a law affine in W_hat and Delta_hat")
     h = ca.SX.sym("h")
-    S_W = ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0]))
-    S_Delta = ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE))
+    S_W = h * ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0]))
+    S_Delta = h * ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE))
     leakage = ca.Function(f"{prefix}_{controller}_leakage", [h, k], [S_W, S_Delta],
                           ["h", "k"], ["S_W", "S_Delta"])
 
@@ -248,8 +251,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     dW_u, dD_u = ca.SX.sym("dW_hat", n, 2), ca.SX.sym("dDelta_hat", DELTA_SIZE)
     S_W_u = ca.SX.sym("S_W", S_W.sparsity())
     S_D_u = ca.SX.sym("S_Delta", S_Delta.sparsity())
-    W_next = W_u + h * ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
-    D_next = D_u + h * ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
+    W_next = W_u + ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
+    D_next = D_u + ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
     update = ca.Function(f"{prefix}_{controller}_update",
                          [h, W_u, D_u, dW_u, dD_u, S_W_u, S_D_u], [W_next, D_next],
                          ["h", "W_hat", "Delta_hat", "dW_hat", "dDelta_hat", "S_W", "S_Delta"],

@@ -57,8 +57,8 @@ ${status_lines}
  *   3. The signals and the torque are held over the period (zero-order hold), so the
  *      sampled loop is first order in h whatever the integrator: RK2 would evaluate the law
  *      twice per period for no gain in accuracy.
- *   4. (I + h L)^-1 is computed once per distinct h and cached in the state: a fixed-rate
- *      loop pays a multiply per weight.
+ *   4. h (I + h L)^-1 is computed once per distinct h and cached in the state: a
+ *      fixed-rate loop pays a multiply per weight.
  *
  * REAL-TIME PROPERTIES: no dynamic allocation, no recursion, no mutable global or static
  * data (every call works on its state and its stack only; different states may be used
@@ -95,8 +95,8 @@ extern "C" {
 #define ${P}_W_HAT_SIZE ${w_size}      /* N x 2, column-major: W_hat[i + N * j] */
 #define ${P}_DELTA_HAT_SIZE ${delta_size}
 #define ${P}_K_SIZE ${k_size}
-#define ${P}_S_W_SIZE ${s_w_size}      /* nonzeros of (I + h L_W)^-1 */
-#define ${P}_S_DELTA_SIZE ${s_delta_size}  /* nonzeros of (I + h L_Delta)^-1 */
+#define ${P}_S_W_SIZE ${s_w_size}      /* nonzeros of h (I + h L_W)^-1 */
+#define ${P}_S_DELTA_SIZE ${s_delta_size}  /* nonzeros of h (I + h L_Delta)^-1 */
 
 typedef ${real} ${p}_real;
 
