@@ -33,7 +33,7 @@ from . import __version__
 from .codegen.build import CompileError, run_command
 from .codegen.kernels import kernel_functions
 from .codegen.library import generate_library
-from .codegen.literals import c_array, c_double
+from .codegen.literals import c_array, c_double, c_real
 from .codegen.names import DEFAULT_PREFIX, resolve_controllers
 from .codegen.render import render
 from .codegen.vectors import TEST_VECTOR_SEED
@@ -53,7 +53,7 @@ from .trajectory import trajectory_expressions, trajectory_function
 __all__ = ["BENCHES", "TARGET_STEP_NS", "HAND_RATIO_LIMIT", "numpy_thm1_rhs", "numpy_step",
            "hand_source",
            "bench_simulate_thm1",
-           "bench_simulate_batch", "bench_c_step", "run_benches", "format_table"]
+           "bench_simulate_batch", "bench_c_step", "bench_m4_step", "run_benches", "format_table"]
 
 TARGET_STEP_NS = 150.0
 """Target for one C controller step (torque + adaptation) on a 2-core CI machine. [ns]"""
@@ -340,7 +340,8 @@ HAND_RATIO_LIMIT = 1.0
 
 def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
                  repeats: int = 201, python_calls: int = 2000, cc: str = "gcc",
-                 instructions: bool = True, design: ControllerDesign | None = None) -> dict:
+                 instructions: bool = True, float_instructions: bool = True,
+                 design: ControllerDesign | None = None) -> dict:
     """Time one C controller step (torque + adaptation) against hand-written C and Python.
 
     Parameters
@@ -359,6 +360,8 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
         The C compiler.
     instructions : bool
         Count the instructions per step with valgrind's callgrind.
+    float_instructions : bool
+        Count them for the float library too (``instructions_float``).
     design : ControllerDesign or None
         The constants; default the scenario's design.
 
@@ -369,7 +372,8 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
         ``unit`` (``ns``), ``baseline`` (the Python ``casadi.Function`` step),
         ``baseline_value`` (ns), ``ratio`` (baseline / value: how many times faster C is),
         ``numpy_value``, ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``,
-        ``instructions`` (per step, or None), ``instructions_method``, ``casadi_operations``
+        ``instructions`` (per step, or None), ``instructions_float`` (the float library's,
+        or None), ``instructions_method``, ``casadi_operations``
         (SX operations of law + update), ``target_ns``, ``meets_target``,
         ``period_fraction_10kHz`` (share of a 100 µs period), ``hand_value`` (ns per step
         of the hand-written C law, median), ``hand_ratio`` (the median over the pairs of
@@ -388,8 +392,9 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
     cycle through 256 seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz
     loop) from the initial state. One process runs ``repeats`` pairs of ``calls`` steps,
     library and hand-written law back to back in alternating order, so a change of the
-    machine's load or clock hits both runs of a pair alike; the ratio is the median of the
-    pairs' ratios, its spread the quartiles. Instructions are the difference of two
+    machine's load or clock hits both runs of a pair alike, and each run is timed on the
+    thread's CPU clock (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other
+    processes take; the ratio is the median of the pairs' ratios, its spread the quartiles. Instructions are the difference of two
     callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on a loaded
     machine (``perf stat`` needs a hardware counter, which a virtual machine often lacks).
     The two laws must agree (the sums of their torques over ``calls`` steps to 10⁻⁹
@@ -405,7 +410,7 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
     cflags = ("-std=c99", "-O2")
     runs = _time_c(scenario=scenario, controller=controller, design=design, table=table,
                    cc=cc, cflags=cflags, calls=calls, repeats=repeats,
-                   instructions=instructions)
+                   instructions=instructions, float_instructions=float_instructions)
     (per_step, count, checksum), (hand_step, hand_count, hand_checksum) = (
         runs["library"], runs["hand"])
     if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
@@ -427,7 +432,7 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
         "baseline_value": python_value, "ratio": python_value / value,
         "numpy_value": numpy_value, "ratio_numpy": numpy_value / value,
         "min_value": min(per_step), "calls": calls, "repeats": repeats,
-        "instructions": count,
+        "instructions": count, "instructions_float": runs["float"],
         "instructions_method": ("valgrind callgrind, instructions per step (torque + step)"
                                 if count is not None else
                                 "not measured (no valgrind): see casadi_operations"),
@@ -515,40 +520,57 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     return render("hand.c", **values)
 
 
-def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
-            table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
-            instructions: bool) -> dict:
-    """Build ``bench_pair.c`` with the library and the hand-written law; time them in pairs.
-
-    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``; run r of
-    the one and run r of the other are pair r of one process.
-    """
+def _build_pair(*, scenario: Scenario, controller: str, design: ControllerDesign,
+                table: np.ndarray, cc: str, cflags: tuple[str, ...], directory: Path,
+                real: str = "double") -> Path:
+    """Write and compile ``bench_pair.c`` with the ``real`` library; return the program."""
     s0 = initial_state(scenario, controller)
     D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    lib = directory / f"lib_{real}"
+    generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
+                     prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
+    write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                           design=design))
+    write_text(lib / "bench_pair.c", render(
+        "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
+        cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
+        lib_inputs=c_array("lib_inputs", table.ravel(), real=real),
+        hand_inputs=c_array("hand_inputs", table.ravel()),
+        delta0=c_array("hand_delta0", D0)))
+    program = directory / f"bench_pair_{real}"
+    run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench_pair.c"),
+                 str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+    return program
+
+
+def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
+            table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
+            instructions: bool, float_instructions: bool) -> dict:
+    """Build ``bench_pair.c`` with the library and the hand-written law; time them in pairs.
+
+    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…), "float":
+    instructions of the float library or None}``; run r of the one and run r of the other
+    are pair r of one process.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        lib = Path(tmp) / "lib"
-        generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
-                         prefix=DEFAULT_PREFIX, design=design, test_vector_count=1)
-        write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
-                                               design=design))
-        write_text(lib / "bench_pair.c", render(
-            "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
-            cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
-            inputs=c_array("bench_inputs", table.ravel()),
-            delta0=c_array("hand_delta0", D0)))
-        program = Path(tmp) / "bench_pair"
-        run_command([cc, *cflags, "-I", str(lib), "-o", str(program),
-                     str(lib / "bench_pair.c"), str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+        program = _build_pair(scenario=scenario, controller=controller, design=design,
+                              table=table, cc=cc, cflags=cflags, directory=Path(tmp))
         run_command([str(program), str(min(calls, 10_000)), "2"])            # warm-up
         stdout = run_command([str(program), str(calls), str(repeats)]).stdout
         pairs = [line.split()[1:] for line in stdout.splitlines() if line.startswith("pair ")]
         sums = {name: float(line.split()[1]) for line in stdout.splitlines()
                 for name in ("library", "hand") if line.startswith(f"checksum_{name} ")}
-        out = {}
+        out: dict = {}
         for i, name in enumerate(("library", "hand")):
             count = (_callgrind_instructions(program, name, (2000, 12000)) if instructions
                      else None)
             out[name] = ([float(p[i]) for p in pairs], count, sums[name])
+        out["float"] = None
+        if instructions and float_instructions:
+            single = _build_pair(scenario=scenario, controller=controller, design=design,
+                                 table=table, cc=cc, cflags=cflags, directory=Path(tmp),
+                                 real="float")
+            out["float"] = _callgrind_instructions(single, "library", (2000, 12000))
     return out
 
 
@@ -594,10 +616,157 @@ def _time_python(*, scenario: Scenario, controller: str, design: ControllerDesig
             statistics.median(numpy_run(calls) for _ in range(3)))
 
 
+M4_CC = "arm-none-eabi-gcc"
+"""The cross compiler of :func:`bench_m4_step` (Debian's gcc-arm-none-eabi, with newlib)."""
+
+M4_CFLAGS = ("-std=c99", "-Os", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
+             "-mfloat-abi=hard")
+"""A Cortex-M4F build: single-precision FPU only, so double arithmetic is software."""
+
+M4_SETS = 16
+"""Input sets of the Cortex-M4F harness (the first rows of the host bench's table)."""
+
+
+def _qemu_instructions(program: Path, argument: str) -> int:
+    """Guest instructions ``program argument`` executes under qemu-arm, one per log line.
+
+    ``-singlestep`` makes every translation block one instruction and ``-d exec,nochain``
+    logs every block as it runs (chained blocks too), so the lines count executed
+    instructions, the skipped ones of an IT block included (a Cortex-M4 spends a cycle on
+    those too)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "exec.log"
+        proc = subprocess.run(["qemu-arm", "-singlestep", "-d", "exec,nochain", "-D", str(log),
+                               str(program), argument], check=False, capture_output=True,
+                              text=True, timeout=600)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{program.name} {argument} under qemu-arm: exit "
+                               f"{proc.returncode}: {proc.stderr.strip()[-300:]}")
+        with log.open("rb") as f:
+            return sum(chunk.count(b"Trace ") for chunk in iter(lambda: f.read(1 << 20), b""))
+
+
+def _m4_build(*, scenario: Scenario, controller: str, design: ControllerDesign, real: str,
+              table: np.ndarray, directory: Path) -> tuple[Path, int, int]:
+    """Cross-build the ``real`` library's harness; return it and the flash of the library
+    object and of the whole program (text + data, bytes)."""
+    lib = directory / real
+    generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
+                     prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
+    write_text(lib / "bench_m4.c", render(
+        "bench_m4.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
+        cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
+        inputs=c_array("bench_inputs", table.ravel(), real=real)))
+    obj, program = lib / f"{DEFAULT_PREFIX}.o", lib / "bench_m4"
+    run_command([M4_CC, *M4_CFLAGS, "-c", "-o", str(obj), str(lib / f"{DEFAULT_PREFIX}.c")])
+    run_command([M4_CC, *M4_CFLAGS, "-nostartfiles", "--specs=nosys.specs", "-I", str(lib),
+                 "-o", str(program), str(lib / "bench_m4.c"), str(obj), "-lm"])
+    return program, _flash_bytes(obj), _flash_bytes(program)
+
+
+def _flash_bytes(path: Path) -> int:
+    """text + data of an object or program (``arm-none-eabi-size``, Berkeley format)."""
+    line = run_command([M4_CC.replace("gcc", "size"), str(path)]).stdout.splitlines()[1]
+    text, data = (int(v) for v in line.split()[:2])
+    return text + data
+
+
+def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
+                  design: ControllerDesign | None = None) -> dict:
+    """Instructions per controller step on a Cortex-M4F, float library against double.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    controller : str
+        ``thm1`` or ``thm2``.
+    steps : int
+        Steps counted (1 to 99), cycling through :data:`M4_SETS` input sets.
+    design : ControllerDesign or None
+        The constants; default the scenario's design.
+
+    Returns
+    -------
+    dict
+        ``name`` (``m4_step_<controller>``), ``value`` (guest instructions per step of the
+        float library), ``unit`` (``instr``), ``baseline`` (the double library),
+        ``baseline_value``, ``ratio`` (baseline / value), ``flash_library_float`` and
+        ``_double`` (bytes of the library object), ``flash_program_float`` and ``_double``
+        (the whole harness: library, newlib's libm and libc, libgcc, the input table),
+        ``calibration`` (instructions counted for a loop of 2 · 1000 more, which must be
+        2000), ``checksums`` (the bits of each library's summed torques), ``steps``,
+        ``method``, ``compiler``, ``cflags``; NaN values and ``unavailable`` without
+        arm-none-eabi-gcc or qemu-arm.
+
+    Raises
+    ------
+    ValueError
+        For ``steps`` outside 1 … 99.
+    RuntimeError
+        If a harness fails under qemu or a step returns a nonzero status, or if the
+        calibration loop is not counted exactly.
+
+    Notes
+    -----
+    Each library is built with :data:`M4_CFLAGS` and linked into ``bench_m4.c``, a
+    freestanding harness (no C start files; Linux's exit and write system calls), and run
+    by qemu-arm's Linux user mode, whose default CPU executes the Thumb-2 and FPv4-SP
+    instructions a Cortex-M4F has. The count per step is the difference of the runs with
+    ``steps`` and with 0 steps over ``steps``; the instruction count is exact and
+    repeatable, not a cycle count (a Cortex-M4 runs most instructions in one cycle, a
+    load, a division or a branch in more).
+    """
+    controller = resolve_controllers((controller,))[0]
+    if not 1 <= steps <= 99:
+        raise ValueError(f"steps must be in 1 ... 99 (got {steps})")
+    name = f"m4_step_{controller}"
+    base = {"name": name, "unit": "instr", "steps": steps,
+            "baseline": "the double library on the same Cortex-M4F (software double)",
+            "method": "qemu-arm -singlestep -d exec,nochain: one log line per executed "
+                      "guest instruction; (run of N steps - run of 0 steps) / N",
+            "compiler": _compiler_version(M4_CC), "cflags": " ".join(M4_CFLAGS)}
+    missing = [t for t in (M4_CC, "qemu-arm") if shutil.which(t) is None]
+    if missing:
+        return {**base, "value": float("nan"), "baseline_value": float("nan"),
+                "ratio": float("nan"), "unavailable": f"needs {' and '.join(missing)}"}
+    design = controller_design(scenario) if design is None else design
+    table = _bench_inputs(scenario)[:M4_SETS]
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for real in ("float", "double"):
+            program, flash_lib, flash_program = _m4_build(
+                scenario=scenario, controller=controller, design=design, real=real,
+                table=table, directory=Path(tmp))
+            result = subprocess.run(["qemu-arm", str(program), f"{steps:02d}"], check=False,
+                                    capture_output=True, text=True, timeout=600)
+            if result.returncode != 0:
+                raise RuntimeError(f"{name} ({real}): the harness exited {result.returncode} "
+                                   f"under qemu-arm: {result.stdout.strip()}")
+            count = (_qemu_instructions(program, f"{steps:02d}")
+                     - _qemu_instructions(program, "00")) / steps
+            out[real] = (count, flash_lib, flash_program, result.stdout.split()[1])
+        calibration = (_qemu_instructions(program, "c2000")
+                       - _qemu_instructions(program, "c1000"))
+    if calibration != 2000:
+        raise RuntimeError(f"{name}: qemu-arm counted {calibration} instructions for a loop "
+                           "of 2000: the counting method does not hold here")
+    return {**base, "value": out["float"][0], "baseline_value": out["double"][0],
+            "ratio": out["double"][0] / out["float"][0],
+            "flash_library_float": out["float"][1], "flash_library_double": out["double"][1],
+            "flash_program_float": out["float"][2], "flash_program_double": out["double"][2],
+            "calibration": calibration,
+            "checksums": {"float": out["float"][3], "double": out["double"][3]}}
+
+
 def _codegen_benches() -> dict[str, Callable[..., dict]]:
-    """``c_step_thm1`` and ``c_step_thm2``: :func:`bench_c_step` of each controller."""
-    return {f"c_step_{c}": (lambda *, scenario, c=c: bench_c_step(scenario=scenario, controller=c))
-            for c in ("thm1", "thm2")}
+    """``c_step_<c>`` (:func:`bench_c_step`) and ``m4_step_<c>`` (:func:`bench_m4_step`)."""
+    out = {f"c_step_{c}": (lambda *, scenario, c=c: bench_c_step(scenario=scenario, controller=c))
+           for c in ("thm1", "thm2")}
+    out.update({f"m4_step_{c}": (lambda *, scenario, c=c: bench_m4_step(scenario=scenario,
+                                                                        controller=c))
+                for c in ("thm1", "thm2")})
+    return out
 
 
 def _registry() -> dict[str, Callable[..., dict]]:

@@ -101,13 +101,15 @@ def renamed(fn: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, fn.call(inputs), fn.name_in(), fn.name_out())
 
 
-def shared_reciprocals(fn: ca.Function) -> ca.Function:
-    """The same SX program with x / y written x · (1 / y) where y divides more than once.
+def shared_reciprocals(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with x / y written x · (1 / y) where 1 / y is computed once.
 
     Parameters
     ----------
     fn : casadi.Function
         An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
 
     Returns
     -------
@@ -119,10 +121,12 @@ def shared_reciprocals(fn: ca.Function) -> ca.Function:
     CasADi simplifies x · (1 / y) to x / y as it builds an expression, so the law's
     sigmoid φᵢ = 1 / (1 + e^(−pᵢ)) becomes a division in each of f̂ = Ŵᵀφ (two), ‖φ‖,
     and the weight law (two): 34 divisions per Theorem 2 step where hand-written C has one
-    per neuron. A division costs one instruction but several times a multiplication's
-    latency and throughput. This replays ``fn``'s instructions (``instruction_id`` …) with
-    CasADi's simplification off, computing 1 / y once for each denominator y of two or more
-    divisions (or of a division and a reciprocal) and multiplying by it; the value of
+    per neuron, and the robustifying term divides by the constant m at run time. A division
+    costs one instruction but several times a multiplication's latency and throughput.
+    This replays ``fn``'s instructions (``instruction_id`` …) with CasADi's simplification
+    off, computing 1 / y once for each denominator y of two or more divisions (or of a
+    division and a reciprocal), and for each y computed from ``k`` alone (the C compiler
+    folds 1 / y into a number), and multiplying by it; the value of
     x · (1 / y) differs from x / y by at most one more rounding (relative 2u), which the
     double test vectors' tolerance and the float one derived from this very program
     (:mod:`flnn_sym.codegen.precision`) cover. The zeros, ones and common subexpressions
@@ -143,6 +147,7 @@ def shared_reciprocals(fn: ca.Function) -> ca.Function:
     outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
     work: dict[int, ca.SX] = {}
     origin: dict[int, int] = {}
+    constant: dict[int, bool] = {}          # work register -> computed from k alone
     inverse: dict[int, ca.SX] = {}
     simplify = ca.GlobalOptions.getSimplificationOnTheFly()
     ca.GlobalOptions.setSimplificationOnTheFly(False)
@@ -151,23 +156,27 @@ def shared_reciprocals(fn: ca.Function) -> ca.Function:
             op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
                              fn.instruction_output(k))
             if op == ca.OP_INPUT:
-                value = inputs[args[0]].nz[args[1]]
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
             elif op == ca.OP_OUTPUT:
                 outputs[res[0]].nz[res[1]] = work[args[0]]
                 continue
             elif op == ca.OP_CONST:
-                value = ca.SX(fn.instruction_constant(k))
-            elif op in (ca.OP_DIV, ca.OP_INV) and uses[origin[args[-1]]] >= 2:
-                y = origin[args[-1]]
-                if y not in inverse:
-                    inverse[y] = ca.SX.unary(ca.OP_INV, work[args[-1]])
-                value = (inverse[y] if op == ca.OP_INV
-                         else ca.SX.binary(ca.OP_MUL, work[args[0]], inverse[y]))
-            elif len(args) == 1:
-                value = ca.SX.unary(op, work[args[0]])
+                value, is_constant = ca.SX(fn.instruction_constant(k)), True
             else:
-                value = ca.SX.binary(op, work[args[0]], work[args[1]])
-            work[res[0]], origin[res[0]] = value, k
+                is_constant = all(constant[a] for a in args)
+                divisor = args[-1]
+                if op in (ca.OP_DIV, ca.OP_INV) and not is_constant and (
+                        uses[origin[divisor]] >= 2 or constant[divisor]):
+                    y = origin[divisor]
+                    if y not in inverse:
+                        inverse[y] = ca.SX.unary(ca.OP_INV, work[divisor])
+                    value = (inverse[y] if op == ca.OP_INV
+                             else ca.SX.binary(ca.OP_MUL, work[args[0]], inverse[y]))
+                elif len(args) == 1:
+                    value = ca.SX.unary(op, work[args[0]])
+                else:
+                    value = ca.SX.binary(op, work[args[0]], work[args[1]])
+            work[res[0]], origin[res[0]], constant[res[0]] = value, k, is_constant
         return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
     finally:
         ca.GlobalOptions.setSimplificationOnTheFly(simplify)
@@ -230,7 +239,7 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
         outs[4] = ca.SX(DELTA_SIZE, 1)
     law = shared_reciprocals(ca.Function(
         f"{prefix}_{controller}_law", inputs, outs, names_in,
-        list(fns.torque.name_out()) + list(fns.adaptation.name_out())))
+        list(fns.torque.name_out()) + list(fns.adaptation.name_out())), len(inputs) - 1)
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]

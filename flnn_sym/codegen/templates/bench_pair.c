@@ -7,6 +7,7 @@
  * runs of a pair alike. With "library" or "hand": only that law, PAIRS runs (for callgrind).
  * Every run starts from the initial state and walks the same inputs, so the runs of one law
  * compute the same numbers; their torque sums are printed for the comparison of the two.
+ * The library may be the float one (its inputs are then the table rounded to float).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -19,7 +20,8 @@
 
 #define SETS ${sets}
 #define H ${h}
-${inputs}
+${lib_inputs}
+${hand_inputs}
 ${delta0}
 
 static double now_ns(void)
@@ -31,14 +33,16 @@ static double now_ns(void)
 
 static double run_library(long calls, double *checksum, int *status)
 {
-    double tau[2], sum = 0.0, start, stop;
+    ${p}_real tau[2];
+    double sum = 0.0, start, stop;
     long i;
     ${p}_state s;
     ${p}_init(&s, ${cid});
     start = now_ns();
     for (i = 0; i < calls; ++i) {
-        const double *x = bench_inputs + 10 * (i % SETS);
-        *status |= (int)${p}_torque(&s, (double)i * H, x, x + 2, x + 4, x + 6, x + 8, tau);
+        const ${p}_real *x = lib_inputs + 10 * (i % SETS);
+        *status |= (int)${p}_torque(&s, (${p}_real)((double)i * H), x, x + 2, x + 4, x + 6, x + 8,
+                                    tau);
         *status |= (int)${p}_step(&s, H);
         sum += tau[0] + tau[1];
     }
@@ -55,7 +59,7 @@ static double run_hand(long calls, double *checksum)
     hand_init(&s, hand_delta0);
     start = now_ns();
     for (i = 0; i < calls; ++i) {
-        const double *x = bench_inputs + 10 * (i % SETS);
+        const double *x = hand_inputs + 10 * (i % SETS);
         hand_torque(&s, x, x + 2, x + 4, x + 6, x + 8, tau);
         hand_step(&s, H);
         sum += tau[0] + tau[1];
