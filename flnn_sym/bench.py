@@ -338,8 +338,8 @@ HAND_RATIO_LIMIT = 1.0
 """The generated step may cost at most this times the hand-written C law's (issue 13)."""
 
 
-def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
-                 repeats: int = 201, python_calls: int = 2000, cc: str = "gcc",
+def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
+                 repeats: int = 1001, python_calls: int = 2000, cc: str = "gcc",
                  instructions: bool = True, float_instructions: bool = True,
                  design: ControllerDesign | None = None) -> dict:
     """Time one C controller step (torque + adaptation) against hand-written C and Python.
@@ -351,7 +351,7 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
     controller : str
         ``thm1`` or ``thm2``.
     calls : int
-        Steps per timed run (a run is a few ms: shorter than the machine's load changes).
+        Steps per timed run (a fraction of a millisecond: shorter than a time slice).
     repeats : int
         Pairs of timed runs (library, hand-written law) in one process.
     python_calls : int
@@ -386,21 +386,21 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 20_000,
 
     Notes
     -----
-    The harness (template ``bench_pair.c``) links the library of ``controller`` (its
-    ``flnn.c`` compiled on its own) and the law written by hand, :func:`hand_source`
-    (included into the harness, so the compiler may inline it), with ``-std=c99 -O2``; both
-    cycle through 256 seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz
-    loop) from the initial state. One process runs ``repeats`` pairs of ``calls`` steps,
-    library and hand-written law back to back in alternating order, so a change of the
-    machine's load or clock hits both runs of a pair alike, and each run is timed on the
-    thread's CPU clock (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other
-    processes take; the ratio is the median of the pairs' ratios, its spread the quartiles. Instructions are the difference of two
-    callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on a loaded
-    machine (``perf stat`` needs a hardware counter, which a virtual machine often lacks).
-    The two laws must agree (the sums of their torques over ``calls`` steps to 10⁻⁹
-    relative) or this raises ``RuntimeError``. The Python step calls the verified
-    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM``
-    once) and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
+    The harness (template ``bench_pair.c``) links the library of ``controller`` (its ``flnn.c``
+    compiled on its own) and the law written by hand, :func:`hand_source` (included into the
+    harness, so the compiler may inline it), with ``-std=c99 -O2``; both cycle through 256
+    seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the initial
+    state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand-written law
+    back to back in alternating order, so a change of the machine's load or clock hits both runs
+    of a pair alike, and each run is timed on the thread's CPU clock
+    (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other processes take; the ratio
+    is the median of the pairs' ratios, its spread the quartiles. Instructions are the
+    difference of two callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on
+    a loaded machine (``perf stat -e instructions`` needs a hardware counter, which a virtual
+    machine often lacks). The two laws must agree (the sums of their torques over ``calls``
+    steps to 10⁻⁹ relative) or this raises ``RuntimeError``. The Python step calls the verified
+    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
+    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
     """
     controller = resolve_controllers((controller,))[0]
     if calls < 1 or repeats < 1:

@@ -1,12 +1,26 @@
 """Tests of flnn_sym/bench.py: the reference agrees, the schema holds (no timing asserted)."""
 
 import json
+import struct
 
 import numpy as np
 import pytest
-from tolerances import BENCH_TRAJECTORY_ATOL, NUMERIC_RTOL, STEP_INSTRUCTION_BUDGET
+from tolerances import (
+    BENCH_TRAJECTORY_ATOL,
+    M4_FLOAT_ADVANTAGE,
+    M4_STEP_INSTRUCTION_BUDGET,
+    NUMERIC_RTOL,
+    STEP_INSTRUCTION_BUDGET,
+)
 
-from flnn_sym.bench import BENCHES, bench_c_step, bench_simulate_thm1, format_table, numpy_step
+from flnn_sym.bench import (
+    BENCHES,
+    bench_c_step,
+    bench_m4_step,
+    bench_simulate_thm1,
+    format_table,
+    numpy_step,
+)
 from flnn_sym.cli import main
 from flnn_sym.codegen.vectors import _semi_implicit_step
 from flnn_sym.controller import controller_design, controller_functions
@@ -62,8 +76,9 @@ def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
 @pytest.mark.needs("gcc", "valgrind")
 @pytest.mark.parametrize("controller", ["thm1", "thm2"])
 def test_c_step_entry(paper_scenario, design, controller):
-    entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=100_000,
-                         repeats=1, python_calls=50, design=design)
+    entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=2000,
+                         repeats=5, python_calls=50, design=design,
+                         float_instructions=controller == "thm1")
     assert {"name", "value", "unit", "baseline", "baseline_value", "ratio", "ratio_numpy",
             "numpy_value", "instructions"} <= set(entry)
     assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
@@ -73,12 +88,54 @@ def test_c_step_entry(paper_scenario, design, controller):
     assert entry["instructions"] <= STEP_INSTRUCTION_BUDGET
     # Issue 13: C against C, the hand-written law in the same run and harness; the two agree
     assert {"hand_value", "hand_ratio", "hand_instructions", "hand_instructions_ratio",
-            "checksum_difference"} <= set(entry)
+            "checksum_difference", "hand_ratio_quartiles", "meets_hand"} <= set(entry)
     assert entry["checksum_difference"] <= 1e-9
     assert entry["hand_instructions"] is not None and entry["hand_instructions"] > 500
     assert entry["hand_instructions_ratio"] == entry["instructions"] / entry["hand_instructions"]
     assert entry["hand_instructions_ratio"] <= 1.0      # generated C does not lose to hand C
+    # the ns ratio is the median of 5 interleaved pairs' ratios, inside its quartiles
+    low, high = entry["hand_ratio_quartiles"]
+    assert 0 < low <= entry["hand_ratio"] <= high
+    assert entry["meets_hand"] == (entry["hand_ratio"] <= entry["hand_ratio_limit"]
+                                   and entry["hand_instructions_ratio"] <= 1.0)
+    if controller == "thm1":          # the float library, counted by the same harness
+        assert 0 < entry["instructions_float"] <= STEP_INSTRUCTION_BUDGET
+    else:
+        assert entry["instructions_float"] is None
     print(json.dumps(entry))
+
+
+@pytest.mark.needs("arm-none-eabi-gcc", "qemu-arm")
+def test_m4_step_entry_float_far_below_double(paper_scenario, design):
+    """Issue 13: on a Cortex-M4F the float step is a small fraction of the double one."""
+    entry = bench_m4_step(scenario=paper_scenario, controller="thm1", steps=8, design=design)
+    assert ENTRY_KEYS <= set(entry) and entry["unit"] == "instr"
+    assert "unavailable" not in entry
+    assert entry["calibration"] == 2000            # one log line per guest instruction
+    assert 0 < entry["value"] <= M4_STEP_INSTRUCTION_BUDGET
+    assert entry["baseline_value"] >= M4_FLOAT_ADVANTAGE * entry["value"]
+    assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert 0 < entry["flash_library_float"] < entry["flash_library_double"]
+    assert entry["flash_library_float"] < entry["flash_program_float"]
+    # every step returned OK (the harness exits 1 otherwise and the bench raises) and the
+    # summed torques (their bits, float and double) are numbers
+    totals = {real: struct.unpack(">f" if real == "float" else ">d",
+                                  bytes.fromhex(bits))[0]
+              for real, bits in entry["checksums"].items()}
+    assert all(np.isfinite(v) for v in totals.values())
+    print(json.dumps(entry))
+
+
+@pytest.mark.fast
+def test_m4_step_rejects_bad_steps(paper_scenario):
+    with pytest.raises(ValueError, match="steps must be in 1"):
+        bench_m4_step(scenario=paper_scenario, controller="thm1", steps=0)
+
+
+@pytest.mark.fast
+def test_c_step_rejects_bad_calls(paper_scenario):
+    with pytest.raises(ValueError, match="calls and repeats must be >= 1"):
+        bench_c_step(scenario=paper_scenario, controller="thm1", calls=0)
 
 
 @pytest.mark.fast

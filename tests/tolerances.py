@@ -97,3 +97,13 @@ relative (widened ×4 until the exact test passes); more than 1e-9 would mean a 
 INTEGRATE_MATCH_RTOL = 1e-12
 """Issue 7: verify.integrate and simulate.simulate build the same CVODES integrator with the
 same options on the same right-hand side, so their states agree to rounding (measured 0)."""
+
+M4_FLOAT_ADVANTAGE = 10.0
+"""Issue 13: on a Cortex-M4F (single-precision FPU only) the float library's step must cost at
+most 1/10 of the double library's, whose doubles are software (the issue measured ≈ 53,000
+against ≈ 1,000 instructions). A float library that slipped into double arithmetic (an
+unsuffixed literal, a libm call without its f) costs about as much as the double one."""
+
+M4_STEP_INSTRUCTION_BUDGET = 5250
+"""Issue 13: 4 kHz on a 168 MHz Cortex-M4F is 42,000 cycles a period; the float step may take
+an eighth of it (≈ 1 instruction a cycle on that core)."""
