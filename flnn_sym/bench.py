@@ -633,12 +633,14 @@ def _qemu_instructions(program: Path, argument: str) -> int:
     ``-singlestep`` makes every translation block one instruction and ``-d exec,nochain``
     logs every block as it runs (chained blocks too), so the lines count executed
     instructions, the skipped ones of an IT block included (a Cortex-M4 spends a cycle on
-    those too)."""
+    those too). An empty environment keeps the guest's stack, and so every count, the same
+    from run to run."""
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "exec.log"
-        proc = subprocess.run(["qemu-arm", "-singlestep", "-d", "exec,nochain", "-D", str(log),
-                               str(program), argument], check=False, capture_output=True,
-                              text=True, timeout=600)
+        command = [shutil.which("qemu-arm") or "qemu-arm", "-singlestep", "-d", "exec,nochain",
+                   "-D", str(log), str(program), argument]
+        proc = subprocess.run(command, check=False, capture_output=True, text=True,
+                              timeout=600, env={})
         if proc.returncode != 0:
             raise RuntimeError(f"{program.name} {argument} under qemu-arm: exit "
                                f"{proc.returncode}: {proc.stderr.strip()[-300:]}")
@@ -738,8 +740,9 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
             program, flash_lib, flash_program = _m4_build(
                 scenario=scenario, controller=controller, design=design, real=real,
                 table=table, directory=Path(tmp))
-            result = subprocess.run(["qemu-arm", str(program), f"{steps:02d}"], check=False,
-                                    capture_output=True, text=True, timeout=600)
+            result = subprocess.run([shutil.which("qemu-arm") or "qemu-arm", str(program),
+                                     f"{steps:02d}"], check=False, capture_output=True,
+                                    text=True, timeout=600, env={})
             if result.returncode != 0:
                 raise RuntimeError(f"{name} ({real}): the harness exited {result.returncode} "
                                    f"under qemu-arm: {result.stdout.strip()}")
