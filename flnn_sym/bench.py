@@ -7,8 +7,11 @@ the same tolerances) over a NumPy right-hand side written directly from the pape
 equations, and reports the largest difference of the two trajectories' tracking errors.
 ``simulate_batch_thm1`` times the batch map against one-by-one runs. Entries registered by
 other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` time one step of the
-generated C library (:mod:`flnn_sym.codegen`) against the same step through the Python
-``casadi.Function`` and through :func:`numpy_step`, plain NumPy from the paper's equations.
+generated C library (:mod:`flnn_sym.codegen`) against the same law written by hand in C
+(:func:`hand_source`), and against the same step through the Python ``casadi.Function`` and
+through :func:`numpy_step`, plain NumPy from the paper's equations; ``m4_step_thm1`` and
+``m4_step_thm2`` count the instructions of the float library's step on a Cortex-M4F (qemu-arm)
+against the double library's.
 """
 
 from __future__ import annotations
