@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,8 +20,8 @@ from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
-__all__ = ["KernelFunctions", "renamed", "kernel_functions", "generate_casadi",
-           "kernel_sizes"]
+__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "kernel_functions",
+           "generate_casadi", "kernel_sizes"]
 
 
 @dataclass(frozen=True)
@@ -38,11 +39,13 @@ class KernelFunctions:
         ``(q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, k) -> (tau, u_c, f_hat, dW_hat,
         dDelta_hat)``: both, fused, with the design's structural zeros of ``k`` compiled out.
     leakage : casadi.Function
-        ``(h, k) -> (S_W, S_Delta)``: S = (I + h L)⁻¹ per block, L = −∂(derivative)/∂(state)
-        of the adaptation law (its diagonal blocks).
+        ``(h, k) -> (S_W, S_Delta)``: S = h (I + h L)⁻¹ per block, L =
+        −∂(derivative)/∂(state) of the adaptation law (its diagonal blocks); the factor h
+        is taken once per period, not once per weight and step.
     update : casadi.Function
         ``(h, W_hat, Delta_hat, dW_hat, dDelta_hat, S_W, S_Delta) -> (W_hat_next,
-        Delta_hat_next)``: the semi-implicit Euler step.
+        Delta_hat_next)``: the semi-implicit Euler step z + S ż (``h`` is unused: S holds
+        it).
     adapts_delta : bool
         False when the law's Δ̂ derivative is exactly zero (Theorem 1): the step then keeps
         Δ̂ (``Delta_hat_next`` is ``Delta_hat``) and the library skips it.
@@ -98,6 +101,87 @@ def renamed(fn: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, fn.call(inputs), fn.name_in(), fn.name_out())
 
 
+def shared_reciprocals(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with x / y written x · (1 / y) where 1 / y is computed once.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names; every other instruction as in ``fn``, in its order.
+
+    Notes
+    -----
+    CasADi simplifies x · (1 / y) to x / y as it builds an expression, so the law's
+    sigmoid φᵢ = 1 / (1 + e^(−pᵢ)) becomes a division in each of f̂ = Ŵᵀφ (two), ‖φ‖,
+    and the weight law (two): 34 divisions per Theorem 2 step where hand-written C has one
+    per neuron, and the robustifying term divides by the constant m at run time. A division
+    costs one instruction but several times a multiplication's latency and throughput.
+    This replays ``fn``'s instructions (``instruction_id`` …) with CasADi's simplification
+    off, computing 1 / y once for each denominator y of two or more divisions (or of a
+    division and a reciprocal), and for each y computed from ``k`` alone (the C compiler
+    folds 1 / y into a number), and multiplying by it; the value of
+    x · (1 / y) differs from x / y by at most one more rounding (relative 2u), which the
+    double test vectors' tolerance and the float one derived from this very program
+    (:mod:`flnn_sym.codegen.precision`) cover. The zeros, ones and common subexpressions
+    were removed before (they stay removed: nothing is re-simplified).
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}           # work register -> instruction that wrote it
+    uses: Counter[int] = Counter()          # instruction -> divisions and inverses by it
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op == ca.OP_DIV:
+            uses[producer[args[1]]] += 1
+        elif op == ca.OP_INV:
+            uses[producer[args[0]]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    origin: dict[int, int] = {}
+    constant: dict[int, bool] = {}          # work register -> computed from k alone
+    inverse: dict[int, ca.SX] = {}
+    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            if op == ca.OP_INPUT:
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value, is_constant = ca.SX(fn.instruction_constant(k)), True
+            else:
+                is_constant = all(constant[a] for a in args)
+                divisor = args[-1]
+                if op in (ca.OP_DIV, ca.OP_INV) and not is_constant and (
+                        uses[origin[divisor]] >= 2 or constant[divisor]):
+                    y = origin[divisor]
+                    if y not in inverse:
+                        inverse[y] = ca.SX.unary(ca.OP_INV, work[divisor])
+                    value = (inverse[y] if op == ca.OP_INV
+                             else ca.SX.binary(ca.OP_MUL, work[args[0]], inverse[y]))
+                elif len(args) == 1:
+                    value = ca.SX.unary(op, work[args[0]])
+                else:
+                    value = ca.SX.binary(op, work[args[0]], work[args[1]])
+            work[res[0]], origin[res[0]], constant[res[0]] = value, k, is_constant
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -129,7 +213,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     ``law`` evaluates the verified ``torque`` and ``adaptation`` on the same symbols with
     every entry of ``k`` that is exactly zero in ``design`` replaced by a structural zero
     (F, P and Γ are mostly zero in the default design), then shares common subexpressions
-    (``casadi.cse``): the nonzero constants are still read from ``k``. The leakage
+    (``casadi.cse``), and divides by each shared denominator once
+    (:func:`shared_reciprocals`): the nonzero constants are still read from ``k``. The leakage
     L = blockdiag(−∂Ŵ̇/∂Ŵ, −∂Δ̂̇/∂Δ̂) = blockdiag(I₂ ⊗ κF, κ₂Γ) comes from CasADi's AD of the
     same adaptation function.
     """
@@ -152,8 +237,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     adapts_delta = not all(ca.is_equal(outs[4][i], 0) for i in range(DELTA_SIZE))
     if not adapts_delta:
         outs[4] = ca.SX(DELTA_SIZE, 1)
-    law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
-                      list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
+    law = shared_reciprocals(ca.Function(
+        f"{prefix}_{controller}_law", inputs, outs, names_in,
+        list(fns.torque.name_out()) + list(fns.adaptation.name_out())), len(inputs) - 1)
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]
@@ -164,8 +250,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
         raise ValueError(f"{controller}: the adaptation leakage depends on the signals; the "
                          "semi-implicit step needs a law affine in W_hat and Delta_hat")
     h = ca.SX.sym("h")
-    S_W = ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0]))
-    S_Delta = ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE))
+    S_W = h * ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0]))
+    S_Delta = h * ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE))
     leakage = ca.Function(f"{prefix}_{controller}_leakage", [h, k], [S_W, S_Delta],
                           ["h", "k"], ["S_W", "S_Delta"])
 
@@ -174,8 +260,8 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     dW_u, dD_u = ca.SX.sym("dW_hat", n, 2), ca.SX.sym("dDelta_hat", DELTA_SIZE)
     S_W_u = ca.SX.sym("S_W", S_W.sparsity())
     S_D_u = ca.SX.sym("S_Delta", S_Delta.sparsity())
-    W_next = W_u + h * ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
-    D_next = D_u + h * ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
+    W_next = W_u + ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
+    D_next = D_u + ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
     update = ca.Function(f"{prefix}_{controller}_update",
                          [h, W_u, D_u, dW_u, dD_u, S_W_u, S_D_u], [W_next, D_next],
                          ["h", "W_hat", "Delta_hat", "dW_hat", "dDelta_hat", "S_W", "S_Delta"],
