@@ -368,3 +368,15 @@ def test_a_spectral_PB_norm_is_accepted_and_one_below_it_refuted(document):
     assert bad["PB_norm"].status == R.REFUTED
     x = np.array(bad["PB_norm"].counterexample["x"])
     assert np.linalg.norm(PB @ x) > sigma * (1 - 1e-6) * np.linalg.norm(x)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("value", ["-1", "nan", "1e9"])
+def test_prove_seconds_is_validated(tmp_path, capsys, value):
+    from flnn_sym.cli import main
+
+    path = tmp_path / "certificate.json"
+    path.write_text("{}")
+    assert main(["check-certificate", str(path), "--prove-seconds", value]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--prove-seconds" in err
