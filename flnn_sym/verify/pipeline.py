@@ -332,6 +332,17 @@ def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
             "arms": "true" if true_arm else "box"}
 
 
+def _optimality(proof: dict, eps_N: float, W_norm: float) -> None:
+    """Add to a proved ε_N the least largest residual any W can have on S (the LP bound
+    b − r‖W‖ at the scenario's box) and the relative gap of ε_N above it."""
+    if "eps_N" not in proof:
+        return
+    lp = next(r for r in proof["certifiability"]["scales"] if r["scale"] == 1.0)
+    any_W = lp["b"] - lp["r"] * W_norm
+    proof["eps_N"]["lower_any_W"] = any_W
+    proof["eps_N"]["optimality_gap"] = (eps_N - any_W) / any_W if any_W > 0 else None
+
+
 def _thm1_certificates(work: _Work) -> None:
     """Theorem 1: the paper's certificate, then γ, then Q and γ tightened."""
     scenario, design = work.scenario, work.design
@@ -369,12 +380,7 @@ def _thm1_certificates(work: _Work) -> None:
             gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
         if work.tighten or label == "paper":
             proof["certifiability"] = certifiability(scenario, d, Q)
-            lp = next(r for r in proof["certifiability"]["scales"] if r["scale"] == 1.0)
-            any_W = lp["b"] - lp["r"] * fit.W_norm
-            if "eps_N" in proof:
-                proof["eps_N"]["lower_any_W"] = any_W
-                proof["eps_N"]["optimality_gap"] = ((eps_N - any_W) / any_W if any_W > 0
-                                                    else None)
+            _optimality(proof, eps_N, fit.W_norm)
         cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
                                                  label=label, eps_N=eps_N, proof=proof),
                             search_logs[label])
@@ -407,6 +413,7 @@ def _thm1_true_arm(work: _Work) -> None:
                                  log=work.log)}
     proof["certifiability"] = certifiability(scenario, design, cfg_Q)
     eps_N = proof["eps_N"]["eps_N"]
+    _optimality(proof, eps_N, fit.W_norm)
     probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fit, gamma=1.0, label="true arm")
     gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
     work.base_certs.append(_with_search(theorem1_certificate(
