@@ -37,6 +37,8 @@ __all__ = [
     "Theorem2Config",
     "SimulationConfig",
     "VerifyConfig",
+    "ActuatorConfig",
+    "DeploymentConfig",
     "Scenario",
     "PARAM_NAMES",
     "MAX_FILE_BYTES",
@@ -46,6 +48,7 @@ __all__ = [
     "MIN_DT",
     "MAX_SAMPLES",
     "MIN_ATOL",
+    "RATE_RANGE",
     "GAIN_CONDITION_MAX",
     "gain_condition",
     "load_scenario",
@@ -86,6 +89,10 @@ MIN_ATOL = 1e-20
 """Smallest integrator absolute tolerance. CVODES cannot control the error of components
 that start at 0 (Ŵ(0) = 0, Δ̂(0) = 0) much below this, and states of order one are only
 resolved to eps ≈ 2.2e-16 anyway."""
+
+RATE_RANGE = (1.0, 1e7)
+"""Range of the controller's sample rate ``deployment.rate_hz`` [Hz]: the generated example
+loop accepts these rates (at most :data:`MAX_SAMPLES` steps over the horizon, checked too)."""
 
 GAIN_CONDITION_MAX = 1e3
 """Largest condition number κ(k_p, k_v) = ‖A‖₂‖P_I‖₂ of the Lyapunov equation (P_I solves
@@ -538,6 +545,43 @@ class VerifyConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ActuatorConfig:
+    """The arm's actuator limits (what ``flnn-sym tune`` designs for).
+
+    Parameters
+    ----------
+    tau_max : tuple of float
+        Largest |τ_i| each joint's drive can give, per joint; ``inf`` means no limit (the
+        default when a scenario has no ``[actuators]`` section). [N m]
+
+    Notes
+    -----
+    A design constraint only: ``simulate`` and ``verify`` never clamp the torque (the
+    theorems assume none), and ``codegen`` clamps only with its own ``--tau-max``.
+    """
+
+    tau_max: tuple[float, float] = (math.inf, math.inf)  # [N m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class DeploymentConfig:
+    """How the controller will run on the robot.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate of the real-time loop (default 1000). [Hz]
+
+    Notes
+    -----
+    ``flnn-sym tune`` requires the generated C library's sampled loop at this rate to stay
+    close to the continuous loop and within ``actuators.tau_max``.
+    """
+
+    rate_hz: float = 1000.0  # [Hz]
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """Everything one run of flnn_sym needs.
 
@@ -567,6 +611,10 @@ class Scenario:
         Integration settings.
     verify : VerifyConfig
         The certificate's set S and the Monte Carlo ranges.
+    actuators : ActuatorConfig
+        Torque limits (optional section; default: none).
+    deployment : DeploymentConfig
+        The controller's sample rate (optional section; default 1000 Hz).
 
     Notes
     -----
@@ -587,6 +635,8 @@ class Scenario:
     theorem2: Theorem2Config
     simulation: SimulationConfig
     verify: VerifyConfig
+    actuators: ActuatorConfig = ActuatorConfig()
+    deployment: DeploymentConfig = DeploymentConfig()
 
     def matrix(self, path: str) -> np.ndarray:
         """Return a matrix field as an ndarray.
@@ -903,6 +953,43 @@ def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
                         initial_de=draws["initial_de"], samples=samples, seed=seed)
 
 
+def _actuators(raw: object, field: str) -> ActuatorConfig:
+    raw = _table(raw, field, ("tau_max",), ())
+    if "tau_max" not in raw:
+        return ActuatorConfig()
+    value = raw["tau_max"]
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(f"{field}.tau_max", f"must be a list of 2 numbers, one per joint "
+                                                f"(got {_short(value)})")
+    limits = []
+    for i, v in enumerate(value):
+        name = f"{field}.tau_max[{i}]"
+        if isinstance(v, float) and v == math.inf:
+            limits.append(math.inf)             # no limit on this joint
+            continue
+        limit = _number(v, name)
+        if limit <= 0:
+            raise ScenarioError(name, f"must be positive, in N m, or inf for no limit "
+                                      f"(got {limit})")
+        limits.append(limit)
+    return ActuatorConfig(tau_max=(limits[0], limits[1]))
+
+
+def _deployment(raw: object, field: str, t_final: float) -> DeploymentConfig:
+    raw = _table(raw, field, ("rate_hz",), ())
+    if "rate_hz" not in raw:
+        return DeploymentConfig()
+    rate = _number(raw["rate_hz"], f"{field}.rate_hz")
+    lo, hi = RATE_RANGE
+    if not lo <= rate <= hi:
+        raise ScenarioError(f"{field}.rate_hz", f"must lie in [{lo:g}, {hi:g}] Hz (got "
+                                                f"{rate:g})")
+    if rate * t_final > MAX_SAMPLES:
+        raise ScenarioError(f"{field}.rate_hz", f"must give at most {MAX_SAMPLES:g} steps over "
+                                                f"t_final = {t_final:g} s (got {rate:g} Hz)")
+    return DeploymentConfig(rate_hz=rate)
+
+
 def parse_scenario(raw: dict) -> Scenario:
     """Validate a scenario given as a parsed TOML document.
 
@@ -927,7 +1014,9 @@ def parse_scenario(raw: dict) -> Scenario:
     >= 0; each uncertainty interval has lo <= hi and contains the nominal and the true value;
     every number finite; F, Q, Γ symmetric positive definite; k_p, k_v, κ, κ₁, κ₂, ν > 0;
     expressions of t from the whitelist only; the [verify] box contains x(0) and the Monte
-    Carlo ranges, its disturbance range contains 1, its sample count is a power of two.
+    Carlo ranges, its disturbance range contains 1, its sample count is a power of two;
+    the optional ``[actuators] tau_max`` is two positive limits (``inf``: none) and the
+    optional ``[deployment] rate_hz`` lies in :data:`RATE_RANGE`.
     Extreme finite values are rejected too, so that every accepted number is usable
     downstream: every number within ±:data:`MAX_MAGNITUDE`; the arms within
     :data:`ROBOT_RANGE`; t_final <= :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT`, at most
@@ -935,8 +1024,8 @@ def parse_scenario(raw: dict) -> Scenario:
     Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
     """
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
-           "theorem1", "theorem2", "simulation", "verify")
-    raw = _table(raw, "", top, top)
+           "theorem1", "theorem2", "simulation", "verify", "actuators", "deployment")
+    raw = _table(raw, "", top, top[:-2])
     name = raw["name"]
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise ScenarioError("name", f"must be a non-empty word of letters, digits, - and _ "
@@ -1023,11 +1112,14 @@ def parse_scenario(raw: dict) -> Scenario:
                                                 f"at t = 0")
 
     verify = _verify(raw["verify"], "verify", initial)
+    actuators = _actuators(raw.get("actuators", {}), "actuators")
+    deployment = _deployment(raw.get("deployment", {}), "deployment", sim.t_final)
 
     return Scenario(name=name, description=raw["description"], robot_true=true,
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,
                     initial=initial, flnn=flnn, theorem1=theorem1, theorem2=theorem2,
-                    simulation=sim, verify=verify)
+                    simulation=sim, verify=verify, actuators=actuators,
+                    deployment=deployment)
 
 
 def default_scenario_path() -> Path:
@@ -1162,4 +1254,6 @@ def scenario_to_toml(scenario: Scenario) -> str:
     section("theorem2", scenario.theorem2, ("Gamma",))
     section("simulation", scenario.simulation)
     section("verify", scenario.verify)
+    section("actuators", scenario.actuators)
+    section("deployment", scenario.deployment)
     return "\n".join(lines) + "\n"

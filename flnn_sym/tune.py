@@ -1,0 +1,911 @@
+"""Certified design: gains for which the theorem proves a small bound, within the limits of the arm.
+
+``flnn-sym tune`` searches the parameters Theorems 1 and 2 leave free, subject to the
+arm's torque limits (``[actuators] tau_max``) and the rate the controller will run at
+(``[deployment] rate_hz``):
+
+- **Theorem 2.** η of (23) is proved for every x and t (:func:`flnn_sym.eta_bound.prove_eta`)
+  and depends only on the arm, k_p, k_v, the trajectory and the disturbance, so for fixed
+  gains the guaranteed limsup ‖x‖ ≤ √(2δ₂/(λ₂λ_min(P))) is a closed-form function of Q, F,
+  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certificate.theorem2_numbers`), and its closure holds
+  (η needs no box). :func:`tune` minimises it with SciPy's COBYLA (derivative-free,
+  constrained) over :data:`THM2_RANGES`, subject to the peak |τ_i| of the continuous loop
+  along the default run and a seeded Monte Carlo of initial errors, arms and disturbances
+  (drawn from the scenario's ``[verify]`` ranges) staying within a torque level; sweeping
+  the level traces the Pareto front. Each front design is then generated as C
+  (:func:`flnn_sym.codegen.generate_library`), compiled, and its sampled loop run at
+  several rates (the library's own example loop: zero-order hold, the library's step, an
+  RK4 arm); the tuned design is the front design with the smallest proved bound whose
+  continuous runs and whose sampled loop at ``rate_hz`` stay within ``tau_max`` and whose
+  sampled tracking error stays within :data:`SAMPLED_E_TOL` of the continuous one.
+- **Theorem 1.** ε_N is only sampled, so no design gets a proved bound;
+  :mod:`flnn_sym.certifiability` proves a lower bound on the region any certificate of the
+  theorem's form promises. Its residual bound b does not depend on the design, so it is
+  computed once per box scale, and COBYLA searches Q, F, κ, ν (within ``tau_max``) for the
+  design that comes closest to closing. The claim covers exactly the designs evaluated.
+
+:func:`write_tune` writes ``tuned.toml`` (the scenario with the tuned design),
+``certificate.json`` (from :func:`flnn_sym.verify.verify` on it, independently),
+``tune.json``, ``tune.md`` and ``figures/pareto.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import Scenario
+
+__all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
+           "PEAK_DT", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
+           "tuned_scenario", "tune", "write_tune"]
+
+THM2_RANGES = {
+    "lam_min_Q": (1.5, 1e4), "Q_shape_b": (-5.0, 5.0), "Q_shape_c": (-20.0, 20.0),
+    "joint_weight": (0.05, 20.0), "Gamma": (0.1, 1e5), "kappa2": (1e-7, 10.0),
+    "nu": (1e-5, 1.0), "F": (0.1, 1e4), "kappa1": (1e-4, 10.0),
+}
+"""The searched range of Theorem 2's free parameters. Q = λ_min(Q)·(Q₁ ⊗ D)/λ_min(Q₁ ⊗ D)
+with Q₁ = LLᵀ, L = [[1, 0], [c, e^b]] (a Cholesky factor: every 2 × 2 shape) and
+D = diag(1, joint_weight) (each joint its own weight); λ_min(Q) ≥ 1.5 keeps Theorem 1
+applicable to the tuned scenario (it needs λ_min(Q) > 1). Γ = Γ·I₅ and F = F·I_N (the bound
+uses only λ_min(Γ) and λ_min(F), and every larger eigenvalue only adds adaptation speed,
+hence torque). Searched in log coordinates (b and c linearly)."""
+
+THM1_RANGES = {key: THM2_RANGES[key] for key in ("lam_min_Q", "Q_shape_b", "Q_shape_c",
+                                                  "joint_weight", "F", "nu")} | {
+    "kappa": (1e-4, 10.0)}
+"""The searched range of Theorem 1's free parameters (Q, F and ν as for Theorem 2, and κ)."""
+
+_LINEAR = ("Q_shape_b", "Q_shape_c")
+
+SAMPLED_E_TOL = 0.01
+"""Largest allowed max_t |e_C(t) − e(t)| between the sampled loop of the generated C at
+``rate_hz`` and the continuous loop [rad]: 1 % of the 1-rad goal of the guaranteed bound,
+and about 30 times the paper design's own deviation at 1 kHz (3.4e-4 rad)."""
+
+PEAK_DT = 1e-3
+"""Output period of the continuous runs whose peak torque is constrained [s]: the high-gain
+designs' torque spikes last a few milliseconds (the 10 ms grid of ``simulation.dt`` misses
+them; a 0.1 ms grid changed the peak of an extreme design by 1 %)."""
+
+DEFAULT_BUDGET = 240
+"""Default number of design evaluations of the optimiser (each: one batch of closed-loop
+runs, the default run and the Monte Carlo runs)."""
+
+DEFAULT_MONTE_CARLO = 8
+"""Default number of Monte Carlo runs whose peak torque is constrained with the default run."""
+
+LEVELS = (0.55, 0.7, 0.85, 1.0)
+"""Torque levels of the Pareto sweep, as fractions of ``tau_max``."""
+
+RATE_FACTORS = (0.5, 1.0, 2.0)
+"""The sample rates of the sampled-loop check and of the Pareto figure, times ``rate_hz``."""
+
+
+class TuneError(RuntimeError):
+    """No design in the searched range meets the limits; names the limit that binds.
+
+    Parameters
+    ----------
+    limit : str
+        The binding limit, e.g. ``actuators.tau_max[0]``.
+    message : str
+        One line: the limit, its value and the best the search found.
+
+    Notes
+    -----
+    ``flnn-sym tune`` prints it and exits 1.
+    """
+
+    def __init__(self, limit: str, message: str) -> None:
+        self.limit = limit
+        super().__init__(message)
+
+
+# --------------------------------------------------------------------------- parameters
+def _names(theorem: str) -> tuple[str, ...]:
+    return tuple((THM2_RANGES if theorem == "thm2" else THM1_RANGES).keys())
+
+
+def _ranges(theorem: str) -> dict:
+    return THM2_RANGES if theorem == "thm2" else THM1_RANGES
+
+
+def _to_unit(theorem: str, values: dict) -> np.ndarray:
+    """Parameters → the optimiser's coordinates (log, or linear for the shape)."""
+    out = []
+    for name, (lo, hi) in _ranges(theorem).items():
+        v = float(np.clip(values[name], lo, hi))
+        out.append(v if name in _LINEAR else math.log(v))
+    return np.array(out)
+
+
+def _from_unit(theorem: str, z: np.ndarray) -> dict:
+    out = {}
+    for (name, (lo, hi)), v in zip(_ranges(theorem).items(), z, strict=True):
+        value = float(v) if name in _LINEAR else math.exp(float(np.clip(v, -700, 700)))
+        out[name] = float(np.clip(value, lo, hi))
+    return out
+
+
+def _bounds(theorem: str) -> list[tuple[float, float]]:
+    return [(lo, hi) if name in _LINEAR else (math.log(lo), math.log(hi))
+            for name, (lo, hi) in _ranges(theorem).items()]
+
+
+def _Q_of(values: dict) -> np.ndarray:
+    """Q = λ_min(Q)·(Q₁ ⊗ D)/λ_min(Q₁ ⊗ D), exactly symmetric."""
+    L = np.array([[1.0, 0.0], [values["Q_shape_c"], math.exp(values["Q_shape_b"])]])
+    Q = np.kron(L @ L.T, np.diag([1.0, values["joint_weight"]]))
+    Q = values["lam_min_Q"] * Q / float(np.linalg.eigvalsh(Q)[0])
+    return 0.5 * (Q + Q.T)
+
+
+def _paper_values(scenario: Scenario, theorem: str) -> dict:
+    """The scenario's own design in the search's coordinates (the start of the search)."""
+    Q = scenario.matrix("theorem1.Q")
+    Q1, D = Q[::2, ::2], np.diag(Q)[:2]
+    L = np.linalg.cholesky(Q1 / Q1[0, 0])
+    values = {"lam_min_Q": float(np.linalg.eigvalsh(Q)[0]),
+              "Q_shape_b": math.log(L[1, 1]), "Q_shape_c": float(L[1, 0]),
+              "joint_weight": float(D[1] / D[0]),
+              "F": float(np.linalg.eigvalsh(scenario.matrix("theorem1.F"))[0]),
+              "nu": scenario.theorem1.nu}
+    if theorem == "thm2":
+        values.update({"Gamma": float(np.linalg.eigvalsh(scenario.matrix("theorem2.Gamma"))[0]),
+                       "kappa2": scenario.theorem2.kappa2, "kappa1": scenario.theorem2.kappa1})
+    else:
+        values["kappa"] = scenario.theorem1.kappa
+    return values
+
+
+def design_from_parameters(scenario: Scenario, values: dict, *, theorem: str = "thm2"):
+    """The controller design of a point of the searched range.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gains, nominal arm, network, certified c₀ and m.
+    values : dict
+        One value per key of :data:`THM2_RANGES` (``thm2``) or :data:`THM1_RANGES`.
+    theorem : str
+        ``thm2`` or ``thm1``.
+
+    Returns
+    -------
+    design : ControllerDesign
+        P solves AᵀP + PA = −Q (:func:`flnn_sym.lyapunov_design.solve_lyapunov`).
+    Q : (4, 4) ndarray
+        The Q of the design.
+
+    Notes
+    -----
+    Only the searched fields change; the rest is the scenario's design.
+    """
+    from .controller import controller_design
+    from .lyapunov_design import solve_lyapunov, state_matrices
+
+    base = controller_design(scenario)
+    Q = _Q_of(values)
+    A, _ = state_matrices(scenario.gains)
+    P = solve_lyapunov(A, Q)
+    n = scenario.flnn.neurons
+    changes = {"P": P, "F": values["F"] * np.eye(n), "nu": values["nu"]}
+    if theorem == "thm2":
+        changes.update({"Gamma": values["Gamma"] * np.eye(5), "kappa2": values["kappa2"],
+                        "kappa1": values["kappa1"]})
+    else:
+        changes["kappa"] = values["kappa"]
+    return replace(base, **changes), Q
+
+
+def tuned_scenario(scenario: Scenario, values: dict, *, theorem: str = "thm2") -> Scenario:
+    """The scenario with a tuned design (what ``tuned.toml`` holds).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario tuned.
+    values : dict
+        The design (see :func:`design_from_parameters`).
+    theorem : str
+        ``thm2`` or ``thm1``.
+
+    Returns
+    -------
+    Scenario
+        Named ``<name>_tuned_<theorem>``, validated by a round trip through TOML.
+
+    Notes
+    -----
+    Q, F and ν are shared by both theorems in a scenario, so the tuned Q, F, ν also change
+    the Theorem 1 controller of the file.
+    """
+    from .scenario import parse_scenario, scenario_to_toml
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    Q = _Q_of(values)
+    n = scenario.flnn.neurons
+    rows = lambda a: tuple(tuple(float(v) for v in r) for r in a)  # noqa: E731
+    theorem1 = replace(scenario.theorem1, Q=rows(Q), F=rows(values["F"] * np.eye(n)),
+                       nu=float(values["nu"]),
+                       kappa=float(values.get("kappa", scenario.theorem1.kappa)))
+    theorem2 = scenario.theorem2
+    if theorem == "thm2":
+        theorem2 = replace(theorem2, kappa1=float(values["kappa1"]),
+                           kappa2=float(values["kappa2"]),
+                           Gamma=rows(values["Gamma"] * np.eye(5)))
+    name = f"{scenario.name}_tuned_{theorem}"
+    out = replace(scenario, name=name, description=f"{scenario.name} with the design "
+                                                   f"flnn-sym tune found for {theorem}",
+                  theorem1=theorem1, theorem2=theorem2)
+    return parse_scenario(tomllib.loads(scenario_to_toml(out)))
+
+
+# --------------------------------------------------------------------------- evaluation
+@dataclass
+class _Evaluator:
+    """Closed-loop runs of designs: the default run and the Monte Carlo runs in one batch."""
+
+    scenario: Scenario
+    theorem: str
+    monte_carlo: int
+    seed: int
+    count: int = 0
+    cache: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        import casadi as ca
+
+        from .controller import controller_functions
+        from .verify import draw_runs
+
+        sc = self.scenario
+        self.fine = replace(sc, simulation=replace(sc.simulation, dt=PEAK_DT))
+        specs = draw_runs(sc, self.monte_carlo, self.seed) if self.monte_carlo else []
+        self.p = np.column_stack([sc.robot_true.vector()] + [s.p for s in specs])
+        self.d = np.column_stack([np.ones(2)] + [s.d for s in specs])
+        self.e0 = np.column_stack([np.array(sc.initial.e)] + [s.e0 for s in specs])
+        self.de0 = np.column_stack([np.array(sc.initial.de)] + [s.de0 for s in specs])
+        self.specs = specs
+        fns = controller_functions(self.theorem, sc.flnn, sc.trajectory)
+        t = ca.SX.sym("t")
+        s = ca.SX.sym("s", fns.state_size)
+        p, d = ca.SX.sym("p", 9), ca.SX.sym("d", 2)
+        k = ca.SX.sym("k", fns.outputs.size1_in(4))
+        e, de, tau = fns.outputs(t, s, p, d, k)[:3]
+        self.samples = int(round(sc.simulation.t_final / PEAK_DT)) + 1
+        self.grid = np.linspace(0.0, sc.simulation.t_final, self.samples)
+        self.signals = ca.Function("tune_signals", [t, s, p, d, k],
+                                   [ca.vertcat(e, de), tau]).map(self.samples, "thread", 2)
+        self.tau_max = np.array(sc.actuators.tau_max)
+
+    def signals_of(self, design, S: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+        x, tau = self.signals(self.grid[None, :], S[r], self.p[:, r], self.d[:, r],
+                              design.constants())
+        return np.array(x), np.array(tau)
+
+    def runs(self, design) -> dict:
+        """Peak |τ_i| per joint over the default and Monte Carlo runs, and the default run."""
+        from .simulate import simulate_batch
+
+        self.count += 1
+        try:
+            S = simulate_batch(scenario=self.fine, controller=self.theorem, p=self.p,
+                               d=self.d, e0=self.e0, de0=self.de0, design=design)
+        except RuntimeError as exc:
+            return {"ok": False, "reason": f"CVODES failed: {exc}"}
+        if not np.all(np.isfinite(S)):
+            return {"ok": False, "reason": "a run failed (CVODES) or diverged"}
+        peaks, default = [], None
+        for r in range(S.shape[0]):
+            x, tau = self.signals_of(design, S, r)
+            if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(x))):
+                return {"ok": False, "reason": "a run diverged"}
+            peaks.append(np.abs(tau).max(axis=1))
+            if r == 0:
+                default = (x, tau)
+        peaks = np.array(peaks)
+        x, tau = default
+        late = self.grid >= 0.5 * self.grid[-1]
+        return {"ok": True, "peak_default": peaks[0], "peak_all": peaks.max(axis=0),
+                "observed_late": float(np.linalg.norm(x[:, late], axis=0).max()),
+                "x": x, "tau": tau}
+
+    def utilisation(self, peak: np.ndarray) -> float:
+        """max_i peak_i/τ_max,i (0 for joints without a limit)."""
+        finite = np.isfinite(self.tau_max)
+        return float(np.max(peak[finite] / self.tau_max[finite])) if finite.any() else 0.0
+
+
+def _thm2_bound(design, eta) -> tuple[float, dict]:
+    """The guaranteed limsup ‖x‖ of Theorem 2 in floating point (the search's objective)."""
+    from .certificate import theorem2_numbers
+
+    I = np.eye(2)
+    A = np.block([[np.zeros((2, 2)), I], [-design.kp * I, -design.kv * I]])
+    Q = -(A.T @ design.P + design.P @ A)
+    eq, ep = np.linalg.eigvalsh(Q), np.linalg.eigvalsh(design.P)
+    ef, eg = np.linalg.eigvalsh(design.F), np.linalg.eigvalsh(design.Gamma)
+    numbers = theorem2_numbers(
+        lam_min_Q=float(eq[0]), lam_max_P=float(ep[-1]), lam_min_P=float(ep[0]),
+        kappa1=design.kappa1, kappa2=design.kappa2, nu=design.nu,
+        lam_max_F_inv=1 / float(ef[0]), lam_min_F_inv=1 / float(ef[-1]),
+        lam_max_Gamma_inv=1 / float(eg[0]), lam_min_Gamma_inv=1 / float(eg[-1]),
+        W_norm=0.0, Delta=np.array([*eta.eta, 0.0, design.c0]))
+    return float(numbers["x_bound"]), numbers
+
+
+# --------------------------------------------------------------------------- sampled loop
+def _sampled_loop(scenario: Scenario, design, theorem: str, rates: list[float],
+                  evaluator: _Evaluator, log) -> dict:
+    """Generate and compile the C library of ``design``; run its sampled loop at each rate
+    and compare it with the continuous loop (CVODES) at the same instants."""
+    import subprocess
+
+    from .codegen import compile_library, generate_library
+    from .simulate import simulate_batch
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="flnn_tune_") as tmp:
+        lib_dir = Path(tmp) / "lib"
+        generate_library(scenario=scenario, out_dir=lib_dir, controllers=(theorem,),
+                         design=design, test_vector_count=1)
+        lib = compile_library(library_dir=lib_dir, cflags=("-std=c99", "-O2"))
+        for rate in rates:
+            csv = Path(tmp) / f"run_{rate:g}.csv"
+            # a nonzero exit is the example's report of faults (a diverged loop): measured
+            proc = subprocess.run([str(lib.example), theorem, str(csv), repr(float(rate))],
+                                  check=False, capture_output=True, text=True, timeout=600)
+            data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+            if proc.returncode != 0:
+                data[:, 1:] = np.nan
+            e_c, tau_c = data[:, 1:5].T, data[:, 5:7].T
+            fine = replace(scenario, simulation=replace(scenario.simulation, dt=1.0 / rate))
+            S = simulate_batch(scenario=fine, controller=theorem, p=evaluator.p[:, :1],
+                               d=evaluator.d[:, :1], e0=evaluator.e0[:, :1],
+                               de0=evaluator.de0[:, :1], design=design)[0]
+            count = min(S.shape[1], data.shape[0])
+            import casadi as ca  # noqa: F401 - loaded by the evaluator already
+
+            from .controller import controller_functions
+            fns = controller_functions(theorem, scenario.flnn, scenario.trajectory)
+            ref = fns.outputs.map(count)(data[:count, 0][None, :], S[:, :count],
+                                         evaluator.p[:, 0], evaluator.d[:, 0],
+                                         design.constants())
+            e_ref = np.array(ref[0])
+            finite = bool(np.all(np.isfinite(data)))
+            deviation = float(np.abs(e_c[:2, :count] - e_ref).max()) if finite else math.inf
+            peak = np.abs(tau_c).max(axis=1) if finite else np.full(2, math.inf)
+            out[f"{rate:g}"] = {"rate_hz": float(rate), "peak": [float(v) for v in peak],
+                                "utilisation": evaluator.utilisation(peak),
+                                "deviation": deviation, "finite": finite}
+            log(f"tune: sampled loop at {rate:g} Hz: peak |tau| = "
+                f"{', '.join(f'{v:.4g}' for v in peak)} N m, max |e_C - e| = "
+                f"{deviation:.3g} rad")
+    return out
+
+
+# --------------------------------------------------------------------------- the search
+@dataclass(frozen=True)
+class TuneResult:
+    """What :func:`tune` found.
+
+    Parameters
+    ----------
+    theorem : str
+        ``thm2`` or ``thm1``.
+    scenario : Scenario
+        The scenario tuned.
+    tuned : Scenario or None
+        The scenario with the tuned design (None when nothing was feasible).
+    rows : list of dict
+        The paper design and the designs of the Pareto front: parameters, proved bound,
+        observed late ‖x‖, ratio, peak torques (continuous and sampled), sampled deviation,
+        feasibility.
+    summary : dict
+        Limits, budget, evaluations, wall time, the goals of the issue as measured, and for
+        Theorem 1 the certifiability claim and the set it covers.
+    certificate_report : object
+        The :class:`flnn_sym.verify.VerifyReport` of ``tuned`` (None until verified).
+
+    Notes
+    -----
+    :func:`write_tune` writes it.
+    """
+
+    theorem: str
+    scenario: Scenario
+    tuned: Scenario | None
+    rows: list
+    summary: dict
+    certificate_report: object = None
+
+    def as_dict(self) -> dict:
+        """Return the result as JSON data (``tune.json``).
+
+        Returns
+        -------
+        dict
+            ``theorem, scenario, summary, rows``.
+
+        Notes
+        -----
+        Infinite numbers are written as None.
+        """
+        from .verify.verdict import jsonable
+
+        def clean(obj):
+            if isinstance(obj, float) and not math.isfinite(obj):
+                return None
+            if isinstance(obj, dict):
+                return {k: clean(v) for k, v in obj.items()}
+            if isinstance(obj, (list, tuple)):
+                return [clean(v) for v in obj]
+            if isinstance(obj, np.ndarray):
+                return clean(obj.tolist())
+            if isinstance(obj, np.floating):
+                return clean(float(obj))
+            return obj
+
+        return jsonable(clean({"theorem": self.theorem, "scenario": self.scenario.name,
+                               "summary": self.summary, "rows": self.rows}))
+
+
+def _cobyla(objective, constraint, z0: np.ndarray, bounds, maxfun: int) -> None:
+    """SciPy's COBYLA on min objective(z) s.t. constraint(z) >= 0 and the box."""
+    from scipy.optimize import minimize
+
+    cons = [{"type": "ineq", "fun": constraint}]
+    for i, (lo, hi) in enumerate(bounds):
+        cons.append({"type": "ineq", "fun": lambda z, i=i, lo=lo: z[i] - lo})
+        cons.append({"type": "ineq", "fun": lambda z, i=i, hi=hi: hi - z[i]})
+    minimize(objective, z0, method="COBYLA", constraints=cons,
+             options={"maxiter": max(maxfun, len(z0) + 2), "rhobeg": 1.0, "tol": 1e-3})
+
+
+def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evaluator,
+            score, log) -> tuple[list, list]:
+    """The Pareto sweep: for each torque level, COBYLA from the best point so far.
+
+    ``score(design, Q)`` returns the objective (smaller is better) and its details. Returns
+    the evaluated points and, per level, the index of the best feasible one."""
+    points: list[dict] = []
+
+    def evaluate(z: np.ndarray) -> dict:
+        key = tuple(np.round(np.asarray(z, dtype=float), 12))
+        if key in evaluator.cache:
+            return evaluator.cache[key]
+        values = _from_unit(theorem, np.asarray(z))
+        design, Q = design_from_parameters(scenario, values, theorem=theorem)
+        objective, details = score(design, Q)
+        point = {"values": values, "objective": objective, **details, "util": math.inf}
+        if math.isfinite(objective) and evaluator.count < budget:
+            runs = evaluator.runs(design)
+            point["runs"] = runs
+            if runs["ok"]:
+                point["util"] = evaluator.utilisation(runs["peak_all"])
+        elif evaluator.count >= budget:
+            point["util"] = math.inf
+        evaluator.cache[key] = point
+        points.append(point)
+        return point
+
+    t_start = time.perf_counter()
+    z_paper = _to_unit(theorem, _paper_values(scenario, theorem))
+    paper = evaluate(z_paper)
+    best_per_level = []
+    z = z_paper
+    per_level = max((budget - 1) // len(LEVELS), 1)
+    for level in LEVELS:
+        stop = min(evaluator.count + per_level, budget)
+        if evaluator.count >= budget:
+            break
+
+        def objective(zz, stop=stop):
+            p = evaluate(zz)
+            return math.log(p["objective"]) if math.isfinite(p["objective"]) and \
+                p["objective"] > 0 else 50.0
+
+        def constraint(zz, level=level, stop=stop):
+            if evaluator.count >= stop:
+                return -1.0                       # the level's budget is spent
+            p = evaluate(zz)
+            return level - p["util"] if math.isfinite(p["util"]) else -10.0
+
+        _cobyla(objective, constraint, z, _bounds(theorem), per_level)
+        feasible = [i for i, p in enumerate(points) if p["util"] <= level
+                    and math.isfinite(p["objective"])]
+        if feasible:
+            i = min(feasible, key=lambda j: points[j]["objective"])
+            best_per_level.append((level, i))
+            z = _to_unit(theorem, points[i]["values"])
+            log(f"tune: {theorem} level {level:.2f} tau_max: objective "
+                f"{points[i]['objective']:.4g} at peak/tau_max {points[i]['util']:.3f} "
+                f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
+        else:
+            log(f"tune: {theorem} level {level:.2f} tau_max: no feasible design found")
+    del paper
+    return points, best_per_level
+
+
+def _thm2_score(eta):
+    def score(design, Q):
+        bound, numbers = _thm2_bound(design, eta)
+        return bound, {"lam": numbers["lam"], "delta": numbers["delta"]}
+    return score
+
+
+def _binding(points: list, tau_max: np.ndarray, sampled: dict | None = None,
+             rate: float | None = None) -> TuneError:
+    """The error naming the limit that binds for the least-violating design."""
+    ok = [p for p in points if p.get("runs", {}).get("ok")]
+    if not ok:
+        return TuneError("actuators.tau_max", "tune: no design of the searched range could be "
+                                              "simulated to the end")
+    best = min(ok, key=lambda p: p["util"])
+    peak = best["runs"]["peak_all"]
+    ratios = [peak[i] / tau_max[i] if math.isfinite(tau_max[i]) else 0.0 for i in range(2)]
+    j = int(np.argmax(ratios))
+    return TuneError(f"actuators.tau_max[{j}]",
+                     f"tune: infeasible: the binding limit is actuators.tau_max[{j}] = "
+                     f"{tau_max[j]:g} N m (joint {j + 1}): the smallest peak |tau_{j + 1}| "
+                     f"of any design evaluated ({len(points)}) over the default and Monte "
+                     f"Carlo runs is {peak[j]:.4g} N m")
+
+
+def _rates(scenario: Scenario) -> list[float]:
+    base = scenario.deployment.rate_hz
+    return sorted({float(f * base) for f in RATE_FACTORS
+                   if f * base * scenario.simulation.t_final <= 1e7 and f * base >= 1})
+
+
+def _row(label: str, point: dict, *, sampled: dict | None, rate: float,
+         tau_max: np.ndarray) -> dict:
+    runs = point.get("runs", {})
+    bound = point["objective"]
+    observed = runs.get("observed_late", math.nan)
+    main = (sampled or {}).get(f"{rate:g}", {})
+    return {"design": label, "parameters": point["values"], "guaranteed_x_bound": bound,
+            "observed_late_x": observed,
+            "ratio": bound / observed if observed and math.isfinite(observed) else None,
+            "peak_tau_default": [float(v) for v in runs.get("peak_default", [math.inf] * 2)],
+            "peak_tau_continuous": [float(v) for v in runs.get("peak_all", [math.inf] * 2)],
+            "utilisation_continuous": point["util"],
+            "sampled": sampled or {},
+            "peak_tau_sampled": main.get("peak"), "sampled_deviation": main.get("deviation"),
+            "feasible": bool(point["util"] <= 1.0 and main
+                             and main["utilisation"] <= 1.0
+                             and main["deviation"] <= SAMPLED_E_TOL),
+            "lam": point.get("lam"), "delta": point.get("delta"),
+            "lowest_closure_ratio": point.get("lowest_closure_ratio"),
+            "closure_impossible": point.get("closure_impossible")}
+
+
+def _region_ratio(design, certificate, scenario: Scenario) -> float:
+    """How far {V <= max(V(0), δ/λ)} of the default run reaches, in units of x_box."""
+    from .certificate import closure_extent, exact_level
+
+    x0 = np.array([*scenario.initial.e, *scenario.initial.de])
+    level = max(exact_level(x0=x0, P=certificate.P, W_tilde0=certificate.W, F=certificate.F,
+                            Delta_tilde0=certificate.Delta - np.array(
+                                scenario.theorem2.Delta0), Gamma=certificate.Gamma,
+                            delta=certificate.delta, lam=certificate.lam))
+    return float(closure_extent(P=certificate.P, level=level,
+                                x_box=np.array(scenario.verify.x_box))["ratio"])
+
+
+def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUDGET,
+         monte_carlo: int = DEFAULT_MONTE_CARLO, seed: int = 0, verify_tuned: bool = True,
+         log=print) -> TuneResult:
+    """Search the free parameters of a theorem for the best proved design within the limits.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The arm, the gains, the limits (``actuators.tau_max``, ``deployment.rate_hz``).
+    theorem : str
+        ``thm2`` (minimise the proved guaranteed limsup ‖x‖) or ``thm1`` (the
+        certifiability of the designs in the range).
+    budget : int
+        Design evaluations of the optimiser (each one batch of closed-loop runs).
+    monte_carlo : int
+        Monte Carlo runs constrained with the default run (seeded, from ``[verify]``).
+    seed : int
+        Root seed of the Monte Carlo draws.
+    verify_tuned : bool
+        Verify the tuned scenario with :func:`flnn_sym.verify.verify` (for
+        ``certificate.json``).
+    log : callable
+        Receives progress lines.
+
+    Returns
+    -------
+    TuneResult
+        The front, the tuned scenario and its verification.
+
+    Raises
+    ------
+    TuneError
+        When no design meets the limits (the message names the binding one).
+
+    Notes
+    -----
+    See the module docstring for the method; every number of the result is measured or
+    proved on this scenario, nothing is extrapolated.
+    """
+    from .eta_bound import prove_eta
+
+    start = time.perf_counter()
+    tau_max = np.array(scenario.actuators.tau_max)
+    rate = scenario.deployment.rate_hz
+    evaluator = _Evaluator(scenario=scenario, theorem=theorem, monte_carlo=monte_carlo,
+                           seed=seed)
+    if theorem == "thm2":
+        eta = prove_eta(scenario, arms="true")
+        score = _thm2_score(eta)
+        claim = None
+    else:
+        score, claim = _thm1_score(scenario, log)
+    points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
+                            score=score, log=log)
+    if not front:
+        raise _binding(points, tau_max)
+    rates = _rates(scenario)
+    chosen = sorted({i for _, i in front}, key=lambda i: points[i]["objective"])
+    rows = [_row("paper", points[0], sampled=_sampled_loop(
+        scenario, design_from_parameters(scenario, points[0]["values"], theorem=theorem)[0],
+        theorem, rates, evaluator, log), rate=rate, tau_max=tau_max)]
+    for n, i in enumerate(chosen):
+        design, _ = design_from_parameters(scenario, points[i]["values"], theorem=theorem)
+        sampled = _sampled_loop(scenario, design, theorem, rates, evaluator, log)
+        level = max(lv for lv, j in front if j == i)
+        rows.append(_row(f"tuned {n + 1} (level {level:.2f})", points[i], sampled=sampled,
+                         rate=rate, tau_max=tau_max))
+    feasible = [r for r in rows if r["feasible"]]
+    if not feasible:
+        worst = rows[1] if len(rows) > 1 else rows[0]
+        main = worst["sampled"].get(f"{rate:g}", {})
+        if main and main["utilisation"] > 1:
+            j = int(np.argmax(np.array(main["peak"]) / tau_max))
+            raise TuneError(f"actuators.tau_max[{j}]",
+                            f"tune: infeasible: the binding limit is actuators.tau_max[{j}] = "
+                            f"{tau_max[j]:g} N m: the sampled loop at deployment.rate_hz = "
+                            f"{rate:g} Hz peaks at {main['peak'][j]:.4g} N m for every front "
+                            f"design")
+        if main and main["deviation"] > SAMPLED_E_TOL:
+            raise TuneError("deployment.rate_hz",
+                            f"tune: infeasible: the binding limit is deployment.rate_hz = "
+                            f"{rate:g} Hz: the sampled loop leaves the continuous one by "
+                            f"{main['deviation']:.3g} rad > {SAMPLED_E_TOL:g} rad")
+        raise _binding(points, tau_max)
+    best = min(feasible, key=lambda r: r["guaranteed_x_bound"]
+               if theorem == "thm2" else r["lowest_closure_ratio"])
+    tuned = tuned_scenario(scenario, best["parameters"], theorem=theorem)
+    summary = {"theorem": theorem, "tau_max": [float(v) for v in tau_max],
+               "rate_hz": rate, "rates": rates, "budget": budget,
+               "evaluations": evaluator.count, "monte_carlo": monte_carlo, "seed": seed,
+               "levels": list(LEVELS), "sampled_e_tol": SAMPLED_E_TOL, "peak_dt": PEAK_DT,
+               "searched_range": {k: list(v) for k, v in _ranges(theorem).items()},
+               "optimiser": "scipy.optimize.minimize(method='COBYLA') per torque level, "
+                            "warm-started, constraint peak|tau|/tau_max <= level",
+               "tuned": best["design"]}
+    report = None
+    if theorem == "thm2":
+        from .certificate import theorem2_certificate
+        from .controller import controller_design
+
+        design = controller_design(tuned)
+        cert = theorem2_certificate(design=design, Q=tuned.matrix("theorem1.Q"), fit=eta,
+                                    label="tuned")
+        region = _region_ratio(design, cert, tuned)
+        paper_row = rows[0]
+        summary.update({
+            "eta": [float(v) for v in eta.eta],
+            "certificate": {"lam": cert.lam, "delta": cert.delta, "x_bound": cert.x_bound,
+                            "lam_min_P": cert.lam_min_P},
+            "region_over_x_box": region,
+            "goals": {
+                "x_bound_le_1": bool(cert.x_bound <= 1.0),
+                "closure_box_le_4": bool(region <= 4.0),
+                "peak_le_tau_max_continuous": bool(best["utilisation_continuous"] <= 1.0),
+                "peak_le_tau_max_sampled": bool(
+                    best["sampled"][f"{rate:g}"]["utilisation"] <= 1.0),
+                "ratio": best["ratio"], "paper_ratio": paper_row["ratio"]}})
+    else:
+        summary["certifiability"] = claim(points)
+    if verify_tuned:
+        from .verify import verify
+
+        log(f"tune: verifying {tuned.name} ({theorem}) independently")
+        report = verify(scenario=tuned, controllers=(theorem,), tighten=False, workers=1,
+                        log=log)
+        summary["verify"] = {"exit_code": report.exit_code,
+                             "summary": report.summary_lines()[-1]}
+    summary["wall_s"] = time.perf_counter() - start
+    return TuneResult(theorem=theorem, scenario=scenario, tuned=tuned, rows=rows,
+                      summary=summary, certificate_report=report)
+
+
+# --------------------------------------------------------------------------- Theorem 1
+def _thm1_score(scenario: Scenario, log):
+    """The closure lower bound of :mod:`flnn_sym.certifiability` per design (b computed once
+    per box scale: it does not depend on the design), and the claim over the designs."""
+    from .certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
+    from .certificate import sample_set
+    from .controller import controller_design
+    from .verify.pipeline import CERTIFIABILITY_SAMPLES, CERTIFIABILITY_SCALES
+
+    base = controller_design(scenario)
+    scales = []
+    t0 = time.perf_counter()
+    for scale in CERTIFIABILITY_SCALES:
+        box = tuple(scale * v for v in scenario.verify.x_box)
+        scaled = replace(scenario, verify=replace(scenario.verify, x_box=box,
+                                                  samples=CERTIFIABILITY_SAMPLES))
+        samples = sample_set(scaled, base)
+        bound = residual_lower_bound(samples, evaluate=model_evaluator(
+            samples, scenario=scaled, design=base))
+        scales.append((scale, box, bound))
+    log(f"tune: thm1 residual lower bounds b = "
+        f"{', '.join(f'{b.b:.4g}' for _, _, b in scales)} at box scales "
+        f"{', '.join(f'{s:g}' for s, _, _ in scales)} ({time.perf_counter() - t0:.1f} s)")
+
+    def score(design, Q):
+        rows = [closure_lower_bound(bound, design=design, Q=Q, x_box=box)
+                for _, box, bound in scales]
+        lowest = min(r.ratio for r in rows)
+        return lowest, {"lowest_closure_ratio": lowest,
+                        "closure_impossible": all(r.closes_impossible for r in rows)}
+
+    def claim(points: list) -> dict:
+        evaluated = [p for p in points if p.get("closure_impossible") is not None]
+        impossible = [p for p in evaluated if p["closure_impossible"]]
+        return {"designs_evaluated": len(evaluated), "not_certifiable": len(impossible),
+                "all_not_certifiable": len(impossible) == len(evaluated),
+                "lowest_ratio": min((p["lowest_closure_ratio"] for p in evaluated),
+                                    default=None),
+                "b": [b.b for _, _, b in scales],
+                "scales": [s for s, _, _ in scales],
+                "covers": "exactly the designs evaluated (their parameters are in rows and "
+                          "tune.json), each at every box scale; nothing is claimed between "
+                          "them",
+                "method": "flnn_sym.certifiability: LP dual on samples of S re-evaluated in "
+                          "interval arithmetic (every W), closure lower bound over every "
+                          "gamma (exact)"}
+
+    return score, claim
+
+
+# --------------------------------------------------------------------------- output
+def _fmt(v, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    if isinstance(v, (list, tuple)):
+        return "(" + ", ".join(_fmt(x, digits) for x in v) + ")"
+    return f"{v:.{digits}g}"
+
+
+def _markdown(result: TuneResult) -> str:
+    s = result.summary
+    rate = f"{s['rate_hz']:g}"
+    lines = [f"# flnn-sym tune: {result.scenario.name}, {result.theorem}", "",
+             f"Limits: tau_max = {_fmt(s['tau_max'])} N m, rate {rate} Hz; budget "
+             f"{s['budget']} evaluations ({s['evaluations']} used), {s['monte_carlo']} Monte "
+             f"Carlo runs (seed {s['seed']}), {s['wall_s']:.0f} s.", "",
+             f"| design | guaranteed limsup ‖x‖ | observed late ‖x‖ | ratio | peak τ "
+             f"continuous [N m] | peak τ sampled at {rate} Hz [N m] | max \\|e_C − e\\| at "
+             f"{rate} Hz [rad] | feasible |", "|---|---|---|---|---|---|---|---|"]
+    for r in result.rows:
+        bound = r["guaranteed_x_bound"] if result.theorem == "thm2" else None
+        lines.append(f"| {r['design']} | {_fmt(bound)} | {_fmt(r['observed_late_x'], 3)} | "
+                     f"{_fmt(r['ratio'], 3) if bound is not None else '—'} | "
+                     f"{_fmt(r['peak_tau_continuous'])} | {_fmt(r['peak_tau_sampled'])} | "
+                     f"{_fmt(r['sampled_deviation'], 3)} | {'yes' if r['feasible'] else 'no'} |")
+    lines.append("")
+    if result.theorem == "thm2" and "goals" in s:
+        g = s["goals"]
+        lines += [f"Tuned: {s['tuned']}; proved guaranteed limsup ‖x‖ = "
+                  f"{s['certificate']['x_bound']:.4g} rad (λ₂ = {s['certificate']['lam']:.4g}, "
+                  f"δ₂ = {s['certificate']['delta']:.4g}); η proved for every x, so closure "
+                  f"holds; the region V ≤ max(V(0), δ/λ) reaches "
+                  f"{s['region_over_x_box']:.3g} × x_box.", "",
+                  f"Goals: limsup ‖x‖ ≤ 1 rad: {'met' if g['x_bound_le_1'] else 'not met'}; "
+                  f"region within 4 × x_box: {'met' if g['closure_box_le_4'] else 'not met'}; "
+                  f"peak ≤ tau_max (continuous, default + Monte Carlo): "
+                  f"{'met' if g['peak_le_tau_max_continuous'] else 'not met'}; at {rate} Hz: "
+                  f"{'met' if g['peak_le_tau_max_sampled'] else 'not met'}; "
+                  f"guaranteed/observed {_fmt(g['ratio'], 3)} (paper design "
+                  f"{_fmt(g['paper_ratio'], 3)}).", ""]
+    if result.theorem == "thm1":
+        c = s["certifiability"]
+        lines += [f"Theorem 1: {c['not_certifiable']} of the {c['designs_evaluated']} designs "
+                  f"evaluated are proved not certifiable at every box scale "
+                  f"({', '.join(f'{v:g}' for v in c['scales'])} × x_box); lowest region/box "
+                  f"ratio {_fmt(c['lowest_ratio'], 3)}. The claim covers {c['covers']}.", ""]
+    if "verify" in s:
+        lines += [f"Verification of tuned.toml: {s['verify']['summary']}.", ""]
+    return "\n".join(lines)
+
+
+def _figure(result: TuneResult, path: Path) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .files import write_bytes
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    rows = sorted(result.rows, key=lambda r: r["guaranteed_x_bound"])
+    ys = [r["guaranteed_x_bound"] for r in rows]
+    ax.plot([max(r["peak_tau_continuous"]) for r in rows], ys, "k-o",
+            label="continuous (default + Monte Carlo)")
+    for key in sorted(result.rows[0]["sampled"], key=float):
+        xs = [max(r["sampled"][key]["peak"]) for r in rows]
+        ax.plot(xs, ys, "-s", label=f"sampled C loop, {key} Hz")
+    limit = max(result.summary["tau_max"])
+    if math.isfinite(limit):
+        ax.axvline(limit, color="grey", ls="--", label="tau_max")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("peak |τ| [N m]")
+    ax.set_ylabel("proved guaranteed limsup ‖x‖")
+    ax.set_title(f"{result.scenario.name}: Theorem 2 designs (Pareto front)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    write_bytes(path, buffer.getvalue())
+
+
+def write_tune(result: TuneResult, *, out_dir: str | Path) -> list[Path]:
+    """Write ``tuned.toml``, ``certificate.json``, ``tune.json``, ``tune.md`` and the figure.
+
+    Parameters
+    ----------
+    result : TuneResult
+        From :func:`tune`.
+    out_dir : str or Path
+        Output directory (created).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Notes
+    -----
+    ``certificate.json`` is :func:`flnn_sym.verify.write_certificate` of the tuned
+    scenario's verification; ``flnn-sym check-certificate`` re-checks it.
+    """
+    from .files import json_text, write_text
+    from .scenario import scenario_to_toml
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [write_text(out / "tuned.toml", scenario_to_toml(result.tuned)),
+             write_text(out / "tune.json", json_text(result.as_dict())),
+             write_text(out / "tune.md", _markdown(result))]
+    if result.certificate_report is not None:
+        from .verify import write_certificate
+
+        files.append(write_certificate(result.certificate_report, result.tuned, out_dir=out))
+    if result.theorem == "thm2":
+        (out / "figures").mkdir(exist_ok=True)
+        _figure(result, out / "figures" / "pareto.png")
+        files.append(out / "figures" / "pareto.png")
+    return files
