@@ -4,7 +4,8 @@ Commands: ``derive`` writes the symbolic derivation and its machine checks; ``si
 runs the closed loop under each controller; ``bench`` measures speed against baselines in
 the same process; ``codegen`` writes the controller as a C99 library; ``verify`` checks
 the ultimate bounds of Theorems 1 and 2 against simulated runs; ``check-certificate``
-re-verifies the certificate file ``verify`` writes, from scratch; ``scenario show``
+re-verifies the certificate file ``verify`` writes, from scratch; ``tune`` searches the
+design for the smallest proved bound within the arm's torque limits; ``scenario show``
 prints the resolved scenario as TOML. Every command is a thin layer over a public function
 of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -210,6 +211,35 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import TuneError, tune, write_tune
+
+    for option, value, low, high in (("--budget", args.budget, 1, 10**6),
+                                     ("--monte-carlo", args.monte_carlo, 0, 10**4),
+                                     ("--seed", args.seed, 0, 2**64 - 1)):
+        if not low <= value <= high:
+            raise UsageError(option, f"must be an integer in [{low}, {high}] (got "
+                                     f"{value if abs(value) < 10**30 else 'a huge integer'})")
+    out = _out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    if args.controller == "thm2" and not any(v < float("inf")
+                                             for v in scenario.actuators.tau_max):
+        raise UsageError("--scenario", "must set [actuators] tau_max for tune: without a "
+                                       "torque limit the proved bound falls without limit "
+                                       "as the gains grow")
+    try:
+        result = tune(scenario=scenario, theorem=args.controller, budget=args.budget,
+                      monte_carlo=args.monte_carlo, seed=args.seed)
+    except TuneError as exc:
+        print(f"flnn-sym: {exc}", file=sys.stderr)
+        return 1
+    write_tune(result, out_dir=out)
+    code = result.summary.get("verify", {}).get("exit_code", 0)
+    print(f"tune: {result.summary['tuned']} -> {out}/tuned.toml; verify on it: "
+          f"{result.summary.get('verify', {}).get('summary', 'not run')}; wrote {out}/")
+    return 0 if code in (0, 4) else code
+
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -366,6 +396,36 @@ def _add_check_certificate(sub) -> None:
     p.set_defaults(func=_cmd_check_certificate)
 
 
+def _add_tune(sub) -> None:
+    """Add the ``tune`` command to the sub-parsers ``sub``."""
+    p = sub.add_parser("tune", help="search the design for the smallest proved bound within "
+                                    "the arm's torque limits",
+                       description="Search Q (shaped), F, kappa1, kappa2, Gamma and nu "
+                                   "(Theorem 2; Q, F, kappa, nu for Theorem 1) with SciPy's "
+                                   "COBYLA for the smallest proved guaranteed limsup ||x||, "
+                                   "subject to peak |tau| <= [actuators] tau_max along the "
+                                   "default run and seeded Monte Carlo runs, and to the "
+                                   "generated C library's sampled loop at [deployment] "
+                                   "rate_hz staying within tau_max and close to the "
+                                   "continuous loop. Writes DIR/tuned.toml, "
+                                   "DIR/certificate.json (the tuned scenario verified "
+                                   "independently), DIR/tune.json, DIR/tune.md and "
+                                   "DIR/figures/pareto.png. Exit 0 done, 1 infeasible limits "
+                                   "(the binding one is named), 2 bad input.")
+    _scenario_option(p)
+    p.add_argument("--controller", choices=("thm1", "thm2"), default="thm2",
+                   help="which theorem's design to tune (default: thm2)")
+    p.add_argument("--budget", metavar="N", type=int, default=240,
+                   help="design evaluations of the optimiser, each one batch of closed-loop "
+                        "runs (default: 240, about 5 min on 2 cores)")
+    p.add_argument("--monte-carlo", metavar="N", type=int, default=8,
+                   help="Monte Carlo runs whose peak torque is constrained too (default: 8)")
+    p.add_argument("--seed", metavar="S", type=int, default=0,
+                   help="root seed of the Monte Carlo draws (default: 0)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.set_defaults(func=_cmd_tune)
+
+
 def _add_scenario(sub) -> None:
     """Add the ``scenario`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("scenario", help="work with scenario files",
@@ -401,6 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_report(sub)
     _add_verify(sub)
     _add_check_certificate(sub)
+    _add_tune(sub)
     _add_scenario(sub)
     return parser
 

@@ -42,7 +42,7 @@ import numpy as np
 from .scenario import Scenario
 
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
-           "PEAK_DT", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
+           "PEAK_DT", "EARLY_T", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
            "tuned_scenario", "tune", "write_tune"]
 
 THM2_RANGES = {
@@ -70,9 +70,14 @@ SAMPLED_E_TOL = 0.01
 and about 30 times the paper design's own deviation at 1 kHz (3.4e-4 rad)."""
 
 PEAK_DT = 1e-3
-"""Output period of the continuous runs whose peak torque is constrained [s]: the high-gain
-designs' torque spikes last a few milliseconds (the 10 ms grid of ``simulation.dt`` misses
-them; a 0.1 ms grid changed the peak of an extreme design by 1 %)."""
+"""Output period of the early window of the continuous runs [s]: the high-gain designs'
+torque spikes last a few milliseconds after t = 0 (the 10 ms grid of ``simulation.dt``
+misses them; a 0.1 ms grid changed the peak of an extreme design by 1 %)."""
+
+EARLY_T = 1.0
+"""Length of that early window [s]. The peak torque of a continuous run is the largest |τ_i|
+on the run's own output grid (``simulation.dt``) and on the PEAK_DT grid of [0, EARLY_T];
+the sampled loop of the C library gives the exact peak of its zero-order hold."""
 
 DEFAULT_BUDGET = 240
 """Default number of design evaluations of the optimiser (each: one batch of closed-loop
@@ -81,8 +86,9 @@ runs, the default run and the Monte Carlo runs)."""
 DEFAULT_MONTE_CARLO = 8
 """Default number of Monte Carlo runs whose peak torque is constrained with the default run."""
 
-LEVELS = (0.55, 0.7, 0.85, 1.0)
-"""Torque levels of the Pareto sweep, as fractions of ``tau_max``."""
+LEVELS = (0.25, 0.5, 0.75, 1.0)
+"""Torque levels of the Pareto sweep: the constraint peak/tau_max <= u₀ + (1 − u₀)·level,
+with u₀ the scenario design's own peak/tau_max (the headroom it leaves, swept)."""
 
 RATE_FACTORS = (0.5, 1.0, 2.0)
 """The sample rates of the sampled-loop check and of the Pareto figure, times ``rate_hz``."""
@@ -271,7 +277,8 @@ class _Evaluator:
         from .verify import draw_runs
 
         sc = self.scenario
-        self.fine = replace(sc, simulation=replace(sc.simulation, dt=PEAK_DT))
+        early = min(EARLY_T, sc.simulation.t_final)
+        self.early = replace(sc, simulation=replace(sc.simulation, t_final=early, dt=PEAK_DT))
         specs = draw_runs(sc, self.monte_carlo, self.seed) if self.monte_carlo else []
         self.p = np.column_stack([sc.robot_true.vector()] + [s.p for s in specs])
         self.d = np.column_stack([np.ones(2)] + [s.d for s in specs])
@@ -284,15 +291,44 @@ class _Evaluator:
         p, d = ca.SX.sym("p", 9), ca.SX.sym("d", 2)
         k = ca.SX.sym("k", fns.outputs.size1_in(4))
         e, de, tau = fns.outputs(t, s, p, d, k)[:3]
-        self.samples = int(round(sc.simulation.t_final / PEAK_DT)) + 1
-        self.grid = np.linspace(0.0, sc.simulation.t_final, self.samples)
-        self.signals = ca.Function("tune_signals", [t, s, p, d, k],
-                                   [ca.vertcat(e, de), tau]).map(self.samples, "thread", 2)
+        signals = ca.Function("tune_signals", [t, s, p, d, k], [ca.vertcat(e, de), tau])
+        self.grids, self.maps = {}, {}
+        for name, scen in (("run", sc), ("early", self.early)):
+            count = int(round(scen.simulation.t_final / scen.simulation.dt)) + 1
+            self.grids[name] = np.linspace(0.0, count - 1, count) * scen.simulation.dt
+            self.maps[name] = signals.map(count, "thread", 2)
         self.tau_max = np.array(sc.actuators.tau_max)
+        self.rate = sc.deployment.rate_hz
+        self.steps = int(math.floor(sc.simulation.t_final * self.rate + 0.5))
+        self.replica = _sampled_replica(self.theorem, sc.flnn, sc.trajectory, self.rate,
+                                        self.steps)
+        # the replica's samples that fall on the output grid of the continuous run
+        stride = self.rate * sc.simulation.dt
+        self.stride = int(round(stride)) if abs(stride - round(stride)) < 1e-9 else 0
 
-    def signals_of(self, design, S: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
-        x, tau = self.signals(self.grid[None, :], S[r], self.p[:, r], self.d[:, r],
-                              design.constants())
+    def sampled(self, design, x_run: np.ndarray) -> dict:
+        """Peak |τ_i| of the sampled loop at ``rate_hz`` (default run) and its largest
+        tracking-error difference from the continuous run ``x_run`` on the output grid."""
+        from .controller import initial_state
+
+        s0 = initial_state(self.scenario, self.theorem)
+        z0 = np.concatenate([[0.0], s0, design.constants(), self.p[:, 0]])
+        _, tau, e = self.replica(z0)
+        tau, e = np.array(tau), np.array(e)
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(e))
+                and np.abs(e).max() < 1e3):
+            return {"ok": False, "peak": np.full(2, math.inf), "deviation": math.inf}
+        deviation = math.nan
+        if self.stride:
+            on_grid = e[:, ::self.stride]
+            count = min(on_grid.shape[1], x_run.shape[1])
+            deviation = float(np.abs(on_grid[:, :count] - x_run[:2, :count]).max())
+        return {"ok": True, "peak": np.abs(tau).max(axis=1), "deviation": deviation}
+
+    def signals_of(self, design, S: np.ndarray, r: int, which: str = "run"):
+        """x and τ of run ``r`` of the batch ``S`` on the grid ``which`` (run or early)."""
+        x, tau = self.maps[which](self.grids[which][None, :], S[r], self.p[:, r],
+                                  self.d[:, r], design.constants())
         return np.array(x), np.array(tau)
 
     def runs(self, design) -> dict:
@@ -300,32 +336,90 @@ class _Evaluator:
         from .simulate import simulate_batch
 
         self.count += 1
-        try:
-            S = simulate_batch(scenario=self.fine, controller=self.theorem, p=self.p,
-                               d=self.d, e0=self.e0, de0=self.de0, design=design)
-        except RuntimeError as exc:
-            return {"ok": False, "reason": f"CVODES failed: {exc}"}
-        if not np.all(np.isfinite(S)):
-            return {"ok": False, "reason": "a run failed (CVODES) or diverged"}
+        batches = {}
+        for which, scen in (("run", self.scenario), ("early", self.early)):
+            try:
+                batches[which] = simulate_batch(scenario=scen, controller=self.theorem,
+                                                p=self.p, d=self.d, e0=self.e0,
+                                                de0=self.de0, design=design)
+            except RuntimeError as exc:
+                return {"ok": False, "reason": f"CVODES failed: {exc}"}
+            if not np.all(np.isfinite(batches[which])):
+                return {"ok": False, "reason": "a run failed (CVODES) or diverged"}
         peaks, default = [], None
-        for r in range(S.shape[0]):
-            x, tau = self.signals_of(design, S, r)
-            if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(x))):
-                return {"ok": False, "reason": "a run diverged"}
-            peaks.append(np.abs(tau).max(axis=1))
-            if r == 0:
-                default = (x, tau)
+        for r in range(self.p.shape[1]):
+            peak = np.zeros(2)
+            for which, S in batches.items():
+                x, tau = self.signals_of(design, S, r, which)
+                if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(x))):
+                    return {"ok": False, "reason": "a run diverged"}
+                peak = np.maximum(peak, np.abs(tau).max(axis=1))
+                if r == 0 and which == "run":
+                    default = (x, tau)
+            peaks.append(peak)
         peaks = np.array(peaks)
         x, tau = default
-        late = self.grid >= 0.5 * self.grid[-1]
+        grid = self.grids["run"]
+        late = grid >= 0.5 * grid[-1]
+        sampled = self.sampled(design, x)
         return {"ok": True, "peak_default": peaks[0], "peak_all": peaks.max(axis=0),
                 "observed_late": float(np.linalg.norm(x[:, late], axis=0).max()),
-                "x": x, "tau": tau}
+                "replica_peak": sampled["peak"], "replica_deviation": sampled["deviation"],
+                "replica_ok": sampled["ok"]}
 
     def utilisation(self, peak: np.ndarray) -> float:
         """max_i peak_i/τ_max,i (0 for joints without a limit)."""
         finite = np.isfinite(self.tau_max)
         return float(np.max(peak[finite] / self.tau_max[finite])) if finite.any() else 0.0
+
+
+def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
+    """The C library's example loop as one CasADi ``mapaccum``: at t_i = i·h the torque of
+    (8) from the state, held over [t_i, t_i + h] while RK4 integrates the arm, then the
+    semi-implicit adaptation step z⁺ = z + h(I + hL)⁻¹ż (the library's scheme, written for
+    diagonal F and Γ, which is every design tune evaluates). The accumulated state carries
+    i, y = (q, q̇), Ŵ, Δ̂, k and the arm p; per step it outputs τ_i and e_i."""
+    import casadi as ca
+
+    from .controller import DELTA_SIZE, ConstantsLayout, controller_functions
+    from .dynamics import model_functions
+    from .trajectory import trajectory_function
+
+    fns = controller_functions(theorem, flnn, trajectory)
+    n = flnn.neurons
+    layout = ConstantsLayout(n)
+    size = 1 + 4 + 2 * n + DELTA_SIZE + layout.size + 9
+    z = ca.SX.sym("z", size)
+    i, y = z[0], z[1:5]
+    W = ca.reshape(z[5:5 + 2 * n], n, 2)
+    D = z[5 + 2 * n:5 + 2 * n + DELTA_SIZE]
+    k = z[5 + 2 * n + DELTA_SIZE:5 + 2 * n + DELTA_SIZE + layout.size]
+    p = z[size - 9:]
+    K = layout.unpack(k)
+    h = 1.0 / rate
+    t = i * h
+    traj = trajectory_function(trajectory)
+    q_d, dq_d, ddq_d, _ = traj(t)
+    law = [y[0:2], y[2:4], q_d, dq_d, ddq_d, W, D, k]
+    tau = fns.torque(*law)[0]
+    dW, dD = fns.adaptation(*law)
+    forward = model_functions().forward
+
+    def plant(time, state):
+        return ca.vertcat(state[2:4], forward(state[0:2], state[2:4], tau, traj(time)[3], p))
+
+    k1 = plant(t, y)
+    k2 = plant(t + h / 2, y + h / 2 * k1)
+    k3 = plant(t + h / 2, y + h / 2 * k2)
+    k4 = plant(t + h, y + h * k3)
+    y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    kappa = K["kappa1"] if theorem == "thm2" else K["kappa"]
+    W_next = W + h * dW / ca.repmat(1 + h * kappa * ca.diag(K["F"]), 1, 2)
+    D_next = D + h * dD / (1 + h * K["kappa2"] * ca.diag(K["Gamma"])) \
+        if theorem == "thm2" else D
+    z_next = ca.vertcat(i + 1, y_next, ca.reshape(W_next, 2 * n, 1), D_next, k, p)
+    step = ca.Function("tune_sampled_step", [z], [z_next, tau, y[0:2] - q_d])
+    return step.mapaccum("tune_sampled_loop", steps)
 
 
 def _thm2_bound(design, eta) -> tuple[float, dict]:
@@ -462,11 +556,11 @@ class TuneResult:
                                "summary": self.summary, "rows": self.rows}))
 
 
-def _cobyla(objective, constraint, z0: np.ndarray, bounds, maxfun: int) -> None:
-    """SciPy's COBYLA on min objective(z) s.t. constraint(z) >= 0 and the box."""
+def _cobyla(objective, constraints, z0: np.ndarray, bounds, maxfun: int) -> None:
+    """SciPy's COBYLA on min objective(z) s.t. every constraint(z) >= 0 and the box."""
     from scipy.optimize import minimize
 
-    cons = [{"type": "ineq", "fun": constraint}]
+    cons = [{"type": "ineq", "fun": c} for c in constraints]
     for i, (lo, hi) in enumerate(bounds):
         cons.append({"type": "ineq", "fun": lambda z, i=i, lo=lo: z[i] - lo})
         cons.append({"type": "ineq", "fun": lambda z, i=i, hi=hi: hi - z[i]})
@@ -475,7 +569,7 @@ def _cobyla(objective, constraint, z0: np.ndarray, bounds, maxfun: int) -> None:
 
 
 def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evaluator,
-            score, log) -> tuple[list, list]:
+            score, levels: tuple[float, ...], log) -> tuple[list, list]:
     """The Pareto sweep: for each torque level, COBYLA from the best point so far.
 
     ``score(design, Q)`` returns the objective (smaller is better) and its details. Returns
@@ -493,8 +587,12 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
         if math.isfinite(objective) and evaluator.count < budget:
             runs = evaluator.runs(design)
             point["runs"] = runs
-            if runs["ok"]:
-                point["util"] = evaluator.utilisation(runs["peak_all"])
+            if runs["ok"] and runs["replica_ok"]:
+                dev = runs["replica_deviation"]
+                point["util"] = max(evaluator.utilisation(runs["peak_all"]),
+                                    evaluator.utilisation(runs["replica_peak"]))
+                # the deviation limit enters as a utilisation too: dev/tol <= 1
+                point["deviation_util"] = dev / SAMPLED_E_TOL if math.isfinite(dev) else 0.0
         elif evaluator.count >= budget:
             point["util"] = math.inf
         evaluator.cache[key] = point
@@ -506,8 +604,10 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     paper = evaluate(z_paper)
     best_per_level = []
     z = z_paper
-    per_level = max((budget - 1) // len(LEVELS), 1)
-    for level in LEVELS:
+    per_level = max((budget - 1) // len(levels), 1)
+    u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
+    for fraction in levels:
+        level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
         stop = min(evaluator.count + per_level, budget)
         if evaluator.count >= budget:
             break
@@ -523,18 +623,24 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
             p = evaluate(zz)
             return level - p["util"] if math.isfinite(p["util"]) else -10.0
 
-        _cobyla(objective, constraint, z, _bounds(theorem), per_level)
+        def deviation(zz):
+            p = evaluate(zz)
+            return 1.0 - p.get("deviation_util", math.inf) \
+                if math.isfinite(p.get("deviation_util", math.inf)) else -10.0
+
+        _cobyla(objective, [constraint, deviation], z, _bounds(theorem), per_level)
         feasible = [i for i, p in enumerate(points) if p["util"] <= level
+                    and p.get("deviation_util", math.inf) <= 1.0
                     and math.isfinite(p["objective"])]
         if feasible:
             i = min(feasible, key=lambda j: points[j]["objective"])
             best_per_level.append((level, i))
             z = _to_unit(theorem, points[i]["values"])
-            log(f"tune: {theorem} level {level:.2f} tau_max: objective "
+            log(f"tune: {theorem} level {level:.3f} tau_max: objective "
                 f"{points[i]['objective']:.4g} at peak/tau_max {points[i]['util']:.3f} "
                 f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
         else:
-            log(f"tune: {theorem} level {level:.2f} tau_max: no feasible design found")
+            log(f"tune: {theorem} level {level:.3f} tau_max: no feasible design found")
     del paper
     return points, best_per_level
 
@@ -564,9 +670,9 @@ def _binding(points: list, tau_max: np.ndarray, sampled: dict | None = None,
                      f"Carlo runs is {peak[j]:.4g} N m")
 
 
-def _rates(scenario: Scenario) -> list[float]:
+def _rates(scenario: Scenario, factors: tuple[float, ...]) -> list[float]:
     base = scenario.deployment.rate_hz
-    return sorted({float(f * base) for f in RATE_FACTORS
+    return sorted({float(f * base) for f in (*factors, 1.0)
                    if f * base * scenario.simulation.t_final <= 1e7 and f * base >= 1})
 
 
@@ -607,6 +713,7 @@ def _region_ratio(design, certificate, scenario: Scenario) -> float:
 
 def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUDGET,
          monte_carlo: int = DEFAULT_MONTE_CARLO, seed: int = 0, verify_tuned: bool = True,
+         levels: tuple[float, ...] = LEVELS, rate_factors: tuple[float, ...] = RATE_FACTORS,
          log=print) -> TuneResult:
     """Search the free parameters of a theorem for the best proved design within the limits.
 
@@ -626,6 +733,11 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     verify_tuned : bool
         Verify the tuned scenario with :func:`flnn_sym.verify.verify` (for
         ``certificate.json``).
+    levels : tuple of float
+        Torque levels of the Pareto sweep, fractions of ``tau_max`` (:data:`LEVELS`).
+    rate_factors : tuple of float
+        Sample rates of the sampled-loop check, times ``rate_hz`` (:data:`RATE_FACTORS`;
+        ``rate_hz`` itself is always included).
     log : callable
         Receives progress lines.
 
@@ -658,20 +770,23 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     else:
         score, claim = _thm1_score(scenario, log)
     points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
-                            score=score, log=log)
+                            score=score, levels=tuple(levels), log=log)
     if not front:
         raise _binding(points, tau_max)
-    rates = _rates(scenario)
+    rates = _rates(scenario, tuple(rate_factors))
     chosen = sorted({i for _, i in front}, key=lambda i: points[i]["objective"])
-    rows = [_row("paper", points[0], sampled=_sampled_loop(
-        scenario, design_from_parameters(scenario, points[0]["values"], theorem=theorem)[0],
-        theorem, rates, evaluator, log), rate=rate, tau_max=tau_max)]
-    for n, i in enumerate(chosen):
+
+    def sampled_of(i: int) -> dict:
         design, _ = design_from_parameters(scenario, points[i]["values"], theorem=theorem)
-        sampled = _sampled_loop(scenario, design, theorem, rates, evaluator, log)
+        return _sampled_loop(scenario, design, theorem, rates, evaluator, log)
+
+    paper_sampled = sampled_of(0)
+    rows = [_row("paper", points[0], sampled=paper_sampled, rate=rate, tau_max=tau_max)]
+    for n, i in enumerate(chosen):
         level = max(lv for lv, j in front if j == i)
-        rows.append(_row(f"tuned {n + 1} (level {level:.2f})", points[i], sampled=sampled,
-                         rate=rate, tau_max=tau_max))
+        rows.append(_row(f"tuned {n + 1} (peak <= {level:.3f} tau_max)", points[i],
+                         sampled=paper_sampled if i == 0 else sampled_of(i), rate=rate,
+                         tau_max=tau_max))
     feasible = [r for r in rows if r["feasible"]]
     if not feasible:
         worst = rows[1] if len(rows) > 1 else rows[0]
@@ -695,7 +810,7 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     summary = {"theorem": theorem, "tau_max": [float(v) for v in tau_max],
                "rate_hz": rate, "rates": rates, "budget": budget,
                "evaluations": evaluator.count, "monte_carlo": monte_carlo, "seed": seed,
-               "levels": list(LEVELS), "sampled_e_tol": SAMPLED_E_TOL, "peak_dt": PEAK_DT,
+               "levels": list(levels), "sampled_e_tol": SAMPLED_E_TOL, "peak_dt": PEAK_DT,
                "searched_range": {k: list(v) for k, v in _ranges(theorem).items()},
                "optimiser": "scipy.optimize.minimize(method='COBYLA') per torque level, "
                             "warm-started, constraint peak|tau|/tau_max <= level",
