@@ -46,9 +46,9 @@ __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_T
            "tuned_scenario", "tune", "write_tune"]
 
 THM2_RANGES = {
-    "lam_min_Q": (1.5, 1e4), "Q_shape_b": (-5.0, 5.0), "Q_shape_c": (-20.0, 20.0),
-    "joint_weight": (0.05, 20.0), "Gamma": (0.1, 1e5), "kappa2": (1e-7, 10.0),
-    "nu": (1e-5, 1.0), "F": (0.1, 1e4), "kappa1": (1e-4, 10.0),
+    "lam_min_Q": (1.5, 1e3), "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0),
+    "joint_weight": (0.05, 20.0), "Gamma": (0.1, 1e4), "kappa2": (1e-6, 10.0),
+    "nu": (1e-3, 1.0), "F": (0.1, 1e3), "kappa1": (1e-4, 10.0),
 }
 """The searched range of Theorem 2's free parameters. Q = λ_min(Q)·(Q₁ ⊗ D)/λ_min(Q₁ ⊗ D)
 with Q₁ = LLᵀ, L = [[1, 0], [c, e^b]] (a Cholesky factor: every 2 × 2 shape) and
@@ -86,7 +86,7 @@ runs, the default run and the Monte Carlo runs)."""
 DEFAULT_MONTE_CARLO = 8
 """Default number of Monte Carlo runs whose peak torque is constrained with the default run."""
 
-LEVELS = (0.25, 0.5, 0.75, 1.0)
+LEVELS = (0.5, 1.0)
 """Torque levels of the Pareto sweep: the constraint peak/tau_max <= u₀ + (1 − u₀)·level,
 with u₀ the scenario design's own peak/tau_max (the headroom it leaves, swept)."""
 
@@ -556,7 +556,8 @@ class TuneResult:
                                "summary": self.summary, "rows": self.rows}))
 
 
-def _cobyla(objective, constraints, z0: np.ndarray, bounds, maxfun: int) -> None:
+def _cobyla(objective, constraints, z0: np.ndarray, bounds, maxfun: int,
+            rhobeg: float = 1.0) -> None:
     """SciPy's COBYLA on min objective(z) s.t. every constraint(z) >= 0 and the box."""
     from scipy.optimize import minimize
 
@@ -565,7 +566,7 @@ def _cobyla(objective, constraints, z0: np.ndarray, bounds, maxfun: int) -> None
         cons.append({"type": "ineq", "fun": lambda z, i=i, lo=lo: z[i] - lo})
         cons.append({"type": "ineq", "fun": lambda z, i=i, hi=hi: hi - z[i]})
     minimize(objective, z0, method="COBYLA", constraints=cons,
-             options={"maxiter": max(maxfun, len(z0) + 2), "rhobeg": 1.0, "tol": 1e-3})
+             options={"maxiter": max(maxfun, len(z0) + 2), "rhobeg": rhobeg, "tol": 1e-3})
 
 
 def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evaluator,
@@ -606,34 +607,53 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     z = z_paper
     per_level = max((budget - 1) // len(levels), 1)
     u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
+    names = _names(theorem)
     for fraction in levels:
         level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
-        stop = min(evaluator.count + per_level, budget)
         if evaluator.count >= budget:
             break
+        start_count = evaluator.count
 
-        def objective(zz, stop=stop):
+        def objective(zz):
             p = evaluate(zz)
             return math.log(p["objective"]) if math.isfinite(p["objective"]) and \
                 p["objective"] > 0 else 50.0
 
-        def constraint(zz, level=level, stop=stop):
-            if evaluator.count >= stop:
-                return -1.0                       # the level's budget is spent
+        def constraint(zz, level=level):
             p = evaluate(zz)
-            return level - p["util"] if math.isfinite(p["util"]) else -10.0
+            return level - p["util"] if math.isfinite(p["util"]) else level - 3.0
 
         def deviation(zz):
             p = evaluate(zz)
-            return 1.0 - p.get("deviation_util", math.inf) \
-                if math.isfinite(p.get("deviation_util", math.inf)) else -10.0
+            d = p.get("deviation_util", math.inf)
+            return 1.0 - d if math.isfinite(d) else -2.0
 
-        _cobyla(objective, [constraint, deviation], z, _bounds(theorem), per_level)
-        feasible = [i for i, p in enumerate(points) if p["util"] <= level
-                    and p.get("deviation_util", math.inf) <= 1.0
-                    and math.isfinite(p["objective"])]
-        if feasible:
-            i = min(feasible, key=lambda j: points[j]["objective"])
+        if theorem == "thm2":
+            # stage 1: the two dominant parameters, log Γ and log λ_min(Q), with κ₂ and κ₁
+            # tied to their bound-optimal values (_tie); stage 2: every parameter
+            base = _from_unit(theorem, z)
+            lift = _stage_one(scenario, base)
+            z1 = np.array([math.log(base["Gamma"]), math.log(base["lam_min_Q"])])
+            bounds1 = [_bounds(theorem)[names.index("Gamma")],
+                       _bounds(theorem)[names.index("lam_min_Q")]]
+            _cobyla(lambda y, lift=lift: objective(lift(y)),
+                    [lambda y, lift=lift: constraint(lift(y)),
+                     lambda y, lift=lift: deviation(lift(y))],
+                    z1, bounds1, max(per_level * 2 // 5, 4), rhobeg=0.7)
+            best = _best(points, level)
+            z = _to_unit(theorem, points[best]["values"]) if best is not None else z
+        # stage 2, restarted from the best point while the level's budget lasts
+        stop = start_count + per_level
+        while evaluator.count < min(stop, budget) - len(z) - 2:
+            before = evaluator.count
+            _cobyla(objective, [constraint, deviation], z, _bounds(theorem),
+                    stop - evaluator.count, rhobeg=0.3 if theorem == "thm2" else 0.7)
+            best = _best(points, level)
+            z = _to_unit(theorem, points[best]["values"]) if best is not None else z
+            if evaluator.count == before:
+                break
+        i = _best(points, level)
+        if i is not None:
             best_per_level.append((level, i))
             z = _to_unit(theorem, points[i]["values"])
             log(f"tune: {theorem} level {level:.3f} tau_max: objective "
@@ -641,8 +661,38 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
                 f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
         else:
             log(f"tune: {theorem} level {level:.3f} tau_max: no feasible design found")
-    del paper
     return points, best_per_level
+
+
+def _best(points: list, level: float) -> int | None:
+    """Index of the feasible point (peak within ``level``, deviation within the limit) with
+    the smallest objective."""
+    feasible = [i for i, p in enumerate(points) if p["util"] <= level
+                and p.get("deviation_util", math.inf) <= 1.0 and math.isfinite(p["objective"])]
+    return min(feasible, key=lambda j: points[j]["objective"]) if feasible else None
+
+
+def _stage_one(scenario: Scenario, base: dict):
+    """(log Γ, log λ_min(Q)) → the full search coordinates, with κ₂ = λ_Q/P/Γ and
+    κ₁ ≥ 1.01·λ_Q/P/F, where λ_Q/P = λ_min(Q)/λ_max(P): the values at which neither term of
+    λ₂ = min{λ_min(Q)/λ_max(P), κ₁λ_min(F), κ₂λ_min(Γ)} falls below the first while δ₂'s
+    ½κ₂‖Δ‖² is smallest."""
+    from .lyapunov_design import solve_lyapunov, state_matrices
+
+    A, _ = state_matrices(scenario.gains)
+
+    def lift(y: np.ndarray) -> np.ndarray:
+        values = dict(base)
+        values["Gamma"] = math.exp(float(y[0]))
+        values["lam_min_Q"] = math.exp(float(y[1]))
+        Q = _Q_of(values)
+        P = solve_lyapunov(A, Q)
+        ratio = float(np.linalg.eigvalsh(Q)[0] / np.linalg.eigvalsh(P)[-1])
+        values["kappa2"] = ratio / values["Gamma"]
+        values["kappa1"] = max(values["kappa1"], 1.01 * ratio / values["F"])
+        return _to_unit("thm2", values)
+
+    return lift
 
 
 def _thm2_score(eta):
