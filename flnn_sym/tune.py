@@ -46,21 +46,25 @@ __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_T
            "tuned_scenario", "tune", "write_tune"]
 
 THM2_RANGES = {
-    "lam_min_Q": (1.5, 1e3), "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0),
-    "joint_weight": (0.05, 20.0), "Gamma": (0.1, 1e4), "kappa2": (1e-6, 10.0),
-    "nu": (1e-3, 1.0), "F": (0.1, 1e3), "kappa1": (1e-4, 10.0),
+    "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0), "joint_weight": (0.05, 20.0),
+    "Gamma": (0.1, 1e5), "kappa2": (1e-7, 10.0), "nu": (1e-3, 100.0), "F": (0.01, 1e3),
+    "kappa1": (1e-4, 100.0),
 }
 """The searched range of Theorem 2's free parameters. Q = λ_min(Q)·(Q₁ ⊗ D)/λ_min(Q₁ ⊗ D)
 with Q₁ = LLᵀ, L = [[1, 0], [c, e^b]] (a Cholesky factor: every 2 × 2 shape) and
-D = diag(1, joint_weight) (each joint its own weight); λ_min(Q) ≥ 1.5 keeps Theorem 1
-applicable to the tuned scenario (it needs λ_min(Q) > 1). Γ = Γ·I₅ and F = F·I_N (the bound
-uses only λ_min(Γ) and λ_min(F), and every larger eigenvalue only adds adaptation speed,
-hence torque). Searched in log coordinates (b and c linearly)."""
+D = diag(1, joint_weight) (each joint its own weight). λ_min(Q) stays the scenario's: the map
+(P, ν, Γ, F, κ₁, κ₂) → (αP, αν, Γ/α, F/α, ακ₁, ακ₂) leaves the closed loop (u_c of (25) and
+the laws (26), (27)) and the bound √(2δ₂/(λ₂λ_min(P))) unchanged, so the scale of Q is no
+degree of freedom. Γ = Γ·I₅ and F = F·I_N (the bound uses only λ_min(Γ) and λ_min(F), and
+every larger eigenvalue only adds adaptation speed, hence torque). Searched in log
+coordinates (b and c linearly)."""
 
-THM1_RANGES = {key: THM2_RANGES[key] for key in ("lam_min_Q", "Q_shape_b", "Q_shape_c",
-                                                  "joint_weight", "F", "nu")} | {
+THM1_RANGES = {"lam_min_Q": (1.5, 1e3)} | {
+    key: THM2_RANGES[key] for key in ("Q_shape_b", "Q_shape_c", "joint_weight", "F", "nu")} | {
     "kappa": (1e-4, 10.0)}
-"""The searched range of Theorem 1's free parameters (Q, F and ν as for Theorem 2, and κ)."""
+"""The searched range of Theorem 1's free parameters (Q's shape, F and ν as for Theorem 2;
+λ_min(Q) ≥ 1.5, since the theorem needs λ_min(Q) > 1 and the "− 1" of λ breaks the scale
+invariance; κ)."""
 
 _LINEAR = ("Q_shape_b", "Q_shape_c")
 
@@ -132,8 +136,8 @@ def _to_unit(theorem: str, values: dict) -> np.ndarray:
     return np.array(out)
 
 
-def _from_unit(theorem: str, z: np.ndarray) -> dict:
-    out = {}
+def _from_unit(theorem: str, z: np.ndarray, fixed: dict | None = None) -> dict:
+    out = dict(fixed or {})
     for (name, (lo, hi)), v in zip(_ranges(theorem).items(), z, strict=True):
         value = float(v) if name in _LINEAR else math.exp(float(np.clip(v, -700, 700)))
         out[name] = float(np.clip(value, lo, hi))
@@ -388,12 +392,13 @@ def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
     fns = controller_functions(theorem, flnn, trajectory)
     n = flnn.neurons
     layout = ConstantsLayout(n)
-    size = 1 + 4 + 2 * n + DELTA_SIZE + layout.size + 9
+    nd = DELTA_SIZE if theorem == "thm2" else 0          # Δ̂ is part of Theorem 2's state
+    size = 1 + 4 + 2 * n + nd + layout.size + 9
     z = ca.SX.sym("z", size)
     i, y = z[0], z[1:5]
     W = ca.reshape(z[5:5 + 2 * n], n, 2)
-    D = z[5 + 2 * n:5 + 2 * n + DELTA_SIZE]
-    k = z[5 + 2 * n + DELTA_SIZE:5 + 2 * n + DELTA_SIZE + layout.size]
+    D = z[5 + 2 * n:5 + 2 * n + nd] if nd else ca.SX.zeros(DELTA_SIZE, 1)
+    k = z[5 + 2 * n + nd:5 + 2 * n + nd + layout.size]
     p = z[size - 9:]
     K = layout.unpack(k)
     h = 1.0 / rate
@@ -415,9 +420,10 @@ def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
     y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     kappa = K["kappa1"] if theorem == "thm2" else K["kappa"]
     W_next = W + h * dW / ca.repmat(1 + h * kappa * ca.diag(K["F"]), 1, 2)
-    D_next = D + h * dD / (1 + h * K["kappa2"] * ca.diag(K["Gamma"])) \
-        if theorem == "thm2" else D
-    z_next = ca.vertcat(i + 1, y_next, ca.reshape(W_next, 2 * n, 1), D_next, k, p)
+    parts = [i + 1, y_next, ca.reshape(W_next, 2 * n, 1)]
+    if nd:
+        parts.append(D + h * dD / (1 + h * K["kappa2"] * ca.diag(K["Gamma"])))
+    z_next = ca.vertcat(*parts, k, p)
     step = ca.Function("tune_sampled_step", [z], [z_next, tau, y[0:2] - q_d])
     return step.mapaccum("tune_sampled_loop", steps)
 
@@ -576,12 +582,14 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     ``score(design, Q)`` returns the objective (smaller is better) and its details. Returns
     the evaluated points and, per level, the index of the best feasible one."""
     points: list[dict] = []
+    fixed = {"lam_min_Q": _paper_values(scenario, theorem)["lam_min_Q"]} \
+        if theorem == "thm2" else {}
 
     def evaluate(z: np.ndarray) -> dict:
         key = tuple(np.round(np.asarray(z, dtype=float), 12))
         if key in evaluator.cache:
             return evaluator.cache[key]
-        values = _from_unit(theorem, np.asarray(z))
+        values = _from_unit(theorem, np.asarray(z), fixed)
         design, Q = design_from_parameters(scenario, values, theorem=theorem)
         objective, details = score(design, Q)
         point = {"values": values, "objective": objective, **details, "util": math.inf}
@@ -601,7 +609,8 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
         return point
 
     t_start = time.perf_counter()
-    z_paper = _to_unit(theorem, _paper_values(scenario, theorem))
+    paper_values = _paper_values(scenario, theorem)
+    z_paper = _to_unit(theorem, paper_values)
     paper = evaluate(z_paper)
     best_per_level = []
     z = z_paper
@@ -629,13 +638,15 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
             return 1.0 - d if math.isfinite(d) else -2.0
 
         if theorem == "thm2":
-            # stage 1: the two dominant parameters, log Γ and log λ_min(Q), with κ₂ and κ₁
-            # tied to their bound-optimal values (_tie); stage 2: every parameter
-            base = _from_unit(theorem, z)
+            # stage 1: the two dominant parameters, log Γ (the bound falls as 1/√Γ) and
+            # log ν (the boundary layer of u_c: what keeps the sampled loop from
+            # chattering), with κ₂ and κ₁ tied to their bound-optimal values; stage 2:
+            # every parameter
+            base = _from_unit(theorem, z, fixed)
             lift = _stage_one(scenario, base)
-            z1 = np.array([math.log(base["Gamma"]), math.log(base["lam_min_Q"])])
+            z1 = np.array([math.log(base["Gamma"]), math.log(base["nu"])])
             bounds1 = [_bounds(theorem)[names.index("Gamma")],
-                       _bounds(theorem)[names.index("lam_min_Q")]]
+                       _bounds(theorem)[names.index("nu")]]
             _cobyla(lambda y, lift=lift: objective(lift(y)),
                     [lambda y, lift=lift: constraint(lift(y)),
                      lambda y, lift=lift: deviation(lift(y))],
@@ -673,7 +684,7 @@ def _best(points: list, level: float) -> int | None:
 
 
 def _stage_one(scenario: Scenario, base: dict):
-    """(log Γ, log λ_min(Q)) → the full search coordinates, with κ₂ = λ_Q/P/Γ and
+    """(log Γ, log ν) → the full search coordinates, with κ₂ = λ_Q/P/Γ and
     κ₁ ≥ 1.01·λ_Q/P/F, where λ_Q/P = λ_min(Q)/λ_max(P): the values at which neither term of
     λ₂ = min{λ_min(Q)/λ_max(P), κ₁λ_min(F), κ₂λ_min(Γ)} falls below the first while δ₂'s
     ½κ₂‖Δ‖² is smallest."""
@@ -684,7 +695,7 @@ def _stage_one(scenario: Scenario, base: dict):
     def lift(y: np.ndarray) -> np.ndarray:
         values = dict(base)
         values["Gamma"] = math.exp(float(y[0]))
-        values["lam_min_Q"] = math.exp(float(y[1]))
+        values["nu"] = math.exp(float(y[1]))
         Q = _Q_of(values)
         P = solve_lyapunov(A, Q)
         ratio = float(np.linalg.eigvalsh(Q)[0] / np.linalg.eigvalsh(P)[-1])
@@ -702,22 +713,49 @@ def _thm2_score(eta):
     return score
 
 
-def _binding(points: list, tau_max: np.ndarray, sampled: dict | None = None,
-             rate: float | None = None) -> TuneError:
-    """The error naming the limit that binds for the least-violating design."""
+def _binding(points: list, tau_max: np.ndarray, rate: float) -> TuneError:
+    """The error naming the limit that binds for the least-violating design evaluated."""
     ok = [p for p in points if p.get("runs", {}).get("ok")]
     if not ok:
-        return TuneError("actuators.tau_max", "tune: no design of the searched range could be "
-                                              "simulated to the end")
-    best = min(ok, key=lambda p: p["util"])
-    peak = best["runs"]["peak_all"]
-    ratios = [peak[i] / tau_max[i] if math.isfinite(tau_max[i]) else 0.0 for i in range(2)]
-    j = int(np.argmax(ratios))
+        return TuneError("actuators.tau_max", "tune: infeasible: no design of the searched "
+                                              "range could be simulated to the end")
+
+    def ratios(peak) -> list[float]:
+        return [float(peak[i] / tau_max[i]) if math.isfinite(tau_max[i]) else 0.0
+                for i in range(2)]
+
+    def violations(p: dict) -> dict:
+        runs = p["runs"]
+        out = {f"continuous:{i}": r for i, r in enumerate(ratios(runs["peak_all"]))}
+        out.update({f"sampled:{i}": r for i, r in enumerate(ratios(runs["replica_peak"]))})
+        dev = runs["replica_deviation"]
+        out["deviation"] = dev / SAMPLED_E_TOL if math.isfinite(dev) else 0.0
+        if not runs["replica_ok"]:
+            out["deviation"] = math.inf
+        return out
+
+    best = min(ok, key=lambda p: max(violations(p).values()))
+    v = violations(best)
+    key = max(v, key=v.get)
+    runs = best["runs"]
+    count = f"any of the {len(points)} designs evaluated"
+    if key == "deviation":
+        what = "diverges" if not runs["replica_ok"] else \
+            f"leaves the continuous loop by {runs['replica_deviation']:.3g} rad > " \
+            f"{SAMPLED_E_TOL:g} rad"
+        return TuneError("deployment.rate_hz",
+                         f"tune: infeasible: the binding limit is deployment.rate_hz = "
+                         f"{rate:g} Hz: the sampled loop of the least-violating of {count} "
+                         f"{what}")
+    kind, j = key.split(":")
+    j = int(j)
+    peak = runs["peak_all"][j] if kind == "continuous" else runs["replica_peak"][j]
+    where = "over the default and Monte Carlo runs" if kind == "continuous" else \
+        f"in the sampled loop at {rate:g} Hz"
     return TuneError(f"actuators.tau_max[{j}]",
                      f"tune: infeasible: the binding limit is actuators.tau_max[{j}] = "
-                     f"{tau_max[j]:g} N m (joint {j + 1}): the smallest peak |tau_{j + 1}| "
-                     f"of any design evaluated ({len(points)}) over the default and Monte "
-                     f"Carlo runs is {peak[j]:.4g} N m")
+                     f"{tau_max[j]:g} N m (joint {j + 1}): the least-violating of {count} "
+                     f"peaks at |tau_{j + 1}| = {peak:.4g} N m {where}")
 
 
 def _rates(scenario: Scenario, factors: tuple[float, ...]) -> list[float]:
@@ -822,7 +860,9 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
                             score=score, levels=tuple(levels), log=log)
     if not front:
-        raise _binding(points, tau_max)
+        if claim is not None:
+            log(f"tune: thm1 certifiability of the designs evaluated: {claim(points)}")
+        raise _binding(points, tau_max, rate)
     rates = _rates(scenario, tuple(rate_factors))
     chosen = sorted({i for _, i in front}, key=lambda i: points[i]["objective"])
 
@@ -853,7 +893,7 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
                             f"tune: infeasible: the binding limit is deployment.rate_hz = "
                             f"{rate:g} Hz: the sampled loop leaves the continuous one by "
                             f"{main['deviation']:.3g} rad > {SAMPLED_E_TOL:g} rad")
-        raise _binding(points, tau_max)
+        raise _binding(points, tau_max, rate)
     best = min(feasible, key=lambda r: r["guaranteed_x_bound"]
                if theorem == "thm2" else r["lowest_closure_ratio"])
     tuned = tuned_scenario(scenario, best["parameters"], theorem=theorem)

@@ -533,3 +533,58 @@ def test_lazy_reexports_resolve_to_the_stage_objects():
     assert set(flnn_sym.__all__) <= set(dir(flnn_sym))
     with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
         flnn_sym.not_a_name  # noqa: B018
+
+
+# --------------------------------------------------------------------------- actuators, deployment
+def test_limits_default_when_sections_absent():
+    """Without [actuators] and [deployment] there is no torque limit and the rate is 1 kHz."""
+    text = delete_section(delete_section(_canonical_text(), "actuators"), "deployment")
+    scenario = parse_scenario(tomllib.loads(text))
+    assert scenario.actuators.tau_max == (float("inf"), float("inf"))
+    assert scenario.deployment.rate_hz == 1000.0
+    # an unlimited joint round-trips as TOML's inf
+    assert parse_scenario(tomllib.loads(scenario_to_toml(scenario))) == scenario
+
+
+def test_limits_shown_and_round_tripped(paper_scenario):
+    text = scenario_to_toml(paper_scenario)
+    assert "[actuators]" in text and "[deployment]" in text
+    mixed = dataclasses.replace(paper_scenario, actuators=dataclasses.replace(
+        paper_scenario.actuators, tau_max=(80.0, float("inf"))),
+        deployment=dataclasses.replace(paper_scenario.deployment, rate_hz=4000.0))
+    assert parse_scenario(tomllib.loads(scenario_to_toml(mixed))) == mixed
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("section", "key", "value", "field"), [
+    ("actuators", "tau_max", "[-1.0, 50.0]", "actuators.tau_max[0]"),
+    ("actuators", "tau_max", "[50.0, 0.0]", "actuators.tau_max[1]"),
+    ("actuators", "tau_max", "[50.0]", "actuators.tau_max"),
+    ("actuators", "tau_max", "50.0", "actuators.tau_max"),
+    ("actuators", "tau_max", '["a", 1.0]', "actuators.tau_max[0]"),
+    ("actuators", "tau_max", "[nan, 1.0]", "actuators.tau_max[0]"),
+    ("actuators", "tau_max", "[-inf, 1.0]", "actuators.tau_max[0]"),
+    ("actuators", "peak", "1.0", "actuators.peak"),
+    ("deployment", "rate_hz", "0.0", "deployment.rate_hz"),
+    ("deployment", "rate_hz", "1e8", "deployment.rate_hz"),
+    ("deployment", "rate_hz", "true", "deployment.rate_hz"),
+    ("deployment", "rate_hz", "600000.0", "deployment.rate_hz"),   # 1.2e7 steps in 20 s
+])
+def test_limits_rejected(section, key, value, field):
+    """A bad limit is one ScenarioError naming the field (the CLI's exit 2)."""
+    text = edit(_canonical_text(), section, key, value)
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(tomllib.loads(text))
+    assert info.value.field == field
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.fast
+def test_limits_bad_value_exits_2(tmp_path, capsys):
+    from flnn_sym.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(_canonical_text(), "actuators", "tau_max", "[0.0, 5.0]"),
+                    encoding="utf-8")
+    assert main(["scenario", "show", "--scenario", str(path)]) == 2
+    assert "actuators.tau_max[0]" in capsys.readouterr().err

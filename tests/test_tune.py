@@ -1,0 +1,138 @@
+"""Tests of flnn_sym/tune.py and ``flnn-sym tune``: the files it writes, the independent
+verification and re-check of the tuned design, infeasible limits, bad input.
+
+The runs use a 2 s horizon of the default scenario and a budget of a few evaluations, so
+that the whole module stays within seconds; the default run is measured in the README.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import pytest
+
+from flnn_sym.cli import main
+from flnn_sym.scenario import ActuatorConfig, load_scenario, scenario_to_toml
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+SHORT_T_FINAL = 2.0
+"""Horizon of the test scenarios [s]: the initial transient, where the torque peaks."""
+
+
+@pytest.fixture(scope="module")
+def short_scenario(paper_scenario):
+    """The default scenario over 2 s (its limits: tau_max = 105 N m, 1 kHz)."""
+    return dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
+        paper_scenario.simulation, t_final=SHORT_T_FINAL))
+
+
+def _write(tmp_path, scenario, name="scenario.toml"):
+    path = tmp_path / name
+    path.write_text(scenario_to_toml(scenario), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def tuned_run(short_scenario, tmp_path_factory):
+    """One small-budget tune of Theorem 2, written to a directory."""
+    from flnn_sym.tune import tune, write_tune
+
+    out = tmp_path_factory.mktemp("tune")
+    result = tune(scenario=short_scenario, budget=4, monte_carlo=1, levels=(1.0,),
+                  rate_factors=(1.0,), log=lambda line: None)
+    write_tune(result, out_dir=out)
+    return out, result
+
+
+def test_tune_writes_files_within_limits(tuned_run, short_scenario):
+    out, result = tuned_run
+    for name in ("tuned.toml", "certificate.json", "tune.json", "tune.md",
+                 "figures/pareto.png"):
+        assert (out / name).is_file(), name
+    tuned = load_scenario(out / "tuned.toml")
+    assert tuned.name == f"{short_scenario.name}_tuned_thm2"
+    data = json.loads((out / "tune.json").read_text(encoding="utf-8"))
+    chosen = next(r for r in data["rows"] if r["design"] == data["summary"]["tuned"])
+    limits = short_scenario.actuators.tau_max
+    # the tuned design keeps the torque within tau_max, continuous and sampled at rate_hz
+    assert all(p <= t for p, t in zip(chosen["peak_tau_continuous"], limits, strict=True))
+    assert all(p <= t for p, t in zip(chosen["peak_tau_sampled"], limits, strict=True))
+    assert chosen["sampled_deviation"] <= data["summary"]["sampled_e_tol"]
+    # the table's bound is the one the certificate of the tuned scenario proves
+    assert chosen["guaranteed_x_bound"] == pytest.approx(
+        data["summary"]["certificate"]["x_bound"], rel=1e-9)
+    assert "| design |" in (out / "tune.md").read_text(encoding="utf-8")
+
+
+def test_tuned_scenario_verifies_and_certificate_rechecks(tuned_run):
+    """verify reaches the verdict independently from the file, and check-certificate
+    accepts the certificate tune wrote."""
+    from flnn_sym.recheck import check_certificate
+    from flnn_sym.verify import verify
+
+    out, result = tuned_run
+    report = verify(scenario=load_scenario(out / "tuned.toml"), controllers=("thm2",),
+                    tighten=False, workers=1, log=lambda line: None)
+    assert report.exit_code == 0
+    assert result.summary["verify"]["exit_code"] == report.exit_code
+    document = json.loads((out / "certificate.json").read_text(encoding="utf-8"))
+    assert check_certificate(document).exit_code == 0
+
+
+def test_design_over_tau_max_is_rejected(short_scenario):
+    """A design whose peak torque exceeds tau_max is not feasible (the paper design's Monte
+    Carlo peak against a limit just below it)."""
+    from flnn_sym.tune import _Evaluator, _paper_values, design_from_parameters
+
+    evaluator = _Evaluator(scenario=short_scenario, theorem="thm2", monte_carlo=1, seed=0)
+    design, _ = design_from_parameters(short_scenario, _paper_values(short_scenario, "thm2"))
+    runs = evaluator.runs(design)
+    assert runs["ok"]
+    peak = float(max(runs["peak_all"]))
+    low = dataclasses.replace(short_scenario, actuators=ActuatorConfig(
+        tau_max=(0.99 * peak, 0.99 * peak)))
+    strict = _Evaluator(scenario=low, theorem="thm2", monte_carlo=1, seed=0)
+    assert strict.utilisation(runs["peak_all"]) > 1.0
+    assert evaluator.utilisation(runs["peak_all"]) <= 1.0
+
+
+def test_infeasible_tau_max_exits_1_naming_the_limit(short_scenario, tmp_path, capsys):
+    low = dataclasses.replace(short_scenario, actuators=ActuatorConfig(tau_max=(10.0, 200.0)))
+    path = _write(tmp_path, low)
+    code = main(["tune", "--scenario", str(path), "--budget", "3", "--monte-carlo", "0",
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "actuators.tau_max[0]" in err and "infeasible" in err
+    assert not (tmp_path / "out" / "tuned.toml").exists()
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("args", "option"), [
+    (["--budget", "0"], "--budget"),
+    (["--monte-carlo", "-1"], "--monte-carlo"),
+    (["--seed", "-5"], "--seed"),
+    (["--controller", "thm3"], "--controller"),
+    (["--budget", "many"], "--budget"),
+])
+def test_bad_cli_input_exits_2(args, option, tmp_path, capsys):
+    assert main(["tune", *args, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and option in err
+
+
+@pytest.mark.fast
+def test_tune_without_tau_max_exits_2(paper_scenario, tmp_path, capsys):
+    unlimited = dataclasses.replace(paper_scenario, actuators=ActuatorConfig())
+    assert math.isinf(unlimited.actuators.tau_max[0])
+    path = _write(tmp_path, unlimited)
+    assert tomllib.loads(path.read_text(encoding="utf-8"))["actuators"]["tau_max"][0] == \
+        math.inf
+    assert main(["tune", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "tau_max" in capsys.readouterr().err
