@@ -1060,7 +1060,7 @@ def _figure(result: TuneResult, path: Path) -> None:
             label="continuous (default + Monte Carlo)")
     for key in sorted(result.rows[0]["sampled"], key=float):
         xs = [max(r["sampled"][key]["peak"]) for r in rows]
-        ax.plot(xs, ys, "-s", label=f"sampled C loop, {key} Hz")
+        ax.plot(xs, ys, "-s", label=f"sampled C loop (default run), {key} Hz")
     limit = max(result.summary["tau_max"])
     if math.isfinite(limit):
         ax.axvline(limit, color="grey", ls="--", label="tau_max")
