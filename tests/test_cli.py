@@ -178,6 +178,7 @@ SMOKE = {
     "verify": (["verify", "--monte-carlo", "-1", "--out", "{tmp}/v"], 2, "--monte-carlo"),
     "report": (["report", "--scenario", "{tmp}/missing.toml"], 2, "missing.toml"),
     "check-certificate": (["check-certificate", "{tmp}/missing.json"], 2, "missing.json"),
+    "tune": (["tune", "--budget", "0", "--out", "{tmp}/t"], 2, "--budget"),
 }
 """One run per command in a fresh interpreter, as a shell runs it: a real run where it is
 cheap, otherwise a bad input that must be refused before any work (exit 2, one line)."""
