@@ -617,6 +617,8 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     per_level = max((budget - 1) // len(levels), 1)
     u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
     names = _names(theorem)
+    if u0 >= 1.0:
+        levels = (1.0,)                       # no headroom to sweep: the limit itself
     for fraction in levels:
         level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
         if evaluator.count >= budget:
@@ -738,7 +740,7 @@ def _binding(points: list, tau_max: np.ndarray, rate: float) -> TuneError:
     v = violations(best)
     key = max(v, key=v.get)
     runs = best["runs"]
-    count = f"any of the {len(points)} designs evaluated"
+    count = f"the {len(points)} designs evaluated"
     if key == "deviation":
         what = "diverges" if not runs["replica_ok"] else \
             f"leaves the continuous loop by {runs['replica_deviation']:.3g} rad > " \
@@ -860,9 +862,15 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
                             score=score, levels=tuple(levels), log=log)
     if not front:
+        error = _binding(points, tau_max, rate)
         if claim is not None:
-            log(f"tune: thm1 certifiability of the designs evaluated: {claim(points)}")
-        raise _binding(points, tau_max, rate)
+            c = claim(points)
+            log(f"tune: thm1 certifiability of the designs evaluated: {c}")
+            error = TuneError(error.limit, f"{error}; Theorem 1: {c['not_certifiable']} of "
+                                           f"the {c['designs_evaluated']} designs evaluated "
+                                           f"are proved not certifiable at every box scale "
+                                           f"(least region/box {c['lowest_ratio']:.3g})")
+        raise error
     rates = _rates(scenario, tuple(rate_factors))
     chosen = sorted({i for _, i in front}, key=lambda i: points[i]["objective"])
 
