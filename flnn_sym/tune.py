@@ -42,7 +42,7 @@ import numpy as np
 from .scenario import Scenario
 
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
-           "PEAK_DT", "EARLY_T", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
+           "PEAK_DT", "EARLY_T", "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
            "tuned_scenario", "tune", "write_tune"]
 
 THM2_RANGES = {
@@ -93,6 +93,10 @@ DEFAULT_MONTE_CARLO = 8
 LEVELS = (0.5, 1.0)
 """Torque levels of the Pareto sweep: the constraint peak/tau_max <= u₀ + (1 − u₀)·level,
 with u₀ the scenario design's own peak/tau_max (the headroom it leaves, swept)."""
+
+FRONT_DESIGNS = 5
+"""Designs of the evaluated points' Pareto front (besides the best of each level) that are
+generated as C and run at every rate, for the table and the figure."""
 
 RATE_FACTORS = (0.5, 1.0, 2.0)
 """The sample rates of the sampled-loop check and of the Pareto figure, times ``rate_hz``."""
@@ -677,6 +681,23 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     return points, best_per_level
 
 
+def _front_sample(points: list, count: int) -> list[int]:
+    """Up to ``count`` designs of the non-dominated set of the evaluated points (proved bound
+    against peak/tau_max, feasible in the replica), spread evenly along it."""
+    ok = [i for i, p in enumerate(points) if math.isfinite(p["objective"])
+          and p["util"] <= 1.0 and p.get("deviation_util", math.inf) <= 1.0]
+    ok.sort(key=lambda i: (points[i]["util"], points[i]["objective"]))
+    front, best = [], math.inf
+    for i in ok:
+        if points[i]["objective"] < best:
+            front.append(i)
+            best = points[i]["objective"]
+    if len(front) <= count:
+        return front
+    picks = np.unique(np.round(np.linspace(0, len(front) - 1, count)).astype(int))
+    return [front[j] for j in picks]
+
+
 def _best(points: list, level: float) -> int | None:
     """Index of the feasible point (peak within ``level``, deviation within the limit) with
     the smallest objective."""
@@ -804,7 +825,7 @@ def _region_ratio(design, certificate, scenario: Scenario) -> float:
 def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUDGET,
          monte_carlo: int = DEFAULT_MONTE_CARLO, seed: int = 0, verify_tuned: bool = True,
          levels: tuple[float, ...] = LEVELS, rate_factors: tuple[float, ...] = RATE_FACTORS,
-         log=print) -> TuneResult:
+         front_designs: int = FRONT_DESIGNS, log=print) -> TuneResult:
     """Search the free parameters of a theorem for the best proved design within the limits.
 
     Parameters
@@ -828,6 +849,8 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     rate_factors : tuple of float
         Sample rates of the sampled-loop check, times ``rate_hz`` (:data:`RATE_FACTORS`;
         ``rate_hz`` itself is always included).
+    front_designs : int
+        Designs of the evaluated points' Pareto front also run as C (:data:`FRONT_DESIGNS`).
     log : callable
         Receives progress lines.
 
@@ -872,7 +895,8 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
                                            f"(least region/box {c['lowest_ratio']:.3g})")
         raise error
     rates = _rates(scenario, tuple(rate_factors))
-    chosen = sorted({i for _, i in front}, key=lambda i: points[i]["objective"])
+    chosen = sorted({i for _, i in front} | set(_front_sample(points, front_designs)),
+                    key=lambda i: points[i]["objective"])
 
     def sampled_of(i: int) -> dict:
         design, _ = design_from_parameters(scenario, points[i]["values"], theorem=theorem)
@@ -881,8 +905,10 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     paper_sampled = sampled_of(0)
     rows = [_row("paper", points[0], sampled=paper_sampled, rate=rate, tau_max=tau_max)]
     for n, i in enumerate(chosen):
-        level = max(lv for lv, j in front if j == i)
-        rows.append(_row(f"tuned {n + 1} (peak <= {level:.3f} tau_max)", points[i],
+        level = max((lv for lv, j in front if j == i), default=None)
+        label = f"tuned {n + 1} (peak <= {level:.3f} tau_max)" if level is not None else \
+            f"front {n + 1} (peak {points[i]['util']:.3f} tau_max)"
+        rows.append(_row(label, points[i],
                          sampled=paper_sampled if i == 0 else sampled_of(i), rate=rate,
                          tau_max=tau_max))
     feasible = [r for r in rows if r["feasible"]]

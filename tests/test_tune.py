@@ -45,7 +45,7 @@ def tuned_run(short_scenario, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("tune")
     result = tune(scenario=short_scenario, budget=4, monte_carlo=1, levels=(1.0,),
-                  rate_factors=(1.0,), log=lambda line: None)
+                  rate_factors=(1.0,), front_designs=0, log=lambda line: None)
     write_tune(result, out_dir=out)
     return out, result
 
