@@ -42,8 +42,9 @@ import numpy as np
 from .scenario import Scenario
 
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
-           "PEAK_DT", "EARLY_T", "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "design_from_parameters",
-           "tuned_scenario", "tune", "write_tune"]
+           "PEAK_DT", "EARLY_T", "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO",
+           "LEVELS", "RATE_FACTORS", "design_from_parameters", "tuned_scenario", "tune",
+           "write_tune"]
 
 THM2_RANGES = {
     "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0), "joint_weight": (0.05, 20.0),
@@ -458,8 +459,10 @@ def _sampled_loop(scenario: Scenario, design, theorem: str, rates: list[float],
     import subprocess
 
     from .codegen import compile_library, generate_library
+    from .controller import controller_functions
     from .simulate import simulate_batch
 
+    fns = controller_functions(theorem, scenario.flnn, scenario.trajectory)
     out = {}
     with tempfile.TemporaryDirectory(prefix="flnn_tune_") as tmp:
         lib_dir = Path(tmp) / "lib"
@@ -480,10 +483,6 @@ def _sampled_loop(scenario: Scenario, design, theorem: str, rates: list[float],
                                d=evaluator.d[:, :1], e0=evaluator.e0[:, :1],
                                de0=evaluator.de0[:, :1], design=design)[0]
             count = min(S.shape[1], data.shape[0])
-            import casadi as ca  # noqa: F401 - loaded by the evaluator already
-
-            from .controller import controller_functions
-            fns = controller_functions(theorem, scenario.flnn, scenario.trajectory)
             ref = fns.outputs.map(count)(data[:count, 0][None, :], S[:, :count],
                                          evaluator.p[:, 0], evaluator.d[:, 0],
                                          design.constants())
