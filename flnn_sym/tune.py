@@ -617,11 +617,11 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     paper = evaluate(z_paper)
     best_per_level = []
     z = z_paper
-    per_level = max((budget - 1) // len(levels), 1)
     u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
     names = _names(theorem)
     if u0 >= 1.0:
         levels = (1.0,)                       # no headroom to sweep: the limit itself
+    per_level = max((budget - 1) // len(levels), 1)
     for fraction in levels:
         level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
         if evaluator.count >= budget:
