@@ -12,6 +12,7 @@ import json
 import math
 
 import pytest
+from tolerances import EIGEN_BOUND_RTOL
 
 from flnn_sym.cli import main
 from flnn_sym.scenario import ActuatorConfig, load_scenario, scenario_to_toml
@@ -64,9 +65,11 @@ def test_tune_writes_files_within_limits(tuned_run, short_scenario):
     assert all(p <= t for p, t in zip(chosen["peak_tau_continuous"], limits, strict=True))
     assert all(p <= t for p, t in zip(chosen["peak_tau_sampled"], limits, strict=True))
     assert chosen["sampled_deviation"] <= data["summary"]["sampled_e_tol"]
-    # the table's bound is the one the certificate of the tuned scenario proves
-    assert chosen["guaranteed_x_bound"] == pytest.approx(
-        data["summary"]["certificate"]["x_bound"], rel=1e-9)
+    # the table's bound (the search's floating-point objective) is the one the certificate of
+    # the tuned scenario proves, whose eigenvalue bounds are moved outward
+    proved = data["summary"]["certificate"]["x_bound"]
+    assert proved >= chosen["guaranteed_x_bound"]
+    assert chosen["guaranteed_x_bound"] == pytest.approx(proved, rel=EIGEN_BOUND_RTOL)
     assert "| design |" in (out / "tune.md").read_text(encoding="utf-8")
 
 
