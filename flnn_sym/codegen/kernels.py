@@ -8,9 +8,12 @@ wrapper's stack frames need.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +23,8 @@ from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
-__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "kernel_functions",
-           "generate_casadi", "kernel_sizes"]
+__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "unguarded_norms",
+           "constant_factors_first", "kernel_functions", "generate_casadi", "kernel_sizes"]
 
 
 @dataclass(frozen=True)
@@ -182,6 +185,178 @@ def shared_reciprocals(fn: ca.Function, constants: int) -> ca.Function:
         ca.GlobalOptions.setSimplificationOnTheFly(simplify)
 
 
+@contextmanager
+def _no_simplification() -> Iterator[None]:
+    """CasADi's simplification on the fly off (a replay keeps every instruction)."""
+    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        yield
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
+
+
+def unguarded_norms(fn: ca.Function) -> ca.Function:
+    """The same SX program without the guards ``0 < s ? y : 0`` of the norms (s ≥ 0 a sum of
+    squares): y itself.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names; every other instruction as in ``fn``, in its order.
+
+    Notes
+    -----
+    :func:`flnn_sym.flnn.norm` is ``if_else(‖v‖² > 0, √‖v‖², 0)`` so that CasADi's
+    derivative of ‖v‖ at v = 0 is 0, not NaN (CVODES's Newton iteration needs it); the C
+    kernels take no derivative. CasADi moves the guard out of the products that contain
+    the norm (``x · (c ? √s : 0)`` becomes ``c ? x √s : 0``): the law of Theorem 2 has 14
+    such selections and 4 comparisons, hand-written C none. This drops every
+    ``if_else_zero(0 < s, y)`` whose s is built from squares, additions and non-negative
+    constants only; s is then +0, positive, +∞ or NaN (never −0: x · x is +0 or positive, and
+    +0 + +0 = +0). The guard selects 0 only when s = +0 (a NaN input is refused before the
+    kernel runs, and the law's s is a NaN only through one). There √s = +0, so y, a product
+    of √s or s with other factors, is ±0 when those factors are finite — the value 0, and in
+    the law a zero only ever added to a finite number, squared, or multiplied — and a NaN
+    when one is ±∞, which happens in the law only where the torque is already not finite
+    (‖f̂‖ = ∞), so the status of the call is the same. ``tests/test_codegen_kernels.py``
+    compares the two programs bit for bit on inputs with exact zeros (e = ė = 0, Ŵ = 0,
+    Δ̂ = 0) and the C library's statuses on non-finite ones.
+    """
+    count = fn.n_instructions()
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    squares: dict[int, bool] = {}         # register -> a sum of squares (and constants >= 0)
+    zero: dict[int, bool] = {}            # register -> the constant +0
+    guard: dict[int, bool] = {}           # register -> 0 < (a sum of squares)
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            is_square = is_zero = is_guard = False
+            if op == ca.OP_INPUT:
+                value = inputs[args[0]].nz[args[1]]
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                c = fn.instruction_constant(k)
+                value = ca.SX(c)
+                is_square = math.copysign(1.0, c) > 0 and not math.isnan(c)
+                is_zero = is_square and c == 0
+            elif op == ca.OP_IF_ELSE_ZERO and guard[args[0]]:
+                value = work[args[1]]
+                is_square = squares[args[1]]
+            else:
+                if op == ca.OP_SQ:
+                    is_square = True
+                elif op == ca.OP_ADD:
+                    is_square = squares[args[0]] and squares[args[1]]
+                elif op == ca.OP_LT:
+                    is_guard = zero[args[0]] and squares[args[1]]
+                value = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                         else ca.SX.binary(op, work[args[0]], work[args[1]]))
+            work[res[0]], squares[res[0]], zero[res[0]], guard[res[0]] = (
+                value, is_square, is_zero, is_guard)
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
+def constant_factors_first(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with each product's constant factors multiplied first.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names.
+
+    Notes
+    -----
+    CasADi multiplies in the order of the symbolic expression, so the arm's Coriolis term
+    a₄ s₂ q̇₁ q̇₂ with a₄ = m₂ l₁ l_c2 becomes ``((((q̇₂ l₁) l_c2) m₂) s₂) q̇₁``: five
+    multiplications at run time, where the C compiler, which may not reassociate IEEE
+    arithmetic, could fold the three constants into one number if they came first. A chain
+    of multiplications whose inner results are used once (nowhere else in the program) is
+    written (c₁ c₂ …)(x₁ x₂ …): the constants' product, which the compiler folds, times the
+    signals' product in their order. Never more multiplications at run time than before;
+    the value differs from the original order by the rounding of the regrouped products
+    (a few units of the last place, relative), which the double test vectors' tolerance
+    and the float one derived from this very program (:mod:`flnn_sym.codegen.precision`)
+    cover.
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}
+    uses: Counter[int] = Counter()          # instruction -> reads of its result
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            for a in args:
+                uses[producer[a]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX | None] = {}
+    parts: dict[int, tuple] = {}            # register -> (constant factor, signal factor)
+    origin: dict[int, int] = {}
+    constant: dict[int, bool] = {}
+
+    def times(a, b):                        # a · b; None and the number 1 are 1 (exact)
+        if a is None or (a.is_constant() and a.is_one()):
+            return b
+        if b is None or (b.is_constant() and b.is_one()):
+            return a
+        return ca.SX.binary(ca.OP_MUL, a, b)
+
+    def value_of(r: int) -> ca.SX:
+        if work[r] is None:
+            work[r] = times(*parts[r])
+        return work[r]
+
+    def factors(r: int) -> tuple:
+        if work[r] is None and uses[origin[r]] == 1:
+            return parts[r]
+        return (value_of(r), None) if constant[r] else (None, value_of(r))
+
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            split = None
+            if op == ca.OP_INPUT:
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = value_of(args[0])
+                continue
+            elif op == ca.OP_CONST:
+                value, is_constant = ca.SX(fn.instruction_constant(k)), True
+            else:
+                is_constant = all(constant[a] for a in args)
+                if op == ca.OP_MUL and not is_constant:
+                    (ca_, va), (cb, vb) = factors(args[0]), factors(args[1])
+                    value, split = None, (times(ca_, cb), times(va, vb))
+                elif len(args) == 1:
+                    value = ca.SX.unary(op, value_of(args[0]))
+                else:
+                    value = ca.SX.binary(op, value_of(args[0]), value_of(args[1]))
+            work[res[0]], origin[res[0]], constant[res[0]] = value, k, is_constant
+            if split is not None:
+                parts[res[0]] = split
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -237,9 +412,10 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     adapts_delta = not all(ca.is_equal(outs[4][i], 0) for i in range(DELTA_SIZE))
     if not adapts_delta:
         outs[4] = ca.SX(DELTA_SIZE, 1)
-    law = shared_reciprocals(ca.Function(
-        f"{prefix}_{controller}_law", inputs, outs, names_in,
-        list(fns.torque.name_out()) + list(fns.adaptation.name_out())), len(inputs) - 1)
+    law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
+                      list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
+    law = constant_factors_first(shared_reciprocals(unguarded_norms(law), len(inputs) - 1),
+                                 len(inputs) - 1)
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]
