@@ -1,12 +1,17 @@
-"""Issue 13: the law kernel's rewrite (shared reciprocals) divides like hand-written C and
-computes the same numbers."""
+"""Issue 13: the law kernel's rewrites (shared reciprocals, no norm guards, constant factors
+first) compute like hand-written C and give the same numbers and statuses."""
 
 import casadi as ca
 import numpy as np
 import pytest
 from tolerances import CODEGEN_RTOL
 
-from flnn_sym.codegen.kernels import kernel_functions, shared_reciprocals
+from flnn_sym.codegen.kernels import (
+    constant_factors_first,
+    kernel_functions,
+    shared_reciprocals,
+    unguarded_norms,
+)
 from flnn_sym.controller import controller_design, controller_functions
 
 
@@ -72,3 +77,100 @@ def test_law_divides_once_per_neuron_and_keeps_its_values(paper_scenario, contro
             if scale > 0:
                 worst = max(worst, float(np.abs(g - w).max() / scale))
     assert worst <= CODEGEN_RTOL
+
+
+def _count(fn: ca.Function, op: int) -> int:
+    return sum(fn.instruction_id(k) == op for k in range(fn.n_instructions()))
+
+
+def _edge_inputs(scenario, rng) -> list[list[np.ndarray]]:
+    """Law inputs (without k) at the norms' zeros and beyond: e = ė = 0 (‖x‖ = ‖BᵀPx‖ = 0),
+    x so small that its squares underflow to 0, Ŵ = 0 (f̂ = 0), Δ̂ = 0, and Ŵ, Δ̂ so large
+    that ‖f̂‖² or f̂ itself, or Δ̂ᵀΨ, overflow; each alone and together with the others."""
+    n = scenario.flnn.neurons
+    cases = []
+    for _ in range(4):
+        q_d, dq_d, ddq_d = (rng.normal(size=2) for _ in range(3))
+        for x_scale in (0.0, 1e-170, 1.0):
+            q = q_d + x_scale * rng.normal(size=2)
+            dq = dq_d + x_scale * rng.normal(size=2)
+            for W_scale in (0.0, 1.0, 1e200, 1e308):
+                for D_scale in (0.0, 1.0, 1e300):
+                    W = W_scale * np.sign(rng.normal(size=(n, 2))) * rng.uniform(0.5, 1, (n, 2))
+                    D = D_scale * rng.uniform(0.5, 1.0, 5)
+                    cases.append([q, dq, q_d, dq_d, ddq_d, W, D])
+    return cases
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_unguarded_norms_change_no_value_and_no_status(paper_scenario, controller, rng):
+    """The guards ``0 < ‖v‖² ? … : 0`` go, and at every input the API lets through (finite
+    signals and weights) the torque is the same number, bit for bit up to the sign of a zero,
+    and not finite exactly when the guarded one is not (the API's status); with a finite
+    torque the derivatives are the same numbers too (the step commits them)."""
+    design = controller_design(paper_scenario)
+    fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
+    k = design.constants()
+    guarded = [fns.torque, fns.adaptation]
+    plain = [unguarded_norms(fn) for fn in guarded]
+    assert sum(_count(fn, ca.OP_IF_ELSE_ZERO) for fn in guarded) > 0
+    assert sum(_count(fn, ca.OP_IF_ELSE_ZERO) for fn in plain) == 0
+    nonfinite = 0
+    for args in _edge_inputs(paper_scenario, rng):
+        want = [np.array(v) for fn in guarded for v in fn(*args, k)]
+        got = [np.array(v) for fn in plain for v in fn(*args, k)]
+        finite = bool(np.all(np.isfinite(want[0])))
+        assert finite == bool(np.all(np.isfinite(got[0])))
+        nonfinite += not finite
+        if finite:
+            for g, w in zip(got, want, strict=True):
+                np.testing.assert_array_equal(g, w)
+    assert 0 < nonfinite < len(_edge_inputs(paper_scenario, rng))
+
+
+@pytest.mark.fast
+def test_unguarded_norms_keep_a_guard_that_is_not_of_a_norm():
+    """Only ``0 < s`` with s a sum of squares goes: ``0 < x ? √x : 0`` and ``1 < ‖v‖²`` stay."""
+    x, v = ca.SX.sym("x"), ca.SX.sym("v", 2)
+    s = ca.sumsqr(v)
+    fn = ca.Function("f", [x, v], [ca.vertcat(ca.if_else(x > 0, ca.sqrt(x), 0),
+                                              ca.if_else(s > 1, ca.sqrt(s), 0),
+                                              ca.if_else(s > 0, ca.sqrt(s), 0))])
+    lean = unguarded_norms(fn)
+    assert _count(fn, ca.OP_IF_ELSE_ZERO) == 3 and _count(lean, ca.OP_IF_ELSE_ZERO) == 2
+    for args in ([-1.0, [0.0, 0.0]], [4.0, [0.5, 0.0]], [0.0, [3.0, -4.0]]):
+        np.testing.assert_array_equal(np.array(lean(*args)), np.array(fn(*args)))
+
+
+@pytest.mark.fast
+def test_constant_factors_first_on_a_small_program(rng):
+    """((x c₁) c₂) y and c₁ (c₂ + x) … : the constants' product first, never more run-time
+    multiplications, and a product used twice is kept whole."""
+    x, y, c = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("c", 2)
+    shared = x * c[0]
+    fn = ca.Function("f", [x, y, c], [ca.vertcat(((x * c[0]) * c[1]) * y * 3,
+                                                  shared * y + shared, c[0] * c[1])])
+    lean = constant_factors_first(fn, 2)
+
+    def run_time_products(f):
+        constant: dict[int, bool] = {}
+        count = 0
+        for k in range(f.n_instructions()):
+            op, args, res = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+            if op == ca.OP_OUTPUT:
+                continue
+            if op == ca.OP_INPUT:
+                constant[res[0]] = args[0] == 2
+            elif op == ca.OP_CONST:
+                constant[res[0]] = True
+            else:
+                constant[res[0]] = all(constant[a] for a in args)
+                count += op == ca.OP_MUL and not constant[res[0]]
+        return count
+
+    assert run_time_products(fn) == 6 and run_time_products(lean) == 4
+    for _ in range(200):
+        args = [rng.normal(), rng.normal(), rng.normal(size=2)]
+        want, got = np.array(fn(*args)).ravel(), np.array(lean(*args)).ravel()
+        assert np.all(np.abs(got - want) <= 4 * np.finfo(float).eps * np.abs(want))
