@@ -704,6 +704,41 @@ def test_out_of_range_signal_is_a_status_not_a_huge_torque(library):
                         for r in huge)
 
 
+
+@pytest.mark.fast
+def test_c_law_without_norm_guards_at_the_norms_zeros(compiled, paper_scenario, design,
+                                                       tmp_path):
+    """Issue 13: the kernels drop the guards of ‖v‖ = 0 (kernels.unguarded_norms); through
+    the C API, rows with e = ė = 0, squares that underflow, Ŵ = 0, Δ̂ = 0 and weights whose
+    norms overflow give the guarded Python functions' values and statuses."""
+    from flnn_sym.codegen.vectors import _reference_row, vector_csv_columns
+
+    rng = np.random.default_rng(SEED)
+    n = paper_scenario.flnn.neurons
+    lines = [",".join(vector_csv_columns(n))]
+    statuses = set()
+    for controller in ("thm1", "thm2"):
+        for x_scale in (0.0, 1e-170, 0.3):
+            for W_scale in (0.0, 1.0, 1e200, 1e308):
+                for D_scale in (0.0, 1.0, 1e300):
+                    q_d, dq_d, ddq_d = (rng.normal(size=2) for _ in range(3))
+                    case = dict(h=1e-3, t=0.5, q=q_d + x_scale * rng.normal(size=2),
+                                dq=dq_d + x_scale * rng.normal(size=2), q_d=q_d, dq_d=dq_d,
+                                ddq_d=ddq_d, W_hat=W_scale * rng.choice([-1.0, 1.0], 2 * n),
+                                Delta_hat=(D_scale * rng.uniform(0.5, 1.0, 5)
+                                           if controller == "thm2" else np.zeros(5)))
+                    row = _reference_row(controller, paper_scenario, design, **case)
+                    statuses.add(int(row[1]))
+                    lines.append(",".join([row[0]] + [repr(float(v)) for v in row[1:]]))
+    (tmp_path / "edges.csv").write_text("\n".join(lines) + "\n")
+    assert {STATUS_CODES["OK"], STATUS_CODES["ERR_NONFINITE_OUTPUT"]} <= statuses
+    result = run_test_vectors(executable=compiled.test_vectors, csv=tmp_path / "edges.csv",
+                              rtol=CODEGEN_RTOL)
+    assert result["returncode"] == 0, result["stdout"][-2000:] + result["stderr"][-2000:]
+    assert result["api_failures"] == 0 and result["status_failures"] == 0
+    assert result["value_failures"] == 0
+
+
 # --------------------------------------------------------------------------- single precision
 @pytest.fixture(scope="session")
 def float_library(tmp_path_factory, paper_scenario, design) -> Path:
