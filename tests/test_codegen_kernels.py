@@ -8,6 +8,7 @@ from tolerances import CODEGEN_RTOL
 
 from flnn_sym.codegen.kernels import (
     constant_factors_first,
+    distributed_constants,
     kernel_functions,
     shared_reciprocals,
     unguarded_norms,
@@ -83,6 +84,25 @@ def _count(fn: ca.Function, op: int) -> int:
     return sum(fn.instruction_id(k) == op for k in range(fn.n_instructions()))
 
 
+def _run_time(fn: ca.Function, constants: int, op: int | None = None) -> int:
+    """Operations (of kind ``op``, or all) that depend on an input other than ``constants``:
+    what the C code computes at run time (the compiler folds the rest)."""
+    constant: dict[int, bool] = {}
+    count = 0
+    for k in range(fn.n_instructions()):
+        code, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if code == ca.OP_OUTPUT:
+            continue
+        if code == ca.OP_INPUT:
+            constant[res[0]] = args[0] == constants
+        elif code == ca.OP_CONST:
+            constant[res[0]] = True
+        else:
+            constant[res[0]] = all(constant[a] for a in args)
+            count += not constant[res[0]] and (op is None or code == op)
+    return count
+
+
 def _edge_inputs(scenario, rng) -> list[list[np.ndarray]]:
     """Law inputs (without k) at the norms' zeros and beyond: e = ė = 0 (‖x‖ = ‖BᵀPx‖ = 0),
     x so small that its squares underflow to 0, Ŵ = 0 (f̂ = 0), Δ̂ = 0, and Ŵ, Δ̂ so large
@@ -153,24 +173,40 @@ def test_constant_factors_first_on_a_small_program(rng):
                                                   shared * y + shared, c[0] * c[1])])
     lean = constant_factors_first(fn, 2)
 
-    def run_time_products(f):
-        constant: dict[int, bool] = {}
-        count = 0
-        for k in range(f.n_instructions()):
-            op, args, res = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
-            if op == ca.OP_OUTPUT:
-                continue
-            if op == ca.OP_INPUT:
-                constant[res[0]] = args[0] == 2
-            elif op == ca.OP_CONST:
-                constant[res[0]] = True
-            else:
-                constant[res[0]] = all(constant[a] for a in args)
-                count += op == ca.OP_MUL and not constant[res[0]]
-        return count
-
-    assert run_time_products(fn) == 6 and run_time_products(lean) == 4
+    assert _run_time(fn, 2, ca.OP_MUL) == 6 and _run_time(lean, 2, ca.OP_MUL) == 4
     for _ in range(200):
         args = [rng.normal(), rng.normal(), rng.normal(size=2)]
         want, got = np.array(fn(*args)).ravel(), np.array(lean(*args)).ravel()
         assert np.all(np.abs(got - want) <= 4 * np.finfo(float).eps * np.abs(want))
+
+
+@pytest.mark.fast
+def test_distributed_constants_on_a_small_program(rng):
+    """c (a + b x) → (c a) + (c b) x and c (x + y) kept (distributing would cost more); a
+    value that appears twice gets one coefficient: b x + c (x + d) → (b + c) x + c d."""
+    x, y, c = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("c", 4)
+    sx = ca.sin(x)
+    fn = ca.Function("f", [x, y, c], [ca.vertcat(c[2] * (c[0] + c[1] * sx),
+                                                  c[2] * (x + y),
+                                                  c[1] * sx + c[2] * (sx + c[3]) - y)])
+    lean = distributed_constants(fn, 2)
+    assert _run_time(fn, 2) == 11 and _run_time(lean, 2) == 8
+    for _ in range(200):
+        args = [rng.normal(), rng.normal(), rng.normal(size=4)]
+        want, got = np.array(fn(*args)).ravel(), np.array(lean(*args)).ravel()
+        scale = np.abs(args[2]).max() * (1 + abs(args[0]) + abs(args[1]))
+        assert np.all(np.abs(got - want) <= 8 * np.finfo(float).eps * scale)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_law_computes_no_more_at_run_time_than_its_parts(paper_scenario, controller):
+    """Each rewrite of the law removes run-time operations and adds none: the torque's
+    rigid-body terms cost what the α form of hand-written C costs (M₁₁ = α₁ + 2α₄c₂)."""
+    design = controller_design(paper_scenario)
+    kf = kernel_functions(controller=controller, scenario=paper_scenario, design=design)
+    constants = kf.law.n_in() - 1
+    fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
+    verified = _run_time(fns.torque, constants) + _run_time(fns.adaptation, constants)
+    assert _run_time(kf.law, constants, ca.OP_IF_ELSE_ZERO) == 0
+    assert _run_time(kf.law, constants) < verified

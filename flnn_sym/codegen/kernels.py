@@ -24,7 +24,8 @@ from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
 __all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "unguarded_norms",
-           "constant_factors_first", "kernel_functions", "generate_casadi", "kernel_sizes"]
+           "constant_factors_first", "distributed_constants", "kernel_functions",
+           "generate_casadi", "kernel_sizes"]
 
 
 @dataclass(frozen=True)
@@ -357,6 +358,146 @@ def constant_factors_first(fn: ca.Function, constants: int) -> ca.Function:
         return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
 
 
+def distributed_constants(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with constant factors distributed over sums where that saves
+    run-time operations: c (a + b x) with a, b, c constant becomes (c a) + (c b) x.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names.
+
+    Notes
+    -----
+    The arm's model is written in the masses and lengths, so CasADi's M₁₁ is
+    m₂ (l_c2² + l₁² + 2 l₁ l_c2 c₂) + …: a product, a sum and a product at run time where
+    hand-written C has α₁ + 2α₄ c₂; the gravity torque g (m₂ (l_c2 c₁₂ + l₁ c₁) + m₁ l_c1 c₁)
+    costs seven operations, α₅ g c₁ + α₆ g c₁₂ three. Every value computed by +, −,
+    negation and multiplication by a constant from results used once is kept as a linear
+    combination c₀ + Σ cᵢ xᵢ of the other values xᵢ with constant coefficients (a value
+    that appears twice, as c₁ does, gets the sum of its coefficients); where writing it
+    out costs fewer run-time operations than the original expression it replaces it (the
+    coefficients are products and sums of constants, which the C compiler folds). The
+    value differs by the regrouped roundings, relative to the terms' magnitudes (a few
+    units of the last place), covered by the test vectors' tolerance and, for float, by
+    the bound derived from this very program (:mod:`flnn_sym.codegen.precision`).
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}
+    uses: Counter[int] = Counter()
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            for a in args:
+                uses[producer[a]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    # per register: the value as written, its run-time cost, constant or not, and its
+    # linear form (c0, {key: (coefficient, sign, value, cost)}, run-time cost written out)
+    work: dict[int, ca.SX] = {}
+    cost: dict[int, int] = {}
+    constant: dict[int, bool] = {}
+    origin: dict[int, int] = {}
+    linear: dict[int, tuple | None] = {}
+
+    def times(a, b):
+        if a is None:
+            return b
+        return ca.SX.binary(ca.OP_MUL, a, b) if b is not None else a
+
+    def form_of(r: int) -> tuple:
+        """The linear form of register r as a summand of its reader."""
+        if constant[r]:
+            return (work[r], {})
+        if uses[origin[r]] == 1 and linear[r] is not None:
+            return linear[r][:2]
+        own = cost[r] if uses[origin[r]] == 1 else 0
+        return (None, {origin[r]: (None, 1, work[r], own)})
+
+    def scaled(form: tuple, c, sign: int) -> tuple:
+        c0, terms = form
+        c0 = None if c0 is None else (times(c, c0) if sign > 0
+                                      else ca.SX.unary(ca.OP_NEG, times(c, c0)))
+        return (c0, {key: (times(c, coef), s * sign, x, own)
+                     for key, (coef, s, x, own) in terms.items()})
+
+    def merged(a: tuple, b: tuple) -> tuple:
+        c0 = a[0] if b[0] is None else b[0] if a[0] is None else ca.SX.binary(
+            ca.OP_ADD, a[0], b[0])
+        terms = dict(a[1])
+        for key, (coef, s, x, own) in b[1].items():
+            if key in terms:
+                coef_a, s_a = terms[key][:2]
+                one = ca.SX(1)
+                ca_, cb = (one if coef_a is None else coef_a), (one if coef is None else coef)
+                total = ca.SX.binary(ca.OP_ADD if s == s_a else ca.OP_SUB, ca_, cb)
+                terms[key] = (total, s_a, x, own)
+            else:
+                terms[key] = (coef, s, x, own)
+        return (c0, terms)
+
+    def written(form: tuple) -> tuple[ca.SX, int]:
+        """The form written out, and its run-time cost."""
+        c0, terms = form
+        value, ops = c0, 0
+        for coef, s, x, own in terms.values():
+            term = times(coef, x)
+            ops += own + (coef is not None)
+            if value is None:
+                value = term if s > 0 else ca.SX.unary(ca.OP_NEG, term)
+                ops += s < 0
+            else:
+                value = ca.SX.binary(ca.OP_ADD if s > 0 else ca.OP_SUB, value, term)
+                ops += 1
+        return value, ops
+
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            form = None
+            if op == ca.OP_INPUT:
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
+                ops = 0
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value, is_constant, ops = ca.SX(fn.instruction_constant(k)), True, 0
+            else:
+                is_constant = all(constant[a] for a in args)
+                value = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                         else ca.SX.binary(op, work[args[0]], work[args[1]]))
+                ops = 0 if is_constant else 1 + sum(
+                    cost[a] for a in set(args) if uses[origin[a]] == 1)
+                if not is_constant:
+                    if op == ca.OP_NEG:
+                        form = scaled(form_of(args[0]), None, -1)
+                    elif op in (ca.OP_ADD, ca.OP_SUB):
+                        form = merged(form_of(args[0]),
+                                      scaled(form_of(args[1]), None,
+                                             1 if op == ca.OP_ADD else -1))
+                    elif op == ca.OP_MUL and (constant[args[0]] or constant[args[1]]):
+                        c, x = (args[0], args[1]) if constant[args[0]] else (args[1], args[0])
+                        form = scaled(form_of(x), work[c], 1)
+                if form is not None:
+                    candidate, candidate_ops = written(form)
+                    if candidate_ops < ops:
+                        value, ops = candidate, candidate_ops
+            work[res[0]], cost[res[0]], constant[res[0]] = value, ops, is_constant
+            origin[res[0]], linear[res[0]] = k, form
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -414,8 +555,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
         outs[4] = ca.SX(DELTA_SIZE, 1)
     law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
                       list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
-    law = constant_factors_first(shared_reciprocals(unguarded_norms(law), len(inputs) - 1),
-                                 len(inputs) - 1)
+    constants = len(inputs) - 1
+    law = distributed_constants(constant_factors_first(
+        shared_reciprocals(unguarded_norms(law), constants), constants), constants)
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]
