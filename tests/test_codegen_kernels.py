@@ -7,6 +7,7 @@ import pytest
 from tolerances import CODEGEN_RTOL
 
 from flnn_sym.codegen.kernels import (
+    calls_first,
     constant_factors_first,
     distributed_constants,
     kernel_functions,
@@ -210,3 +211,25 @@ def test_law_computes_no_more_at_run_time_than_its_parts(paper_scenario, control
     verified = _run_time(fns.torque, constants) + _run_time(fns.adaptation, constants)
     assert _run_time(kf.law, constants, ca.OP_IF_ELSE_ZERO) == 0
     assert _run_time(kf.law, constants) < verified
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_calls_first_reorders_only(paper_scenario, controller, rng):
+    """The verified torque with libm calls first: the same operations, bit for bit the same
+    values; in (x y + 2) + eˣ the exponential is computed before the product."""
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    small = calls_first(ca.Function("f", [x, y], [(x * y + 2) + ca.exp(x)]))
+    order = [small.instruction_id(k) for k in range(small.n_instructions())]
+    assert order.index(ca.OP_EXP) < order.index(ca.OP_MUL)
+    design = controller_design(paper_scenario)
+    fns = controller_functions(controller, paper_scenario.flnn, paper_scenario.trajectory)
+    lean = calls_first(fns.torque)
+    constants = fns.torque.n_in() - 1
+    assert _run_time(lean, constants) == _run_time(fns.torque, constants)
+    k = design.constants()
+    for _ in range(50):
+        args = [rng.normal(size=2) for _ in range(5)]
+        args += [rng.normal(size=(paper_scenario.flnn.neurons, 2)), rng.uniform(0, 3, 5)]
+        for g, w in zip(lean(*args, k), fns.torque(*args, k), strict=True):
+            np.testing.assert_array_equal(np.array(g), np.array(w))
