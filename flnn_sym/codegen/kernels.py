@@ -216,7 +216,7 @@ def unguarded_norms(fn: ca.Function) -> ca.Function:
     :func:`flnn_sym.flnn.norm` is ``if_else(‖v‖² > 0, √‖v‖², 0)`` so that CasADi's
     derivative of ‖v‖ at v = 0 is 0, not NaN (CVODES's Newton iteration needs it); the C
     kernels take no derivative. CasADi moves the guard out of the products that contain
-    the norm (``x · (c ? √s : 0)`` becomes ``c ? x √s : 0``): the law of Theorem 2 has 14
+    the norm (``x · (c ? √s : 0)`` becomes ``c ? x √s : 0``): the law of Theorem 2 has 16
     such selections and 4 comparisons, hand-written C none. This drops every
     ``if_else_zero(0 < s, y)`` whose s is built from squares, additions and non-negative
     constants only; s is then +0, positive, +∞ or NaN (never −0: x · x is +0 or positive, and
