@@ -227,7 +227,8 @@ def unguarded_norms(fn: ca.Function) -> ca.Function:
     when one is ±∞, which happens in the law only where the torque is already not finite
     (‖f̂‖ = ∞), so the status of the call is the same. ``tests/test_codegen_kernels.py``
     compares the two programs bit for bit on inputs with exact zeros (e = ė = 0, Ŵ = 0,
-    Δ̂ = 0) and the C library's statuses on non-finite ones.
+    Δ̂ = 0) and overflowing weights, ``tests/test_codegen.py`` the C library's values and
+    statuses on such inputs with the guarded Python functions'.
     """
     count = fn.n_instructions()
     inputs = fn.sx_in()
@@ -526,8 +527,9 @@ def calls_first(fn: ca.Function) -> ca.Function:
     floating-point register, so each value computed before a call and used after it is
     stored to the stack and loaded again; in τ = (M(q) z + H) − f̂ + u_c the arm's terms
     came first and stayed live across the eight exp calls of f̂. Evaluating the operand
-    with more calls first leaves fewer values waiting across them (the law of Theorem 2:
-    312 against 284 stack moves, 16 fewer instructions per step under callgrind).
+    with more calls first leaves fewer values waiting across them (Theorem 2's
+    ``flnn_torque`` compiled by gcc 12 -O2: 284 ``movsd`` against 312, and 16 fewer
+    instructions per step under callgrind).
     """
     inputs = fn.sx_in()
     outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
