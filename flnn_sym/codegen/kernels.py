@@ -8,9 +8,12 @@ wrapper's stack frames need.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +23,8 @@ from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
-__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "kernel_functions",
+__all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "unguarded_norms",
+           "constant_factors_first", "distributed_constants", "calls_first", "kernel_functions",
            "generate_casadi", "kernel_sizes"]
 
 
@@ -182,6 +186,379 @@ def shared_reciprocals(fn: ca.Function, constants: int) -> ca.Function:
         ca.GlobalOptions.setSimplificationOnTheFly(simplify)
 
 
+@contextmanager
+def _no_simplification() -> Iterator[None]:
+    """CasADi's simplification on the fly off (a replay keeps every instruction)."""
+    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        yield
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
+
+
+def unguarded_norms(fn: ca.Function) -> ca.Function:
+    """The same SX program without the guards ``0 < s ? y : 0`` of the norms (s ≥ 0 a sum of
+    squares): y itself.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names; every other instruction as in ``fn``, in its order.
+
+    Notes
+    -----
+    :func:`flnn_sym.flnn.norm` is ``if_else(‖v‖² > 0, √‖v‖², 0)`` so that CasADi's
+    derivative of ‖v‖ at v = 0 is 0, not NaN (CVODES's Newton iteration needs it); the C
+    kernels take no derivative. CasADi moves the guard out of the products that contain
+    the norm (``x · (c ? √s : 0)`` becomes ``c ? x √s : 0``): the law of Theorem 2 has 16
+    such selections and 4 comparisons, hand-written C none. This drops every
+    ``if_else_zero(0 < s, y)`` whose s is built from squares, additions and non-negative
+    constants only; s is then +0, positive, +∞ or NaN (never −0: x · x is +0 or positive, and
+    +0 + +0 = +0). The guard selects 0 only when s = +0 (a NaN input is refused before the
+    kernel runs, and the law's s is a NaN only through one). There √s = +0, so y, a product
+    of √s or s with other factors, is ±0 when those factors are finite — the value 0, and in
+    the law a zero only ever added to a finite number, squared, or multiplied — and a NaN
+    when one is ±∞, which happens in the law only where the torque is already not finite
+    (‖f̂‖ = ∞), so the status of the call is the same. ``tests/test_codegen_kernels.py``
+    compares the two programs bit for bit on inputs with exact zeros (e = ė = 0, Ŵ = 0,
+    Δ̂ = 0) and overflowing weights, ``tests/test_codegen.py`` the C library's values and
+    statuses on such inputs with the guarded Python functions'.
+    """
+    count = fn.n_instructions()
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    squares: dict[int, bool] = {}         # register -> a sum of squares (and constants >= 0)
+    zero: dict[int, bool] = {}            # register -> the constant +0
+    guard: dict[int, bool] = {}           # register -> 0 < (a sum of squares)
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            is_square = is_zero = is_guard = False
+            if op == ca.OP_INPUT:
+                value = inputs[args[0]].nz[args[1]]
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                c = fn.instruction_constant(k)
+                value = ca.SX(c)
+                is_square = math.copysign(1.0, c) > 0 and not math.isnan(c)
+                is_zero = is_square and c == 0
+            elif op == ca.OP_IF_ELSE_ZERO and guard[args[0]]:
+                value = work[args[1]]
+                is_square = squares[args[1]]
+            else:
+                if op == ca.OP_SQ:
+                    is_square = True
+                elif op == ca.OP_ADD:
+                    is_square = squares[args[0]] and squares[args[1]]
+                elif op == ca.OP_LT:
+                    is_guard = zero[args[0]] and squares[args[1]]
+                value = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                         else ca.SX.binary(op, work[args[0]], work[args[1]]))
+            work[res[0]], squares[res[0]], zero[res[0]], guard[res[0]] = (
+                value, is_square, is_zero, is_guard)
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
+def constant_factors_first(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with each product's constant factors multiplied first.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names.
+
+    Notes
+    -----
+    CasADi multiplies in the order of the symbolic expression, so the arm's Coriolis term
+    a₄ s₂ q̇₁ q̇₂ with a₄ = m₂ l₁ l_c2 becomes ``((((q̇₂ l₁) l_c2) m₂) s₂) q̇₁``: five
+    multiplications at run time, where the C compiler, which may not reassociate IEEE
+    arithmetic, could fold the three constants into one number if they came first. A chain
+    of multiplications whose inner results are used once (nowhere else in the program) is
+    written (c₁ c₂ …)(x₁ x₂ …): the constants' product, which the compiler folds, times the
+    signals' product in their order. Never more multiplications at run time than before;
+    the value differs from the original order by the rounding of the regrouped products
+    (a few units of the last place, relative), which the double test vectors' tolerance
+    and the float one derived from this very program (:mod:`flnn_sym.codegen.precision`)
+    cover.
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}
+    uses: Counter[int] = Counter()          # instruction -> reads of its result
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            for a in args:
+                uses[producer[a]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX | None] = {}
+    parts: dict[int, tuple] = {}            # register -> (constant factor, signal factor)
+    origin: dict[int, int] = {}
+    constant: dict[int, bool] = {}
+
+    def times(a, b):                        # a · b; None and the number 1 are 1 (exact)
+        if a is None or (a.is_constant() and a.is_one()):
+            return b
+        if b is None or (b.is_constant() and b.is_one()):
+            return a
+        return ca.SX.binary(ca.OP_MUL, a, b)
+
+    def value_of(r: int) -> ca.SX:
+        if work[r] is None:
+            work[r] = times(*parts[r])
+        return work[r]
+
+    def factors(r: int) -> tuple:
+        if work[r] is None and uses[origin[r]] == 1:
+            return parts[r]
+        return (value_of(r), None) if constant[r] else (None, value_of(r))
+
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            split = None
+            if op == ca.OP_INPUT:
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = value_of(args[0])
+                continue
+            elif op == ca.OP_CONST:
+                value, is_constant = ca.SX(fn.instruction_constant(k)), True
+            else:
+                is_constant = all(constant[a] for a in args)
+                if op == ca.OP_MUL and not is_constant:
+                    (ca_, va), (cb, vb) = factors(args[0]), factors(args[1])
+                    value, split = None, (times(ca_, cb), times(va, vb))
+                elif len(args) == 1:
+                    value = ca.SX.unary(op, value_of(args[0]))
+                else:
+                    value = ca.SX.binary(op, value_of(args[0]), value_of(args[1]))
+            work[res[0]], origin[res[0]], constant[res[0]] = value, k, is_constant
+            if split is not None:
+                parts[res[0]] = split
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
+def distributed_constants(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with constant factors distributed over sums where that saves
+    run-time operations: c (a + b x) with a, b, c constant becomes (c a) + (c b) x.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names.
+
+    Notes
+    -----
+    The arm's model is written in the masses and lengths, so CasADi's M₁₁ is
+    m₂ (l_c2² + l₁² + 2 l₁ l_c2 c₂) + …: a product, a sum and a product at run time where
+    hand-written C has α₁ + 2α₄ c₂; the gravity torque g (m₂ (l_c2 c₁₂ + l₁ c₁) + m₁ l_c1 c₁)
+    costs seven operations, α₅ g c₁ + α₆ g c₁₂ three. Every value computed by +, −,
+    negation and multiplication by a constant from results used once is kept as a linear
+    combination c₀ + Σ cᵢ xᵢ of the other values xᵢ with constant coefficients (a value
+    that appears twice, as c₁ does, gets the sum of its coefficients); where writing it
+    out costs fewer run-time operations than the original expression it replaces it (the
+    coefficients are products and sums of constants, which the C compiler folds). The
+    value differs by the regrouped roundings, relative to the terms' magnitudes (a few
+    units of the last place), covered by the test vectors' tolerance and, for float, by
+    the bound derived from this very program (:mod:`flnn_sym.codegen.precision`).
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}
+    uses: Counter[int] = Counter()
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            for a in args:
+                uses[producer[a]] += 1
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    # per register: the value as written, its run-time cost, constant or not, and its
+    # linear form (c0, {key: (coefficient, sign, value, cost)}, run-time cost written out)
+    work: dict[int, ca.SX] = {}
+    cost: dict[int, int] = {}
+    constant: dict[int, bool] = {}
+    origin: dict[int, int] = {}
+    linear: dict[int, tuple | None] = {}
+
+    def times(a, b):
+        if a is None:
+            return b
+        return ca.SX.binary(ca.OP_MUL, a, b) if b is not None else a
+
+    def form_of(r: int) -> tuple:
+        """The linear form of register r as a summand of its reader."""
+        if constant[r]:
+            return (work[r], {})
+        if uses[origin[r]] == 1 and linear[r] is not None:
+            return linear[r][:2]
+        own = cost[r] if uses[origin[r]] == 1 else 0
+        return (None, {origin[r]: (None, 1, work[r], own)})
+
+    def scaled(form: tuple, c, sign: int) -> tuple:
+        c0, terms = form
+        c0 = None if c0 is None else (times(c, c0) if sign > 0
+                                      else ca.SX.unary(ca.OP_NEG, times(c, c0)))
+        return (c0, {key: (times(c, coef), s * sign, x, own)
+                     for key, (coef, s, x, own) in terms.items()})
+
+    def merged(a: tuple, b: tuple) -> tuple:
+        c0 = a[0] if b[0] is None else b[0] if a[0] is None else ca.SX.binary(
+            ca.OP_ADD, a[0], b[0])
+        terms = dict(a[1])
+        for key, (coef, s, x, own) in b[1].items():
+            if key in terms:
+                coef_a, s_a = terms[key][:2]
+                one = ca.SX(1)
+                ca_, cb = (one if coef_a is None else coef_a), (one if coef is None else coef)
+                total = ca.SX.binary(ca.OP_ADD if s == s_a else ca.OP_SUB, ca_, cb)
+                terms[key] = (total, s_a, x, own)
+            else:
+                terms[key] = (coef, s, x, own)
+        return (c0, terms)
+
+    def written(form: tuple) -> tuple[ca.SX, int]:
+        """The form written out, and its run-time cost."""
+        c0, terms = form
+        value, ops = c0, 0
+        for coef, s, x, own in terms.values():
+            term = times(coef, x)
+            ops += own + (coef is not None)
+            if value is None:
+                value = term if s > 0 else ca.SX.unary(ca.OP_NEG, term)
+                ops += s < 0
+            else:
+                value = ca.SX.binary(ca.OP_ADD if s > 0 else ca.OP_SUB, value, term)
+                ops += 1
+        return value, ops
+
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            form = None
+            if op == ca.OP_INPUT:
+                value, is_constant = inputs[args[0]].nz[args[1]], args[0] == constants
+                ops = 0
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value, is_constant, ops = ca.SX(fn.instruction_constant(k)), True, 0
+            else:
+                is_constant = all(constant[a] for a in args)
+                value = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                         else ca.SX.binary(op, work[args[0]], work[args[1]]))
+                ops = 0 if is_constant else 1 + sum(
+                    cost[a] for a in set(args) if uses[origin[a]] == 1)
+                if not is_constant:
+                    if op == ca.OP_NEG:
+                        form = scaled(form_of(args[0]), None, -1)
+                    elif op in (ca.OP_ADD, ca.OP_SUB):
+                        form = merged(form_of(args[0]),
+                                      scaled(form_of(args[1]), None,
+                                             1 if op == ca.OP_ADD else -1))
+                    elif op == ca.OP_MUL and (constant[args[0]] or constant[args[1]]):
+                        c, x = (args[0], args[1]) if constant[args[0]] else (args[1], args[0])
+                        form = scaled(form_of(x), work[c], 1)
+                if form is not None:
+                    candidate, candidate_ops = written(form)
+                    if candidate_ops < ops:
+                        value, ops = candidate, candidate_ops
+            work[res[0]], cost[res[0]], constant[res[0]] = value, ops, is_constant
+            origin[res[0]], linear[res[0]] = k, form
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
+_LIBM_OPERATIONS = frozenset({ca.OP_EXP, ca.OP_SIN, ca.OP_COS, ca.OP_SQRT, ca.OP_TAN,
+                              ca.OP_LOG, ca.OP_POW, ca.OP_ATAN, ca.OP_ATAN2, ca.OP_TANH})
+"""SX operations that become a libm call in C (``fabs`` and ``sqrt`` are single instructions
+on most targets; ``sqrt`` still calls libm on the error path of a negative argument)."""
+
+
+def calls_first(fn: ca.Function) -> ca.Function:
+    """The same SX program with the operands of each + and × swapped so that the one whose
+    value needs more libm calls comes first.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs, names and operations; bit for bit the same values (x + y and
+        x · y are y + x and y · x in IEEE 754 arithmetic).
+
+    Notes
+    -----
+    CasADi orders a function's instructions depth first from its outputs, first operand
+    first, and the C compiler keeps that order. A libm call (exp, cos, …) may change every
+    floating-point register, so each value computed before a call and used after it is
+    stored to the stack and loaded again; in τ = (M(q) z + H) − f̂ + u_c the arm's terms
+    came first and stayed live across the eight exp calls of f̂. Evaluating the operand
+    with more calls first leaves fewer values waiting across them (Theorem 2's
+    ``flnn_torque`` compiled by gcc 12 -O2: 284 ``movsd`` against 312, and 16 fewer
+    instructions per step under callgrind).
+    """
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    calls: dict[int, frozenset] = {}        # register -> the libm calls its value needs
+    with _no_simplification():
+        for k in range(fn.n_instructions()):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            if op == ca.OP_INPUT:
+                value, needs = inputs[args[0]].nz[args[1]], frozenset()
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value, needs = ca.SX(fn.instruction_constant(k)), frozenset()
+            else:
+                needs = frozenset().union(*(calls[a] for a in args))
+                if op in _LIBM_OPERATIONS:
+                    needs |= {k}
+                order = list(args)
+                if op in (ca.OP_ADD, ca.OP_MUL) and len(calls[order[1]]) > len(calls[order[0]]):
+                    order.reverse()
+                value = (ca.SX.unary(op, work[order[0]]) if len(order) == 1
+                         else ca.SX.binary(op, work[order[0]], work[order[1]]))
+            work[res[0]], calls[res[0]] = value, needs
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -213,8 +590,12 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     ``law`` evaluates the verified ``torque`` and ``adaptation`` on the same symbols with
     every entry of ``k`` that is exactly zero in ``design`` replaced by a structural zero
     (F, P and Γ are mostly zero in the default design), then shares common subexpressions
-    (``casadi.cse``), and divides by each shared denominator once
-    (:func:`shared_reciprocals`): the nonzero constants are still read from ``k``. The leakage
+    (``casadi.cse``), drops the guards of the norms at 0 (:func:`unguarded_norms`: the same
+    numbers and statuses), divides by each shared denominator once
+    (:func:`shared_reciprocals`), multiplies constant factors first
+    (:func:`constant_factors_first`), distributes constants over sums where that saves
+    operations (:func:`distributed_constants`) and puts the operands that need libm calls
+    first (:func:`calls_first`): the nonzero constants are still read from ``k``. The leakage
     L = blockdiag(−∂Ŵ̇/∂Ŵ, −∂Δ̂̇/∂Δ̂) = blockdiag(I₂ ⊗ κF, κ₂Γ) comes from CasADi's AD of the
     same adaptation function.
     """
@@ -237,9 +618,11 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     adapts_delta = not all(ca.is_equal(outs[4][i], 0) for i in range(DELTA_SIZE))
     if not adapts_delta:
         outs[4] = ca.SX(DELTA_SIZE, 1)
-    law = shared_reciprocals(ca.Function(
-        f"{prefix}_{controller}_law", inputs, outs, names_in,
-        list(fns.torque.name_out()) + list(fns.adaptation.name_out())), len(inputs) - 1)
+    law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
+                      list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
+    constants = len(inputs) - 1
+    law = calls_first(distributed_constants(constant_factors_first(
+        shared_reciprocals(unguarded_norms(law), constants), constants), constants))
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]
