@@ -30,7 +30,7 @@ def test_default_verdicts_are_conclusive(report):
     assert not report.data["violated"]
     for controller in ("thm1", "thm2"):
         certs = report.data["controllers"][controller]["certificates"]
-        assert set(certs) == ({"paper", "gamma", "spectral", "Q+gamma"}
+        assert set(certs) == ({"paper", "gamma", "spectral", "true arm", "Q+gamma"}
                               if controller == "thm1" else {"paper", "Q"})
         for label, cert in certs.items():
             checks = checks_by_id(cert)

@@ -50,7 +50,9 @@ def test_monte_carlo_has_no_violation(monte_carlo_serial):
     # closure fails in every run, and it is proved that no certificate of the form closes
     assert paper["not_certifiable"]["closure"] == 8 and paper["inconclusive"]["closure"] == 0
     assert 1 < paper["tightness_ratio"]["min"] <= paper["tightness_ratio"]["max"]
-    assert monte_carlo_serial.data["controllers"]["thm1"]["sample_set"]["run"] == 9 * 2001
+    # Theorem 1's W is fitted on samples of S that none of the 9 runs contributed to: the
+    # checks of ε along the runs use held-out states
+    assert monte_carlo_serial.data["controllers"]["thm1"]["sample_set"]["run"] == 0
     summary = monte_carlo_serial.controller("thm1").monte_carlo
     assert summary.labels == ("paper",) and len(summary.records) == 8
     assert summary.summary_lines("thm1") == [

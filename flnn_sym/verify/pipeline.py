@@ -124,6 +124,22 @@ def _weight_fit(samples, scenario, design, rho, W0=None):
     return fit_with_search(samples, scenario, design, fit)
 
 
+def _base_fit(samples: SampleSet, scenario: Scenario, design: ControllerDesign, rho: float):
+    """:func:`_weight_fit` from no start on the base samples of S (cached: the default,
+    the report, the fault runs and the re-check all start with this fit). f and φ, so the
+    samples and the search, depend on the design only through k_p, k_v and the nominal arm;
+    the fit also on ρ and κ."""
+    key = (scenario.verify, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
+           scenario.trajectory, digest([rho, design.kappa, design.kp, design.kv], design.p0))
+    return _base_fit_cached(Keyed(key, (samples, scenario, design, rho)))
+
+
+@cached(maxsize=8)
+def _base_fit_cached(keyed: Keyed):
+    samples, scenario, design, rho = keyed.value
+    return _weight_fit(samples, scenario, design, rho)
+
+
 def _with_search(certificate, log: dict):
     return replace(certificate, fit={**certificate.fit, "search": log})
 
@@ -155,7 +171,7 @@ class _Work:
         scenario, fn, spec = self.scenario, self.fn, self.spec
         d = controller_design(scenario, P=P, c0=self.design.c0, m=self.design.m)
         r = integrate(fn=fn, scenario=scenario, design=d, spec=spec)
-        if self.theorem == Theorem.THM2 or not self.prove:
+        if self.theorem == Theorem.THM2:
             self.samples = join_runs(self.samples, scenario, d,
                                      ((r.t, x_of(scenario, r.t, r.s), spec.p),))
         self.new_design, self.new_run = d, r
@@ -349,7 +365,7 @@ def _thm1_certificates(work: _Work) -> None:
     cfg_Q = scenario.matrix("theorem1.Q")
     PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
     fits = {}
-    fits["paper"], work.samples, logs = _weight_fit(work.samples, scenario, design, PB2)
+    fits["paper"], work.samples, logs = _base_fit(work.samples, scenario, design, PB2)
     search_logs = {"paper": logs}
     if work.tighten:
         paper_probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fits["paper"],
@@ -406,8 +422,7 @@ def _thm1_true_arm(work: _Work) -> None:
     scenario, design = true_arm_scenario(work.scenario), work.design
     cfg_Q = scenario.matrix("theorem1.Q")
     PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
-    samples = base_samples(scenario, design)
-    fit, samples, log = _weight_fit(samples, scenario, design, PB2)
+    fit, samples, log = _base_fit(base_samples(scenario, design), scenario, design, PB2)
     fit = cover_samples(fit, samples)
     proof = {"eps_N": proved_eps(scenario, fit.W, hint=fit.argmax, workers=work.workers,
                                  log=work.log)}
@@ -496,12 +511,12 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     wall["simulate"] = time.perf_counter() - start
     t0 = time.perf_counter()
     # Theorem 1 fits W on samples of S that no run contributed to, so that the checks of ε
-    # along the runs use states held out from the fit (ε_N is proved on the box; without the
-    # proof, ε_N is sampled and the runs join S as before); Theorem 2's η does not rest on
-    # samples, and its check on S also looks at the runs' states
+    # along the runs use states held out from the fit (ε_N is proved on the box, or without
+    # the proof sampled on S); Theorem 2's η does not rest on samples, and its check on S
+    # also looks at the runs' states
     samples = base_samples(scenario, design)
     prove = prove_eps and fault is None
-    if theorem == Theorem.THM2 or not prove:
+    if theorem == Theorem.THM2:
         runs_for_S = [(default_run.t, x_of(scenario, default_run.t, default_run.s), spec.p)]
         runs_for_S += [(t, x, specs[i].p) for i, (_, t, x, _) in enumerate(mc_states)]
         samples = join_runs(samples, scenario, design, tuple(runs_for_S))
