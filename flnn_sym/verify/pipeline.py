@@ -160,6 +160,7 @@ class _Work:
     workers: int = 2
     log: object = print
     prove: bool = True
+    scan: bool = True
     true_samples: SampleSet | None = None
     tight_cert: object = None
     opt: dict | None = None
@@ -207,12 +208,15 @@ def certifiability(scenario: Scenario, design: ControllerDesign, Q: np.ndarray) 
 
     Notes
     -----
-    Cached by the scenario sections and the design's numbers.
+    Cached by the scenario sections and the design numbers the scan depends on.
     """
     # the scan sets its own sample count, so scenarios that differ only in it share the proof
     cfg = replace(scenario.verify, samples=CERTIFIABILITY_SAMPLES)
+    # f and φ depend on the design through k_p, k_v and the nominal arm, the closure bound
+    # through P, F, κ, ν and c₀ (not m): a design that differs only in m shares the proof
     key = (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
-           scenario.trajectory, digest(design.constants(), Q))
+           scenario.trajectory, digest([design.kp, design.kv, design.kappa, design.nu,
+                                        design.c0], design.p0, design.P, design.F, Q))
     return _certifiability(Keyed(key, (scenario, design, np.asarray(Q, dtype=float))))
 
 
@@ -394,7 +398,7 @@ def _thm1_certificates(work: _Work) -> None:
         if label != "paper":
             probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label=label)
             gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
-        if work.tighten or label == "paper":
+        if (work.tighten or label == "paper") and work.scan:
             proof["certifiability"] = certifiability(scenario, d, Q)
             _optimality(proof, eps_N, fit.W_norm)
         cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
@@ -525,7 +529,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
                  arms="box" if monte_carlo else "true", workers=proof_workers, log=log,
-                 prove=prove)
+                 prove=prove, scan=fault is None)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
         # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
@@ -581,8 +585,9 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     tighten : bool
         Also optimise γ (Theorem 1) and Q (both) and verify the tightened certificates.
     fault : str or None
-        Inject one of :data:`FAULTS` (no tightening and no proof of ε_N then: the run shows
-        which check catches the fault, with ε_N sampled on S and the runs, as labelled).
+        Inject one of :data:`FAULTS` (no tightening, no proof of ε_N and no certifiability
+        scan then: the run shows which check catches the fault, with ε_N sampled on S, as
+        labelled).
     prove_eps : bool
         Prove Theorem 1's ε_N on S (:func:`proved_eps`; stored proofs are reused). Without
         it ε_N is the maximum over the samples and the runs, labelled ``sampled``.
