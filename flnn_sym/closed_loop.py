@@ -170,10 +170,7 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
         p, d = par[1:10], par[10:12]
     dae = {"x": x, "t": tau, "p": par, "ode": rhs(par[0] + tau, x, p, d, ca.DM(list(k)))}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
-            "error_on_fail": error_on_fail, "disable_internal_warnings": True,
-            # no per-call timers: CasADi's clock() around every right-hand side call is a
-            # measurable share of a run
-            "print_time": False, "record_time": False}
+            "error_on_fail": error_on_fail, "disable_internal_warnings": True}
     grid = [dt * i for i in range(1, samples + 1)]
     suffix = "_weight_sign_flipped" if loop.flip_weight_sign else ""
     return ca.integrator(f"flnn_{loop.controller}{suffix}_integrator", "cvodes", dae, 0.0,
