@@ -979,22 +979,13 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
 def _thm1_score(scenario: Scenario, log):
     """The closure lower bound of :mod:`flnn_sym.certifiability` per design (b computed once
     per box scale: it does not depend on the design), and the claim over the designs."""
-    from .certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
-    from .certificate import sample_set
+    from .certifiability import closure_lower_bound
     from .controller import controller_design
-    from .verify.pipeline import CERTIFIABILITY_SAMPLES, CERTIFIABILITY_SCALES
+    from .verify.pipeline import residual_bounds
 
     base = controller_design(scenario)
-    scales = []
     t0 = time.perf_counter()
-    for scale in CERTIFIABILITY_SCALES:
-        box = tuple(scale * v for v in scenario.verify.x_box)
-        scaled = replace(scenario, verify=replace(scenario.verify, x_box=box,
-                                                  samples=CERTIFIABILITY_SAMPLES))
-        samples = sample_set(scaled, base)
-        bound = residual_lower_bound(samples, evaluate=model_evaluator(
-            samples, scenario=scaled, design=base))
-        scales.append((scale, box, bound))
+    scales = residual_bounds(scenario, base)
     log(f"tune: thm1 residual lower bounds b = "
         f"{', '.join(f'{b.b:.4g}' for _, _, b in scales)} at box scales "
         f"{', '.join(f'{s:g}' for s, _, _ in scales)} ({time.perf_counter() - t0:.1f} s)")

@@ -220,19 +220,47 @@ def certifiability(scenario: Scenario, design: ControllerDesign, Q: np.ndarray) 
     return _certifiability(Keyed(key, (scenario, design, np.asarray(Q, dtype=float))))
 
 
-@cached(maxsize=8)
-def _certifiability(keyed: Keyed) -> dict:
-    from ..certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
+def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]:
+    """The proved residual lower bound (every W) at each box scale of the scan.
 
-    scenario, design, Q = keyed.value
-    rows = []
+    Parameters
+    ----------
+    scenario : Scenario
+        S (its x-box is scaled by each of :data:`CERTIFIABILITY_SCALES`), the model.
+    design : ControllerDesign
+        The controller (only k_p, k_v and the nominal arm enter f and φ).
+
+    Returns
+    -------
+    list of tuple
+        ``(scale, box, bound)`` with the :class:`flnn_sym.certifiability.ResidualLowerBound`
+        on :data:`CERTIFIABILITY_SAMPLES` Sobol points per nested scale of that box.
+
+    Notes
+    -----
+    The part of the scan that does not depend on P, F, κ, ν, c₀: a tuner evaluates the
+    closure of many designs against the same bounds.
+    """
+    from ..certifiability import model_evaluator, residual_lower_bound
+
+    out = []
     for scale in CERTIFIABILITY_SCALES:
         box = tuple(scale * v for v in scenario.verify.x_box)
         scaled = replace(scenario, verify=replace(scenario.verify, x_box=box,
                                                   samples=CERTIFIABILITY_SAMPLES))
         samples = sample_set(scaled, design)
-        bound = residual_lower_bound(samples, evaluate=model_evaluator(
-            samples, scenario=scaled, design=design))
+        out.append((scale, box, residual_lower_bound(samples, evaluate=model_evaluator(
+            samples, scenario=scaled, design=design))))
+    return out
+
+
+@cached(maxsize=8)
+def _certifiability(keyed: Keyed) -> dict:
+    from ..certifiability import closure_lower_bound
+
+    scenario, design, Q = keyed.value
+    rows = []
+    for scale, box, bound in residual_bounds(scenario, design):
         closure = closure_lower_bound(bound, design=design, Q=Q, x_box=box)
         rows.append({"scale": scale, "b": bound.b, "r": bound.r, "lp_value": bound.lp_value,
                      "support": list(bound.support), **closure.as_dict()})
