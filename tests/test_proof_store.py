@@ -114,3 +114,17 @@ def test_target_mode_proves_a_claim_with_slack_and_refutes_one_below_a_point(ps)
     low = prove_max(ps, residual_objective(W), target=0.99 * tight.lower, workers=1,
                     time_limit=30)
     assert low.lower > 0.99 * tight.lower
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("value", ["abc", "0", "-5", "inf", "nan"])
+def test_the_time_limit_of_a_new_proof_is_validated(monkeypatch, value):
+    from flnn_sym.scenario import ScenarioError
+    from flnn_sym.verify import pipeline
+
+    monkeypatch.setenv("FLNN_SYM_EPS_SECONDS", value)
+    with pytest.raises(ScenarioError) as err:
+        pipeline._eps_seconds()
+    assert err.value.field == "FLNN_SYM_EPS_SECONDS" and "\n" not in str(err.value)
+    monkeypatch.setenv("FLNN_SYM_EPS_SECONDS", "12.5")
+    assert pipeline._eps_seconds() == 12.5
