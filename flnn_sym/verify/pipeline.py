@@ -239,10 +239,20 @@ def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]
     Notes
     -----
     The part of the scan that does not depend on P, F, κ, ν, c₀: a tuner evaluates the
-    closure of many designs against the same bounds.
+    closure of many designs against the same bounds, and the tightened Q shares the
+    paper's. Cached by the scenario sections and k_p, k_v and the nominal arm.
     """
+    cfg = replace(scenario.verify, samples=CERTIFIABILITY_SAMPLES)
+    key = (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
+           scenario.trajectory, digest([design.kp, design.kv], design.p0))
+    return list(_residual_bounds(Keyed(key, (scenario, design))))
+
+
+@cached(maxsize=8)
+def _residual_bounds(keyed: Keyed) -> tuple:
     from ..certifiability import model_evaluator, residual_lower_bound
 
+    scenario, design = keyed.value
     out = []
     for scale in CERTIFIABILITY_SCALES:
         box = tuple(scale * v for v in scenario.verify.x_box)
@@ -251,7 +261,7 @@ def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]
         samples = sample_set(scaled, design)
         out.append((scale, box, residual_lower_bound(samples, evaluate=model_evaluator(
             samples, scenario=scaled, design=design))))
-    return out
+    return tuple(out)
 
 
 @cached(maxsize=8)
