@@ -870,13 +870,14 @@ def bench_eps_proof(*, scenario: Scenario, runs: int = 3) -> dict:
 
     Notes
     -----
-    The baseline is :func:`flnn_sym.proof.prove_max` at the verify's target gap, from
-    scratch, in this process; the value is :func:`flnn_sym.proof.store.proved_eps_N` with
-    that proof stored, on weights moved by 1e-6 (so the transfer is exercised).
+    Both are :func:`flnn_sym.proof.store.proved_eps_N` in this process, on an empty cache
+    directory: the baseline computes the proof (the verify's target gap, one worker) and
+    stores it; the value reads it back for weights moved by 1e-6 (so the transfer is
+    exercised).
     """
     from dataclasses import replace
 
-    from .proof import proof_set, prove_max, residual_objective, store
+    from .proof import proof_set, store
     from .verify.pipeline import EPS_RTOL
 
     small = replace(scenario, verify=replace(scenario.verify, x_box=tuple(
@@ -884,21 +885,21 @@ def bench_eps_proof(*, scenario: Scenario, runs: int = 3) -> dict:
                                                                       t_final=1.0))
     ps = proof_set(small, time="horizon")
     W = np.linspace(-1.0, 1.0, 2 * scenario.flnn.neurons).reshape(-1, 2)
-    start = time.perf_counter()
-    bound = prove_max(ps, residual_objective(W), rtol=EPS_RTOL, workers=1)
-    baseline = time.perf_counter() - start
     previous = os.environ.get("FLNN_SYM_CACHE_DIR")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["FLNN_SYM_CACHE_DIR"] = tmp
         try:
-            store._write(store.entry_document(ps, W, bound), store.set_key(ps), W)
+            start = time.perf_counter()
+            first = store.proved_eps_N(ps, W, rtol=EPS_RTOL, workers=1)
+            baseline = time.perf_counter() - start
             value, proof = _median_time(lambda: store.proved_eps_N(ps, W + 1e-6), runs)
         finally:
             if previous is None:
                 os.environ.pop("FLNN_SYM_CACHE_DIR", None)
             else:
                 os.environ["FLNN_SYM_CACHE_DIR"] = previous
-    if proof.bound.upper != bound.upper or not proof.eps_N > bound.upper:
+    bound = first.bound
+    if first.source != "computed" or proof.source != "cache" or not proof.eps_N > bound.upper:
         raise RuntimeError("the stored proof was not used")
     return {"name": "eps_proof_stored", "value": value, "unit": "s",
             "baseline": "the same branch and bound of eps_N run again (small S)",

@@ -1037,7 +1037,8 @@ def _diverse_starts(Z: np.ndarray, values: np.ndarray, corners: np.ndarray,
 
 
 def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
-                 prove_seconds: float = PROVE_SECONDS) -> RecheckItem:
+                 prove_seconds: float = PROVE_SECONDS,
+                 proofs: dict | None = None) -> RecheckItem:
     """Refute ε_N (η) by a point of S above it, else ask the prover; else not proved."""
     what = "eps_N" if c["theorem"] == "thm1" else "eta"
     fn = _excess_function(scenario, S, c)
@@ -1094,12 +1095,13 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
     best_value, best_z, best_d = candidates[0]
     if what == "eps_N":
         # certificates that share W and ε_N (the spectral one shares the paper's) share the
-        # branch and bound of this run of the check (no cache across runs)
-        memo = log.setdefault("_eps_proofs", {})
-        key = (np.asarray(c["W"], dtype=float).tobytes(), float(c["eps_N"]))
-        if key not in memo:
-            memo[key] = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
-        proof = memo[key]
+        # branch and bound of this run of the check (``proofs``; no cache across runs)
+        proofs = {} if proofs is None else proofs
+        key = (np.asarray(c["W"], dtype=float).tobytes(), float(c["eps_N"]),
+               S.lower.tobytes(), S.upper.tobytes())
+        if key not in proofs:
+            proofs[key] = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
+        proof = proofs[key]
     else:
         proof = prove_eta(c["raw"], scenario)
     if proof and proof.get("status") == "refuted":
@@ -1110,13 +1112,19 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
     if proof and proof.get("status") == PROVED:
         return RecheckItem(what, PROVED, f"{claim}: {proof.get('method', 'proved')}")
     said = c["raw"].get("status", {}).get(what, {}).get("status")
+    if what == "eps_N":
+        why_not = ("the branch and bound did not reach it in its time limit" if prove_seconds > 0
+                   else "no branch and bound was asked for: --prove-seconds 0")
+    else:
+        why_not = ("η is re-derived only when the file claims it for every x, and the "
+                   "re-derived η must not exceed the claim")
     return RecheckItem(what, NOT_PROVED,
                        f"{claim}: no point of S found above it ({Z.shape[0]} points × "
                        f"{corners.shape[0]} disturbance corners, {len(starts)} local "
                        f"maximisations; best margin {-best_value:.6g} at "
                        f"{_point_text(_describe(best_z, best_d, S))}), but it is not proved "
-                       f"between the points (the file says {said!r}; the prover did not "
-                       f"conclude in its time limit)")
+                       f"between the points (the file says {said!r}; "
+                       f"{why_not})")
 
 
 # --------------------------------------------------------------------------- the whole file
@@ -1164,15 +1172,15 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     certs = [_read_certificate(r, i, scenario.flnn.neurons) for i, r in enumerate(raw)]
     bounds = _inertia(S)
     log: dict = {"seed": SEARCH_SEED, "scales": list(SEARCH_SCALES)}
+    proofs: dict = {}
     out = []
     for c in certs:
         items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds, S)
         items += _derived_items(c)
         search = _search_item(c, scenario, _search_set(c, scenario, S), search_points, log,
-                              prove_seconds)
+                              prove_seconds, proofs)
         eta_proved = _global_eta(c["raw"]) is not None and search.status == PROVED
         items.append(_closure_item(c, scenario, S, eta_proved=eta_proved))
         items.append(search)
         out.append(CertificateRecheck(theorem=c["theorem"], name=c["name"], items=tuple(items)))
-    log.pop("_eps_proofs", None)
     return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log)

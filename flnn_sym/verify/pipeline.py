@@ -427,35 +427,50 @@ def _thm1_certificates(work: _Work) -> None:
     for label, fit in fits.items():
         fit = cover_samples(fit, work.samples)
         d, Q = (work.new_design, work.opt["Q"]) if label == "Q+gamma" else (design, cfg_Q)
-        proof, eps_N = {}, fit.eps_N
-        if work.prove:
-            proof["eps_N"] = proved_eps(scenario, fit.W, hint=fit.argmax,
-                                        workers=work.workers, log=work.log)
-            eps_N = proof["eps_N"]["eps_N"]
-        gamma = 1.0
-        if label != "paper":
-            probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label=label)
-            gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
-        if (work.tighten or label == "paper") and work.scan:
-            proof["certifiability"] = certifiability(scenario, d, Q)
-            _optimality(proof, eps_N, fit.W_norm)
-        cert = _with_search(theorem1_certificate(design=d, Q=Q, fit=fit, gamma=gamma,
-                                                 label=label, eps_N=eps_N, proof=proof),
-                            search_logs[label])
+        proof, eps_N = _eps_proof(work, scenario, fit, d, Q,
+                                  scan=(work.tighten or label == "paper") and work.scan)
+        cert = _certificate(design=d, Q=Q, fit=fit, eps_N=eps_N, label=label, proof=proof,
+                            search=search_logs[label], gamma=1.0 if label == "paper" else None)
         if label == "paper" and work.tighten:
             # the sharper analysis of the same controller, W and ε_N: the spectral ‖PB‖₂ in
             # the ε-step and γ optimised for it
-            probe = theorem1_certificate(design=d, Q=Q, fit=fit, gamma=1.0, label="spectral",
-                                         spectral=True)
-            sharp_gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
-            sharp = _with_search(theorem1_certificate(
-                design=d, Q=Q, fit=fit, gamma=sharp_gamma, label="spectral", eps_N=eps_N,
-                proof=proof, spectral=True), search_logs[label])
-            work.base_certs.extend((cert, sharp))
+            work.base_certs.extend((cert, _certificate(
+                design=d, Q=Q, fit=fit, eps_N=eps_N, label="spectral", proof=proof,
+                search=search_logs[label], spectral=True)))
         elif label == "Q+gamma":
             work.tight_cert = cert
         else:
             work.base_certs.append(cert)
+
+
+def _eps_proof(work: _Work, scenario: Scenario, fit, design: ControllerDesign, Q: np.ndarray,
+               *, scan: bool) -> tuple[dict, float]:
+    """The proof entries of a Theorem 1 certificate and its ε_N: the proved ε_N on
+    ``scenario``'s S (or the fit's sampled one, without the proof), the certifiability scan
+    (with ``scan``) and the optimality gap between them."""
+    proof, eps_N = {}, fit.eps_N
+    if work.prove:
+        proof["eps_N"] = proved_eps(scenario, fit.W, hint=fit.argmax, workers=work.workers,
+                                    log=work.log)
+        eps_N = proof["eps_N"]["eps_N"]
+    if scan:
+        proof["certifiability"] = certifiability(scenario, design, Q)
+        _optimality(proof, eps_N, fit.W_norm)
+    return proof, eps_N
+
+
+def _certificate(*, design: ControllerDesign, Q: np.ndarray, fit, eps_N: float, label: str,
+                 proof: dict, search: dict, gamma: float | None = None,
+                 spectral: bool = False):
+    """A Theorem 1 certificate, with γ optimised for its (‖W‖, ε_N) unless ``gamma`` is
+    given, and the fit's search log."""
+    if gamma is None:
+        probe = theorem1_certificate(design=design, Q=Q, fit=fit, gamma=1.0, label=label,
+                                     spectral=spectral)
+        gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
+    return _with_search(theorem1_certificate(design=design, Q=Q, fit=fit, gamma=gamma,
+                                             label=label, eps_N=eps_N, proof=proof,
+                                             spectral=spectral), search)
 
 
 def _thm1_true_arm(work: _Work) -> None:
@@ -466,16 +481,9 @@ def _thm1_true_arm(work: _Work) -> None:
     PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
     fit, samples, log = _base_fit(base_samples(scenario, design), scenario, design, PB2)
     fit = cover_samples(fit, samples)
-    proof = {"eps_N": proved_eps(scenario, fit.W, hint=fit.argmax, workers=work.workers,
-                                 log=work.log)}
-    proof["certifiability"] = certifiability(scenario, design, cfg_Q)
-    eps_N = proof["eps_N"]["eps_N"]
-    _optimality(proof, eps_N, fit.W_norm)
-    probe = theorem1_certificate(design=design, Q=cfg_Q, fit=fit, gamma=1.0, label="true arm")
-    gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
-    work.base_certs.append(_with_search(theorem1_certificate(
-        design=design, Q=cfg_Q, fit=fit, gamma=gamma, label="true arm", eps_N=eps_N,
-        proof=proof), log))
+    proof, eps_N = _eps_proof(work, scenario, fit, design, cfg_Q, scan=True)
+    work.base_certs.append(_certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N,
+                                        label="true arm", proof=proof, search=log))
     work.true_samples = samples
 
 
@@ -505,7 +513,8 @@ def _subject(work: _Work, *, design: ControllerDesign, certificates: list, run: 
     sim = scenario.simulation
     out = []
     for certificate in certificates:
-        true_arm = certificate.label == "true arm"
+        # a certificate for the true arm alone is checked on S of the true arm
+        true_arm = getattr(certificate, "proof", {}).get("eps_N", {}).get("arms") == "true"
         static = static_checks(certificate, scenario=true_arm_scenario(scenario) if true_arm
                                else scenario, design=design,
                                samples=work.true_samples if true_arm else work.samples)
