@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from verify_helpers import default_report
 
 from flnn_sym import recheck as R
 from flnn_sym.certificate import model_error_function, theorem1_numbers
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.tape import interval_function
-from flnn_sym.verify import certificate_document, verify
+from flnn_sym.verify import certificate_document
 from flnn_sym.verify.certificate_file import FORMAT
 
 AUDIT_POINT = {"t": 16.010, "e": (-0.5, -0.174), "de": (-1.5, -1.5),
@@ -37,13 +38,20 @@ SEARCH = 256
 """Sobol points per scale in these tests (the corner grid of S is searched in full anyway)."""
 
 
+def _one_certificate(scenario, theorem: str) -> dict:
+    """The certificate file of the default verification (shared with tests/test_verify.py)
+    with only the paper certificate of ``theorem`` kept, through JSON as check-certificate
+    reads it."""
+    doc = json.loads(json.dumps(certificate_document(default_report(scenario), scenario)))
+    doc["certificates"] = [c for c in doc["certificates"]
+                           if c["theorem"] == theorem and c["name"] == "paper"]
+    return doc
+
+
 @pytest.fixture(scope="module")
 def document(paper_scenario):
-    """The certificate file of the paper scenario's Theorem 1 (no tightening): ~30-60 s."""
-    report = verify(scenario=paper_scenario, controllers=("thm1",), tighten=False,
-                    log=lambda *_: None)
-    # through JSON, as check-certificate reads it
-    return json.loads(json.dumps(certificate_document(report, paper_scenario)))
+    """The certificate file of the paper scenario's Theorem 1 paper certificate."""
+    return _one_certificate(paper_scenario, "thm1")
 
 
 @pytest.fixture(scope="module")
@@ -328,9 +336,7 @@ def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, 
 @pytest.fixture(scope="module")
 def document_thm2(paper_scenario):
     """The certificate file of the paper scenario's Theorem 2 (η proved for every x)."""
-    report = verify(scenario=paper_scenario, controllers=("thm2",), tighten=False,
-                    log=lambda *_: None)
-    return json.loads(json.dumps(certificate_document(report, paper_scenario)))
+    return _one_certificate(paper_scenario, "thm2")
 
 
 def test_theorem2_certificate_with_a_global_eta_is_proved(document_thm2, inertia, monkeypatch):
