@@ -11,6 +11,7 @@ target and renamed into place, so an interrupted run leaves the previous report 
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import shutil
 import tempfile
@@ -336,12 +337,27 @@ def _num(value) -> str:
     return str(value)
 
 
-def _verify_stage(scenario: Scenario, work: Path, build: Path) -> tuple[list[Block], dict]:
-    """Run the verification of both theorems and turn its results into report blocks."""
+def _check_verification(report, scenario: Scenario) -> None:
+    """A verification given to :func:`build_report` must be the default one of ``scenario``."""
+    from .theorem import THEOREMS
+
+    found = (report.scenario, report.fault, report.monte_carlo_runs,
+             tuple(str(c.theorem) for c in report.controllers))
+    wanted = (scenario.name, None, 0, tuple(str(t) for t in THEOREMS))
+    if found != wanted:
+        raise ValueError(f"verification: must be verify(scenario=<{scenario.name}>) with its "
+                         f"defaults (scenario, fault, Monte Carlo runs, theorems = {wanted}), "
+                         f"got {found}")
+
+
+def _verify_stage(scenario: Scenario, work: Path, build: Path,
+                  report=None) -> tuple[list[Block], dict]:
+    """Run the verification of both theorems (unless given) and turn its results into
+    report blocks."""
     from .verify import verify, write_verify
 
-    lines: list[str] = []
-    report = verify(scenario=scenario, controllers=("thm1", "thm2"), log=lines.append)
+    if report is None:
+        report = verify(scenario=scenario, log=lambda _line: None)
     write_verify(report, out_dir=work / "verify", scenario=scenario)
     data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
     blocks: list[Block] = [
@@ -495,10 +511,116 @@ def _codegen_stage(scenario: Scenario, work: Path,
     return blocks, results, timing_out
 
 
+def _peaks(values) -> str:
+    return "—" if values is None else ", ".join(_num(v) for v in values)
+
+
+def _tune_rows(data: dict) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
+    """The table of a stored tuning run: the paper design and the tuned and front designs."""
+    rate = f"{data['summary']['rate_hz']:g}"
+    header = ("design", "guaranteed limsup ‖x‖ [rad] (proved)", "observed late ‖x‖", "ratio",
+              "peak |τ| continuous [N m]", f"peak |τ| sampled at {rate} Hz [N m]",
+              f"max |e_C − e| at {rate} Hz [rad]", "feasible")
+
+    rows = tuple((r["design"], _num(r["guaranteed_x_bound"]), _num(r["observed_late_x"]),
+                  _num(r["ratio"]), _peaks(r["peak_tau_continuous"]),
+                  _peaks(r["peak_tau_sampled"]), _num(r["sampled_deviation"]),
+                  "yes" if r["feasible"] else "no") for r in data["rows"])
+    return header, rows
+
+
+def _restored(value):
+    """JSON's None back to +inf in the numeric fields the Pareto figure plots."""
+    if isinstance(value, dict):
+        return {k: _restored(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_restored(v) for v in value]
+    return math.inf if value is None else value
+
+
+def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
+    from types import SimpleNamespace
+
+    from .tune import pareto_figure
+
+    rows = [dict(r, guaranteed_x_bound=_restored(r["guaranteed_x_bound"]),
+                 peak_tau_continuous=_restored(r["peak_tau_continuous"]),
+                 sampled=_restored(r["sampled"])) for r in stored.data["rows"]]
+    path = work / "tune" / "pareto.png"
+    pareto_figure(SimpleNamespace(rows=rows, summary=stored.data["summary"],
+                                  scenario=scenario), path)
+    return _copy_figure(path, build, "pareto_thm2.png")
+
+
+def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[Block], dict]:
+    """The "certified design" section: the stored ``flnn-sym tune`` run, re-checked."""
+    from .tune_store import DEFAULT_OPTIONS, cached_tune
+
+    blocks: list[Block] = [Heading(2, "10. Certified design", "certified-design")]
+    if scenario.actuators.tau_max is None:
+        blocks.append(Paragraph(("The scenario sets no `[actuators] tau_max`, so "
+                                 "`flnn-sym tune` has no limit to design within; no run "
+                                 "is shown.",)))
+        return blocks, {"run": False}
+    options = DEFAULT_OPTIONS["thm2"]
+    stored = cached_tune(scenario, dict(options), log=log)
+    data, s = stored.data, stored.data["summary"]
+    goals, cert, rate = s["goals"], stored.recheck, f"{s['rate_hz']:g}"
+    header, rows = _tune_rows(data)
+    tuned_row = next(r for r in data["rows"] if r["design"] == s["tuned"])
+    verify_line = s.get("verify", {}).get("summary", "not run")
+
+    def met(flag: bool) -> str:
+        return "met" if flag else "not met"
+
+    blocks += [
+        Paragraph(("The paper picks its gains by hand; its theorem proves nothing small for "
+                   "them (section 7). `flnn-sym tune` searches the parameters Theorem 2 "
+                   "leaves free (Q's shape, F, κ₁, κ₂, Γ, ν) for the smallest proved "
+                   f"guaranteed limsup ‖x‖, with SciPy's COBYLA, subject to peak |τ_i| ≤ "
+                   f"tau_max = {_num(s['tau_max'][0])}, {_num(s['tau_max'][1])} N m on the "
+                   f"default run and on {s['monte_carlo']} seeded Monte Carlo run(s), and to the "
+                   f"generated C library's sampled loop at {rate} Hz staying within "
+                   f"{_num(s['sampled_e_tol'])} rad of the continuous loop and within "
+                   f"tau_max. Budget {s['budget']} evaluations ({s['evaluations']} used). "
+                   f"The run is stored (`flnn_sym/tuned/`, key {stored.key[:12]}…, written "
+                   "by `python -m flnn_sym.tune_store`); the measured columns are that run's "
+                   "measurements. Its guaranteed bound was proved again for this report: η "
+                   f"of (23) for the tuned design, δ₁, δ₂, δ₃ = "
+                   f"{', '.join(_num(v) for v in cert['eta'])}, for every x and t; λ₂ = "
+                   f"{_num(cert['lam'])}, δ₂ = {_num(cert['delta'])}, limsup ‖x‖ ≤ "
+                   f"{_num(cert['x_bound'])} rad.",)),
+        Table(header, rows),
+        Table(("goal (issue: certified design)", "measured", "verdict"), (
+            ("proved limsup ‖x‖ ≤ 1 rad", f"{_num(cert['x_bound'])} rad",
+             met(goals["x_bound_le_1"])),
+            ("region V ≤ max(V(0), δ/λ) within 4 × x_box",
+             f"{_num(s['region_over_x_box'])} × x_box", met(goals["closure_box_le_4"])),
+            ("peak |τ| ≤ tau_max, continuous (default + Monte Carlo)",
+             f"{_peaks(tuned_row['peak_tau_continuous'])} N m",
+             met(goals["peak_le_tau_max_continuous"])),
+            (f"peak |τ| ≤ tau_max, sampled C loop at {rate} Hz",
+             f"{_peaks(tuned_row['peak_tau_sampled'])} N m",
+             met(goals["peak_le_tau_max_sampled"])),
+            ("guaranteed / observed (paper design in brackets)",
+             f"{_num(goals['ratio'])} ({_num(goals['paper_ratio'])})", "measured"))),
+        Paragraph((f"`flnn-sym verify` on the tuned scenario, independently: {verify_line}. "
+                   "The tuned scenario:",)),
+        Code(stored.tuned_toml, "toml"),
+        Figure(_tune_figure(stored, scenario, work, build),
+               "Proved guaranteed bound against peak torque: the front of the run, "
+               "continuous and sampled at each rate"),
+    ]
+    return blocks, {"run": True, "key": stored.key, "tuned": s["tuned"], "recheck": cert,
+                    "goals": goals, "region_over_x_box": s["region_over_x_box"],
+                    "verify": verify_line}
+
+
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
                  quiet: bool = False, stream: Callable[[str], None] = print,
-                 measure_timing: bool = True, strict: bool = False) -> ReportResult:
-    """Run derive → simulate → verify → codegen and write the report.
+                 measure_timing: bool = True, strict: bool = False,
+                 verification=None) -> ReportResult:
+    """Run derive → simulate → verify → codegen → certified design and write the report.
 
     Parameters
     ----------
@@ -516,6 +638,9 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     strict : bool
         Count an inconclusive verification as a failure (exit code 3); by default it is a
         verdict written in the report, and the exit code is 0.
+    verification : VerifyReport or None
+        The default verification of ``scenario`` (``verify(scenario=scenario)``) when it has
+        already been run in this process; None runs it. Anything else raises ValueError.
 
     Returns
     -------
@@ -527,13 +652,15 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     The report is assembled in a temporary sibling directory and renamed over ``out_dir``
     only when complete.
     """
+    if verification is not None:
+        _check_verification(verification, scenario)
     out = Path(out_dir) if out_dir is not None else default_report_dir(scenario)
     out.parent.mkdir(parents=True, exist_ok=True)
     build = Path(tempfile.mkdtemp(prefix=f".{out.name}.build.", dir=out.parent))
     work = Path(tempfile.mkdtemp(prefix="flnn_sym_report_"))
     progress = Progress(quiet=quiet, stream=stream)
     try:
-        result = _build(scenario, build, work, progress, measure_timing)
+        result = _build(scenario, build, work, progress, measure_timing, verification)
         write_text(build / "timing.json", json_text(
             {"note": "wall times of this run: the only file of the report that changes from "
                      "run to run", "stages_s": {k: round(v, 3) for k, v in
@@ -563,8 +690,8 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
 
 
 def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
-           measure_timing: bool) -> dict:
-    total = 4
+           measure_timing: bool, verification=None) -> dict:
+    total = 5
     blocks: list[Block] = [
         Heading(1, f"FLNN compensating computed-torque control — report for scenario "
                    f"'{scenario.name}'"),
@@ -652,7 +779,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
 
     # 4. verify
     progress.start(3, total, "verify")
-    verify_blocks, verify_results = _verify_stage(scenario, work, build)
+    verify_blocks, verify_results = _verify_stage(scenario, work, build, verification)
     progress.done(verify_results["verdict"])
     blocks += verify_blocks
     results["verification"] = verify_results
@@ -665,6 +792,14 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     blocks += code_blocks
     results["codegen"] = code_results
     results["_timing"] = {"c_step": code_timing}
+
+    # 6. certified design
+    progress.start(5, total, "certified design")
+    tune_blocks, results["certified_design"] = _tune_stage(
+        scenario, work, build, (lambda _line: None) if progress.quiet else progress.stream)
+    progress.done(f"tuned bound {results['certified_design'].get('recheck', {}).get('x_bound')}"
+                  " rad, re-proved" if results["certified_design"]["run"] else "no tau_max")
+    blocks += tune_blocks
 
     blocks += [Heading(2, "Scenario file", "scenario-file"),
                Code(scenario_to_toml(scenario), "toml")]

@@ -44,7 +44,7 @@ from .scenario import Scenario
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
            "PEAK_DT", "EARLY_T", "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO",
            "LEVELS", "RATE_FACTORS", "design_from_parameters", "tuned_scenario", "tune",
-           "write_tune"]
+           "write_tune", "pareto_figure"]
 
 THM2_RANGES = {
     "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0), "joint_weight": (0.05, 20.0),
@@ -1067,7 +1067,16 @@ def _markdown(result: TuneResult) -> str:
     return "\n".join(lines)
 
 
-def _figure(result: TuneResult, path: Path) -> None:
+def pareto_figure(result: TuneResult, path: Path) -> None:
+    """Draw the Pareto figure of a Theorem 2 run: proved bound against peak torque.
+
+    Parameters
+    ----------
+    result : TuneResult
+        The run (only ``rows``, ``summary`` and ``scenario.name`` are read).
+    path : Path
+        The PNG written (atomically; same rows, same bytes).
+    """
     import io
 
     import matplotlib
@@ -1135,6 +1144,6 @@ def write_tune(result: TuneResult, *, out_dir: str | Path) -> list[Path]:
         files.append(write_certificate(result.certificate_report, result.tuned, out_dir=out))
     if result.theorem == "thm2":
         (out / "figures").mkdir(exist_ok=True)
-        _figure(result, out / "figures" / "pareto.png")
+        pareto_figure(result, out / "figures" / "pareto.png")
         files.append(out / "figures" / "pareto.png")
     return files

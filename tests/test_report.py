@@ -3,6 +3,7 @@ the HTML checked by a real HTML and XML parser (no browser), and rendered in a r
 
 import base64
 import binascii
+import dataclasses
 import json
 import re
 import shutil
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
+from verify_helpers import default_report
 
 from flnn_sym import report as report_module
 from flnn_sym.checks import Check
@@ -46,10 +48,20 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def fresh_report(paper_scenario, paper_bounds, tmp_path_factory):
+    """The report built anew, on the default verification the suite shares (verify is
+    deterministic, so sharing its result changes no byte)."""
     out = tmp_path_factory.mktemp("report") / "paper"
     result = build_report(scenario=paper_scenario, out_dir=out, quiet=True,
-                          measure_timing=False)
+                          measure_timing=False, verification=default_report(paper_scenario))
     return out, result
+
+
+def test_report_refuses_a_verification_that_is_not_the_default(paper_scenario, tmp_path):
+    other = dataclasses.replace(default_report(paper_scenario), monte_carlo_runs=3)
+    with pytest.raises(ValueError, match="verification"):
+        build_report(scenario=paper_scenario, out_dir=tmp_path / "paper", quiet=True,
+                     measure_timing=False, verification=other)
+    assert not (tmp_path / "paper").exists()
 
 
 def test_report_contents(fresh_report):
@@ -57,7 +69,7 @@ def test_report_contents(fresh_report):
     assert result.exit_code in (0, 3) and result.results["derivation"]["failed"] == 0
     md = (out / "report.md").read_text()
     for section in ("1. Scenario", "2. Errata", "3. Derivation", "4. Reproduction",
-                    "5. Comparison", "9. Generated C"):
+                    "5. Comparison", "9. Generated C", "10. Certified design"):
         assert f"## {section}" in md, section
     for figure in re.findall(r"\]\((figures/[^)]+)\)", md):
         assert (out / figure).is_file(), figure

@@ -1,0 +1,282 @@
+"""Results of ``flnn-sym tune`` kept on disk, for the report's "certified design" section.
+
+A tuning run costs minutes (hundreds of closed-loop batches, the generated C at several
+rates, the independent verification of the tuned scenario), so the report does not search
+again each time it is built. Each finished run is stored as a JSON entry keyed by
+everything its result depends on (:func:`tune_key`): the scenario (its TOML), the options of
+:func:`flnn_sym.tune.tune`, and the source of the modules that decide what the search
+evaluates and measures (:data:`TUNE_SOURCES`). A changed scenario, option or module never
+reuses an old run. Entries live in two places: shipped with the package
+(``flnn_sym/tuned/``, for the default scenario; read only; written by
+``python -m flnn_sym.tune_store``) and the user's cache (``$FLNN_SYM_CACHE_DIR/tune``, else
+``~/.cache/flnn_sym/tune``; ``FLNN_SYM_CACHE_DIR=off`` disables it).
+
+A stored run is data, not proof. What the report states as proved is proved again when an
+entry is read (:func:`recheck`): the tuned scenario is parsed and validated from its TOML,
+η is proved again for it (:func:`flnn_sym.eta_bound.prove_eta`), its Theorem 2 certificate
+is rebuilt, and the guaranteed bound must reproduce the stored one to
+:data:`RECHECK_RTOL`; an entry that fails is not used. The measured columns (peak torques,
+observed errors, the sampled loop of the C library) are the stored run's measurements and
+are labelled so.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .scenario import Scenario
+
+__all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
+           "StoredTune", "tune_key", "recheck", "stored_tune", "cached_tune", "main"]
+
+FORMAT = "flnn_sym-tune/1"
+"""The ``format`` field of an entry."""
+
+SHIPPED = Path(__file__).with_name("tuned")
+"""Entries shipped with the package (the default scenario's runs)."""
+
+TUNE_SOURCES = ("tune.py", "simulate.py", "closed_loop.py", "controller.py", "eta_bound.py",
+                "certificate.py", "lyapunov_design.py")
+"""Modules of the package whose source is part of the key: the search, the runs it
+measures, the loop, the proved η and the certificate."""
+
+RECHECK_RTOL = 1e-9
+"""A stored guaranteed bound must reproduce to this relative error when it is re-proved."""
+
+DEFAULT_OPTIONS = {"thm2": {"theorem": "thm2"}}
+"""The runs the report shows for a scenario, by theorem: :func:`flnn_sym.tune.tune`'s
+defaults (its budget, Monte Carlo runs, seed, levels and rates)."""
+
+
+def _user_dir() -> Path | None:
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
+    return None if root == "off" else Path(root) / "tune"
+
+
+def tune_key(scenario: Scenario, options: dict) -> str:
+    """The digest of everything a tuning run depends on.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario tuned.
+    options : dict
+        Keyword arguments of :func:`flnn_sym.tune.tune` (JSON data).
+
+    Returns
+    -------
+    str
+        SHA-256 (hex) of the scenario's TOML, the options and the sources of
+        :data:`TUNE_SOURCES`.
+    """
+    from .scenario import scenario_to_toml
+
+    digest = hashlib.sha256()
+    digest.update(scenario_to_toml(scenario).encode())
+    digest.update(json.dumps(options, sort_keys=True).encode())
+    package = Path(__file__).parent
+    for name in TUNE_SOURCES:
+        digest.update(name.encode())
+        digest.update((package / name).read_bytes())
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class StoredTune:
+    """A tuning run, read back and re-checked.
+
+    Parameters
+    ----------
+    key : str
+        :func:`tune_key`.
+    source : str
+        ``shipped``, ``cache`` or ``computed``.
+    data : dict
+        ``tune.json`` of the run (:meth:`flnn_sym.tune.TuneResult.as_dict`).
+    tuned : Scenario
+        The tuned scenario, parsed from the stored TOML.
+    tuned_toml : str
+        That TOML.
+    recheck : dict
+        What :func:`recheck` proved again (``x_bound``, ``lam``, ``delta``, ``eta``).
+    """
+
+    key: str
+    source: str
+    data: dict
+    tuned: Scenario
+    tuned_toml: str
+    recheck: dict
+
+
+def _parse(text: str) -> Scenario:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+    from .scenario import parse_scenario
+
+    return parse_scenario(tomllib.loads(text))
+
+
+def recheck(data: dict, tuned: Scenario) -> dict:
+    """Prove again what a stored run claims for its tuned design.
+
+    Parameters
+    ----------
+    data : dict
+        The run's ``tune.json``.
+    tuned : Scenario
+        Its tuned scenario.
+
+    Returns
+    -------
+    dict
+        ``x_bound, lam, delta, eta`` of the rebuilt Theorem 2 certificate.
+
+    Raises
+    ------
+    ValueError
+        When the stored bound does not reproduce to :data:`RECHECK_RTOL` (the message gives
+        both values) or the entry is not a Theorem 2 run.
+    """
+    from .certificate import theorem2_certificate
+    from .controller import controller_design
+    from .eta_bound import prove_eta
+
+    if data.get("theorem") != "thm2":
+        raise ValueError(f"theorem: only thm2 runs are re-checked (got {data.get('theorem')!r})")
+    stored = data["summary"]["certificate"]["x_bound"]
+    eta = prove_eta(tuned, arms="true")
+    cert = theorem2_certificate(design=controller_design(tuned), Q=tuned.matrix("theorem1.Q"),
+                                fit=eta, label="tuned")
+    if not (isinstance(stored, (int, float)) and math.isfinite(cert.x_bound)
+            and abs(cert.x_bound - stored) <= RECHECK_RTOL * abs(stored)):
+        raise ValueError(f"summary.certificate.x_bound: stored {stored!r}, re-proved "
+                         f"{cert.x_bound!r}")
+    return {"x_bound": float(cert.x_bound), "lam": float(cert.lam), "delta": float(cert.delta),
+            "eta": [float(v) for v in eta.eta]}
+
+
+def _read(path: Path, key: str, source: str) -> StoredTune | None:
+    try:
+        entry = json.loads(path.read_text(encoding="utf-8"))
+        if entry.get("format") != FORMAT or entry.get("key") != key:
+            return None
+        tuned = _parse(entry["tuned_toml"])
+        checked = recheck(entry["tune"], tuned)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return StoredTune(key=key, source=source, data=entry["tune"], tuned=tuned,
+                      tuned_toml=entry["tuned_toml"], recheck=checked)
+
+
+def _entry_name(scenario: Scenario, options: dict) -> str:
+    return f"{scenario.name}-{options.get('theorem', 'thm2')}.json"
+
+
+def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
+    """The stored run of ``options`` on ``scenario``, shipped or cached, re-checked.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    options : dict
+        Keyword arguments of :func:`flnn_sym.tune.tune`.
+
+    Returns
+    -------
+    StoredTune or None
+        None when no entry has the key or every entry fails its re-check.
+    """
+    key = tune_key(scenario, options)
+    name = _entry_name(scenario, options)
+    places = [(SHIPPED / name, "shipped")]
+    user = _user_dir()
+    if user is not None:
+        places.append((user / name, "cache"))
+    for path, source in places:
+        if path.is_file():
+            found = _read(path, key, source)
+            if found is not None:
+                return found
+    return None
+
+
+def _entry(scenario: Scenario, options: dict, log) -> dict:
+    from .scenario import scenario_to_toml
+    from .tune import tune
+
+    result = tune(scenario=scenario, log=log, **options)
+    return {"format": FORMAT, "key": tune_key(scenario, options), "options": options,
+            "tune": result.as_dict(), "tuned_toml": scenario_to_toml(result.tuned)}
+
+
+def cached_tune(scenario: Scenario, options: dict, *, log=print,
+                directory: Path | None = None) -> StoredTune:
+    """The run of ``options`` on ``scenario``: stored if there is one, else run and stored.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (it must set ``[actuators] tau_max``).
+    options : dict
+        Keyword arguments of :func:`flnn_sym.tune.tune` (JSON data).
+    log : callable
+        Receives progress lines (a search runs for minutes).
+    directory : Path or None
+        Where a new entry is written; default the user's cache (nothing written when it is
+        off). With a directory, only a shipped entry is reused (the cache is not).
+
+    Returns
+    -------
+    StoredTune
+        Re-checked.
+
+    Raises
+    ------
+    flnn_sym.tune.TuneError
+        When the limits are infeasible.
+    """
+    from .files import json_text, write_text
+
+    found = stored_tune(scenario, options)
+    if found is not None and (directory is None or found.source == "shipped"):
+        return found
+    log(f"tune_store: no stored run of {options} on {scenario.name}: running flnn-sym tune "
+        f"(minutes)")
+    entry = _entry(scenario, options, log)
+    target = directory if directory is not None else _user_dir()
+    if target is not None:
+        write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
+    tuned = _parse(entry["tuned_toml"])
+    return StoredTune(key=entry["key"], source="computed", data=entry["tune"], tuned=tuned,
+                      tuned_toml=entry["tuned_toml"], recheck=recheck(entry["tune"], tuned))
+
+
+def main() -> int:
+    """Write the shipped entries of the default scenario (``python -m flnn_sym.tune_store``).
+
+    Returns
+    -------
+    int
+        0.
+    """
+    from .scenario import load_scenario
+
+    scenario = load_scenario()
+    for options in DEFAULT_OPTIONS.values():
+        stored = cached_tune(scenario, dict(options), directory=SHIPPED)
+        print(f"tune_store: {SHIPPED / _entry_name(scenario, options)}: guaranteed bound "
+              f"{stored.recheck['x_bound']:.6g} rad, re-checked")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - command line
+    raise SystemExit(main())
