@@ -217,7 +217,7 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import TuneError, tune, write_tune
+    from .tune import GAIN_PAIRS, TuneError, tune, write_tune
 
     for option, value, low, high in (("--budget", args.budget, 1, 10**6),
                                      ("--monte-carlo", args.monte_carlo, 0, 10**4),
@@ -225,6 +225,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         if not low <= value <= high:
             raise UsageError(option, f"must be an integer in [{low}, {high}] (got "
                                      f"{value if abs(value) < 10**30 else 'a huge integer'})")
+    if args.search_gains and args.controller != "thm2":
+        raise UsageError("--search-gains", "searches the gains for Theorem 2 only; use it "
+                                           "with --controller thm2")
+    if args.gain_pairs is not None and not args.search_gains:
+        raise UsageError("--gain-pairs", "needs --search-gains")
+    pairs = GAIN_PAIRS if args.gain_pairs is None else args.gain_pairs
+    if not 4 <= pairs <= 10**4:
+        raise UsageError("--gain-pairs", f"must be an integer in [4, 10000] (got "
+                                         f"{pairs if abs(pairs) < 10**30 else 'a huge integer'})")
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)
     if args.controller == "thm2" and not any(v < float("inf")
@@ -234,7 +243,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                                        "as the gains grow")
     try:
         result = tune(scenario=scenario, theorem=args.controller, budget=args.budget,
-                      monte_carlo=args.monte_carlo, seed=args.seed)
+                      monte_carlo=args.monte_carlo, seed=args.seed,
+                      search_gains=args.search_gains, gain_pairs=pairs)
     except TuneError as exc:
         print(f"flnn-sym: {exc}", file=sys.stderr)
         return 1
@@ -407,10 +417,13 @@ def _add_check_certificate(sub) -> None:
 
 def _add_tune(sub) -> None:
     """Add the ``tune`` command to the sub-parsers ``sub``."""
+    from .tune import GAIN_PAIRS, GAIN_RANGES, GAIN_SHARE
+
     p = sub.add_parser("tune", help="search the design for the smallest proved bound within "
                                     "the arm's torque limits",
                        description="Search Q (shaped), F, kappa1, kappa2, Gamma and nu "
-                                   "(Theorem 2; Q, F, kappa, nu for Theorem 1) with SciPy's "
+                                   "(Theorem 2, with --search-gains also kp and kv; Q, F, "
+                                   "kappa, nu for Theorem 1) with SciPy's "
                                    "COBYLA for the smallest proved guaranteed limsup ||x||, "
                                    "subject to peak |tau| <= [actuators] tau_max along the "
                                    "default run and seeded Monte Carlo runs, and to the "
@@ -431,6 +444,17 @@ def _add_tune(sub) -> None:
                    help="Monte Carlo runs whose peak torque is constrained too (default: 8)")
     p.add_argument("--seed", metavar="S", type=int, default=0,
                    help="root seed of the Monte Carlo draws (default: 0)")
+    (kp_lo, kp_hi), (kv_lo, kv_hi) = GAIN_RANGES["kp"], GAIN_RANGES["kv"]
+    p.add_argument("--search-gains", action="store_true",
+                   help=f"also search the gains kp in [{kp_lo:g}, {kp_hi:g}] 1/s^2 and kv in "
+                        f"[{kv_lo:g}, {kv_hi:g}] 1/s (log coordinates, within the scenario's "
+                        f"gain condition; Theorem 2 only): COBYLA over the gains on "
+                        f"{100 * GAIN_SHARE:.0f} %% of the budget, eta proved at each pair, "
+                        f"then the sweep from the best pair; tuned.toml carries the tuned "
+                        f"gains")
+    p.add_argument("--gain-pairs", metavar="N", type=int, default=None,
+                   help=f"gain pairs the gain search evaluates (with --search-gains; "
+                        f"default: {GAIN_PAIRS}, at least 4)")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     p.set_defaults(func=_cmd_tune)
 

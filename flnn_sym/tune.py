@@ -18,6 +18,16 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
   RK4 arm); the tuned design is the front design with the smallest proved bound whose
   continuous runs and whose sampled loop at ``rate_hz`` stay within ``tau_max`` and whose
   sampled tracking error stays within :data:`SAMPLED_E_TOL` of the continuous one.
+- **Theorem 2 with the gains** (``search_gains``). k_p and k_v change A, hence P, and η
+  (δ₂ of (23) grows with ‖(k_p, k_v)‖), so η is proved again at every gain pair, rounded
+  to :data:`GAIN_DIGITS` so that each pair is proved once. An outer COBYLA over
+  (log k_p, log k_v) in :data:`GAIN_RANGES` (constrained by the scenario's own gain
+  condition) evaluates :data:`GAIN_PAIRS` pairs, each by an inner COBYLA over (Γ, ν) at the
+  torque limit, warm-started from the best design so far carried over to the pair (by the
+  gauge of :data:`THM2_RANGES`), together on :data:`GAIN_SHARE` of the budget; the Pareto
+  sweep then runs from the best pair. Every design keeps its gains: its P, η, constants
+  ``k`` (which carry k_p and k_v into the closed loop, the replica and the C library) and
+  ``tuned.toml``'s ``[gains]``.
 - **Theorem 1.** ε_N is only sampled, so no design gets a proved bound;
   :mod:`flnn_sym.certifiability` proves a lower bound on the region any certificate of the
   theorem's form promises. Its residual bound b does not depend on the design, so it is
@@ -39,12 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import Scenario
+from .scenario import GAIN_CONDITION_MAX, Gains, Scenario, ScenarioError, gain_condition
 
-__all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "SAMPLED_E_TOL",
-           "PEAK_DT", "EARLY_T", "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO",
-           "LEVELS", "RATE_FACTORS", "design_from_parameters", "tuned_scenario", "tune",
-           "write_tune"]
+__all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "GAIN_RANGES",
+           "GAIN_DIGITS", "GAIN_PAIRS", "GAIN_SHARE", "SAMPLED_E_TOL", "PEAK_DT", "EARLY_T",
+           "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "LEVELS", "RATE_FACTORS",
+           "design_from_parameters", "tuned_scenario", "tune", "write_tune"]
 
 THM2_RANGES = {
     "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0), "joint_weight": (0.05, 20.0),
@@ -66,6 +76,27 @@ THM1_RANGES = {"lam_min_Q": (1.5, 1e3)} | {
 """The searched range of Theorem 1's free parameters (Q's shape, F and ν as for Theorem 2;
 λ_min(Q) ≥ 1.5, since the theorem needs λ_min(Q) > 1 and the "− 1" of λ breaks the scale
 invariance; κ)."""
+
+GAIN_RANGES = {"kp": (1.0, 400.0), "kv": (2.0, 80.0)}
+"""The searched range of the computed-torque gains of (4) with ``--search-gains`` (Theorem 2
+only): k_p [1/s²] and k_v [1/s], in log coordinates, and within it only the pairs the scenario
+itself accepts (:func:`flnn_sym.scenario.gain_condition` ≤
+:data:`flnn_sym.scenario.GAIN_CONDITION_MAX`: k_v ≤ 44 at k_p = 1, k_v ≥ 5.1 at
+k_p = 100, k_v ≥ 21 at k_p = 200, no k_v at k_p = 400). The search treats that condition as
+a constraint."""
+
+GAIN_DIGITS = 3
+"""Significant digits the searched gains are rounded to. η of (23) is proved once per rounded
+pair (:func:`flnn_sym.eta_bound.prove_eta`, 2–6 s each), so the optimiser's small steps
+reuse the proof instead of proving it again."""
+
+GAIN_PAIRS = 10
+"""Default number of gain pairs the outer search (COBYLA over log k_p, log k_v) evaluates."""
+
+GAIN_SHARE = 0.5
+"""Share of the budget the gain search spends (split evenly over its gain pairs, each an
+inner search over (Γ, ν) at that pair); the rest goes to the Pareto sweep of every design
+parameter from the best pair."""
 
 _LINEAR = ("Q_shape_b", "Q_shape_c")
 
@@ -162,6 +193,31 @@ def _Q_of(values: dict) -> np.ndarray:
     return 0.5 * (Q + Q.T)
 
 
+def _gains_of(scenario: Scenario, values: dict) -> Gains:
+    """The gains of a design (``values`` kp, kv, else the scenario's), checked by the rules
+    of the scenario's ``[gains]``: positive, finite, and a Lyapunov equation of bounded
+    condition."""
+    kp, kv = (float(values.get(name, getattr(scenario.gains, name))) for name in ("kp", "kv"))
+    for name, value in (("kp", kp), ("kv", kv)):
+        if not (math.isfinite(value) and value > 0):
+            raise ScenarioError(f"gains.{name}", f"must be positive and finite (got {value})")
+    condition = gain_condition(kp, kv)
+    if not condition <= GAIN_CONDITION_MAX:
+        raise ScenarioError("gains", f"must keep the condition of AᵀP + PA = −Q within "
+                                     f"{GAIN_CONDITION_MAX:g} (got {condition:.3g} for kp = "
+                                     f"{kp:g}, kv = {kv:g})")
+    return Gains(kp=kp, kv=kv)
+
+
+def _round_gains(kp: float, kv: float) -> tuple[float, float]:
+    """(k_p, k_v) clipped into :data:`GAIN_RANGES` and rounded to :data:`GAIN_DIGITS`."""
+    out = []
+    for name, value in (("kp", kp), ("kv", kv)):
+        lo, hi = GAIN_RANGES[name]
+        out.append(float(f"{float(np.clip(value, lo, hi)):.{GAIN_DIGITS}g}"))
+    return out[0], out[1]
+
+
 def _paper_values(scenario: Scenario, theorem: str) -> dict:
     """The scenario's own design in the search's coordinates (the start of the search)."""
     Q = scenario.matrix("theorem1.Q")
@@ -171,7 +227,7 @@ def _paper_values(scenario: Scenario, theorem: str) -> dict:
               "Q_shape_b": math.log(L[1, 1]), "Q_shape_c": float(L[1, 0]),
               "joint_weight": float(D[1] / D[0]),
               "F": float(np.linalg.eigvalsh(scenario.matrix("theorem1.F"))[0]),
-              "nu": scenario.theorem1.nu}
+              "nu": scenario.theorem1.nu, "kp": scenario.gains.kp, "kv": scenario.gains.kv}
     if theorem == "thm2":
         values.update({"Gamma": float(np.linalg.eigvalsh(scenario.matrix("theorem2.Gamma"))[0]),
                        "kappa2": scenario.theorem2.kappa2, "kappa1": scenario.theorem2.kappa1})
@@ -188,16 +244,24 @@ def design_from_parameters(scenario: Scenario, values: dict, *, theorem: str = "
     scenario : Scenario
         Gains, nominal arm, network, certified c₀ and m.
     values : dict
-        One value per key of :data:`THM2_RANGES` (``thm2``) or :data:`THM1_RANGES`.
+        One value per key of :data:`THM2_RANGES` (``thm2``) or :data:`THM1_RANGES`, and
+        optionally ``kp`` and ``kv`` (default: the scenario's gains).
     theorem : str
         ``thm2`` or ``thm1``.
 
     Returns
     -------
     design : ControllerDesign
-        P solves AᵀP + PA = −Q (:func:`flnn_sym.lyapunov_design.solve_lyapunov`).
+        k_p, k_v, and P solving AᵀP + PA = −Q with A of those gains
+        (:func:`flnn_sym.lyapunov_design.solve_lyapunov`).
     Q : (4, 4) ndarray
         The Q of the design.
+
+    Raises
+    ------
+    ScenarioError
+        When the gains break the scenario's own rules (``gains.kp``, ``gains.kv`` positive
+        and finite; ``gains``: the condition of the Lyapunov equation), naming the field.
 
     Notes
     -----
@@ -206,12 +270,14 @@ def design_from_parameters(scenario: Scenario, values: dict, *, theorem: str = "
     from .controller import controller_design
     from .lyapunov_design import solve_lyapunov, state_matrices
 
+    gains = _gains_of(scenario, values)
     base = controller_design(scenario)
     Q = _Q_of(values)
-    A, _ = state_matrices(scenario.gains)
+    A, _ = state_matrices(gains)
     P = solve_lyapunov(A, Q)
     n = scenario.flnn.neurons
-    changes = {"P": P, "F": values["F"] * np.eye(n), "nu": values["nu"]}
+    changes = {"kp": gains.kp, "kv": gains.kv, "P": P, "F": values["F"] * np.eye(n),
+               "nu": values["nu"]}
     if theorem == "thm2":
         changes.update({"Gamma": values["Gamma"] * np.eye(5), "kappa2": values["kappa2"],
                         "kappa1": values["kappa1"]})
@@ -239,8 +305,8 @@ def tuned_scenario(scenario: Scenario, values: dict, *, theorem: str = "thm2") -
 
     Notes
     -----
-    Q, F and ν are shared by both theorems in a scenario, so the tuned Q, F, ν also change
-    the Theorem 1 controller of the file.
+    Q, F, ν and the gains are shared by both theorems in a scenario, so the tuned ones also
+    change the Theorem 1 controller of the file.
     """
     from .scenario import parse_scenario, scenario_to_toml
 
@@ -263,7 +329,7 @@ def tuned_scenario(scenario: Scenario, values: dict, *, theorem: str = "thm2") -
     name = f"{scenario.name}_tuned_{theorem}"
     out = replace(scenario, name=name, description=f"{scenario.name} with the design "
                                                    f"flnn-sym tune found for {theorem}",
-                  theorem1=theorem1, theorem2=theorem2)
+                  gains=_gains_of(scenario, values), theorem1=theorem1, theorem2=theorem2)
     return parse_scenario(tomllib.loads(scenario_to_toml(out)))
 
 
@@ -578,21 +644,34 @@ def _cobyla(objective, constraints, z0: np.ndarray, bounds, maxfun: int,
              options={"maxiter": max(maxfun, len(z0) + 2), "rhobeg": rhobeg, "tol": 1e-3})
 
 
+def _pair(values: dict) -> tuple[float, float]:
+    return float(values["kp"]), float(values["kv"])
+
+
 def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evaluator,
-            score, levels: tuple[float, ...], log) -> tuple[list, list]:
-    """The Pareto sweep: for each torque level, COBYLA from the best point so far.
+            score, levels: tuple[float, ...], log, gain_pairs: int = 0
+            ) -> tuple[list, list]:
+    """The Pareto sweep: for each torque level, COBYLA from the best point so far; with
+    ``gain_pairs`` > 0, first the search over the gains (:func:`_gain_search`) on
+    :data:`GAIN_SHARE` of the budget.
 
     ``score(design, Q)`` returns the objective (smaller is better) and its details. Returns
     the evaluated points and, per level, the index of the best feasible one."""
     points: list[dict] = []
-    fixed = {"lam_min_Q": _paper_values(scenario, theorem)["lam_min_Q"]} \
-        if theorem == "thm2" else {}
+    paper_values = _paper_values(scenario, theorem)
+    names = _names(theorem)
 
-    def evaluate(z: np.ndarray) -> dict:
-        key = tuple(np.round(np.asarray(z, dtype=float), 12))
+    def fixed_of(gains: tuple[float, float]) -> dict:
+        fixed = {"kp": gains[0], "kv": gains[1]}
+        if theorem == "thm2":
+            fixed["lam_min_Q"] = paper_values["lam_min_Q"]
+        return fixed
+
+    def evaluate(z: np.ndarray, gains: tuple[float, float]) -> dict:
+        key = (gains, tuple(np.round(np.asarray(z, dtype=float), 12)))
         if key in evaluator.cache:
             return evaluator.cache[key]
-        values = _from_unit(theorem, np.asarray(z), fixed)
+        values = _from_unit(theorem, np.asarray(z), fixed_of(gains))
         design, Q = design_from_parameters(scenario, values, theorem=theorem)
         objective, details = score(design, Q)
         point = {"values": values, "objective": objective, **details, "util": math.inf}
@@ -611,34 +690,23 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
         points.append(point)
         return point
 
-    t_start = time.perf_counter()
-    paper_values = _paper_values(scenario, theorem)
-    z_paper = _to_unit(theorem, paper_values)
-    paper = evaluate(z_paper)
-    best_per_level = []
-    z = z_paper
-    u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
-    names = _names(theorem)
-    if u0 >= 1.0:
-        levels = (1.0,)                       # no headroom to sweep: the limit itself
-    per_level = max((budget - 1) // len(levels), 1)
-    for fraction in levels:
-        level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
-        if evaluator.count >= budget:
-            break
+    def search_level(z: np.ndarray, gains: tuple[float, float], level: float, count: int,
+                     stage_one: float) -> None:
+        """COBYLA at fixed gains within ``count`` evaluations: stage 1 on ``stage_one`` of
+        them (Theorem 2), stage 2 restarted on the rest."""
         start_count = evaluator.count
 
         def objective(zz):
-            p = evaluate(zz)
+            p = evaluate(zz, gains)
             return math.log(p["objective"]) if math.isfinite(p["objective"]) and \
                 p["objective"] > 0 else 50.0
 
-        def constraint(zz, level=level):
-            p = evaluate(zz)
+        def constraint(zz):
+            p = evaluate(zz, gains)
             return level - p["util"] if math.isfinite(p["util"]) else level - 3.0
 
         def deviation(zz):
-            p = evaluate(zz)
+            p = evaluate(zz, gains)
             d = p.get("deviation_util", math.inf)
             return 1.0 - d if math.isfinite(d) else -2.0
 
@@ -647,37 +715,122 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
             # log ν (the boundary layer of u_c: what keeps the sampled loop from
             # chattering), with κ₂ and κ₁ tied to their bound-optimal values; stage 2:
             # every parameter
-            base = _from_unit(theorem, z, fixed)
+            base = _from_unit(theorem, z, fixed_of(gains))
             lift = _stage_one(scenario, base)
             z1 = np.array([math.log(base["Gamma"]), math.log(base["nu"])])
             bounds1 = [_bounds(theorem)[names.index("Gamma")],
                        _bounds(theorem)[names.index("nu")]]
-            _cobyla(lambda y, lift=lift: objective(lift(y)),
-                    [lambda y, lift=lift: constraint(lift(y)),
-                     lambda y, lift=lift: deviation(lift(y))],
-                    z1, bounds1, max(per_level * 2 // 5, 4), rhobeg=0.7)
-            best = _best(points, level)
+            _cobyla(lambda y: objective(lift(y)),
+                    [lambda y: constraint(lift(y)), lambda y: deviation(lift(y))],
+                    z1, bounds1, max(int(count * stage_one), 4), rhobeg=0.7)
+            best = _best(points, level, gains)
             z = _to_unit(theorem, points[best]["values"]) if best is not None else z
-        # stage 2, restarted from the best point while the level's budget lasts
-        stop = start_count + per_level
+        # stage 2, restarted from the best point while the budget lasts
+        stop = start_count + count
         while evaluator.count < min(stop, budget) - len(z) - 2:
             before = evaluator.count
             _cobyla(objective, [constraint, deviation], z, _bounds(theorem),
                     stop - evaluator.count, rhobeg=0.3 if theorem == "thm2" else 0.7)
-            best = _best(points, level)
+            best = _best(points, level, gains)
             z = _to_unit(theorem, points[best]["values"]) if best is not None else z
             if evaluator.count == before:
                 break
+
+    def pair_value(gains: tuple[float, float], per_pair: int) -> tuple[float, float]:
+        """Stage 1 at a gain pair, warm-started from the best design so far carried over to
+        the pair; its best log bound and its constraint margin (>= 0: feasible)."""
+        i = _best(points, 1.0)
+        start = _carry(scenario, points[i if i is not None else 0]["values"], gains)
+        search_level(_to_unit(theorem, start), gains, 1.0, per_pair, 1.0)
+        at_pair = [p for p in points if _pair(p["values"]) == gains
+                   and math.isfinite(p["objective"])]
+        if not at_pair:
+            return 50.0, -2.0
+        j = _best(points, 1.0, gains)
+        margin = 1.0 - min(max(p["util"], p.get("deviation_util", math.inf))
+                           for p in at_pair)
+        margin = margin if math.isfinite(margin) else -2.0
+        best = points[j] if j is not None else min(at_pair, key=lambda p: p["objective"])
+        log(f"tune: gains kp = {gains[0]:g}, kv = {gains[1]:g}: objective "
+            f"{best['objective']:.4g} at peak/tau_max {best['util']:.3f}"
+            f"{'' if j is not None else ' (no feasible design)'} "
+            f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
+        return math.log(best["objective"]), margin
+
+    t_start = time.perf_counter()
+    paper_gains = _pair(paper_values)
+    z_paper = _to_unit(theorem, paper_values)
+    paper = evaluate(z_paper, paper_gains)
+    best_per_level = []
+    z, gains = z_paper, paper_gains
+    u0 = paper["util"] if math.isfinite(paper["util"]) else 1.0
+    if gain_pairs:
+        per_pair = max(int(budget * GAIN_SHARE) // gain_pairs, 4)
+        _gain_search(_round_gains(*paper_gains), pairs=gain_pairs,
+                     value=lambda g: pair_value(g, per_pair))
+        i = _best(points, 1.0)
+        if i is not None:
+            z, gains = _to_unit(theorem, points[i]["values"]), _pair(points[i]["values"])
+    if u0 >= 1.0:
+        levels = (1.0,)                       # no headroom to sweep: the limit itself
+    per_level = max((budget - evaluator.count) // len(levels), 1)
+    for fraction in levels:
+        level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
+        if evaluator.count >= budget:
+            break
+        search_level(z, gains, level, per_level, 2 / 5)
         i = _best(points, level)
         if i is not None:
             best_per_level.append((level, i))
-            z = _to_unit(theorem, points[i]["values"])
+            z, gains = _to_unit(theorem, points[i]["values"]), _pair(points[i]["values"])
             log(f"tune: {theorem} level {level:.3f} tau_max: objective "
-                f"{points[i]['objective']:.4g} at peak/tau_max {points[i]['util']:.3f} "
-                f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
+                f"{points[i]['objective']:.4g} at peak/tau_max {points[i]['util']:.3f}, "
+                f"kp = {gains[0]:g}, kv = {gains[1]:g} ({evaluator.count} evaluations, "
+                f"{time.perf_counter() - t_start:.0f} s)")
         else:
             log(f"tune: {theorem} level {level:.3f} tau_max: no feasible design found")
     return points, best_per_level
+
+
+def _gain_search(start: tuple[float, float], *, pairs: int, value) -> None:
+    """COBYLA over (log k_p, log k_v) within :data:`GAIN_RANGES` and the scenario's gain
+    condition, on at most ``pairs`` evaluations of ``value(gains) -> (objective,
+    margin)`` (margin >= 0: a feasible design at the pair), at gains rounded by
+    :func:`_round_gains` (each rounded pair evaluated once)."""
+    seen: dict = {}
+
+    def at(y: np.ndarray) -> tuple[float, float]:
+        gains = _round_gains(math.exp(float(y[0])), math.exp(float(y[1])))
+        if gains not in seen:
+            condition = gain_condition(*gains)
+            seen[gains] = value(gains) if condition <= GAIN_CONDITION_MAX else (50.0, -2.0)
+        return seen[gains]
+
+    def condition_margin(y: np.ndarray) -> float:
+        condition = gain_condition(*_round_gains(math.exp(float(y[0])),
+                                                 math.exp(float(y[1]))))
+        return math.log(GAIN_CONDITION_MAX) - math.log(condition) \
+            if math.isfinite(condition) else -10.0
+
+    bounds = [(math.log(lo), math.log(hi)) for lo, hi in GAIN_RANGES.values()]
+    _cobyla(lambda y: at(y)[0], [lambda y: at(y)[1], condition_margin],
+            np.log(np.array(start)), bounds, pairs, rhobeg=0.7)
+
+
+def _carry(scenario: Scenario, values: dict, gains: tuple[float, float]) -> dict:
+    """``values`` moved to ``gains``: ν, κ₁ times and Γ, F over α = λ_max(P')/λ_max(P),
+    P' the Lyapunov matrix of the new gains at the same Q (the gauge of :data:`THM2_RANGES`,
+    exact when P' = αP), as the warm start of the search at the new pair."""
+    from .lyapunov_design import solve_lyapunov, state_matrices
+
+    Q = _Q_of(values)
+    old = solve_lyapunov(state_matrices(_gains_of(scenario, values))[0], Q)
+    out = dict(values, kp=gains[0], kv=gains[1])
+    new = solve_lyapunov(state_matrices(_gains_of(scenario, out))[0], Q)
+    alpha = float(np.linalg.eigvalsh(new)[-1] / np.linalg.eigvalsh(old)[-1])
+    out.update(nu=values["nu"] * alpha, kappa1=values["kappa1"] * alpha,
+               Gamma=values["Gamma"] / alpha, F=values["F"] / alpha)
+    return out
 
 
 def _front_sample(points: list, count: int) -> list[int]:
@@ -697,11 +850,12 @@ def _front_sample(points: list, count: int) -> list[int]:
     return [front[j] for j in picks]
 
 
-def _best(points: list, level: float) -> int | None:
+def _best(points: list, level: float, gains: tuple[float, float] | None = None) -> int | None:
     """Index of the feasible point (peak within ``level``, deviation within the limit) with
-    the smallest objective."""
+    the smallest objective, among those at ``gains`` (None: any)."""
     feasible = [i for i, p in enumerate(points) if p["util"] <= level
-                and p.get("deviation_util", math.inf) <= 1.0 and math.isfinite(p["objective"])]
+                and p.get("deviation_util", math.inf) <= 1.0 and math.isfinite(p["objective"])
+                and (gains is None or _pair(p["values"]) == gains)]
     return min(feasible, key=lambda j: points[j]["objective"]) if feasible else None
 
 
@@ -712,7 +866,7 @@ def _stage_one(scenario: Scenario, base: dict):
     ½κ₂‖Δ‖² is smallest."""
     from .lyapunov_design import solve_lyapunov, state_matrices
 
-    A, _ = state_matrices(scenario.gains)
+    A, _ = state_matrices(_gains_of(scenario, base))
 
     def lift(y: np.ndarray) -> np.ndarray:
         values = dict(base)
@@ -728,11 +882,33 @@ def _stage_one(scenario: Scenario, base: dict):
     return lift
 
 
-def _thm2_score(eta):
+def _thm2_score(eta_of):
+    """The proved bound of a design, with the η of its own gains (``eta_of((kp, kv))``)."""
     def score(design, Q):
-        bound, numbers = _thm2_bound(design, eta)
+        bound, numbers = _thm2_bound(design, eta_of((design.kp, design.kv)))
         return bound, {"lam": numbers["lam"], "delta": numbers["delta"]}
     return score
+
+
+def _eta_proofs(scenario: Scenario, log):
+    """η of (23) proved once per gain pair: :func:`flnn_sym.eta_bound.prove_eta` on the
+    scenario with those gains (the true arm); returns ``eta_of((kp, kv))`` and the dict of
+    proofs it fills."""
+    from .eta_bound import prove_eta
+
+    proofs: dict = {}
+
+    def eta_of(gains: tuple[float, float]):
+        if gains not in proofs:
+            t0 = time.perf_counter()
+            at = replace(scenario, gains=Gains(kp=gains[0], kv=gains[1]))
+            proofs[gains] = prove_eta(at, arms="true")
+            log(f"tune: eta proved at kp = {gains[0]:g}, kv = {gains[1]:g}: "
+                f"{', '.join(f'{v:.4g}' for v in proofs[gains].eta)} "
+                f"({time.perf_counter() - t0:.1f} s)")
+        return proofs[gains]
+
+    return eta_of, proofs
 
 
 def _binding(points: list, tau_max: np.ndarray, rate: float) -> TuneError:
@@ -824,7 +1000,8 @@ def _region_ratio(design, certificate, scenario: Scenario) -> float:
 def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUDGET,
          monte_carlo: int = DEFAULT_MONTE_CARLO, seed: int = 0, verify_tuned: bool = True,
          levels: tuple[float, ...] = LEVELS, rate_factors: tuple[float, ...] = RATE_FACTORS,
-         front_designs: int = FRONT_DESIGNS, log=print) -> TuneResult:
+         front_designs: int = FRONT_DESIGNS, search_gains: bool = False,
+         gain_pairs: int = GAIN_PAIRS, log=print) -> TuneResult:
     """Search the free parameters of a theorem for the best proved design within the limits.
 
     Parameters
@@ -850,6 +1027,12 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
         ``rate_hz`` itself is always included).
     front_designs : int
         Designs of the evaluated points' Pareto front also run as C (:data:`FRONT_DESIGNS`).
+    search_gains : bool
+        Also search k_p and k_v (Theorem 2 only) in :data:`GAIN_RANGES`: COBYLA over the
+        gains on :data:`GAIN_SHARE` of the budget, each pair an inner search over (Γ, ν)
+        with η proved at that pair; then the sweep from the best pair.
+    gain_pairs : int
+        Gain pairs the gain search evaluates (:data:`GAIN_PAIRS`; at least 4).
     log : callable
         Receives progress lines.
 
@@ -862,27 +1045,34 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     ------
     TuneError
         When no design meets the limits (the message names the binding one).
+    ValueError
+        When ``search_gains`` is asked for Theorem 1 (its residual bound b would have to be
+        computed again at every gain pair), or ``gain_pairs`` < 4.
 
     Notes
     -----
     See the module docstring for the method; every number of the result is measured or
     proved on this scenario, nothing is extrapolated.
     """
-    from .eta_bound import prove_eta
-
+    if search_gains and theorem != "thm2":
+        raise ValueError("search_gains: the gains are searched for Theorem 2 only")
+    if search_gains and gain_pairs < 4:
+        raise ValueError(f"gain_pairs must be at least 4 (COBYLA in two variables), got "
+                         f"{gain_pairs}")
     start = time.perf_counter()
     tau_max = np.array(scenario.actuators.tau_max)
     rate = scenario.deployment.rate_hz
     evaluator = _Evaluator(scenario=scenario, theorem=theorem, monte_carlo=monte_carlo,
                            seed=seed)
     if theorem == "thm2":
-        eta = prove_eta(scenario, arms="true")
-        score = _thm2_score(eta)
+        eta_of, proofs = _eta_proofs(scenario, log)
+        score = _thm2_score(eta_of)
         claim = None
     else:
         score, claim = _thm1_score(scenario, log)
     points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
-                            score=score, levels=tuple(levels), log=log)
+                            score=score, levels=tuple(levels), log=log,
+                            gain_pairs=gain_pairs if search_gains else 0)
     if not front:
         error = _binding(points, tau_max, rate)
         if claim is not None:
@@ -934,9 +1124,15 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
                "rate_hz": rate, "rates": rates, "budget": budget,
                "evaluations": evaluator.count, "monte_carlo": monte_carlo, "seed": seed,
                "levels": list(levels), "sampled_e_tol": SAMPLED_E_TOL, "peak_dt": PEAK_DT,
-               "searched_range": {k: list(v) for k, v in _ranges(theorem).items()},
+               "searched_range": {k: list(v) for k, v in _ranges(theorem).items()}
+               | ({k: list(v) for k, v in GAIN_RANGES.items()} if search_gains else {}),
                "optimiser": "scipy.optimize.minimize(method='COBYLA') per torque level, "
-                            "warm-started, constraint peak|tau|/tau_max <= level",
+                            "warm-started, constraint peak|tau|/tau_max <= level"
+                            + ("; first COBYLA over (log kp, log kv), each pair COBYLA "
+                               "over (log Gamma, log nu) at level 1" if search_gains else ""),
+               "search_gains": search_gains,
+               "gain_pairs": gain_pairs if search_gains else 0,
+               "gains": {"kp": tuned.gains.kp, "kv": tuned.gains.kv},
                "tuned": best["design"]}
     report = None
     if theorem == "thm2":
@@ -944,12 +1140,15 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
         from .controller import controller_design
 
         design = controller_design(tuned)
+        eta = eta_of((tuned.gains.kp, tuned.gains.kv))
         cert = theorem2_certificate(design=design, Q=tuned.matrix("theorem1.Q"), fit=eta,
                                     label="tuned")
         region = _region_ratio(design, cert, tuned)
         paper_row = rows[0]
         summary.update({
             "eta": [float(v) for v in eta.eta],
+            "eta_proofs": [{"kp": g[0], "kv": g[1], "eta": [float(v) for v in e.eta]}
+                           for g, e in proofs.items()],
             "certificate": {"lam": cert.lam, "delta": cert.delta, "x_bound": cert.x_bound,
                             "lam_min_P": cert.lam_min_P},
             "region_over_x_box": region,
@@ -1032,19 +1231,23 @@ def _markdown(result: TuneResult) -> str:
              f"Limits: tau_max = {_fmt(s['tau_max'])} N m, rate {rate} Hz; budget "
              f"{s['budget']} evaluations ({s['evaluations']} used), {s['monte_carlo']} Monte "
              f"Carlo runs (seed {s['seed']}), {s['wall_s']:.0f} s.", "",
-             f"| design | guaranteed limsup ‖x‖ | observed late ‖x‖ | ratio | peak τ "
-             f"continuous [N m] | peak τ sampled at {rate} Hz [N m] | max \\|e_C − e\\| at "
-             f"{rate} Hz [rad] | feasible |", "|---|---|---|---|---|---|---|---|"]
+             f"| design | k_p, k_v | guaranteed limsup ‖x‖ | observed late ‖x‖ | ratio | "
+             f"peak τ continuous [N m] | peak τ sampled at {rate} Hz [N m] | max "
+             f"\\|e_C − e\\| at {rate} Hz [rad] | feasible |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in result.rows:
         bound = r["guaranteed_x_bound"] if result.theorem == "thm2" else None
-        lines.append(f"| {r['design']} | {_fmt(bound)} | {_fmt(r['observed_late_x'], 3)} | "
+        gains = (r["parameters"]["kp"], r["parameters"]["kv"])
+        lines.append(f"| {r['design']} | {_fmt(gains)} | {_fmt(bound)} | "
+                     f"{_fmt(r['observed_late_x'], 3)} | "
                      f"{_fmt(r['ratio'], 3) if bound is not None else '—'} | "
                      f"{_fmt(r['peak_tau_continuous'])} | {_fmt(r['peak_tau_sampled'])} | "
                      f"{_fmt(r['sampled_deviation'], 3)} | {'yes' if r['feasible'] else 'no'} |")
     lines.append("")
     if result.theorem == "thm2" and "goals" in s:
         g = s["goals"]
-        lines += [f"Tuned: {s['tuned']}; proved guaranteed limsup ‖x‖ = "
+        lines += [f"Tuned: {s['tuned']}, k_p = {s['gains']['kp']:g}, k_v = "
+                  f"{s['gains']['kv']:g}; proved guaranteed limsup ‖x‖ = "
                   f"{s['certificate']['x_bound']:.4g} rad (λ₂ = {s['certificate']['lam']:.4g}, "
                   f"δ₂ = {s['certificate']['delta']:.4g}); η proved for every x, so closure "
                   f"holds; the region V ≤ max(V(0), δ/λ) reaches "

@@ -123,6 +123,11 @@ def test_infeasible_tau_max_exits_1_naming_the_limit(short_scenario, tmp_path, c
     (["--seed", "-5"], "--seed"),
     (["--controller", "thm3"], "--controller"),
     (["--budget", "many"], "--budget"),
+    # the gains are searched for Theorem 2 only
+    (["--search-gains", "--controller", "thm1"], "--search-gains"),
+    (["--gain-pairs", "6"], "--gain-pairs"),
+    (["--search-gains", "--gain-pairs", "3"], "--gain-pairs"),
+    (["--search-gains", "--gain-pairs", "few"], "--gain-pairs"),
 ])
 def test_bad_cli_input_exits_2(args, option, tmp_path, capsys):
     assert main(["tune", *args, "--out", str(tmp_path / "out")]) == 2
@@ -139,3 +144,99 @@ def test_tune_without_tau_max_exits_2(paper_scenario, tmp_path, capsys):
         math.inf
     assert main(["tune", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 2
     assert "tau_max" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def gains_run(short_scenario, tmp_path_factory):
+    """One small-budget tune of Theorem 2 with the gains searched (the fewest gain pairs
+    COBYLA allows), written to a directory; not verified (the default run is, in the
+    README)."""
+    from flnn_sym.tune import tune, write_tune
+
+    out = tmp_path_factory.mktemp("tune_gains")
+    result = tune(scenario=short_scenario, budget=20, monte_carlo=1, levels=(1.0,),
+                  rate_factors=(1.0,), front_designs=0, search_gains=True, gain_pairs=4,
+                  verify_tuned=False, log=lambda line: None)
+    write_tune(result, out_dir=out)
+    return out, result
+
+
+def test_gain_search_writes_the_tuned_gains(gains_run, short_scenario):
+    """tuned.toml re-parses with gains other than the paper's, inside the searched range,
+    and they are the gains of the design the table reports."""
+    from flnn_sym.tune import GAIN_RANGES
+
+    out, result = gains_run
+    tuned = load_scenario(out / "tuned.toml")
+    gains = (tuned.gains.kp, tuned.gains.kv)
+    assert gains != (short_scenario.gains.kp, short_scenario.gains.kv)
+    assert gains != (4.0, 16.0)
+    for name, value in zip(("kp", "kv"), gains, strict=True):
+        low, high = GAIN_RANGES[name]
+        assert low <= value <= high
+    data = json.loads((out / "tune.json").read_text(encoding="utf-8"))
+    chosen = next(r for r in data["rows"] if r["design"] == data["summary"]["tuned"])
+    assert (chosen["parameters"]["kp"], chosen["parameters"]["kv"]) == gains
+    assert data["summary"]["gains"] == {"kp": gains[0], "kv": gains[1]}
+    limits = short_scenario.actuators.tau_max
+    assert all(p <= t for p, t in zip(chosen["peak_tau_sampled"], limits, strict=True))
+    assert all(p <= t for p, t in zip(chosen["peak_tau_continuous"], limits, strict=True))
+    # more than one gain pair was proved, and η's δ₂ differs between them
+    proofs = data["summary"]["eta_proofs"]
+    assert len({(e["kp"], e["kv"]) for e in proofs}) >= 2
+    assert len({e["eta"][1] for e in proofs}) >= 2
+
+
+def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
+    """The proved bound of the tuned gains, recomputed from tuned.toml alone (η proved again
+    at its gains, P from its Q and gains), is the one tune reports, and it is not the bound
+    the paper's gains give the same design."""
+    from flnn_sym.certificate import theorem2_certificate
+    from flnn_sym.controller import controller_design
+    from flnn_sym.eta_bound import prove_eta
+
+    out, result = gains_run
+    tuned = load_scenario(out / "tuned.toml")
+    eta = prove_eta(tuned, arms="true")
+    cert = theorem2_certificate(design=controller_design(tuned),
+                                Q=tuned.matrix("theorem1.Q"), fit=eta, label="recomputed")
+    assert cert.x_bound == result.summary["certificate"]["x_bound"]
+    assert list(eta.eta) == result.summary["eta"]
+    chosen = next(r for r in result.rows if r["design"] == result.summary["tuned"])
+    assert chosen["guaranteed_x_bound"] == pytest.approx(cert.x_bound, rel=EIGEN_BOUND_RTOL)
+    # the same design at the paper's gains: another P and another η, another bound
+    at_paper = dataclasses.replace(tuned, gains=short_scenario.gains)
+    paper_cert = theorem2_certificate(design=controller_design(at_paper),
+                                      Q=at_paper.matrix("theorem1.Q"),
+                                      fit=prove_eta(at_paper, arms="true"), label="paper")
+    assert paper_cert.x_bound != pytest.approx(cert.x_bound, rel=EIGEN_BOUND_RTOL)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("gains", "field"), [
+    ({"kv": 0.0}, "gains.kv"),
+    ({"kv": -16.0}, "gains.kv"),
+    ({"kp": math.nan}, "gains.kp"),
+    ({"kp": math.inf}, "gains.kp"),
+    # positive, but the Lyapunov equation of A(kp, kv) is too ill-conditioned
+    ({"kp": 400.0, "kv": 2.0}, "gains"),
+])
+def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
+    from flnn_sym.scenario import ScenarioError
+    from flnn_sym.tune import _paper_values, design_from_parameters
+
+    values = _paper_values(paper_scenario, "thm2") | gains
+    with pytest.raises(ScenarioError) as caught:
+        design_from_parameters(paper_scenario, values)
+    assert caught.value.field == field
+    assert f"'{field}'" in str(caught.value)
+
+
+@pytest.mark.fast
+def test_gain_search_is_for_theorem_2_only(paper_scenario):
+    from flnn_sym.tune import tune
+
+    with pytest.raises(ValueError, match="Theorem 2 only"):
+        tune(scenario=paper_scenario, theorem="thm1", search_gains=True)
+    with pytest.raises(ValueError, match="gain_pairs"):
+        tune(scenario=paper_scenario, search_gains=True, gain_pairs=3)
