@@ -90,10 +90,10 @@ GAIN_DIGITS = 3
 pair (:func:`flnn_sym.eta_bound.prove_eta`, 2–6 s each), so the optimiser's small steps
 reuse the proof instead of proving it again."""
 
-GAIN_PAIRS = 10
+GAIN_PAIRS = 14
 """Default number of gain pairs the outer search (COBYLA over log k_p, log k_v) evaluates."""
 
-GAIN_SHARE = 0.5
+GAIN_SHARE = 0.7
 """Share of the budget the gain search spends (split evenly over its gain pairs, each an
 inner search over (Γ, ν) at that pair); the rest goes to the Pareto sweep of every design
 parameter from the best pair."""
@@ -736,26 +736,31 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
             if evaluator.count == before:
                 break
 
+    def violation(p: dict) -> float:
+        return max(p["util"], p.get("deviation_util", math.inf))
+
     def pair_value(gains: tuple[float, float], per_pair: int) -> tuple[float, float]:
         """Stage 1 at a gain pair, warm-started from the best design so far carried over to
-        the pair; its best log bound and its constraint margin (>= 0: feasible)."""
+        the pair, or from the scenario's own design at the pair when that start breaks a
+        limit; its best log bound (of the least-violating design when none is feasible,
+        50 when none ran) and its constraint margin (>= 0: feasible)."""
         i = _best(points, 1.0)
-        start = _carry(scenario, points[i if i is not None else 0]["values"], gains)
-        search_level(_to_unit(theorem, start), gains, 1.0, per_pair, 1.0)
-        at_pair = [p for p in points if _pair(p["values"]) == gains
-                   and math.isfinite(p["objective"])]
-        if not at_pair:
+        start = _to_unit(theorem, _carry(scenario, points[i if i is not None else 0]["values"],
+                                          gains))
+        if violation(evaluate(start, gains)) > 1.0:
+            start = _to_unit(theorem, paper_values)
+        search_level(start, gains, 1.0, per_pair, 1.0)
+        ran = [p for p in points if _pair(p["values"]) == gains
+               and math.isfinite(p["objective"]) and math.isfinite(violation(p))]
+        if not ran:
+            log(f"tune: gains kp = {gains[0]:g}, kv = {gains[1]:g}: no design ran")
             return 50.0, -2.0
-        j = _best(points, 1.0, gains)
-        margin = 1.0 - min(max(p["util"], p.get("deviation_util", math.inf))
-                           for p in at_pair)
-        margin = margin if math.isfinite(margin) else -2.0
-        best = points[j] if j is not None else min(at_pair, key=lambda p: p["objective"])
+        best = min(ran, key=lambda p: (max(violation(p), 1.0), p["objective"]))
         log(f"tune: gains kp = {gains[0]:g}, kv = {gains[1]:g}: objective "
             f"{best['objective']:.4g} at peak/tau_max {best['util']:.3f}"
-            f"{'' if j is not None else ' (no feasible design)'} "
+            f"{'' if violation(best) <= 1.0 else ' (no feasible design)'} "
             f"({evaluator.count} evaluations, {time.perf_counter() - t_start:.0f} s)")
-        return math.log(best["objective"]), margin
+        return math.log(best["objective"]), 1.0 - violation(best)
 
     t_start = time.perf_counter()
     paper_gains = _pair(paper_values)
