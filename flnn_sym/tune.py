@@ -744,6 +744,8 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
         the pair, or from the scenario's own design at the pair when that start breaks a
         limit; its best log bound (of the least-violating design when none is feasible,
         50 when none ran) and its constraint margin (>= 0: feasible)."""
+        if evaluator.count >= budget:
+            return 50.0, -2.0                 # the budget is spent: no runs, no proof
         i = _best(points, 1.0)
         start = _to_unit(theorem, _carry(scenario, points[i if i is not None else 0]["values"],
                                           gains))
@@ -781,9 +783,8 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
     per_level = max((budget - evaluator.count) // len(levels), 1)
     for fraction in levels:
         level = u0 + (1.0 - u0) * fraction if u0 < 1.0 else 1.0
-        if evaluator.count >= budget:
-            break
-        search_level(z, gains, level, per_level, 2 / 5)
+        if evaluator.count < budget:
+            search_level(z, gains, level, per_level, 2 / 5)
         i = _best(points, level)
         if i is not None:
             best_per_level.append((level, i))

@@ -148,13 +148,14 @@ def test_tune_without_tau_max_exits_2(paper_scenario, tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def gains_run(short_scenario, tmp_path_factory):
-    """One small-budget tune of Theorem 2 with the gains searched (the fewest gain pairs
-    COBYLA allows), written to a directory; not verified (the default run is, in the
-    README)."""
+    """One small-budget tune of Theorem 2 with the gains searched, written to a directory;
+    not verified (the default run is). Four gain pairs (the fewest COBYLA allows) of four
+    evaluations each, and a budget of 9 evaluations that ends the search after the second
+    pair: η is proved twice (3–4 s each), nothing else is slow."""
     from flnn_sym.tune import tune, write_tune
 
     out = tmp_path_factory.mktemp("tune_gains")
-    result = tune(scenario=short_scenario, budget=20, monte_carlo=1, levels=(1.0,),
+    result = tune(scenario=short_scenario, budget=9, monte_carlo=1, levels=(1.0,),
                   rate_factors=(1.0,), front_designs=0, search_gains=True, gain_pairs=4,
                   verify_tuned=False, log=lambda line: None)
     write_tune(result, out_dir=out)
