@@ -511,6 +511,10 @@ def _codegen_stage(scenario: Scenario, work: Path,
     return blocks, results, timing_out
 
 
+def _ranges_text(ranges: dict) -> str:
+    return "; ".join(f"{name} ∈ [{_num(lo)}, {_num(hi)}]" for name, (lo, hi) in ranges.items())
+
+
 def _peaks(values) -> str:
     return "—" if values is None else ", ".join(_num(v) for v in values)
 
@@ -575,9 +579,12 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
 
     blocks += [
         Paragraph(("The paper picks its gains by hand; its theorem proves nothing small for "
-                   "them (section 7). `flnn-sym tune` searches the parameters Theorem 2 "
-                   "leaves free (Q's shape, F, κ₁, κ₂, Γ, ν) for the smallest proved "
-                   f"guaranteed limsup ‖x‖, with SciPy's COBYLA, subject to peak |τ_i| ≤ "
+                   "them (section 7). `flnn-sym tune"
+                   f"{' --search-gains' if s.get('search_gains') else ''}` searches the "
+                   "parameters Theorem 2 leaves free (Q's shape, F, κ₁, κ₂, Γ, ν"
+                   f"{'; and the gains k_p, k_v' if s.get('search_gains') else ''}) for the "
+                   "smallest proved guaranteed limsup ‖x‖, with SciPy's COBYLA (searched "
+                   f"range: {_ranges_text(s['searched_range'])}), subject to peak |τ_i| ≤ "
                    f"tau_max = {_num(s['tau_max'][0])}, {_num(s['tau_max'][1])} N m on the "
                    f"default run and on {s['monte_carlo']} seeded Monte Carlo run(s), and to the "
                    f"generated C library's sampled loop at {rate} Hz staying within "

@@ -48,9 +48,10 @@ measures, the loop, the proved η and the certificate."""
 RECHECK_RTOL = 1e-9
 """A stored guaranteed bound must reproduce to this relative error when it is re-proved."""
 
-DEFAULT_OPTIONS = {"thm2": {"theorem": "thm2"}}
+DEFAULT_OPTIONS = {"thm2": {"theorem": "thm2", "search_gains": True}}
 """The runs the report shows for a scenario, by theorem: :func:`flnn_sym.tune.tune`'s
-defaults (its budget, Monte Carlo runs, seed, levels and rates)."""
+defaults (its budget, Monte Carlo runs, seed, levels and rates) with the gains k_p, k_v
+searched too (``flnn-sym tune --search-gains``)."""
 
 
 def _user_dir() -> Path | None:
