@@ -55,7 +55,7 @@ __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "GAIN_RANGES
            "GAIN_DIGITS", "GAIN_PAIRS", "GAIN_SHARE", "SAMPLED_E_TOL", "PEAK_DT", "EARLY_T",
            "FRONT_DESIGNS", "DEFAULT_BUDGET", "DEFAULT_MONTE_CARLO", "LEVELS", "RATE_FACTORS",
            "design_from_parameters", "tuned_scenario", "tune", "write_tune",
-           "pareto_figure"]
+           "pareto_figure", "bench_iteration"]
 
 THM2_RANGES = {
     "Q_shape_b": (-4.0, 4.0), "Q_shape_c": (-10.0, 10.0), "joint_weight": (0.05, 20.0),
@@ -345,6 +345,7 @@ class _Evaluator:
     seed: int
     count: int = 0
     cache: dict = field(default_factory=dict)
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         import casadi as ca
@@ -417,11 +418,12 @@ class _Evaluator:
             try:
                 batches[which] = simulate_batch(scenario=scen, controller=self.theorem,
                                                 p=self.p, d=self.d, e0=self.e0,
-                                                de0=self.de0, design=design)
+                                                de0=self.de0, design=design,
+                                                backend=self.backend)
             except RuntimeError as exc:
-                return {"ok": False, "reason": f"CVODES failed: {exc}"}
+                return {"ok": False, "reason": f"the integrator failed: {exc}"}
             if not np.all(np.isfinite(batches[which])):
-                return {"ok": False, "reason": "a run failed (CVODES) or diverged"}
+                return {"ok": False, "reason": "a run failed (the integrator gave up) or diverged"}
         peaks, default = [], None
         for r in range(self.p.shape[1]):
             peak = np.zeros(2)
@@ -522,7 +524,8 @@ def _thm2_bound(design, eta) -> tuple[float, dict]:
 def _sampled_loop(scenario: Scenario, design, theorem: str, rates: list[float],
                   evaluator: _Evaluator, log) -> dict:
     """Generate and compile the C library of ``design``; run its sampled loop at each rate
-    and compare it with the continuous loop (CVODES) at the same instants."""
+    and compare it with the continuous loop (:func:`~flnn_sym.simulate.simulate_batch`'s
+    default integrator) at the same instants."""
     import subprocess
 
     from .codegen import compile_library, generate_library
@@ -1357,3 +1360,56 @@ def write_tune(result: TuneResult, *, out_dir: str | Path) -> list[Path]:
         pareto_figure(result, out / "figures" / "pareto.png")
         files.append(out / "figures" / "pareto.png")
     return files
+
+
+def bench_iteration(*, scenario: Scenario, theorem: str = "thm2",
+                    monte_carlo: int = DEFAULT_MONTE_CARLO, repeats: int = 3) -> dict:
+    """Time one design evaluation of the search (``flnn-sym bench``'s ``tune_iteration``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (the default one for the reported numbers).
+    theorem : str
+        ``thm2`` or ``thm1``.
+    monte_carlo : int
+        Monte Carlo runs of the batch (the search's default).
+    repeats : int
+        Repeats of each; the median is reported.
+
+    Returns
+    -------
+    dict
+        ``name, value, unit, baseline, baseline_value, ratio, runs, backend``, and
+        ``same_peaks``: whether both evaluations found the same peak torques (to 1e-6
+        relative).
+
+    Notes
+    -----
+    One evaluation is what the optimiser pays per design: the batch of the default run and
+    the Monte Carlo runs over the horizon and over the 1 ms early window, their torques and
+    the sampled-loop replica at ``rate_hz``. The baseline is the same evaluation of the
+    same design with the batch through CVODES (``backend="cvodes"``), in the same process;
+    both are warmed up first.
+    """
+    import statistics
+
+    design, _ = design_from_parameters(scenario, _paper_values(scenario, theorem),
+                                       theorem=theorem)
+    timings, peaks = {}, {}
+    for backend in ("auto", "cvodes"):
+        evaluator = _Evaluator(scenario=scenario, theorem=theorem, monte_carlo=monte_carlo,
+                               seed=0, backend=backend)
+        out = evaluator.runs(design)                 # warm-up: builds the integrators
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            out = evaluator.runs(design)
+            times.append(time.perf_counter() - start)
+        timings[backend] = statistics.median(times)
+        peaks[backend] = np.asarray(out.get("peak_all", [math.nan, math.nan]), dtype=float)
+    same = bool(np.allclose(peaks["auto"], peaks["cvodes"], rtol=1e-6, atol=0.0))
+    return {"name": "tune_iteration", "value": timings["auto"], "unit": "s",
+            "baseline": "the same design evaluation with the batch through CVODES",
+            "baseline_value": timings["cvodes"], "ratio": timings["cvodes"] / timings["auto"],
+            "runs": repeats, "batch_runs": 1 + monte_carlo, "same_peaks": same}
