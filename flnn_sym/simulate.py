@@ -19,8 +19,10 @@ controllers overlaid) and ``comparison.md``.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -35,10 +37,12 @@ from .controller import (
     initial_state,
     unpack_state,
 )
+from .csim import METHOD, CompiledLoop, CompiledRun, CompilerUnavailable, Status, compiled_loop
 from .files import write_bytes, write_json, write_text
 from .scenario import Scenario
 
 __all__ = [
+    "BACKENDS",
     "SimulationError",
     "SimulationResult",
     "simulate",
@@ -54,6 +58,13 @@ __all__ = [
     "convergence_study",
     "run_simulations",
 ]
+
+Backend = Literal["auto", "compiled", "cvodes"]
+BACKENDS = ("auto", "compiled", "cvodes")
+"""Integrators of :func:`simulate` and :func:`simulate_batch`: ``compiled`` is
+:mod:`flnn_sym.csim` (the loop's C over the package's BDF), ``cvodes`` CasADi's CVODES, and
+``auto`` the compiled one when a C compiler works, else CVODES (the reason recorded as
+``integrator["fallback"]``)."""
 
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
                "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
@@ -216,11 +227,78 @@ def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, r
                           "though every sample integrates one at a time")
 
 
+_CVODES_COUNTERS = {"steps": "nsteps", "rhs_calls": "nfevals", "jacobians": "n_call_jacF",
+                    "lu_factorizations": "nlinsetups", "error_test_failures": "netfails",
+                    "newton_failures": "nncfails", "newton_iterations": "nniters"}
+"""The counters of ``SimulationResult.integrator`` and CVODES's names of them."""
+
+_GAVE_UP = {Status.TOO_MANY_STEPS: "too many steps", Status.STEP_TOO_SMALL: "step size too small",
+            Status.NEWTON_FAILURE: "Newton iteration failed",
+            Status.MODEL_ERROR: "the generated functions failed"}
+
+
+def _compiled_loop(controller: str, scenario: Scenario,
+                   backend: Backend) -> tuple[CompiledLoop | None, str | None]:
+    """The compiled loop the backend asks for (None: CVODES) and why ``auto`` fell back."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "cvodes":
+        return None, None
+    try:
+        return compiled_loop(ClosedLoop(controller, scenario.flnn, scenario.trajectory)), None
+    except CompilerUnavailable as exc:
+        if backend == "compiled":
+            raise
+        return None, f"compiled backend unavailable ({exc.reason.splitlines()[0]}): CVODES"
+
+
+def _raise_compiled_failure(controller: str, grid: np.ndarray, run: CompiledRun,
+                            compiled: CompiledLoop, x_max: float) -> None:
+    """Raise :class:`SimulationError` for a compiled run that stopped before the end: the
+    sample past ``x_max``, or the last good sample before the integrator failed."""
+    if run.status == Status.BAD_INPUT or run.samples == 0:
+        raise ValueError(f"controller '{controller}': the compiled integrator rejected its "
+                         "inputs (tolerances, grid or initial state)")
+    last = run.samples - 1
+    outputs = compiled.split_outputs(run.outputs)
+    x = np.concatenate([outputs["e"][:, last], outputs["de"][:, last]])
+    if run.status == Status.STOPPED:
+        raise SimulationError(controller, float(grid[last]), x,
+                              f"diverged: ||x|| exceeded x_max = {x_max:g}")
+    reason = ("diverged: the state became non-finite" if run.status == Status.NON_FINITE else
+              "failed to integrate (the compiled BDF gave up: "
+              f"{_GAVE_UP.get(run.status, run.status.name)})")
+    raise SimulationError(controller, float(grid[last]), x, f"{reason} after the last good sample")
+
+
+def _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k, rtol, atol):
+    """The CVODES path of :func:`simulate`: states, outputs and the counters."""
+    sim = scenario.simulation
+    n_steps = grid.size - 1
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
+                        atol, _key(k), _key(np.concatenate([p, d])))
+    try:
+        xf = np.array(integ(x0=s0, p=0.0)["xf"])
+        failed = False
+    except RuntimeError:
+        xf, failed = np.full((s0.size, n_steps), np.nan), True
+    s = np.hstack([s0.reshape(-1, 1), xf])
+    outputs = _evaluate_outputs(fn, grid, np.nan_to_num(s), p, d, k)
+    finite = np.all(np.isfinite(s), axis=0)
+    x_norm = np.linalg.norm(np.vstack([outputs["e"], outputs["de"]]), axis=0)
+    bad = ~finite | ~(x_norm <= sim.x_max)
+    if failed or bad.any():
+        _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
+                          p, d, k)
+    stats = integ.stats()
+    return s, outputs, {name: int(stats[key]) for name, key in _CVODES_COUNTERS.items()}
+
+
 def simulate(
     *, scenario: Scenario, controller: str, design: ControllerDesign | None = None,
     p: np.ndarray | None = None, d: np.ndarray | None = None, e0: np.ndarray | None = None,
     de0: np.ndarray | None = None, rtol: float | None = None, atol: float | None = None,
-    t_final: float | None = None,
+    t_final: float | None = None, backend: Backend = "auto",
 ) -> SimulationResult:
     """Simulate the true arm under ``controller``.
 
@@ -242,21 +320,31 @@ def simulate(
         Integrator tolerances; default the scenario's.
     t_final : float or None
         Horizon; default the scenario's.
+    backend : {"auto", "compiled", "cvodes"}
+        The integrator (:data:`BACKENDS`); ``auto`` is the compiled one when a C compiler
+        works, else CVODES.
 
     Returns
     -------
     SimulationResult
-        States and outputs on the grid 0, dt, …, t_final.
+        States and outputs on the grid 0, dt, …, t_final; ``integrator`` names the
+        integrator and holds its counters (steps, right-hand-side calls, Jacobians, LU
+        factorisations, error-test and Newton failures, Newton iterations) and, when
+        ``auto`` fell back to CVODES, the reason (``fallback``).
 
     Raises
     ------
     SimulationError
-        When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or CVODES fails.
+        When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or the
+        integrator fails.
+    flnn_sym.csim.CompilerUnavailable
+        With ``backend="compiled"`` and no working C compiler.
 
     Notes
     -----
-    CVODES (BDF) is used because the robustifying term makes the loop stiff: near x = 0 its
-    gain is about c₀‖Ŵᵀφ‖²/(mν).
+    Both integrators are BDF because the robustifying term makes the loop stiff: near
+    x = 0 its gain is about c₀‖Ŵᵀφ‖²/(mν). The compiled one (:mod:`flnn_sym.csim`) agrees
+    with CVODES to the tolerance stated there.
     """
     sim = scenario.simulation
     design = controller_design(scenario) if design is None else design
@@ -271,33 +359,53 @@ def simulate(
     grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
     s0 = initial_state(scenario, controller, e0=e0, de0=de0)
     start = time.perf_counter()
-    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
-                        atol, _key(k), _key(np.concatenate([p, d])))
-    try:
-        xf = np.array(integ(x0=s0, p=0.0)["xf"])
-        failed = False
-    except RuntimeError:
-        xf, failed = np.full((s0.size, n_steps), np.nan), True
-    s = np.hstack([s0.reshape(-1, 1), xf])
-    outputs = _evaluate_outputs(fn, grid, np.nan_to_num(s), p, d, k)
-    finite = np.all(np.isfinite(s), axis=0)
-    x_norm = np.linalg.norm(np.vstack([outputs["e"], outputs["de"]]), axis=0)
-    bad = ~finite | ~(x_norm <= sim.x_max)
-    if failed or bad.any():
-        _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
-                          p, d, k)
+    compiled, fallback = _compiled_loop(controller, scenario, backend)
+    if compiled is not None:
+        run = compiled.run(grid=grid, s0=s0, p=p, d=d, k=k, rtol=rtol, atol=atol,
+                           x_max=sim.x_max)
+        if run.status != Status.OK:
+            _raise_compiled_failure(controller, grid, run, compiled, sim.x_max)
+        s, outputs = run.states, compiled.split_outputs(run.outputs)
+        counters = {name: run.counters[name] for name in _CVODES_COUNTERS}
+        integrator = {"name": "csim", "method": METHOD}
+    else:
+        s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k,
+                                                rtol, atol)
+        integrator = {"name": "cvodes", "method": "BDF"}
+    integrator.update(rtol=rtol, atol=atol, **counters)
+    if fallback is not None:
+        integrator["fallback"] = fallback
     wall = time.perf_counter() - start
     return SimulationResult(controller=controller, t=grid, s=s, outputs=outputs, design=design,
-                            p=p, d=d, integrator={"name": "cvodes", "method": "BDF",
-                                                  "rtol": rtol, "atol": atol},
-                            wall_s=wall)
+                            p=p, d=d, integrator=integrator, wall_s=wall)
+
+
+def _batch_compiled(compiled: CompiledLoop, grid: np.ndarray, x0: np.ndarray, p: np.ndarray,
+                    d: np.ndarray, k: np.ndarray, rtol: float, atol: float,
+                    threads: int) -> np.ndarray:
+    """The compiled runs of a batch on ``threads`` threads (ctypes releases the GIL)."""
+    runs = x0.shape[1]
+    out = np.empty((runs, x0.shape[0], grid.size))
+
+    def one(r: int) -> None:
+        out[r] = compiled.run(grid=grid, s0=x0[:, r], p=p[:, r], d=d[:, r], k=k, rtol=rtol,
+                              atol=atol, outputs=False).states
+
+    if threads <= 1 or runs <= 1:
+        for r in range(runs):
+            one(r)
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(one, range(runs)))
+    return out
 
 
 def simulate_batch(
     *, scenario: Scenario, controller: str, p: np.ndarray, d: np.ndarray, e0: np.ndarray,
     de0: np.ndarray, design: ControllerDesign | None = None, threads: int = 2,
+    backend: Backend = "auto",
 ) -> np.ndarray:
-    """Simulate many runs at once: CasADi ``map`` of the integrator over the batch.
+    """Simulate many runs at once, on ``threads`` threads.
 
     Parameters
     ----------
@@ -314,7 +422,9 @@ def simulate_batch(
     design : ControllerDesign or None
         Design constants; default the scenario's.
     threads : int
-        Worker threads of the map.
+        Worker threads.
+    backend : {"auto", "compiled", "cvodes"}
+        As for :func:`simulate`.
 
     Returns
     -------
@@ -324,18 +434,25 @@ def simulate_batch(
 
     Notes
     -----
-    The arm and disturbance become integrator parameters, so one integrator object serves
-    every run; there is no divergence check inside the map (the caller checks the states).
+    The arm, disturbance and design are run-time inputs of one compiled library (or of
+    one CVODES integrator, mapped with CasADi threads), so a batch builds nothing per run;
+    there is no divergence check inside (the caller checks the states).
     """
     sim = scenario.simulation
     design = controller_design(scenario) if design is None else design
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
     n_steps = int(round(sim.t_final / sim.dt))
-    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
-                        sim.rtol, sim.atol, _key(design.constants()), (), False)
     runs = p.shape[1]
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
+    compiled, _ = _compiled_loop(controller, scenario, backend)
+    if compiled is not None:
+        grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
+        return _batch_compiled(compiled, grid, x0, np.asarray(p, dtype=float),
+                               np.asarray(d, dtype=float), design.constants(), sim.rtol,
+                               sim.atol, threads)
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
+                        sim.rtol, sim.atol, _key(design.constants()), (), False)
     mapped = integ.map(runs, "thread", threads)
     res = mapped(x0=x0, p=np.vstack([np.zeros((1, runs)), p, d]))
     xf = np.array(res["xf"]).reshape(fn.state_size, runs, n_steps).transpose(1, 0, 2)

@@ -1,0 +1,50 @@
+"""Compiled closed-loop simulation: the loop's C from CasADi over a BDF integrator in C.
+
+Stage after :mod:`flnn_sym.closed_loop`, before :mod:`flnn_sym.simulate`, which uses it by
+default. CVODES through CasADi's plugin costs about 2 µs of overhead per right-hand-side
+call; here the whole run is compiled: CasADi generates C for the loop's right-hand side,
+its dense Jacobian and its outputs, with the arm p, the disturbance d and the design
+constants k as run-time inputs (one library per controller, network and trajectory serves
+every design), and ``bdf.c``, a variable-order (1–5), variable-step BDF (the NDF of
+Shampine and Reichelt, 1997) written for this package, integrates it over the output grid
+in one C call, evaluating the outputs and the divergence test at every sample.
+
+- :mod:`flnn_sym.csim.build` — the sources, the compiler, the on-disk cache.
+- :mod:`flnn_sym.csim.library` — the loaded library (ctypes) and one run of it.
+
+Agreement with CVODES (the reference of :mod:`flnn_sym.verify`): both integrators meet the
+same local tolerances (rtol, atol), so their trajectories differ by the global errors of
+the two methods, not by rounding. On the default scenario (rtol 1e-8, atol 1e-10, 20 s) the
+stated tolerance is :data:`AGREEMENT_E_ATOL` on the tracking error e and
+:data:`AGREEMENT_RTOL` on every state relative to its largest magnitude over the run (see
+:func:`agreement`); ``tests/test_csim.py`` checks both for Theorems 1 and 2, and that a
+different arm breaks them.
+"""
+
+from .build import (
+    CFLAGS,
+    MODEL_NAME,
+    PACKAGE_SOURCES,
+    STRICT_CFLAGS,
+    CompilerUnavailable,
+    build_library,
+    cache_root,
+    compiler_command,
+    library_key,
+    model_functions,
+    write_sources,
+)
+from .library import (
+    COUNTER_NAMES,
+    MAX_STEPS,
+    METHOD,
+    CompiledLoop,
+    CompiledRun,
+    Status,
+    compiled_loop,
+)
+
+__all__ = ["CFLAGS", "MODEL_NAME", "PACKAGE_SOURCES", "STRICT_CFLAGS", "CompilerUnavailable",
+           "build_library", "cache_root", "compiler_command", "library_key", "model_functions",
+           "write_sources", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledLoop",
+           "CompiledRun", "Status", "compiled_loop"]

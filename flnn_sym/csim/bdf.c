@@ -1,0 +1,672 @@
+/* bdf.c -- variable-order (1-5), variable-step BDF integrator (flnn_sym/csim).
+ *
+ * Written for flnn_sym from the published method; no code of another integrator is used.
+ *
+ * Method: the numerical differentiation formulas (NDF) of order k = 1 ... 5 in the
+ * quasi-constant-step, backward-difference form of L. F. Shampine and M. W. Reichelt,
+ * "The MATLAB ODE Suite", SIAM J. Sci. Comput. 18(1), 1997, pp. 1-22 (Section 2). The
+ * formula of order k is
+ *
+ *     sum_{j=1..k} gamma_j nabla^j y_{n+1} - kappa_k gamma_k (y_{n+1} - y0_{n+1})
+ *         = h f(t_{n+1}, y_{n+1}),        gamma_j = sum_{i=1..j} 1/i,
+ *
+ * where y0_{n+1} = sum_{j=0..k} nabla^j y_n is the predictor and nabla^j the backward
+ * differences on the equally spaced points t_n, t_n - h, ...; kappa_k = 0 is the BDF of
+ * order k, the kappa of the paper's Table 1 (order 5: 0, i.e. BDF5) trade a little
+ * stability for accuracy. With the correction d = y_{n+1} - y0_{n+1} the formula reads
+ *
+ *     d = c f(t_{n+1}, y0 + d) - psi,   c = h / alpha_k,   alpha_k = (1 - kappa_k) gamma_k,
+ *     psi = (1 / alpha_k) sum_{j=1..k} gamma_j nabla^j y_n,
+ *
+ * solved by a simplified Newton iteration (I - c J) delta = c f - psi - d with a Jacobian J
+ * that is kept over many steps and re-evaluated only when Newton fails to converge; the LU
+ * factors of I - c J are kept while c is unchanged (the step size changes only now and then:
+ * "quasi-constant"). The local error is err_k = (kappa_k gamma_k + 1/(k+1)) d, measured in
+ * the weighted RMS norm ||v|| = sqrt(mean((v_i / (rtol |y_i| + atol))^2)); a step is accepted
+ * when ||err_k|| <= 1. After k+1 steps of equal size the next step size and order are chosen
+ * from the error estimates of orders k-1, k and k+1 (the last two from the differences); a
+ * step size change by a factor r rescales the differences by the matrix of the paper's
+ * Section 2.3 (interpolation at t_n - r h j). Output at the grid times comes from the
+ * interpolating polynomial of the differences (Newton's backward formula), so the steps
+ * are not cut at the grid points; only the last step is cut to end at the last grid time.
+ *
+ * Failures: a Newton failure with a stale J re-evaluates J and retries the step; with a
+ * fresh J the step is halved (quartered after a non-finite f). An error-test failure
+ * shrinks the step by the estimate (between 0.2 and 0.9 times). The run ends with a status
+ * when the step falls below ten round-off units of t, when one step fails to converge
+ * MAX_NEWTON_FAILURES times, or after max_steps accepted steps.
+ *
+ * Compiles with -std=c99 -O2 -Wall -Wextra -Werror (gcc and clang). Not for -ffast-math: the
+ * finiteness tests need IEEE arithmetic.
+ */
+#include "bdf.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#if defined(__FAST_MATH__)
+#error "bdf.c needs IEEE arithmetic (isfinite, NaN tests): do not compile it with -ffast-math"
+#endif
+
+#define MAX_ORDER 5
+#define ROWS (MAX_ORDER + 3)        /* differences 0 ... k+2 are kept */
+#define NEWTON_MAX_ITERATIONS 4
+#define MAX_NEWTON_FAILURES 10      /* in one step */
+#define MIN_FACTOR 0.2              /* smallest step factor after an error-test failure */
+#define MAX_FACTOR 10.0             /* largest step factor */
+#define KEEP_FACTOR 1.2             /* a step increase below this is not worth an LU */
+#define NEWTON_COEFFICIENT 0.03     /* Newton error allowed, as a fraction of the local one */
+
+/* kappa_k of Shampine and Reichelt's Table 1 (index = order; index 0 unused). */
+static const double KAPPA[MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
+
+/* y[lo .. hi-1] -= a * x[lo .. hi-1], two at a time (see lu_factor). */
+static void subtract_scaled(int lo, int hi, double a, const double *restrict x,
+                            double *restrict y)
+{
+    int i = lo;
+    for (; i + 1 < hi; i += 2) {
+        double y0 = y[i] - x[i] * a, y1 = y[i + 1] - x[i + 1] * a;
+        y[i] = y0;
+        y[i + 1] = y1;
+    }
+    if (i < hi) {
+        y[i] -= x[i] * a;
+    }
+}
+
+/* LU factors with partial pivoting, and where their columns are nonzero: the loops below
+ * skip the exact zeros at the ends of each column (a matrix whose fast states come first
+ * stays sparse under elimination), which changes no result. */
+typedef struct {
+    int n;
+    double *a;         /* n x n column-major: L (unit, below the diagonal) and U */
+    int *pivot;        /* row k was swapped with row pivot[k] at step k */
+    double *inverse;   /* 1 / U[k][k] */
+    int *lower_first;  /* column j of L is zero outside rows lower_first[j] ... lower_last[j] */
+    int *lower_last;
+    int *upper_first;  /* column j of U is zero above row upper_first[j] */
+} lu_factors;
+
+/* First and last nonzero of x[lo .. hi-1] into *first, *last (first > last when none). */
+static void nonzero_span(const double *x, int lo, int hi, int *first, int *last)
+{
+    *first = lo;
+    *last = hi - 1;
+    while (*first < hi && x[*first] == 0.0) {
+        ++*first;
+    }
+    while (*last >= *first && x[*last] == 0.0) {
+        --*last;
+    }
+}
+
+/* In-place LU with partial pivoting of f->a (rows swapped whole, as LAPACK's dgetf2).
+ * Returns 1 when a pivot is zero or not finite. */
+static int lu_factor(lu_factors *f)
+{
+    int n = f->n;
+    double *a = f->a;
+    for (int k = 0; k < n; ++k) {
+        double *restrict col = a + (size_t)k * n;
+        int p = k;
+        double largest = fabs(col[k]);
+        for (int i = k + 1; i < n; ++i) {
+            if (fabs(col[i]) > largest) {
+                largest = fabs(col[i]);
+                p = i;
+            }
+        }
+        f->pivot[k] = p;
+        if (!(largest > 0.0) || !isfinite(largest)) {
+            return 1;
+        }
+        if (p != k) {
+            for (int j = 0; j < n; ++j) {
+                double t = a[k + (size_t)j * n];
+                a[k + (size_t)j * n] = a[p + (size_t)j * n];
+                a[p + (size_t)j * n] = t;
+            }
+        }
+        f->inverse[k] = 1.0 / col[k];
+        int first, last;
+        nonzero_span(col, k + 1, n, &first, &last);
+        for (int i = first; i <= last; ++i) {
+            col[i] *= f->inverse[k];
+        }
+        for (int j = k + 1; j < n && first <= last; ++j) {
+            double *restrict cj = a + (size_t)j * n;
+            if (cj[k] != 0.0) {
+                subtract_scaled(first, last + 1, cj[k], col, cj);
+            }
+        }
+    }
+    /* the spans of the final factors (later row swaps move the entries of L) */
+    for (int j = 0; j < n; ++j) {
+        int last;
+        nonzero_span(a + (size_t)j * n, j + 1, n, &f->lower_first[j], &f->lower_last[j]);
+        nonzero_span(a + (size_t)j * n, 0, j, &f->upper_first[j], &last);
+    }
+    return 0;
+}
+
+/* Solve (LU) x = b in place (b becomes x). */
+static void lu_solve(const lu_factors *f, double *restrict b)
+{
+    int n = f->n;
+    const double *lu = f->a;
+    for (int k = 0; k < n; ++k) {
+        double t = b[k];
+        b[k] = b[f->pivot[k]];
+        b[f->pivot[k]] = t;
+    }
+    for (int j = 0; j < n; ++j) {
+        subtract_scaled(f->lower_first[j], f->lower_last[j] + 1, b[j], lu + (size_t)j * n, b);
+    }
+    for (int j = n - 1; j >= 0; --j) {
+        b[j] *= f->inverse[j];
+        subtract_scaled(f->upper_first[j], j, b[j], lu + (size_t)j * n, b);
+    }
+}
+
+typedef struct {
+    int n;
+    const flnn_csim_problem *problem;
+    long long *count;
+    double gamma[MAX_ORDER + 2];    /* gamma_k, k = 0 ... MAX_ORDER + 1 */
+    double alpha[MAX_ORDER + 2];    /* (1 - kappa_k) gamma_k */
+    double error_const[MAX_ORDER + 2];
+    double *D;                      /* ROWS x n: D[j n + i] = nabla^j y_i (scaled by h^0) */
+    double *J;                      /* n x n, column-major */
+    lu_factors lu;                  /* of I - c J */
+    double *y_pred, *psi, *y, *d, *delta, *f, *scale;
+} work;
+
+static double rms_norm(int n, const double *v, const double *scale)
+{
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+        double r = v[i] / scale[i];
+        sum += r * r;
+    }
+    return sqrt(sum / n);
+}
+
+static int all_finite(int n, const double *v)
+{
+    for (int i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void error_weights(const work *w, const double *y)
+{
+    for (int i = 0; i < w->n; ++i) {
+        w->scale[i] = w->problem->rtol * fabs(y[i]) + w->problem->atol;
+    }
+}
+
+/* The (order+1) x (order+1) matrix R(r)[i][j] = prod_{m=1..i} (m - 1 - r j) / m (R[0][j] = 1):
+ * the differences of the interpolant at t_n - r h j in terms of the old ones. */
+static void difference_matrix(int order, double r, double R[MAX_ORDER + 1][MAX_ORDER + 1])
+{
+    for (int j = 0; j <= order; ++j) {
+        R[0][j] = 1.0;
+        for (int i = 1; i <= order; ++i) {
+            R[i][j] = R[i - 1][j] * ((i - 1) - r * j) / i;
+        }
+    }
+}
+
+/* Rescale the differences 0 ... order for a step size changed by the factor r:
+ * D_new[j] = sum_i (R(r) R(1))[i][j] D[i] (Shampine and Reichelt, Section 2.3). */
+static void change_step(work *w, int order, double r)
+{
+    double R[MAX_ORDER + 1][MAX_ORDER + 1], U[MAX_ORDER + 1][MAX_ORDER + 1];
+    double RU[MAX_ORDER + 1][MAX_ORDER + 1];
+    double old[(MAX_ORDER + 1)];
+    int n = w->n;
+    difference_matrix(order, r, R);
+    difference_matrix(order, 1.0, U);
+    for (int i = 0; i <= order; ++i) {
+        for (int j = 0; j <= order; ++j) {
+            double sum = 0.0;
+            for (int l = 0; l <= order; ++l) {
+                sum += R[i][l] * U[l][j];
+            }
+            RU[i][j] = sum;
+        }
+    }
+    for (int c = 0; c < n; ++c) {
+        for (int i = 0; i <= order; ++i) {
+            old[i] = w->D[(size_t)i * n + c];
+        }
+        for (int j = 1; j <= order; ++j) {   /* row 0 (the state) is unchanged */
+            double sum = 0.0;
+            for (int i = 1; i <= order; ++i) {
+                sum += RU[i][j] * old[i];
+            }
+            w->D[(size_t)j * n + c] = sum;
+        }
+    }
+}
+
+/* Newton's backward interpolation of the last step (t_new - h, t_new] at t, order k. */
+static void interpolate(const work *w, int order, double t_new, double h, double t,
+                        double *out)
+{
+    int n = w->n;
+    memcpy(out, w->D, sizeof(double) * (size_t)n);
+    double product = 1.0;
+    for (int j = 1; j <= order; ++j) {
+        product *= (t - (t_new - (j - 1) * h)) / (j * h);
+        const double *row = w->D + (size_t)j * n;
+        for (int i = 0; i < n; ++i) {
+            out[i] += row[i] * product;
+        }
+    }
+}
+
+/* Initial step size for a first-order start: Hairer, Norsett and Wanner, "Solving Ordinary
+ * Differential Equations I", Section II.4 (the starting step algorithm). f0 = f(t0, y0). */
+static int initial_step(work *w, double t0, const double *y0, const double *f0,
+                        double span, double *h)
+{
+    int n = w->n;
+    error_weights(w, y0);
+    double d0 = rms_norm(n, y0, w->scale), d1 = rms_norm(n, f0, w->scale);
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    if (h0 > span) {
+        h0 = span;
+    }
+    for (int i = 0; i < n; ++i) {
+        w->y[i] = y0[i] + h0 * f0[i];
+    }
+    if (w->problem->rhs(w->problem->model, t0 + h0, w->y, w->f) != 0) {
+        return FLNN_CSIM_MODEL_ERROR;
+    }
+    w->count[FLNN_CSIM_RHS_CALLS] += 1;
+    if (!all_finite(n, w->f)) {
+        *h = h0 * 1e-3;                  /* a cautious start; the step control takes over */
+        return FLNN_CSIM_OK;
+    }
+    for (int i = 0; i < n; ++i) {
+        w->delta[i] = w->f[i] - f0[i];
+    }
+    double d2 = rms_norm(n, w->delta, w->scale) / h0;
+    double larger = d1 > d2 ? d1 : d2;
+    double h1 = larger <= 1e-15 ? fmax(1e-6, h0 * 1e-3) : sqrt(0.01 / larger);
+    double candidate = 100.0 * h0 < h1 ? 100.0 * h0 : h1;
+    *h = candidate < span ? candidate : span;
+    return FLNN_CSIM_OK;
+}
+
+/* Factor I - c J into w->LU. Returns 1 when singular. */
+static int factor(work *w, double c)
+{
+    int n = w->n;
+    for (size_t i = 0; i < (size_t)n * n; ++i) {
+        w->lu.a[i] = -c * w->J[i];
+    }
+    for (int i = 0; i < n; ++i) {
+        w->lu.a[i + (size_t)i * n] += 1.0;
+    }
+    w->count[FLNN_CSIM_LU] += 1;
+    return lu_factor(&w->lu);
+}
+
+/* Outcome of one Newton solve. */
+enum newton_outcome { CONVERGED, DIVERGED, NON_FINITE, MODEL_ERROR };
+
+/* Solve d = c f(t_new, y_pred + d) - psi with the current LU; y = y_pred + d on success.
+ * The iteration's contraction rate is carried from step to step in *rate (negative: not
+ * known, e.g. after a new LU), so a step whose first correction is small enough for the
+ * known rate needs one f only. tol bounds the estimated remaining error ||d* - d||. */
+static int newton(work *w, double t_new, double c, double tol, double *rate, int *iterations)
+{
+    int n = w->n;
+    const flnn_csim_problem *pb = w->problem;
+    double previous = -1.0;
+    memcpy(w->y, w->y_pred, sizeof(double) * (size_t)n);
+    memset(w->d, 0, sizeof(double) * (size_t)n);
+    for (int it = 0; it < NEWTON_MAX_ITERATIONS; ++it) {
+        if (pb->rhs(pb->model, t_new, w->y, w->f) != 0) {
+            return MODEL_ERROR;
+        }
+        w->count[FLNN_CSIM_RHS_CALLS] += 1;
+        if (!all_finite(n, w->f)) {
+            return NON_FINITE;
+        }
+        for (int i = 0; i < n; ++i) {
+            w->delta[i] = c * w->f[i] - w->psi[i] - w->d[i];
+        }
+        lu_solve(&w->lu, w->delta);
+        w->count[FLNN_CSIM_NEWTON_ITERATIONS] += 1;
+        *iterations = it + 1;
+        double size = rms_norm(n, w->delta, w->scale);
+        if (previous > 0.0) {
+            *rate = size / previous;
+            if (*rate >= 1.0 ||
+                pow(*rate, NEWTON_MAX_ITERATIONS - it) / (1.0 - *rate) * size > tol) {
+                return DIVERGED;
+            }
+        }
+        for (int i = 0; i < n; ++i) {
+            w->y[i] += w->delta[i];
+            w->d[i] += w->delta[i];
+        }
+        if (size == 0.0 || (*rate >= 0.0 && *rate < 1.0 && *rate / (1.0 - *rate) * size < tol)) {
+            return all_finite(n, w->y) ? CONVERGED : NON_FINITE;
+        }
+        previous = size;
+    }
+    return DIVERGED;
+}
+
+/* Write every grid sample in (t_old, t_new] of the accepted step; 1 when the sample
+ * callback asks to stop. */
+static int emit(work *w, int order, double t_new, double h, const double *grid,
+                long samples, long *next, double *states)
+{
+    const flnn_csim_problem *pb = w->problem;
+    while (*next < samples && grid[*next] <= t_new) {
+        double *out = states + (size_t)(*next) * w->n;
+        interpolate(w, order, t_new, h, grid[*next], out);
+        w->count[FLNN_CSIM_SAMPLES] = *next + 1;
+        if (pb->sample != NULL && pb->sample(pb->model, *next, grid[*next], out) != 0) {
+            *next += 1;
+            return 1;
+        }
+        *next += 1;
+    }
+    return 0;
+}
+
+static int valid_input(const flnn_csim_problem *pb, const double *grid, long samples,
+                       const double *y0)
+{
+    if (pb == NULL || pb->rhs == NULL || pb->jac == NULL || grid == NULL || y0 == NULL ||
+        pb->n < 1 || pb->n > FLNN_CSIM_MAX_STATES || samples < 1 || pb->max_steps < 1 ||
+        !(pb->rtol >= 0.0) || !(pb->atol > 0.0) || !isfinite(pb->rtol) ||
+        !isfinite(pb->atol) || !isfinite(grid[0]) || !all_finite(pb->n, y0)) {
+        return 0;
+    }
+    for (long i = 1; i < samples; ++i) {
+        if (!(grid[i] > grid[i - 1]) || !isfinite(grid[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static double *allocate(work *w, int n)
+{
+    size_t doubles = (size_t)ROWS * n + 2 * (size_t)n * n + 8 * (size_t)n;
+    double *block = calloc(doubles, sizeof(double));
+    int *integers = malloc(sizeof(int) * 4 * (size_t)n);
+    if (block == NULL || integers == NULL) {
+        free(block);
+        free(integers);
+        return NULL;
+    }
+    w->D = block;
+    w->J = w->D + (size_t)ROWS * n;
+    w->lu.n = n;
+    w->lu.a = w->J + (size_t)n * n;
+    w->lu.inverse = w->lu.a + (size_t)n * n;
+    w->lu.pivot = integers;
+    w->lu.lower_first = integers + n;
+    w->lu.lower_last = integers + 2 * n;
+    w->lu.upper_first = integers + 3 * n;
+    w->y_pred = w->lu.inverse + n;
+    w->psi = w->y_pred + n;
+    w->y = w->psi + n;
+    w->d = w->y + n;
+    w->delta = w->d + n;
+    w->f = w->delta + n;
+    w->scale = w->f + n;
+    return block;
+}
+
+static void coefficients(work *w)
+{
+    w->gamma[0] = 0.0;
+    for (int k = 1; k <= MAX_ORDER + 1; ++k) {
+        w->gamma[k] = w->gamma[k - 1] + 1.0 / k;
+    }
+    for (int k = 0; k <= MAX_ORDER + 1; ++k) {
+        double kappa = k <= MAX_ORDER ? KAPPA[k] : 0.0;
+        w->alpha[k] = (1.0 - kappa) * w->gamma[k];
+        w->error_const[k] = kappa * w->gamma[k] + 1.0 / (k + 1);
+    }
+}
+
+/* Order and step factor after k+1 equal steps: the largest of the factors the error
+ * estimates of orders k-1, k, k+1 allow. */
+static double choose_order(const work *w, int *order, double error_norm, double safety)
+{
+    int n = w->n, k = *order;
+    double norms[3], best = 0.0;
+    int best_index = 1;
+    norms[0] = k > 1 ? w->error_const[k - 1] * rms_norm(n, w->D + (size_t)k * n, w->scale)
+                     : INFINITY;
+    norms[1] = error_norm;
+    norms[2] = k < MAX_ORDER
+                   ? w->error_const[k + 1] * rms_norm(n, w->D + (size_t)(k + 2) * n, w->scale)
+                   : INFINITY;
+    for (int i = 0; i < 3; ++i) {
+        double factor_i = norms[i] > 0.0 ? pow(norms[i], -1.0 / (k + i)) : MAX_FACTOR;
+        if (isnan(factor_i)) {
+            factor_i = 0.0;
+        }
+        if (factor_i > best) {
+            best = factor_i;
+            best_index = i;
+        }
+    }
+    *order = k + best_index - 1;
+    double r = safety * best;
+    return r > MAX_FACTOR ? MAX_FACTOR : r;
+}
+
+/* The failure status of a step that cannot be completed. */
+static int failure(int last_non_finite, int fallback)
+{
+    return last_non_finite ? FLNN_CSIM_NON_FINITE : fallback;
+}
+
+int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid,
+                            long samples, const double *y0, double *states,
+                            double *t_reached, long long *counters)
+{
+    work w;
+    memset(counters, 0, sizeof(long long) * FLNN_CSIM_COUNTERS);
+    *t_reached = grid != NULL ? grid[0] : 0.0;
+    if (states == NULL || !valid_input(problem, grid, samples, y0)) {
+        return FLNN_CSIM_BAD_INPUT;
+    }
+    int n = problem->n;
+    memset(&w, 0, sizeof w);
+    w.n = n;
+    w.problem = problem;
+    w.count = counters;
+    coefficients(&w);
+    double *block = allocate(&w, n);
+    if (block == NULL) {
+        return FLNN_CSIM_NO_MEMORY;
+    }
+    int status = FLNN_CSIM_OK;
+    double t = grid[0], t_end = grid[samples - 1];
+    memcpy(states, y0, sizeof(double) * (size_t)n);
+    counters[FLNN_CSIM_SAMPLES] = 1;
+    long next = 1;
+    if (problem->sample != NULL && problem->sample(problem->model, 0, t, y0) != 0) {
+        status = FLNN_CSIM_STOPPED;
+        goto done;
+    }
+    if (samples == 1) {
+        goto done;
+    }
+    /* f(t0, y0), J(t0, y0), the first step size and the first-order differences */
+    if (problem->rhs(problem->model, t, y0, w.f) != 0) {
+        status = FLNN_CSIM_MODEL_ERROR;
+        goto done;
+    }
+    counters[FLNN_CSIM_RHS_CALLS] += 1;
+    if (!all_finite(n, w.f)) {
+        status = FLNN_CSIM_NON_FINITE;
+        goto done;
+    }
+    double h;
+    memcpy(w.d, w.f, sizeof(double) * (size_t)n);        /* keep f0 over initial_step */
+    status = initial_step(&w, t, y0, w.d, t_end - t, &h);
+    if (status != FLNN_CSIM_OK) {
+        goto done;
+    }
+    if (problem->jac(problem->model, t, y0, w.J) != 0) {
+        status = FLNN_CSIM_MODEL_ERROR;
+        goto done;
+    }
+    counters[FLNN_CSIM_JACOBIANS] += 1;
+    memcpy(w.D, y0, sizeof(double) * (size_t)n);
+    for (int i = 0; i < n; ++i) {
+        w.D[(size_t)n + i] = h * w.d[i];
+    }
+    int order = 1, equal_steps = 0, lu_valid = 0, jac_fresh = 1;
+    int newton_failures = 0, last_non_finite = 0;
+    double rate = -1.0;
+    while (t < t_end) {
+        if (counters[FLNN_CSIM_STEPS] >= problem->max_steps) {
+            status = FLNN_CSIM_TOO_MANY_STEPS;
+            break;
+        }
+        double min_step = 10.0 * (nextafter(t, INFINITY) - t);
+        if (h < min_step) {
+            status = failure(last_non_finite, FLNN_CSIM_STEP_TOO_SMALL);
+            break;
+        }
+        double t_new = t + h;
+        if (t_new >= t_end) {
+            double r = (t_end - t) / h;
+            if (r < 1.0) {
+                change_step(&w, order, r);
+                h = t_end - t;
+                equal_steps = 0;
+                lu_valid = 0;
+            }
+            t_new = t_end;
+        }
+        /* predictor, psi and weights */
+        for (int i = 0; i < n; ++i) {
+            double sum = 0.0, weighted = 0.0;
+            for (int j = 0; j <= order; ++j) {
+                sum += w.D[(size_t)j * n + i];
+            }
+            for (int j = 1; j <= order; ++j) {
+                weighted += w.gamma[j] * w.D[(size_t)j * n + i];
+            }
+            w.y_pred[i] = sum;
+            w.psi[i] = weighted / w.alpha[order];
+        }
+        error_weights(&w, w.y_pred);
+        double c = h / w.alpha[order];
+        int outcome = DIVERGED, iterations = NEWTON_MAX_ITERATIONS;
+        if (!lu_valid) {
+            rate = -1.0;
+            lu_valid = factor(&w, c) == 0;
+        }
+        if (lu_valid) {
+            outcome = newton(&w, t_new, c, NEWTON_COEFFICIENT / w.error_const[order], &rate,
+                             &iterations);
+        }
+        if (outcome == MODEL_ERROR) {
+            status = FLNN_CSIM_MODEL_ERROR;
+            break;
+        }
+        if (outcome != CONVERGED) {
+            counters[FLNN_CSIM_NEWTON_FAILURES] += 1;
+            last_non_finite = outcome == NON_FINITE;
+            if (++newton_failures > MAX_NEWTON_FAILURES) {
+                status = failure(last_non_finite, FLNN_CSIM_NEWTON_FAILURE);
+                break;
+            }
+            if (!jac_fresh && outcome != NON_FINITE) {
+                if (problem->jac(problem->model, t_new, w.y_pred, w.J) != 0) {
+                    status = FLNN_CSIM_MODEL_ERROR;
+                    break;
+                }
+                counters[FLNN_CSIM_JACOBIANS] += 1;
+                jac_fresh = 1;
+            } else {
+                double r = outcome == NON_FINITE ? 0.25 : 0.5;
+                change_step(&w, order, r);
+                h *= r;
+                equal_steps = 0;
+            }
+            lu_valid = 0;
+            continue;
+        }
+        /* a step that needed more Newton iterations gets a more cautious next step */
+        double safety = 0.9 * (2 * NEWTON_MAX_ITERATIONS + 1) /
+                        (2 * NEWTON_MAX_ITERATIONS + iterations);
+        error_weights(&w, w.y);
+        double error_norm = w.error_const[order] * rms_norm(n, w.d, w.scale);
+        if (error_norm > 1.0) {
+            counters[FLNN_CSIM_ERROR_FAILURES] += 1;
+            double r = safety * pow(error_norm, -1.0 / (order + 1));
+            r = r < MIN_FACTOR ? MIN_FACTOR : r;
+            change_step(&w, order, r);
+            h *= r;
+            equal_steps = 0;
+            lu_valid = 0;
+            last_non_finite = 0;
+            continue;
+        }
+        /* accepted: update the differences, write the samples of (t, t_new] */
+        counters[FLNN_CSIM_STEPS] += 1;
+        newton_failures = 0;
+        last_non_finite = 0;
+        jac_fresh = 0;
+        double *Dk1 = w.D + (size_t)(order + 1) * n, *Dk2 = w.D + (size_t)(order + 2) * n;
+        for (int i = 0; i < n; ++i) {
+            Dk2[i] = w.d[i] - Dk1[i];
+            Dk1[i] = w.d[i];
+        }
+        for (int j = order; j >= 0; --j) {
+            double *row = w.D + (size_t)j * n, *above = row + n;
+            for (int i = 0; i < n; ++i) {
+                row[i] += above[i];
+            }
+        }
+        t = t_new;
+        *t_reached = t;
+        if (emit(&w, order, t_new, h, grid, samples, &next, states)) {
+            status = FLNN_CSIM_STOPPED;
+            break;
+        }
+        if (++equal_steps < order + 1) {
+            continue;
+        }
+        int new_order = order;
+        double r = choose_order(&w, &new_order, error_norm, safety);
+        if (new_order == order && r >= 1.0 && r < KEEP_FACTOR) {
+            continue;
+        }
+        order = new_order;
+        change_step(&w, order, r);
+        h *= r;
+        equal_steps = 0;
+        lu_valid = 0;
+    }
+done:
+    if (status == FLNN_CSIM_OK && next < samples) {
+        status = FLNN_CSIM_STEP_TOO_SMALL;
+    }
+    free(block);
+    free(w.lu.pivot);
+    return status;
+}

@@ -1,0 +1,297 @@
+"""The closed loop's C sources, their compilation, and the on-disk cache of the libraries.
+
+:func:`write_sources` writes CasADi's C of the loop's right-hand side, its dense Jacobian
+and its outputs (``flnn_csim_model.c``/``.h``, with p, d and k as run-time inputs) next to
+the package's integrator (``bdf.h``, ``bdf.c``, ``loop.c``). :func:`build_library` compiles
+them with the system C compiler (:func:`compiler_command`: ``$CC``, else ``cc``) into
+``$FLNN_SYM_CACHE_DIR/csim`` (else ``~/.cache/flnn_sym/csim``; ``FLNN_SYM_CACHE_DIR=off``: a
+temporary directory), named by the sha256 of the sources, the compiler command and the
+flags. A library is written to a temporary file and renamed into place, and the sha256 of
+its bytes is stored beside it (``<key>.so.sha256``, also renamed into place); a library
+whose bytes do not match is not loaded but built again, so neither a half-written nor a
+corrupted file reaches ``dlopen``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+
+from ..closed_loop import ClosedLoop
+from ..files import write_text
+
+__all__ = ["PACKAGE_SOURCES", "MODEL_NAME", "CFLAGS", "STRICT_CFLAGS", "CompilerUnavailable",
+           "compiler_command", "state_order", "model_functions", "write_sources", "cache_root",
+           "library_key", "build_library"]
+
+PACKAGE_SOURCES = ("bdf.h", "bdf.c", "loop.c")
+"""The integrator and its driver: plain C, package data of flnn_sym.csim."""
+
+MODEL_NAME = "flnn_csim_model"
+"""Stem of the CasADi-generated file (``.c`` and ``.h``) that ``loop.c`` includes."""
+
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra")
+"""Flags of the shared library (IEEE arithmetic: never -ffast-math)."""
+
+STRICT_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
+"""Flags the package's C (bdf.c, loop.c) must compile cleanly with (gcc and clang)."""
+
+
+class CompilerUnavailable(RuntimeError):
+    """No working C compiler: none found, or building or loading the library failed.
+
+    Parameters
+    ----------
+    reason : str
+        What went wrong (the compiler's output is included where there is one).
+
+    Notes
+    -----
+    :func:`flnn_sym.simulate.simulate` with ``backend="auto"`` falls back to CVODES on
+    it and records the reason in ``SimulationResult.integrator``.
+    """
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+def compiler_command() -> tuple[str, ...]:
+    """The C compiler: ``$CC`` (split as a shell would) or ``cc``, resolved on the PATH.
+
+    Returns
+    -------
+    tuple of str
+        The program (absolute path) and any arguments that came with ``$CC``.
+
+    Raises
+    ------
+    CompilerUnavailable
+        When the program is not found.
+
+    Notes
+    -----
+    Read at every call, so a changed ``CC`` is seen at once.
+    """
+    words = shlex.split(os.environ.get("CC", "").strip() or "cc")
+    program = shutil.which(words[0]) if words else None
+    if program is None:
+        raise CompilerUnavailable(f"no C compiler: {words[0] if words else 'CC'!r} not found")
+    return (program, *words[1:])
+
+
+def state_order(loop: ClosedLoop) -> tuple[int, ...]:
+    """The order in which the integrator holds the loop's state: adaptation first, arm last.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop; its state is s = (q, q̇, vec Ŵ, Δ̂).
+
+    Returns
+    -------
+    tuple of int
+        x[i] = s[order[i]]: (vec Ŵ, Δ̂, q, q̇).
+
+    Notes
+    -----
+    Only the order of the unknowns changes (the error norm does not depend on it). The
+    Newton matrix I − cJ is then nearly block diagonal in its leading (Ŵ) columns, so that
+    LU with partial pivoting keeps it sparse (fill-in only in the arm's rows and columns);
+    in the order (q, q̇, …) the pivots of the first columns come from the dense rows of q̈
+    and the factors fill in completely.
+    """
+    n = loop.state_size
+    return (*range(4, n), *range(4))
+
+
+def model_functions(loop: ClosedLoop) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The three functions the library is generated from, over the integrator's state x.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop.
+
+    Returns
+    -------
+    rhs, jac, outputs : casadi.Function
+        ``flnn_csim_rhs(t, x, p, d, k) -> dx``, ``flnn_csim_jac(...) -> ∂dx/∂x`` (dense,
+        column-major) and ``flnn_csim_outputs(...) -> [e; de; tau; u_c; f_hat; f; phi;
+        tau_d]`` (the outputs of the loop stacked in their order), with x the loop's state
+        in :func:`state_order`.
+
+    Notes
+    -----
+    p, d and k stay symbolic, so nothing of a design is compiled in.
+    """
+    rhs, outputs = loop.rhs, loop.outputs
+    order = state_order(loop)
+    t, x, p, d, k = (ca.SX.sym(name, rhs.size1_in(i), rhs.size2_in(i))
+                     for i, name in enumerate(rhs.name_in()))
+    position = {j: i for i, j in enumerate(order)}
+    s = ca.vertcat(*(x[position[j]] for j in range(len(order))))
+    ds = rhs(t, s, p, d, k)
+    dx = ca.vertcat(*(ds[j] for j in order))
+    args, names = [t, x, p, d, k], rhs.name_in()
+    return (ca.Function("flnn_csim_rhs", args, [dx], names, ["dx"]),
+            ca.Function("flnn_csim_jac", args, [ca.densify(ca.jacobian(dx, x))], names,
+                        ["jac_dx_x"]),
+            ca.Function("flnn_csim_outputs", args, [ca.vertcat(*outputs(t, s, p, d, k))],
+                        names, ["outputs"]))
+
+
+def write_sources(loop: ClosedLoop, directory: str | Path) -> dict[str, str]:
+    """Write the library's five C files into ``directory``.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop.
+    directory : str or Path
+        An existing directory.
+
+    Returns
+    -------
+    dict of str to str
+        File name → text: ``flnn_csim_model.c``, ``flnn_csim_model.h`` (CasADi) and
+        :data:`PACKAGE_SOURCES`.
+    """
+    directory = Path(directory)
+    generator = ca.CodeGenerator(f"{MODEL_NAME}.c", {"with_header": True})
+    for function in model_functions(loop):
+        generator.add(function)
+    generator.generate(str(directory) + os.sep)
+    texts = {name: (directory / name).read_text() for name in (f"{MODEL_NAME}.c",
+                                                               f"{MODEL_NAME}.h")}
+    package = resources.files(__package__)
+    for name in PACKAGE_SOURCES:
+        texts[name] = package.joinpath(name).read_text()
+        write_text(directory / name, texts[name])
+    return texts
+
+
+def cache_root() -> Path | None:
+    """Where libraries are kept: ``$FLNN_SYM_CACHE_DIR/csim`` or ``~/.cache/flnn_sym/csim``.
+
+    Returns
+    -------
+    Path or None
+        None when ``FLNN_SYM_CACHE_DIR=off`` (build in a temporary directory).
+    """
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
+    return None if root.strip().lower() == "off" else Path(root) / "csim"
+
+
+def library_key(sources: dict[str, str], command: tuple[str, ...],
+                flags: tuple[str, ...] = CFLAGS) -> str:
+    """The sha256 (hex) that names a library: its sources, compiler command and flags.
+
+    Parameters
+    ----------
+    sources : dict of str to str
+        From :func:`write_sources`.
+    command : tuple of str
+        From :func:`compiler_command`.
+    flags : tuple of str
+        Compiler flags.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    digest = hashlib.sha256()
+    for part in (*command, "\0", *flags, "\0"):
+        digest.update(part.encode() + b"\0")
+    for name in sorted(sources):
+        digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
+    return digest.hexdigest()
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _verified(library: Path) -> bool:
+    """The library exists and its bytes have the sha256 stored beside it."""
+    stamp = library.with_name(library.name + ".sha256")
+    try:
+        return stamp.read_text().strip() == _file_sha256(library)
+    except OSError:
+        return False
+
+
+def _compile(command: tuple[str, ...], directory: Path, output: Path) -> None:
+    """Compile the sources in ``directory`` into the shared library ``output``."""
+    argv = [*command, *CFLAGS, "-I", str(directory), "-o", str(output),
+            *(str(directory / name) for name in ("bdf.c", "loop.c", f"{MODEL_NAME}.c")),
+            "-lm"]
+    try:
+        subprocess.run(argv, check=True, capture_output=True, text=True, timeout=600)
+    except subprocess.CalledProcessError as exc:
+        raise CompilerUnavailable(f"{' '.join(argv)} failed:\n{exc.stderr}{exc.stdout}") \
+            from exc
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise CompilerUnavailable(f"{' '.join(argv)} failed: {exc}") from exc
+
+
+def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,
+                  scratch: Path) -> tuple[Path, str, bool]:
+    """The compiled library of ``loop``: from the cache when it is there and intact.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop.
+    command : tuple of str
+        The compiler (:func:`compiler_command`).
+    root : Path or None
+        The cache directory (:func:`cache_root`); None builds in ``scratch``.
+    scratch : Path
+        An existing temporary directory for the sources (and, without a cache, the
+        library; the caller loads it before removing the directory).
+
+    Returns
+    -------
+    path : Path
+        The shared library.
+    key : str
+        Its :func:`library_key`.
+    compiled : bool
+        Whether it was compiled now (False: read from the cache).
+
+    Raises
+    ------
+    CompilerUnavailable
+        When the compiler fails.
+    """
+    sources = write_sources(loop, scratch)
+    key = library_key(sources, command)
+    if root is None:
+        library = scratch / f"{key}.so"
+        _compile(command, scratch, library)
+        return library, key, True
+    library = root / f"{key}.so"
+    if _verified(library):
+        return library, key, False
+    root.mkdir(parents=True, exist_ok=True)
+    fd, partial = tempfile.mkstemp(prefix=f".{key}.", suffix=".so.tmp", dir=root)
+    os.close(fd)
+    try:
+        _compile(command, scratch, Path(partial))
+        digest = _file_sha256(Path(partial))
+        os.chmod(partial, 0o755)
+        os.replace(partial, library)
+    finally:
+        Path(partial).unlink(missing_ok=True)
+    write_text(library.with_name(library.name + ".sha256"), digest + "\n")
+    return library, key, True

@@ -1,0 +1,261 @@
+"""A compiled closed loop loaded with ctypes, and one run of it.
+
+:func:`compiled_loop` returns the :class:`CompiledLoop` of a :class:`ClosedLoop` (built or
+read from the disk cache by :mod:`flnn_sym.csim.build`, then kept in memory by
+:func:`flnn_sym.caches.cached`); :meth:`CompiledLoop.run` integrates one run over a grid in
+one C call (ctypes releases the GIL, so runs may go in parallel threads).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import enum
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..caches import cached
+from ..closed_loop import ClosedLoop
+from .build import CompilerUnavailable, build_library, cache_root, compiler_command, state_order
+
+__all__ = ["Status", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledRun", "CompiledLoop",
+           "compiled_loop"]
+
+METHOD = "BDF (NDF, orders 1-5, quasi-constant step; Shampine & Reichelt 1997)"
+"""The integrator of ``bdf.c``, as recorded in ``SimulationResult.integrator``."""
+
+MAX_STEPS = 500_000
+"""Accepted steps per run before it ends with :attr:`Status.TOO_MANY_STEPS` (the default
+20 s run takes about 3000)."""
+
+
+class Status(enum.IntEnum):
+    """The status of a run: ``enum flnn_csim_status`` of ``bdf.h``."""
+
+    OK = 0
+    TOO_MANY_STEPS = 1
+    STEP_TOO_SMALL = 2
+    NEWTON_FAILURE = 3
+    NON_FINITE = 4
+    STOPPED = 5
+    BAD_INPUT = 6
+    NO_MEMORY = 7
+    MODEL_ERROR = 8
+
+
+COUNTER_NAMES = ("steps", "rhs_calls", "jacobians", "lu_factorizations",
+                 "error_test_failures", "newton_failures", "newton_iterations", "samples")
+"""``enum flnn_csim_counter`` of ``bdf.h``, in order."""
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+@dataclass(frozen=True)
+class CompiledRun:
+    """One run of a :class:`CompiledLoop`.
+
+    Parameters
+    ----------
+    status : Status
+        How it ended; ``STOPPED`` means ‖[e; ė]‖ exceeded x_max at the last sample.
+    states : (n, T) ndarray
+        The state at each grid sample; NaN after the last one written.
+    outputs : (n_out, T) ndarray or None
+        The stacked outputs at each sample (when asked for); NaN after the last one.
+    samples : int
+        Samples written (the grid's length when ``status`` is OK).
+    t_reached : float
+        The last time the integrator reached. [s]
+    counters : dict of str to int
+        :data:`COUNTER_NAMES` → count.
+    """
+
+    status: Status
+    states: np.ndarray
+    outputs: np.ndarray | None
+    samples: int
+    t_reached: float
+    counters: dict
+
+
+@dataclass(frozen=True)
+class CompiledLoop:
+    """A closed loop's compiled library.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The loop it was generated from.
+    path : Path
+        The shared library (may be gone when built without a cache; it stays loaded).
+    key : str
+        The sha256 that names it (:func:`flnn_sym.csim.build.library_key`).
+    compiled : bool
+        Whether this process compiled it (False: read from the disk cache).
+    library : ctypes.CDLL
+        The loaded library.
+    sizes : tuple of int
+        Lengths of s, p, d, k and of the stacked outputs.
+    output_names : tuple of str
+        The loop's outputs in their order (``e, de, tau, u_c, f_hat, f, phi, tau_d``).
+    output_sizes : tuple of int
+        Their lengths.
+    order : tuple of int
+        The integrator's state x[i] = s[order[i]] (:func:`flnn_sym.csim.build.state_order`).
+    """
+
+    loop: ClosedLoop
+    path: Path
+    key: str
+    compiled: bool
+    library: ctypes.CDLL
+    sizes: tuple[int, ...]
+    output_names: tuple[str, ...]
+    output_sizes: tuple[int, ...]
+    order: tuple[int, ...]
+
+    def run(self, *, grid: np.ndarray, s0: np.ndarray, p: np.ndarray, d: np.ndarray,
+            k: np.ndarray, rtol: float, atol: float, x_max: float = math.inf,
+            outputs: bool = True, max_steps: int = MAX_STEPS) -> CompiledRun:
+        """Integrate one run from s(grid[0]) = s0 over ``grid``.
+
+        Parameters
+        ----------
+        grid : (T,) ndarray
+            Increasing output times. [s]
+        s0 : (n,) ndarray
+            Initial state.
+        p, d, k : ndarray
+            True arm (9), disturbance amplitudes (2), design constants.
+        rtol, atol : float
+            Local error weights rtol |s_i| + atol.
+        x_max : float
+            With ``outputs``: the run stops at the first sample with ‖[e; ė]‖ > x_max.
+        outputs : bool
+            Evaluate the loop's outputs at every sample.
+        max_steps : int
+            Accepted steps before giving up.
+
+        Returns
+        -------
+        CompiledRun
+            States, outputs, status and counters.
+
+        Raises
+        ------
+        ValueError
+            When an input has the wrong size.
+        """
+        order = np.asarray(self.order)
+        vectors = [np.ascontiguousarray(v, dtype=float) for v in (grid, s0, p, d, k)]
+        vectors[1] = vectors[1][order] if vectors[1].size == order.size else vectors[1]
+        for name, vector, size in zip(("s0", "p", "d", "k"), vectors[1:], self.sizes[:4],
+                                      strict=True):
+            if vector.size != size:
+                raise ValueError(f"{name} has {vector.size} values; the library takes {size}")
+        samples = vectors[0].size
+        states = np.full((samples, self.sizes[0]), np.nan)
+        out = np.full((samples, self.sizes[4]), np.nan) if outputs else None
+        t_reached = ctypes.c_double(0.0)
+        counters = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
+        status = self.library.flnn_csim_simulate(
+            samples, *(v.ctypes.data for v in vectors), rtol, atol, max_steps, x_max,
+            states.ctypes.data, None if out is None else out.ctypes.data,
+            ctypes.byref(t_reached), counters.ctypes.data)
+        in_loop_order = np.empty_like(states.T)
+        in_loop_order[order] = states.T
+        return CompiledRun(status=Status(status), states=in_loop_order,
+                           outputs=None if out is None else out.T,
+                           samples=int(counters[-1]), t_reached=t_reached.value,
+                           counters=dict(zip(COUNTER_NAMES, (int(c) for c in counters),
+                                             strict=True)))
+
+    def split_outputs(self, stacked: np.ndarray) -> dict[str, np.ndarray]:
+        """The stacked outputs of :meth:`run` as the loop's named outputs.
+
+        Parameters
+        ----------
+        stacked : (n_out, T) ndarray
+            ``CompiledRun.outputs``.
+
+        Returns
+        -------
+        dict of str to ndarray
+            Name → (size, T) rows (views of ``stacked``).
+        """
+        offsets = np.cumsum((0, *self.output_sizes))
+        return {name: stacked[start:stop] for name, start, stop
+                in zip(self.output_names, offsets[:-1], offsets[1:], strict=True)}
+
+
+def _load(loop: ClosedLoop, path: Path, key: str, compiled: bool) -> CompiledLoop:
+    """dlopen ``path``, declare its entry points and check its sizes against ``loop``."""
+    try:
+        library = ctypes.CDLL(str(path))
+    except OSError as exc:
+        raise CompilerUnavailable(f"cannot load {path}: {exc}") from exc
+    library.flnn_csim_simulate.restype = ctypes.c_int
+    library.flnn_csim_simulate.argtypes = (
+        ctypes.c_long, *(ctypes.c_void_p,) * 5, ctypes.c_double, ctypes.c_double,
+        ctypes.c_long, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p,
+        ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
+    library.flnn_csim_sizes.restype = None
+    library.flnn_csim_sizes.argtypes = (ctypes.c_void_p,)
+    sizes = np.zeros(5, dtype=np.int64)
+    library.flnn_csim_sizes(sizes.ctypes.data)
+    outputs = loop.outputs
+    output_sizes = tuple(outputs.numel_out(i) for i in range(outputs.n_out()))
+    rhs = loop.rhs
+    expected = (*(rhs.numel_in(i) for i in range(1, 5)), sum(output_sizes))
+    if tuple(int(v) for v in sizes) != expected:
+        raise CompilerUnavailable(f"{path} has sizes {tuple(sizes)}, expected {expected}")
+    return CompiledLoop(loop=loop, path=path, key=key, compiled=compiled, library=library,
+                        sizes=expected, output_names=tuple(outputs.name_out()),
+                        output_sizes=output_sizes, order=state_order(loop))
+
+
+@cached(maxsize=32)
+def _compiled(loop: ClosedLoop, command: tuple[str, ...],
+              root: Path | None) -> CompiledLoop | CompilerUnavailable:
+    """The library of ``loop`` for this compiler and cache; a failure is kept too (returned,
+    not raised), so that a missing compiler is found out once per process."""
+    try:
+        with tempfile.TemporaryDirectory(prefix="flnn_csim_") as scratch:
+            path, key, compiled = build_library(loop, command, root, Path(scratch))
+            return _load(loop, path, key, compiled)
+    except CompilerUnavailable as exc:
+        return exc
+
+
+def compiled_loop(loop: ClosedLoop) -> CompiledLoop:
+    """The compiled library of ``loop``: in memory, else from the disk cache, else compiled.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop (controller, network, trajectory, fault).
+
+    Returns
+    -------
+    CompiledLoop
+        Ready to :meth:`~CompiledLoop.run`; one per loop serves every design, arm and
+        disturbance.
+
+    Raises
+    ------
+    CompilerUnavailable
+        When there is no working C compiler (``$CC`` or ``cc``) or the build fails.
+
+    Notes
+    -----
+    The compiler and the cache directory are read from the environment at each call and
+    are part of the in-memory key, so changing ``CC`` or ``FLNN_SYM_CACHE_DIR`` takes
+    effect at once.
+    """
+    result = _compiled(loop, compiler_command(), cache_root())
+    if isinstance(result, CompilerUnavailable):
+        raise CompilerUnavailable(result.reason)
+    return result

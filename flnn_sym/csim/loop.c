@@ -1,0 +1,140 @@
+/* loop.c -- one closed-loop run of flnn_sym over the BDF integrator of bdf.c.
+ *
+ * Part of flnn_sym (flnn_sym/csim). Compiled together with bdf.c and flnn_csim_model.c, the
+ * file CasADi generates from the closed loop (flnn_sym/csim/build.py), which defines
+ *
+ *   flnn_csim_rhs(t, s, p, d, k)     -> ds         the right-hand side
+ *   flnn_csim_jac(t, s, p, d, k)     -> d ds / ds  its Jacobian, dense, column-major
+ *   flnn_csim_outputs(t, s, p, d, k) -> [e; de; tau; u_c; f_hat; f; phi; tau_d]
+ *
+ * with the arm p, the disturbance amplitudes d and the design constants k as run-time
+ * inputs, so one compiled library serves every design, arm and disturbance. The entry
+ * flnn_csim_simulate integrates one run over a grid and, when asked, evaluates the outputs
+ * at every sample and stops at the first sample where ||[e; de]|| exceeds x_max. It keeps
+ * no state between calls (the work space is allocated per call), so runs may go in
+ * parallel threads.
+ */
+#include "bdf.h"
+#include "flnn_csim_model.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#define LOOP_INPUTS 5    /* t, s, p, d, k */
+
+#if flnn_csim_rhs_SZ_ARG < LOOP_INPUTS || flnn_csim_jac_SZ_ARG < LOOP_INPUTS || \
+    flnn_csim_outputs_SZ_ARG < LOOP_INPUTS
+#error "the generated functions must take the five inputs (t, s, p, d, k)"
+#endif
+
+typedef struct {
+    const double *p, *d, *k;
+    double *outputs;      /* n_out x samples (column per sample), or NULL */
+    double x_max;
+    int non_finite;       /* a sample's state was not finite */
+    int model_error;      /* the outputs function returned an error */
+} loop_model;
+
+/* Call a generated function fn(t, y, p, d, k) -> out with work arrays of its own sizes. */
+#define LOOP_CALL(fn, m, t, y, out)                                                   \
+    do {                                                                              \
+        const casadi_real *arg_[fn##_SZ_ARG];                                         \
+        casadi_real *res_[fn##_SZ_RES];                                               \
+        casadi_int iw_[fn##_SZ_IW + 1];                                               \
+        casadi_real w_[fn##_SZ_W + 1];                                                \
+        double t_ = (t);                                                              \
+        arg_[0] = &t_;                                                                \
+        arg_[1] = (y);                                                                \
+        arg_[2] = (m)->p;                                                             \
+        arg_[3] = (m)->d;                                                             \
+        arg_[4] = (m)->k;                                                             \
+        res_[0] = (out);                                                              \
+        return fn(arg_, res_, iw_, w_, 0);                                            \
+    } while (0)
+
+static int loop_rhs(void *model, double t, const double *y, double *dy)
+{
+    const loop_model *m = (const loop_model *)model;
+    LOOP_CALL(flnn_csim_rhs, m, t, y, dy);
+}
+
+static int loop_jac(void *model, double t, const double *y, double *J)
+{
+    const loop_model *m = (const loop_model *)model;
+    LOOP_CALL(flnn_csim_jac, m, t, y, J);
+}
+
+static int loop_outputs(const loop_model *m, double t, const double *y, double *out)
+{
+    LOOP_CALL(flnn_csim_outputs, m, t, y, out);
+}
+
+static long long numel(const casadi_int *sparsity)
+{
+    return (long long)sparsity[0] * (long long)sparsity[1];
+}
+
+/* Sizes of the inputs and of the outputs vector: state, p, d, k, outputs. */
+void flnn_csim_sizes(long long *sizes)
+{
+    for (int i = 0; i < 4; ++i) {
+        sizes[i] = numel(flnn_csim_rhs_sparsity_in(i + 1));
+    }
+    sizes[4] = numel(flnn_csim_outputs_sparsity_out(0));
+}
+
+static int loop_sample(void *model, long index, double t, const double *y)
+{
+    loop_model *m = (loop_model *)model;
+    long long n = numel(flnn_csim_rhs_sparsity_in(1));
+    for (long long i = 0; i < n; ++i) {
+        if (!isfinite(y[i])) {
+            m->non_finite = 1;
+            return 1;
+        }
+    }
+    if (m->outputs == NULL) {
+        return 0;
+    }
+    double *out = m->outputs + (size_t)index * (size_t)numel(flnn_csim_outputs_sparsity_out(0));
+    if (loop_outputs(m, t, y, out) != 0) {
+        m->model_error = 1;
+        return 1;
+    }
+    double x_norm = sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3]);
+    return !(x_norm <= m->x_max);
+}
+
+/* Integrate s' = rhs(t, s, p, d, k) from s(grid[0]) = y0 over grid[0 .. samples-1].
+ *
+ * states   samples x n: the state at each sample (the rest is left untouched after a stop)
+ * outputs  samples x n_out, or NULL: the outputs at each sample; then a sample with
+ *          ||[e; de]|| > x_max (or not a number) ends the run with FLNN_CSIM_STOPPED
+ * Returns the status of bdf.h (FLNN_CSIM_NON_FINITE also for a non-finite sample state);
+ * *t_reached and counters[FLNN_CSIM_COUNTERS] as flnn_csim_bdf_integrate. */
+int flnn_csim_simulate(long samples, const double *grid, const double *y0, const double *p,
+                       const double *d, const double *k, double rtol, double atol,
+                       long max_steps, double x_max, double *states, double *outputs,
+                       double *t_reached, long long *counters)
+{
+    loop_model model = {p, d, k, outputs, x_max, 0, 0};
+    flnn_csim_problem problem;
+    problem.n = (int)numel(flnn_csim_rhs_sparsity_in(1));
+    problem.rhs = loop_rhs;
+    problem.jac = loop_jac;
+    problem.sample = loop_sample;
+    problem.model = &model;
+    problem.rtol = rtol;
+    problem.atol = atol;
+    problem.max_steps = max_steps;
+    int status = flnn_csim_bdf_integrate(&problem, grid, samples, y0, states, t_reached,
+                                         counters);
+    if (status == FLNN_CSIM_STOPPED && model.non_finite) {
+        status = FLNN_CSIM_NON_FINITE;
+        counters[FLNN_CSIM_SAMPLES] -= 1;    /* the non-finite sample is not a good one */
+    } else if (status == FLNN_CSIM_STOPPED && model.model_error) {
+        status = FLNN_CSIM_MODEL_ERROR;
+        counters[FLNN_CSIM_SAMPLES] -= 1;
+    }
+    return status;
+}
