@@ -21,20 +21,29 @@
  * solved by a simplified Newton iteration (I - c J) delta = c f - psi - d with a Jacobian J
  * that is kept over many steps and re-evaluated only when Newton fails to converge; the LU
  * factors of I - c J are kept while c is unchanged (the step size changes only now and then:
- * "quasi-constant"). The local error is err_k = (kappa_k gamma_k + 1/(k+1)) d, measured in
- * the weighted RMS norm ||v|| = sqrt(mean((v_i / (rtol |y_i| + atol))^2)); a step is accepted
- * when ||err_k|| <= 1. After k+1 steps of equal size the next step size and order are chosen
- * from the error estimates of orders k-1, k and k+1 (the last two from the differences); a
- * step size change by a factor r rescales the differences by the matrix of the paper's
- * Section 2.3 (interpolation at t_n - r h j). Output at the grid times comes from the
- * interpolating polynomial of the differences (Newton's backward formula), so the steps
- * are not cut at the grid points; only the last step is cut to end at the last grid time.
+ * "quasi-constant"). The iteration stops when its estimated remaining error (from the
+ * contraction rate, carried over from the last steps while the LU is the same) is below
+ * NEWTON_COEFFICIENT of the local error tolerance. The local error is
+ * err_k = (kappa_k gamma_k + 1/(k+1)) d in the weighted RMS norm
+ * ||v|| = sqrt(mean((v_i / (rtol |y_i| + atol))^2)); a step is accepted when ||err_k|| <= 1.
+ * After k+1 steps of equal size the next step size and order are chosen from the error
+ * estimates of orders k-1, k and k+1 (the last two from the differences); an increase by
+ * less than KEEP_FACTOR is not made (it would cost an LU for little). A step size change
+ * by a factor r rescales the differences by the matrix of the paper's Section 2.3
+ * (interpolation at t_n - r h j). Output at the grid times comes from the interpolating
+ * polynomial of the differences (Newton's backward formula), so the steps are not cut at
+ * the grid points; only the last step is cut to end at the last grid time.
+ *
+ * Linear algebra: dense LU with partial pivoting (rows swapped whole); the loops skip the
+ * exact zeros at the ends of each column, which changes no result but makes a matrix whose
+ * fast (nearly decoupled) unknowns come first cheap to factor and solve.
  *
  * Failures: a Newton failure with a stale J re-evaluates J and retries the step; with a
  * fresh J the step is halved (quartered after a non-finite f). An error-test failure
- * shrinks the step by the estimate (between 0.2 and 0.9 times). The run ends with a status
- * when the step falls below ten round-off units of t, when one step fails to converge
- * MAX_NEWTON_FAILURES times, or after max_steps accepted steps.
+ * shrinks the step by the estimate (between MIN_FACTOR and 0.9 times), at order k-1 when
+ * that estimate allows a larger step (at a kink of f, say). The run ends with a
+ * status when the step falls below ten round-off units of t, when one step fails to
+ * converge MAX_NEWTON_FAILURES times, or after max_steps accepted steps.
  *
  * Compiles with -std=c99 -O2 -Wall -Wextra -Werror (gcc and clang). Not for -ffast-math: the
  * finiteness tests need IEEE arithmetic.
@@ -55,30 +64,30 @@
 #define MAX_NEWTON_FAILURES 10      /* in one step */
 #define MIN_FACTOR 0.2              /* smallest step factor after an error-test failure */
 #define MAX_FACTOR 10.0             /* largest step factor */
-#define KEEP_FACTOR 1.2             /* a step increase below this is not worth an LU */
-#define NEWTON_COEFFICIENT 0.03     /* Newton error allowed, as a fraction of the local one */
+#define KEEP_FACTOR 1.1             /* a step increase below this is not worth an LU */
+#define NEWTON_COEFFICIENT 0.01     /* Newton error allowed, as a fraction of the local one */
 
 /* kappa_k of Shampine and Reichelt's Table 1 (index = order; index 0 unused). */
 static const double KAPPA[MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
 
-/* y[lo .. hi-1] -= a * x[lo .. hi-1], two at a time (see lu_factor). */
-static void subtract_scaled(int lo, int hi, double a, const double *restrict x,
-                            double *restrict y)
+/* ------------------------------------------------------------------------------------ */
+/* Dense LU with partial pivoting                                                        */
+
+/* y[lo .. hi-1] += a * x[lo .. hi-1], two at a time: independent pairs, which compilers
+ * turn into SIMD at -O2 (a plain loop of unknown length they leave scalar). */
+static inline void add_scaled(int lo, int hi, double a, const double *restrict x, double *restrict y)
 {
     int i = lo;
     for (; i + 1 < hi; i += 2) {
-        double y0 = y[i] - x[i] * a, y1 = y[i + 1] - x[i + 1] * a;
+        double y0 = y[i] + a * x[i], y1 = y[i + 1] + a * x[i + 1];
         y[i] = y0;
         y[i + 1] = y1;
     }
     if (i < hi) {
-        y[i] -= x[i] * a;
+        y[i] += a * x[i];
     }
 }
 
-/* LU factors with partial pivoting, and where their columns are nonzero: the loops below
- * skip the exact zeros at the ends of each column (a matrix whose fast states come first
- * stays sparse under elimination), which changes no result. */
 typedef struct {
     int n;
     double *a;         /* n x n column-major: L (unit, below the diagonal) and U */
@@ -89,33 +98,45 @@ typedef struct {
     int *upper_first;  /* column j of U is zero above row upper_first[j] */
 } lu_factors;
 
-/* First and last nonzero of x[lo .. hi-1] into *first, *last (first > last when none). */
-static void nonzero_span(const double *x, int lo, int hi, int *first, int *last)
+/* Widen the spans of the columns of L before step k for the row swap k <-> p of step k
+ * (it moves their entries in rows k and p; both lie below those columns' diagonals). */
+static void widen_spans(lu_factors *f, int k, int p)
 {
-    *first = lo;
-    *last = hi - 1;
-    while (*first < hi && x[*first] == 0.0) {
-        ++*first;
-    }
-    while (*last >= *first && x[*last] == 0.0) {
-        --*last;
+    for (int j = 0; j < k; ++j) {
+        if (f->lower_first[j] <= f->lower_last[j]) {
+            int inside_k = k >= f->lower_first[j] && k <= f->lower_last[j];
+            int inside_p = p >= f->lower_first[j] && p <= f->lower_last[j];
+            if (inside_k || inside_p) {
+                f->lower_first[j] = k < f->lower_first[j] ? k : f->lower_first[j];
+                f->lower_last[j] = p > f->lower_last[j] ? p : f->lower_last[j];
+            }
+        }
     }
 }
 
-/* In-place LU with partial pivoting of f->a (rows swapped whole, as LAPACK's dgetf2).
- * Returns 1 when a pivot is zero or not finite. */
+/* In-place LU with partial pivoting of f->a, as LAPACK's dgetf2 (rows swapped whole), and
+ * the spans of the factors' nonzeros (a superset of them). Returns 1 when a pivot is zero
+ * or not finite. */
 static int lu_factor(lu_factors *f)
 {
     int n = f->n;
     double *a = f->a;
+    for (int j = 0; j < n; ++j) {
+        f->upper_first[j] = j;
+    }
     for (int k = 0; k < n; ++k) {
         double *restrict col = a + (size_t)k * n;
-        int p = k;
-        double largest = fabs(col[k]);
-        for (int i = k + 1; i < n; ++i) {
-            if (fabs(col[i]) > largest) {
-                largest = fabs(col[i]);
-                p = i;
+        int p = k, first = n, last = k;
+        double largest = 0.0;
+        for (int i = k; i < n; ++i) {      /* pivot, and the span of the nonzeros */
+            double v = fabs(col[i]);
+            if (v != 0.0) {
+                first = i < first ? i : first;
+                last = i;
+                if (v > largest) {
+                    largest = v;
+                    p = i;
+                }
             }
         }
         f->pivot[k] = p;
@@ -128,25 +149,24 @@ static int lu_factor(lu_factors *f)
                 a[k + (size_t)j * n] = a[p + (size_t)j * n];
                 a[p + (size_t)j * n] = t;
             }
+            widen_spans(f, k, p);
         }
         f->inverse[k] = 1.0 / col[k];
-        int first, last;
-        nonzero_span(col, k + 1, n, &first, &last);
+        first = first > k + 1 ? first : k + 1;   /* rows below k: inside [first, last] */
+        f->lower_first[k] = first;
+        f->lower_last[k] = last;
         for (int i = first; i <= last; ++i) {
             col[i] *= f->inverse[k];
         }
-        for (int j = k + 1; j < n && first <= last; ++j) {
+        for (int j = k + 1; j < n; ++j) {
             double *restrict cj = a + (size_t)j * n;
-            if (cj[k] != 0.0) {
-                subtract_scaled(first, last + 1, cj[k], col, cj);
+            if (cj[k] != 0.0) {               /* U[k][j]: row k is final now */
+                f->upper_first[j] = k < f->upper_first[j] ? k : f->upper_first[j];
+                if (first <= last) {
+                    add_scaled(first, last + 1, -cj[k], col, cj);
+                }
             }
         }
-    }
-    /* the spans of the final factors (later row swaps move the entries of L) */
-    for (int j = 0; j < n; ++j) {
-        int last;
-        nonzero_span(a + (size_t)j * n, j + 1, n, &f->lower_first[j], &f->lower_last[j]);
-        nonzero_span(a + (size_t)j * n, 0, j, &f->upper_first[j], &last);
     }
     return 0;
 }
@@ -157,18 +177,24 @@ static void lu_solve(const lu_factors *f, double *restrict b)
     int n = f->n;
     const double *lu = f->a;
     for (int k = 0; k < n; ++k) {
-        double t = b[k];
-        b[k] = b[f->pivot[k]];
-        b[f->pivot[k]] = t;
+        int p = f->pivot[k];
+        if (p != k) {
+            double t = b[k];
+            b[k] = b[p];
+            b[p] = t;
+        }
     }
     for (int j = 0; j < n; ++j) {
-        subtract_scaled(f->lower_first[j], f->lower_last[j] + 1, b[j], lu + (size_t)j * n, b);
+        add_scaled(f->lower_first[j], f->lower_last[j] + 1, -b[j], lu + (size_t)j * n, b);
     }
     for (int j = n - 1; j >= 0; --j) {
         b[j] *= f->inverse[j];
-        subtract_scaled(f->upper_first[j], j, b[j], lu + (size_t)j * n, b);
+        add_scaled(f->upper_first[j], j, -b[j], lu + (size_t)j * n, b);
     }
 }
+
+/* ------------------------------------------------------------------------------------ */
+/* The integrator                                                                        */
 
 typedef struct {
     int n;
@@ -177,17 +203,21 @@ typedef struct {
     double gamma[MAX_ORDER + 2];    /* gamma_k, k = 0 ... MAX_ORDER + 1 */
     double alpha[MAX_ORDER + 2];    /* (1 - kappa_k) gamma_k */
     double error_const[MAX_ORDER + 2];
-    double *D;                      /* ROWS x n: D[j n + i] = nabla^j y_i (scaled by h^0) */
+    /* unit[k][i][j] = R_k(1)[i][j] of change_step, per order k */
+    double unit[MAX_ORDER + 1][MAX_ORDER + 1][MAX_ORDER + 1];
+    double *D;                      /* ROWS x n: D[j n + i] = nabla^j y_i */
+    double *rows;                   /* (MAX_ORDER + 1) x n: scratch of change_step */
     double *J;                      /* n x n, column-major */
     lu_factors lu;                  /* of I - c J */
-    double *y_pred, *psi, *y, *d, *delta, *f, *scale;
+    double *y_pred, *psi, *y, *d, *delta, *f, *weight;
 } work;
 
-static double rms_norm(int n, const double *v, const double *scale)
+/* ||v||: sqrt(mean((v_i weight_i)^2)), weight_i = 1 / (rtol |y_i| + atol). */
+static double rms_norm(int n, const double *v, const double *weight)
 {
     double sum = 0.0;
     for (int i = 0; i < n; ++i) {
-        double r = v[i] / scale[i];
+        double r = v[i] * weight[i];
         sum += r * r;
     }
     return sqrt(sum / n);
@@ -206,12 +236,12 @@ static int all_finite(int n, const double *v)
 static void error_weights(const work *w, const double *y)
 {
     for (int i = 0; i < w->n; ++i) {
-        w->scale[i] = w->problem->rtol * fabs(y[i]) + w->problem->atol;
+        w->weight[i] = 1.0 / (w->problem->rtol * fabs(y[i]) + w->problem->atol);
     }
 }
 
-/* The (order+1) x (order+1) matrix R(r)[i][j] = prod_{m=1..i} (m - 1 - r j) / m (R[0][j] = 1):
- * the differences of the interpolant at t_n - r h j in terms of the old ones. */
+/* R(r)[i][j] = prod_{m=1..i} (m - 1 - r j) / m (R[0][j] = 1), i, j = 0 ... order: the
+ * differences of the interpolant at t_n - r h j in terms of the old ones. */
 static void difference_matrix(int order, double r, double R[MAX_ORDER + 1][MAX_ORDER + 1])
 {
     for (int j = 0; j <= order; ++j) {
@@ -223,36 +253,32 @@ static void difference_matrix(int order, double r, double R[MAX_ORDER + 1][MAX_O
 }
 
 /* Rescale the differences 0 ... order for a step size changed by the factor r:
- * D_new[j] = sum_i (R(r) R(1))[i][j] D[i] (Shampine and Reichelt, Section 2.3). */
+ * D_new[j] = sum_i (R(r) R(1))[i][j] D[i] (Shampine and Reichelt, Section 2.3). Row 0 (the
+ * state) is unchanged, and it does not enter the others: (R(r) R(1))[i][0] = [i == 0] and
+ * (R(r) R(1))[0][j] = sum_l (-1)^l C(j, l) = 0 for j >= 1. */
 static void change_step(work *w, int order, double r)
 {
-    double R[MAX_ORDER + 1][MAX_ORDER + 1], U[MAX_ORDER + 1][MAX_ORDER + 1];
-    double RU[MAX_ORDER + 1][MAX_ORDER + 1];
-    double old[(MAX_ORDER + 1)];
+    double R[MAX_ORDER + 1][MAX_ORDER + 1];
     int n = w->n;
     difference_matrix(order, r, R);
-    difference_matrix(order, 1.0, U);
-    for (int i = 0; i <= order; ++i) {
-        for (int j = 0; j <= order; ++j) {
-            double sum = 0.0;
-            for (int l = 0; l <= order; ++l) {
-                sum += R[i][l] * U[l][j];
+    for (int j = 1; j <= order; ++j) {
+        double *out = w->rows + (size_t)j * n;
+        for (int i = 1; i <= order; ++i) {
+            double coefficient = 0.0;             /* (R(r) R(1))[i][j] */
+            for (int l = 1; l <= order; ++l) {
+                coefficient += R[i][l] * w->unit[order][l][j];
             }
-            RU[i][j] = sum;
+            const double *row = w->D + (size_t)i * n;
+            if (i == 1) {
+                for (int c = 0; c < n; ++c) {
+                    out[c] = coefficient * row[c];
+                }
+            } else {
+                add_scaled(0, n, coefficient, row, out);
+            }
         }
     }
-    for (int c = 0; c < n; ++c) {
-        for (int i = 0; i <= order; ++i) {
-            old[i] = w->D[(size_t)i * n + c];
-        }
-        for (int j = 1; j <= order; ++j) {   /* row 0 (the state) is unchanged */
-            double sum = 0.0;
-            for (int i = 1; i <= order; ++i) {
-                sum += RU[i][j] * old[i];
-            }
-            w->D[(size_t)j * n + c] = sum;
-        }
-    }
+    memcpy(w->D + n, w->rows + n, sizeof(double) * (size_t)order * n);
 }
 
 /* Newton's backward interpolation of the last step (t_new - h, t_new] at t, order k. */
@@ -264,10 +290,7 @@ static void interpolate(const work *w, int order, double t_new, double h, double
     double product = 1.0;
     for (int j = 1; j <= order; ++j) {
         product *= (t - (t_new - (j - 1) * h)) / (j * h);
-        const double *row = w->D + (size_t)j * n;
-        for (int i = 0; i < n; ++i) {
-            out[i] += row[i] * product;
-        }
+        add_scaled(0, n, product, w->D + (size_t)j * n, out);
     }
 }
 
@@ -278,7 +301,7 @@ static int initial_step(work *w, double t0, const double *y0, const double *f0,
 {
     int n = w->n;
     error_weights(w, y0);
-    double d0 = rms_norm(n, y0, w->scale), d1 = rms_norm(n, f0, w->scale);
+    double d0 = rms_norm(n, y0, w->weight), d1 = rms_norm(n, f0, w->weight);
     double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
     if (h0 > span) {
         h0 = span;
@@ -297,7 +320,7 @@ static int initial_step(work *w, double t0, const double *y0, const double *f0,
     for (int i = 0; i < n; ++i) {
         w->delta[i] = w->f[i] - f0[i];
     }
-    double d2 = rms_norm(n, w->delta, w->scale) / h0;
+    double d2 = rms_norm(n, w->delta, w->weight) / h0;
     double larger = d1 > d2 ? d1 : d2;
     double h1 = larger <= 1e-15 ? fmax(1e-6, h0 * 1e-3) : sqrt(0.01 / larger);
     double candidate = 100.0 * h0 < h1 ? 100.0 * h0 : h1;
@@ -305,7 +328,7 @@ static int initial_step(work *w, double t0, const double *y0, const double *f0,
     return FLNN_CSIM_OK;
 }
 
-/* Factor I - c J into w->LU. Returns 1 when singular. */
+/* Factor I - c J. Returns 1 when singular. */
 static int factor(work *w, double c)
 {
     int n = w->n;
@@ -323,9 +346,10 @@ static int factor(work *w, double c)
 enum newton_outcome { CONVERGED, DIVERGED, NON_FINITE, MODEL_ERROR };
 
 /* Solve d = c f(t_new, y_pred + d) - psi with the current LU; y = y_pred + d on success.
- * The iteration's contraction rate is carried from step to step in *rate (negative: not
- * known, e.g. after a new LU), so a step whose first correction is small enough for the
- * known rate needs one f only. tol bounds the estimated remaining error ||d* - d||. */
+ * The contraction rate is carried from step to step in *rate (negative: not known, e.g.
+ * after a new LU), so a step whose first correction is small enough for the known rate
+ * needs one f only. tol bounds the estimated remaining error ||d* - d||; *iterations
+ * receives the iterations made. A non-finite f makes the correction non-finite. */
 static int newton(work *w, double t_new, double c, double tol, double *rate, int *iterations)
 {
     int n = w->n;
@@ -338,16 +362,16 @@ static int newton(work *w, double t_new, double c, double tol, double *rate, int
             return MODEL_ERROR;
         }
         w->count[FLNN_CSIM_RHS_CALLS] += 1;
-        if (!all_finite(n, w->f)) {
-            return NON_FINITE;
-        }
         for (int i = 0; i < n; ++i) {
             w->delta[i] = c * w->f[i] - w->psi[i] - w->d[i];
         }
         lu_solve(&w->lu, w->delta);
         w->count[FLNN_CSIM_NEWTON_ITERATIONS] += 1;
         *iterations = it + 1;
-        double size = rms_norm(n, w->delta, w->scale);
+        double size = rms_norm(n, w->delta, w->weight);
+        if (!isfinite(size)) {
+            return NON_FINITE;
+        }
         if (previous > 0.0) {
             *rate = size / previous;
             if (*rate >= 1.0 ||
@@ -360,7 +384,7 @@ static int newton(work *w, double t_new, double c, double tol, double *rate, int
             w->d[i] += w->delta[i];
         }
         if (size == 0.0 || (*rate >= 0.0 && *rate < 1.0 && *rate / (1.0 - *rate) * size < tol)) {
-            return all_finite(n, w->y) ? CONVERGED : NON_FINITE;
+            return CONVERGED;
         }
         previous = size;
     }
@@ -377,11 +401,10 @@ static int emit(work *w, int order, double t_new, double h, const double *grid,
         double *out = states + (size_t)(*next) * w->n;
         interpolate(w, order, t_new, h, grid[*next], out);
         w->count[FLNN_CSIM_SAMPLES] = *next + 1;
-        if (pb->sample != NULL && pb->sample(pb->model, *next, grid[*next], out) != 0) {
-            *next += 1;
+        *next += 1;
+        if (pb->sample != NULL && pb->sample(pb->model, *next - 1, grid[*next - 1], out) != 0) {
             return 1;
         }
-        *next += 1;
     }
     return 0;
 }
@@ -403,9 +426,10 @@ static int valid_input(const flnn_csim_problem *pb, const double *grid, long sam
     return 1;
 }
 
+/* The work arrays, in one block of doubles and one of ints; NULL when out of memory. */
 static double *allocate(work *w, int n)
 {
-    size_t doubles = (size_t)ROWS * n + 2 * (size_t)n * n + 8 * (size_t)n;
+    size_t doubles = (size_t)(ROWS + MAX_ORDER + 1) * n + 2 * (size_t)n * n + 8 * (size_t)n;
     double *block = calloc(doubles, sizeof(double));
     int *integers = malloc(sizeof(int) * 4 * (size_t)n);
     if (block == NULL || integers == NULL) {
@@ -414,7 +438,8 @@ static double *allocate(work *w, int n)
         return NULL;
     }
     w->D = block;
-    w->J = w->D + (size_t)ROWS * n;
+    w->rows = w->D + (size_t)ROWS * n;
+    w->J = w->rows + (size_t)(MAX_ORDER + 1) * n;
     w->lu.n = n;
     w->lu.a = w->J + (size_t)n * n;
     w->lu.inverse = w->lu.a + (size_t)n * n;
@@ -428,7 +453,7 @@ static double *allocate(work *w, int n)
     w->d = w->y + n;
     w->delta = w->d + n;
     w->f = w->delta + n;
-    w->scale = w->f + n;
+    w->weight = w->f + n;
     return block;
 }
 
@@ -443,20 +468,23 @@ static void coefficients(work *w)
         w->alpha[k] = (1.0 - kappa) * w->gamma[k];
         w->error_const[k] = kappa * w->gamma[k] + 1.0 / (k + 1);
     }
+    for (int k = 1; k <= MAX_ORDER; ++k) {
+        difference_matrix(k, 1.0, w->unit[k]);
+    }
 }
 
 /* Order and step factor after k+1 equal steps: the largest of the factors the error
- * estimates of orders k-1, k, k+1 allow. */
+ * estimates of orders k-1, k, k+1 allow (weights of the new state in w->weight). */
 static double choose_order(const work *w, int *order, double error_norm, double safety)
 {
     int n = w->n, k = *order;
     double norms[3], best = 0.0;
     int best_index = 1;
-    norms[0] = k > 1 ? w->error_const[k - 1] * rms_norm(n, w->D + (size_t)k * n, w->scale)
+    norms[0] = k > 1 ? w->error_const[k - 1] * rms_norm(n, w->D + (size_t)k * n, w->weight)
                      : INFINITY;
     norms[1] = error_norm;
     norms[2] = k < MAX_ORDER
-                   ? w->error_const[k + 1] * rms_norm(n, w->D + (size_t)(k + 2) * n, w->scale)
+                   ? w->error_const[k + 1] * rms_norm(n, w->D + (size_t)(k + 2) * n, w->weight)
                    : INFINITY;
     for (int i = 0; i < 3; ++i) {
         double factor_i = norms[i] > 0.0 ? pow(norms[i], -1.0 / (k + i)) : MAX_FACTOR;
@@ -473,10 +501,194 @@ static double choose_order(const work *w, int *order, double error_norm, double 
     return r > MAX_FACTOR ? MAX_FACTOR : r;
 }
 
+/* The step factor (and order) after an error-test failure: the estimate of order k, or of
+ * order k-1 when that allows a larger step (its error is that of the differences the
+ * step would have made, D_k + d; e.g. at a kink of f). */
+static double reduce_after_failure(work *w, int *order, double error_norm, double safety)
+{
+    int n = w->n, k = *order;
+    double r = safety * pow(error_norm, -1.0 / (k + 1));
+    if (k > 1) {
+        const double *Dk = w->D + (size_t)k * n;
+        for (int i = 0; i < n; ++i) {
+            w->delta[i] = Dk[i] + w->d[i];
+        }
+        double lower = w->error_const[k - 1] * rms_norm(n, w->delta, w->weight);
+        double r_lower = lower > 0.0 ? safety * pow(lower, -1.0 / k) : MAX_FACTOR;
+        if (r_lower > r) {
+            *order = k - 1;
+            r = r_lower;
+        }
+    }
+    r = r < MIN_FACTOR ? MIN_FACTOR : r;
+    return r > 0.9 ? 0.9 : r;
+}
+
+/* Predictor y0 = sum_{j<=k} D_j, psi = sum_{1<=j<=k} gamma_j D_j / alpha_k, and the weights
+ * of y0. */
+static void predict(work *w, int order)
+{
+    int n = w->n;
+    memcpy(w->y_pred, w->D, sizeof(double) * (size_t)n);
+    memset(w->psi, 0, sizeof(double) * (size_t)n);
+    for (int j = 1; j <= order; ++j) {
+        const double *row = w->D + (size_t)j * n;
+        add_scaled(0, n, 1.0, row, w->y_pred);
+        add_scaled(0, n, w->gamma[j] / w->alpha[order], row, w->psi);
+    }
+    error_weights(w, w->y_pred);
+}
+
+/* The differences after an accepted step with correction d (Shampine and Reichelt, (2.6)):
+ * D_{k+2} = d - D_{k+1}, D_{k+1} = d, D_j += D_{j+1} for j = k ... 0. */
+static void update_differences(work *w, int order)
+{
+    int n = w->n;
+    double *next = w->D + (size_t)(order + 1) * n, *after = next + n;
+    for (int i = 0; i < n; ++i) {
+        after[i] = w->d[i] - next[i];
+        next[i] = w->d[i];
+    }
+    for (int j = order; j >= 0; --j) {
+        add_scaled(0, n, 1.0, w->D + (size_t)(j + 1) * n, w->D + (size_t)j * n);
+    }
+}
+
 /* The failure status of a step that cannot be completed. */
 static int failure(int last_non_finite, int fallback)
 {
     return last_non_finite ? FLNN_CSIM_NON_FINITE : fallback;
+}
+
+/* f(t0, y0), J(t0, y0), the first step size and the first-order differences. */
+static int start(work *w, double t0, double t_end, const double *y0, double *h)
+{
+    const flnn_csim_problem *pb = w->problem;
+    int n = w->n;
+    if (pb->rhs(pb->model, t0, y0, w->d) != 0) {     /* f0 kept in d over initial_step */
+        return FLNN_CSIM_MODEL_ERROR;
+    }
+    w->count[FLNN_CSIM_RHS_CALLS] += 1;
+    if (!all_finite(n, w->d)) {
+        return FLNN_CSIM_NON_FINITE;
+    }
+    int status = initial_step(w, t0, y0, w->d, t_end - t0, h);
+    if (status != FLNN_CSIM_OK) {
+        return status;
+    }
+    if (pb->jac(pb->model, t0, y0, w->J) != 0) {
+        return FLNN_CSIM_MODEL_ERROR;
+    }
+    w->count[FLNN_CSIM_JACOBIANS] += 1;
+    memcpy(w->D, y0, sizeof(double) * (size_t)n);
+    for (int i = 0; i < n; ++i) {
+        w->D[(size_t)n + i] = *h * w->d[i];
+    }
+    return FLNN_CSIM_OK;
+}
+
+/* The step loop from grid[0] (differences set up by start) to the last grid time. */
+static int run(work *w, double h, const double *grid, long samples, double *states,
+               double *t_reached)
+{
+    const flnn_csim_problem *pb = w->problem;
+    long long *count = w->count;
+    int n = w->n, order = 1, equal_steps = 0, lu_valid = 0, jac_fresh = 1;
+    int newton_failures = 0, last_non_finite = 0;
+    long next = 1;
+    double t = grid[0], t_end = grid[samples - 1], rate = -1.0;
+    while (t < t_end) {
+        if (count[FLNN_CSIM_STEPS] >= pb->max_steps) {
+            return FLNN_CSIM_TOO_MANY_STEPS;
+        }
+        if (h < 10.0 * (nextafter(t, INFINITY) - t)) {
+            return failure(last_non_finite, FLNN_CSIM_STEP_TOO_SMALL);
+        }
+        double t_new = t + h;
+        if (t_new >= t_end) {                 /* the last step ends at the last grid time */
+            if (t_end - t < h) {
+                change_step(w, order, (t_end - t) / h);
+                h = t_end - t;
+                equal_steps = 0;
+                lu_valid = 0;
+            }
+            t_new = t_end;
+        }
+        predict(w, order);
+        double c = h / w->alpha[order];
+        int outcome = DIVERGED, iterations = NEWTON_MAX_ITERATIONS;
+        if (!lu_valid) {
+            rate = -1.0;
+            lu_valid = factor(w, c) == 0;
+        }
+        if (lu_valid) {
+            outcome = newton(w, t_new, c, NEWTON_COEFFICIENT / w->error_const[order], &rate,
+                             &iterations);
+        }
+        if (outcome == MODEL_ERROR) {
+            return FLNN_CSIM_MODEL_ERROR;
+        }
+        if (outcome != CONVERGED) {           /* new J, else a smaller step */
+            count[FLNN_CSIM_NEWTON_FAILURES] += 1;
+            last_non_finite = outcome == NON_FINITE;
+            if (++newton_failures > MAX_NEWTON_FAILURES) {
+                return failure(last_non_finite, FLNN_CSIM_NEWTON_FAILURE);
+            }
+            if (!jac_fresh && outcome != NON_FINITE) {
+                if (pb->jac(pb->model, t_new, w->y_pred, w->J) != 0) {
+                    return FLNN_CSIM_MODEL_ERROR;
+                }
+                count[FLNN_CSIM_JACOBIANS] += 1;
+                jac_fresh = 1;
+            } else {
+                double r = outcome == NON_FINITE ? 0.25 : 0.5;
+                change_step(w, order, r);
+                h *= r;
+                equal_steps = 0;
+            }
+            lu_valid = 0;
+            continue;
+        }
+        /* a step that needed more Newton iterations gets a more cautious next step */
+        double safety = 0.9 * (2 * NEWTON_MAX_ITERATIONS + 1) /
+                        (2 * NEWTON_MAX_ITERATIONS + iterations);
+        error_weights(w, w->y);
+        double error_norm = w->error_const[order] * rms_norm(n, w->d, w->weight);
+        if (error_norm > 1.0) {
+            count[FLNN_CSIM_ERROR_FAILURES] += 1;
+            double r = reduce_after_failure(w, &order, error_norm, safety);
+            change_step(w, order, r);
+            h *= r;
+            equal_steps = 0;
+            lu_valid = 0;
+            last_non_finite = 0;
+            continue;
+        }
+        count[FLNN_CSIM_STEPS] += 1;
+        newton_failures = 0;
+        last_non_finite = 0;
+        jac_fresh = 0;
+        update_differences(w, order);
+        t = t_new;
+        *t_reached = t;
+        if (emit(w, order, t_new, h, grid, samples, &next, states)) {
+            return FLNN_CSIM_STOPPED;
+        }
+        if (++equal_steps < order + 1) {
+            continue;
+        }
+        int new_order = order;
+        double r = choose_order(w, &new_order, error_norm, safety);
+        if (new_order == order && r >= 1.0 && r < KEEP_FACTOR) {
+            continue;
+        }
+        order = new_order;
+        change_step(w, order, r);
+        h *= r;
+        equal_steps = 0;
+        lu_valid = 0;
+    }
+    return next < samples ? FLNN_CSIM_STEP_TOO_SMALL : FLNN_CSIM_OK;
 }
 
 int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid,
@@ -499,172 +711,17 @@ int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid
     if (block == NULL) {
         return FLNN_CSIM_NO_MEMORY;
     }
-    int status = FLNN_CSIM_OK;
-    double t = grid[0], t_end = grid[samples - 1];
     memcpy(states, y0, sizeof(double) * (size_t)n);
     counters[FLNN_CSIM_SAMPLES] = 1;
-    long next = 1;
-    if (problem->sample != NULL && problem->sample(problem->model, 0, t, y0) != 0) {
+    int status = FLNN_CSIM_OK;
+    double h = 0.0;
+    if (problem->sample != NULL && problem->sample(problem->model, 0, grid[0], y0) != 0) {
         status = FLNN_CSIM_STOPPED;
-        goto done;
-    }
-    if (samples == 1) {
-        goto done;
-    }
-    /* f(t0, y0), J(t0, y0), the first step size and the first-order differences */
-    if (problem->rhs(problem->model, t, y0, w.f) != 0) {
-        status = FLNN_CSIM_MODEL_ERROR;
-        goto done;
-    }
-    counters[FLNN_CSIM_RHS_CALLS] += 1;
-    if (!all_finite(n, w.f)) {
-        status = FLNN_CSIM_NON_FINITE;
-        goto done;
-    }
-    double h;
-    memcpy(w.d, w.f, sizeof(double) * (size_t)n);        /* keep f0 over initial_step */
-    status = initial_step(&w, t, y0, w.d, t_end - t, &h);
-    if (status != FLNN_CSIM_OK) {
-        goto done;
-    }
-    if (problem->jac(problem->model, t, y0, w.J) != 0) {
-        status = FLNN_CSIM_MODEL_ERROR;
-        goto done;
-    }
-    counters[FLNN_CSIM_JACOBIANS] += 1;
-    memcpy(w.D, y0, sizeof(double) * (size_t)n);
-    for (int i = 0; i < n; ++i) {
-        w.D[(size_t)n + i] = h * w.d[i];
-    }
-    int order = 1, equal_steps = 0, lu_valid = 0, jac_fresh = 1;
-    int newton_failures = 0, last_non_finite = 0;
-    double rate = -1.0;
-    while (t < t_end) {
-        if (counters[FLNN_CSIM_STEPS] >= problem->max_steps) {
-            status = FLNN_CSIM_TOO_MANY_STEPS;
-            break;
+    } else if (samples > 1) {
+        status = start(&w, grid[0], grid[samples - 1], y0, &h);
+        if (status == FLNN_CSIM_OK) {
+            status = run(&w, h, grid, samples, states, t_reached);
         }
-        double min_step = 10.0 * (nextafter(t, INFINITY) - t);
-        if (h < min_step) {
-            status = failure(last_non_finite, FLNN_CSIM_STEP_TOO_SMALL);
-            break;
-        }
-        double t_new = t + h;
-        if (t_new >= t_end) {
-            double r = (t_end - t) / h;
-            if (r < 1.0) {
-                change_step(&w, order, r);
-                h = t_end - t;
-                equal_steps = 0;
-                lu_valid = 0;
-            }
-            t_new = t_end;
-        }
-        /* predictor, psi and weights */
-        for (int i = 0; i < n; ++i) {
-            double sum = 0.0, weighted = 0.0;
-            for (int j = 0; j <= order; ++j) {
-                sum += w.D[(size_t)j * n + i];
-            }
-            for (int j = 1; j <= order; ++j) {
-                weighted += w.gamma[j] * w.D[(size_t)j * n + i];
-            }
-            w.y_pred[i] = sum;
-            w.psi[i] = weighted / w.alpha[order];
-        }
-        error_weights(&w, w.y_pred);
-        double c = h / w.alpha[order];
-        int outcome = DIVERGED, iterations = NEWTON_MAX_ITERATIONS;
-        if (!lu_valid) {
-            rate = -1.0;
-            lu_valid = factor(&w, c) == 0;
-        }
-        if (lu_valid) {
-            outcome = newton(&w, t_new, c, NEWTON_COEFFICIENT / w.error_const[order], &rate,
-                             &iterations);
-        }
-        if (outcome == MODEL_ERROR) {
-            status = FLNN_CSIM_MODEL_ERROR;
-            break;
-        }
-        if (outcome != CONVERGED) {
-            counters[FLNN_CSIM_NEWTON_FAILURES] += 1;
-            last_non_finite = outcome == NON_FINITE;
-            if (++newton_failures > MAX_NEWTON_FAILURES) {
-                status = failure(last_non_finite, FLNN_CSIM_NEWTON_FAILURE);
-                break;
-            }
-            if (!jac_fresh && outcome != NON_FINITE) {
-                if (problem->jac(problem->model, t_new, w.y_pred, w.J) != 0) {
-                    status = FLNN_CSIM_MODEL_ERROR;
-                    break;
-                }
-                counters[FLNN_CSIM_JACOBIANS] += 1;
-                jac_fresh = 1;
-            } else {
-                double r = outcome == NON_FINITE ? 0.25 : 0.5;
-                change_step(&w, order, r);
-                h *= r;
-                equal_steps = 0;
-            }
-            lu_valid = 0;
-            continue;
-        }
-        /* a step that needed more Newton iterations gets a more cautious next step */
-        double safety = 0.9 * (2 * NEWTON_MAX_ITERATIONS + 1) /
-                        (2 * NEWTON_MAX_ITERATIONS + iterations);
-        error_weights(&w, w.y);
-        double error_norm = w.error_const[order] * rms_norm(n, w.d, w.scale);
-        if (error_norm > 1.0) {
-            counters[FLNN_CSIM_ERROR_FAILURES] += 1;
-            double r = safety * pow(error_norm, -1.0 / (order + 1));
-            r = r < MIN_FACTOR ? MIN_FACTOR : r;
-            change_step(&w, order, r);
-            h *= r;
-            equal_steps = 0;
-            lu_valid = 0;
-            last_non_finite = 0;
-            continue;
-        }
-        /* accepted: update the differences, write the samples of (t, t_new] */
-        counters[FLNN_CSIM_STEPS] += 1;
-        newton_failures = 0;
-        last_non_finite = 0;
-        jac_fresh = 0;
-        double *Dk1 = w.D + (size_t)(order + 1) * n, *Dk2 = w.D + (size_t)(order + 2) * n;
-        for (int i = 0; i < n; ++i) {
-            Dk2[i] = w.d[i] - Dk1[i];
-            Dk1[i] = w.d[i];
-        }
-        for (int j = order; j >= 0; --j) {
-            double *row = w.D + (size_t)j * n, *above = row + n;
-            for (int i = 0; i < n; ++i) {
-                row[i] += above[i];
-            }
-        }
-        t = t_new;
-        *t_reached = t;
-        if (emit(&w, order, t_new, h, grid, samples, &next, states)) {
-            status = FLNN_CSIM_STOPPED;
-            break;
-        }
-        if (++equal_steps < order + 1) {
-            continue;
-        }
-        int new_order = order;
-        double r = choose_order(&w, &new_order, error_norm, safety);
-        if (new_order == order && r >= 1.0 && r < KEEP_FACTOR) {
-            continue;
-        }
-        order = new_order;
-        change_step(&w, order, r);
-        h *= r;
-        equal_steps = 0;
-        lu_valid = 0;
-    }
-done:
-    if (status == FLNN_CSIM_OK && next < samples) {
-        status = FLNN_CSIM_STEP_TOO_SMALL;
     }
     free(block);
     free(w.lu.pivot);

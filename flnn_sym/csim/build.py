@@ -25,6 +25,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from ..caches import cached
 from ..closed_loop import ClosedLoop
 from ..files import write_text
 
@@ -79,12 +80,22 @@ def compiler_command() -> tuple[str, ...]:
 
     Notes
     -----
-    Read at every call, so a changed ``CC`` is seen at once.
+    ``CC`` and ``PATH`` are read at every call (a changed ``CC`` is seen at once); the
+    look-up on the PATH is kept per (``CC``, ``PATH``).
     """
-    words = shlex.split(os.environ.get("CC", "").strip() or "cc")
-    program = shutil.which(words[0]) if words else None
+    found = _resolve(os.environ.get("CC", "").strip() or "cc", os.environ.get("PATH", ""))
+    if isinstance(found, str):
+        raise CompilerUnavailable(found)
+    return found
+
+
+@cached(maxsize=16)
+def _resolve(cc: str, path: str) -> tuple[str, ...] | str:
+    """``cc`` split and its program found on ``path``; the reason as a string when not."""
+    words = shlex.split(cc)
+    program = shutil.which(words[0], path=path) if words else None
     if program is None:
-        raise CompilerUnavailable(f"no C compiler: {words[0] if words else 'CC'!r} not found")
+        return f"no C compiler: {words[0] if words else 'CC'!r} not found"
     return (program, *words[1:])
 
 
@@ -187,7 +198,13 @@ def cache_root() -> Path | None:
     Path or None
         None when ``FLNN_SYM_CACHE_DIR=off`` (build in a temporary directory).
     """
-    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
+    return _root(os.environ.get("FLNN_SYM_CACHE_DIR"), os.environ.get("HOME"))
+
+
+@cached(maxsize=16)
+def _root(setting: str | None, home: str | None) -> Path | None:
+    """:func:`cache_root` for these values of ``FLNN_SYM_CACHE_DIR`` and ``HOME``."""
+    root = str(Path.home() / ".cache" / "flnn_sym") if setting is None else setting
     return None if root.strip().lower() == "off" else Path(root) / "csim"
 
 
