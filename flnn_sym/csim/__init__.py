@@ -23,7 +23,7 @@ different arm breaks them.
 
 from .build import (
     CFLAGS,
-    MODEL_NAME,
+    GENERATED,
     PACKAGE_SOURCES,
     STRICT_CFLAGS,
     CompilerUnavailable,
@@ -44,7 +44,7 @@ from .library import (
     compiled_loop,
 )
 
-__all__ = ["CFLAGS", "MODEL_NAME", "PACKAGE_SOURCES", "STRICT_CFLAGS", "CompilerUnavailable",
+__all__ = ["CFLAGS", "GENERATED", "PACKAGE_SOURCES", "STRICT_CFLAGS", "CompilerUnavailable",
            "build_library", "cache_root", "compiler_command", "library_key", "model_functions",
            "write_sources", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledLoop",
            "CompiledRun", "Status", "compiled_loop"]

@@ -29,18 +29,20 @@ from ..caches import cached
 from ..closed_loop import ClosedLoop
 from ..files import write_text
 
-__all__ = ["PACKAGE_SOURCES", "MODEL_NAME", "CFLAGS", "STRICT_CFLAGS", "CompilerUnavailable",
+__all__ = ["PACKAGE_SOURCES", "GENERATED", "CFLAGS", "STRICT_CFLAGS", "CompilerUnavailable",
            "compiler_command", "state_order", "model_functions", "write_sources", "cache_root",
            "library_key", "build_library"]
 
 PACKAGE_SOURCES = ("bdf.h", "bdf.c", "loop.c")
 """The integrator and its driver: plain C, package data of flnn_sym.csim."""
 
-MODEL_NAME = "flnn_csim_model"
-"""Stem of the CasADi-generated file (``.c`` and ``.h``) that ``loop.c`` includes."""
+GENERATED = ("flnn_csim_model", "flnn_csim_jacobian")
+"""Stems of the CasADi-generated files (``.c`` and ``.h``) that ``loop.c`` includes: the
+right-hand side and outputs, and the Jacobian (apart, so that the two compile at once)."""
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra")
-"""Flags of the shared library (IEEE arithmetic: never -ffast-math)."""
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra")
+"""Flags of each object of the library (IEEE arithmetic: never -ffast-math); the objects
+are linked with ``-shared``."""
 
 STRICT_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
 """Flags the package's C (bdf.c, loop.c) must compile cleanly with (gcc and clang)."""
@@ -161,7 +163,7 @@ def model_functions(loop: ClosedLoop) -> tuple[ca.Function, ca.Function, ca.Func
 
 
 def write_sources(loop: ClosedLoop, directory: str | Path) -> dict[str, str]:
-    """Write the library's five C files into ``directory``.
+    """Write the library's seven C files into ``directory``.
 
     Parameters
     ----------
@@ -173,16 +175,19 @@ def write_sources(loop: ClosedLoop, directory: str | Path) -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        File name → text: ``flnn_csim_model.c``, ``flnn_csim_model.h`` (CasADi) and
+        File name → text: the ``.c`` and ``.h`` of :data:`GENERATED` (CasADi) and
         :data:`PACKAGE_SOURCES`.
     """
     directory = Path(directory)
-    generator = ca.CodeGenerator(f"{MODEL_NAME}.c", {"with_header": True})
-    for function in model_functions(loop):
-        generator.add(function)
-    generator.generate(str(directory) + os.sep)
-    texts = {name: (directory / name).read_text() for name in (f"{MODEL_NAME}.c",
-                                                               f"{MODEL_NAME}.h")}
+    rhs, jac, outputs = model_functions(loop)
+    texts = {}
+    for stem, functions in zip(GENERATED, ((rhs, outputs), (jac,)), strict=True):
+        generator = ca.CodeGenerator(f"{stem}.c", {"with_header": True})
+        for function in functions:
+            generator.add(function)
+        generator.generate(str(directory) + os.sep)
+        texts.update({name: (directory / name).read_text() for name in (f"{stem}.c",
+                                                                         f"{stem}.h")})
     package = resources.files(__package__)
     for name in PACKAGE_SOURCES:
         texts[name] = package.joinpath(name).read_text()
@@ -247,18 +252,27 @@ def _verified(library: Path) -> bool:
         return False
 
 
-def _compile(command: tuple[str, ...], directory: Path, output: Path) -> None:
-    """Compile the sources in ``directory`` into the shared library ``output``."""
-    argv = [*command, *CFLAGS, "-I", str(directory), "-o", str(output),
-            *(str(directory / name) for name in ("bdf.c", "loop.c", f"{MODEL_NAME}.c")),
-            "-lm"]
+def _run_all(commands: list[list[str]]) -> None:
+    """Run the commands at once (one process each); raise on the first that fails."""
     try:
-        subprocess.run(argv, check=True, capture_output=True, text=True, timeout=600)
-    except subprocess.CalledProcessError as exc:
-        raise CompilerUnavailable(f"{' '.join(argv)} failed:\n{exc.stderr}{exc.stdout}") \
-            from exc
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise CompilerUnavailable(f"{' '.join(argv)} failed: {exc}") from exc
+        processes = [subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True) for argv in commands]
+    except OSError as exc:
+        raise CompilerUnavailable(f"{' '.join(commands[0])} failed: {exc}") from exc
+    outputs = [process.communicate(timeout=600)[0] for process in processes]
+    for argv, process, output in zip(commands, processes, outputs, strict=True):
+        if process.returncode != 0:
+            raise CompilerUnavailable(f"{' '.join(argv)} failed:\n{output}")
+
+
+def _compile(command: tuple[str, ...], directory: Path, output: Path) -> None:
+    """Compile the sources in ``directory`` (in parallel) and link the shared library
+    ``output``."""
+    sources = [f"{GENERATED[1]}.c", f"{GENERATED[0]}.c", "bdf.c", "loop.c"]  # longest first
+    objects = [str(directory / f"{Path(name).stem}.o") for name in sources]
+    _run_all([[*command, *CFLAGS, "-I", str(directory), "-c", "-o", obj, str(directory / name)]
+              for name, obj in zip(sources, objects, strict=True)])
+    _run_all([[*command, "-shared", "-o", str(output), *objects, "-lm"]])
 
 
 def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,

@@ -1,20 +1,23 @@
 /* loop.c -- one closed-loop run of flnn_sym over the BDF integrator of bdf.c.
  *
- * Part of flnn_sym (flnn_sym/csim). Compiled together with bdf.c and flnn_csim_model.c, the
- * file CasADi generates from the closed loop (flnn_sym/csim/build.py), which defines
+ * Part of flnn_sym (flnn_sym/csim). Compiled together with bdf.c and the files CasADi
+ * generates from the closed loop (flnn_sym/csim/build.py), which define
  *
- *   flnn_csim_rhs(t, s, p, d, k)     -> ds         the right-hand side
- *   flnn_csim_jac(t, s, p, d, k)     -> d ds / ds  its Jacobian, dense, column-major
- *   flnn_csim_outputs(t, s, p, d, k) -> [e; de; tau; u_c; f_hat; f; phi; tau_d]
+ *   flnn_csim_rhs(t, x, p, d, k)     -> dx         the right-hand side  (flnn_csim_model.c)
+ *   flnn_csim_outputs(t, x, p, d, k) -> [e; de; tau; u_c; f_hat; f; phi; tau_d]   (same)
+ *   flnn_csim_jac(t, x, p, d, k)     -> d dx / dx  its Jacobian, dense, column-major
+ *                                                                       (flnn_csim_jacobian.c)
  *
- * with the arm p, the disturbance amplitudes d and the design constants k as run-time
- * inputs, so one compiled library serves every design, arm and disturbance. The entry
+ * over the integrator's state x (the loop's state s in another order: build.py's
+ * state_order), with the arm p, the disturbance amplitudes d and the design constants k as
+ * run-time inputs, so one compiled library serves every design, arm and disturbance. The entry
  * flnn_csim_simulate integrates one run over a grid and, when asked, evaluates the outputs
  * at every sample and stops at the first sample where ||[e; de]|| exceeds x_max. It keeps
  * no state between calls (the work space is allocated per call), so runs may go in
  * parallel threads.
  */
 #include "bdf.h"
+#include "flnn_csim_jacobian.h"
 #include "flnn_csim_model.h"
 
 #include <math.h>
