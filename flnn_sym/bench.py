@@ -2,10 +2,12 @@
 
 Each entry times one piece of flnn_sym against a straightforward reference and reports the
 ratio (how many times faster). ``simulate_thm1`` times the default Theorem 1 simulation
-(CVODES over the generated right-hand side) against ``scipy.integrate.solve_ivp`` (LSODA,
-the same tolerances) over a NumPy right-hand side written directly from the paper's
-equations, and reports the largest difference of the two trajectories' tracking errors.
-``simulate_batch_thm1`` times the batch map against one-by-one runs. Entries registered by
+(the compiled closed loop of :mod:`flnn_sym.csim`, or CVODES where no C compiler works)
+against ``scipy.integrate.solve_ivp`` (LSODA, the same tolerances) over a NumPy right-hand
+side written directly from the paper's equations, and reports the largest difference of the
+two trajectories' tracking errors. ``simulate_compiled_vs_cvodes`` times the compiled path
+against the CVODES one in the same process, with their agreement and counters.
+``simulate_batch_thm1`` times a batch (two threads) against one-by-one runs. Entries registered by
 other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` time one step of the
 generated C library (:mod:`flnn_sym.codegen`) against the same law written by hand in C
 (:func:`hand_source`), and against the same step through the Python ``casadi.Function`` and
@@ -47,6 +49,7 @@ from .controller import (
     controller_functions,
     initial_state,
 )
+from .csim import agreement
 from .expressions import T
 from .files import write_text
 from .scenario import RobotParams, Scenario
@@ -55,7 +58,7 @@ from .trajectory import trajectory_expressions, trajectory_function
 
 __all__ = ["BENCHES", "TARGET_STEP_NS", "HAND_RATIO_LIMIT", "numpy_thm1_rhs", "numpy_step",
            "hand_source",
-           "bench_simulate_thm1",
+           "bench_simulate_thm1", "bench_simulate_compiled_vs_cvodes",
            "bench_simulate_batch", "bench_c_step", "bench_m4_step", "run_benches", "format_table"]
 
 TARGET_STEP_NS = 150.0
@@ -147,12 +150,13 @@ def bench_simulate_thm1(*, scenario: Scenario, runs: int = 5) -> dict:
     Returns
     -------
     dict
-        ``name, value, unit, baseline, baseline_value, ratio, runs, max_error_difference``.
+        ``name, value, unit, baseline, baseline_value, ratio, runs, max_error_difference,
+        integrator`` (the name of the integrator :func:`flnn_sym.simulate.simulate` used).
 
     Notes
     -----
     Both integrate the same closed loop with the scenario's rtol and atol and sample it on
-    the same grid; ``max_error_difference`` is the largest |e_CasADi − e_SciPy| over both
+    the same grid; ``max_error_difference`` is the largest |e_flnn_sym − e_SciPy| over both
     joints and all samples (it must be below 1e-6).
     """
     simulate(scenario=scenario, controller="thm1")   # warm-up: builds and caches functions
@@ -175,11 +179,63 @@ def bench_simulate_thm1(*, scenario: Scenario, runs: int = 5) -> dict:
     return {"name": "simulate_thm1", "value": value, "unit": "s",
             "baseline": "scipy solve_ivp LSODA over a NumPy RHS, same tolerances",
             "baseline_value": baseline, "ratio": baseline / value, "runs": runs,
-            "max_error_difference": diff}
+            "max_error_difference": diff, "integrator": result.integrator["name"]}
 
 
-def bench_simulate_batch(*, scenario: Scenario, runs: int = 16, repeats: int = 3) -> dict:
-    """Throughput of the batch map (runs per second) against one-by-one simulations.
+def bench_simulate_compiled_vs_cvodes(*, scenario: Scenario, runs: int = 5,
+                                      controller: str = "thm1") -> dict:
+    """Time the compiled simulation against the CVODES one, in the same process.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (the default one for the reported numbers).
+    runs : int
+        Runs of each; the median is reported.
+    controller : str
+        The controller.
+
+    Returns
+    -------
+    dict
+        ``name, controller, value, unit, baseline, baseline_value, ratio, runs``, the
+        agreement of the
+        two (:func:`flnn_sym.csim.agreement`: ``max_e_difference``,
+        ``max_state_relative_difference``, ``agrees``) and each integrator's counters
+        (``counters``, ``baseline_counters``: steps, right-hand-side calls, Jacobians, …).
+
+    Raises
+    ------
+    flnn_sym.csim.CompilerUnavailable
+        Without a working C compiler.
+
+    Notes
+    -----
+    Both are :func:`flnn_sym.simulate.simulate` (outputs included), warmed up first so that
+    neither pays for building its integrator or library.
+    """
+    results, times = {}, {}
+    for backend in ("compiled", "cvodes"):
+        simulate(scenario=scenario, controller=controller, backend=backend)
+        times[backend], results[backend] = _median_time(
+            lambda b=backend: simulate(scenario=scenario, controller=controller, backend=b),
+            runs)
+    compiled, cvodes = results["compiled"], results["cvodes"]
+    counters = ("steps", "rhs_calls", "jacobians", "lu_factorizations", "error_test_failures",
+                "newton_failures", "newton_iterations")
+    return {"name": "simulate_compiled_vs_cvodes", "controller": controller,
+            "value": times["compiled"], "unit": "s",
+            "baseline": "the same simulate() through CasADi's CVODES",
+            "baseline_value": times["cvodes"], "ratio": times["cvodes"] / times["compiled"],
+            "runs": runs,
+            **agreement(compiled.outputs["e"], compiled.s, cvodes.outputs["e"], cvodes.s),
+            "counters": {c: compiled.integrator[c] for c in counters},
+            "baseline_counters": {c: cvodes.integrator[c] for c in counters}}
+
+
+def bench_simulate_batch(*, scenario: Scenario, runs: int = 16, repeats: int = 3,
+                         threads: int = 2) -> dict:
+    """Throughput of a batch (runs per second) against one-by-one simulations.
 
     Parameters
     ----------
@@ -189,29 +245,34 @@ def bench_simulate_batch(*, scenario: Scenario, runs: int = 16, repeats: int = 3
         Batch size.
     repeats : int
         Repeats; the median is reported.
+    threads : int
+        Threads of the batch.
 
     Returns
     -------
     dict
-        ``name, value (runs/s), unit, baseline, baseline_value, ratio``.
+        ``name, value (runs/s), unit, baseline, baseline_value, ratio, runs, threads``.
 
     Notes
     -----
-    The batch draws nothing: every run is the default one, so only speed differs.
+    The batch draws nothing: every run is the default one, so only speed differs. Both go
+    through the default integrator (compiled where a C compiler works): the batch on
+    ``threads`` threads and without the per-sample outputs, the baseline one
+    :func:`flnn_sym.simulate.simulate` call after another.
     """
     def column(v):
         return np.tile(np.asarray(v, dtype=float)[:, None], (1, runs))
 
     args = dict(scenario=scenario, controller="thm1", p=column(scenario.robot_true.vector()),
                 d=np.ones((2, runs)), e0=column(scenario.initial.e),
-                de0=column(scenario.initial.de))
+                de0=column(scenario.initial.de), threads=threads)
     simulate_batch(**args)
     batch, _ = _median_time(lambda: simulate_batch(**args), repeats)
     single, _ = _median_time(lambda: [simulate(scenario=scenario, controller="thm1")
                                       for _ in range(runs)], repeats)
     return {"name": "simulate_batch_thm1", "value": runs / batch, "unit": "runs/s",
             "baseline": "one simulate() call after another", "baseline_value": runs / single,
-            "ratio": single / batch, "runs": runs}
+            "ratio": single / batch, "runs": runs, "threads": threads}
 
 
 def numpy_step(*, controller: str, scenario: Scenario, design: ControllerDesign):
@@ -776,7 +837,9 @@ def _codegen_benches() -> dict[str, Callable[..., dict]]:
 
 
 def _registry() -> dict[str, Callable[..., dict]]:
-    out = {"simulate_thm1": bench_simulate_thm1, "simulate_batch_thm1": bench_simulate_batch}
+    out = {"simulate_thm1": bench_simulate_thm1,
+           "simulate_compiled_vs_cvodes": bench_simulate_compiled_vs_cvodes,
+           "simulate_batch_thm1": bench_simulate_batch}
     out.update(_codegen_benches())
     out["eps_proof_stored"] = lambda **kw: bench_eps_proof(**kw)   # defined below
     return out
@@ -844,9 +907,9 @@ def format_table(entries: list[dict]) -> str:
     -----
     ``--json`` prints the entries themselves instead.
     """
-    lines = [f"{'name':<22} {'value':>14} {'baseline':>14} {'ratio':>9}  baseline"]
+    lines = [f"{'name':<28} {'value':>14} {'baseline':>14} {'ratio':>9}  baseline"]
     for e in entries:
-        lines.append(f"{e['name']:<22} {e['value']:>10.4g} {e['unit']:<3} "
+        lines.append(f"{e['name']:<28} {e['value']:>10.4g} {e['unit']:<3} "
                      f"{e['baseline_value']:>10.4g} {e['unit']:<3} {e['ratio']:>8.1f}x  "
                      f"{e['baseline']}")
     return "\n".join(lines)

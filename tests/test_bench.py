@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from tolerances import (
     BENCH_TRAJECTORY_ATOL,
+    CSIM_E_ATOL,
+    CSIM_STATE_RTOL,
     M4_FLOAT_ADVANTAGE,
     M4_STEP_INSTRUCTION_BUDGET,
     NUMERIC_RTOL,
@@ -17,6 +19,7 @@ from flnn_sym.bench import (
     BENCHES,
     bench_c_step,
     bench_m4_step,
+    bench_simulate_compiled_vs_cvodes,
     bench_simulate_thm1,
     format_table,
     numpy_step,
@@ -45,12 +48,27 @@ def test_simulate_thm1_matches_the_scipy_reference(paper_scenario, paper_bounds)
     assert ENTRY_KEYS <= set(entry) and entry["name"] == "simulate_thm1"
     assert entry["max_error_difference"] < BENCH_TRAJECTORY_ATOL
     assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert entry["integrator"] == "csim"
     assert "simulate_thm1" in format_table([entry])
+
+
+@pytest.mark.needs("gcc")
+def test_compiled_vs_cvodes_entry(paper_scenario, paper_bounds):
+    """The compiled and the CVODES simulation in one process: they agree, both counted."""
+    entry = bench_simulate_compiled_vs_cvodes(scenario=paper_scenario, runs=1)
+    assert ENTRY_KEYS <= set(entry) and entry["name"] == "simulate_compiled_vs_cvodes"
+    assert entry["ratio"] == entry["baseline_value"] / entry["value"]
+    assert entry["max_e_difference"] <= CSIM_E_ATOL
+    assert entry["max_state_relative_difference"] <= CSIM_STATE_RTOL and entry["agrees"]
+    for counters in (entry["counters"], entry["baseline_counters"]):
+        assert counters["steps"] > 100 and counters["rhs_calls"] >= counters["steps"]
+    assert "simulate_compiled_vs_cvodes" in format_table([entry])
 
 
 @pytest.mark.fast
 def test_bench_registry_starts_with_simulate_thm1():
     assert BENCHES[0] == "simulate_thm1"
+    assert BENCHES[1] == "simulate_compiled_vs_cvodes"
     assert "simulate_batch_thm1" in BENCHES
     assert {"c_step_thm1", "c_step_thm2"} <= set(BENCHES)
 

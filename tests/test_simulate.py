@@ -34,11 +34,12 @@ def runs(paper_scenario, paper_bounds):
 
 def test_simulate_uses_the_one_closed_loop_integrator(paper_scenario, runs):
     """simulate builds its CVODES integrator through flnn_sym.closed_loop, cached by value."""
+    first = simulate(scenario=paper_scenario, controller="thm1", backend="cvodes")
     before = closed_loop_integrator.cache_info()
-    again = simulate(scenario=paper_scenario, controller="thm1")
+    again = simulate(scenario=paper_scenario, controller="thm1", backend="cvodes")
     after = closed_loop_integrator.cache_info()
     assert after.misses == before.misses and after.hits > before.hits
-    assert np.array_equal(again.s, runs["thm1"].s)
+    assert np.array_equal(again.s, first.s)
     loop = ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
     assert loop == ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
     assert loop.functions.rhs.name() == "flnn_thm1_rhs"
@@ -97,7 +98,7 @@ def test_output_schema_and_determinism(tmp_path, paper_scenario, paper_bounds):
         summary = json.loads((out1 / name / "summary.json").read_text())
         assert SUMMARY_KEYS <= set(summary)
         assert len(summary["e_final"]) == len(summary["tau_max_abs"]) == 2
-        assert summary["integrator"]["name"] == "cvodes"
+        assert summary["integrator"]["name"] == "csim"      # the compiled default
         assert (out1 / name / "trajectory.csv").read_bytes() == \
             (out2 / name / "trajectory.csv").read_bytes()
         s1 = json.loads((out1 / name / "summary.json").read_text())

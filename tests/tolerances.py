@@ -107,3 +107,14 @@ unsuffixed literal, a libm call without its f) costs about as much as the double
 M4_STEP_INSTRUCTION_BUDGET = 5250
 """Issue 13: 4 kHz on a 168 MHz Cortex-M4F is 42,000 cycles a period; the float step may take
 an eighth of it (≈ 1 instruction a cycle on that core)."""
+
+CSIM_E_ATOL = 1e-6
+"""The compiled closed loop (flnn_sym/csim) against CVODES, default scenario, rtol 1e-8: max
+|e| difference over 20 s. Two BDF codes differ by their global errors (measured 3e-8 rad
+for Theorem 1, 6e-9 for Theorem 2; CVODES itself is 2e-7 in the state from a run at rtol
+1e-11), not by rounding; an arm 0.1 % off moves e by 4e-5 rad. The stated tolerance of
+flnn_sym.csim."""
+
+CSIM_STATE_RTOL = 1e-5
+"""The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.6e-7 for Theorem
+1, 1.8e-7 for Theorem 2; an arm 0.1 % off gives 2e-3)."""

@@ -14,11 +14,16 @@ in one C call, evaluating the outputs and the divergence test at every sample.
 
 Agreement with CVODES (the reference of :mod:`flnn_sym.verify`): both integrators meet the
 same local tolerances (rtol, atol), so their trajectories differ by the global errors of
-the two methods, not by rounding. On the default scenario (rtol 1e-8, atol 1e-10, 20 s) the
-stated tolerance is :data:`AGREEMENT_E_ATOL` on the tracking error e and
-:data:`AGREEMENT_RTOL` on every state relative to its largest magnitude over the run (see
-:func:`agreement`); ``tests/test_csim.py`` checks both for Theorems 1 and 2, and that a
-different arm breaks them.
+the two methods, not by rounding. The stated tolerance, on the default scenario (rtol 1e-8,
+atol 1e-10, 20 s, Theorems 1 and 2), is
+
+- max over both joints and all samples of |e_compiled − e_CVODES| ≤ :data:`AGREEMENT_E_ATOL`
+  (1e-6 rad, the bound the bench holds CVODES to against SciPy's LSODA), and
+- max over every state s_i and sample of |s_i,compiled − s_i,CVODES| / max_t |s_i,CVODES|
+  ≤ :data:`AGREEMENT_STATE_RTOL` (1e-5),
+
+measured by :func:`agreement` (about 3e-8 rad and 3e-7: each integrator is that far from a
+run at rtol 1e-11); ``tests/test_csim.py`` checks both, and that an arm 0.1 % off fails them.
 """
 
 from .build import (
@@ -32,19 +37,24 @@ from .build import (
     compiler_command,
     library_key,
     model_functions,
+    state_order,
     write_sources,
 )
 from .library import (
+    AGREEMENT_E_ATOL,
+    AGREEMENT_STATE_RTOL,
     COUNTER_NAMES,
     MAX_STEPS,
     METHOD,
     CompiledLoop,
     CompiledRun,
     Status,
+    agreement,
     compiled_loop,
 )
 
 __all__ = ["CFLAGS", "GENERATED", "PACKAGE_SOURCES", "STRICT_CFLAGS", "CompilerUnavailable",
            "build_library", "cache_root", "compiler_command", "library_key", "model_functions",
-           "write_sources", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledLoop",
-           "CompiledRun", "Status", "compiled_loop"]
+           "state_order", "write_sources", "AGREEMENT_E_ATOL", "AGREEMENT_STATE_RTOL",
+           "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledLoop", "CompiledRun", "Status",
+           "agreement", "compiled_loop"]

@@ -144,7 +144,8 @@ def model_functions(loop: ClosedLoop) -> tuple[ca.Function, ca.Function, ca.Func
 
     Notes
     -----
-    p, d and k stay symbolic, so nothing of a design is compiled in.
+    p, d and k stay symbolic, so nothing of a design is compiled in. CasADi's common
+    subexpression elimination (``cse``) shortens the code (and its compile time).
     """
     rhs, outputs = loop.rhs, loop.outputs
     order = state_order(loop)
@@ -154,12 +155,12 @@ def model_functions(loop: ClosedLoop) -> tuple[ca.Function, ca.Function, ca.Func
     s = ca.vertcat(*(x[position[j]] for j in range(len(order))))
     ds = rhs(t, s, p, d, k)
     dx = ca.vertcat(*(ds[j] for j in order))
-    args, names = [t, x, p, d, k], rhs.name_in()
-    return (ca.Function("flnn_csim_rhs", args, [dx], names, ["dx"]),
+    args, names, cse = [t, x, p, d, k], rhs.name_in(), {"cse": True}
+    return (ca.Function("flnn_csim_rhs", args, [dx], names, ["dx"], cse),
             ca.Function("flnn_csim_jac", args, [ca.densify(ca.jacobian(dx, x))], names,
-                        ["jac_dx_x"]),
+                        ["jac_dx_x"], cse),
             ca.Function("flnn_csim_outputs", args, [ca.vertcat(*outputs(t, s, p, d, k))],
-                        names, ["outputs"]))
+                        names, ["outputs"], cse))
 
 
 def write_sources(loop: ClosedLoop, directory: str | Path) -> dict[str, str]:

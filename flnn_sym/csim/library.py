@@ -21,8 +21,8 @@ from ..caches import cached
 from ..closed_loop import ClosedLoop
 from .build import CompilerUnavailable, build_library, cache_root, compiler_command, state_order
 
-__all__ = ["Status", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledRun", "CompiledLoop",
-           "compiled_loop"]
+__all__ = ["Status", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "AGREEMENT_E_ATOL",
+           "AGREEMENT_STATE_RTOL", "CompiledRun", "CompiledLoop", "agreement", "compiled_loop"]
 
 METHOD = "BDF (NDF, orders 1-5, quasi-constant step; Shampine & Reichelt 1997)"
 """The integrator of ``bdf.c``, as recorded in ``SimulationResult.integrator``."""
@@ -30,6 +30,41 @@ METHOD = "BDF (NDF, orders 1-5, quasi-constant step; Shampine & Reichelt 1997)"
 MAX_STEPS = 500_000
 """Accepted steps per run before it ends with :attr:`Status.TOO_MANY_STEPS` (the default
 20 s run takes about 3000)."""
+
+
+AGREEMENT_E_ATOL = 1e-6
+"""Stated agreement with CVODES: largest |e_compiled − e_CVODES| over joints and samples. [rad]"""
+
+AGREEMENT_STATE_RTOL = 1e-5
+"""Stated agreement with CVODES: largest |s_i − s_i,CVODES| / max_t |s_i,CVODES| over states."""
+
+
+def agreement(e: np.ndarray, s: np.ndarray, e_reference: np.ndarray,
+              s_reference: np.ndarray) -> dict[str, float | bool]:
+    """How far a run is from a reference run, in the measures of the stated tolerance.
+
+    Parameters
+    ----------
+    e, s : (2, T) and (n, T) ndarray
+        Tracking error and states of the run.
+    e_reference, s_reference : ndarray
+        The same of the reference (CVODES), on the same grid.
+
+    Returns
+    -------
+    dict
+        ``max_e_difference`` [rad], ``max_state_relative_difference`` (each state's
+        difference over its largest magnitude in the reference; a state that stays 0 is
+        measured absolutely) and ``agrees`` (both within :data:`AGREEMENT_E_ATOL` and
+        :data:`AGREEMENT_STATE_RTOL`).
+    """
+    e_difference = float(np.abs(np.asarray(e) - np.asarray(e_reference)).max())
+    scale = np.abs(s_reference).max(axis=1, keepdims=True)
+    relative = float((np.abs(np.asarray(s) - s_reference) / np.where(scale > 0, scale, 1.0))
+                     .max())
+    return {"max_e_difference": e_difference, "max_state_relative_difference": relative,
+            "agrees": bool(e_difference <= AGREEMENT_E_ATOL
+                           and relative <= AGREEMENT_STATE_RTOL)}
 
 
 class Status(enum.IntEnum):

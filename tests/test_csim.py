@@ -1,0 +1,238 @@
+"""Tests of flnn_sym/csim: the compiled closed loop against CVODES, the fallback without a
+compiler, divergence, batches, the disk cache and the C itself."""
+
+import dataclasses
+import os
+import re
+import shutil
+import subprocess
+from importlib import resources
+
+import numpy as np
+import pytest
+from tolerances import CSIM_E_ATOL, CSIM_STATE_RTOL
+
+from flnn_sym.closed_loop import ClosedLoop
+from flnn_sym.controller import controller_design
+from flnn_sym.csim import (
+    COUNTER_NAMES,
+    STRICT_CFLAGS,
+    CompilerUnavailable,
+    Status,
+    compiled_loop,
+    write_sources,
+)
+from flnn_sym.csim import build as csim_build
+from flnn_sym.csim import library as csim_library
+from flnn_sym.simulate import SimulationError, simulate, simulate_batch
+
+COUNTERS = ("steps", "rhs_calls", "jacobians", "lu_factorizations", "error_test_failures",
+            "newton_failures", "newton_iterations")
+
+
+def _differences(run, reference):
+    """max |Δe| and max_i,t |Δs_i| / max_t |s_i| of two runs on one grid."""
+    e = np.abs(run.outputs["e"] - reference.outputs["e"]).max()
+    scale = np.abs(reference.s).max(axis=1, keepdims=True)
+    return e, (np.abs(run.s - reference.s) / scale).max()
+
+
+@pytest.fixture(scope="module")
+def pairs(paper_scenario, paper_bounds):
+    """Theorems 1 and 2 on the default scenario: compiled and CVODES."""
+    return {c: (simulate(scenario=paper_scenario, controller=c, backend="compiled"),
+                simulate(scenario=paper_scenario, controller=c, backend="cvodes"))
+            for c in ("thm1", "thm2")}
+
+
+@pytest.mark.needs("gcc")
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_compiled_agrees_with_cvodes(pairs, controller):
+    compiled, cvodes = pairs[controller]
+    e, s = _differences(compiled, cvodes)
+    assert e <= CSIM_E_ATOL and s <= CSIM_STATE_RTOL, (e, s)
+    for name, run in (("csim", compiled), ("cvodes", cvodes)):
+        assert run.integrator["name"] == name and "fallback" not in run.integrator
+        assert all(run.integrator[c] >= 0 for c in COUNTERS)
+        assert run.integrator["steps"] > 100 and run.integrator["rhs_calls"] > 100
+    # every output (τ, u_c, f̂, f, φ, τ_d) on the grid, not only e
+    for name in cvodes.outputs:
+        scale = max(1.0, float(np.abs(cvodes.outputs[name]).max()))
+        assert np.abs(compiled.outputs[name] - cvodes.outputs[name]).max() <= \
+            CSIM_STATE_RTOL * 1e2 * scale, name
+
+
+@pytest.mark.needs("gcc")
+def test_a_wrong_arm_fails_the_comparison(pairs, paper_scenario):
+    """The comparison can fail: the compiled loop with m₂ 0.1 % off is outside both bounds."""
+    _, cvodes = pairs["thm1"]
+    p = paper_scenario.robot_true.vector()
+    p[1] *= 1.001
+    wrong = simulate(scenario=paper_scenario, controller="thm1", p=p, backend="compiled")
+    e, s = _differences(wrong, cvodes)
+    assert e > CSIM_E_ATOL and s > CSIM_STATE_RTOL, (e, s)
+
+
+@pytest.mark.needs("gcc")
+def test_auto_is_compiled(pairs, paper_scenario):
+    again = simulate(scenario=paper_scenario, controller="thm1")
+    assert again.integrator["name"] == "csim"
+    assert np.array_equal(again.s, pairs["thm1"][0].s)
+
+
+def test_without_a_compiler_simulate_falls_back_to_cvodes(pairs, paper_scenario, monkeypatch,
+                                                          tmp_path):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(CompilerUnavailable, match="no C compiler"):
+        compiled_loop(ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory))
+    result = simulate(scenario=paper_scenario, controller="thm1")
+    assert result.integrator["name"] == "cvodes"
+    assert "no-such-cc" in result.integrator["fallback"]
+    assert np.array_equal(result.s, pairs["thm1"][1].s)
+    with pytest.raises(CompilerUnavailable):
+        simulate(scenario=paper_scenario, controller="thm1", backend="compiled")
+
+
+@pytest.mark.fast
+def test_unknown_backend_is_rejected(paper_scenario):
+    design = controller_design(paper_scenario, c0=1.0, m=1.0)
+    with pytest.raises(ValueError, match="backend must be one of"):
+        simulate(scenario=paper_scenario, controller="ct", design=design, backend="lsoda")
+
+
+@pytest.mark.needs("gcc")
+def test_divergence_raises_on_the_compiled_path(pairs, paper_scenario):
+    """Theorem 1's ‖x‖ peaks near 0.97 at t ≈ 0.02 s: with x_max = 0.5 the run stops there,
+    with the same message and sample as on CVODES."""
+    scenario = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
+        paper_scenario.simulation, x_max=0.5))
+    errors = {}
+    for backend in ("compiled", "cvodes"):
+        with pytest.raises(SimulationError) as info:
+            simulate(scenario=scenario, controller="thm1", backend=backend)
+        errors[backend] = info.value
+    err = errors["compiled"]
+    assert err.controller == "thm1" and 0 < err.t < 0.02
+    assert np.linalg.norm(err.state) > 0.5
+    assert "controller 'thm1' diverged: ||x|| exceeded x_max = 0.5 at t = " in str(err)
+    assert err.t == errors["cvodes"].t and err.reason == errors["cvodes"].reason
+
+
+@pytest.mark.needs("gcc")
+def test_batch_equals_single_compiled_runs(pairs, paper_scenario, rng):
+    scenario = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
+        paper_scenario.simulation, t_final=2.0))
+    p = paper_scenario.robot_true.vector()[:, None] * rng.uniform(0.9, 1.1, (9, 3))
+    p[2:6], p[8] = 1.0, 9.8
+    d, e0, de0 = rng.uniform(0.5, 1.5, (2, 3)), rng.uniform(-0.3, 0.3, (2, 3)), \
+        rng.uniform(-0.3, 0.3, (2, 3))
+    batch = simulate_batch(scenario=scenario, controller="thm1", p=p, d=d, e0=e0, de0=de0)
+    serial = simulate_batch(scenario=scenario, controller="thm1", p=p, d=d, e0=e0, de0=de0,
+                            threads=1)
+    assert batch.shape == (3, 22, 201) and np.array_equal(batch, serial)
+    for r in range(3):
+        single = simulate(scenario=scenario, controller="thm1", p=p[:, r], d=d[:, r],
+                          e0=e0[:, r], de0=de0[:, r])
+        assert single.integrator["name"] == "csim"
+        assert np.array_equal(batch[r], single.s)
+    assert not np.array_equal(batch[0], batch[1])
+
+
+@pytest.mark.needs("gcc")
+def test_disk_cache_is_reused_and_a_corrupted_library_is_rebuilt(pairs, paper_scenario,
+                                                                  monkeypatch):
+    loop = ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
+    first = compiled_loop(loop)
+    assert first.path.is_file() and first.path.parent == csim_build.cache_root()
+    csim_library._compiled.cache_clear()            # a new process: memory empty, disk kept
+
+    def no_compiling(*args, **kwargs):
+        raise AssertionError("compiled although the library is in the disk cache")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(csim_build, "_compile", no_compiling)
+        again = compiled_loop(loop)
+    assert again.compiled is False and again.key == first.key and again.path == first.path
+    # corrupt the cached file (replaced, as a crash of another writer could leave it)
+    garbage = first.path.with_name("garbage.so")
+    garbage.write_bytes(b"\x7fELF half a library")
+    os.replace(garbage, first.path)
+    csim_library._compiled.cache_clear()
+    calls = []
+    real_compile = csim_build._compile
+    monkeypatch.setattr(csim_build, "_compile",
+                        lambda *args: (calls.append(args), real_compile(*args)))
+    rebuilt = compiled_loop(loop)
+    assert rebuilt.compiled is True and len(calls) == 1
+    assert first.path.read_bytes()[:4] == b"\x7fELF" and len(first.path.read_bytes()) > 1000
+    assert csim_build._verified(first.path)
+    # a library without its digest (the writer stopped between the two renames) is not used
+    stamp = first.path.with_name(first.path.name + ".sha256")
+    digest = stamp.read_text()
+    stamp.unlink()
+    assert not csim_build._verified(first.path)
+    stamp.write_text(digest)
+
+
+@pytest.mark.fast
+def test_status_and_counters_are_those_of_bdf_h():
+    header = resources.files("flnn_sym.csim").joinpath("bdf.h").read_text()
+
+    def enum(name):
+        body = re.search(r"enum " + name + r" \{(.*?)\};", header, re.S).group(1)
+        return {k: int(v) for k, v in re.findall(r"FLNN_CSIM_([A-Z_]+) = (\d+)", body)}
+
+    assert enum("flnn_csim_status") == {s.name: s.value for s in Status}
+    counters = enum("flnn_csim_counter")
+    assert counters.pop("COUNTERS") == len(COUNTER_NAMES) == len(counters)
+    assert list(counters.values()) == list(range(len(COUNTER_NAMES)))
+
+
+def _compile_strict(compiler, tmp_path, paper_scenario):
+    write_sources(ClosedLoop("ct", paper_scenario.flnn, paper_scenario.trajectory), tmp_path)
+    for name in ("bdf.c", "loop.c"):
+        proc = subprocess.run([compiler, *STRICT_CFLAGS, "-Wpedantic", "-I", str(tmp_path),
+                               "-c", "-o", str(tmp_path / f"{name}.o"), str(tmp_path / name)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+    # and -ffast-math is refused
+    proc = subprocess.run([compiler, *STRICT_CFLAGS, "-ffast-math", "-c", "-o", os.devnull,
+                           str(tmp_path / "bdf.c")], capture_output=True, text=True)
+    assert proc.returncode != 0 and "IEEE" in proc.stderr
+
+
+@pytest.mark.fast
+@pytest.mark.needs("gcc")
+def test_c_sources_compile_with_werror_gcc(tmp_path, paper_scenario):
+    _compile_strict(shutil.which("gcc"), tmp_path, paper_scenario)
+
+
+@pytest.mark.fast
+@pytest.mark.needs("clang")
+def test_c_sources_compile_with_werror_clang(tmp_path, paper_scenario):
+    _compile_strict(shutil.which("clang"), tmp_path, paper_scenario)
+
+
+@pytest.mark.needs("gcc")
+def test_cache_off_builds_in_a_temporary_directory(monkeypatch, paper_scenario, pairs):
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", "off")
+    assert csim_build.cache_root() is None
+    monkeypatch.setattr(csim_build, "_compile", lambda *args: (_ for _ in ()).throw(
+        CompilerUnavailable("no compiling in this test")))
+    with pytest.raises(CompilerUnavailable, match="no compiling"):
+        compiled_loop(ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory))
+    run = simulate(scenario=paper_scenario, controller="thm1")
+    assert run.integrator["name"] == "cvodes" and "no compiling" in run.integrator["fallback"]
+
+
+def test_too_many_steps_is_a_status(pairs, paper_scenario):
+    """The step limit ends a run with its status and the samples written so far."""
+    compiled = compiled_loop(ClosedLoop("thm1", paper_scenario.flnn,
+                                        paper_scenario.trajectory))
+    reference = pairs["thm1"][0]
+    run = compiled.run(grid=reference.t, s0=reference.s[:, 0], p=reference.p, d=reference.d,
+                       k=reference.design.constants(), rtol=1e-8, atol=1e-10, max_steps=50)
+    assert run.status == Status.TOO_MANY_STEPS and run.counters["steps"] == 50
+    assert 0 < run.samples < reference.t.size and 0 < run.t_reached < 1.0
+    assert np.array_equal(run.states[:, :run.samples], reference.s[:, :run.samples])
+    assert np.all(np.isnan(run.states[:, run.samples:]))
