@@ -17,7 +17,8 @@ Pipeline stages, each a module that imports only earlier ones:
 - :mod:`flnn_sym.controller` — ct, nn, thm1, thm2 as CasADi functions; the closed loop.
 - :mod:`flnn_sym.theorem` — the Theorem type (thm1, thm2) of certificates and verification.
 - :mod:`flnn_sym.closed_loop` — the closed loop as a value; its one CVODES integrator builder.
-- :mod:`flnn_sym.simulate` — CVODES closed-loop runs, batches, figures (Section 4).
+- :mod:`flnn_sym.csim` — the closed loop compiled: CasADi's C over a BDF integrator in C.
+- :mod:`flnn_sym.simulate` — closed-loop runs (compiled, or CVODES), batches, figures (Section 4).
 - :mod:`flnn_sym.certificate` — ideal weights W, ε_N, η and the constants of (18).
 - :mod:`flnn_sym.verify` — the checks of the bound along simulated runs, Monte Carlo.
 - :mod:`flnn_sym.codegen` — the controller as a C99 library (CasADi CodeGenerator).

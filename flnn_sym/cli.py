@@ -282,10 +282,11 @@ def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="time flnn_sym against baselines run in the same process",
                        description="Time each bench entry against a straightforward baseline "
                                    "run in the same process and print the ratio (how many "
-                                   "times faster). Entries: simulate_thm1 (CVODES vs SciPy "
-                                   "LSODA over NumPy), simulate_batch_thm1 (batch map vs one "
-                                   "by one), and the C controller step when codegen is "
-                                   "available.")
+                                   "times faster). Entries: simulate_thm1 (the default, "
+                                   "compiled simulation vs SciPy LSODA over NumPy), "
+                                   "simulate_compiled_vs_cvodes, simulate_batch_thm1 (a batch "
+                                   "on two threads vs one by one), and the C controller step "
+                                   "when codegen is available.")
     _scenario_option(p)
     p.add_argument("--json", action="store_true",
                    help="print one JSON list, an entry per benchmark (name, value, unit, "

@@ -139,7 +139,7 @@ def test_non_finite_state_is_reported(paper_scenario, paper_bounds):
     with pytest.raises(SimulationError) as info:
         simulate(scenario=scenario, controller="ct")
     assert info.value.controller == "ct" and 0 < info.value.t < 2.0
-    assert "non-finite" in str(info.value) or "CVODES gave up" in str(info.value)
+    assert "non-finite" in str(info.value) or "gave up" in str(info.value)
     assert "after the last good sample" in str(info.value)
 
 

@@ -178,6 +178,11 @@ def write_sources(loop: ClosedLoop, directory: str | Path) -> dict[str, str]:
     dict of str to str
         File name → text: the ``.c`` and ``.h`` of :data:`GENERATED` (CasADi) and
         :data:`PACKAGE_SOURCES`.
+
+    Notes
+    -----
+    The texts are what :func:`library_key` hashes, so a changed model, integrator or
+    CasADi version names a new library.
     """
     directory = Path(directory)
     rhs, jac, outputs = model_functions(loop)
@@ -203,6 +208,11 @@ def cache_root() -> Path | None:
     -------
     Path or None
         None when ``FLNN_SYM_CACHE_DIR=off`` (build in a temporary directory).
+
+    Notes
+    -----
+    The same variable as the caches of :mod:`flnn_sym.inertia` and
+    :mod:`flnn_sym.proof.store`; read at every call.
     """
     return _root(os.environ.get("FLNN_SYM_CACHE_DIR"), os.environ.get("HOME"))
 
@@ -231,6 +241,11 @@ def library_key(sources: dict[str, str], command: tuple[str, ...],
     -------
     str
         64 hexadecimal digits.
+
+    Notes
+    -----
+    The compiler enters by its command (path and arguments), not its version: a library
+    built by an older compiler at the same path is still a valid library.
     """
     digest = hashlib.sha256()
     for part in (*command, "\0", *flags, "\0"):
@@ -305,6 +320,13 @@ def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,
     ------
     CompilerUnavailable
         When the compiler fails.
+
+    Notes
+    -----
+    A cached library is used only when its bytes match the sha256 stored beside it; else
+    (a half-written or corrupted file, or a writer that stopped between the two renames) it
+    is built again and renamed over. Concurrent builders each write their own temporary
+    file, so a reader never sees a partial one.
     """
     sources = write_sources(loop, scratch)
     key = library_key(sources, command)

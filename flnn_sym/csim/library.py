@@ -57,6 +57,10 @@ def agreement(e: np.ndarray, s: np.ndarray, e_reference: np.ndarray,
         difference over its largest magnitude in the reference; a state that stays 0 is
         measured absolutely) and ``agrees`` (both within :data:`AGREEMENT_E_ATOL` and
         :data:`AGREEMENT_STATE_RTOL`).
+
+    Notes
+    -----
+    The measures of the tolerance stated in :mod:`flnn_sym.csim`.
     """
     e_difference = float(np.abs(np.asarray(e) - np.asarray(e_reference)).max())
     scale = np.abs(s_reference).max(axis=1, keepdims=True)
@@ -68,7 +72,19 @@ def agreement(e: np.ndarray, s: np.ndarray, e_reference: np.ndarray,
 
 
 class Status(enum.IntEnum):
-    """The status of a run: ``enum flnn_csim_status`` of ``bdf.h``."""
+    """The status of a run: ``enum flnn_csim_status`` of ``bdf.h``.
+
+    Parameters
+    ----------
+    value : int
+        The C status code.
+    names, module, qualname, type, start, boundary : optional
+        The functional API of :class:`enum.Enum` (not used here).
+
+    Notes
+    -----
+    ``tests/test_csim.py`` checks that the members are those of ``bdf.h``.
+    """
 
     OK = 0
     TOO_MANY_STEPS = 1
@@ -106,6 +122,10 @@ class CompiledRun:
         The last time the integrator reached. [s]
     counters : dict of str to int
         :data:`COUNTER_NAMES` → count.
+
+    Notes
+    -----
+    States are in the loop's order (q, q̇, vec Ŵ, Δ̂), not the integrator's.
     """
 
     status: Status
@@ -140,6 +160,10 @@ class CompiledLoop:
         Their lengths.
     order : tuple of int
         The integrator's state x[i] = s[order[i]] (:func:`flnn_sym.csim.build.state_order`).
+
+    Notes
+    -----
+    Made by :func:`compiled_loop`; shared by every caller (and thread) of the process.
     """
 
     loop: ClosedLoop
@@ -183,6 +207,11 @@ class CompiledLoop:
         ------
         ValueError
             When an input has the wrong size.
+
+        Notes
+        -----
+        One C call (``flnn_csim_simulate`` of ``loop.c``) with the GIL released; nothing is
+        built per run, so a new design, arm or disturbance costs nothing extra.
         """
         order = np.asarray(self.order)
         vectors = [np.ascontiguousarray(v, dtype=float) for v in (grid, s0, p, d, k)]
@@ -220,6 +249,10 @@ class CompiledLoop:
         -------
         dict of str to ndarray
             Name → (size, T) rows (views of ``stacked``).
+
+        Notes
+        -----
+        The names and sizes are those of the loop's ``outputs`` function.
         """
         offsets = np.cumsum((0, *self.output_sizes))
         return {name: stacked[start:stop] for name, start, stop
