@@ -19,9 +19,10 @@
  *     psi = (1 / alpha_k) sum_{j=1..k} gamma_j nabla^j y_n,
  *
  * solved by a simplified Newton iteration (I - c J) delta = c f - psi - d with a Jacobian J
- * that is kept over many steps and re-evaluated only when Newton fails to converge; the LU
- * factors of I - c J are kept while c is unchanged (the step size changes only now and then:
- * "quasi-constant"). The iteration stops when its estimated remaining error (from the
+ * that is kept over many steps and re-evaluated when Newton fails to converge, or after a
+ * step whose iteration converged slowly (more than two iterations, or a contraction rate
+ * above SLOW_RATE: J has aged); the LU factors of I - c J are kept while c and J are
+ * unchanged (the step size changes only now and then: "quasi-constant"). The iteration stops when its estimated remaining error (from the
  * contraction rate, carried over from the last steps while the LU is the same) is below
  * NEWTON_COEFFICIENT of the local error tolerance. The local error is
  * err_k = (kappa_k gamma_k + 1/(k+1)) d in the weighted RMS norm
@@ -66,6 +67,7 @@
 #define MAX_FACTOR 10.0             /* largest step factor */
 #define KEEP_FACTOR 1.1             /* a step increase below this is not worth an LU */
 #define NEWTON_COEFFICIENT 0.01     /* Newton error allowed, as a fraction of the local one */
+#define SLOW_RATE 0.03             /* a slower Newton contraction asks for a new J */
 
 /* kappa_k of Shampine and Reichelt's Table 1 (index = order; index 0 unused). */
 static const double KAPPA[MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
@@ -667,6 +669,13 @@ static int run(work *w, double h, const double *grid, long samples, double *stat
         count[FLNN_CSIM_STEPS] += 1;
         newton_failures = 0;
         last_non_finite = 0;
+        if (!jac_fresh && (iterations > 2 || rate > SLOW_RATE)) {   /* J has aged: renew */
+            if (pb->jac(pb->model, t_new, w->y, w->J) != 0) {
+                return FLNN_CSIM_MODEL_ERROR;
+            }
+            count[FLNN_CSIM_JACOBIANS] += 1;
+            lu_valid = 0;
+        }
         jac_fresh = 0;
         update_differences(w, order);
         t = t_new;
