@@ -153,19 +153,24 @@ def test_disk_cache_is_reused_and_a_corrupted_library_is_rebuilt(pairs, paper_sc
         patch.setattr(csim_build, "_compile", no_compiling)
         again = compiled_loop(loop)
     assert again.compiled is False and again.key == first.key and again.path == first.path
-    # corrupt the cached file (replaced, as a crash of another writer could leave it)
+    # corrupt the cached file (replaced, as a crash of another writer could leave it); the
+    # rebuild is faked by writing the good bytes (what compiling again would give)
+    good = first.path.read_bytes()
     garbage = first.path.with_name("garbage.so")
     garbage.write_bytes(b"\x7fELF half a library")
     os.replace(garbage, first.path)
+    assert not csim_build._verified(first.path)
     csim_library._compiled.cache_clear()
     calls = []
-    real_compile = csim_build._compile
-    monkeypatch.setattr(csim_build, "_compile",
-                        lambda *args: (calls.append(args), real_compile(*args)))
+
+    def rebuild(command, directory, output):
+        calls.append(output)
+        output.write_bytes(good)
+
+    monkeypatch.setattr(csim_build, "_compile", rebuild)
     rebuilt = compiled_loop(loop)
-    assert rebuilt.compiled is True and len(calls) == 1
-    assert first.path.read_bytes()[:4] == b"\x7fELF" and len(first.path.read_bytes()) > 1000
-    assert csim_build._verified(first.path)
+    assert rebuilt.compiled is True and len(calls) == 1 and calls[0] != first.path
+    assert first.path.read_bytes() == good and csim_build._verified(first.path)
     # a library without its digest (the writer stopped between the two renames) is not used
     stamp = first.path.with_name(first.path.name + ".sha256")
     digest = stamp.read_text()
