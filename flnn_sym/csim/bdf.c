@@ -483,11 +483,11 @@ static double choose_order(const work *w, int *order, double error_norm, double 
     double norms[3], best = 0.0;
     int best_index = 1;
     norms[0] = k > 1 ? w->error_const[k - 1] * rms_norm(n, w->D + (size_t)k * n, w->weight)
-                     : INFINITY;
+                     : HUGE_VAL;
     norms[1] = error_norm;
     norms[2] = k < MAX_ORDER
                    ? w->error_const[k + 1] * rms_norm(n, w->D + (size_t)(k + 2) * n, w->weight)
-                   : INFINITY;
+                   : HUGE_VAL;
     for (int i = 0; i < 3; ++i) {
         double factor_i = norms[i] > 0.0 ? pow(norms[i], -1.0 / (k + i)) : MAX_FACTOR;
         if (isnan(factor_i)) {
@@ -603,7 +603,7 @@ static int run(work *w, double h, const double *grid, long samples, double *stat
         if (count[FLNN_CSIM_STEPS] >= pb->max_steps) {
             return FLNN_CSIM_TOO_MANY_STEPS;
         }
-        if (h < 10.0 * (nextafter(t, INFINITY) - t)) {
+        if (h < 10.0 * (nextafter(t, HUGE_VAL) - t)) {
             return failure(last_non_finite, FLNN_CSIM_STEP_TOO_SMALL);
         }
         double t_new = t + h;

@@ -12,7 +12,7 @@
 #ifndef FLNN_CSIM_BDF_H
 #define FLNN_CSIM_BDF_H
 
-/* Status of a run (the Python side reads the same numbers: flnn_sym/csim/__init__.py). */
+/* Status of a run (flnn_sym/csim/library.py: Status has the same numbers). */
 enum flnn_csim_status {
     FLNN_CSIM_OK = 0,             /* every grid sample written */
     FLNN_CSIM_TOO_MANY_STEPS = 1, /* max_steps accepted steps without reaching the end */
