@@ -240,11 +240,15 @@ _GAVE_UP = {Status.TOO_MANY_STEPS: "too many steps", Status.STEP_TOO_SMALL: "ste
             Status.MODEL_ERROR: "the generated functions failed"}
 
 
+def _check_backend(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
 def _compiled_loop(controller: str, scenario: Scenario,
                    backend: Backend) -> tuple[CompiledLoop | None, str | None]:
     """The compiled loop the backend asks for (None: CVODES) and why ``auto`` fell back."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    _check_backend(backend)
     if backend == "cvodes":
         return None, None
     try:
@@ -349,6 +353,7 @@ def simulate(
     x = 0 its gain is about c₀‖Ŵᵀφ‖²/(mν). The compiled one (:mod:`flnn_sym.csim`) agrees
     with CVODES to the tolerance stated there.
     """
+    _check_backend(backend)
     sim = scenario.simulation
     design = controller_design(scenario) if design is None else design
     p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
@@ -441,6 +446,7 @@ def simulate_batch(
     one CVODES integrator, mapped with CasADi threads), so a batch builds nothing per run;
     there is no divergence check inside (the caller checks the states).
     """
+    _check_backend(backend)
     sim = scenario.simulation
     design = controller_design(scenario) if design is None else design
     n_steps = int(round(sim.t_final / sim.dt))

@@ -13,7 +13,6 @@ import pytest
 from tolerances import CSIM_E_ATOL, CSIM_STATE_RTOL
 
 from flnn_sym.closed_loop import ClosedLoop
-from flnn_sym.controller import controller_design
 from flnn_sym.csim import (
     COUNTER_NAMES,
     STRICT_CFLAGS,
@@ -95,9 +94,12 @@ def test_without_a_compiler_simulate_falls_back_to_cvodes(pairs, paper_scenario,
 
 @pytest.mark.fast
 def test_unknown_backend_is_rejected(paper_scenario):
-    design = controller_design(paper_scenario, c0=1.0, m=1.0)
     with pytest.raises(ValueError, match="backend must be one of"):
-        simulate(scenario=paper_scenario, controller="ct", design=design, backend="lsoda")
+        simulate(scenario=paper_scenario, controller="ct", backend="lsoda")
+    with pytest.raises(ValueError, match="backend must be one of"):
+        simulate_batch(scenario=paper_scenario, controller="ct", p=np.zeros((9, 1)),
+                       d=np.ones((2, 1)), e0=np.zeros((2, 1)), de0=np.zeros((2, 1)),
+                       backend="LSODA")
 
 
 @pytest.mark.needs("gcc")
@@ -193,14 +195,20 @@ def test_status_and_counters_are_those_of_bdf_h():
     assert list(counters.values()) == list(range(len(COUNTER_NAMES)))
 
 
-def _compile_strict(compiler, tmp_path, paper_scenario):
-    write_sources(ClosedLoop("ct", paper_scenario.flnn, paper_scenario.trajectory), tmp_path)
-    for name in ("bdf.c", "loop.c"):
-        proc = subprocess.run([compiler, *STRICT_CFLAGS, "-Wpedantic", "-I", str(tmp_path),
-                               "-c", "-o", str(tmp_path / f"{name}.o"), str(tmp_path / name)],
+def _compile_strict(compiler, directory, names):
+    for name in names:
+        proc = subprocess.run([compiler, *STRICT_CFLAGS, "-Wpedantic", "-I", str(directory),
+                               "-c", "-o", os.devnull, str(directory / name)],
                               capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
-    # and -ffast-math is refused
+
+
+def _integrator_strict(compiler, tmp_path):
+    """bdf.c alone (it needs nothing generated), and -ffast-math refused."""
+    source = resources.files("flnn_sym.csim")
+    for name in ("bdf.c", "bdf.h"):
+        (tmp_path / name).write_text(source.joinpath(name).read_text())
+    _compile_strict(compiler, tmp_path, ("bdf.c",))
     proc = subprocess.run([compiler, *STRICT_CFLAGS, "-ffast-math", "-c", "-o", os.devnull,
                            str(tmp_path / "bdf.c")], capture_output=True, text=True)
     assert proc.returncode != 0 and "IEEE" in proc.stderr
@@ -208,14 +216,22 @@ def _compile_strict(compiler, tmp_path, paper_scenario):
 
 @pytest.mark.fast
 @pytest.mark.needs("gcc")
-def test_c_sources_compile_with_werror_gcc(tmp_path, paper_scenario):
-    _compile_strict(shutil.which("gcc"), tmp_path, paper_scenario)
+def test_integrator_compiles_with_werror_gcc(tmp_path):
+    _integrator_strict(shutil.which("gcc"), tmp_path)
 
 
 @pytest.mark.fast
 @pytest.mark.needs("clang")
-def test_c_sources_compile_with_werror_clang(tmp_path, paper_scenario):
-    _compile_strict(shutil.which("clang"), tmp_path, paper_scenario)
+def test_integrator_compiles_with_werror_clang(tmp_path):
+    _integrator_strict(shutil.which("clang"), tmp_path)
+
+
+@pytest.mark.needs("gcc", "clang")
+def test_loop_driver_compiles_with_werror(tmp_path, paper_scenario):
+    """loop.c over the generated headers of a loop, under both compilers."""
+    write_sources(ClosedLoop("ct", paper_scenario.flnn, paper_scenario.trajectory), tmp_path)
+    for compiler in ("gcc", "clang"):
+        _compile_strict(shutil.which(compiler), tmp_path, ("bdf.c", "loop.c"))
 
 
 @pytest.mark.needs("gcc")
