@@ -212,6 +212,7 @@ typedef struct {
     double *J;                      /* n x n, column-major */
     lu_factors lu;                  /* of I - c J */
     double *y_pred, *psi, *y, *d, *delta, *f, *weight;
+    double *sample;                 /* the state at a grid time */
 } work;
 
 /* ||v||: sqrt(mean((v_i weight_i)^2)), weight_i = 1 / (rtol |y_i| + atol). */
@@ -393,18 +394,17 @@ static int newton(work *w, double t_new, double c, double tol, double *rate, int
     return DIVERGED;
 }
 
-/* Write every grid sample in (t_old, t_new] of the accepted step; 1 when the sample
- * callback asks to stop. */
+/* Hand every grid sample in (t_old, t_new] of the accepted step to the sample callback;
+ * 1 when it asks to stop. */
 static int emit(work *w, int order, double t_new, double h, const double *grid,
-                long samples, long *next, double *states)
+                long samples, long *next)
 {
     const flnn_csim_problem *pb = w->problem;
     while (*next < samples && grid[*next] <= t_new) {
-        double *out = states + (size_t)(*next) * w->n;
-        interpolate(w, order, t_new, h, grid[*next], out);
-        w->count[FLNN_CSIM_SAMPLES] = *next + 1;
-        *next += 1;
-        if (pb->sample != NULL && pb->sample(pb->model, *next - 1, grid[*next - 1], out) != 0) {
+        long index = (*next)++;
+        interpolate(w, order, t_new, h, grid[index], w->sample);
+        w->count[FLNN_CSIM_SAMPLES] = index + 1;
+        if (pb->sample(pb->model, index, grid[index], w->sample) != 0) {
             return 1;
         }
     }
@@ -414,7 +414,8 @@ static int emit(work *w, int order, double t_new, double h, const double *grid,
 static int valid_input(const flnn_csim_problem *pb, const double *grid, long samples,
                        const double *y0)
 {
-    if (pb == NULL || pb->rhs == NULL || pb->jac == NULL || grid == NULL || y0 == NULL ||
+    if (pb == NULL || pb->rhs == NULL || pb->jac == NULL || pb->sample == NULL ||
+        grid == NULL || y0 == NULL ||
         pb->n < 1 || pb->n > FLNN_CSIM_MAX_STATES || samples < 1 || pb->max_steps < 1 ||
         !(pb->rtol >= 0.0) || !(pb->atol > 0.0) || !isfinite(pb->rtol) ||
         !isfinite(pb->atol) || !isfinite(grid[0]) || !all_finite(pb->n, y0)) {
@@ -431,7 +432,7 @@ static int valid_input(const flnn_csim_problem *pb, const double *grid, long sam
 /* The work arrays, in one block of doubles and one of ints; NULL when out of memory. */
 static double *allocate(work *w, int n)
 {
-    size_t doubles = (size_t)(ROWS + MAX_ORDER + 1) * n + 2 * (size_t)n * n + 8 * (size_t)n;
+    size_t doubles = (size_t)(ROWS + MAX_ORDER + 1) * n + 2 * (size_t)n * n + 9 * (size_t)n;
     double *block = calloc(doubles, sizeof(double));
     int *integers = malloc(sizeof(int) * 4 * (size_t)n);
     if (block == NULL || integers == NULL) {
@@ -456,6 +457,7 @@ static double *allocate(work *w, int n)
     w->delta = w->d + n;
     w->f = w->delta + n;
     w->weight = w->f + n;
+    w->sample = w->weight + n;
     return block;
 }
 
@@ -590,8 +592,7 @@ static int start(work *w, double t0, double t_end, const double *y0, double *h)
 }
 
 /* The step loop from grid[0] (differences set up by start) to the last grid time. */
-static int run(work *w, double h, const double *grid, long samples, double *states,
-               double *t_reached)
+static int run(work *w, double h, const double *grid, long samples, double *t_reached)
 {
     const flnn_csim_problem *pb = w->problem;
     long long *count = w->count;
@@ -680,7 +681,7 @@ static int run(work *w, double h, const double *grid, long samples, double *stat
         update_differences(w, order);
         t = t_new;
         *t_reached = t;
-        if (emit(w, order, t_new, h, grid, samples, &next, states)) {
+        if (emit(w, order, t_new, h, grid, samples, &next)) {
             return FLNN_CSIM_STOPPED;
         }
         if (++equal_steps < order + 1) {
@@ -701,13 +702,13 @@ static int run(work *w, double h, const double *grid, long samples, double *stat
 }
 
 int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid,
-                            long samples, const double *y0, double *states,
-                            double *t_reached, long long *counters)
+                            long samples, const double *y0, double *t_reached,
+                            long long *counters)
 {
     work w;
     memset(counters, 0, sizeof(long long) * FLNN_CSIM_COUNTERS);
     *t_reached = grid != NULL ? grid[0] : 0.0;
-    if (states == NULL || !valid_input(problem, grid, samples, y0)) {
+    if (!valid_input(problem, grid, samples, y0)) {
         return FLNN_CSIM_BAD_INPUT;
     }
     int n = problem->n;
@@ -720,16 +721,15 @@ int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid
     if (block == NULL) {
         return FLNN_CSIM_NO_MEMORY;
     }
-    memcpy(states, y0, sizeof(double) * (size_t)n);
     counters[FLNN_CSIM_SAMPLES] = 1;
     int status = FLNN_CSIM_OK;
     double h = 0.0;
-    if (problem->sample != NULL && problem->sample(problem->model, 0, grid[0], y0) != 0) {
+    if (problem->sample(problem->model, 0, grid[0], y0) != 0) {
         status = FLNN_CSIM_STOPPED;
     } else if (samples > 1) {
         status = start(&w, grid[0], grid[samples - 1], y0, &h);
         if (status == FLNN_CSIM_OK) {
-            status = run(&w, h, grid, samples, states, t_reached);
+            status = run(&w, h, grid, samples, t_reached);
         }
     }
     free(block);

@@ -44,15 +44,16 @@ typedef int (*flnn_csim_rhs_fn)(void *model, double t, const double *y, double *
 /* df/dy at (t, y) into J, dense n x n column-major (J[i + n j] = d f_i / d y_j). */
 typedef int (*flnn_csim_jac_fn)(void *model, double t, const double *y, double *J);
 
-/* Called once per grid sample with its index and the state there (already stored).
- * Returns 0 to go on, nonzero to stop the run with FLNN_CSIM_STOPPED. May be NULL. */
+/* Called once per grid sample with its index, time and the state there (the integrator's
+ * own buffer: copy what is kept). Returns 0 to go on, nonzero to stop the run with
+ * FLNN_CSIM_STOPPED. */
 typedef int (*flnn_csim_sample_fn)(void *model, long index, double t, const double *y);
 
 typedef struct {
     int n;                         /* state size, 1 ... FLNN_CSIM_MAX_STATES */
     flnn_csim_rhs_fn rhs;
     flnn_csim_jac_fn jac;
-    flnn_csim_sample_fn sample;
+    flnn_csim_sample_fn sample;    /* required */
     void *model;                   /* handed to the callbacks */
     double rtol, atol;             /* local error weights: rtol |y_i| + atol */
     long max_steps;                /* accepted steps over the whole run */
@@ -60,12 +61,12 @@ typedef struct {
 
 #define FLNN_CSIM_MAX_STATES 256
 
-/* Integrate from grid[0] (state y0) over the increasing grid[0 .. samples-1], writing the
- * state at grid[i] into states[i n .. i n + n - 1] (states[0 .. n-1] = y0). On return
- * *t_reached is the last time the integration reached and counters[] holds the
- * flnn_csim_counter values; counters[FLNN_CSIM_SAMPLES] samples were written. */
+/* Integrate from grid[0] (state y0) over the increasing grid[0 .. samples-1], handing the
+ * state at each grid[i] to problem->sample (grid[0]: y0). On return *t_reached is the last
+ * time the integration reached and counters[] holds the flnn_csim_counter values;
+ * counters[FLNN_CSIM_SAMPLES] samples were handed over. */
 int flnn_csim_bdf_integrate(const flnn_csim_problem *problem, const double *grid,
-                            long samples, const double *y0, double *states,
-                            double *t_reached, long long *counters);
+                            long samples, const double *y0, double *t_reached,
+                            long long *counters);
 
 #endif

@@ -101,8 +101,6 @@ COUNTER_NAMES = ("steps", "rhs_calls", "jacobians", "lu_factorizations",
                  "error_test_failures", "newton_failures", "newton_iterations", "samples")
 """``enum flnn_csim_counter`` of ``bdf.h``, in order."""
 
-_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
 
 @dataclass(frozen=True)
 class CompiledRun:
@@ -213,29 +211,33 @@ class CompiledLoop:
         One C call (``flnn_csim_simulate`` of ``loop.c``) with the GIL released; nothing is
         built per run, so a new design, arm or disturbance costs nothing extra.
         """
-        order = np.asarray(self.order)
         vectors = [np.ascontiguousarray(v, dtype=float) for v in (grid, s0, p, d, k)]
-        vectors[1] = vectors[1][order] if vectors[1].size == order.size else vectors[1]
         for name, vector, size in zip(("s0", "p", "d", "k"), vectors[1:], self.sizes[:4],
                                       strict=True):
             if vector.size != size:
                 raise ValueError(f"{name} has {vector.size} values; the library takes {size}")
-        samples = vectors[0].size
-        states = np.full((samples, self.sizes[0]), np.nan)
-        out = np.full((samples, self.sizes[4]), np.nan) if outputs else None
+        samples, n, n_out = vectors[0].size, self.sizes[0], self.sizes[4]
+        # one block for both (C fills it, NaN after the last good sample): one allocation
+        # the allocator reuses from run to run, where two would be returned to the system
+        block = np.empty(samples * (n + (n_out if outputs else 0)))
+        states = block[:samples * n].reshape(n, samples)
+        stacked = block[samples * n:].reshape(n_out, samples) if outputs else None
         t_reached = ctypes.c_double(0.0)
         counters = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
         status = self.library.flnn_csim_simulate(
             samples, *(v.ctypes.data for v in vectors), rtol, atol, max_steps, x_max,
-            states.ctypes.data, None if out is None else out.ctypes.data,
-            ctypes.byref(t_reached), counters.ctypes.data)
-        in_loop_order = np.empty_like(states.T)
-        in_loop_order[order] = states.T
-        return CompiledRun(status=Status(status), states=in_loop_order,
-                           outputs=None if out is None else out.T,
+            self._order.ctypes.data, states.ctypes.data,
+            None if stacked is None else stacked.ctypes.data, ctypes.byref(t_reached),
+            counters.ctypes.data)
+        return CompiledRun(status=Status(status), states=states, outputs=stacked,
                            samples=int(counters[-1]), t_reached=t_reached.value,
                            counters=dict(zip(COUNTER_NAMES, (int(c) for c in counters),
                                              strict=True)))
+
+    @property
+    def _order(self) -> np.ndarray:
+        """:attr:`order` as the C ``int`` array ``flnn_csim_simulate`` takes."""
+        return np.asarray(self.order, dtype=np.intc)
 
     def split_outputs(self, stacked: np.ndarray) -> dict[str, np.ndarray]:
         """The stacked outputs of :meth:`run` as the loop's named outputs.
@@ -268,7 +270,7 @@ def _load(loop: ClosedLoop, path: Path, key: str, compiled: bool) -> CompiledLoo
     library.flnn_csim_simulate.restype = ctypes.c_int
     library.flnn_csim_simulate.argtypes = (
         ctypes.c_long, *(ctypes.c_void_p,) * 5, ctypes.c_double, ctypes.c_double,
-        ctypes.c_long, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p,
+        ctypes.c_long, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
         ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
     library.flnn_csim_sizes.restype = None
     library.flnn_csim_sizes.argtypes = (ctypes.c_void_p,)

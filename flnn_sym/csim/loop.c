@@ -22,6 +22,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 
 #define LOOP_INPUTS 5    /* t, s, p, d, k */
 
@@ -32,7 +33,11 @@
 
 typedef struct {
     const double *p, *d, *k;
-    double *outputs;      /* n_out x samples (column per sample), or NULL */
+    const int *order;     /* x[i] = s[order[i]] */
+    long samples;
+    double *states;       /* n x samples: states[j samples + i] = s_j(grid[i]) */
+    double *outputs;      /* n_out x samples likewise, or NULL */
+    double *scratch;      /* n_out: the outputs of one sample */
     double x_max;
     int non_finite;       /* a sample's state was not finite */
     int model_error;      /* the outputs function returned an error */
@@ -96,33 +101,61 @@ static int loop_sample(void *model, long index, double t, const double *y)
             return 1;
         }
     }
+    for (long long i = 0; i < n; ++i) {
+        m->states[(size_t)m->order[i] * (size_t)m->samples + (size_t)index] = y[i];
+    }
     if (m->outputs == NULL) {
         return 0;
     }
-    double *out = m->outputs + (size_t)index * (size_t)numel(flnn_csim_outputs_sparsity_out(0));
-    if (loop_outputs(m, t, y, out) != 0) {
+    if (loop_outputs(m, t, y, m->scratch) != 0) {
         m->model_error = 1;
         return 1;
     }
-    double x_norm = sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3]);
+    long long n_out = numel(flnn_csim_outputs_sparsity_out(0));
+    for (long long r = 0; r < n_out; ++r) {
+        m->outputs[(size_t)r * (size_t)m->samples + (size_t)index] = m->scratch[r];
+    }
+    const double *x = m->scratch;       /* [e; de] lead the outputs */
+    double x_norm = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3]);
     return !(x_norm <= m->x_max);
 }
 
-/* Integrate s' = rhs(t, s, p, d, k) from s(grid[0]) = y0 over grid[0 .. samples-1].
+/* NaN in the samples first ... samples-1 of an n x samples block. */
+static void fill_nan(double *block, long long rows, long samples, long first)
+{
+    for (long long r = 0; r < rows; ++r) {
+        for (long i = first; i < samples; ++i) {
+            block[(size_t)r * (size_t)samples + (size_t)i] = NAN;
+        }
+    }
+}
+
+/* Integrate s' = rhs(t, s, p, d, k) from s(grid[0]) = s0 over grid[0 .. samples-1].
  *
- * states   samples x n: the state at each sample (the rest is left untouched after a stop)
- * outputs  samples x n_out, or NULL: the outputs at each sample; then a sample with
- *          ||[e; de]|| > x_max (or not a number) ends the run with FLNN_CSIM_STOPPED
+ * s0       the loop's initial state (its own order; order[] maps it to the integrator's)
+ * states   n x samples: states[j samples + i] = s_j(grid[i]), NaN after the last good sample
+ * outputs  n_out x samples likewise, or NULL: the outputs at each sample; then a sample with
+ *          ||[e; de]|| > x_max (or not a number) ends the run with FLNN_CSIM_STOPPED (that
+ *          sample is kept)
  * Returns the status of bdf.h (FLNN_CSIM_NON_FINITE also for a non-finite sample state);
  * *t_reached and counters[FLNN_CSIM_COUNTERS] as flnn_csim_bdf_integrate. */
-int flnn_csim_simulate(long samples, const double *grid, const double *y0, const double *p,
+int flnn_csim_simulate(long samples, const double *grid, const double *s0, const double *p,
                        const double *d, const double *k, double rtol, double atol,
-                       long max_steps, double x_max, double *states, double *outputs,
-                       double *t_reached, long long *counters)
+                       long max_steps, double x_max, const int *order, double *states,
+                       double *outputs, double *t_reached, long long *counters)
 {
-    loop_model model = {p, d, k, outputs, x_max, 0, 0};
+    long long n = numel(flnn_csim_rhs_sparsity_in(1));
+    long long n_out = numel(flnn_csim_outputs_sparsity_out(0));
+    double *x0 = malloc(sizeof(double) * (size_t)(n + n_out));
+    if (x0 == NULL) {
+        return FLNN_CSIM_NO_MEMORY;
+    }
+    for (long long i = 0; i < n; ++i) {
+        x0[i] = s0[order[i]];
+    }
+    loop_model model = {p, d, k, order, samples, states, outputs, x0 + n, x_max, 0, 0};
     flnn_csim_problem problem;
-    problem.n = (int)numel(flnn_csim_rhs_sparsity_in(1));
+    problem.n = (int)n;
     problem.rhs = loop_rhs;
     problem.jac = loop_jac;
     problem.sample = loop_sample;
@@ -130,14 +163,19 @@ int flnn_csim_simulate(long samples, const double *grid, const double *y0, const
     problem.rtol = rtol;
     problem.atol = atol;
     problem.max_steps = max_steps;
-    int status = flnn_csim_bdf_integrate(&problem, grid, samples, y0, states, t_reached,
-                                         counters);
+    int status = flnn_csim_bdf_integrate(&problem, grid, samples, x0, t_reached, counters);
+    free(x0);
     if (status == FLNN_CSIM_STOPPED && model.non_finite) {
         status = FLNN_CSIM_NON_FINITE;
         counters[FLNN_CSIM_SAMPLES] -= 1;    /* the non-finite sample is not a good one */
     } else if (status == FLNN_CSIM_STOPPED && model.model_error) {
         status = FLNN_CSIM_MODEL_ERROR;
         counters[FLNN_CSIM_SAMPLES] -= 1;
+    }
+    long good = status == FLNN_CSIM_BAD_INPUT ? 0 : (long)counters[FLNN_CSIM_SAMPLES];
+    fill_nan(states, n, samples, good);
+    if (outputs != NULL) {
+        fill_nan(outputs, n_out, samples, good);
     }
     return status;
 }
