@@ -122,7 +122,10 @@ class SimulationResult:
     d : (2,) ndarray
         Disturbance amplitudes.
     integrator : dict
-        Name and tolerances.
+        ``name`` (``csim`` or ``cvodes``), ``method``, ``rtol``, ``atol``, the counters
+        (``steps``, ``rhs_calls``, ``jacobians``, ``lu_factorizations``,
+        ``error_test_failures``, ``newton_failures``, ``newton_iterations``) and, when
+        ``backend="auto"`` fell back to CVODES, ``fallback`` (why).
     wall_s : float
         Wall time of the integration. [s]
     extras : dict
