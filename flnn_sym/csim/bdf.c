@@ -22,9 +22,11 @@
  * that is kept over many steps and re-evaluated when Newton fails to converge, or after a
  * step whose iteration converged slowly (more than two iterations, or a contraction rate
  * above SLOW_RATE: J has aged); the LU factors of I - c J are kept while c and J are
- * unchanged (the step size changes only now and then: "quasi-constant"). The iteration stops when its estimated remaining error (from the
- * contraction rate, carried over from the last steps while the LU is the same) is below
- * NEWTON_COEFFICIENT of the local error tolerance. The local error is
+ * unchanged (the step size changes only now and then: "quasi-constant"). The iteration
+ * stops when its estimated remaining error (from the contraction rate, carried over from
+ * the last steps while the LU is the same) is below NEWTON_COEFFICIENT of the local error
+ * tolerance. The state is handed to the caller at each grid time (the sample callback),
+ * which may stop the run. The local error is
  * err_k = (kappa_k gamma_k + 1/(k+1)) d in the weighted RMS norm
  * ||v|| = sqrt(mean((v_i / (rtol |y_i| + atol))^2)); a step is accepted when ||err_k|| <= 1.
  * After k+1 steps of equal size the next step size and order are chosen from the error
@@ -77,7 +79,8 @@ static const double KAPPA[MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -
 
 /* y[lo .. hi-1] += a * x[lo .. hi-1], two at a time: independent pairs, which compilers
  * turn into SIMD at -O2 (a plain loop of unknown length they leave scalar). */
-static inline void add_scaled(int lo, int hi, double a, const double *restrict x, double *restrict y)
+static inline void add_scaled(int lo, int hi, double a, const double *restrict x,
+                              double *restrict y)
 {
     int i = lo;
     for (; i + 1 < hi; i += 2) {
