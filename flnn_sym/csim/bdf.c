@@ -21,8 +21,9 @@
  * solved by a simplified Newton iteration (I - c J) delta = c f - psi - d with a Jacobian J
  * that is kept over many steps and re-evaluated when Newton fails to converge, or after a
  * step whose iteration converged slowly (more than two iterations, or a contraction rate
- * above SLOW_RATE: J has aged); the LU factors of I - c J are kept while c and J are
- * unchanged (the step size changes only now and then: "quasi-constant"). The iteration
+ * above SLOW_RATE: J has aged); the LU factors of I - c' J are kept while J is unchanged
+ * and c is within STALE_C of c' (the step size changes only now and then: "quasi-constant",
+ * and a small change keeps the factors, as CVODE does). The iteration
  * stops when its estimated remaining error (from the contraction rate, carried over from
  * the last steps while the LU is the same) is below NEWTON_COEFFICIENT of the local error
  * tolerance. The state is handed to the caller at each grid time (the sample callback),
@@ -69,6 +70,7 @@
 #define MAX_FACTOR 10.0             /* largest step factor */
 #define KEEP_FACTOR 1.1             /* a step increase below this is not worth an LU */
 #define NEWTON_COEFFICIENT 0.01     /* Newton error allowed, as a fraction of the local one */
+#define STALE_C 0.2                 /* the LU of I - c' J serves while |c / c' - 1| <= this */
 #define SLOW_RATE 0.03             /* a slower Newton contraction asks for a new J */
 
 /* kappa_k of Shampine and Reichelt's Table 1 (index = order; index 0 unused). */
@@ -594,15 +596,19 @@ static int start(work *w, double t0, double t_end, const double *y0, double *h)
     return FLNN_CSIM_OK;
 }
 
+/* What the LU factors in w->lu are: none (or of an old J), of I - c J for the step about
+ * to be taken, or of I - c' J for an earlier step size (c' = c_lu in run). */
+enum lu_state { LU_NONE, LU_CURRENT, LU_OTHER_STEP };
+
 /* The step loop from grid[0] (differences set up by start) to the last grid time. */
 static int run(work *w, double h, const double *grid, long samples, double *t_reached)
 {
     const flnn_csim_problem *pb = w->problem;
     long long *count = w->count;
-    int n = w->n, order = 1, equal_steps = 0, lu_valid = 0, jac_fresh = 1;
+    int n = w->n, order = 1, equal_steps = 0, lu = LU_NONE, jac_fresh = 1;
     int newton_failures = 0, last_non_finite = 0;
     long next = 1;
-    double t = grid[0], t_end = grid[samples - 1], rate = -1.0;
+    double t = grid[0], t_end = grid[samples - 1], rate = -1.0, c_lu = 0.0;
     while (t < t_end) {
         if (count[FLNN_CSIM_STEPS] >= pb->max_steps) {
             return FLNN_CSIM_TOO_MANY_STEPS;
@@ -616,18 +622,23 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
                 change_step(w, order, (t_end - t) / h);
                 h = t_end - t;
                 equal_steps = 0;
-                lu_valid = 0;
+                lu = lu == LU_NONE ? LU_NONE : LU_OTHER_STEP;
             }
             t_new = t_end;
         }
         predict(w, order);
         double c = h / w->alpha[order];
         int outcome = DIVERGED, iterations = NEWTON_MAX_ITERATIONS;
-        if (!lu_valid) {
-            rate = -1.0;
-            lu_valid = factor(w, c) == 0;
+        if (lu == LU_OTHER_STEP && fabs(c / c_lu - 1.0) <= STALE_C) {
+            lu = LU_CURRENT;       /* the factors of a nearby c still serve ... */
+            rate = -1.0;           /* ... at another contraction rate */
         }
-        if (lu_valid) {
+        if (lu != LU_CURRENT) {
+            rate = -1.0;
+            c_lu = c;
+            lu = factor(w, c) == 0 ? LU_CURRENT : LU_NONE;
+        }
+        if (lu == LU_CURRENT) {
             outcome = newton(w, t_new, c, NEWTON_COEFFICIENT / w->error_const[order], &rate,
                              &iterations);
         }
@@ -652,7 +663,7 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
                 h *= r;
                 equal_steps = 0;
             }
-            lu_valid = 0;
+            lu = LU_NONE;
             continue;
         }
         /* a step that needed more Newton iterations gets a more cautious next step */
@@ -666,7 +677,7 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
             change_step(w, order, r);
             h *= r;
             equal_steps = 0;
-            lu_valid = 0;
+            lu = lu == LU_NONE ? LU_NONE : LU_OTHER_STEP;
             last_non_finite = 0;
             continue;
         }
@@ -678,7 +689,7 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
                 return FLNN_CSIM_MODEL_ERROR;
             }
             count[FLNN_CSIM_JACOBIANS] += 1;
-            lu_valid = 0;
+            lu = LU_NONE;
         }
         jac_fresh = 0;
         update_differences(w, order);
@@ -699,7 +710,7 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
         change_step(w, order, r);
         h *= r;
         equal_steps = 0;
-        lu_valid = 0;
+        lu = lu == LU_NONE ? LU_NONE : LU_OTHER_STEP;
     }
     return next < samples ? FLNN_CSIM_STEP_TOO_SMALL : FLNN_CSIM_OK;
 }
