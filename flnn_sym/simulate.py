@@ -30,7 +30,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from .caches import cached
+from .caches import cached, readonly
 from .closed_loop import ClosedLoop, closed_loop_integrator
 from .controller import (
     CONTROLLERS,
@@ -304,6 +304,25 @@ def _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k, rtol, atol):
     return s, outputs, {name: int(stats[key]) for name, key in _CVODES_COUNTERS.items()}
 
 
+@cached(maxsize=32)
+def _default_design(scenario: Scenario) -> tuple[ControllerDesign, np.ndarray]:
+    """The scenario's design and its packed constants (read-only), for runs given none."""
+    design = controller_design(scenario)
+    return design, readonly(design.constants())
+
+
+@cached(maxsize=64)
+def _default_initial_state(scenario: Scenario, controller: str) -> np.ndarray:
+    """The scenario's s(0) for ``controller`` (read-only)."""
+    return readonly(initial_state(scenario, controller))
+
+
+@cached(maxsize=32)
+def _grid(n_steps: int, dt: float) -> np.ndarray:
+    """The output grid 0, dt, …, n_steps·dt (read-only), shared by every run on it."""
+    return readonly(np.linspace(0.0, n_steps * dt, n_steps + 1))
+
+
 def simulate(
     *, scenario: Scenario, controller: str, design: ControllerDesign | None = None,
     p: np.ndarray | None = None, d: np.ndarray | None = None, e0: np.ndarray | None = None,
@@ -358,17 +377,15 @@ def simulate(
     """
     _check_backend(backend)
     sim = scenario.simulation
-    design = controller_design(scenario) if design is None else design
+    design, k = _default_design(scenario) if design is None else (design, design.constants())
     p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
     d = np.ones(2) if d is None else np.asarray(d, dtype=float)
     rtol = sim.rtol if rtol is None else rtol
     atol = sim.atol if atol is None else atol
     t_final = sim.t_final if t_final is None else t_final
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
-    k = design.constants()
-    n_steps = int(round(t_final / sim.dt))
-    grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
-    s0 = initial_state(scenario, controller, e0=e0, de0=de0)
+    grid = _grid(int(round(t_final / sim.dt)), sim.dt)
+    s0 = _default_initial_state(scenario, controller) if e0 is None and de0 is None else \
+        initial_state(scenario, controller, e0=e0, de0=de0)
     start = time.perf_counter()
     compiled, fallback = _compiled_loop(controller, scenario, backend)
     if compiled is not None:
@@ -380,6 +397,7 @@ def simulate(
         counters = {name: run.counters[name] for name in _CVODES_COUNTERS}
         integrator = {"name": "csim", "method": METHOD}
     else:
+        fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
         s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k,
                                                 rtol, atol)
         integrator = {"name": "cvodes", "method": "BDF"}
@@ -451,15 +469,14 @@ def simulate_batch(
     """
     _check_backend(backend)
     sim = scenario.simulation
-    design = controller_design(scenario) if design is None else design
+    design = _default_design(scenario)[0] if design is None else design
     n_steps = int(round(sim.t_final / sim.dt))
     runs = p.shape[1]
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
     compiled, _ = _compiled_loop(controller, scenario, backend)
     if compiled is not None:
-        grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
-        return _batch_compiled(compiled, grid, x0, np.asarray(p, dtype=float),
+        return _batch_compiled(compiled, _grid(n_steps, sim.dt), x0, np.asarray(p, dtype=float),
                                np.asarray(d, dtype=float), design.constants(), sim.rtol,
                                sim.atol, threads)
     fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
