@@ -116,5 +116,5 @@ for Theorem 1, 6e-9 for Theorem 2; CVODES itself is 2e-7 in the state from a run
 flnn_sym.csim."""
 
 CSIM_STATE_RTOL = 1e-5
-"""The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.6e-7 for Theorem
+"""The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.9e-7 for Theorem
 1, 1.8e-7 for Theorem 2; an arm 0.1 % off gives 2e-3)."""
