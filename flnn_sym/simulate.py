@@ -1,15 +1,18 @@
 """Closed-loop simulation of the true arm under each controller: Section 4 of the paper.
 
 :func:`simulate` integrates the closed-loop right-hand side of
-:func:`flnn_sym.controller.controller_functions` with CasADi's CVODES (BDF, Newton with the
-exact AD Jacobian), with dense output on the scenario's sampling grid, so the inner loop never
-calls back into Python. The run is integrated in chunks so that a divergent run (non-finite
-state, or ‖x‖ above the scenario's ``x_max``) stops with a message naming the controller,
-the time and the state (the whole horizon is one CVODES call; a failed run is re-integrated
-sample by sample to find the last good one). :func:`simulate_batch` maps the integrator over
-many initial errors, arms and disturbance amplitudes at once (CasADi ``map`` with threads).
-The integrator is the one of :func:`flnn_sym.closed_loop.closed_loop_integrator`, shared with
-:mod:`flnn_sym.verify`.
+:func:`flnn_sym.controller.controller_functions` on the scenario's sampling grid, by default
+with :mod:`flnn_sym.csim` (CasADi's C of the loop over the package's own variable-order BDF,
+one C call per run, outputs and divergence test included) and, where no C compiler works
+or with ``backend="cvodes"``, with CasADi's CVODES (BDF, Newton with the exact AD Jacobian,
+dense output). A divergent run (non-finite state, or ‖x‖ above the scenario's ``x_max``)
+stops with a message naming the controller, the time and the state: the compiled run stops
+at the first bad sample; on CVODES the whole horizon is one call and a failed run is
+re-integrated sample by sample to find the last good one. :func:`simulate_batch` runs many
+initial errors, arms and disturbance amplitudes at once (the compiled runs on threads, or
+CasADi ``map`` of the integrator). The CVODES integrator is the one of
+:func:`flnn_sym.closed_loop.closed_loop_integrator`, shared with :mod:`flnn_sym.verify`,
+which keeps CVODES as its reference.
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
 :func:`write_comparison` writes the figures (the paper's Fig. 2 and Fig. 3, and all
@@ -19,13 +22,15 @@ controllers overlaid) and ``comparison.md``.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import casadi as ca
 import numpy as np
 
-from .caches import cached
+from .caches import cached, readonly
 from .closed_loop import ClosedLoop, closed_loop_integrator
 from .controller import (
     CONTROLLERS,
@@ -35,10 +40,12 @@ from .controller import (
     initial_state,
     unpack_state,
 )
+from .csim import METHOD, CompiledLoop, CompiledRun, CompilerUnavailable, Status, compiled_loop
 from .files import write_bytes, write_json, write_text
 from .scenario import Scenario
 
 __all__ = [
+    "BACKENDS",
     "SimulationError",
     "SimulationResult",
     "simulate",
@@ -54,6 +61,13 @@ __all__ = [
     "convergence_study",
     "run_simulations",
 ]
+
+Backend = Literal["auto", "compiled", "cvodes"]
+BACKENDS = ("auto", "compiled", "cvodes")
+"""Integrators of :func:`simulate` and :func:`simulate_batch`: ``compiled`` is
+:mod:`flnn_sym.csim` (the loop's C over the package's BDF), ``cvodes`` CasADi's CVODES, and
+``auto`` the compiled one when a C compiler works, else CVODES (the reason recorded as
+``integrator["fallback"]``)."""
 
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
                "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
@@ -108,7 +122,10 @@ class SimulationResult:
     d : (2,) ndarray
         Disturbance amplitudes.
     integrator : dict
-        Name and tolerances.
+        ``name`` (``csim`` or ``cvodes``), ``method``, ``rtol``, ``atol``, the counters
+        (``steps``, ``rhs_calls``, ``jacobians``, ``lu_factorizations``,
+        ``error_test_failures``, ``newton_failures``, ``newton_iterations``) and, when
+        ``backend="auto"`` fell back to CVODES, ``fallback`` (why).
     wall_s : float
         Wall time of the integration. [s]
     extras : dict
@@ -216,11 +233,101 @@ def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, r
                           "though every sample integrates one at a time")
 
 
+_CVODES_COUNTERS = {"steps": "nsteps", "rhs_calls": "nfevals", "jacobians": "n_call_jacF",
+                    "lu_factorizations": "nlinsetups", "error_test_failures": "netfails",
+                    "newton_failures": "nncfails", "newton_iterations": "nniters"}
+"""The counters of ``SimulationResult.integrator`` and CVODES's names of them."""
+
+_GAVE_UP = {Status.TOO_MANY_STEPS: "too many steps", Status.STEP_TOO_SMALL: "step size too small",
+            Status.NEWTON_FAILURE: "Newton iteration failed",
+            Status.MODEL_ERROR: "the generated functions failed"}
+
+
+def _check_backend(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def _compiled_loop(controller: str, scenario: Scenario,
+                   backend: Backend) -> tuple[CompiledLoop | None, str | None]:
+    """The compiled loop the backend asks for (None: CVODES) and why ``auto`` fell back."""
+    _check_backend(backend)
+    if backend == "cvodes":
+        return None, None
+    try:
+        return compiled_loop(ClosedLoop(controller, scenario.flnn, scenario.trajectory)), None
+    except CompilerUnavailable as exc:
+        if backend == "compiled":
+            raise
+        return None, f"compiled backend unavailable ({exc.reason.splitlines()[0]}): CVODES"
+
+
+def _raise_compiled_failure(controller: str, grid: np.ndarray, run: CompiledRun,
+                            compiled: CompiledLoop, x_max: float) -> None:
+    """Raise :class:`SimulationError` for a compiled run that stopped before the end: the
+    sample past ``x_max``, or the last good sample before the integrator failed."""
+    if run.status == Status.BAD_INPUT or run.samples == 0:
+        raise ValueError(f"controller '{controller}': the compiled integrator rejected its "
+                         "inputs (tolerances, grid or initial state)")
+    last = run.samples - 1
+    outputs = compiled.split_outputs(run.outputs)
+    x = np.concatenate([outputs["e"][:, last], outputs["de"][:, last]])
+    if run.status == Status.STOPPED:
+        raise SimulationError(controller, float(grid[last]), x,
+                              f"diverged: ||x|| exceeded x_max = {x_max:g}")
+    reason = ("diverged: the state became non-finite" if run.status == Status.NON_FINITE else
+              "failed to integrate (the compiled BDF gave up: "
+              f"{_GAVE_UP.get(run.status, run.status.name)})")
+    raise SimulationError(controller, float(grid[last]), x, f"{reason} after the last good sample")
+
+
+def _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k, rtol, atol):
+    """The CVODES path of :func:`simulate`: states, outputs and the counters."""
+    sim = scenario.simulation
+    n_steps = grid.size - 1
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
+                        atol, _key(k), _key(np.concatenate([p, d])))
+    try:
+        xf = np.array(integ(x0=s0, p=0.0)["xf"])
+        failed = False
+    except RuntimeError:
+        xf, failed = np.full((s0.size, n_steps), np.nan), True
+    s = np.hstack([s0.reshape(-1, 1), xf])
+    outputs = _evaluate_outputs(fn, grid, np.nan_to_num(s), p, d, k)
+    finite = np.all(np.isfinite(s), axis=0)
+    x_norm = np.linalg.norm(np.vstack([outputs["e"], outputs["de"]]), axis=0)
+    bad = ~finite | ~(x_norm <= sim.x_max)
+    if failed or bad.any():
+        _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
+                          p, d, k)
+    stats = integ.stats()
+    return s, outputs, {name: int(stats[key]) for name, key in _CVODES_COUNTERS.items()}
+
+
+@cached(maxsize=32)
+def _default_design(scenario: Scenario) -> tuple[ControllerDesign, np.ndarray]:
+    """The scenario's design and its packed constants (read-only), for runs given none."""
+    design = controller_design(scenario)
+    return design, readonly(design.constants())
+
+
+@cached(maxsize=64)
+def _default_initial_state(scenario: Scenario, controller: str) -> np.ndarray:
+    """The scenario's s(0) for ``controller`` (read-only)."""
+    return readonly(initial_state(scenario, controller))
+
+
+@cached(maxsize=32)
+def _grid(n_steps: int, dt: float) -> np.ndarray:
+    """The output grid 0, dt, …, n_steps·dt (read-only), shared by every run on it."""
+    return readonly(np.linspace(0.0, n_steps * dt, n_steps + 1))
+
+
 def simulate(
     *, scenario: Scenario, controller: str, design: ControllerDesign | None = None,
     p: np.ndarray | None = None, d: np.ndarray | None = None, e0: np.ndarray | None = None,
     de0: np.ndarray | None = None, rtol: float | None = None, atol: float | None = None,
-    t_final: float | None = None,
+    t_final: float | None = None, backend: Backend = "auto",
 ) -> SimulationResult:
     """Simulate the true arm under ``controller``.
 
@@ -242,62 +349,92 @@ def simulate(
         Integrator tolerances; default the scenario's.
     t_final : float or None
         Horizon; default the scenario's.
+    backend : {"auto", "compiled", "cvodes"}
+        The integrator (:data:`BACKENDS`); ``auto`` is the compiled one when a C compiler
+        works, else CVODES.
 
     Returns
     -------
     SimulationResult
-        States and outputs on the grid 0, dt, …, t_final.
+        States and outputs on the grid 0, dt, …, t_final; ``integrator`` names the
+        integrator and holds its counters (steps, right-hand-side calls, Jacobians, LU
+        factorisations, error-test and Newton failures, Newton iterations) and, when
+        ``auto`` fell back to CVODES, the reason (``fallback``).
 
     Raises
     ------
     SimulationError
-        When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or CVODES fails.
+        When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or the
+        integrator fails.
+    flnn_sym.csim.CompilerUnavailable
+        With ``backend="compiled"`` and no working C compiler.
 
     Notes
     -----
-    CVODES (BDF) is used because the robustifying term makes the loop stiff: near x = 0 its
-    gain is about c₀‖Ŵᵀφ‖²/(mν).
+    Both integrators are BDF because the robustifying term makes the loop stiff: near
+    x = 0 its gain is about c₀‖Ŵᵀφ‖²/(mν). The compiled one (:mod:`flnn_sym.csim`) agrees
+    with CVODES to the tolerance stated there.
     """
+    _check_backend(backend)
     sim = scenario.simulation
-    design = controller_design(scenario) if design is None else design
+    design, k = _default_design(scenario) if design is None else (design, design.constants())
     p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
     d = np.ones(2) if d is None else np.asarray(d, dtype=float)
     rtol = sim.rtol if rtol is None else rtol
     atol = sim.atol if atol is None else atol
     t_final = sim.t_final if t_final is None else t_final
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
-    k = design.constants()
-    n_steps = int(round(t_final / sim.dt))
-    grid = np.linspace(0.0, n_steps * sim.dt, n_steps + 1)
-    s0 = initial_state(scenario, controller, e0=e0, de0=de0)
+    grid = _grid(int(round(t_final / sim.dt)), sim.dt)
+    s0 = _default_initial_state(scenario, controller) if e0 is None and de0 is None else \
+        initial_state(scenario, controller, e0=e0, de0=de0)
     start = time.perf_counter()
-    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
-                        atol, _key(k), _key(np.concatenate([p, d])))
-    try:
-        xf = np.array(integ(x0=s0, p=0.0)["xf"])
-        failed = False
-    except RuntimeError:
-        xf, failed = np.full((s0.size, n_steps), np.nan), True
-    s = np.hstack([s0.reshape(-1, 1), xf])
-    outputs = _evaluate_outputs(fn, grid, np.nan_to_num(s), p, d, k)
-    finite = np.all(np.isfinite(s), axis=0)
-    x_norm = np.linalg.norm(np.vstack([outputs["e"], outputs["de"]]), axis=0)
-    bad = ~finite | ~(x_norm <= sim.x_max)
-    if failed or bad.any():
-        _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, rtol, atol,
-                          p, d, k)
+    compiled, fallback = _compiled_loop(controller, scenario, backend)
+    if compiled is not None:
+        run = compiled.run(grid=grid, s0=s0, p=p, d=d, k=k, rtol=rtol, atol=atol,
+                           x_max=sim.x_max)
+        if run.status != Status.OK:
+            _raise_compiled_failure(controller, grid, run, compiled, sim.x_max)
+        s, outputs = run.states, compiled.split_outputs(run.outputs)
+        counters = {name: run.counters[name] for name in _CVODES_COUNTERS}
+        integrator = {"name": "csim", "method": METHOD}
+    else:
+        fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+        s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k,
+                                                rtol, atol)
+        integrator = {"name": "cvodes", "method": "BDF"}
+    integrator.update(rtol=rtol, atol=atol, **counters)
+    if fallback is not None:
+        integrator["fallback"] = fallback
     wall = time.perf_counter() - start
     return SimulationResult(controller=controller, t=grid, s=s, outputs=outputs, design=design,
-                            p=p, d=d, integrator={"name": "cvodes", "method": "BDF",
-                                                  "rtol": rtol, "atol": atol},
-                            wall_s=wall)
+                            p=p, d=d, integrator=integrator, wall_s=wall)
+
+
+def _batch_compiled(compiled: CompiledLoop, grid: np.ndarray, x0: np.ndarray, p: np.ndarray,
+                    d: np.ndarray, k: np.ndarray, rtol: float, atol: float,
+                    threads: int) -> np.ndarray:
+    """The compiled runs of a batch on ``threads`` threads (ctypes releases the GIL)."""
+    runs = x0.shape[1]
+    out = np.empty((runs, x0.shape[0], grid.size))
+
+    def one(r: int) -> None:
+        out[r] = compiled.run(grid=grid, s0=x0[:, r], p=p[:, r], d=d[:, r], k=k, rtol=rtol,
+                              atol=atol, outputs=False).states
+
+    if threads <= 1 or runs <= 1:
+        for r in range(runs):
+            one(r)
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(one, range(runs)))
+    return out
 
 
 def simulate_batch(
     *, scenario: Scenario, controller: str, p: np.ndarray, d: np.ndarray, e0: np.ndarray,
     de0: np.ndarray, design: ControllerDesign | None = None, threads: int = 2,
+    backend: Backend = "auto",
 ) -> np.ndarray:
-    """Simulate many runs at once: CasADi ``map`` of the integrator over the batch.
+    """Simulate many runs at once, on ``threads`` threads.
 
     Parameters
     ----------
@@ -314,7 +451,9 @@ def simulate_batch(
     design : ControllerDesign or None
         Design constants; default the scenario's.
     threads : int
-        Worker threads of the map.
+        Worker threads.
+    backend : {"auto", "compiled", "cvodes"}
+        As for :func:`simulate`.
 
     Returns
     -------
@@ -324,18 +463,25 @@ def simulate_batch(
 
     Notes
     -----
-    The arm and disturbance become integrator parameters, so one integrator object serves
-    every run; there is no divergence check inside the map (the caller checks the states).
+    The arm, disturbance and design are run-time inputs of one compiled library (or of
+    one CVODES integrator, mapped with CasADi threads), so a batch builds nothing per run;
+    there is no divergence check inside (the caller checks the states).
     """
+    _check_backend(backend)
     sim = scenario.simulation
-    design = controller_design(scenario) if design is None else design
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    design = _default_design(scenario)[0] if design is None else design
     n_steps = int(round(sim.t_final / sim.dt))
-    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
-                        sim.rtol, sim.atol, _key(design.constants()), (), False)
     runs = p.shape[1]
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
+    compiled, _ = _compiled_loop(controller, scenario, backend)
+    if compiled is not None:
+        return _batch_compiled(compiled, _grid(n_steps, sim.dt), x0, np.asarray(p, dtype=float),
+                               np.asarray(d, dtype=float), design.constants(), sim.rtol,
+                               sim.atol, threads)
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
+                        sim.rtol, sim.atol, _key(design.constants()), (), False)
     mapped = integ.map(runs, "thread", threads)
     res = mapped(x0=x0, p=np.vstack([np.zeros((1, runs)), p, d]))
     xf = np.array(res["xf"]).reshape(fn.state_size, runs, n_steps).transpose(1, 0, 2)
@@ -475,6 +621,9 @@ def write_simulation(result: SimulationResult, *, out_dir: str | Path) -> dict:
     write_json(folder / "summary.json", summary)
     return summary
 
+
+_INTEGRATOR_NAMES = {"csim": "compiled BDF (flnn_sym.csim)", "cvodes": "CVODES"}
+"""How ``comparison.md`` names the integrators."""
 
 _LABELS = {"ct": "computed torque (4)", "nn": "CT + FLNN, no $u_c$",
            "thm1": "Theorem 1", "thm2": "Theorem 2"}
@@ -622,10 +771,14 @@ def write_comparison(results: dict[str, SimulationResult], summaries: dict[str, 
     _save(fig, out / "figures" / "errors_all.png")
     plt.close(fig)
     written.append(out / "figures" / "errors_all.png")
+    integrators = ", ".join(sorted({_INTEGRATOR_NAMES.get(r.integrator["name"],
+                                                          r.integrator["name"])
+                                    for r in results.values()}))
     md = (f"# Controller comparison, scenario `{scenario.name}`\n\n"
           f"Generated by `flnn-sym simulate`. True arm under each controller, t ∈ [0, "
-          f"{scenario.simulation.t_final:g}] s, CVODES (rtol {scenario.simulation.rtol:g}, "
-          f"atol {scenario.simulation.atol:g}).\n\n{comparison_table(summaries)}\n")
+          f"{scenario.simulation.t_final:g}] s, {integrators} (rtol "
+          f"{scenario.simulation.rtol:g}, atol {scenario.simulation.atol:g}).\n\n"
+          f"{comparison_table(summaries)}\n")
     written.append(write_text(out / "comparison.md", md))
     return written
 
