@@ -842,7 +842,16 @@ def _registry() -> dict[str, Callable[..., dict]]:
            "simulate_batch_thm1": bench_simulate_batch}
     out.update(_codegen_benches())
     out["eps_proof_stored"] = lambda **kw: bench_eps_proof(**kw)   # defined below
+    out["tune_iteration"] = _tune_iteration
     return out
+
+
+def _tune_iteration(*, scenario: Scenario) -> dict:
+    """``tune_iteration``: :func:`flnn_sym.tune.bench_iteration` (the scenario's limits need
+    not be set: one evaluation measures the runs, it checks no limit)."""
+    from .tune import bench_iteration
+
+    return bench_iteration(scenario=scenario)
 
 
 BENCHES = tuple(_registry())

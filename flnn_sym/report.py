@@ -519,6 +519,16 @@ def _peaks(values) -> str:
     return "—" if values is None else ", ".join(_num(v) for v in values)
 
 
+_INTEGRATOR_TEXT = {"csim": "flnn_sym's compiled BDF (`flnn_sym.csim`, agreeing with CVODES "
+                            "to 1e-6 rad)", "cvodes": "CVODES"}
+
+
+def _integrator_text(runs: dict) -> str:
+    """The integrators of the runs, named for the report."""
+    names = sorted({run.integrator["name"] for run in runs.values()})
+    return " and ".join(_INTEGRATOR_TEXT.get(name, name) for name in names)
+
+
 def _tune_rows(data: dict) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
     """The table of a stored tuning run: the paper design and the tuned and front designs."""
     rate = f"{data['summary']['rate_hz']:g}"
@@ -760,9 +770,10 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     progress.done(f"{len(runs)} controllers simulated, {len(failures)} failed")
     blocks += [Heading(2, "4. Reproduction of Section 4", "reproduction"),
                Paragraph((f"The true arm under each controller, t ∈ [0, "
-                          f"{scenario.simulation.t_final:g}] s, CVODES (rtol "
-                          f"{scenario.simulation.rtol:g}, atol {scenario.simulation.atol:g}); "
-                          "`flnn-sym simulate` writes the trajectories.",))]
+                          f"{scenario.simulation.t_final:g}] s, {_integrator_text(runs)} "
+                          f"(rtol {scenario.simulation.rtol:g}, atol "
+                          f"{scenario.simulation.atol:g}); `flnn-sym simulate` writes the "
+                          "trajectories.",))]
     for name, caption in (("fig2_position_errors_thm1.png",
                            "Fig. 2 of the paper: position tracking errors, Theorem 1"),
                           ("fig3_velocity_errors_thm1.png",

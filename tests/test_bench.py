@@ -179,3 +179,29 @@ def test_eps_proof_entry_reuses_the_stored_proof(paper_scenario):
     # the stored read transfers the proof (a larger bound), and costs less than the proof
     assert entry["eps_N"] > entry["upper"] > 0
     assert entry["value"] < entry["baseline_value"]
+
+
+def test_tune_iteration_entry_times_both_backends(paper_scenario, monkeypatch):
+    """One design evaluation through the compiled batch and through CVODES: the same peak
+    torques, and the baseline really ran CVODES (a batch that records its backend)."""
+    import dataclasses
+
+    import flnn_sym.simulate as simulate_module
+    from flnn_sym.tune import bench_iteration
+
+    short = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
+        paper_scenario.simulation, t_final=2.0))
+    seen = []
+    original = simulate_module.simulate_batch
+
+    def recording(**kwargs):
+        seen.append(kwargs.get("backend", "auto"))
+        return original(**kwargs)
+
+    monkeypatch.setattr(simulate_module, "simulate_batch", recording)
+    entry = bench_iteration(scenario=short, monte_carlo=1, repeats=1)
+    assert entry["name"] == "tune_iteration" and "tune_iteration" in BENCHES
+    assert ENTRY_KEYS <= set(entry) and entry["batch_runs"] == 2
+    assert entry["same_peaks"] is True
+    assert {"auto", "cvodes"} <= set(seen)
+    assert entry["ratio"] == pytest.approx(entry["baseline_value"] / entry["value"])
