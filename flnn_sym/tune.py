@@ -1288,7 +1288,17 @@ def pareto_figure(result: TuneResult, path: Path) -> None:
     result : TuneResult
         The run (only ``rows``, ``summary`` and ``scenario.name`` are read).
     path : Path
-        The PNG written (atomically; same rows, same bytes).
+        The PNG file to write.
+
+    Returns
+    -------
+    None
+        The figure is written atomically; the same rows give the same bytes.
+
+    Notes
+    -----
+    One curve for the continuous runs and one per sample rate of the C loop, both axes
+    logarithmic, tau_max as a dashed line.
     """
     import io
 

@@ -74,6 +74,10 @@ def tune_key(scenario: Scenario, options: dict) -> str:
     str
         SHA-256 (hex) of the scenario's TOML, the options and the sources of
         :data:`TUNE_SOURCES`.
+
+    Notes
+    -----
+    The options are serialised with sorted keys, so their order does not matter.
     """
     from .scenario import scenario_to_toml
 
@@ -105,6 +109,11 @@ class StoredTune:
         That TOML.
     recheck : dict
         What :func:`recheck` proved again (``x_bound``, ``lam``, ``delta``, ``eta``).
+
+    Notes
+    -----
+    Made by :func:`stored_tune` or :func:`cached_tune`, never from an entry that failed its
+    re-check.
     """
 
     key: str
@@ -145,6 +154,12 @@ def recheck(data: dict, tuned: Scenario) -> dict:
     ValueError
         When the stored bound does not reproduce to :data:`RECHECK_RTOL` (the message gives
         both values) or the entry is not a Theorem 2 run.
+
+    Notes
+    -----
+    η is proved for the true arm, as :func:`flnn_sym.tune.tune` proves it, and cached per
+    process by what it depends on, so a report that has verified the same gains pays
+    nothing for it.
     """
     from .certificate import theorem2_certificate
     from .controller import controller_design
@@ -195,6 +210,11 @@ def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
     -------
     StoredTune or None
         None when no entry has the key or every entry fails its re-check.
+
+    Notes
+    -----
+    The shipped entry is tried first, then the user's cache. An unreadable, cut-off or
+    foreign file counts as no entry.
     """
     key = tune_key(scenario, options)
     name = _entry_name(scenario, options)
@@ -244,6 +264,10 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     ------
     flnn_sym.tune.TuneError
         When the limits are infeasible.
+
+    Notes
+    -----
+    A new entry is written atomically (temporary file, then rename).
     """
     from .files import json_text, write_text
 
@@ -268,6 +292,10 @@ def main() -> int:
     -------
     int
         0.
+
+    Notes
+    -----
+    A shipped entry that is still fresh is kept; a stale one is replaced by a new run.
     """
     from .scenario import load_scenario
 

@@ -109,12 +109,13 @@ def test_progress_and_quiet(paper_scenario, tmp_path, monkeypatch):
                         lambda scenario, work, timing: ([], {"test_vectors_max_rel_error": 0.0},
                                                         {}))
     monkeypatch.setattr(report_module, "_verify_stage",
-                        lambda scenario, work, build: ([], {"verdict": "not run here",
-                                                            "exit_code": 0, "data": {}}))
+                        lambda scenario, work, build, report: (
+                            [], {"verdict": "not run here", "exit_code": 0, "data": {}}))
     build_report(scenario=paper_scenario, out_dir=tmp_path / "a", stream=lines.append,
                  measure_timing=False)
-    assert any(line.startswith("[1/4] derive") for line in lines)
-    assert any(line.startswith("[4/4] codegen") for line in lines)
+    assert any(line.startswith("[1/5] derive") for line in lines)
+    assert any(line.startswith("[4/5] codegen") for line in lines)
+    assert any(line.startswith("[5/5] certified design") for line in lines)
     assert lines[-1].startswith("report: wrote")
     quiet = []
     build_report(scenario=paper_scenario, out_dir=tmp_path / "b", stream=quiet.append,

@@ -10,7 +10,7 @@ from flnn_sym import report as report_module
 def _stub(monkeypatch, verdict: str, code: int, failed: int = 0) -> None:
     """Replace the four stages by a report with the given verdict (the stages have their own
     tests); build_report's own work (exit code, atomic replacement, summary) runs for real."""
-    def build(scenario, build, work, progress, measure_timing):
+    def build(scenario, build, work, progress, measure_timing, verification):
         (build / "report.md").write_text(f"verdict {verdict}\n")
         return {"derivation": {"checks": 3, "failed": failed},
                 "verification": {"verdict": verdict, "exit_code": code}}

@@ -42,7 +42,8 @@ def test_the_weight_sign_fault_is_its_own_loop(paper_scenario):
 
 def test_integrate_reproduces_simulate(paper_scenario, base):
     run = base["thm1"]["run"]
-    ref = simulate(scenario=paper_scenario, controller="thm1", design=base["design"])
+    ref = simulate(scenario=paper_scenario, controller="thm1", design=base["design"],
+                   backend="cvodes")
     assert np.allclose(run.s, ref.s, rtol=INTEGRATE_MATCH_RTOL, atol=0)
     assert np.array_equal(run.s, ref.s)       # one integrator builder: the same numbers
 
