@@ -14,6 +14,7 @@ A), cached per (gains, Q) with read-only arrays. The symbolic twin and the check
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -157,7 +158,13 @@ def _design(gains: Gains, Q_rows: tuple[tuple[float, ...], ...]) -> LyapunovDesi
     return LyapunovDesign(A=A, B=B, Q=Q, P=P, eig_A=eig_A, lam_min_P=float(eig_P[0]),
                           lam_max_P=float(eig_P[-1]),
                           lam_min_Q=float(np.linalg.eigvalsh(Q)[0]),
-                          PB_norm=float(np.linalg.norm(P @ B)), residual=residual)
+                          PB_norm=_frobenius(P @ B), residual=residual)
+
+
+def _frobenius(M: np.ndarray) -> float:
+    """‖M‖_F, the same bits in every process: the squares summed exactly rounded (NumPy's norm
+    sums in an order that depends on the array's alignment, so its last bit can differ)."""
+    return math.sqrt(math.fsum(float(v) * float(v) for v in np.asarray(M).ravel()))
 
 
 @cached(maxsize=64)
