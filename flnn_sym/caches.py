@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["cached", "clear_caches", "registered_caches", "readonly", "freeze_arrays"]
+__all__ = ["cached", "clear_caches", "registered_caches", "readonly", "freeze_arrays",
+           "disk_cache_dir"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 _REGISTRY: list[Any] = []
@@ -136,3 +139,30 @@ def freeze_arrays(instance: Any) -> None:
         value = getattr(instance, f.name)
         if isinstance(value, np.ndarray) and (value.flags.writeable or value.base is not None):
             object.__setattr__(instance, f.name, readonly(value, dtype=None))
+
+
+def disk_cache_dir(name: str) -> Path | None:
+    """The user's on-disk cache for one kind of entry, or None when caching is off.
+
+    Parameters
+    ----------
+    name : str
+        The kind's sub-directory (``proofs``, ``tune``, ``csim``; empty for the root).
+
+    Returns
+    -------
+    Path or None
+        ``$FLNN_SYM_CACHE_DIR/<name>``, else ``~/.cache/flnn_sym/<name>``; None when
+        ``FLNN_SYM_CACHE_DIR`` is ``off`` (any case, surrounding blanks ignored).
+
+    Notes
+    -----
+    Read at every call, so a test or a re-check that sets the variable takes effect at
+    once. The directory is not created here.
+    """
+    root = os.environ.get("FLNN_SYM_CACHE_DIR")
+    if root is None:
+        root = str(Path.home() / ".cache" / "flnn_sym")
+    if root.strip().lower() == "off":
+        return None
+    return Path(root) / name if name else Path(root)

@@ -23,7 +23,6 @@ import heapq
 import itertools
 import json
 import math
-import os
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -33,7 +32,7 @@ import numpy as np
 import sympy as sp
 
 from . import dynamics
-from .caches import cached
+from .caches import cached, disk_cache_dir
 from .checks import Check, StageResult
 from .document import Checks, Heading, Math, Paragraph, Table, prose
 from .dynamics import derived_model, model_functions
@@ -435,14 +434,14 @@ def _assemble(lam_max: Extreme, lam_min: Extreme, frob: Extreme) -> InertiaBound
 
 
 def _cache_file(box: UncertaintyBox, rtol: float) -> Path | None:
-    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
-    if root == "off":
+    root = disk_cache_dir("")
+    if root is None:
         return None
     digest = hashlib.sha256()
     digest.update(repr((box, rtol)).encode())
     for module in (__file__, dynamics.__file__):
         digest.update(Path(module).read_bytes())
-    return Path(root) / f"inertia-{digest.hexdigest()[:32]}.json"
+    return root / f"inertia-{digest.hexdigest()[:32]}.json"
 
 
 def _read_cache(path: Path | None) -> InertiaBounds | None:

@@ -25,10 +25,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .caches import disk_cache_dir
 from .scenario import Scenario
 
 __all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
@@ -52,11 +52,6 @@ DEFAULT_OPTIONS = {"thm2": {"theorem": "thm2", "search_gains": True}}
 """The runs the report shows for a scenario, by theorem: :func:`flnn_sym.tune.tune`'s
 defaults (its budget, Monte Carlo runs, seed, levels and rates) with the gains k_p, k_v
 searched too (``flnn-sym tune --search-gains``)."""
-
-
-def _user_dir() -> Path | None:
-    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
-    return None if root == "off" else Path(root) / "tune"
 
 
 def tune_key(scenario: Scenario, options: dict) -> str:
@@ -219,7 +214,7 @@ def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
     key = tune_key(scenario, options)
     name = _entry_name(scenario, options)
     places = [(SHIPPED / name, "shipped")]
-    user = _user_dir()
+    user = disk_cache_dir("tune")
     if user is not None:
         places.append((user / name, "cache"))
     for path, source in places:
@@ -277,7 +272,7 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     log(f"tune_store: no stored run of {options} on {scenario.name}: running flnn-sym tune "
         f"(minutes)")
     entry = _entry(scenario, options, log)
-    target = directory if directory is not None else _user_dir()
+    target = directory if directory is not None else disk_cache_dir("tune")
     if target is not None:
         write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
     tuned = _parse(entry["tuned_toml"])

@@ -82,3 +82,17 @@ def test_clear_caches_empties_every_registered_cache(paper_scenario):
     assert flnn_sym.clear_caches is clear_caches
     assert all(f.cache_info().currsize == 0 for f in registered_caches())
     assert ld.lyapunov_design(paper_scenario).residual <= ld.LYAP_RTOL  # rebuilt on demand
+
+
+@pytest.mark.fast
+def test_disk_cache_dir_follows_the_variable(tmp_path, monkeypatch):
+    from flnn_sym.caches import disk_cache_dir
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    assert disk_cache_dir("tune") == tmp_path / "tune" and disk_cache_dir("") == tmp_path
+    for off in ("off", "OFF", " off "):
+        monkeypatch.setenv("FLNN_SYM_CACHE_DIR", off)
+        assert disk_cache_dir("proofs") is None
+    monkeypatch.delenv("FLNN_SYM_CACHE_DIR")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert disk_cache_dir("csim") == tmp_path / "home" / ".cache" / "flnn_sym" / "csim"

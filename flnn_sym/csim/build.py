@@ -25,7 +25,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..caches import cached
+from ..caches import cached, disk_cache_dir
 from ..closed_loop import ClosedLoop
 from ..files import write_text
 
@@ -214,14 +214,7 @@ def cache_root() -> Path | None:
     The same variable as the caches of :mod:`flnn_sym.inertia` and
     :mod:`flnn_sym.proof.store`; read at every call.
     """
-    return _root(os.environ.get("FLNN_SYM_CACHE_DIR"), os.environ.get("HOME"))
-
-
-@cached(maxsize=16)
-def _root(setting: str | None, home: str | None) -> Path | None:
-    """:func:`cache_root` for these values of ``FLNN_SYM_CACHE_DIR`` and ``HOME``."""
-    root = str(Path.home() / ".cache" / "flnn_sym") if setting is None else setting
-    return None if root.strip().lower() == "off" else Path(root) / "csim"
+    return disk_cache_dir("csim")
 
 
 def library_key(sources: dict[str, str], command: tuple[str, ...],

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..caches import disk_cache_dir
 from . import bnb, intervals, model
 from .bnb import ProvedBound, _point_values, prove_max, residual_objective
 from .model import ProofSet
@@ -52,11 +53,6 @@ TRANSFER_RTOL = 0.005
 
 _RECHECK_RTOL = 1e-9
 """A stored attained value must reproduce to this relative error at its point."""
-
-
-def _user_dir() -> Path | None:
-    root = os.environ.get("FLNN_SYM_CACHE_DIR", str(Path.home() / ".cache" / "flnn_sym"))
-    return None if root == "off" else Path(root) / "proofs"
 
 
 def set_key(ps: ProofSet) -> str:
@@ -186,7 +182,7 @@ def _recheck(ps: ProofSet, key: str, data: dict) -> tuple[np.ndarray, ProvedBoun
 
 
 def _entries(key: str):
-    user = _user_dir()
+    user = disk_cache_dir("proofs")
     for source, root in (("shipped", SHIPPED), ("cache", user)):
         if root is None or not root.is_dir():
             continue
@@ -198,7 +194,7 @@ def _entries(key: str):
 
 
 def _write(entry: dict, key: str, W: np.ndarray) -> None:
-    root = _user_dir()
+    root = disk_cache_dir("proofs")
     if root is None:
         return
     w_digest = hashlib.sha256(np.ascontiguousarray(W, dtype=float).tobytes()).hexdigest()
