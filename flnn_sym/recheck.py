@@ -48,7 +48,14 @@ from sympy.polys.matrices import DomainMatrix
 from . import exact
 from .certificate import model_error_function
 from .controller import DELTA_SIZE, ControllerDesign
-from .scenario import PARAM_NAMES, Interval, Scenario, ScenarioError, UncertaintyBox, parse_scenario
+from .scenario import (
+    PARAM_NAMES,
+    Interval,
+    Scenario,
+    ScenarioError,
+    UncertaintyBox,
+    scenario_from_toml,
+)
 from .tape import interval_function
 from .verify.certificate_file import FORMAT
 
@@ -382,7 +389,7 @@ def _scenario_of(document: dict, scenario: Scenario | None) -> Scenario:
     if not isinstance(text, str):
         raise CertificateFileError("scenario_toml", "must be a TOML string")
     try:
-        return parse_scenario(tomllib.loads(text))
+        return scenario_from_toml(text)
     except tomllib.TOMLDecodeError as exc:
         raise CertificateFileError("scenario_toml", f"is not TOML: {exc}") from None
     except ScenarioError as exc:

@@ -25,6 +25,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = [
+    "scenario_from_toml",
     "ScenarioError",
     "RobotParams",
     "Interval",
@@ -1135,6 +1136,34 @@ def default_scenario_path() -> Path:
     SPEC.md's Section 4 scenario.
     """
     return Path(str(resources.files("flnn_sym") / "data" / "paper.toml"))
+
+
+def scenario_from_toml(text: str) -> Scenario:
+    """Parse and validate a scenario from TOML text (a stored or embedded scenario).
+
+    Parameters
+    ----------
+    text : str
+        A scenario document, e.g. :func:`scenario_to_toml`'s output.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    tomllib.TOMLDecodeError
+        When ``text`` is not TOML.
+    ScenarioError
+        For a field that breaks a rule.
+
+    Notes
+    -----
+    :func:`load_scenario` is the entry point for files (it names the file in its errors);
+    this one serves callers that carry the TOML inside their own documents.
+    """
+    return parse_scenario(tomllib.loads(text))
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .caches import disk_cache_dir
-from .scenario import Scenario
+from .scenario import Scenario, scenario_from_toml
 
 __all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
            "StoredTune", "tune_key", "recheck", "stored_tune", "cached_tune", "main"]
@@ -119,16 +119,6 @@ class StoredTune:
     recheck: dict
 
 
-def _parse(text: str) -> Scenario:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-    from .scenario import parse_scenario
-
-    return parse_scenario(tomllib.loads(text))
-
-
 def recheck(data: dict, tuned: Scenario) -> dict:
     """Prove again what a stored run claims for its tuned design.
 
@@ -179,7 +169,7 @@ def _read(path: Path, key: str, source: str) -> StoredTune | None:
         entry = json.loads(path.read_text(encoding="utf-8"))
         if entry.get("format") != FORMAT or entry.get("key") != key:
             return None
-        tuned = _parse(entry["tuned_toml"])
+        tuned = scenario_from_toml(entry["tuned_toml"])
         checked = recheck(entry["tune"], tuned)
     except (OSError, ValueError, KeyError, TypeError):
         return None
@@ -275,7 +265,7 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     target = directory if directory is not None else disk_cache_dir("tune")
     if target is not None:
         write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
-    tuned = _parse(entry["tuned_toml"])
+    tuned = scenario_from_toml(entry["tuned_toml"])
     return StoredTune(key=entry["key"], source="computed", data=entry["tune"], tuned=tuned,
                       tuned_toml=entry["tuned_toml"], recheck=recheck(entry["tune"], tuned))
 
