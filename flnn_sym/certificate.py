@@ -1207,6 +1207,9 @@ class Theorem1Certificate(_Common):
         What is proved beyond the fit, by key: ``eps_N`` (:mod:`flnn_sym.proof.store`, a
         branch and bound over S) and ``certifiability`` (:mod:`flnn_sym.certifiability`,
         whether any certificate of the form can close).
+    scope : dict
+        The set S the constants were proved on and its time domain
+        (:func:`flnn_sym.verify.scope.scope_of`); empty outside :mod:`flnn_sym.verify`.
 
     Notes
     -----
@@ -1218,6 +1221,7 @@ class Theorem1Certificate(_Common):
     eps_N: float = 0.0
     fit: dict = field(default_factory=dict)
     proof: dict = field(default_factory=dict)
+    scope: dict = field(default_factory=dict)
 
     theorem = Theorem.THM1
 
@@ -1280,7 +1284,10 @@ class Theorem2Certificate(_Common):
         :meth:`EtaFit.summary` (or the proof's summary when η is proved).
     proof : dict
         What is proved beyond the fit, by key: ``eta`` (:func:`flnn_sym.eta_bound.prove_eta`:
-        η of (23) for every x, every t and the stated arms).
+        η of (23) for every x, the stated time domain and the stated arms).
+    scope : dict
+        The set S the constants were proved on and its time domain
+        (:func:`flnn_sym.verify.scope.scope_of`); empty outside :mod:`flnn_sym.verify`.
 
     Notes
     -----
@@ -1297,6 +1304,7 @@ class Theorem2Certificate(_Common):
     Delta_tilde_bound: float = 0.0
     fit: dict = field(default_factory=dict)
     proof: dict = field(default_factory=dict)
+    scope: dict = field(default_factory=dict)
 
     theorem = Theorem.THM2
 

@@ -45,7 +45,8 @@ from .scenario import PARAM_NAMES, Scenario
 from .tape import interval_function
 from .trajectory import trajectory_expressions
 
-__all__ = ["EtaBound", "TimeSup", "prove_eta", "sup_over_time", "common_period"]
+__all__ = ["EtaBound", "TimeSup", "prove_eta", "sup_over_time", "common_period", "sqrt_up",
+           "arm_sups", "sups_key", "ship"]
 
 _iv = mpmath.iv
 _C = sp.Symbol("c", real=True)
@@ -354,6 +355,33 @@ def _up(value) -> float:
     return math.nextafter(float(value), math.inf)
 
 
+def sqrt_up(value: float) -> float:
+    """An upper bound of √value, exactly checked: the float r with r² >= value (exact).
+
+    Parameters
+    ----------
+    value : float
+        A non-negative float.
+
+    Returns
+    -------
+    float
+        The correctly rounded root, moved up one ulp when its exact square is below value.
+
+    Notes
+    -----
+    ``math.sqrt`` rounds to nearest, so it lands below the exact root about half the time;
+    an upper bound needs the check.
+    """
+    value = float(value)
+    if value <= 0:
+        return 0.0
+    r = math.sqrt(value)
+    while Fraction(r) ** 2 < Fraction(value):
+        r = _up(r)
+    return r
+
+
 def prove_eta(scenario: Scenario, *, arms: str = "box", rtol: float = ETA_RTOL,
               max_boxes: int = 20_000) -> EtaBound:
     """Prove η of (23) for every x, every t (≥ 0 when periodic) and every arm (cached).
@@ -396,26 +424,174 @@ def _prove_eta_cached(robot_true, robot_nominal, uncertainty, gains, trajectory,
                            uncertainty=uncertainty, gains=gains, trajectory=trajectory,
                            verify=SimpleNamespace(disturbance=disturbance),
                            simulation=SimpleNamespace(t_final=t_final))
-    return _prove_eta(view, arms=arms, rtol=rtol, max_boxes=max_boxes)
+    return _prove_eta(view, arms=arms, rtol=rtol, max_boxes=max_boxes, store=True)
 
 
-def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int) -> EtaBound:
-    """The work of :func:`prove_eta` (see the module docstring for the inequalities)."""
-    nominal = dict(zip(PARAM_NAMES, scenario.robot_nominal.vector(), strict=True))
+SUPS_FORMAT = "flnn_sym-arm-sups/1"
+"""The ``format`` field of a stored set of suprema over (q₂, arm)."""
+
+_KEYED_MODULES = ("eta_bound", "inertia", "dynamics", "checks", "expressions")
+"""The modules the suprema over (q₂, arm) depend on: their source is part of the key."""
+
+
+def sups_key(nominal, lo, hi, *, rtol: float, max_boxes: int) -> str:
+    """The digest of everything the suprema over (q₂, arm) of η's proof depend on.
+
+    Parameters
+    ----------
+    nominal : array_like
+        The nominal arm, in :data:`~flnn_sym.scenario.PARAM_NAMES` order.
+    lo, hi : array_like
+        The arm set (a point when equal).
+    rtol, max_boxes : float, int
+        The branch and bounds' gap and budget.
+
+    Returns
+    -------
+    str
+        SHA-256 (hex) of those inputs and of the source of the modules the proof runs.
+
+    Notes
+    -----
+    The suprema do not depend on the gains, q_d or τ_d, so every scenario with the same arms
+    (a tuner's gain pairs, an edited reference) shares them.
+    """
+    import hashlib
+    import importlib
+    from pathlib import Path
+
+    data = [[float(v) for v in nominal], [float(v) for v in lo], [float(v) for v in hi],
+            repr(float(rtol)), int(max_boxes)]
+    digest = hashlib.sha256(repr(data).encode())
+    for name in _KEYED_MODULES:
+        module = importlib.import_module(f"flnn_sym.{name}")
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()
+
+
+def _stored_sups(key: str) -> dict | None:
+    """Stored suprema for ``key`` whose seal holds (shipped or cached), else None."""
+    from .proof.store import stored_entries
+
+    for _, entry in stored_entries(f"sups-{key[:32]}.json"):
+        try:
+            if entry.get("format") != SUPS_FORMAT or entry.get("key") != key:
+                continue
+            sups = {name: (float(v[0]), float(v[1]), bool(v[2]))
+                    for name, v in entry["sups"].items()}
+            if set(sups) != {"A", "B", "Gr", "col1", "col2"} or not all(
+                    math.isfinite(v[0]) and v[0] >= 0 for v in sups.values()):
+                continue
+            return sups
+        except (KeyError, TypeError, ValueError, IndexError):
+            continue
+    return None
+
+
+def _sups_entry(key: str, sups: dict) -> dict:
+    return {"format": SUPS_FORMAT, "key": key,
+            "sups": {name: list(v) for name, v in sups.items()}}
+
+
+def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float,
+             max_boxes: int, store: bool = False) -> dict:
+    """The proved suprema over (q₂, arm) that η of (23) is built from.
+
+    Parameters
+    ----------
+    nominal : (8,) ndarray
+        The nominal arm.
+    lo, hi : (8,) ndarray
+        The arm set (the uncertainty box, or the true arm as a point).
+    rtol, max_boxes : float, int
+        Gap and budget of each interval branch and bound.
+    store : bool
+        Read and write the sealed proof store (:mod:`flnn_sym.proof.store`); False proves
+        from scratch.
+
+    Returns
+    -------
+    dict
+        ``A, B, Gr, col1, col2`` → (upper bound, value found, converged).
+
+    Notes
+    -----
+    Each upper bound is the square root, rounded up and checked exactly, of an interval
+    branch and bound's certified maximum (:func:`flnn_sym.inertia.certify_max`).
+    """
+    key = sups_key(nominal, lo, hi, rtol=rtol, max_boxes=max_boxes) if store else ""
+    if store:
+        stored = _stored_sups(key)
+        if stored is not None:
+            return stored
+    names = dict(zip(PARAM_NAMES, nominal, strict=True))
+    fixed = {n: float(lo[i]) for i, n in enumerate(PARAM_NAMES) if lo[i] == hi[i]}
+    functions, _ = _arm_functions(names, fixed)
+    varying = [i for i, n in enumerate(PARAM_NAMES) if n not in fixed]
+    lower = np.concatenate([[-1.0], np.asarray(lo, dtype=float)[varying]])
+    upper = np.concatenate([[1.0], np.asarray(hi, dtype=float)[varying]])
+    sups = {}
+    for name, fn in functions.items():
+        ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=max_boxes)
+        sups[name[:-3]] = (sqrt_up(ext.certified) if ext.certified > 0 else 0.0,
+                           math.sqrt(max(ext.sampled, 0.0)), bool(ext.converged))
+    if store:
+        from .proof.store import store_entry
+
+        store_entry(_sups_entry(key, sups), f"sups-{key[:32]}.json")
+    return sups
+
+
+def ship() -> list:
+    """Prove the suprema over (q₂, arm) of the default scenario's η afresh (every arm of the
+    box, and the true arm) and store them with the package.
+
+    Returns
+    -------
+    list of Path
+        The entries written (old ones are removed).
+
+    Notes
+    -----
+    ``python -m flnn_sym.eta_bound`` calls it; the digests are listed in
+    :mod:`flnn_sym.proof.shipped`, and a test fails when the entries no longer match the
+    default scenario's keys.
+    """
+    import json
+
+    from .proof.store import SHIPPED, write_shipped_digests
+    from .scenario import load_scenario
+
+    scenario = load_scenario()
+    SHIPPED.mkdir(exist_ok=True)
+    for old in SHIPPED.glob("sups-*.json"):
+        old.unlink()
+    written = []
+    nominal = np.asarray(scenario.robot_nominal.vector(), dtype=float)
+    true_arm = np.asarray(scenario.robot_true.vector(), dtype=float)
+    for lo, hi in ((scenario.uncertainty.lower(), scenario.uncertainty.upper()),
+                   (true_arm, true_arm)):
+        key = sups_key(nominal, lo, hi, rtol=ETA_RTOL, max_boxes=20_000)
+        sups = arm_sups(nominal, np.asarray(lo), np.asarray(hi), rtol=ETA_RTOL,
+                        max_boxes=20_000)
+        path = SHIPPED / f"sups-{key[:32]}.json"
+        path.write_text(json.dumps(_sups_entry(key, sups), indent=1, sort_keys=True) + "\n")
+        written.append(path)
+    write_shipped_digests()
+    return written
+
+
+def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int,
+               store: bool = False) -> EtaBound:
+    """The work of :func:`prove_eta` (see the module docstring for the inequalities); with
+    ``store`` the suprema over (q₂, arm) come from the sealed proof store when present."""
+    nominal = np.asarray(scenario.robot_nominal.vector(), dtype=float)
     if arms == "box":
         lo, hi = scenario.uncertainty.lower(), scenario.uncertainty.upper()
     else:
         lo = hi = np.asarray(scenario.robot_true.vector(), dtype=float)
-    fixed = {n: float(lo[i]) for i, n in enumerate(PARAM_NAMES) if lo[i] == hi[i]}
-    functions, variables = _arm_functions(nominal, fixed)
-    varying = [i for i, n in enumerate(PARAM_NAMES) if n not in fixed]
-    lower = np.concatenate([[-1.0], lo[varying]])
-    upper = np.concatenate([[1.0], hi[varying]])
-    sups = {}
-    for name, fn in functions.items():
-        ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=max_boxes)
-        sups[name[:-3]] = (math.sqrt(_up(ext.certified)) if ext.certified > 0 else 0.0,
-                           math.sqrt(max(ext.sampled, 0.0)), ext.converged)
+    sups = arm_sups(nominal, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
+                    rtol=rtol, max_boxes=max_boxes, store=store)
     ex = trajectory_expressions(scenario.trajectory)
     Tf = scenario.simulation.t_final
     speed = sup_over_time(sp.sqrt(ex.dq_d[0] ** 2 + ex.dq_d[1] ** 2), t_final=Tf, rtol=rtol,
@@ -428,8 +604,8 @@ def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int) -> EtaBound:
     cw_up, cw_found = _c_w(rtol)
     kp, kv = scenario.gains.kp, scenario.gains.kv
     K_sq = Fraction(kp) ** 2 + Fraction(kv) ** 2
-    K = _up(math.sqrt(float(K_sq)))
-    while Fraction(K) ** 2 < K_sq:  # pragma: no cover - sqrt is correctly rounded
+    K = math.sqrt(float(K_sq))
+    while Fraction(K) ** 2 < K_sq:
         K = _up(K)
     iv = _iv.mpf
     A, B, Gr = iv(sups["A"][0]), iv(sups["B"][0]), iv(sups["Gr"][0])
@@ -448,3 +624,8 @@ def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int) -> EtaBound:
                   "sup_tau_d": [s.as_dict() for s in sigma], "D": D})
     return EtaBound(delta1=float(delta1.b), delta2=float(delta2.b), delta3=float(delta3.b),
                     arms=arms, domain=domain, terms=terms)
+
+
+if __name__ == "__main__":  # pragma: no cover - the maintainer's command
+    for written in ship():
+        print(written)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 import casadi as ca
@@ -55,9 +55,11 @@ from .scenario import (
     ScenarioError,
     UncertaintyBox,
     scenario_from_toml,
+    scenario_to_toml,
 )
 from .tape import interval_function
-from .verify.certificate_file import FORMAT
+from .verify.certificate_file import FORMAT, scenario_hash
+from .verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE
 
 __all__ = [
     "PROVED",
@@ -257,6 +259,8 @@ class RecheckResult:
         One per certificate of the file.
     search : dict
         What the search for counterexamples covered (points, local maximisations, seed).
+    scenario_sha256 : str
+        The content hash of the scenario the file was checked against (pin it).
 
     Notes
     -----
@@ -266,6 +270,7 @@ class RecheckResult:
     scenario: str
     certificates: tuple[CertificateRecheck, ...]
     search: dict = field(default_factory=dict)
+    scenario_sha256: str = ""
 
     @property
     def status(self) -> str:
@@ -304,13 +309,14 @@ class RecheckResult:
         Returns
         -------
         dict
-            ``scenario, status, exit_code, search, certificates``.
+            ``scenario, scenario_sha256, status, exit_code, search, certificates``.
 
         Notes
         -----
         ``flnn-sym check-certificate --json`` could print it; the CLI prints the summary.
         """
-        return {"scenario": self.scenario, "status": self.status,
+        return {"scenario": self.scenario, "scenario_sha256": self.scenario_sha256,
+                "status": self.status,
                 "exit_code": self.exit_code, "search": self.search,
                 "certificates": [c.as_dict() for c in self.certificates]}
 
@@ -320,14 +326,15 @@ class RecheckResult:
         Returns
         -------
         list of str
-            Per certificate a status line and one line per item that is not proved; the
-            last line is ``check-certificate: <status> (exit <code>)``.
+            The scenario's content hash, then per certificate a status line and one line per
+            item that is not proved; the last line is ``check-certificate: <status> (exit <code>)``.
 
         Notes
         -----
         A refuted item's line carries its counterexample.
         """
-        lines = []
+        lines = [f"check-certificate: scenario {self.scenario!r}, content sha256 "
+                 f"{self.scenario_sha256}"]
         for c in self.certificates:
             lines.append(f"check-certificate: {c.theorem} [{c.name}]: {c.status}")
             for i in c.items:
@@ -382,29 +389,57 @@ def _array(obj: dict, key: str, where: str, shape: tuple) -> np.ndarray:
     return arr
 
 
-def _scenario_of(document: dict, scenario: Scenario | None) -> Scenario:
-    if scenario is not None:
-        return scenario
+def _scenario_of(document: dict, scenario: Scenario | None
+                 ) -> tuple[Scenario, RecheckItem | None]:
+    """The scenario to re-check against and, when one is given, whether the file's own
+    scenario is that one (an item refuting the file names the fields that differ)."""
     text = _need(document, "scenario_toml", "")
     if not isinstance(text, str):
         raise CertificateFileError("scenario_toml", "must be a TOML string")
     try:
-        return scenario_from_toml(text)
+        embedded = scenario_from_toml(text)
     except tomllib.TOMLDecodeError as exc:
         raise CertificateFileError("scenario_toml", f"is not TOML: {exc}") from None
     except ScenarioError as exc:
         raise CertificateFileError("scenario_toml", f"is not a valid scenario: {exc}") from None
+    if scenario is None:
+        return embedded, None
+    differ = _differing_fields(tomllib.loads(scenario_to_toml(embedded)),
+                               tomllib.loads(scenario_to_toml(scenario)))
+    if not differ:
+        return scenario, RecheckItem("scenario", PROVED,
+                                     "the file's scenario is the given one (same content)")
+    shown = ", ".join(differ[:8]) + (f" and {len(differ) - 8} more" if len(differ) > 8 else "")
+    return scenario, RecheckItem("scenario", REFUTED,
+                                 f"the certificate was made for another scenario: {shown} "
+                                 f"differ from the given scenario's")
+
+
+def _differing_fields(a, b, prefix: str = "") -> list[str]:
+    """The dotted names of the fields whose values differ between two TOML documents."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for key in sorted(set(a) | set(b)):
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if key not in a or key not in b:
+                out.append(name)
+            else:
+                out += _differing_fields(a[key], b[key], name)
+        return out
+    return [] if a == b else [prefix or "(root)"]
 
 
 @dataclass(frozen=True)
 class _Set:
-    """The set S of the file."""
+    """The set S of one certificate of the file (its ``S`` object)."""
 
     x_box: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     disturbance: np.ndarray
     t_final: float
+    every_x: bool = False
+    every_t: bool = False
 
     @property
     def varying(self) -> np.ndarray:
@@ -415,22 +450,47 @@ class _Set:
         return np.array([[a, b] for a in axes[0] for b in axes[1]], dtype=float)
 
 
-def _read_set(document: dict) -> _Set:
-    S = _need(document, "S", "")
-    arm = _need(S, "arm", "S.")
+def _read_set(raw: dict, where: str, scenario: Scenario) -> _Set:
+    """A certificate's own S: the x-set (a box or every x), the arm set (a point or a box),
+    the disturbance set and the time domain (``t >= 0`` or ``[0, T]``)."""
+    S = _need(raw, "S", where)
+    if not isinstance(S, dict):
+        raise CertificateFileError(f"{where}S", "must be an object")
+    at = f"{where}S."
+    arm = _need(S, "arm", at)
+    if not isinstance(arm, dict):
+        raise CertificateFileError(f"{at}arm", "must be an object")
     n = len(PARAM_NAMES)
-    lower = _array(arm, "lower", "S.arm.", (n,))
-    upper = _array(arm, "upper", "S.arm.", (n,))
+    lower = _array(arm, "lower", f"{at}arm.", (n,))
+    upper = _array(arm, "upper", f"{at}arm.", (n,))
     if np.any(lower > upper):
-        raise CertificateFileError("S.arm", "must have lower <= upper")
-    x_box = _array(S, "x_box", "S.", (4,))
-    if np.any(x_box <= 0):
-        raise CertificateFileError("S.x_box", "must be positive")
-    disturbance = _array(S, "disturbance", "S.", (2, 2))
-    time = _need(S, "time", "S.")
-    t_final = _float(time, "t_final", "S.time.")
+        raise CertificateFileError(f"{at}arm", "must have lower <= upper")
+    if _need(arm, "kind", f"{at}arm.") != ("point" if np.array_equal(lower, upper)
+                                            else "box"):
+        raise CertificateFileError(f"{at}arm.kind", "must be 'point' for lower == upper, "
+                                                    "else 'box'")
+    x = _need(S, "x", at)
+    if not isinstance(x, dict) or x.get("kind") not in ("box", "every x"):
+        raise CertificateFileError(f"{at}x", "must be {'kind': 'box', 'half_widths': [...]} "
+                                             "or {'kind': 'every x'}")
+    every_x = x["kind"] == "every x"
+    if every_x:
+        x_box = np.asarray(scenario.verify.x_box, dtype=float)   # the search's scale only
+    else:
+        x_box = _array(x, "half_widths", f"{at}x.", (4,))
+        if np.any(x_box <= 0):
+            raise CertificateFileError(f"{at}x.half_widths", "must be positive")
+    disturbance = _array(S, "disturbance", at, (2, 2))
+    time = _need(S, "time", at)
+    if not isinstance(time, dict) or time.get("kind") not in (EVERY_T, HORIZON):
+        raise CertificateFileError(f"{at}time.kind", f"must be {EVERY_T!r} or {HORIZON!r}")
+    every_t = time["kind"] == EVERY_T
+    t_final = (float(scenario.simulation.t_final) if every_t
+               else _float(time, "t_final", f"{at}time."))
+    if not t_final > 0:
+        raise CertificateFileError(f"{at}time.t_final", "must be positive")
     return _Set(x_box=x_box, lower=lower, upper=upper, disturbance=disturbance,
-                t_final=t_final)
+                t_final=t_final, every_x=every_x, every_t=every_t)
 
 
 _COMMON_FLOATS = ("kp", "kv", "nu", "c0", "m", "lam_min_Q", "lam_max_P", "lam_min_P",
@@ -443,7 +503,7 @@ def _read_certificate(raw: dict, index: int, neurons: int) -> dict:
     if theorem not in ("thm1", "thm2"):
         raise CertificateFileError(f"{where}theorem", f"must be thm1 or thm2 (got {theorem!r})")
     name = _need(raw, "name", where)
-    c = {"theorem": theorem, "name": str(name), "raw": raw}
+    c = {"theorem": theorem, "name": str(name), "raw": raw, "index": index}
     for key in _COMMON_FLOATS:
         c[key] = _float(raw, key, where)
     c["W"] = _array(raw, "W", where, (neurons, 2))
@@ -564,7 +624,40 @@ def _matrix_items(c: dict) -> list[RecheckItem]:
     return items
 
 
-# --------------------------------------------------------------------------- design and S
+# --------------------------------------------------------------------------- claim and S
+def _claim_item(c: dict, S: _Set) -> RecheckItem:
+    """The certificate's claim is no wider than the domain of its proofs: an ultimate bound
+    (a limsup, every t >= 0) needs S's time domain and every proof it rests on (η, or ε_N)
+    to cover every t >= 0; a claim on [0, T] needs nothing more."""
+    where = "claim"
+    claim = c["raw"].get("claim")
+    if claim not in (ULTIMATE, ON_HORIZON):
+        raise CertificateFileError(f"certificates[{c['index']}].claim",
+                                   f"must be {ULTIMATE!r} or {ON_HORIZON!r}")
+    if claim == ON_HORIZON:
+        return RecheckItem(where, PROVED, "claims the comparison bound (20) on "
+                                          f"[0, {S.t_final:g}] only (no limsup)")
+    status = c["raw"].get("status", {})
+    narrower = []
+    if not S.every_t:
+        narrower.append(f"S.time is {HORIZON}")
+    if c["theorem"] == "thm2":
+        domain = status.get("eta", {}).get("domain")
+        if domain != EVERY_T:
+            narrower.append(f"status.eta.domain is {domain!r}")
+    else:
+        kind = status.get("eps_N", {}).get("time", {}).get("kind")
+        if kind != "phases":
+            narrower.append(f"status.eps_N.time.kind is {kind!r} (every t >= 0 needs "
+                            f"'phases')")
+    if narrower:
+        return RecheckItem(where, REFUTED,
+                           f"the claim '{ULTIMATE}' (a limsup, every t >= 0) is wider than "
+                           f"its proofs' domain: {'; '.join(narrower)}")
+    return RecheckItem(where, PROVED, f"claims '{ULTIMATE}'; S and the proofs it rests on "
+                                      f"cover every t >= 0")
+
+
 def _design_items(c: dict, scenario: Scenario, S: _Set) -> list[RecheckItem]:
     """The certificate is for the scenario's controller, and S is the scenario's set."""
     expected = {"kp": scenario.gains.kp, "kv": scenario.gains.kv, "nu": scenario.theorem1.nu}
@@ -585,15 +678,20 @@ def _design_items(c: dict, scenario: Scenario, S: _Set) -> list[RecheckItem]:
     else:
         items.append(RecheckItem("design", PROVED, "gains, κ, ν and F (Γ) are the scenario's"))
     box = scenario.uncertainty
-    same = (np.array_equal(S.x_box, np.asarray(scenario.verify.x_box, dtype=float))
-            and np.array_equal(S.lower, box.lower()) and np.array_equal(S.upper, box.upper())
+    true_arm = np.asarray(scenario.robot_true.vector(), dtype=float)
+    arms_ok = ((np.array_equal(S.lower, box.lower()) and np.array_equal(S.upper, box.upper()))
+               or (np.array_equal(S.lower, true_arm) and np.array_equal(S.upper, true_arm)))
+    same = (arms_ok
+            and (S.every_x or np.array_equal(S.x_box,
+                                             np.asarray(scenario.verify.x_box, dtype=float)))
             and np.array_equal(S.disturbance, [[iv.lo, iv.hi] for iv in
                                                scenario.verify.disturbance])
-            and S.t_final == float(scenario.simulation.t_final))
+            and (S.every_t or S.t_final == float(scenario.simulation.t_final)))
     items.append(RecheckItem("S", PROVED if same else NOT_PROVED,
-                             "S is the scenario's set" if same else
-                             "S differs from the scenario's [verify] set; the claims are "
-                             "re-checked on the file's S"))
+                             "S is the scenario's set (its box of arms or its true arm)"
+                             if same else
+                             "S differs from the scenario's [verify] set, uncertainty box "
+                             "and true arm; the claims are re-checked on the file's S"))
     must = ["nu", "m", "lam_min_P", "lam_min_F_inv"] + (
         ["gamma", "kappa"] if c["theorem"] == "thm1" else
         ["kappa1", "kappa2", "lam_min_Gamma_inv"])
@@ -807,8 +905,10 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
     """
     if seconds <= 0 or document_cert.get("theorem") != "thm1":
         return None
-    from dataclasses import replace
+    from .proof.libm import libm_check
 
+    if not libm_check().holds:
+        return None
     from .proof import proof_set, prove_max, residual_objective
 
     if S is not None:
@@ -843,7 +943,7 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
     return None
 
 
-def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
+def prove_eta(document_cert: dict, scenario: Scenario, S: _Set | None = None) -> dict | None:
     """A proof of ‖f‖ <= η(‖x‖) = δ₁ + δ₂‖x‖ + δ₃‖x‖², when the file claims one for every x.
 
     Parameters
@@ -852,6 +952,9 @@ def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
         The certificate's object of the file.
     scenario : Scenario
         The scenario.
+    S : _Set or None
+        The certificate's own S: its arm set (the box or the true arm) and its time domain
+        (a claim for every t >= 0 is proved only when η re-derives for every t >= 0).
 
     Returns
     -------
@@ -870,13 +973,28 @@ def prove_eta(document_cert: dict, scenario: Scenario) -> dict | None:
         return None
     from .eta_bound import ETA_RTOL, _prove_eta
 
-    fresh = _prove_eta(scenario, arms=claim["arms"], rtol=ETA_RTOL, max_boxes=20_000)
+    arms = claim["arms"]
+    if S is not None:
+        box, true_arm = scenario.uncertainty, np.asarray(scenario.robot_true.vector())
+        if np.array_equal(S.lower, S.upper) and np.array_equal(S.lower, true_arm):
+            arms = "true"
+        elif np.array_equal(S.lower, box.lower()) and np.array_equal(S.upper, box.upper()):
+            arms = "box"
+        else:
+            return None
+        if not S.every_t:
+            scenario = replace(scenario, simulation=replace(scenario.simulation,
+                                                            t_final=float(S.t_final)))
+    with _no_disk_cache():
+        fresh = _prove_eta(scenario, arms=arms, rtol=ETA_RTOL, max_boxes=20_000)
+    if S is not None and S.every_t and fresh.domain != EVERY_T:
+        return None           # η re-derives on [0, T] only: a claim for every t is not proved
     claimed = np.asarray(document_cert["eta"], dtype=float)
     if np.all(claimed >= fresh.eta):
         return {"status": PROVED,
                 "method": f"re-derived from the scenario (flnn_sym.eta_bound, no cache): η = "
                           f"({', '.join(f'{v:.6g}' for v in fresh.eta)}) <= the claim, for "
-                          f"every x, {fresh.domain}, {claim['arms']} arm(s)"}
+                          f"every x, {fresh.domain}, {arms} arm(s)"}
     return None
 
 
@@ -902,21 +1020,18 @@ def _eps_arms(document_cert: dict) -> str:
     return arms
 
 
+TIME_SEARCH_FACTOR = 100.0
+"""A claim for every t >= 0 is searched on t in [0, TIME_SEARCH_FACTOR · T]: a disturbance
+that is not periodic may exceed η only long after the simulated horizon."""
+
+
 def _search_set(c: dict, scenario: Scenario, S: _Set) -> _Set:
-    """The set the search for a counterexample covers: S, or for a global η every x (a box
-    :data:`GLOBAL_SEARCH_SCALE` times S's) and only the arms the claim is for."""
-    claim = _global_eta(c["raw"])
-    if claim is None:
-        if c["theorem"] == "thm1" and _eps_arms(c["raw"]) == "true":
-            arm = np.asarray(scenario.robot_true.vector(), dtype=float)
-            return _Set(x_box=S.x_box, lower=arm, upper=arm, disturbance=S.disturbance,
-                        t_final=S.t_final)
-        return S
-    lower, upper = S.lower, S.upper
-    if claim["arms"] == "true":
-        lower = upper = np.asarray(scenario.robot_true.vector(), dtype=float)
-    return _Set(x_box=S.x_box * GLOBAL_SEARCH_SCALE, lower=lower, upper=upper,
-                disturbance=S.disturbance, t_final=S.t_final)
+    """The set the search for a counterexample covers: the certificate's S, with every x (a
+    box :data:`GLOBAL_SEARCH_SCALE` times the scenario's x-box) for a global η, and times up
+    to :data:`TIME_SEARCH_FACTOR` · T for a claim on every t >= 0."""
+    t_final = S.t_final * TIME_SEARCH_FACTOR if S.every_t else S.t_final
+    x_box = S.x_box * GLOBAL_SEARCH_SCALE if _global_eta(c["raw"]) is not None else S.x_box
+    return replace(S, x_box=x_box, t_final=t_final)
 
 
 def _excess_function(scenario: Scenario, S: _Set, c: dict) -> ca.Function:
@@ -1045,7 +1160,7 @@ def _diverse_starts(Z: np.ndarray, values: np.ndarray, corners: np.ndarray,
 
 def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
                  prove_seconds: float = PROVE_SECONDS,
-                 proofs: dict | None = None) -> RecheckItem:
+                 proofs: dict | None = None, own: _Set | None = None) -> RecheckItem:
     """Refute ε_N (η) by a point of S above it, else ask the prover; else not proved."""
     what = "eps_N" if c["theorem"] == "thm1" else "eta"
     fn = _excess_function(scenario, S, c)
@@ -1107,10 +1222,10 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
         key = (np.asarray(c["W"], dtype=float).tobytes(), float(c["eps_N"]),
                S.lower.tobytes(), S.upper.tobytes())
         if key not in proofs:
-            proofs[key] = prove_eps_N(c["raw"], scenario, S, seconds=prove_seconds)
+            proofs[key] = prove_eps_N(c["raw"], scenario, own or S, seconds=prove_seconds)
         proof = proofs[key]
     else:
-        proof = prove_eta(c["raw"], scenario)
+        proof = prove_eta(c["raw"], scenario, own or S)
     if proof and proof.get("status") == "refuted":
         return RecheckItem(what, REFUTED,
                            f"{claim} is exceeded on S: the branch and bound found ‖f − Wᵀφ‖ "
@@ -1124,7 +1239,7 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
                    else "no branch and bound was asked for: --prove-seconds 0")
     else:
         why_not = ("η is re-derived only when the file claims it for every x, and the "
-                   "re-derived η must not exceed the claim")
+                   "re-derived η must not exceed the claim and must cover S's time domain")
     return RecheckItem(what, NOT_PROVED,
                        f"{claim}: no point of S found above it ({Z.shape[0]} points × "
                        f"{corners.shape[0]} disturbance corners, {len(starts)} local "
@@ -1171,23 +1286,31 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     if _need(document, "format", "") != FORMAT:
         raise CertificateFileError("format", f"must be {FORMAT!r} (got "
                                              f"{document.get('format')!r})")
-    scenario = _scenario_of(document, scenario)
-    S = _read_set(document)
+    scenario, mismatch = _scenario_of(document, scenario)
     raw = _need(document, "certificates", "")
     if not isinstance(raw, list) or not raw:
         raise CertificateFileError("certificates", "must be a non-empty list")
+    if not all(isinstance(r, dict) for r in raw):
+        raise CertificateFileError("certificates", "must be a list of objects")
+    sets = [_read_set(r, f"certificates[{i}].", scenario) for i, r in enumerate(raw)]
     certs = [_read_certificate(r, i, scenario.flnn.neurons) for i, r in enumerate(raw)]
-    bounds = _inertia(S)
     log: dict = {"seed": SEARCH_SEED, "scales": list(SEARCH_SCALES)}
     proofs: dict = {}
+    inertia: dict = {}
     out = []
-    for c in certs:
-        items = _design_items(c, scenario, S) + _matrix_items(c) + _inertia_items(c, bounds, S)
-        items += _derived_items(c)
+    for c, S in zip(certs, sets, strict=True):
+        key = (S.lower.tobytes(), S.upper.tobytes())
+        if key not in inertia:
+            inertia[key] = _inertia(S)
+        items = [] if mismatch is None else [mismatch]
+        items += [_claim_item(c, S)]
+        items += _design_items(c, scenario, S) + _matrix_items(c)
+        items += _inertia_items(c, inertia[key], S) + _derived_items(c)
         search = _search_item(c, scenario, _search_set(c, scenario, S), search_points, log,
-                              prove_seconds, proofs)
+                              prove_seconds, proofs, S)
         eta_proved = _global_eta(c["raw"]) is not None and search.status == PROVED
         items.append(_closure_item(c, scenario, S, eta_proved=eta_proved))
         items.append(search)
         out.append(CertificateRecheck(theorem=c["theorem"], name=c["name"], items=tuple(items)))
-    return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log)
+    return RecheckResult(scenario=scenario.name, certificates=tuple(out), search=log,
+                         scenario_sha256=scenario_hash(scenario_to_toml(scenario)))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 
 import numpy as np
@@ -36,12 +37,24 @@ def document(report, scenario):
 def test_the_file_is_self_contained(document, scenario):
     assert document["format"] == FORMAT and "outward" in document["numbers"]
     assert parse_scenario(tomllib.loads(document["scenario_toml"])) == scenario
-    S = document["S"]
-    assert S["x_box"] == list(scenario.verify.x_box)
-    assert S["arm"]["lower"] == list(scenario.uncertainty.lower())
-    assert S["arm"]["upper"] == list(scenario.uncertainty.upper())
-    assert S["disturbance"] == [[iv.lo, iv.hi] for iv in scenario.verify.disturbance]
-    assert S["time"] == {"kind": "[0, T]", "t_final": scenario.simulation.t_final}
+    assert document["scenario_sha256"] == hashlib.sha256(
+        document["scenario_toml"].encode()).hexdigest()
+    assert "S" not in document                          # every certificate carries its own
+    arms = {}
+    for entry in document["certificates"]:
+        S = entry["S"]
+        assert S["x"] == {"kind": "every x"}            # η of Theorem 2 holds for every x
+        assert S["disturbance"] == [[iv.lo, iv.hi] for iv in scenario.verify.disturbance]
+        assert S["time"] == {"kind": "t >= 0"}          # q_d and τ_d have a proved period
+        assert entry["claim"] == "ultimate bound"
+        assert entry["status"]["eta"]["domain"] == "t >= 0"
+        arms[entry["name"]] = S["arm"]
+    assert arms["paper"]["kind"] == "box"               # the headline: every arm of the box
+    assert arms["paper"]["lower"] == list(scenario.uncertainty.lower())
+    assert arms["paper"]["upper"] == list(scenario.uncertainty.upper())
+    true_arm = list(scenario.robot_true.vector())
+    assert arms["simulated arm"] == {"kind": "point", "names": arms["paper"]["names"],
+                                     "lower": true_arm, "upper": true_arm}
 
 
 def test_every_certificate_is_written_with_its_constants(document, report):
@@ -65,7 +78,7 @@ def test_each_constant_has_a_status_method_and_direction(document):
     status = document["certificates"][0]["status"]
     # η is proved for every x (flnn_sym.eta_bound), and the file says so and for which arms
     assert status["eta"]["status"] == "proved" and status["eta"]["direction"] == "upper"
-    assert status["eta"]["global"] is True and status["eta"]["arms"] == "true"
+    assert status["eta"]["global"] is True and status["eta"]["arms"] == "box"
     assert status["c0"]["status"] == "proved" and status["m"]["direction"] == "lower"
     assert status["lam_min_Q"] == {"status": "proved", "method": status["lam_min_Q"]["method"],
                                    "direction": "lower"}
@@ -113,10 +126,18 @@ def test_write_verify_writes_the_certificate_deterministically(report, scenario,
     assert not (tmp_path / "c" / "certificate.json").exists()
 
 
+def _simulated_arm(document) -> dict:
+    """The file with the certificate for the simulated arm alone (its η re-derives in
+    seconds; every arm of the box takes minutes)."""
+    doc = json.loads(json.dumps(document))
+    doc["certificates"] = [c for c in doc["certificates"] if c["name"] == "simulated arm"]
+    return doc
+
+
 def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
     """Theorem 2's file: proved (η re-derived for every x, so closure needs no box)."""
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
-    result = R.check_certificate(json.loads(json.dumps(document)), search_points=256)
+    result = R.check_certificate(_simulated_arm(document), search_points=256)
     cert = result.certificates[0]
     assert result.exit_code == 0, result.summary_lines()
     assert all(i.status == R.PROVED for i in cert.items), result.summary_lines()
@@ -126,7 +147,7 @@ def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds,
     from flnn_sym.certificate import model_error_function
 
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
-    doc = json.loads(json.dumps(document))
+    doc = _simulated_arm(document)
     # halved: below the largest ‖f(x = 0)‖ of the true arm (a 10 % cut is still true there,
     # only no longer proved: the proved η has slack)
     doc["certificates"][0]["eta"][0] *= 0.5
@@ -137,7 +158,7 @@ def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds,
     c = R._read_certificate(doc["certificates"][0], 0, scenario.flnn.neurons)
     arm = np.asarray(scenario.robot_true.vector(), dtype=float)   # the claim's arm
     for name, value in point["arm"].items():
-        arm[list(doc["S"]["arm"]["names"]).index(name)] = value
+        arm[list(doc["certificates"][0]["S"]["arm"]["names"]).index(name)] = value
     f, _ = model_error_function(scenario.flnn, scenario.trajectory)(
         point["t"], [*point["e"], *point["de"]], arm, point["d"],
         R._design_constants(c, scenario))

@@ -38,13 +38,13 @@ SEARCH = 256
 """Sobol points per scale in these tests (the corner grid of S is searched in full anyway)."""
 
 
-def _one_certificate(scenario, theorem: str) -> dict:
+def _one_certificate(scenario, theorem: str, name: str = "paper") -> dict:
     """The certificate file of the default verification (shared with tests/test_verify.py)
-    with only the paper certificate of ``theorem`` kept, through JSON as check-certificate
-    reads it."""
+    with only the certificate ``name`` of ``theorem`` kept, through JSON as
+    check-certificate reads it."""
     doc = json.loads(json.dumps(certificate_document(default_report(scenario), scenario)))
     doc["certificates"] = [c for c in doc["certificates"]
-                           if c["theorem"] == theorem and c["name"] == "paper"]
+                           if c["theorem"] == theorem and c["name"] == name]
     return doc
 
 
@@ -55,12 +55,12 @@ def document(paper_scenario):
 
 
 @pytest.fixture(scope="module")
-def inertia(document, tmp_path_factory):
+def inertia(document, paper_scenario, tmp_path_factory):
     """The re-derived c₀, m bounds (the real, uncached branch and bound, run once here)."""
     cache = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("FLNN_SYM_CACHE_DIR", str(cache))
-        bounds = R._inertia(R._read_set(document))
+        bounds = R._inertia(R._read_set(document["certificates"][0], "", paper_scenario))
     assert list(cache.iterdir()) == []          # no disk cache was read or written
     return bounds
 
@@ -87,7 +87,7 @@ def untampered(document, inertia):
 def _residual(doc: dict, point: dict, scenario) -> float:
     """‖f − Wᵀφ‖ at a point of S in floats (the CasADi model, not the search's function)."""
     cert = doc["certificates"][0]
-    arm = np.array(doc["S"]["arm"]["lower"], dtype=float)
+    arm = np.array(cert["S"]["arm"]["lower"], dtype=float)
     for name, value in point["arm"].items():
         arm[PARAM_NAMES.index(name)] = value
     k = R._design_constants(R._read_certificate(cert, 0, scenario.flnn.neurons), scenario)
@@ -118,7 +118,7 @@ def _with_eps(doc: dict, eps: float, W=None) -> dict:
 
 
 def _audit_arm(doc: dict) -> np.ndarray:
-    arm = np.array(doc["S"]["arm"]["lower"], dtype=float)
+    arm = np.array(doc["certificates"][0]["S"]["arm"]["lower"], dtype=float)
     for name, value in AUDIT_POINT["arm"].items():
         arm[PARAM_NAMES.index(name)] = value
     return arm
@@ -211,7 +211,8 @@ def test_a_not_certifiable_file_is_consistent_and_a_false_verdict_refuted(check,
     assert document["certificates"][0]["verdict"] == "not certifiable"
     assert cert.item("closure").status == R.PROVED
     doc = copy.deepcopy(document)
-    doc["S"]["x_box"] = [1e4 * v for v in doc["S"]["x_box"]]
+    x = doc["certificates"][0]["S"]["x"]
+    x["half_widths"] = [1e4 * v for v in x["half_widths"]]
     assert check(doc).certificate("thm1", "paper").item("closure").status == R.REFUTED
 
 
@@ -223,8 +224,10 @@ def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_sc
 
     small = {"x_box": [0.02, 0.02, 0.05, 0.05], "t_final": 0.5}
     cert = copy.deepcopy(document["certificates"][0])
-    S = R._read_set({**document, "S": {**document["S"], "x_box": small["x_box"],
-                                       "time": {"t_final": small["t_final"]}}})
+    own = document["certificates"][0]["S"]
+    S = R._read_set({"S": {**own, "x": {"kind": "box", "half_widths": small["x_box"]},
+                           "time": {"kind": "[0, T]", "t_final": small["t_final"]}}}, "",
+                    paper_scenario)
     scenario = dataclasses.replace(
         paper_scenario, verify=dataclasses.replace(paper_scenario.verify,
                                                    x_box=tuple(small["x_box"])),
@@ -240,9 +243,9 @@ def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_sc
     assert R.prove_eps_N(cert, paper_scenario, S, seconds=0) is None
 
 
-def test_c0_and_m_are_rederived(inertia, document):
+def test_c0_and_m_are_rederived(inertia, document, paper_scenario):
     c = R._read_certificate(document["certificates"][0], 0, 9)
-    S = R._read_set(document)
+    S = R._read_set(document["certificates"][0], "", paper_scenario)
     assert [i.status for i in R._inertia_items(c, inertia, S)] == [R.PROVED, R.PROVED]
     low = {**c, "c0": 0.5 * inertia.c0_sampled, "m": 2 * inertia.m_sampled}
     items = R._inertia_items(low, inertia, S)
@@ -253,20 +256,28 @@ def test_c0_and_m_are_rederived(inertia, document):
 # --------------------------------------------------------------------------- quick ones
 def _minimal(paper_scenario) -> dict:
     box = paper_scenario.uncertainty
+    S = {"x": {"kind": "box", "half_widths": list(paper_scenario.verify.x_box)},
+         "arm": {"kind": "box", "lower": list(box.lower()), "upper": list(box.upper())},
+         "disturbance": [[0.0, 1.0], [0.0, 1.0]],
+         "time": {"kind": "[0, T]", "t_final": 20.0}}
     return {"format": FORMAT, "scenario_toml": scenario_to_toml(paper_scenario),
-            "S": {"x_box": list(paper_scenario.verify.x_box),
-                  "arm": {"lower": list(box.lower()), "upper": list(box.upper())},
-                  "disturbance": [[0.0, 1.0], [0.0, 1.0]], "time": {"t_final": 20.0}},
-            "certificates": [{"theorem": "thm1", "name": "x"}]}
+            "certificates": [{"theorem": "thm1", "name": "x", "S": S}]}
 
 
 @pytest.mark.fast
 @pytest.mark.parametrize("tamper, field", [
     (lambda d: d["certificates"][0], "certificates[0].kp"),
-    (lambda d: d.pop("S"), "'S'"),
+    (lambda d: d["certificates"][0].pop("S"), "certificates[0].'S'"),
+    (lambda d: d["certificates"][0]["S"]["time"].__setitem__("kind", "forever"),
+     "certificates[0].S.time.kind"),
+    (lambda d: d["certificates"][0]["S"]["x"].__setitem__("kind", "ball"),
+     "certificates[0].S.x"),
+    (lambda d: d["certificates"][0]["S"]["arm"].__setitem__("kind", "point"),
+     "certificates[0].S.arm.kind"),
     (lambda d: d.__setitem__("format", "other"), "'format'"),
     (lambda d: d.__setitem__("scenario_toml", "name = ["), "'scenario_toml'"),
-    (lambda d: d["S"]["arm"].__setitem__("lower", [1.0]), "S.arm.lower"),
+    (lambda d: d["certificates"][0]["S"]["arm"].__setitem__("lower", [1.0]),
+     "certificates[0].S.arm.lower"),
 ])
 def test_a_malformed_file_is_one_line_naming_the_field(paper_scenario, tamper, field):
     doc = _minimal(paper_scenario)
@@ -335,8 +346,9 @@ def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, 
 # --------------------------------------------------------------------------- Theorem 2
 @pytest.fixture(scope="module")
 def document_thm2(paper_scenario):
-    """The certificate file of the paper scenario's Theorem 2 (η proved for every x)."""
-    return _one_certificate(paper_scenario, "thm2")
+    """The certificate file of the paper scenario's Theorem 2 for the simulated arm (η proved
+    for every x; re-derived in seconds, where every arm of the box takes minutes)."""
+    return _one_certificate(paper_scenario, "thm2", "simulated arm")
 
 
 def test_theorem2_certificate_with_a_global_eta_is_proved(document_thm2, inertia, monkeypatch):

@@ -10,7 +10,10 @@ never reuses an old proof. Entries live in two places: shipped with the package
 spend minutes on them; read only) and the user's cache (``$FLNN_SYM_CACHE_DIR/proofs``, else
 ``~/.cache/flnn_sym/proofs``; ``FLNN_SYM_CACHE_DIR=off`` disables it).
 
-A cached entry is data, not proof. What is read back is re-checked: the key is recomputed
+A cached entry is data, not proof. It is read only when its seal holds
+(:mod:`flnn_sym.proof.seal`: an HMAC under the user cache's own key, or for a shipped entry
+its SHA-256 listed in :mod:`flnn_sym.proof.shipped`), so an edited bound is never taken.
+What is read back is then re-checked: the key is recomputed
 from the set, the entry's W and bound are finite and consistent (U >= the attained value),
 and the attained value is evaluated again at the stored point by the point model. It is
 then *transferred* to the certificate's W, soundly: every φ_i is a sigmoid in (0, 1), so
@@ -38,9 +41,12 @@ import numpy as np
 from ..caches import disk_cache_dir
 from . import bnb, intervals, model
 from .bnb import ProvedBound, _point_values, prove_max, residual_objective
+from .libm import libm_check
 from .model import ProofSet
+from .seal import file_digest, seal_holds, sealed, shipped_holds
 
-__all__ = ["EpsProof", "proved_eps_N", "set_key", "SHIPPED", "TRANSFER_RTOL", "FORMAT"]
+__all__ = ["EpsProof", "proved_eps_N", "set_key", "SHIPPED", "TRANSFER_RTOL", "FORMAT",
+           "stored_entries", "store_entry", "write_shipped_digests", "LibmError"]
 
 FORMAT = "flnn_sym-proof/1"
 """The ``format`` field of an entry."""
@@ -80,6 +86,11 @@ def set_key(ps: ProofSet) -> str:
     for module in (bnb, intervals, model):
         digest.update(Path(module.__file__).read_bytes())
     return digest.hexdigest()
+
+
+class LibmError(RuntimeError):
+    """The prover's assumption on libm's accuracy fails on this machine
+    (:func:`flnn_sym.proof.libm.libm_check`): no ε_N can be proved here."""
 
 
 @dataclass(frozen=True)
@@ -181,33 +192,90 @@ def _recheck(ps: ProofSet, key: str, data: dict) -> tuple[np.ndarray, ProvedBoun
     return W, bound
 
 
-def _entries(key: str):
+def stored_entries(pattern: str):
+    """The sealed entries of the stores whose file names match ``pattern``.
+
+    Parameters
+    ----------
+    pattern : str
+        A glob of entry file names (``eps-<key>-*.json``, ``eta-<key>.json``).
+
+    Yields
+    ------
+    tuple of (str, dict)
+        ``("shipped", entry)`` for entries shipped with the package whose digest the package
+        lists, ``("cache", entry)`` for entries of the user's cache whose seal holds
+        (:mod:`flnn_sym.proof.seal`); any other file is skipped.
+
+    Notes
+    -----
+    A cached entry is never trusted for its numbers alone: an edited one fails its seal.
+    """
     user = disk_cache_dir("proofs")
     for source, root in (("shipped", SHIPPED), ("cache", user)):
-        if root is None or not root.is_dir():
+        try:
+            if root is None or not root.is_dir():
+                continue
+            paths = sorted(root.glob(pattern))
+        except OSError:
             continue
-        for path in sorted(root.glob(f"eps-{key[:24]}-*.json")):
+        for path in paths:
             try:
-                yield source, json.loads(path.read_text())
+                data = path.read_bytes()
+                entry = json.loads(data)
             except (OSError, ValueError):
                 continue
+            if not isinstance(entry, dict):
+                continue
+            ok = shipped_holds(path, data) if source == "shipped" else seal_holds(entry)
+            if ok:
+                yield source, entry
 
 
-def _write(entry: dict, key: str, W: np.ndarray) -> None:
+def _entries(key: str):
+    yield from stored_entries(f"eps-{key[:24]}-*.json")
+
+
+def store_entry(entry: dict, name: str) -> None:
+    """Write an entry, sealed, to the user's cache (atomically; nothing without a cache).
+
+    Parameters
+    ----------
+    entry : dict
+        The entry.
+    name : str
+        Its file name in ``$FLNN_SYM_CACHE_DIR/proofs``.
+
+    Returns
+    -------
+    None
+        An unusable cache (not writable, a file in its place) is skipped silently: the
+        proof is then computed again next time.
+
+    Notes
+    -----
+    Written to a temporary file, then renamed.
+    """
     root = disk_cache_dir("proofs")
     if root is None:
         return
-    w_digest = hashlib.sha256(np.ascontiguousarray(W, dtype=float).tobytes()).hexdigest()
-    path = root / f"eps-{key[:24]}-{w_digest[:12]}.json"
     try:
+        entry = sealed(entry)
+        if entry is None:
+            return
         root.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=root, prefix=".tmp-", suffix=".json")
         with os.fdopen(fd, "w") as fh:
             json.dump(entry, fh, indent=1, sort_keys=True)
             fh.write("\n")
-        os.replace(tmp, path)
+        os.replace(tmp, root / name)
     except OSError:
         pass
+
+
+def _write(entry: dict, key: str, W: np.ndarray) -> None:
+    w_digest = hashlib.sha256(np.ascontiguousarray(W, dtype=float).tobytes()).hexdigest()
+    store_entry(entry, f"eps-{key[:24]}-{w_digest[:12]}.json")
 
 
 def entry_document(ps: ProofSet, W: np.ndarray, bound: ProvedBound) -> dict:
@@ -265,10 +333,18 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
     EpsProof
         The proved ε_N and its provenance.
 
+    Raises
+    ------
+    LibmError
+        When the libm check (:func:`flnn_sym.proof.libm.libm_check`) fails on this machine.
+
     Notes
     -----
     See the module docstring for the re-check and the transfer.
     """
+    check = libm_check()
+    if not check.holds:
+        raise LibmError(check.summary())
     W = np.array(W, dtype=float)
     key = set_key(ps)
     best = None
@@ -318,8 +394,6 @@ def ship(*, seconds: float = 1500.0, log=print) -> list[Path]:
     ``python -m flnn_sym.proof.store`` calls it; a test fails when the shipped entries no
     longer cover the default certificates (after a change of S, the fit or the prover).
     """
-    import shutil
-
     from ..scenario import load_scenario
     from ..verify import verify
 
@@ -340,9 +414,48 @@ def ship(*, seconds: float = 1500.0, log=print) -> list[Path]:
             old.unlink()
         written = []
         for path in sorted((Path(tmp) / "proofs").glob("eps-*.json")):
-            shutil.copyfile(path, SHIPPED / path.name)
-            written.append(SHIPPED / path.name)
+            entry = json.loads(path.read_text())
+            entry.pop("seal", None)           # a shipped entry is listed, not sealed
+            target = SHIPPED / path.name
+            target.write_text(json.dumps(entry, indent=1, sort_keys=True) + "\n")
+            written.append(target)
+    write_shipped_digests()
     return written
+
+
+def write_shipped_digests() -> Path:
+    """List the SHA-256 of every shipped entry in :mod:`flnn_sym.proof.shipped`.
+
+    Returns
+    -------
+    Path
+        The module written.
+
+    Notes
+    -----
+    Run by the ship commands after they replace the entries; an entry not listed there is
+    never read.
+    """
+    digests = {path.name: file_digest(path.read_bytes())
+               for path in sorted(SHIPPED.glob("*.json"))}
+    lines = ['"""SHA-256 of each proof entry shipped in ``flnn_sym/proof/proved/``.',
+             "",
+             "Written by the ship commands (``python -m flnn_sym.proof.store``,",
+             "``python -m flnn_sym.eta_bound``) together with the entries; a shipped entry is",
+             'read only when its bytes have the digest listed here (:mod:`flnn_sym.proof.seal`).',
+             '"""',
+             "",
+             '__all__ = ["DIGESTS"]',
+             "",
+             "DIGESTS = {"]
+    lines += [f'    "{name}":\n        "{digest}",' for name, digest in digests.items()]
+    lines += ["}", '"""Entry file name to the SHA-256 (hex) of its bytes."""', ""]
+    target = Path(__file__).with_name("shipped.py")
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".shipped-", suffix=".py")
+    with os.fdopen(fd, "w") as fh:
+        fh.write("\n".join(lines))
+    os.replace(tmp, target)
+    return target
 
 
 if __name__ == "__main__":  # pragma: no cover - the maintainer's command

@@ -2,8 +2,10 @@
 
 ``verify.json`` reports what was checked along the runs; ``certificate.json`` holds what a
 second program needs to re-check the certificates from scratch (:mod:`flnn_sym.recheck`,
-``flnn-sym check-certificate``): the scenario itself (as TOML), the set S, and for every
-certificate the ideal weights W, ε_N or η, the matrices P, Q, F (Γ), the gains and every
+``flnn-sym check-certificate``): the scenario itself (as TOML, with its content hash), and for
+every certificate its own set S (x-set, arm set, disturbance set and time domain, as data),
+the claim S supports (an ultimate bound for every t >= 0, or the comparison bound (20) on
+[0, T] only), the ideal weights W, ε_N or η, the matrices P, Q, F (Γ), the gains and every
 constant of (18) or of Theorem 2, each with its status, method and rounding direction.
 
 Numbers are JSON floats (binary64, written so that they read back exactly). Every bound is
@@ -16,20 +18,23 @@ the moved λ and δ, by four times that), so that each follows from the rest.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..files import json_text, write_text
-from ..scenario import PARAM_NAMES, Scenario, scenario_to_toml
+from ..scenario import Scenario, scenario_to_toml
 from ..theorem import Theorem
 from .results import VerifyReport
+from .scope import claim_of, scope_of
 from .verdict import jsonable
 
-__all__ = ["FORMAT", "NUMBERS", "DERIVED_RTOL", "certificate_document", "write_certificate"]
+__all__ = ["FORMAT", "NUMBERS", "DERIVED_RTOL", "certificate_document", "write_certificate",
+           "scenario_hash"]
 
-FORMAT = "flnn_sym-certificate/1"
+FORMAT = "flnn_sym-certificate/2"
 """The ``format`` field of a certificate file."""
 
 NUMBERS = ("Every number is a JSON float (binary64, read back exactly). Every bound is rounded "
@@ -105,9 +110,10 @@ def _status(table: dict, proof: dict | None) -> dict:
     return out
 
 
-def _certificate_entry(controller, cv) -> dict:
-    """One certificate of one controller as the file's object."""
+def _certificate_entry(controller, cv, scenario: Scenario) -> dict:
+    """One certificate of one controller as the file's object, with its own S and claim."""
     cert = cv.certificate
+    scope = getattr(cert, "scope", None) or scope_of(cert, scenario)
     theorem = Theorem(controller.theorem)
     if cv.design == "scenario" or controller.tightened is None:
         design = controller.design
@@ -143,6 +149,8 @@ def _certificate_entry(controller, cv) -> dict:
         entry[name] = (_outward(getattr(cert, name), table[name][2], rtol) if cert.applies
                        else None)
     entry["applies"] = bool(cert.applies)
+    entry["S"] = scope
+    entry["claim"] = claim_of(scope)
     entry["verdict"] = cv.verdict
     entry["status"] = _status(table, getattr(cert, "proof", None))
     return entry
@@ -161,10 +169,11 @@ def certificate_document(report: VerifyReport, scenario: Scenario) -> dict:
     Returns
     -------
     dict
-        ``format, numbers, scenario, scenario_toml, S`` (``x_box``, ``arm`` lower/upper in
-        :data:`~flnn_sym.scenario.PARAM_NAMES` order, ``disturbance``, ``time``) and
+        ``format, numbers, scenario, scenario_toml, scenario_sha256`` and
         ``certificates``: one object per certificate of every controller (theorem, name,
-        design, W, eps_N or eta, P, Q, F, the gains, every constant, verdict, status).
+        design, W, eps_N or eta, P, Q, F, the gains, every constant, its own ``S``
+        (:func:`~flnn_sym.verify.scope.scope_of`: ``x``, ``arm``, ``disturbance``,
+        ``time``), its ``claim``, verdict, status).
 
     Notes
     -----
@@ -172,17 +181,32 @@ def certificate_document(report: VerifyReport, scenario: Scenario) -> dict:
     (established on samples of S only) or ``derived`` (by a formula from the others); a
     ``proof`` attribute of a certificate (a dict by constant) is merged into it.
     """
-    box = scenario.uncertainty
-    S = {"x_box": [float(v) for v in scenario.verify.x_box],
-         "arm": {"names": list(PARAM_NAMES), "lower": [float(v) for v in box.lower()],
-                 "upper": [float(v) for v in box.upper()]},
-         "disturbance": [[float(iv.lo), float(iv.hi)] for iv in scenario.verify.disturbance],
-         "time": {"kind": "[0, T]", "t_final": float(scenario.simulation.t_final)}}
-    certificates = [_certificate_entry(controller, cv) for controller in report.controllers
-                    for cv in controller.certificates]
+    certificates = [_certificate_entry(controller, cv, scenario)
+                    for controller in report.controllers for cv in controller.certificates]
+    text = scenario_to_toml(scenario)
     return jsonable({"format": FORMAT, "numbers": NUMBERS, "scenario": report.scenario,
-                     "fault": report.fault, "scenario_toml": scenario_to_toml(scenario),
-                     "S": S, "certificates": certificates})
+                     "fault": report.fault, "scenario_toml": text,
+                     "scenario_sha256": scenario_hash(text), "certificates": certificates})
+
+
+def scenario_hash(text: str) -> str:
+    """The content hash of a scenario: SHA-256 of its TOML (:func:`scenario_to_toml`).
+
+    Parameters
+    ----------
+    text : str
+        The scenario as written by :func:`~flnn_sym.scenario.scenario_to_toml`.
+
+    Returns
+    -------
+    str
+        The hex digest.
+
+    Notes
+    -----
+    The same scenario gives the same TOML, hence the same hash, so a user can pin it.
+    """
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def write_certificate(report: VerifyReport, scenario: Scenario, *, out_dir: str | Path) -> Path:

@@ -54,6 +54,7 @@ from .montecarlo import (
 from .registry import run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
+from .scope import arm_in_scope, scope_of
 
 __all__ = ["verify", "base_samples"]
 
@@ -156,7 +157,6 @@ class _Work:
     samples: SampleSet
     tighten: bool
     base_certs: list
-    arms: str = "true"
     workers: int = 2
     log: object = print
     prove: bool = True
@@ -381,8 +381,11 @@ def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
     true_arm = bool(np.array_equal(scenario.uncertainty.lower(),
                                    scenario.uncertainty.upper()))
     arms = "the true arm" if true_arm else "every arm of the box"
+    from ..proof.libm import libm_check
+
     method = (f"branch and bound over S in outward-rounded affine arithmetic "
-              f"(flnn_sym.proof): ‖f − Wᵀφ‖ <= {proof.bound.upper:.8g}{transfer} on "
+              f"(flnn_sym.proof; {libm_check().summary()}): "
+              f"‖f − Wᵀφ‖ <= {proof.bound.upper:.8g}{transfer} on "
               f"{d['time']['statement']}, {arms}, every disturbance in range; "
               f"attained {proof.bound.lower:.8g} (gap {proof.bound.gap:.2%}), "
               f"{proof.bound.boxes} boxes")
@@ -430,13 +433,14 @@ def _thm1_certificates(work: _Work) -> None:
         proof, eps_N = _eps_proof(work, scenario, fit, d, Q,
                                   scan=(work.tighten or label == "paper") and work.scan)
         cert = _certificate(design=d, Q=Q, fit=fit, eps_N=eps_N, label=label, proof=proof,
-                            search=search_logs[label], gamma=1.0 if label == "paper" else None)
+                            search=search_logs[label], scope_scenario=scenario,
+                            gamma=1.0 if label == "paper" else None)
         if label == "paper" and work.tighten:
             # the sharper analysis of the same controller, W and ε_N: the spectral ‖PB‖₂ in
             # the ε-step and γ optimised for it
             work.base_certs.extend((cert, _certificate(
                 design=d, Q=Q, fit=fit, eps_N=eps_N, label="spectral", proof=proof,
-                search=search_logs[label], spectral=True)))
+                search=search_logs[label], scope_scenario=scenario, spectral=True)))
         elif label == "Q+gamma":
             work.tight_cert = cert
         else:
@@ -450,9 +454,15 @@ def _eps_proof(work: _Work, scenario: Scenario, fit, design: ControllerDesign, Q
     (with ``scan``) and the optimality gap between them."""
     proof, eps_N = {}, fit.eps_N
     if work.prove:
-        proof["eps_N"] = proved_eps(scenario, fit.W, hint=fit.argmax, workers=work.workers,
-                                    log=work.log)
-        eps_N = proof["eps_N"]["eps_N"]
+        from ..proof.libm import libm_check
+
+        check = libm_check()
+        if check.holds:
+            proof["eps_N"] = proved_eps(scenario, fit.W, hint=fit.argmax,
+                                        workers=work.workers, log=work.log)
+            eps_N = proof["eps_N"]["eps_N"]
+        else:
+            work.log(f"verify: ε_N is not proved on this machine: {check.summary()}")
     if scan:
         proof["certifiability"] = certifiability(scenario, design, Q)
         _optimality(proof, eps_N, fit.W_norm)
@@ -460,17 +470,18 @@ def _eps_proof(work: _Work, scenario: Scenario, fit, design: ControllerDesign, Q
 
 
 def _certificate(*, design: ControllerDesign, Q: np.ndarray, fit, eps_N: float, label: str,
-                 proof: dict, search: dict, gamma: float | None = None,
-                 spectral: bool = False):
+                 proof: dict, search: dict, scope_scenario: Scenario,
+                 gamma: float | None = None, spectral: bool = False):
     """A Theorem 1 certificate, with γ optimised for its (‖W‖, ε_N) unless ``gamma`` is
-    given, and the fit's search log."""
+    given, the fit's search log and its scope (on ``scope_scenario``'s S)."""
     if gamma is None:
         probe = theorem1_certificate(design=design, Q=Q, fit=fit, gamma=1.0, label=label,
                                      spectral=spectral)
         gamma = _best_gamma_fixed(_thm1_kwargs(probe), fit.W_norm, eps_N)
-    return _with_search(theorem1_certificate(design=design, Q=Q, fit=fit, gamma=gamma,
+    cert = _with_search(theorem1_certificate(design=design, Q=Q, fit=fit, gamma=gamma,
                                              label=label, eps_N=eps_N, proof=proof,
                                              spectral=spectral), search)
+    return replace(cert, scope=scope_of(cert, scope_scenario))
 
 
 def _thm1_true_arm(work: _Work) -> None:
@@ -483,27 +494,42 @@ def _thm1_true_arm(work: _Work) -> None:
     fit = cover_samples(fit, samples)
     proof, eps_N = _eps_proof(work, scenario, fit, design, cfg_Q, scan=True)
     work.base_certs.append(_certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N,
-                                        label="true arm", proof=proof, search=log))
+                                        label="true arm", proof=proof, search=log,
+                                        scope_scenario=work.scenario))
     work.true_samples = samples
 
 
 def _thm2_certificates(work: _Work) -> None:
-    """Theorem 2: η of (23) proved for every x and t (so no box, and closure holds), for the
-    true arm, or for every arm of the box when Monte Carlo runs draw arms from it; δ₂ does
-    not depend on Q, so Q is optimised first."""
+    """Theorem 2: η of (23) proved for every x (so no box, and closure holds) and for its time
+    domain (every t >= 0 when q_d and τ_d have a proved period, else [0, T]). The headline
+    certificate covers every arm of the uncertainty box (the user does not know the true
+    arm); the one for the simulated (true) arm follows. δ₂ does not depend on Q, so Q is
+    optimised first."""
     scenario, design = work.scenario, work.design
     if work.tighten:
         work.opt = optimise_Q(scenario, design, theorem=Theorem.THM2, delta2=1.0)
         work.tightened_run(work.opt["P"])
-    eta = prove_eta(scenario, arms=work.arms)
+    cfg_Q = scenario.matrix("theorem1.Q")
+    eta = prove_eta(scenario, arms="box")
+    # "global": η holds for every x (the structural bound); its time domain is eta.domain
     proof = {"eta": {**eta.as_dict(), "global": True}}
-    work.base_certs.append(theorem2_certificate(
-        design=design, Q=scenario.matrix("theorem1.Q"), fit=eta, label="paper", proof=proof))
+    work.base_certs.append(_scoped(theorem2_certificate(
+        design=design, Q=cfg_Q, fit=eta, label="paper", proof=proof), scenario))
+    eta_true = prove_eta(scenario, arms="true")
+    work.base_certs.append(_scoped(theorem2_certificate(
+        design=design, Q=cfg_Q, fit=eta_true, label="simulated arm",
+        proof={"eta": {**eta_true.as_dict(), "global": True}}), scenario))
     if work.tighten:
-        cert = work.tight_cert = theorem2_certificate(
-            design=work.new_design, Q=work.opt["Q"], fit=eta, label="Q", proof=proof)
+        cert = work.tight_cert = _scoped(theorem2_certificate(
+            design=work.new_design, Q=work.opt["Q"], fit=eta, label="Q", proof=proof),
+            scenario)
         work.opt = {**work.opt, "bound": work.opt["bound"] * math.sqrt(cert.delta),
                     "paper_bound": work.opt["paper_bound"] * math.sqrt(cert.delta)}
+
+
+def _scoped(certificate, scenario: Scenario):
+    """The certificate with its own S and time domain (:func:`scope_of`) attached."""
+    return replace(certificate, scope=scope_of(certificate, scenario))
 
 
 def _subject(work: _Work, *, design: ControllerDesign, certificates: list, run: RunData,
@@ -575,7 +601,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     t0 = time.perf_counter()
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
-                 arms="box" if monte_carlo else "true", workers=proof_workers, log=log,
+                 workers=proof_workers, log=log,
                  prove=prove, scan=fault is None)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
@@ -596,12 +622,16 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     summary = None
     if specs:
         t0 = time.perf_counter()
-        base = certificates[:len(work.base_certs)]
-        context = replace(context, certificates=tuple(work.base_certs),
-                          statics=tuple(c.static for c in base))
+        # Monte Carlo runs draw arms from the box: only a certificate for every arm of the
+        # box covers them (the one for the simulated arm alone does not)
+        base = [(c, v) for c, v in zip(work.base_certs, certificates[:len(work.base_certs)],
+                                       strict=True)
+                if not c.scope or all(arm_in_scope(c.scope, s.p) for s in specs)]
+        context = replace(context, certificates=tuple(c for c, _ in base),
+                          statics=tuple(v.static for _, v in base))
         records = runner.map(check_task, specs, context, f"{theorem}: check")
         summary = MonteCarloSummary(records=tuple(records),
-                                    labels=tuple(c.label for c in base))
+                                    labels=tuple(c.label for c, _ in base))
         wall["monte_carlo_checks"] = time.perf_counter() - t0
     return ControllerVerification(theorem=theorem, design=design,
                                   sample_counts=work.samples.counts(),

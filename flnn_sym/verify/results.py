@@ -13,6 +13,7 @@ from ..controller import ControllerDesign
 from ..theorem import Theorem
 from .montecarlo import MonteCarloSummary
 from .registry import RunNumbers
+from .scope import arms_text, claim_of, claims_limsup
 from .verdict import (
     INCONCLUSIVE,
     NOT_CERTIFIABLE,
@@ -33,10 +34,11 @@ VERDICTS = {0: "every check holds", 1: "a check is violated",
 """The overall verdict of each exit code."""
 
 PROOF_CHECKS = {
-    "thm1": ("chain.16_17", "chain.17_19", "assumption.eps_N", "assumption.lam_min_Q",
-             "assumption.c0", "assumption.m", "closure"),
-    "thm2": ("chain.16_17", "chain.17_19", "assumption.eta", "assumption.Delta_hat_Psi",
+    "thm1": ("chain.16_17", "chain.17_19", "assumption.eps_N", "assumption.horizon",
              "assumption.lam_min_Q", "assumption.c0", "assumption.m", "closure"),
+    "thm2": ("chain.16_17", "chain.17_19", "assumption.eta", "assumption.Delta_hat_Psi",
+             "assumption.horizon", "assumption.lam_min_Q", "assumption.c0", "assumption.m",
+             "closure"),
 }
 """The checks the ultimate bound rests on as a theorem: with every one ``proved`` (and the
 symbolic lemmas of (15)–(19) passing), the certificate's bound is proved; the other checks
@@ -100,15 +102,19 @@ class CertificateVerification:
         Returns
         -------
         dict
-            ``constants, verdict, checks, tightness_ratio, observed_limsup_x, V0,
-            delta_over_lam, entry_observed, entry_predicted, closure, design``.
+            ``constants, verdict, scope`` (the certificate's own S and time domain),
+            ``claim`` (``ultimate bound`` or ``comparison bound on [0, T]``), ``checks,
+            tightness_ratio, observed_limsup_x, V0, delta_over_lam, entry_observed,
+            entry_predicted, closure, design``.
 
         Notes
         -----
         ``constants`` is :meth:`Theorem1Certificate.constants` (or Theorem 2's).
         """
         n = self.numbers
+        scope = getattr(self.certificate, "scope", None) or {}
         return {"constants": self.certificate.constants(), "verdict": self.verdict,
+                "scope": scope, "claim": claim_of(scope) if scope else None,
                 "checks": [c.as_dict() for c in self.checks],
                 "tightness_ratio": n.tightness_ratio, "observed_limsup_x": n.limsup_x,
                 "V0": n.V0, "delta_over_lam": n.delta_over_lam,
@@ -150,14 +156,22 @@ class CertificateVerification:
 
         Notes
         -----
-        The limsup part is left out when the run was cut short (no limsup).
+        The limsup part is left out when the run was cut short; a limsup is stated only for
+        a proved certificate whose constants hold for every t >= 0.
         """
-        head = f"verify: {controller} [{self.label}]: {self.verdict}"
+        scope = getattr(self.certificate, "scope", None)
+        arms = f" ({arms_text(scope)})" if scope else ""
+        head = f"verify: {controller} [{self.label}]{arms}: {self.verdict}"
         observed = jsonable(self.numbers.limsup_x)
-        if observed:
-            x_bound = jsonable(self.certificate.constants()["x_bound"])
-            head += (f"; limsup ||x|| <= {x_bound:.4g} (observed {observed:.3g}, ratio "
-                     f"{self.numbers.tightness_ratio:.3g})")
+        x_bound = jsonable(self.certificate.constants()["x_bound"])
+        if observed and x_bound is not None:
+            if self.verdict == PROVED and claims_limsup(self.certificate):
+                head += (f"; limsup ||x|| <= {x_bound:.4g} (observed {observed:.3g}, ratio "
+                         f"{self.numbers.tightness_ratio:.3g})")
+            else:
+                head += (f"; no limsup is proved (the certificate's level "
+                         f"sqrt(2 delta/(lam lam_min(P))) = {x_bound:.4g}; observed "
+                         f"late max ||x|| {observed:.3g})")
         return [head] + [f"  {c.status.upper()} {c.id} (check {c.check}): {c.detail}"
                          for c in self.checks
                          if c.status in (VIOLATED, INCONCLUSIVE, NOT_CERTIFIABLE)]

@@ -16,6 +16,7 @@ from ...scenario import PARAM_NAMES
 from ...theorem import Theorem
 from ..lemmas import lemma_results
 from ..sampled import RunContext, inequality, sample_text
+from ..scope import ULTIMATE, claim_of, time_text
 from ..verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
 from .base import Check, Outcome
 
@@ -129,6 +130,30 @@ def _with_eta_proof(result: CheckResult, proof: dict) -> CheckResult:
                           + result.detail, parts=parts)
 
 
+def _static_horizon(certificate) -> CheckResult:
+    """Every constant the ultimate bound rests on holds for every t >= 0 (its scope's time
+    domain); else what is proved is the comparison bound (20) on [0, T] alone."""
+    scope = getattr(certificate, "scope", None)
+    if not scope:
+        return CheckResult("assumption.horizon", INCONCLUSIVE,
+                           "the certificate states no time domain: no limsup is claimed",
+                           parts=(Part("time domain stated", INCONCLUSIVE, False),))
+    what = "η" if certificate.theorem == Theorem.THM2 else "ε_N"
+    if claim_of(scope) == ULTIMATE:
+        return CheckResult("assumption.horizon", PROVED,
+                           f"{what} is proved for every t >= 0 (q_d and τ_d on a "
+                           f"symbolically checked period), so (20) holds for all t >= 0 and "
+                           f"the limsup bounds follow",
+                           parts=(Part(f"{what} for every t >= 0", PROVED, True),))
+    T = scope["time"].get("t_final")
+    return CheckResult(
+        "assumption.horizon", INCONCLUSIVE,
+        f"{what} holds for {time_text(scope)}: what is proved is the comparison bound (20), "
+        f"V(t) <= V(0)e^(−λt) + (δ/λ)(1 − e^(−λt)), for t in [0, {T:g}]; no limsup or "
+        f"ultimate bound is claimed",
+        parts=(Part(f"{what} for t in [0, T] only", INCONCLUSIVE, False),))
+
+
 def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     """The parts of check 5 on the certificate and S.
 
@@ -146,7 +171,8 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     Returns
     -------
     dict of str to CheckResult
-        ``assumption.eps_N`` or ``assumption.eta`` on S, ``assumption.lam_min_Q`` (exact),
+        ``assumption.eps_N`` or ``assumption.eta`` on S, ``assumption.horizon`` (the time
+        domain of the scope), ``assumption.lam_min_Q`` (exact),
         ``assumption.c0`` and ``assumption.m`` (interval certificates over the box).
     """
     out = {}
@@ -158,6 +184,7 @@ def static(certificate, *, scenario, design, samples) -> dict[str, CheckResult]:
     if eps_proof is not None and on_S.status != VIOLATED:
         on_S = _with_eps_proof(on_S, eps_proof)
     out[on_S.id] = on_S
+    out["assumption.horizon"] = _static_horizon(certificate)
     out["assumption.lam_min_Q"] = _static_lam_min_Q(certificate)
     bounds = inertia_bounds(scenario.uncertainty)
     for cid, ok, text in (
@@ -320,10 +347,12 @@ def run(ctx: RunContext) -> Outcome:
     -------
     Outcome
         ``assumption.eps_N`` (Theorem 1) or ``assumption.eta`` and
-        ``assumption.Delta_hat_Psi`` (Theorem 2), ``assumption.lam_min_Q``,
+        ``assumption.Delta_hat_Psi`` (Theorem 2), ``assumption.horizon``,
+        ``assumption.lam_min_Q``,
         ``assumption.c0``, ``assumption.m``, ``assumption.in_S``.
     """
     checks = _thm2_assumptions(ctx) if ctx.theorem == Theorem.THM2 else _thm1_assumptions(ctx)
+    checks["assumption.horizon"] = ctx.static["assumption.horizon"]
     checks["assumption.lam_min_Q"] = ctx.static["assumption.lam_min_Q"]
     checks.update(_inertia(ctx))
     checks["assumption.in_S"] = _in_S(ctx)
@@ -334,6 +363,8 @@ CHECK = Check(number=5, titles=(
     ("assumption.eps_N", "‖ε‖ = ‖f − Wᵀφ‖ <= ε_N", "(9)"),
     ("assumption.eta", "‖f‖ <= η = δ₁ + δ₂‖x‖ + δ₃‖x‖²", "(23)"),
     ("assumption.Delta_hat_Psi", "Δ̂ᵀΨ >= 0", "(25)"),
+    ("assumption.horizon", "the constants hold for every t >= 0 (needed for the limsup)",
+     "(20)"),
     ("assumption.lam_min_Q", "λ_min(Q) > γ (γ = 1: λ_min(Q) > 1)", "(18)"),
     ("assumption.c0", "c₀ >= ‖I − M⁻¹‖_F for the true M", "(11)"),
     ("assumption.m", "m <= λ_min(M⁻¹) for the true M", "(11)"),

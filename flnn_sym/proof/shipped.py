@@ -1,0 +1,24 @@
+"""SHA-256 of each proof entry shipped in ``flnn_sym/proof/proved/``.
+
+Written by the ship commands (``python -m flnn_sym.proof.store``,
+``python -m flnn_sym.eta_bound``) together with the entries; a shipped entry is
+read only when its bytes have the digest listed here (:mod:`flnn_sym.proof.seal`).
+"""
+
+__all__ = ["DIGESTS"]
+
+DIGESTS = {
+    "eps-53fcfd8c519757d208ff7cef-4b962fd8484f.json":
+        "55efd3defee9195e71211d94b6ff00aa910ac9d8ff8b52a36c0c82ca2ebb2179",
+    "eps-53fcfd8c519757d208ff7cef-6967e49da754.json":
+        "5d09f02c8c08db95bd558afe8036cc585b3c78a6c249d5f2741067d5f13df5e4",
+    "eps-53fcfd8c519757d208ff7cef-b03a3fe5833f.json":
+        "22182ae91f2eb66c566b54554e336659c6401ba7246acb29dfc771eab7abe4a6",
+    "eps-f99115b9a0e9ce18a7302297-a46219473be7.json":
+        "f41354cb4ca867c0fc014dc785791a42801b0f6fe924d781ccc56874b283febd",
+    "sups-ac7ee86515918bac24c2745bbb740565.json":
+        "87126b866bbbf39eb85c27e941392fb52ddcde59e035995d60b3b9c139a27c40",
+    "sups-c899663e8d7a202c1e04287cf5d06ac5.json":
+        "ff52c645968cb4ff3fe30deb10e074f9a4afc0f0e5f15f629c444a78db225c66",
+}
+"""Entry file name to the SHA-256 (hex) of its bytes."""
