@@ -4,8 +4,10 @@
 arm's torque limits (``[actuators] tau_max``) and the rate the controller will run at
 (``[deployment] rate_hz``):
 
-- **Theorem 2.** η of (23) is proved for every x and t (:func:`flnn_sym.eta_bound.prove_eta`)
-  and depends only on the arm, k_p, k_v, the trajectory and the disturbance, so for fixed
+- **Theorem 2.** η of (23) is proved for every x and t and every arm of the uncertainty box
+  (:func:`flnn_sym.eta_bound.prove_eta`: the guarantee holds for whichever arm of the box is
+  the real one) and depends only on the box, k_p, k_v, the trajectory and the disturbance,
+  so for fixed
   gains the guaranteed limsup ‖x‖ ≤ √(2δ₂/(λ₂λ_min(P))) is a closed-form function of Q, F,
   κ₁, κ₂, Γ and ν (:func:`flnn_sym.certificate.theorem2_numbers`), and its closure holds
   (η needs no box). :func:`tune` minimises it with SciPy's COBYLA (derivative-free,
@@ -902,7 +904,7 @@ def _thm2_score(eta_of):
 
 def _eta_proofs(scenario: Scenario, log):
     """η of (23) proved once per gain pair: :func:`flnn_sym.eta_bound.prove_eta` on the
-    scenario with those gains (the true arm); returns ``eta_of((kp, kv))`` and the dict of
+    scenario with those gains (every arm of the box); returns ``eta_of((kp, kv))`` and the dict of
     proofs it fills."""
     from .eta_bound import prove_eta
 
@@ -912,7 +914,7 @@ def _eta_proofs(scenario: Scenario, log):
         if gains not in proofs:
             t0 = time.perf_counter()
             at = replace(scenario, gains=Gains(kp=gains[0], kv=gains[1]))
-            proofs[gains] = prove_eta(at, arms="true")
+            proofs[gains] = prove_eta(at, arms="box")
             log(f"tune: eta proved at kp = {gains[0]:g}, kv = {gains[1]:g}: "
                 f"{', '.join(f'{v:.4g}' for v in proofs[gains].eta)} "
                 f"({time.perf_counter() - t0:.1f} s)")

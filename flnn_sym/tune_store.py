@@ -142,7 +142,8 @@ def recheck(data: dict, tuned: Scenario) -> dict:
 
     Notes
     -----
-    η is proved for the true arm, as :func:`flnn_sym.tune.tune` proves it, and cached per
+    η is proved for every arm of the uncertainty box, as :func:`flnn_sym.tune.tune` proves
+    it, and cached per
     process by what it depends on, so a report that has verified the same gains pays
     nothing for it.
     """
@@ -153,7 +154,7 @@ def recheck(data: dict, tuned: Scenario) -> dict:
     if data.get("theorem") != "thm2":
         raise ValueError(f"theorem: only thm2 runs are re-checked (got {data.get('theorem')!r})")
     stored = data["summary"]["certificate"]["x_bound"]
-    eta = prove_eta(tuned, arms="true")
+    eta = prove_eta(tuned, arms="box")
     cert = theorem2_certificate(design=controller_design(tuned), Q=tuned.matrix("theorem1.Q"),
                                 fit=eta, label="tuned")
     if not (isinstance(stored, (int, float)) and math.isfinite(cert.x_bound)

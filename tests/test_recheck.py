@@ -267,7 +267,7 @@ def _minimal(paper_scenario) -> dict:
 @pytest.mark.fast
 @pytest.mark.parametrize("tamper, field", [
     (lambda d: d["certificates"][0], "certificates[0].kp"),
-    (lambda d: d["certificates"][0].pop("S"), "certificates[0].'S'"),
+    (lambda d: d["certificates"][0].pop("S"), "'certificates[0].S'"),
     (lambda d: d["certificates"][0]["S"]["time"].__setitem__("kind", "forever"),
      "certificates[0].S.time.kind"),
     (lambda d: d["certificates"][0]["S"]["x"].__setitem__("kind", "ball"),

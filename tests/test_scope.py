@@ -9,6 +9,7 @@ than the domain of its proofs.
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 from dataclasses import replace
 
@@ -19,7 +20,9 @@ from flnn_sym import recheck as R
 from flnn_sym.certificate import theorem2_certificate
 from flnn_sym.controller import controller_design
 from flnn_sym.eta_bound import prove_eta
+from flnn_sym.scenario import scenario_to_toml
 from flnn_sym.verify import certificate_document, verify
+from flnn_sym.verify.certificate_file import scenario_hash
 from flnn_sym.verify.checks.assumptions import _static_horizon
 from flnn_sym.verify.results import PROOF_CHECKS
 from flnn_sym.verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE, claim_of, scope_of
@@ -152,3 +155,26 @@ def test_an_unknown_claim_is_malformed(paper_scenario):
                disturbance=np.zeros((2, 2)), t_final=20.0)
     with pytest.raises(R.CertificateFileError, match="claim"):
         R._claim_item(c, S)
+
+
+@pytest.mark.fast
+def test_a_certificate_for_another_scenario_is_refuted_with_the_fields_named(paper_scenario):
+    document = {"scenario_toml": scenario_to_toml(paper_scenario)}
+    same, item = R._scenario_of(document, paper_scenario)
+    assert item.status == R.PROVED and same is paper_scenario
+    other = replace(paper_scenario, gains=replace(paper_scenario.gains, kp=41.0),
+                    trajectory=replace(paper_scenario.trajectory, tau_d=("0", "0")))
+    given, item = R._scenario_of(document, other)
+    assert given is other and item.status == R.REFUTED
+    assert "gains.kp" in item.detail and "trajectory.tau_d" in item.detail
+    assert "robot" not in item.detail                        # only the fields that differ
+    embedded, item = R._scenario_of(document, None)
+    assert item is None and embedded == paper_scenario
+
+
+@pytest.mark.fast
+def test_the_recheck_prints_the_scenario_content_hash(paper_scenario):
+    text = scenario_to_toml(paper_scenario)
+    result = R.RecheckResult(scenario="paper", certificates=(),
+                             scenario_sha256=scenario_hash(text))
+    assert hashlib.sha256(text.encode()).hexdigest() in result.summary_lines()[0]

@@ -92,7 +92,8 @@ def test_verify_json_has_the_constants_checks_and_tightness(report):
     assert thm1["constants"]["fit"]["search"]["points_added"] > 0
     for cert in data["controllers"]["thm1"]["certificates"].values():
         for c in cert["checks"]:
-            assert "margin" in c["worst"] or c["id"] == "assumption.lam_min_Q"
+            assert "margin" in c["worst"] or c["id"] in ("assumption.lam_min_Q",
+                                                          "assumption.horizon")
     assert data["tightness_ratio"] == thm1["tightness_ratio"]
     assert thm1["tightness_ratio"] == pytest.approx(thm1["constants"]["x_bound"]
                                                     / thm1["observed_limsup_x"])

@@ -225,9 +225,13 @@ class ControllerVerification:
 
         Notes
         -----
-        They give the report's exit code.
+        They give the report's exit code; a certificate whose verdict is ``not certifiable``
+        contributes that verdict (its other checks cannot change the conclusion).
         """
-        out = [c.status for cert in self.certificates for c in cert.checks]
+        # a certificate proved not certifiable counts as that verdict: whether its constants
+        # hold for every t (assumption.horizon) cannot matter when no certificate closes
+        out = [s for cert in self.certificates for s in (
+            [cert.verdict] if cert.verdict == NOT_CERTIFIABLE else [c.status for c in cert.checks])]
         return out + (self.monte_carlo.statuses() if self.monte_carlo is not None else [])
 
     def certificate(self, label: str) -> CertificateVerification:
