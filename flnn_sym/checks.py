@@ -1,9 +1,9 @@
 """Machine checks: the record every stage produces, and the provers behind it.
 
 Every identity and inequality that flnn_sym states is produced as a :class:`Check`, so that
-``flnn-sym derive`` can list them in ``checks.json`` and fail when one does not hold. The
-vocabulary follows the issue tracker's schema: ``kind`` is ``identity``, ``inequality`` or
-``bound``; ``method`` is ``symbolic``, ``interval`` or ``sampled``.
+``flnn-sym derive`` can list them in ``checks.json`` and fail when one does not hold.
+``kind`` is ``identity``, ``inequality`` or ``bound``; ``method`` is ``symbolic``,
+``interval`` or ``sampled``.
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ __all__ = [
     "Inequality",
     "check_inequality",
     "check_identity",
+    "ROUNDING_LEVEL",
     "format_residual",
+    "format_margin",
     "check_sampled_zero",
 ]
 
@@ -405,8 +407,16 @@ def check_inequality(claim: Inequality) -> Check:
     return Check(claim.id, claim.equation, "inequality", "symbolic", ok, detail)
 
 
+ROUNDING_LEVEL = 1e-13
+"""Residuals below this are floating-point round-off (a few hundred ulps of O(1) terms) and
+are printed as the bound ``< 1e-13``, never as digits: their digits change with the machine,
+the BLAS and the compiler (4.4e-15 on one x86-64 machine, 5e-15 on another), and the printed
+bound does not. It sits ten times or more above every round-off residual the documents
+quote, so round-off differences between machines cannot move a value across it."""
+
+
 def format_residual(value: float) -> str:
-    """Format a small non-negative residual as the next power of ten above it.
+    """Format a small non-negative residual as a bound that reproduces on every machine.
 
     Parameters
     ----------
@@ -416,20 +426,48 @@ def format_residual(value: float) -> str:
     Returns
     -------
     str
-        ``"0"``, ``"< 1e-15"`` and so on, or the value itself (3 digits) from 1e-3 up.
+        ``"0"``; ``"< 1e-13"`` below :data:`ROUNDING_LEVEL`; from there to 1e-3 the next
+        power of ten above it (``"< 1e-9"``); the value itself (3 digits) from 1e-3 up and
+        for a negative value (which is no residual, and is shown as it is).
 
     Notes
     -----
-    Rounding up to a power of ten keeps the generated documents byte-identical across
-    platforms whose floating-point round-off differs in the last bits.
+    The generated documents are byte-identical across platforms only if no digit of
+    round-off reaches them: a round-off residual is written as ``< 1e-13``, one that is
+    larger (a truncation error, a tolerance-limited solve) rounded up to a power of ten.
     """
     if value == 0:
         return "0"
     if not math.isfinite(value):
         return str(value)
-    if value >= 1e-3:
+    if value >= 1e-3 or value < 0:
         return f"{value:.3g}"
+    if value < ROUNDING_LEVEL:
+        return f"< {ROUNDING_LEVEL:.0e}"
     return f"< 1e{math.floor(math.log10(value)) + 1}"
+
+
+def format_margin(value: float) -> str:
+    """Format a relative margin (rhs − lhs)/scale of a sampled inequality.
+
+    Parameters
+    ----------
+    value : float
+        The margin; positive where the inequality holds with room to spare.
+
+    Returns
+    -------
+    str
+        ``"0 (to round-off, |margin| < 1e-13)"`` below :data:`ROUNDING_LEVEL` in magnitude
+        (an inequality that holds with equality, up to round-off), else 3 significant digits.
+
+    Notes
+    -----
+    As :func:`format_residual`: round-off digits never reach a document.
+    """
+    if math.isfinite(value) and abs(value) < ROUNDING_LEVEL:
+        return f"0 (to round-off, |margin| < {ROUNDING_LEVEL:.0e})"
+    return f"{value:.3g}"
 
 
 def check_identity(
@@ -512,5 +550,5 @@ def check_sampled_zero(
     ok = bool(np.all(np.isfinite(rel)) and worst <= rtol)
     n = residual.shape[0] if residual.ndim else 1
     return Check(id, equation, "identity", "sampled", ok,
-                 f"{statement}: worst relative residual {worst:.3e} over {n} seeded samples "
-                 f"(tolerance {rtol:.0e})")
+                 f"{statement}: worst relative residual {format_residual(worst)} over {n} "
+                 f"seeded samples (tolerance {rtol:.0e})")

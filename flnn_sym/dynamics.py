@@ -528,10 +528,10 @@ def stage(scenario: object = None) -> StageResult:
         Math((r"M = ", printed.M, r",\quad C = ", printed.C, r",\quad G = ", printed.G),
              display=True),
         Paragraph(prose(r"""
-            Erratum (SPEC.md): the OCR prints $\cos(\dot q_1 + \dot q_2)$ in $G$; gravity depends
+            Erratum: the OCR prints $\cos(\dot q_1 + \dot q_2)$ in $G$; gravity depends
             on the angles, so it is $\cos(q_1 + q_2)$. The check `dynamics.printed_G` proves this
             reading; it fails on the OCR reading (see the test suite).""", known)),
-        Paragraph(("The α map of SPEC.md:",)),
+        Paragraph(("The α map (the physical parameters of each link to the α of Section 4):",)),
         Bullets(tuple((Math((k, " = ", v)),) for k, v in alpha_map(sym).items())),
         Heading(2, "Linearity in the parameters", "dynamics-regressor"),
         Paragraph(prose(r"The regressor is derived as "

@@ -993,7 +993,7 @@ def stage(scenario: Scenario) -> StageResult:
             $\ddot q = M^{-1}(M_0\zeta + H_0 - H - \tau_d)
             = \zeta + M^{-1}(\Delta M\zeta + \Delta H - \tau_d)$.""")),
         Paragraph(text(r"""
-            **Erratum (SPEC.md).** The OCR prints
+            **Erratum.** The OCR prints
             $f(x) = M^{-1}[\Delta M\ddot q_d - k_v\dot e - k_p e] + \Delta H - \tau_d$: the
             bracket closes before $\Delta H - \tau_d$ (and $\Delta M$ multiplies only
             $\ddot q_d$). With the bracket closed early,""")),

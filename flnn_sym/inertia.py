@@ -33,7 +33,7 @@ import sympy as sp
 
 from . import dynamics
 from .caches import cached, disk_cache_dir
-from .checks import Check, StageResult
+from .checks import Check, StageResult, format_residual
 from .document import Checks, Heading, Math, Paragraph, Table, prose
 from .dynamics import derived_model, model_functions
 from .files import write_text
@@ -572,7 +572,7 @@ def check_inertia_bounds(
              f"c₀ = {bounds.c0!r}")):
         ok = ext.converged and ext.certified >= ext.sampled and safe[cid]
         detail = (f"max {label} ≤ {ext.certified:.12g} (certified), attained "
-                  f"{ext.sampled:.12g}, gap {ext.gap:.2e}, {ext.boxes} boxes")
+                  f"{ext.sampled:.12g}, gap {format_residual(ext.gap)}, {ext.boxes} boxes")
         if not safe[cid]:
             detail += f"; but {used} is not on the safe side of the certified value"
         checks.append(Check(cid, "(11)", "bound", "interval", ok, detail))
@@ -650,13 +650,16 @@ def stage(scenario: Scenario) -> StageResult:
             the best point found."""))),
         Table(("quantity", "certified", "attained", "gap", "boxes"), (
             (Math(r"\max \lambda_{\max}(M)"), f"{b.lam_max_M.certified:.12g}",
-             f"{b.lam_max_M.sampled:.12g}", f"{b.lam_max_M.gap:.1e}", f"{b.lam_max_M.boxes}"),
+             f"{b.lam_max_M.sampled:.12g}", format_residual(b.lam_max_M.gap),
+             f"{b.lam_max_M.boxes}"),
             (Math(r"\min \lambda_{\min}(M)"), f"{-b.lam_min_M.certified:.12g}",
-             f"{-b.lam_min_M.sampled:.12g}", f"{b.lam_min_M.gap:.1e}", f"{b.lam_min_M.boxes}"),
+             f"{-b.lam_min_M.sampled:.12g}", format_residual(b.lam_min_M.gap),
+             f"{b.lam_min_M.boxes}"),
             (Math(r"m = \min \lambda_{\min}(M^{-1}) = 1/\max\lambda_{\max}(M)"),
-             f"{b.m:.12g} (lower bound)", f"{b.m_sampled:.12g}", f"{b.m_sampled - b.m:.1e}", ""),
+             f"{b.m:.12g} (lower bound)", f"{b.m_sampled:.12g}",
+             format_residual(b.m_sampled - b.m), ""),
             (Math(r"c_0 = \max \lVert I - M^{-1}\rVert_F"), f"{b.c0:.12g} (upper bound)",
-             f"{b.c0_sampled:.12g}", f"{b.c0 - b.c0_sampled:.1e}",
+             f"{b.c0_sampled:.12g}", format_residual(b.c0 - b.c0_sampled),
              f"{b.frobenius_sq.boxes}"))),
         Paragraph(prose(rf"The controller of Theorem 1 uses $m = {b.m:.12g}$ and "
                         rf"$c_0 = {b.c0:.12g}$.")),

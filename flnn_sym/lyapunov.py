@@ -888,7 +888,7 @@ def stage(scenario: Scenario) -> StageResult:
             Checks `lyapunov.eq15` ($N = 9$, $F$ diagonal) and `lyapunov.eq15_general_F`
             ($N = 2$, $F$ general symmetric): $\dot V$ by differentiation equals (15).""")),
         Paragraph(text(r"""
-            Erratum (SPEC.md): the OCR prints the last term as
+            Erratum: the OCR prints the last term as
             $\operatorname{tr}(\hat W F^{-1} \hat W^\top)$.""")),
         Heading(3, "From (15) to (16)", "lyapunov-eq16"),
         Bullets((

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from .checks import format_residual
 from .controller import CONTROLLERS, controller_design
 from .derive import DOCUMENTS, Derivation, derive
 from .document import (
@@ -62,9 +63,9 @@ ERRATA: tuple[tuple[str, str, str], ...] = (
     ("(25), (27)", "‖Rᵀ P_x‖ and ‖Δ̂ᵀΨ‖²", "‖xᵀPB‖ and (Δ̂ᵀΨ)² (a scalar squared)"),
     ("Sec. 4, p", "p = [1 eᵀ ėᵀ ζᵀ ‖q₁‖ ‖q₂‖]", "‖qᵢ‖ of a scalar is |qᵢ|"),
     ("Sec. 4, τ_d", "sin²(πt) could also read 2 sin(πt)",
-     "the literal reading sin²(πt) is the default (SPEC.md); change it in the scenario"),
+     "the literal reading sin²(πt) is the default; change it in the scenario"),
     ("Sec. 4, q_d", "[cos t − sin t]ᵀ could also read [cos t, sin t]ᵀ",
-     "the literal reading [cos t, −sin t]ᵀ is the default (SPEC.md)"),
+     "the literal reading [cos t, −sin t]ᵀ is the default; change it in the scenario"),
     ("(11)", "c₀ ≥ ‖I − M⁻¹‖ and m = λ_min(M⁻¹) without saying over what",
      "bounds over all q₂ ∈ [−π, π] and the whole uncertainty box, certified by interval "
      "arithmetic; the matrix norm is Frobenius, as the paper says"),
@@ -178,8 +179,8 @@ class ReportResult:
     passed : bool
         Every derivation check passed and no verification check was violated.
     verdict : str
-        The verification's verdict (``proved``, ``held on samples``, ``inconclusive``,
-        ``violated``, ...), as written in the report.
+        The verification's verdict, each theorem's (``Theorem 1 not certifiable, Theorem 2
+        proved``), as written in the report and printed.
     exit_code : int
         0 the report is complete and nothing failed or was violated (an inconclusive
         certificate included, unless ``strict``), 1 a check failed or a bound was violated,
@@ -217,7 +218,7 @@ def _value_text(value: object) -> str:
 
 _FROM_PAPER = {"gains", "trajectory", "initial", "flnn", "theorem1.F", "theorem1.kappa",
                "theorem1.nu"}
-_FROM_SPEC = {"robot_true", "robot_nominal", "uncertainty", "theorem1.Q", "theorem2",
+_CHOSEN = {"robot_true", "robot_nominal", "uncertainty", "theorem1.Q", "theorem2",
               "simulation.t_final"}
 
 
@@ -232,10 +233,10 @@ def scenario_rows(scenario: Scenario) -> list[tuple[str, str, str]]:
     Returns
     -------
     list of (field, value, source)
-        ``source`` is "paper (Sec. 4)" for the values the paper gives, "SPEC.md" for those it
-        left out and SPEC.md fixes, "flnn_sym default" for the tool's own numerics
-        (tolerances, sampling, verification set), and "this scenario" for a value that
-        differs from the default.
+        ``source`` is "paper (Sec. 4)" for the values the paper gives, "chosen (the paper
+        leaves it out)" for the values the packaged scenario fixes where the paper is
+        silent, "flnn_sym default" for the tool's own numerics (tolerances, sampling,
+        verification set), and "this scenario" for a value that differs from the default.
 
     Notes
     -----
@@ -256,8 +257,8 @@ def scenario_rows(scenario: Scenario) -> list[tuple[str, str, str]]:
                 source = "this scenario"
             elif keys & _FROM_PAPER:
                 source = "paper (Sec. 4)"
-            elif keys & _FROM_SPEC:
-                source = "SPEC.md (the paper leaves it out)"
+            elif keys & _CHOSEN:
+                source = "chosen (the paper leaves it out)"
             else:
                 source = "flnn_sym default (numerics of the tool)"
             rows.append((label, _value_text(value), source))
@@ -337,6 +338,185 @@ def _num(value) -> str:
     return str(value)
 
 
+def _sig(value, digits: int = 4) -> str:
+    """``value`` to ``digits`` significant digits, the precision the summary and the printed
+    lines use (a whole number from 10⁴ up, so no exponent where none is needed)."""
+    if isinstance(value, bool) or value is None:
+        return "—"
+    value = float(value)
+    if not math.isfinite(value):
+        return "∞" if value > 0 else str(value)
+    if value == 0:
+        return "0"
+    exponent = math.floor(math.log10(abs(value)))
+    if exponent >= digits:
+        return f"{value:.0f}"
+    if exponent < -4:
+        return f"{value:.{digits - 1}e}"
+    return f"{value:.{digits}g}"
+
+
+_THEOREM_NAMES = {"thm1": "Theorem 1", "thm2": "Theorem 2"}
+
+_CERTIFICATE_WORDS = {
+    "paper": "the paper's design and certificate", "spectral": "‖PB‖₂ in the ε-step",
+    "gamma": "Young weight γ optimised", "true arm": "W and ε_N for the true arm alone",
+    "Q+gamma": "Q and γ optimised, a new controller", "Q": "Q optimised, a new controller"}
+"""What each certificate label of ``flnn-sym verify`` stands for, in the summary's words."""
+
+_VERDICT_WORDS = {
+    "proved": "The ultimate bound is a theorem for this design: every constant it rests on is "
+              "proved",
+    "not certifiable": "No guarantee for this design. The bound rests on constants that hold "
+                       "only on a bounded set S of states, and it is proved that for every "
+                       "choice of the certificate's free constants (the ideal weights W, "
+                       "ε_N and the Young weight γ) the region the bound allows "
+                       "reaches outside S, at every size of S tried, so the argument cannot "
+                       "keep the state where its assumptions hold. No check is violated",
+    "held on samples": "Every check holds at every sample, but not every constant the bound "
+                       "rests on is proved, so the bound is not a theorem",
+    "inconclusive": "A check could not be decided (section 6 gives the reason)",
+    "violated": "A check fails (section 6 gives the counterexample)",
+}
+"""Each verdict of a certificate in plain words, as the summary and section 6 write it."""
+
+
+def _verdict_words(status: str) -> str:
+    return _VERDICT_WORDS.get(status, status)
+
+
+def _theorem_verdicts(data: dict) -> dict[str, str]:
+    """Theorem name → the verdict of its paper certificate (in the order verified)."""
+    return {_THEOREM_NAMES.get(c, c): entry.get("certificates", {}).get("paper", {})
+            .get("verdict", "?") for c, entry in data.get("controllers", {}).items()}
+
+
+def _verdict_line(verification: dict) -> str:
+    """One line on the verification's outcome: each theorem's verdict, else the overall one."""
+    verdicts = _theorem_verdicts(verification.get("data", {}))
+    if not verdicts:
+        return verification.get("verdict", "")
+    return ", ".join(f"{name} {status}" for name, status in verdicts.items())
+
+
+def _summary_blocks(results: dict, scenario: Scenario) -> list[Block]:
+    """The report's opening summary, from the results every later section is built from."""
+    derivation = results["derivation"]
+    verification = results.get("verification", {})
+    data = verification.get("data", {})
+    late = f"t ≥ {scenario.simulation.t_final / 2:g} s"
+    failed = derivation["failed"] > 0
+    violated = verification.get("exit_code") == 1
+    methods = ", ".join(f"{n} {m}" for m, n in derivation.get("methods", {}).items())
+    outcome = ("Every derivation check passes and no verification check is violated."
+               if not failed and not violated else
+               f"{derivation['failed']} derivation check(s) fail." if failed and not violated
+               else "A verification check is violated (section 6)." if not failed else
+               f"{derivation['failed']} derivation check(s) fail and a verification check is "
+               f"violated (sections 3 and 6).")
+    checked = [
+        (f"The derivation of the design, eqs. (1)–(31): {derivation['checks']} machine "
+         f"checks ({methods}), {derivation['failed']} failed (section 3).",),
+    ]
+    sims = results.get("simulation", {})
+    if sims:
+        errors = ", ".join(f"{name} {_sig(s['max_abs_e_late'])}" for name, s in sims.items())
+        checked.append((f"Section 4 of the paper simulated: the true arm under each "
+                        f"controller for {scenario.simulation.t_final:g} s; largest tracking "
+                        f"error |e| for {late} [rad]: {errors} (sections 4 and 5).",))
+    if data:
+        checked.append(("Theorems 1 and 2 verified: the constants of each ultimate bound "
+                        "proved, and the Lyapunov chain (13)–(20), the assumptions and the "
+                        "closure checked at every output sample of the default run "
+                        "(sections 6–8).",))
+    code = results.get("codegen", {})
+    if "test_vector_rows" in code:
+        loops = ", ".join(f"{c} {_sig(d['max_abs_e_difference'], 2)} rad"
+                          for c, d in code.get("fixed_step_1kHz", {}).items())
+        checked.append((f"The controllers generated as C: {code['test_vector_rows']} test-vector "
+                        f"rows against the Python functions, worst relative error "
+                        f"{format_residual(code['test_vectors_max_rel_error'])}, "
+                        f"{code['test_vector_failures']} failures; the 1 kHz loop against the "
+                        f"continuous one, max |Δe|: {loops} (section 9).",))
+    design = results.get("certified_design", {})
+    if design.get("run"):
+        checked.append(("A design searched for the smallest proved bound within the torque "
+                        "limits, and its bound proved again (section 10).",))
+
+    rows = []
+    for controller, entry in data.get("controllers", {}).items():
+        certificates = entry.get("certificates", {})
+        chosen = [(_CERTIFICATE_WORDS["paper"], certificates.get("paper"))]
+        tighter = [(label, cert) for label, cert in certificates.items() if label != "paper"
+                   and isinstance(cert.get("constants", {}).get("x_bound"), (int, float))]
+        if tighter:
+            label, best = min(tighter, key=lambda item: item[1]["constants"]["x_bound"])
+            chosen.append((f"tightest: {_CERTIFICATE_WORDS.get(label, label)} (`{label}`)",
+                           best))
+        for what, cert in chosen:
+            if cert is None:
+                continue
+            rows.append((_THEOREM_NAMES.get(controller, controller), what,
+                         _sig(cert.get("constants", {}).get("x_bound")),
+                         _sig(cert.get("observed_limsup_x")), _sig(cert.get("tightness_ratio")),
+                         cert.get("verdict", "?")))
+    if design.get("run"):
+        tuned = design.get("tuned_row", {})
+        rows.append(("Theorem 2", "certified design (section 10)",
+                     _sig(design["recheck"]["x_bound"]), _sig(tuned.get("observed_late_x")),
+                     _sig(tuned.get("ratio")), "proved"))
+
+    verdicts = []
+    for controller, entry in data.get("controllers", {}).items():
+        paper = entry.get("certificates", {}).get("paper", {})
+        name = _THEOREM_NAMES.get(controller, controller)
+        text = f"**{name}: {paper.get('verdict', '?')}.** {_verdict_words(paper.get('verdict'))}"
+        constants = paper.get("constants", {})
+        if paper.get("verdict") == "proved":
+            text += (f". With the paper's design every trajectory ends up within ‖x‖ ≤ "
+                     f"{_sig(constants.get('x_bound'))} rad (limsup); the simulated run stays "
+                     f"within {_sig(paper.get('observed_limsup_x'))} rad for {late}, a factor "
+                     f"{_sig(paper.get('tightness_ratio'))} below the guarantee.")
+        else:
+            text += (f". The simulated run stays within {_sig(paper.get('observed_limsup_x'))} "
+                     f"rad for {late}.")
+        verdicts.append((text,))
+    if design.get("run"):
+        goals, tuned = design["goals"], design.get("tuned_row", {})
+        paper_bound = (data.get("controllers", {}).get("thm2", {}).get("certificates", {})
+                       .get("paper", {}).get("constants", {}).get("x_bound"))
+        smaller = (f", a factor {_sig(paper_bound / design['recheck']['x_bound'], 3)} below the "
+                   f"paper design's {_sig(paper_bound)} rad"
+                   if isinstance(paper_bound, (int, float)) else "")
+        peaks = ", ".join(_sig(v) for v in tuned.get("peak_tau_continuous") or ())
+        sampled = ", ".join(_sig(v) for v in tuned.get("peak_tau_sampled") or ())
+        verdicts.append((f"**Certified design: proved.** Theorem 2 with the searched design "
+                         f"guarantees limsup ‖x‖ ≤ {_sig(design['recheck']['x_bound'])} rad"
+                         f"{smaller}, with peak torques {peaks} N m in the continuous runs and "
+                         f"{sampled} N m in the generated C loop at "
+                         f"{design.get('rate_hz', 0):g} Hz (limit "
+                         f"{', '.join(_sig(v) for v in design.get('tau_max', ()))} N m); "
+                         f"the goal limsup ‖x‖ ≤ 1 rad is "
+                         f"{'met' if goals['x_bound_le_1'] else 'not met'}.",))
+
+    blocks: list[Block] = [
+        Heading(2, "Summary", "summary"),
+        Paragraph((f"{outcome} What was checked:",)),
+        Bullets(tuple(checked)),
+    ]
+    if rows:
+        blocks += [
+            Paragraph((f"Guaranteed against observed: the ultimate bound each certificate "
+                       f"proves, and the largest ‖x‖ of the simulated run for {late}.",)),
+            Table(("theorem", "design", "guaranteed limsup ‖x‖ [rad]",
+                   f"observed max ‖x‖, {late} [rad]", "guaranteed / observed", "verdict"),
+                  tuple(rows)),
+        ]
+    if verdicts:
+        blocks += [Paragraph(("The verdicts in plain words:",)), Bullets(tuple(verdicts))]
+    return blocks
+
+
 def _check_verification(report, scenario: Scenario) -> None:
     """A verification given to :func:`build_report` must be the default one of ``scenario``."""
     from .theorem import THEOREMS
@@ -377,11 +557,14 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path,
                    f"every state x and every t ≥ 0 (the trajectory's periods checked "
                    f"symbolically), for the true arm, from the structure of f with interval "
                    f"branch and bound; the certificate then needs no box and its bound is a "
-                   f"theorem. Verdict: **{data.get('verdict', '')}** (exit code "
-                   f"{report.exit_code}). A verdict is `proved` (every constant the bound "
-                   f"rests on is proved), `held on samples` (every sample, not between them), "
-                   f"`not certifiable` (proved: no certificate of the theorem's form closes), "
-                   f"`violated` (with the counterexample) or `inconclusive` (with the reason).",)),
+                   f"theorem. Verdict: **{_verdict_line({'data': data})}** (the summary at "
+                   f"the top says what each means). A verdict is `proved` (every constant the "
+                   f"bound rests on is proved), `held on samples` (at every sample, not "
+                   f"between them), `not certifiable` (nothing is violated, but it is proved "
+                   f"that no choice of the certificate's free constants keeps its bound's "
+                   f"region inside the set S where its constants hold, so the theorem "
+                   f"guarantees nothing for the design), `violated` (with the counterexample) "
+                   f"or `inconclusive` (with the reason).",)),
     ]
     tightness_rows = []
     for controller, entry in data.get("controllers", {}).items():
@@ -490,7 +673,8 @@ def _codegen_stage(scenario: Scenario, work: Path,
         Paragraph((f"Compiled with gcc {' '.join(codegen.STRICT_CFLAGS)}; the test "
                    f"driver checks {vectors['rows']} seeded rows of test vectors (torque and "
                    f"adaptation step) against the Python functions: worst relative error "
-                   f"{worst:.1e}, {results['test_vector_failures']} failures. The 1 kHz "
+                   f"{format_residual(worst)}, {results['test_vector_failures']} failures. "
+                   f"The 1 kHz "
                    f"fixed-step example against the continuous CVODES simulation over "
                    f"{scenario.simulation.t_final:g} s:",)),
         Table(("controller", "max |Δe| [rad]", "max |Δė| [rad/s]", "CasADi operations per "
@@ -498,9 +682,9 @@ def _codegen_stage(scenario: Scenario, work: Path,
         Paragraph(("Time per step (torque + adaptation) in ns, against the same step through "
                    "the Python casadi.Function and through NumPy, is in `timing.json` (the "
                    "only file of this report that changes from run to run; "
-                   "`flnn-sym bench --only c_step_thm1` measures it again). The "
-                   "README's section for embedded users gives the numbers measured on the "
-                   "development machine.",)),
+                   "`flnn-sym bench --only c_step_thm1` measures it again); "
+                   "docs/embedded-c.md gives the numbers measured on the development "
+                   "machine.",)),
     ]
     timing_out = {c: {k: t[k] for k in ("value", "unit", "baseline_value", "ratio",
                                         "numpy_value", "ratio_numpy", "instructions",
@@ -608,7 +792,7 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
                    f"{_num(cert['lam'])}, δ₂ = {_num(cert['delta'])}, limsup ‖x‖ ≤ "
                    f"{_num(cert['x_bound'])} rad.",)),
         Table(header, rows),
-        Table(("goal (issue: certified design)", "measured", "verdict"), (
+        Table(("design goal", "measured", "verdict"), (
             ("proved limsup ‖x‖ ≤ 1 rad", f"{_num(cert['x_bound'])} rad",
              met(goals["x_bound_le_1"])),
             ("region V ≤ max(V(0), δ/λ) within 4 × x_box",
@@ -630,7 +814,10 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
     ]
     return blocks, {"run": True, "key": stored.key, "tuned": s["tuned"], "recheck": cert,
                     "goals": goals, "region_over_x_box": s["region_over_x_box"],
-                    "verify": verify_line}
+                    "verify": verify_line, "tau_max": list(s["tau_max"]),
+                    "rate_hz": s["rate_hz"], "budget": s["budget"],
+                    "evaluations": s["evaluations"], "monte_carlo": s["monte_carlo"],
+                    "wall_s": s.get("wall_s"), "tuned_row": tuned_row, "rows": data["rows"]}
 
 
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
@@ -692,7 +879,7 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     failed = result["derivation"]["failed"] > 0
     verification = result.get("verification", {})
     verify_code = verification.get("exit_code", 0)
-    verdict = verification.get("verdict", "")
+    verdict = _verdict_line(verification)
     if failed or verify_code == 1:
         exit_code = 1
     else:   # "not certifiable" (verify's 4) is a conclusive verdict, like "proved"
@@ -724,12 +911,13 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
         Heading(2, "1. Scenario", "scenario"),
         Paragraph(("Every value of the run. The paper gives the gains, x(0), τ_d, q_d, the "
                    "network and F, κ, ν; the arm, the nominal model, the uncertainty box, Q, "
-                   "the Theorem 2 constants and the horizon are SPEC.md's choices. "
+                   "the Theorem 2 constants and the horizon are chosen by the packaged "
+                   "scenario (docs/paper.md says why). "
                    "`flnn-sym scenario show` prints it as TOML.",)),
         Table(("field", "value", "source"), tuple(scenario_rows(scenario))),
         Heading(2, "2. Errata and interpretations", "errata"),
         Paragraph(("Where the OCR text is garbled or the paper is silent, flnn_sym implements "
-                   "the reading below (SPEC.md).",)),
+                   "the reading below.",)),
         Table(("where", "paper / OCR", "reading implemented"), ERRATA),
     ]
 
@@ -739,8 +927,12 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     failed = [c for c in derivation.checks if not c.passed]
     progress.done(f"{len(derivation.checks)} checks, {len(failed)} failed")
     blocks += _derivation_blocks(derivation)
+    methods: dict[str, int] = {}
+    for c in derivation.checks:
+        methods[c.method] = methods.get(c.method, 0) + 1
     results["derivation"] = {"checks": len(derivation.checks), "failed": len(failed),
-                             "failed_ids": [c.id for c in failed]}
+                             "failed_ids": [c.id for c in failed],
+                             "methods": dict(sorted(methods.items()))}
 
     bounds = inertia_bounds(scenario.uncertainty)
     lyap = lyapunov_design(scenario)
@@ -798,7 +990,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     # 4. verify
     progress.start(3, total, "verify")
     verify_blocks, verify_results = _verify_stage(scenario, work, build, verification)
-    progress.done(verify_results["verdict"])
+    progress.done(_verdict_line(verify_results))
     blocks += verify_blocks
     results["verification"] = verify_results
 
@@ -806,7 +998,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     progress.start(4, total, "codegen")
     code_blocks, code_results, code_timing = _codegen_stage(scenario, work, measure_timing)
     progress.done(f"C library compiled; test vectors: worst relative error "
-                  f"{code_results['test_vectors_max_rel_error']:.1e}")
+                  f"{format_residual(code_results['test_vectors_max_rel_error'])}")
     blocks += code_blocks
     results["codegen"] = code_results
     results["_timing"] = {"c_step": code_timing}
@@ -815,9 +1007,10 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     progress.start(5, total, "certified design")
     tune_blocks, results["certified_design"] = _tune_stage(
         scenario, work, build, (lambda _line: None) if progress.quiet else progress.stream)
-    progress.done(f"tuned bound {results['certified_design'].get('recheck', {}).get('x_bound')}"
-                  " rad, re-proved" if results["certified_design"]["run"] else "no tau_max")
+    progress.done(f"tuned bound {_sig(results['certified_design']['recheck']['x_bound'])} rad, "
+                  "re-proved" if results["certified_design"]["run"] else "no tau_max")
     blocks += tune_blocks
+    blocks[2:2] = _summary_blocks(results, scenario)
 
     blocks += [Heading(2, "Scenario file", "scenario-file"),
                Code(scenario_to_toml(scenario), "toml")]

@@ -60,6 +60,6 @@ def test_check_identity_proves_trigonometric_and_rational_identities():
 
 def test_format_residual_rounds_up_to_a_power_of_ten():
     assert checks.format_residual(0.0) == "0"
-    assert checks.format_residual(3e-16) == "< 1e-15"
-    assert checks.format_residual(1e-16) == "< 1e-15"
+    assert checks.format_residual(3e-16) == "< 1e-13"      # round-off: the one fixed bound
+    assert checks.format_residual(2e-11) == "< 1e-10"
     assert checks.format_residual(0.0123) == "0.0123"

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..checks import format_margin
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign
 from ..scenario import Scenario
@@ -156,7 +157,7 @@ def sample_text(samples: int, worst: dict) -> str:
     Appended to the detail of a proved check.
     """
     return (f"held at all {samples} samples, smallest relative margin "
-            f"{worst['relative_margin']:.3g} at t = {worst['t']:.3f} s")
+            f"{format_margin(worst['relative_margin'])} at t = {worst['t']:.3f} s")
 
 
 def inequality(ctx: RunContext, check_id: str, lhs: np.ndarray, rhs: np.ndarray,
@@ -225,7 +226,7 @@ def inequality(ctx: RunContext, check_id: str, lhs: np.ndarray, rhs: np.ndarray,
         detail = f"{decisive[0]}: violated"
     else:
         detail = (f"{what}: at all {lhs.size} samples, smallest relative margin "
-                  f"{worst['relative_margin']:.3g} at t = {worst['t']:.3f} s")
+                  f"{format_margin(worst['relative_margin'])} at t = {worst['t']:.3f} s")
         if combined == PROVED:
             detail = f"{decisive[0]}: proved; also {sample_text(lhs.size, worst)}"
     return CheckResult(id=check_id, status=combined, detail=detail, worst=worst,

@@ -13,6 +13,7 @@ from fractions import Fraction
 import numpy as np
 
 from ... import exact
+from ...checks import format_residual
 from ...lyapunov_design import state_matrices
 from ...theorem import Theorem
 from ..lemmas import LEMMAS, with_lemmas
@@ -59,7 +60,8 @@ def _static_eq15(certificate, A: np.ndarray, box: np.ndarray) -> CheckResult:
     R = A.T @ P + P @ A + Q
     rel = float(np.linalg.norm(R) / np.linalg.norm(Q))
     if rel <= LYAP_CONSISTENCY_RTOL:
-        return CheckResult("chain.eq15", SAMPLED, f"AᵀP + PA + Q = 0 to {rel:.1e} (relative)",
+        return CheckResult("chain.eq15", SAMPLED,
+                           f"AᵀP + PA + Q = 0 to {format_residual(rel)} (relative)",
                            parts=(Part("AᵀP + PA = −Q", SAMPLED, False),))
     w, v = np.linalg.eigh(0.5 * (R + R.T))
     j = int(np.argmax(np.abs(w)))
@@ -205,7 +207,7 @@ def _eq15(ctx: RunContext) -> CheckResult:
         residual = float(np.max(np.abs(diff) / np.maximum(values["scale15"], 1e-300)))
         eq = replace(eq, detail=f"|V̇ − (15)| <= {ROUNDING_RTOL:g} × the magnitude of its terms "
                                 f"at all {diff.size} samples (largest relative residual "
-                                f"{residual:.2g}); {st.detail}")
+                                f"{format_residual(residual)}); {st.detail}")
     return eq
 
 
