@@ -458,13 +458,16 @@ def format_margin(value: float) -> str:
     Returns
     -------
     str
-        ``"0 (to round-off, |margin| < 1e-13)"`` below :data:`ROUNDING_LEVEL` in magnitude
-        (an inequality that holds with equality, up to round-off), else 3 significant digits.
+        ``"0"`` for an exact 0, ``"0 (to round-off, |margin| < 1e-13)"`` below
+        :data:`ROUNDING_LEVEL` in magnitude (an inequality that holds with equality, up to
+        round-off), else 3 significant digits.
 
     Notes
     -----
     As :func:`format_residual`: round-off digits never reach a document.
     """
+    if value == 0:
+        return "0"
     if math.isfinite(value) and abs(value) < ROUNDING_LEVEL:
         return f"0 (to round-off, |margin| < {ROUNDING_LEVEL:.0e})"
     return f"{value:.3g}"

@@ -1,28 +1,35 @@
-"""flnn-sym: robust FLNN computed-torque control (Bai, Fang and Ge 2001), from paper to C.
+"""flnn-sym: the robust FLNN computed-torque controller of Bai, Fang and Ge (2001), from the
+paper to verified C.
 
-Commands: ``derive`` writes the symbolic derivation and its machine checks; ``simulate``
-runs the closed loop under each controller; ``bench`` measures speed against baselines in
-the same process; ``codegen`` writes the controller as a C99 library; ``verify`` checks
-the ultimate bounds of Theorems 1 and 2 against simulated runs; ``check-certificate``
-re-verifies the certificate file ``verify`` writes, from scratch; ``tune`` searches the
-design for the smallest proved bound within the arm's torque limits; ``scenario show``
-prints the resolved scenario as TOML. Every command is a thin layer over a public function
-of the package; bad input gives a one-line message naming the field and
-the rule, and exit code 2.
+``report`` runs the whole pipeline on a scenario and writes one report (Markdown, HTML and
+JSON). The stages on their own: ``derive`` writes the symbolic derivation and its machine
+checks; ``simulate`` runs the closed loop under each controller; ``verify`` checks the
+ultimate bounds of Theorems 1 and 2 along simulated runs and writes a certificate;
+``check-certificate`` re-verifies that certificate from scratch; ``tune`` searches the design
+for the smallest proved bound within the arm's torque limits; ``codegen`` writes the
+controller as a C99 library; ``bench`` measures speed against baselines run in the same
+process; ``scenario show`` prints the resolved scenario as TOML.
+
+Every command takes ``--scenario FILE`` (default: the packaged ``paper`` scenario) and is a
+thin layer over a public function of the package. Bad input gives a one-line message that
+names the field and the rule, and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from . import __version__
 from .scenario import ScenarioError, load_scenario, scenario_to_toml
 
-__all__ = ["UsageError", "build_parser", "main", "run"]
+__all__ = ["UsageError", "build_parser", "main", "plain_text", "run"]
 
 CONTROLLER_CHOICES = ("ct", "nn", "thm1", "thm2", "all")
 
@@ -46,6 +53,50 @@ class UsageError(ValueError):
         self.field = field
         self.rule = rule
         super().__init__(f"option '{field}' {rule}" if field else rule)
+
+
+_ROLE = re.compile(r":(?:func|mod|class|meth|attr|data|obj|exc):`~?([^`<]+?)(?: <[^>]*>)?`")
+_LITERAL = re.compile(r"``(.+?)``|`([^`]+)`", flags=re.DOTALL)
+
+EXIT_CODES = """exit codes:
+  0  done: every check holds (report: complete, nothing failed or violated)
+  1  a check failed, a bound is violated, a certificate is refuted or tune's limits are
+     infeasible
+  2  bad input: a one-line message names the field and the rule
+  3  inconclusive (report: only with --strict; check-certificate: not proved)
+  4  verify: nothing is violated, but a design is proved not certifiable"""
+"""The exit codes of every command, shown at the end of ``flnn-sym --help``."""
+
+
+def plain_text(text: str) -> str:
+    """A docstring's reStructuredText inline markup removed, for ``--help``.
+
+    Parameters
+    ----------
+    text : str
+        Text with roles (``:func:`x```), literals (````x````) and interpreted text
+        (```x```).
+
+    Returns
+    -------
+    str
+        The same text with the markup removed and the names kept (``:func:`~a.b``` gives
+        ``b``'s full name ``a.b``).
+
+    Notes
+    -----
+    The help texts come from docstrings, which are written for Sphinx and numpydoc; a
+    terminal shows them as plain text.
+    """
+    text = _ROLE.sub(lambda m: m.group(1), text)
+    return _LITERAL.sub(lambda m: m.group(1) if m.group(1) is not None else m.group(2), text)
+
+
+def _filled(text: str, width: int = 88) -> str:
+    """Each blank-line separated paragraph of ``text`` refilled to ``width`` columns."""
+    paragraphs = [" ".join(p.split()) for p in text.strip().split("\n\n")]
+    return "\n\n".join(textwrap.fill(p, width, break_on_hyphens=False) for p in paragraphs
+                       if p)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -338,9 +389,11 @@ def _add_report(sub) -> None:
     """Add the ``report`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("report", help="derive, simulate, verify and generate C, then write "
                                       "one report",
-                       description="Run derive -> simulate -> verify -> codegen on the scenario "
-                                   "and write report.md, a self-contained report.html (MathML, "
-                                   "no network), results.json and figures/ into DIR (default "
+                       description="Run derive -> simulate -> verify -> codegen -> certified "
+                                   "design (the stored tune run, its bound proved again) on "
+                                   "the scenario and write report.md (opening with a summary), "
+                                   "a self-contained report.html (MathML, no network), "
+                                   "results.json and figures/ into DIR (default "
                                    "reports/<scenario name>/). The directory is replaced only "
                                    "when the new report is complete. Exit 0 when it is "
                                    "complete and nothing failed or was violated (an "
@@ -366,11 +419,14 @@ def _add_verify(sub) -> None:
                                    "(23)), tighten it (gamma and Q), and check the Lyapunov "
                                    "chain (13)-(20), the ultimate bound, the assumptions and "
                                    "the closure at every output sample of the default run and "
-                                   "of Monte Carlo runs. Writes DIR/verify.json, DIR/verify.md "
-                                   "and DIR/figures/. Exit 0 every check holds, 1 a check is "
-                                   "violated, 3 nothing is violated but the certificate is "
-                                   "inconclusive (closure fails, say), 2 bad input or a "
-                                   "theorem that does not apply.")
+                                   "of Monte Carlo runs. Writes DIR/verify.json, DIR/verify.md, "
+                                   "DIR/certificate.json and DIR/figures/. Exit 0 every check "
+                                   "holds, 1 a check is violated, 3 nothing is violated but a "
+                                   "certificate is inconclusive, 4 nothing is violated but a "
+                                   "design is proved not certifiable (no choice of W, eps_N "
+                                   "and gamma keeps the bound's region inside the set S where "
+                                   "eps_N holds), 2 bad input or a theorem that does not "
+                                   "apply.")
     _scenario_option(p)
     p.add_argument("--controller", choices=("thm1", "thm2", "both"), default="both",
                    help="which theorem's controller to verify (default: both)")
@@ -485,8 +541,11 @@ def build_parser() -> argparse.ArgumentParser:
     -----
     Each sub-parser sets ``func``, the function that runs the command.
     """
-    parser = _Parser(prog="flnn-sym", description=__doc__,
+    parser = _Parser(prog="flnn-sym", description=_filled(plain_text(__doc__)),
+                     epilog=EXIT_CODES,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                        help="print the version of flnn_sym and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_derive(sub)
     _add_simulate(sub)

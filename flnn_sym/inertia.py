@@ -572,7 +572,8 @@ def check_inertia_bounds(
              f"c₀ = {bounds.c0!r}")):
         ok = ext.converged and ext.certified >= ext.sampled and safe[cid]
         detail = (f"max {label} ≤ {ext.certified:.12g} (certified), attained "
-                  f"{ext.sampled:.12g}, gap {format_residual(ext.gap)}, {ext.boxes} boxes")
+                  f"{ext.sampled:.12g}, relative gap {_relative_gap(ext.gap, ext.certified)}, "
+                  f"{ext.boxes} boxes")
         if not safe[cid]:
             detail += f"; but {used} is not on the safe side of the certified value"
         checks.append(Check(cid, "(11)", "bound", "interval", ok, detail))
@@ -614,6 +615,12 @@ def check_inertia_bounds(
     return checks
 
 
+def _relative_gap(gap: float, value: float) -> str:
+    """A certified bound's gap to its attained value, relative, as a round-off-proof text."""
+    return format_residual(abs(gap) / max(abs(value), np.finfo(float).tiny)) if gap >= 0 \
+        else f"{gap:.3g}"
+
+
 def stage(scenario: Scenario) -> StageResult:
     """The bound table of ``derivations/dynamics.md``: λ(M), m and c₀ of eq. (11).
 
@@ -648,18 +655,18 @@ def stage(scenario: Scenario) -> StageResult:
             outward-rounded interval arithmetic (mpmath `iv`), stopped when the certified bound
             is within {BOUND_RTOL:.0e} (relative) of the attained value; the attained value is
             the best point found."""))),
-        Table(("quantity", "certified", "attained", "gap", "boxes"), (
+        Table(("quantity", "certified", "attained", "relative gap", "boxes"), (
             (Math(r"\max \lambda_{\max}(M)"), f"{b.lam_max_M.certified:.12g}",
-             f"{b.lam_max_M.sampled:.12g}", format_residual(b.lam_max_M.gap),
+             f"{b.lam_max_M.sampled:.12g}", _relative_gap(b.lam_max_M.gap, b.lam_max_M.certified),
              f"{b.lam_max_M.boxes}"),
             (Math(r"\min \lambda_{\min}(M)"), f"{-b.lam_min_M.certified:.12g}",
-             f"{-b.lam_min_M.sampled:.12g}", format_residual(b.lam_min_M.gap),
+             f"{-b.lam_min_M.sampled:.12g}", _relative_gap(b.lam_min_M.gap, b.lam_min_M.certified),
              f"{b.lam_min_M.boxes}"),
             (Math(r"m = \min \lambda_{\min}(M^{-1}) = 1/\max\lambda_{\max}(M)"),
              f"{b.m:.12g} (lower bound)", f"{b.m_sampled:.12g}",
-             format_residual(b.m_sampled - b.m), ""),
+             _relative_gap(b.m_sampled - b.m, b.m), ""),
             (Math(r"c_0 = \max \lVert I - M^{-1}\rVert_F"), f"{b.c0:.12g} (upper bound)",
-             f"{b.c0_sampled:.12g}", format_residual(b.c0 - b.c0_sampled),
+             f"{b.c0_sampled:.12g}", _relative_gap(b.c0 - b.c0_sampled, b.c0),
              f"{b.frobenius_sq.boxes}"))),
         Paragraph(prose(rf"The controller of Theorem 1 uses $m = {b.m:.12g}$ and "
                         rf"$c_0 = {b.c0:.12g}$.")),

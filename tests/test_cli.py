@@ -201,3 +201,51 @@ def test_every_command_has_a_smoke_test():
     names = {" ".join(path) for path in COMMANDS if path} | {"flnn-sym"}
     leaves = {n for n in names if not any(m.startswith(n + " ") for m in names)}
     assert leaves <= set(SMOKE), leaves - set(SMOKE)
+
+
+@pytest.mark.fast
+def test_version_is_the_package_version(cli):
+    """``--version`` prints the version pyproject.toml declares (the one pip installs)."""
+    from pathlib import Path
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:     # Python 3.10
+        import tomli as tomllib
+
+    declared = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml")
+                             .read_text(encoding="utf-8"))["project"]["version"]
+    result = cli("--version")
+    assert result.returncode == 0 and result.stderr == ""
+    assert result.stdout.strip() == f"flnn-sym {declared}"
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) or "flnn-sym" for p in COMMANDS])
+def test_help_is_plain_text(path, cli):
+    """The help texts come from docstrings written for Sphinx; none of their markup shows."""
+    text = cli(*path, "--help").stdout
+    for mark in ("`", ":func:", ":mod:", ":class:", ":data:"):
+        assert mark not in text, f"{mark!r} in the help of {' '.join(path) or 'flnn-sym'}"
+
+
+@pytest.mark.fast
+def test_plain_text_removes_the_markup_and_keeps_the_names():
+    from flnn_sym.cli import plain_text
+
+    assert plain_text("``derive`` writes :func:`flnn_sym.derive.derive`'s output") == \
+        "derive writes flnn_sym.derive.derive's output"
+    assert plain_text(":mod:`~flnn_sym.csim`, :data:`LIMIT`, `x`") == "flnn_sym.csim, LIMIT, x"
+    assert plain_text("a ``b\nc`` d") == "a b\nc d"
+    assert plain_text("no markup: 2 * 3") == "no markup: 2 * 3"
+
+
+@pytest.mark.fast
+def test_top_level_help_lists_every_command_and_the_exit_codes(cli):
+    text = cli("--help").stdout
+    description = text.split("positional arguments:")[0]
+    for path in COMMANDS:
+        if len(path) == 1 and path[0] != "scenario":
+            assert path[0] in description, f"the description does not name {path[0]}"
+    for code in range(5):
+        assert f"\n  {code}  " in text.split("exit codes:")[1], code

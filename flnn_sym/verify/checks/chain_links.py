@@ -61,7 +61,7 @@ def _static_eq15(certificate, A: np.ndarray, box: np.ndarray) -> CheckResult:
     rel = float(np.linalg.norm(R) / np.linalg.norm(Q))
     if rel <= LYAP_CONSISTENCY_RTOL:
         return CheckResult("chain.eq15", SAMPLED,
-                           f"AᵀP + PA + Q = 0 to {format_residual(rel)} (relative)",
+                           f"‖AᵀP + PA + Q‖/‖Q‖ {format_residual(rel)}",
                            parts=(Part("AᵀP + PA = −Q", SAMPLED, False),))
     w, v = np.linalg.eigh(0.5 * (R + R.T))
     j = int(np.argmax(np.abs(w)))
