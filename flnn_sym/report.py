@@ -817,7 +817,7 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
                     "verify": verify_line, "tau_max": list(s["tau_max"]),
                     "rate_hz": s["rate_hz"], "budget": s["budget"],
                     "evaluations": s["evaluations"], "monte_carlo": s["monte_carlo"],
-                    "wall_s": s.get("wall_s"), "tuned_row": tuned_row, "rows": data["rows"]}
+                    "tuned_row": tuned_row, "rows": data["rows"]}
 
 
 def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,

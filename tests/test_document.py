@@ -148,3 +148,27 @@ def test_stage_result_renders_its_blocks():
                          checks=(PASSED,))
     assert result.markdown == to_markdown(list(result.blocks))
     assert result.markdown.startswith("# Demo\n\n| check |") and result.passed
+
+
+# --------------------------------------------------------------------------- round-off in documents
+@pytest.mark.parametrize(("one_machine", "another"), [(4.4e-15, 5e-15), (1.14e-14, 8.7e-15),
+                                                      (1.3e-15, 2.2e-16), (5.96e-15, 0.9e-15)])
+def test_round_off_residuals_print_the_same_on_every_machine(one_machine, another):
+    """Round-off differs between machines in its digits (4.4e-15 against 5e-15 was seen on two
+    x86-64 machines); the printed text is a bound and does not."""
+    from flnn_sym.checks import format_margin, format_residual
+
+    assert format_residual(one_machine) == format_residual(another) == "< 1e-13"
+    assert format_margin(one_machine) == format_margin(-another) \
+        == "0 (to round-off, |margin| < 1e-13)"
+
+
+def test_residuals_above_round_off_keep_their_size():
+    from flnn_sym.checks import format_margin, format_residual
+
+    assert format_residual(0.0) == "0" and format_margin(0.0) == "0"
+    assert format_residual(3e-9) == "< 1e-8"          # a truncation error: its decade
+    assert format_residual(0.0234) == "0.0234" and format_margin(0.0179) == "0.0179"
+    assert format_residual(-2e-15) == "-2e-15"        # no residual: shown as it is
+    assert format_margin(-0.25) == "-0.25"
+

@@ -68,13 +68,103 @@ def test_report_contents(fresh_report):
     out, result = fresh_report
     assert result.exit_code in (0, 3) and result.results["derivation"]["failed"] == 0
     md = (out / "report.md").read_text()
-    for section in ("1. Scenario", "2. Errata", "3. Derivation", "4. Reproduction",
+    for section in ("Summary", "1. Scenario", "2. Errata", "3. Derivation", "4. Reproduction",
                     "5. Comparison", "9. Generated C", "10. Certified design"):
         assert f"## {section}" in md, section
     for figure in re.findall(r"\]\((figures/[^)]+)\)", md):
         assert (out / figure).is_file(), figure
     results = json.loads((out / "results.json").read_text())
     assert results["scenario"] == "paper" and "wall_s" not in json.dumps(results)
+
+
+ROUND_OFF = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?e-\d+)")
+
+
+def round_off_digits(text: str) -> list[str]:
+    """The numbers below 1e-12 in ``text`` that are written with their digits, not as a bound
+    (``< 1e-13``): round-off, whose digits change from one machine to the next."""
+    return [m.group(1) for m in ROUND_OFF.finditer(text)
+            if float(m.group(1)) < 1e-12
+            and not text[max(0, m.start() - 5):m.start()].endswith(("< ", "&lt; "))]
+
+
+@pytest.mark.fast
+def test_round_off_check_catches_digits():
+    assert round_off_digits("largest relative residual 4.4e-15; gap 3e-17") == ["4.4e-15", "3e-17"]
+    assert round_off_digits("residual < 1e-13 (tolerance 1e-12), rtol 1e-08") == []
+    assert round_off_digits("<td>&lt; 1e-13</td>") == []
+
+
+def test_report_prints_no_round_off_digits(fresh_report):
+    """Round-off is written as a bound, so the committed report reproduces on any machine."""
+    out, _ = fresh_report
+    for name in ("report.md", "report.html"):
+        found = round_off_digits((out / name).read_text(encoding="utf-8"))
+        assert not found, f"{name} prints round-off digits: {found[:5]}"
+
+
+@pytest.mark.slow
+def test_stage_documents_print_no_round_off_digits(paper_scenario, paper_bounds):
+    """The inertia bounds and the numeric checks of P and of the model, whose residuals are
+    round-off, print them as bounds (the gap column, the P checks, the sampled model)."""
+    from flnn_sym import error_system, inertia
+
+    for stage in (inertia.stage(paper_scenario), error_system.stage(paper_scenario)):
+        text = to_markdown(list(stage.blocks))
+        digits = round_off_digits(text)
+        assert not digits, f"{stage.name}: round-off printed with its digits: {digits}"
+        assert "< 1e-13" in text, stage.name
+
+
+def _summary(md: str) -> str:
+    start = md.index("## Summary")
+    return md[start:md.index("\n## ", start + 1)]
+
+
+def test_report_opens_with_a_summary_of_its_results(fresh_report, paper_scenario):
+    """The first section is the summary; its numbers are those of results.json (4 significant
+    digits), its verdicts those of the verification, in words; no exit code, no SPEC.md."""
+    out, result = fresh_report
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert re.findall(r"^## (.+)$", md, flags=re.MULTILINE)[0] == "Summary"
+    summary = _summary(md)
+    results = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert f"{results['derivation']['checks']} machine checks" in summary
+    controllers = results["verification"]["data"]["controllers"]
+    assert set(controllers) == {"thm1", "thm2"}
+    for controller, entry in controllers.items():
+        paper = entry["certificates"]["paper"]
+        name = {"thm1": "Theorem 1", "thm2": "Theorem 2"}[controller]
+        row = next(line for line in summary.splitlines()
+                   if line.startswith(f"| {name} | the paper's"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[2] == f"{paper['constants']['x_bound']:.4g}"
+        assert cells[3] == f"{paper['observed_limsup_x']:.4g}"
+        assert cells[5] == paper["verdict"]
+        assert f"**{name}: {paper['verdict']}.**" in summary
+    assert "**Theorem 1: not certifiable.** No guarantee for this design" in summary
+    tuned = results["certified_design"]["recheck"]["x_bound"]
+    assert f"| certified design (section 10) | {tuned:.4g} |" in summary
+    assert "exit code" not in md and "(exit 4)" not in md
+    assert "SPEC" not in md.replace(paper_scenario.description, "")
+    assert result.verdict == "Theorem 1 not certifiable, Theorem 2 proved"
+
+
+def test_summary_follows_the_data(fresh_report, paper_scenario):
+    """The summary is built from the results: a violated check or a failed derivation
+    check changes its words and rows."""
+    from flnn_sym.document import to_markdown
+
+    _, result = fresh_report
+    results = json.loads(json.dumps(result.results))
+    thm2 = results["verification"]["data"]["controllers"]["thm2"]["certificates"]["paper"]
+    thm2["verdict"], thm2["constants"]["x_bound"] = "violated", 1234.5678
+    results["verification"]["exit_code"] = 1
+    results["derivation"]["failed"] = 2
+    text = to_markdown(report_module._summary_blocks(results, paper_scenario))
+    assert "2 derivation check(s) fail and a verification check is violated" in text
+    assert "| Theorem 2 | the paper's design and certificate | 1235 |" in text
+    assert "**Theorem 2: violated.** A check fails" in text
 
 
 def test_committed_report_is_fresh(fresh_report):
@@ -117,6 +207,10 @@ def test_progress_and_quiet(paper_scenario, tmp_path, monkeypatch):
     assert any(line.startswith("[4/5] codegen") for line in lines)
     assert any(line.startswith("[5/5] certified design") for line in lines)
     assert lines[-1].startswith("report: wrote")
+    for line in lines:   # results to 4 significant digits, never a float's 17
+        for number in re.findall(r"(?<![\w.])\d+\.\d+(?:e[-+]?\d+)?", line):
+            digits = number.split("e")[0].replace(".", "").lstrip("0")
+            assert len(digits) <= 4, f"{number} in {line!r}"
     quiet = []
     build_report(scenario=paper_scenario, out_dir=tmp_path / "b", stream=quiet.append,
                  quiet=True, measure_timing=False)
