@@ -259,3 +259,36 @@ def test_forbidden_words_are_caught():
                  "see /work/shared/paper", "the task"):
         assert FORBIDDEN.search(text), text
     assert not FORBIDDEN.search("the specification of the scenario, its sessile arm")
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("name", sorted(pages()))
+def test_named_commands_and_options_exist(name):
+    """Every `flnn-sym COMMAND --option` in code font is a command and an option of it, and
+    every `flnn-sym bench --only NAME` a bench entry."""
+    import argparse
+
+    from flnn_sym.bench import BENCHES
+    from flnn_sym.cli import build_parser
+
+    def subparsers(parser):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action.choices
+        return {}
+
+    top = build_parser()
+    for span in re.findall(r"`(flnn-sym(?: [^`\n]*)?)`", pages()[name]):
+        words = span.split()[1:]
+        parser, path = top, []
+        while words and words[0] in subparsers(parser):
+            parser = subparsers(parser)[words[0]]
+            path.append(words.pop(0))
+        options = {s for a in parser._actions for s in a.option_strings}
+        for word in words:
+            option = word.strip("[]").split("=")[0]
+            if option.startswith("--"):
+                assert option in options, f"{name}: `{span}`: no option {option}"
+        if path == ["bench"] and "--only" in words:
+            entry = words[words.index("--only") + 1]
+            assert entry.isupper() or entry in BENCHES, f"{name}: no bench entry {entry}"
