@@ -361,7 +361,8 @@ _THEOREM_NAMES = {"thm1": "Theorem 1", "thm2": "Theorem 2"}
 _CERTIFICATE_WORDS = {
     "paper": "the paper's design and certificate", "spectral": "‖PB‖₂ in the ε-step",
     "gamma": "Young weight γ optimised", "true arm": "W and ε_N for the true arm alone",
-    "Q+gamma": "Q and γ optimised, a new controller", "Q": "Q optimised, a new controller"}
+    "Q+gamma": "Q and γ optimised, a new controller", "Q": "Q optimised, a new controller",
+    "simulated arm": "the paper's design, η for the simulated arm alone"}
 """What each certificate label of ``flnn-sym verify`` stands for, in the summary's words."""
 
 _VERDICT_WORDS = {
@@ -379,6 +380,20 @@ _VERDICT_WORDS = {
     "violated": "A check fails (section 6 gives the counterexample)",
 }
 """Each verdict of a certificate in plain words, as the summary and section 6 write it."""
+
+
+def _arm_words(cert: dict) -> str:
+    """`` (every arm of the box)`` or `` (the simulated arm)``: the arms a certificate of
+    ``verify.json`` covers (its ``scope``), or nothing without one."""
+    arm = (cert.get("scope") or {}).get("arm", {}).get("kind")
+    return {"box": " (every arm of the box)", "point": " (the simulated arm)"}.get(arm, "")
+
+
+def _guaranteed(cert: dict) -> str:
+    """The guaranteed limsup ‖x‖ of a certificate of ``verify.json``, or why there is none."""
+    if cert.get("claim") == "comparison bound on [0, T]":
+        return "none: (20) on [0, T] only"
+    return _sig(cert.get("constants", {}).get("x_bound"))
 
 
 def _verdict_words(status: str) -> str:
@@ -456,8 +471,8 @@ def _summary_blocks(results: dict, scenario: Scenario) -> list[Block]:
         for what, cert in chosen:
             if cert is None:
                 continue
-            rows.append((_THEOREM_NAMES.get(controller, controller), what,
-                         _sig(cert.get("constants", {}).get("x_bound")),
+            rows.append((_THEOREM_NAMES.get(controller, controller), what + _arm_words(cert),
+                         _guaranteed(cert),
                          _sig(cert.get("observed_limsup_x")), _sig(cert.get("tightness_ratio")),
                          cert.get("verdict", "?")))
     if design.get("run"):
@@ -555,10 +570,15 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path,
                    f"arithmetic, then proves whether any certificate of the theorem's form can "
                    f"close, at box scales from 1/8 to 32. Theorem 2: η of (23) is proved for "
                    f"every state x and every t ≥ 0 (the trajectory's periods checked "
-                   f"symbolically), for the true arm, from the structure of f with interval "
-                   f"branch and bound; the certificate then needs no box and its bound is a "
-                   f"theorem. Verdict: **{_verdict_line({'data': data})}** (the summary at "
-                   f"the top says what each means). A verdict is `proved` (every constant the "
+                   f"symbolically; without a proved period η holds on [0, T] only, and the "
+                   f"certificate then claims the comparison bound (20) on [0, T], no limsup), "
+                   f"from the structure of f with interval branch and bound, for every arm of "
+                   f"the uncertainty box (`paper` and `Q`: the guarantee that holds whichever "
+                   f"arm of the box is the real one) and, labelled `simulated arm`, for the "
+                   f"true arm alone; the certificate needs no box of states and its bound is a "
+                   f"theorem. Each certificate states its own set S and claim as data in "
+                   f"`certificate.json`. Verdict: **{_verdict_line({'data': data})}** (the "
+                   f"summary at the top says what each means). A verdict is `proved` (every constant the "
                    f"bound rests on is proved), `held on samples` (at every sample, not "
                    f"between them), `not certifiable` (nothing is violated, but it is proved "
                    f"that no choice of the certificate's free constants keeps its bound's "
@@ -582,7 +602,10 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path,
              c.get("status", ""), c.get("detail", "")) for c in paper.get("checks", []))))
         for label, cert in certificates.items():
             cons = cert.get("constants", {})
-            tightness_rows.append((controller, label, _num(cons.get("x_bound")),
+            tightness_rows.append((controller, label + _arm_words(cert),
+                                   _num(cons.get("x_bound"))
+                                   if cert.get("claim") != "comparison bound on [0, T]"
+                                   else "none: (20) on [0, T] only",
                                    _num(cert.get("observed_limsup_x")),
                                    _num(cert.get("tightness_ratio")), cert.get("verdict", "")))
         for name, caption in ((f"V_bound_{controller}.png",
