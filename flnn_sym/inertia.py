@@ -445,10 +445,16 @@ def _cache_file(box: UncertaintyBox, rtol: float) -> Path | None:
 
 
 def _read_cache(path: Path | None) -> InertiaBounds | None:
-    if path is None or not path.is_file():
-        return None
+    """Bounds from the disk cache, only when the entry's seal holds
+    (:mod:`flnn_sym.proof.seal`): an edited certified value is never read back."""
+    from .proof.seal import seal_holds
+
     try:
+        if path is None or not path.is_file():
+            return None
         data = json.loads(path.read_text())
+        if not isinstance(data, dict) or not seal_holds(data):
+            return None
         parts = [Extreme(certified=float(d["certified"]), sampled=float(d["sampled"]),
                          argmax=tuple(float(v) for v in d["argmax"]), boxes=int(d["boxes"]),
                          converged=bool(d["converged"]))
@@ -510,11 +516,15 @@ def _recheck(bounds: InertiaBounds, box: UncertaintyBox, rtol: float) -> bool:
 def _write_cache(path: Path | None, bounds: InertiaBounds) -> None:
     if path is None:
         return
+    from .proof.seal import sealed
+
     data = {name: dataclasses.asdict(getattr(bounds, name))
             for name in ("lam_max_M", "lam_min_M", "frobenius_sq")}
     try:
-        write_text(path, json.dumps(data))
-    except OSError:
+        entry = sealed(data)
+        if entry is not None:
+            write_text(path, json.dumps(entry))
+    except (OSError, ValueError):
         pass  # an unwritable cache only costs time
 
 

@@ -293,6 +293,38 @@ def test_cache_round_trip_and_corrupt_file(paper_scenario, paper_bounds, tmp_pat
     assert inertia._cache_file(paper_scenario.uncertainty, inertia.BOUND_RTOL) is None
 
 
+def _unsealed(path):
+    """The bounds a cache file holds, read past its seal (what an unsealed reader would take)."""
+    import json
+
+    from flnn_sym import inertia
+
+    data = json.loads(path.read_text())
+    return inertia._assemble(*[inertia.Extreme(
+        certified=float(d["certified"]), sampled=float(d["sampled"]),
+        argmax=tuple(float(v) for v in d["argmax"]), boxes=int(d["boxes"]),
+        converged=bool(d["converged"])) for d in (data["lam_max_M"], data["lam_min_M"],
+                                                 data["frobenius_sq"])])
+
+
+def test_a_plausibly_lowered_certified_value_is_refused_by_the_seal(paper_scenario,
+                                                                    paper_bounds, tmp_path,
+                                                                    monkeypatch):
+    """c0's certified value lowered into [attained, certified]: every consistency test of the
+    recheck passes, so only the seal stops it."""
+    from flnn_sym import inertia
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    box = paper_scenario.uncertainty
+    path = inertia._cache_file(box, inertia.BOUND_RTOL)
+    inertia._write_cache(path, paper_bounds)
+    frob = paper_bounds.frobenius_sq
+    _tampered(path, frobenius_sq={"certified": 0.5 * (frob.certified + frob.sampled)})
+    assert inertia._recheck(_unsealed(path), box, inertia.BOUND_RTOL)   # plausible
+    assert inertia._read_cache(path) is None
+    assert inertia.inertia_bounds.__wrapped__(box).c0 == paper_bounds.c0
+
+
 def _tampered(path, **changes):
     """Rewrite the cache file at ``path`` with ``changes`` per extreme: {name: {key: value}}."""
     import json
@@ -326,9 +358,10 @@ def test_a_tampered_cache_is_detected_and_recomputed(label, paper_scenario, pape
     path = inertia._cache_file(box, inertia.BOUND_RTOL)
     inertia._write_cache(path, paper_bounds)
     _tampered(path, **TAMPERINGS[label])
-    tampered = inertia._read_cache(path)
-    assert tampered is not None and tampered != paper_bounds
-    assert not inertia._recheck(tampered, box, inertia.BOUND_RTOL)
+    assert inertia._read_cache(path) is None                  # the seal no longer holds
+    tampered = _unsealed(path)
+    assert tampered != paper_bounds
+    assert not inertia._recheck(tampered, box, inertia.BOUND_RTOL)   # nor would the recheck
     bounds = inertia.inertia_bounds.__wrapped__(box)  # past the in-memory cache
     assert bounds.c0 == paper_bounds.c0 and bounds.m == paper_bounds.m
     assert inertia._read_cache(path) == paper_bounds  # the file is rewritten
@@ -362,7 +395,8 @@ def test_a_self_consistent_certificate_of_a_lower_point_is_detected(paper_scenar
     inertia._write_cache(path, paper_bounds)
     _tampered(path, frobenius_sq={"argmax": centre.tolist(), "sampled": value,
                                   "certified": value})
-    assert not inertia._recheck(inertia._read_cache(path), box, inertia.BOUND_RTOL)
+    assert inertia._read_cache(path) is None
+    assert not inertia._recheck(_unsealed(path), box, inertia.BOUND_RTOL)
     assert inertia.inertia_bounds.__wrapped__(box).c0 == paper_bounds.c0
 
 
