@@ -5,7 +5,8 @@ runs the closed loop under each controller; ``bench`` measures speed against bas
 the same process; ``codegen`` writes the controller as a C99 library; ``verify`` checks
 the ultimate bounds of Theorems 1 and 2 against simulated runs; ``check-certificate``
 re-verifies the certificate file ``verify`` writes, from scratch; ``tune`` searches the
-design for the smallest proved bound within the arm's torque limits; ``scenario show``
+design for the smallest proved bound within the arm's torque limits; ``sil`` runs the
+generated C against MuJoCo's simulation of the arm (software in the loop); ``scenario show``
 prints the resolved scenario as TOML. Every command is a thin layer over a public function
 of the package; bad input gives a one-line message naming the field and
 the rule, and exit code 2.
@@ -255,6 +256,20 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0 if code in (0, 4) else code
 
 
+def _cmd_sil(args: argparse.Namespace) -> int:
+    from .codegen import CodegenError
+    from .sil import SilError, SilUnavailable, run_sil_command
+
+    out = _out_dir(args.out)
+    try:
+        return run_sil_command(args, out=out, scenario=load_scenario(args.scenario))
+    except SilError as exc:   # an option's field is the option itself, e.g. --rate-hz
+        option = exc.field.startswith("--")
+        raise UsageError(exc.field if option else "", exc.rule if option else str(exc)) \
+            from None
+    except (SilUnavailable, CodegenError) as exc:
+        raise UsageError("", str(exc)) from None
+
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
     return 0
@@ -460,6 +475,17 @@ def _add_tune(sub) -> None:
     p.set_defaults(func=_cmd_tune)
 
 
+def _add_sil(sub) -> None:
+    """Add the ``sil`` command to the sub-parsers ``sub``."""
+    from .sil import SIL_DESCRIPTION, add_sil_arguments
+
+    p = sub.add_parser("sil", help="run the generated C controller against MuJoCo's "
+                                   "simulation of the arm (software in the loop)",
+                       description=SIL_DESCRIPTION)
+    _scenario_option(p)
+    add_sil_arguments(p)
+    p.set_defaults(func=_cmd_sil)
+
 def _add_scenario(sub) -> None:
     """Add the ``scenario`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("scenario", help="work with scenario files",
@@ -496,6 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_verify(sub)
     _add_check_certificate(sub)
     _add_tune(sub)
+    _add_sil(sub)
     _add_scenario(sub)
     return parser
 

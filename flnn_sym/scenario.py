@@ -40,6 +40,9 @@ __all__ = [
     "VerifyConfig",
     "ActuatorConfig",
     "DeploymentConfig",
+    "SilConfig",
+    "SIL_INTEGRATORS",
+    "SIL_TIMESTEP_RANGE",
     "Scenario",
     "PARAM_NAMES",
     "MAX_FILE_BYTES",
@@ -582,6 +585,129 @@ class DeploymentConfig:
     rate_hz: float = 1000.0  # [Hz]
 
 
+# --------------------------------------------------------------------------- [sil]
+SIL_INTEGRATORS = ("RK4", "implicitfast", "implicit", "Euler")
+"""MuJoCo's integrators, by their MJCF names, that ``[sil] integrator`` may name."""
+
+SIL_TIMESTEP_RANGE = (1e-6, 1e-2)
+"""Range of ``[sil] timestep``, the largest physics step of ``flnn-sym sil`` [s]: from a
+thousand times finer than a 1 kHz loop to 10 ms (the step used divides the sample period)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SilConfig:
+    """The physics simulation of ``flnn-sym sil`` and the unmodelled effects it adds.
+
+    Parameters
+    ----------
+    damping : tuple of float
+        Viscous joint damping b_i >= 0 (a torque −b_i q̇_i), per joint. [N m s/rad]
+    friction : tuple of float
+        Coulomb (dry) joint friction f_i >= 0 (MuJoCo's ``frictionloss``), per joint. [N m]
+    armature : tuple of float
+        Rotor inertia a_i >= 0 reflected to the joint (added to M_ii), per joint. [kg m^2]
+    noise_q : tuple of float
+        Standard deviation of white Gaussian noise on each measured angle. [rad]
+    noise_dq : tuple of float
+        Standard deviation of white Gaussian noise on each measured velocity. [rad/s]
+    seed : int
+        Seed of the noise (``numpy.random.default_rng(seed)``).
+    delay : int
+        Measurement delay in samples: the controller at t_i sees (q, q̇) of t_{i−k} (of t_0
+        for i < k). [samples]
+    tau_max : tuple of float
+        Saturation of each drive, |τ_i| <= tau_max_i at the arm; ``inf``: none. [N m]
+    integrator : str
+        MuJoCo's integrator (:data:`SIL_INTEGRATORS`), default ``RK4``.
+    timestep : float
+        Largest physics step (default 2.5e-4 s); MuJoCo steps at 1/(rate·n), n the least
+        whole number of steps per sample period that keeps the step within it. [s]
+
+    Notes
+    -----
+    Every effect is off by default (zeros, no delay, no saturation): then the simulated arm
+    is the scenario's true arm, which ``flnn-sym sil`` checks against the derived model.
+    """
+
+    damping: tuple[float, float] = (0.0, 0.0)  # [N m s/rad]
+    friction: tuple[float, float] = (0.0, 0.0)  # [N m]
+    armature: tuple[float, float] = (0.0, 0.0)  # [kg m^2]
+    noise_q: tuple[float, float] = (0.0, 0.0)  # [rad]
+    noise_dq: tuple[float, float] = (0.0, 0.0)  # [rad/s]
+    seed: int = 0
+    delay: int = 0  # [samples]
+    tau_max: tuple[float, float] = (math.inf, math.inf)  # [N m]
+    integrator: str = "RK4"
+    timestep: float = 2.5e-4  # [s]
+
+
+def _sil_pair(raw: dict, key: str, field: str, *, infinite: bool = False) -> tuple[float, float]:
+    """Two numbers >= 0, one per joint (``inf`` allowed where ``infinite``)."""
+    value = raw[key]
+    name = f"{field}.{key}"
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(name, f"must be a list of 2 numbers, one per joint (got "
+                                  f"{_short(value)})")
+    out = []
+    for i, v in enumerate(value):
+        if infinite and isinstance(v, float) and v == math.inf:
+            out.append(math.inf)
+            continue
+        number = _number(v, f"{name}[{i}]")
+        if infinite and number <= 0:
+            raise ScenarioError(f"{name}[{i}]", f"must be positive, in N m, or inf for no "
+                                                f"limit (got {number})")
+        if number < 0:
+            raise ScenarioError(f"{name}[{i}]", f"must be >= 0 (got {number})")
+        out.append(number)
+    return out[0], out[1]
+
+
+def _sil_count(raw: dict, key: str, field: str, limit: int) -> int:
+    value = raw[key]
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= limit:
+        shown = value if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+        raise ScenarioError(f"{field}.{key}", f"must be an integer in [0, {limit}] (got "
+                                              f"{shown!r})")
+    return value
+
+
+def _sil(raw: object, field: str, t_final: float, rate_hz: float) -> SilConfig:
+    """The optional ``[sil]`` section; the delay must be shorter than the run."""
+    keys = tuple(f.name for f in fields(SilConfig))
+    raw = _table(raw, field, keys, ())
+    values: dict = {}
+    for key in ("damping", "friction", "armature", "noise_q", "noise_dq"):
+        if key in raw:
+            values[key] = _sil_pair(raw, key, field)
+    if "tau_max" in raw:
+        values["tau_max"] = _sil_pair(raw, "tau_max", field, infinite=True)
+    if "seed" in raw:
+        values["seed"] = _sil_count(raw, "seed", field, 2**64 - 1)
+    steps = int(math.floor(t_final * rate_hz + 0.5))
+    if "delay" in raw:
+        values["delay"] = _sil_count(raw, "delay", field, MAX_SAMPLES)
+        if values["delay"] >= steps:
+            raise ScenarioError(f"{field}.delay", f"must be shorter than the run, fewer than "
+                                                  f"its {steps} samples (t_final = "
+                                                  f"{t_final:g} s at {rate_hz:g} Hz; got "
+                                                  f"{values['delay']})")
+    if "integrator" in raw:
+        if raw["integrator"] not in SIL_INTEGRATORS:
+            raise ScenarioError(f"{field}.integrator", f"must be one of "
+                                                       f"{', '.join(SIL_INTEGRATORS)} (got "
+                                                       f"{_short(raw['integrator'])})")
+        values["integrator"] = raw["integrator"]
+    if "timestep" in raw:
+        step = _positive(raw["timestep"], f"{field}.timestep")
+        lo, hi = SIL_TIMESTEP_RANGE
+        if not lo <= step <= hi:
+            raise ScenarioError(f"{field}.timestep", f"must lie in [{lo:g}, {hi:g}] s (got "
+                                                     f"{step:g})")
+        values["timestep"] = step
+    return SilConfig(**values)
+
+
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
     """Everything one run of flnn_sym needs.
@@ -616,6 +742,9 @@ class Scenario:
         Torque limits (optional section; default: none).
     deployment : DeploymentConfig
         The controller's sample rate (optional section; default 1000 Hz).
+    sil : SilConfig
+        The physics simulation of ``flnn-sym sil`` (optional section; default: every
+        unmodelled effect off).
 
     Notes
     -----
@@ -638,6 +767,7 @@ class Scenario:
     verify: VerifyConfig
     actuators: ActuatorConfig = ActuatorConfig()
     deployment: DeploymentConfig = DeploymentConfig()
+    sil: SilConfig = SilConfig()
 
     def matrix(self, path: str) -> np.ndarray:
         """Return a matrix field as an ndarray.
@@ -1017,7 +1147,9 @@ def parse_scenario(raw: dict) -> Scenario:
     expressions of t from the whitelist only; the [verify] box contains x(0) and the Monte
     Carlo ranges, its disturbance range contains 1, its sample count is a power of two;
     the optional ``[actuators] tau_max`` is two positive limits (``inf``: none) and the
-    optional ``[deployment] rate_hz`` lies in :data:`RATE_RANGE`.
+    optional ``[deployment] rate_hz`` lies in :data:`RATE_RANGE`; the optional ``[sil]``
+    effects are >= 0, its delay shorter than the run, its timestep in
+    :data:`SIL_TIMESTEP_RANGE`.
     Extreme finite values are rejected too, so that every accepted number is usable
     downstream: every number within ±:data:`MAX_MAGNITUDE`; the arms within
     :data:`ROBOT_RANGE`; t_final <= :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT`, at most
@@ -1025,8 +1157,8 @@ def parse_scenario(raw: dict) -> Scenario:
     Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
     """
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
-           "theorem1", "theorem2", "simulation", "verify", "actuators", "deployment")
-    raw = _table(raw, "", top, top[:-2])
+           "theorem1", "theorem2", "simulation", "verify", "actuators", "deployment", "sil")
+    raw = _table(raw, "", top, top[:-3])
     name = raw["name"]
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise ScenarioError("name", f"must be a non-empty word of letters, digits, - and _ "
@@ -1115,12 +1247,13 @@ def parse_scenario(raw: dict) -> Scenario:
     verify = _verify(raw["verify"], "verify", initial)
     actuators = _actuators(raw.get("actuators", {}), "actuators")
     deployment = _deployment(raw.get("deployment", {}), "deployment", sim.t_final)
+    sil = _sil(raw.get("sil", {}), "sil", sim.t_final, deployment.rate_hz)
 
     return Scenario(name=name, description=raw["description"], robot_true=true,
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,
                     initial=initial, flnn=flnn, theorem1=theorem1, theorem2=theorem2,
                     simulation=sim, verify=verify, actuators=actuators,
-                    deployment=deployment)
+                    deployment=deployment, sil=sil)
 
 
 def default_scenario_path() -> Path:
@@ -1285,4 +1418,6 @@ def scenario_to_toml(scenario: Scenario) -> str:
     section("verify", scenario.verify)
     section("actuators", scenario.actuators)
     section("deployment", scenario.deployment)
+    if scenario.sil != SilConfig():     # written when set, so other scenarios' text stays
+        section("sil", scenario.sil)
     return "\n".join(lines) + "\n"
