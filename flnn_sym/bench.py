@@ -13,11 +13,14 @@ generated C library (:mod:`flnn_sym.codegen`) against the same law written by ha
 (:func:`hand_source`), and against the same step through the Python ``casadi.Function`` and
 through :func:`numpy_step`, plain NumPy from the paper's equations; ``m4_step_thm1`` and
 ``m4_step_thm2`` count the instructions of the float library's step on a Cortex-M4F (qemu-arm)
-against the double library's.
+against the double library's. ``sil_loop`` (with MuJoCo installed) times the
+software-in-the-loop loop of :mod:`flnn_sym.sil` over 20 s at 1 kHz against MuJoCo stepping
+alone, and reports the overhead of a control period.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import platform
 import re
@@ -843,6 +846,8 @@ def _registry() -> dict[str, Callable[..., dict]]:
     out.update(_codegen_benches())
     out["eps_proof_stored"] = lambda **kw: bench_eps_proof(**kw)   # defined below
     out["tune_iteration"] = _tune_iteration
+    if importlib.util.find_spec("mujoco") is not None:   # the sil extra
+        out["sil_loop"] = _sil_loop
     return out
 
 
@@ -852,6 +857,13 @@ def _tune_iteration(*, scenario: Scenario) -> dict:
     from .tune import bench_iteration
 
     return bench_iteration(scenario=scenario)
+
+
+def _sil_loop(*, scenario: Scenario) -> dict:
+    """``sil_loop``: :func:`flnn_sym.sil.bench_loop` (20 s at 1 kHz against MuJoCo)."""
+    from .sil import bench_loop
+
+    return bench_loop(scenario=scenario)
 
 
 BENCHES = tuple(_registry())

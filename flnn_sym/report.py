@@ -819,6 +819,11 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
                   " rad, re-proved" if results["certified_design"]["run"] else "no tau_max")
     blocks += tune_blocks
 
+    # 7. against an independent physics engine (flnn_sym.sil; says so without MuJoCo)
+    from .sil import sil_section
+    sil_blocks, results["sil"] = sil_section(scenario, build=build)
+    blocks += sil_blocks
+
     blocks += [Heading(2, "Scenario file", "scenario-file"),
                Code(scenario_to_toml(scenario), "toml")]
     write_text(build / "report.md", to_markdown(blocks))

@@ -118,3 +118,23 @@ flnn_sym.csim."""
 CSIM_STATE_RTOL = 1e-5
 """The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.9e-7 for Theorem
 1, 1.8e-7 for Theorem 2; an arm 0.1 % off gives 2e-3)."""
+
+# --------------------------------------------------------------------------- sil
+SIL_PLANT_RTOL = 1e-9
+"""MuJoCo's M, C q̇ + G and G of the arm against the derived model at random states, relative
+(the required agreement; measured 1.3e-13 for M, the inertia floor of the point masses
+included, and 4e-15 for the rest). A 1 % error of one centre of mass gives ~1e-2."""
+
+SIL_AGREEMENT_RTOL = 0.01
+"""Late max |e| and late RMS of e of the C library against MuJoCo (every effect off) and of
+the library's own sampled loop at the same rate (the required 1 %; measured 8e-8 (thm2) and
+3.5e-5 (thm1) over 20 s with RK4 at 0.25 ms; an arm with m2 5 % off gives 4.7 % and 5.8 %)."""
+
+SIL_NOISE_STD_RTOL = 0.1
+"""The sample standard deviation of the measurement noise against [sil] noise_q over 2000
+samples: its relative standard error is 1/sqrt(2·2000) ≈ 1.6 %, so 10 % is six of them."""
+
+SIL_FLOAT_E_RTOL = 0.02
+"""The float library against MuJoCo and the double library's own sampled loop: late max |e|
+and RMS within 2 % (single-precision rounding of the torque, amplified by the robustifying
+term; measured 0.3 % over 2 s for both controllers)."""

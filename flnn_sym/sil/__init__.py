@@ -61,7 +61,16 @@ from .plant import (
     link_inertias,
     two_link_mjcf,
 )
-from .run import GENERATOR, SIL_CONTROLLERS, SilResult, effects_on, sil, with_sil
+from .run import (
+    BENCH_TARGET_S,
+    GENERATOR,
+    SIL_CONTROLLERS,
+    SilResult,
+    bench_loop,
+    effects_on,
+    sil,
+    with_sil,
+)
 from .section import sil_section
 from .sweep import (
     NOISE_VELOCITY_RATIO,
@@ -86,7 +95,8 @@ __all__ = [
     "SIL_CFLAGS", "BuiltLibrary", "ControllerLibrary", "ControllerInstance",
     "build_controller_library", "load_library_bytes",
     "AGREEMENT_RTOL", "SilRun", "late_mask", "run_loop", "own_sampled_loop", "compare_runs",
-    "SIL_CONTROLLERS", "GENERATOR", "SilResult", "effects_on", "with_sil", "sil",
+    "SIL_CONTROLLERS", "GENERATOR", "BENCH_TARGET_S", "SilResult", "effects_on", "with_sil",
+    "sil", "bench_loop",
     "NOISE_VELOCITY_RATIO", "SweepAxis", "SWEEPS", "SweepPoint", "SweepContext", "SweepResult",
     "sweep_values", "apply_effect", "sweep_task", "sweep", "sweep_markdown", "write_sweep",
     "CSV_COLUMNS", "trajectory_csv", "write_sil",

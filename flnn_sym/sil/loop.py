@@ -27,7 +27,7 @@ from .binding import BuiltLibrary, ControllerLibrary
 from .config import LoopTiming, require_mujoco
 from .plant import Plant
 
-__all__ = ["AGREEMENT_RTOL", "CHECK_EVERY", "SilRun", "late_mask", "run_loop",
+__all__ = ["AGREEMENT_RTOL", "CHECK_EVERY", "WARNINGS_KEPT", "SilRun", "late_mask", "run_loop",
            "own_sampled_loop", "compare_runs"]
 
 AGREEMENT_RTOL = 0.01
@@ -37,6 +37,9 @@ MuJoCo run with every effect off and the library's own sampled loop at the same 
 CHECK_EVERY = 64
 """Samples between the loop's checks of ‖x‖ against ``simulation.x_max`` (vectorised over
 the block; a run is cut at the first sample beyond it)."""
+
+WARNINGS_KEPT = 8
+"""MuJoCo warnings a run keeps."""
 
 _BLOCK = 4096
 """Samples whose trajectory values are evaluated at once (bounded memory for long runs)."""
@@ -97,6 +100,9 @@ class SilRun:
     diverged : str or None
         Why the run was cut short (‖x‖ beyond ``simulation.x_max`` or not finite), with
         when; None for a complete run.
+    engine_warnings : tuple of str
+        MuJoCo's warnings during the run (the first :data:`WARNINGS_KEPT`), e.g. an unstable
+        simulation; they are collected instead of printed.
     wall_s : float
         Wall time of the loop. [s]
 
@@ -124,6 +130,7 @@ class SilRun:
     status_step: np.ndarray
     status_names: dict
     diverged: str | None
+    engine_warnings: tuple[str, ...]
     wall_s: float
 
     def statuses(self) -> dict:
@@ -158,12 +165,13 @@ class SilRun:
         Returns
         -------
         dict
-            ``samples, t_final, late_max_abs_e, rms_e_late, max_abs_e, e_final,
+            ``samples, t_final, late_max_abs_e, rms_e_late`` (None for a run cut short:
+            it has no late window), ``max_abs_e, e_final,
             peak_tau_command, peak_tau_applied, rms_tau, saturated_fraction`` (samples at
             which some joint's command exceeded its drive's limit),
             ``saturated_fraction_joint``, ``library_saturated_fraction``, ``statuses``,
             ``faults`` (samples with a status other than OK), ``first_fault``,
-            ``diverged``.
+            ``diverged``, ``engine_warnings``.
 
         Notes
         -----
@@ -181,11 +189,12 @@ class SilRun:
             first = {"t": float(self.t[i]), "status": self.status_names[code][0],
                      "text": self.status_names[code][1]}
         samples = self.tau_command.shape[1]
+        complete = self.diverged is None
         return {
             "samples": int(samples),
             "t_final": float(self.t[-1]),
-            "late_max_abs_e": float(np.abs(self.e[:, late]).max()),
-            "rms_e_late": float(np.sqrt(np.mean(self.e[:, late] ** 2))),
+            "late_max_abs_e": float(np.abs(self.e[:, late]).max()) if complete else None,
+            "rms_e_late": float(np.sqrt(np.mean(self.e[:, late] ** 2))) if complete else None,
             "max_abs_e": float(np.abs(self.e).max()),
             "e_final": [float(v) for v in self.e[:, -1]],
             "peak_tau_command": [float(v) for v in np.abs(self.tau_command).max(axis=1)],
@@ -198,6 +207,7 @@ class SilRun:
             "faults": int(bad.sum()),
             "first_fault": first,
             "diverged": self.diverged,
+            "engine_warnings": list(self.engine_warnings),
         }
 
 
@@ -292,41 +302,51 @@ def run_loop(*, scenario: Scenario, controller: str, library: ControllerLibrary,
     diverged = None
     x_max = scenario.simulation.x_max
     periods = S
+    warnings: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: warnings.append(" ".join(str(text).split()))
+                                if len(warnings) < WARNINGS_KEPT else None)
     start = time.perf_counter()
-    for block in range(0, S, _BLOCK):
-        count = min(_BLOCK, S - block)
-        times = t[block:block + count]
-        q_d, dq_d, ddq_d, tau_d_at[block:block + count] = _trajectory_block(traj, times)
-        mid = (np.arange(block * sub, (block + count) * sub) + 0.5) * dt
-        minus_tau_d = -_trajectory_block(traj, mid)[3]
-        desired[block:block + count, 0:2], desired[block:block + count, 2:4] = q_d, dq_d
-        rows[:count, 4:6], rows[:count, 6:8], rows[:count, 8:10] = q_d, dq_d, ddq_d
-        base = rows.ctypes.data
-        for r in range(count):
-            i = block + r
-            states[i, 0:2], states[i, 2:4] = qpos[qadr], qvel[dadr]
-            j = i - k if i >= k else 0                   # the reading the controller gets
-            if noise is None:
-                rows[r, 0:4] = states[j]
-            else:
-                np.add(states[j], noise[j], out=rows[r, 0:4], casting="unsafe")
-            a = base + r * 10 * size
-            status_torque[i] = torque(state, t[i], a, a + 2 * size, a + 4 * size,
-                                      a + 6 * size, a + 8 * size, tau_base + i * 2 * size)
-            ctrl[actuators] = tau_rows[i]
-            observe(state, observed_base + i * 24)
-            for m in range(sub):
-                applied[dadr] = minus_tau_d[r * sub + m]
-                mj_step(model, data)
-            tau_applied[i] = force[actuators]
-            status_step[i] = step(state, h)
-            if (i + 1) % CHECK_EVERY == 0 or i + 1 == S:
-                diverged, periods = _check(states, desired, qpos[qadr], qvel[dadr], i + 1,
-                                           x_max, h, t)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):    # a diverging run is measured
+            for block in range(0, S, _BLOCK):
+                count = min(_BLOCK, S - block)
+                times = t[block:block + count]
+                q_d, dq_d, ddq_d, tau_d_at[block:block + count] = \
+                    _trajectory_block(traj, times)
+                mid = (np.arange(block * sub, (block + count) * sub) + 0.5) * dt
+                minus_tau_d = -_trajectory_block(traj, mid)[3]
+                desired[block:block + count] = np.hstack([q_d, dq_d])
+                rows[:count, 4:10] = np.hstack([q_d, dq_d, ddq_d])
+                base = rows.ctypes.data
+                for r in range(count):
+                    i = block + r
+                    states[i, 0:2], states[i, 2:4] = qpos[qadr], qvel[dadr]
+                    j = i - k if i >= k else 0        # the reading the controller gets
+                    if noise is None:
+                        rows[r, 0:4] = states[j]
+                    else:
+                        np.add(states[j], noise[j], out=rows[r, 0:4], casting="unsafe")
+                    a = base + r * 10 * size
+                    status_torque[i] = torque(state, t[i], a, a + 2 * size, a + 4 * size,
+                                              a + 6 * size, a + 8 * size,
+                                              tau_base + i * 2 * size)
+                    ctrl[actuators] = tau_rows[i]
+                    observe(state, observed_base + i * 24)
+                    for m in range(sub):
+                        applied[dadr] = minus_tau_d[r * sub + m]
+                        mj_step(model, data)
+                    tau_applied[i] = force[actuators]
+                    status_step[i] = step(state, h)
+                    if (i + 1) % CHECK_EVERY == 0 or i + 1 == S:
+                        diverged, periods = _check(states, desired, qpos[qadr], qvel[dadr],
+                                                   i + 1, x_max, h, t)
+                        if diverged is not None:
+                            break
                 if diverged is not None:
                     break
-        if diverged is not None:
-            break
+    finally:
+        mujoco.set_mju_user_warning(previous)
     wall = time.perf_counter() - start
     if diverged is None:
         states[S, 0:2], states[S, 2:4] = qpos[qadr], qvel[dadr]
@@ -346,7 +366,8 @@ def run_loop(*, scenario: Scenario, controller: str, library: ControllerLibrary,
                   tau_d=tau_d_at[:n].T, W_hat_norm=observed[:n, 0],
                   Delta_hat_norm=observed[:n, 1], library_saturated=observed[:n, 2] > 0.5,
                   status_torque=status_torque[:n], status_step=status_step[:n],
-                  status_names=names, diverged=diverged, wall_s=wall)
+                  status_names=names, diverged=diverged, engine_warnings=tuple(warnings),
+                  wall_s=wall)
 
 
 def _check(states, desired, q_now, dq_now, upto: int, x_max: float, h: float, t):

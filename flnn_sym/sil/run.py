@@ -22,13 +22,18 @@ from .config import LoopTiming, SilError, loop_timing, require_mujoco
 from .loop import SilRun, compare_runs, own_sampled_loop, run_loop
 from .plant import Plant, PlantCheck, arm_source, build_plant, check_plant
 
-__all__ = ["SIL_CONTROLLERS", "GENERATOR", "SilResult", "effects_on", "with_sil", "sil"]
+__all__ = ["SIL_CONTROLLERS", "GENERATOR", "BENCH_TARGET_S", "SilResult", "effects_on",
+           "with_sil", "sil", "bench_loop"]
 
 SIL_CONTROLLERS = ("thm1", "thm2")
 """The controllers ``flnn-sym sil`` runs (those of the C library)."""
 
 GENERATOR = "flnn-sym sil"
 """The ``generator`` entry of ``summary.json``."""
+
+BENCH_TARGET_S = 2.0
+"""Target wall time of the loop over 20 s at 1 kHz (Python ↔ C ↔ MuJoCo, 20 000 periods of
+4 RK4 steps of MuJoCo) on a 2-core machine. [s]"""
 
 
 def effects_on(config: SilConfig) -> list[str]:
@@ -181,8 +186,11 @@ class SilResult:
                  f"{'passed' if c.passed else 'FAILED'} (tolerance {c.rtol:g})",
                  f"sil: {self.controller} at {self.timing.rate_hz:g} Hz, MuJoCo "
                  f"{self.plant.integrator} at {self.timing.timestep:.3g} s, effects "
-                 f"{', '.join(self.effects) or 'none'}: late max |e| {s['late_max_abs_e']:.4g} "
-                 f"rad, RMS {s['rms_e_late']:.4g} rad, peak |tau| "
+                 f"{', '.join(self.effects) or 'none'}: " + (
+                     f"late max |e| {s['late_max_abs_e']:.4g} rad, RMS {s['rms_e_late']:.4g} "
+                     f"rad" if s["late_max_abs_e"] is not None else
+                     f"stopped after {s['samples']} samples, max |e| {s['max_abs_e']:.4g} rad")
+                 + ", peak |tau| "
                  f"{', '.join(f'{v:.4g}' for v in s['peak_tau_applied'])} N m, saturated "
                  f"{100 * s['saturated_fraction']:.3g} % of samples, {s['faults']} faults; "
                  f"{self.run.wall_s:.2f} s"]
@@ -263,6 +271,7 @@ def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None =
     if controller not in SIL_CONTROLLERS:
         raise SilError("controller", f"must be one of {', '.join(SIL_CONTROLLERS)} (got "
                                      f"{controller!r})")
+    tau_max = _library_options(real, tau_max)
     rate = scenario.deployment.rate_hz if rate_hz is None else rate_hz
     timing = loop_timing(sil=scenario.sil, rate_hz=rate, t_final=scenario.simulation.t_final)
     plant = build_plant(arm_source(scenario), sil=scenario.sil, timestep=timing.timestep)
@@ -286,6 +295,15 @@ def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None =
                      plant=plant, plant_check=check, run=run, own_sampled_loop=reference,
                      comparison=compare_runs(run, reference), continuous=result,
                      continuous_error=error)
+
+
+def _library_options(real: str, tau_max):
+    """The library's real type and torque limits checked before anything is built."""
+    from ..codegen import REAL_TYPES, CodegenError, validate_tau_max
+
+    if real not in REAL_TYPES:
+        raise CodegenError("real", f"must be one of {', '.join(REAL_TYPES)} (got {real!r})")
+    return validate_tau_max(tau_max)
 
 
 def _library_info(built: BuiltLibrary, *, real: str, tau_max) -> dict:
@@ -319,3 +337,71 @@ def with_sil(scenario: Scenario, **changes) -> Scenario:
     ``dataclasses.replace``; the values are the caller's to validate.
     """
     return replace(scenario, sil=replace(scenario.sil, **changes))
+
+
+def bench_loop(*, scenario: Scenario, controller: str = "thm2", runs: int = 3,
+               t_final: float = 20.0, rate_hz: float = 1000.0) -> dict:
+    """Time the software-in-the-loop loop against MuJoCo stepping alone (``sil_loop``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario; its horizon and rate are replaced by ``t_final`` and ``rate_hz``.
+    controller : str
+        ``thm1`` or ``thm2``.
+    runs : int
+        Runs of each; the median is reported.
+    t_final : float
+        Horizon. [s]
+    rate_hz : float
+        Sample rate. [Hz]
+
+    Returns
+    -------
+    dict
+        ``name, value`` (the loop's wall time), ``unit, baseline, baseline_value`` (the same
+        number of MuJoCo steps in one ``mj_step`` call, no controller), ``ratio``
+        (baseline / value: the share of the loop that is physics), ``overhead_per_period_us``
+        (what a control period costs beyond the physics: the Python loop, the three calls
+        into the C library, the measurement), ``real_time_factor`` (simulated over wall
+        time), ``periods``, ``substeps``, ``integrator``, ``target_s``
+        (:data:`BENCH_TARGET_S`), ``meets_target``.
+
+    Notes
+    -----
+    Built once (library and plant), warmed up by one run, then timed; both sides in this
+    process.
+    """
+    import statistics
+    import time
+
+    mujoco = require_mujoco()
+    scenario = replace(scenario, simulation=replace(scenario.simulation, t_final=t_final))
+    timing = loop_timing(sil=scenario.sil, rate_hz=rate_hz, t_final=t_final)
+    plant = build_plant(arm_source(scenario), sil=scenario.sil, timestep=timing.timestep)
+    with tempfile.TemporaryDirectory(prefix="flnn_sil_bench_") as tmp:
+        built = build_controller_library(scenario=scenario, controller=controller,
+                                         directory=tmp)
+        library = ControllerLibrary(built.shared, built.prefix)
+        loops = []
+        for _ in range(runs + 1):
+            run = run_loop(scenario=scenario, controller=controller, library=library,
+                           plant=plant, timing=timing)
+            loops.append(run.wall_s)
+    value = statistics.median(loops[1:])
+    steps = timing.samples * timing.substeps
+    physics = []
+    for _ in range(runs):
+        data = mujoco.MjData(plant.model)
+        start = time.perf_counter()
+        mujoco.mj_step(plant.model, data, steps)
+        physics.append(time.perf_counter() - start)
+    baseline = statistics.median(physics)
+    return {"name": "sil_loop", "controller": controller, "value": value, "unit": "s",
+            "baseline": f"MuJoCo alone: the same {steps} steps in one mj_step call",
+            "baseline_value": baseline, "ratio": baseline / value, "runs": runs,
+            "overhead_per_period_us": 1e6 * (value - baseline) / timing.samples,
+            "real_time_factor": t_final / value, "periods": timing.samples,
+            "substeps": timing.substeps, "integrator": plant.integrator,
+            "t_final": t_final, "rate_hz": rate_hz, "target_s": BENCH_TARGET_S,
+            "meets_target": bool(value <= BENCH_TARGET_S), "diverged": run.diverged}

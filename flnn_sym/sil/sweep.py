@@ -25,7 +25,7 @@ from .binding import ControllerLibrary, build_controller_library, load_library_b
 from .config import SilError, loop_timing, require_mujoco
 from .loop import run_loop
 from .plant import arm_source, build_plant
-from .run import SIL_CONTROLLERS, with_sil
+from .run import SIL_CONTROLLERS, _library_options, with_sil
 
 __all__ = ["NOISE_VELOCITY_RATIO", "SweepAxis", "SWEEPS", "SweepPoint", "SweepContext",
            "SweepResult", "sweep_values", "apply_effect", "sweep_task", "sweep",
@@ -344,6 +344,7 @@ def sweep(*, scenario: Scenario, effect: str, controller: str = "thm2",
         raise SilError("controller", f"must be one of {', '.join(SIL_CONTROLLERS)} (got "
                                      f"{controller!r})")
     values = sweep_values(effect, grid)
+    tau_max = _library_options(real, tau_max)
     rate = scenario.deployment.rate_hz if rate_hz is None else rate_hz
     timings = [loop_timing(sil=apply_effect(scenario, effect, v).sil, rate_hz=rate,
                            t_final=scenario.simulation.t_final) for v in values]
@@ -381,7 +382,8 @@ def sweep_markdown(result: SweepResult) -> str:
 
     Notes
     -----
-    A diverged run shows where it stopped; its numbers cover the samples before.
+    A diverged run has no late window (—); its peak torques cover the samples before it
+    stopped.
     """
     axis = SWEEPS[result.effect]
     lines = [f"# {result.scenario.name}: {result.controller} at {result.rate_hz:g} Hz against "
@@ -395,7 +397,7 @@ def sweep_markdown(result: SweepResult) -> str:
         lines.append(f"| {_cell(row['value'])} | {_cell(row['late_max_abs_e'])} | "
                      f"{_cell(row['rms_e_late'])} | {_cell(peak[0])} | {_cell(peak[1])} | "
                      f"{100 * row['saturated_fraction']:.3g} % | {row['faults']} | "
-                     f"{row['diverged'] or 'no'} |")
+                     f"{(row['diverged'] or 'no').replace('|', chr(92) + '|')} |")
     return "\n".join(lines) + "\n"
 
 
@@ -404,15 +406,17 @@ def _sweep_figure(result: SweepResult, path: Path) -> None:
     plt = _figure_module()
     axis = SWEEPS[result.effect]
     x = np.array([row["value"] for row in result.rows])
-    late = np.array([row["late_max_abs_e"] for row in result.rows])
+    late = np.array([np.nan if row["late_max_abs_e"] is None else row["late_max_abs_e"]
+                     for row in result.rows])
     peak = np.array([row["peak_tau_applied"] for row in result.rows])
     diverged = np.array([row["diverged"] is not None for row in result.rows])
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    top.semilogy(x, late, "-o", color="tab:blue")
+    top.semilogy(x, late, "-o", color="tab:blue", label="late max |e| (t >= t_final/2)")
     if diverged.any():
-        top.semilogy(x[diverged], late[diverged], "x", color="tab:red", ms=10,
-                     label="diverged (to where it stopped)")
-        top.legend(fontsize=8)
+        stopped = np.array([row["max_abs_e"] for row in result.rows])[diverged]
+        top.semilogy(x[diverged], stopped, "x", color="tab:red", ms=10,
+                     label="diverged: max |e| before the run was stopped")
+    top.legend(fontsize=8)
     top.set_ylabel("late max |e| [rad]")
     top.grid(True, alpha=0.3, which="both")
     for j in range(2):
@@ -446,15 +450,17 @@ def write_sweep(result: SweepResult, *, out_dir: str | Path) -> list[Path]:
     Notes
     -----
     ``sweep.csv`` has one row per value: value, late max |e|, late RMS, peak |τ₁|, |τ₂|,
-    saturated fraction, faults, diverged (0/1).
+    saturated fraction, faults, diverged (0/1); the late columns are empty for a diverged
+    run.
     """
     out = Path(out_dir)
     lines = ["value,late_max_abs_e,rms_e_late,peak_tau1,peak_tau2,saturated_fraction,faults,"
              "diverged"]
     for row in result.rows:
         peak = row["peak_tau_applied"]
-        lines.append(f"{row['value']:.12g},{row['late_max_abs_e']:.12g},"
-                     f"{row['rms_e_late']:.12g},{peak[0]:.12g},{peak[1]:.12g},"
+        late, rms = (("" if v is None else f"{v:.12g}")
+                     for v in (row["late_max_abs_e"], row["rms_e_late"]))
+        lines.append(f"{row['value']:.12g},{late},{rms},{peak[0]:.12g},{peak[1]:.12g},"
                      f"{row['saturated_fraction']:.12g},{row['faults']},"
                      f"{int(row['diverged'] is not None)}")
     files = [write_json(out / "sweep.json", result.as_dict()),
