@@ -179,6 +179,7 @@ SMOKE = {
     "report": (["report", "--scenario", "{tmp}/missing.toml"], 2, "missing.toml"),
     "check-certificate": (["check-certificate", "{tmp}/missing.json"], 2, "missing.json"),
     "tune": (["tune", "--budget", "0", "--out", "{tmp}/t"], 2, "--budget"),
+    "sil": (["sil", "--rate-hz", "0", "--out", "{tmp}/s"], 2, "--rate-hz"),
 }
 """One run per command in a fresh interpreter, as a shell runs it: a real run where it is
 cheap, otherwise a bad input that must be refused before any work (exit 2, one line)."""

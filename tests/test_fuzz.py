@@ -196,6 +196,7 @@ COMMANDS = {
     "codegen": ["codegen", "--out=OUT"],
     "verify": ["verify", "--out=OUT"],
     "report": ["report", "--out=OUT", "--quiet"],
+    "sil": ["sil", "--out=OUT"],
     "scenario show": ["scenario", "show"],
 }
 """Each command with the options it needs; OUT is replaced by a directory under tmp_path."""
@@ -262,6 +263,8 @@ OPTIONS = {
     "codegen": ["--out", "--controller", "--prefix"],
     "verify": ["--out", "--controller", "--monte-carlo", "--seed", "--workers", "--fault"],
     "report": ["--out"],
+    "sil": ["--out", "--controller", "--rate-hz", "--sweep", "--grid", "--workers", "--real",
+            "--tau-max"],
     "scenario show": [],
 }
 

@@ -351,6 +351,12 @@ def test_faults_and_divergence_are_reported(short, timing, libraries):
     summary = run.summary(short.sil.tau_max)
     assert summary["late_max_abs_e"] is None and summary["samples"] < timing.samples
     json_text(summary)                               # finite numbers only: valid JSON
+    # an extreme (finite) damping makes the explicit integrator blow up at once: caught
+    run = _run(short, timing, libraries, damping=(1e12, 1e12))
+    assert "non-finite" in run.diverged and run.engine_warnings
+    summary = run.summary(short.sil.tau_max)
+    assert summary["samples"] == 0 and summary["peak_tau_applied"] is None
+    assert np.all(np.isfinite(run.e)) and json_text(summary)
 
 
 @pytest.mark.slow

@@ -79,6 +79,11 @@ def add_sil_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", required=True, help="output directory")
 
 
+def _values(values) -> str:
+    """Numbers for a line of output; — for none."""
+    return "—" if not values else ", ".join(f"{v:.4g}" for v in values)
+
+
 def _checked(args: argparse.Namespace) -> tuple[tuple[float, ...] | None, int]:
     """The grid and the worker count, or a SilError naming the option."""
     if args.sweep is None:
@@ -159,9 +164,10 @@ def run_sil_command(args: argparse.Namespace, *, out: Path, scenario: Scenario) 
     if args.sweep is not None:
         write_sweep(result, out_dir=out)
         for row in result.rows:
-            print(f"sil: {args.sweep} = {row['value']:g}: late max |e| "
-                  f"{row['late_max_abs_e']:.4g} rad, peak |tau| "
-                  f"{', '.join(f'{v:.4g}' for v in row['peak_tau_applied'])} N m"
+            late = row["late_max_abs_e"]
+            print(f"sil: {args.sweep} = {row['value']:g}: "
+                  + (f"late max |e| {late:.4g} rad" if late is not None else "stopped")
+                  + f", peak |tau| {_values(row['peak_tau_applied'])} N m"
                   + (f"; diverged: {row['diverged']}" if row["diverged"] else ""))
         print(f"sil: wrote {out}/sweep.md, {out}/sweep.json, {out}/sweep.csv, "
               f"{out}/figures/sweep_{args.sweep}.png")

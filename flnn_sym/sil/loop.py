@@ -167,7 +167,8 @@ class SilRun:
         dict
             ``samples, t_final, late_max_abs_e, rms_e_late`` (None for a run cut short:
             it has no late window), ``max_abs_e, e_final,
-            peak_tau_command, peak_tau_applied, rms_tau, saturated_fraction`` (samples at
+            peak_tau_command, peak_tau_applied, rms_tau`` (None for a run stopped before its
+            first period ended), ``saturated_fraction`` (samples at
             which some joint's command exceeded its drive's limit),
             ``saturated_fraction_joint``, ``library_saturated_fraction``, ``statuses``,
             ``faults`` (samples with a status other than OK), ``first_fault``,
@@ -197,18 +198,27 @@ class SilRun:
             "rms_e_late": float(np.sqrt(np.mean(self.e[:, late] ** 2))) if complete else None,
             "max_abs_e": float(np.abs(self.e).max()),
             "e_final": [float(v) for v in self.e[:, -1]],
-            "peak_tau_command": [float(v) for v in np.abs(self.tau_command).max(axis=1)],
-            "peak_tau_applied": [float(v) for v in np.abs(self.tau_applied).max(axis=1)],
-            "rms_tau": [float(v) for v in np.sqrt(np.mean(self.tau_applied ** 2, axis=1))],
-            "saturated_fraction": float(over.any(axis=0).mean()),
-            "saturated_fraction_joint": [float(v) for v in over.mean(axis=1)],
-            "library_saturated_fraction": float(self.library_saturated.mean()),
+            "peak_tau_command": _per_joint(np.abs(self.tau_command), np.max),
+            "peak_tau_applied": _per_joint(np.abs(self.tau_applied), np.max),
+            "rms_tau": _per_joint(self.tau_applied ** 2, lambda v, axis: np.sqrt(
+                np.mean(v, axis=axis))),
+            "saturated_fraction": float(over.any(axis=0).mean()) if samples else 0.0,
+            "saturated_fraction_joint": _per_joint(over, np.mean) or [0.0, 0.0],
+            "library_saturated_fraction": float(self.library_saturated.mean())
+            if samples else 0.0,
             "statuses": self.statuses(),
             "faults": int(bad.sum()),
             "first_fault": first,
             "diverged": self.diverged,
             "engine_warnings": list(self.engine_warnings),
         }
+
+
+def _per_joint(values: np.ndarray, reduce) -> list[float] | None:
+    """``reduce`` over the samples of each joint; None for a run without a period."""
+    if values.shape[1] == 0:
+        return None
+    return [float(v) for v in reduce(values, axis=1)]
 
 
 def _index(addresses: np.ndarray):

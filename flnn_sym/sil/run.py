@@ -191,13 +191,16 @@ class SilResult:
                      f"rad" if s["late_max_abs_e"] is not None else
                      f"stopped after {s['samples']} samples, max |e| {s['max_abs_e']:.4g} rad")
                  + ", peak |tau| "
-                 f"{', '.join(f'{v:.4g}' for v in s['peak_tau_applied'])} N m, saturated "
+                 f"{', '.join(f'{v:.4g}' for v in s['peak_tau_applied'] or ()) or '—'} N m, "
+                 f"saturated "
                  f"{100 * s['saturated_fraction']:.3g} % of samples, {s['faults']} faults; "
                  f"{self.run.wall_s:.2f} s"]
+        if self.run.engine_warnings:
+            lines.append(f"sil: MuJoCo warned: {self.run.engine_warnings[0]}")
         if self.run.diverged:
             lines.append(f"sil: the run diverged: {self.run.diverged}")
         cmp = self.comparison
-        if cmp.get("comparable"):
+        if cmp.get("comparable") and not self.run.diverged:
             what = "agrees with" if cmp["agrees"] else "differs from"
             if self.effects:
                 what = "(effects on) differs from"

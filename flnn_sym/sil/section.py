@@ -84,7 +84,7 @@ def sil_section(scenario, *, build: Path, number: str = "11",
                      _g(cont.get("late_max_abs_e")),
                      f"{100 * own['late_max_rel']:.2g} %" if own.get("comparable") else "—",
                      f"{100 * own['rms_rel']:.2g} %" if own.get("comparable") else "—",
-                     ", ".join(_g(v) for v in s["peak_tau_applied"]), statuses))
+                     ", ".join(_g(v) for v in s["peak_tau_applied"] or (None,)), statuses))
         results[controller] = {
             "late_max_abs_e": s["late_max_abs_e"], "rms_e_late": s["rms_e_late"],
             "peak_tau_applied": s["peak_tau_applied"], "statuses": s["statuses"],
@@ -145,7 +145,8 @@ def _effects(scenario, controller: str) -> tuple[list[tuple], list[dict]]:
                                rate_hz=rate, library=data, prefix=built.prefix)
         _, row = sweep_task(SweepPoint(index=i, value=float(level)), context)
         rows.append((SWEEPS[effect].label, _g(level), _g(row["late_max_abs_e"]),
-                     _g(row["rms_e_late"]), ", ".join(_g(v) for v in row["peak_tau_applied"]),
+                     _g(row["rms_e_late"]),
+                     ", ".join(_g(v) for v in row["peak_tau_applied"] or (None,)),
                      str(row["faults"]), row["diverged"] or "no"))
         out.append({"effect": effect, "level": float(level),
                     **{k: row[k] for k in ("late_max_abs_e", "rms_e_late", "peak_tau_applied",

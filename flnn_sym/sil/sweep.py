@@ -393,7 +393,7 @@ def sweep_markdown(result: SweepResult) -> str:
              f"[N m] | peak \\|τ₂\\| [N m] | saturated samples | faults | diverged |",
              "|---|---|---|---|---|---|---|---|"]
     for row in result.rows:
-        peak = row["peak_tau_applied"]
+        peak = row["peak_tau_applied"] or (None, None)
         lines.append(f"| {_cell(row['value'])} | {_cell(row['late_max_abs_e'])} | "
                      f"{_cell(row['rms_e_late'])} | {_cell(peak[0])} | {_cell(peak[1])} | "
                      f"{100 * row['saturated_fraction']:.3g} % | {row['faults']} | "
@@ -408,7 +408,7 @@ def _sweep_figure(result: SweepResult, path: Path) -> None:
     x = np.array([row["value"] for row in result.rows])
     late = np.array([np.nan if row["late_max_abs_e"] is None else row["late_max_abs_e"]
                      for row in result.rows])
-    peak = np.array([row["peak_tau_applied"] for row in result.rows])
+    peak = np.array([row["peak_tau_applied"] or (np.nan, np.nan) for row in result.rows])
     diverged = np.array([row["diverged"] is not None for row in result.rows])
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     top.semilogy(x, late, "-o", color="tab:blue", label="late max |e| (t >= t_final/2)")
@@ -457,10 +457,9 @@ def write_sweep(result: SweepResult, *, out_dir: str | Path) -> list[Path]:
     lines = ["value,late_max_abs_e,rms_e_late,peak_tau1,peak_tau2,saturated_fraction,faults,"
              "diverged"]
     for row in result.rows:
-        peak = row["peak_tau_applied"]
-        late, rms = (("" if v is None else f"{v:.12g}")
-                     for v in (row["late_max_abs_e"], row["rms_e_late"]))
-        lines.append(f"{row['value']:.12g},{late},{rms},{peak[0]:.12g},{peak[1]:.12g},"
+        late, rms, peak1, peak2 = (("" if v is None else f"{v:.12g}") for v in (
+            row["late_max_abs_e"], row["rms_e_late"], *(row["peak_tau_applied"] or (None,) * 2)))
+        lines.append(f"{row['value']:.12g},{late},{rms},{peak1},{peak2},"
                      f"{row['saturated_fraction']:.12g},{row['faults']},"
                      f"{int(row['diverged'] is not None)}")
     files = [write_json(out / "sweep.json", result.as_dict()),
