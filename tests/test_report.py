@@ -111,6 +111,7 @@ def test_progress_and_quiet(paper_scenario, tmp_path, monkeypatch):
     monkeypatch.setattr(report_module, "_verify_stage",
                         lambda scenario, work, build, report: (
                             [], {"verdict": "not run here", "exit_code": 0, "data": {}}))
+    monkeypatch.setattr("flnn_sym.sil.sil_section", lambda scenario, build: ([], {}))
     build_report(scenario=paper_scenario, out_dir=tmp_path / "a", stream=lines.append,
                  measure_timing=False)
     assert any(line.startswith("[1/5] derive") for line in lines)

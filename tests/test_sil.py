@@ -357,6 +357,8 @@ def test_faults_and_divergence_are_reported(short, timing, libraries):
     summary = run.summary(short.sil.tau_max)
     assert summary["samples"] == 0 and summary["peak_tau_applied"] is None
     assert np.all(np.isfinite(run.e)) and json_text(summary)
+    with pytest.raises(S.SilError, match="built for thm2"):
+        S.sil(scenario=short, controller="thm1", library=libraries["thm2"][0])
 
 
 @pytest.mark.slow

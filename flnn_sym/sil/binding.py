@@ -134,7 +134,7 @@ def build_controller_library(*, scenario: Scenario, controller: str, directory: 
                         sha256=hashlib.sha256(shared.read_bytes()).hexdigest())
 
 
-_LOADED: dict[str, tuple[Path, ctypes.CDLL]] = {}
+_LOADED: dict[str, Path] = {}
 
 
 def load_library_bytes(data: bytes) -> Path:
@@ -153,15 +153,16 @@ def load_library_bytes(data: bytes) -> Path:
 
     Notes
     -----
-    Keyed by SHA-256: the same library is written and loaded once per process.
+    Keyed by SHA-256: the same library is written once per process (and loaded once:
+    ``dlopen`` of the same path returns the same handle).
     """
     digest = hashlib.sha256(data).hexdigest()
     if digest not in _LOADED:
         directory = Path(tempfile.mkdtemp(prefix="flnn_sil_lib_"))
         path = directory / f"lib_{digest[:16]}.so"
         path.write_bytes(data)
-        _LOADED[digest] = (path, ctypes.CDLL(str(path)))
-    return _LOADED[digest][0]
+        _LOADED[digest] = path
+    return _LOADED[digest]
 
 
 class ControllerLibrary:

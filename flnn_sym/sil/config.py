@@ -19,9 +19,10 @@ __all__ = ["INSTALL_HINT", "MAX_PHYSICS_STEPS", "SilError", "SilUnavailable", "L
 INSTALL_HINT = "pip install 'flnn_sym[sil]' (or: pip install mujoco)"
 """How to install the physics engine ``flnn-sym sil`` runs on."""
 
-MAX_PHYSICS_STEPS = 400_000_000
-"""Most MuJoCo steps of one run (t_final / physics step): about half an hour of a 2-dof arm at
-4 µs per RK4 step; beyond it a run is not a test but a hang."""
+MAX_PHYSICS_STEPS = 200_000_000
+"""Most MuJoCo steps of one run (t_final / physics step): about half an hour for the two-link
+arm at the ~9 µs per RK4 step measured on a loaded 2-core machine; beyond it a run is not a
+test but a hang."""
 
 
 class SilError(ValueError):

@@ -225,7 +225,7 @@ class SilResult:
 def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None = None,
         design: ControllerDesign | None = None, real: str = "double",
         tau_max: tuple[float, float] | None = None, continuous: bool = True,
-        check_states: int = 64) -> SilResult:
+        check_states: int = 64, library: BuiltLibrary | None = None) -> SilResult:
     """Run the scenario's generated C controller against MuJoCo's simulation of its arm.
 
     Parameters
@@ -247,6 +247,10 @@ def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None =
         Also simulate the continuous closed loop (for the figures).
     check_states : int
         Random states of the plant check.
+    library : BuiltLibrary or None
+        A library of ``controller`` already built for this scenario with this ``design``,
+        ``real`` and ``tau_max`` (:func:`~flnn_sym.sil.binding.build_controller_library`);
+        default: build one.
 
     Returns
     -------
@@ -280,11 +284,13 @@ def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None =
     plant = build_plant(arm_source(scenario), sil=scenario.sil, timestep=timing.timestep)
     check = check_plant(plant, scenario.robot_true, states=check_states)
     with tempfile.TemporaryDirectory(prefix="flnn_sil_") as tmp:
-        built = build_controller_library(scenario=scenario, controller=controller,
-                                         directory=tmp, design=design, real=real,
-                                         tau_max=tau_max)
-        library = ControllerLibrary(built.shared, built.prefix)
-        run = run_loop(scenario=scenario, controller=controller, library=library,
+        built = library or build_controller_library(scenario=scenario, controller=controller,
+                                                    directory=tmp, design=design, real=real,
+                                                    tau_max=tau_max)
+        if built.controller != controller:
+            raise SilError("library", f"is built for {built.controller}, not {controller}")
+        loaded = ControllerLibrary(built.shared, built.prefix)
+        run = run_loop(scenario=scenario, controller=controller, library=loaded,
                        plant=plant, timing=timing)
         reference = own_sampled_loop(built, rate_hz=timing.rate_hz)
         info = _library_info(built, real=real, tau_max=tau_max)

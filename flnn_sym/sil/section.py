@@ -70,11 +70,18 @@ def sil_section(scenario, *, build: Path, number: str = "11",
                                                              "reason": str(exc)}
     results: dict = {"run": True, "engine": f"MuJoCo {mujoco.__version__}"}
     rows, summaries, first = [], {}, None
+    with tempfile.TemporaryDirectory(prefix="flnn_sil_report_") as tmp:
+        built = {c: build_controller_library(scenario=scenario, controller=c,
+                                             directory=Path(tmp) / c) for c in SIL_CONTROLLERS}
+        for controller in SIL_CONTROLLERS:
+            summaries[controller] = sil(scenario=scenario, controller=controller,
+                                        library=built[controller])
+        data = built[controller_effects].shared.read_bytes()
+        prefix = built[controller_effects].prefix
     for controller in SIL_CONTROLLERS:
-        result = sil(scenario=scenario, controller=controller)
+        result = summaries[controller]
         first = first or result
         s = result.summary()
-        summaries[controller] = result
         own = s["own_sampled_loop"]
         cont = s["continuous"] or {}
         statuses = ", ".join(f"{name} {count}" for name, count in
@@ -96,7 +103,7 @@ def sil_section(scenario, *, build: Path, number: str = "11",
     check = first.plant_check
     figure_name = f"sil_errors_{controller_effects}.png"
     error_figure(summaries[controller_effects], build / "figures" / figure_name)
-    effect_rows, effect_results = _effects(scenario, controller_effects)
+    effect_rows, effect_results = _effects(scenario, controller_effects, data, prefix)
     results["effects"] = effect_results
     results["integrator"], results["timestep"] = first.plant.integrator, first.timing.timestep
     on = ", ".join(first.effects) or "none"
@@ -129,20 +136,18 @@ def sil_section(scenario, *, build: Path, number: str = "11",
     return blocks, results
 
 
-def _effects(scenario, controller: str) -> tuple[list[tuple], list[dict]]:
-    """One run per effect of :data:`REPORT_EFFECTS`, through the sweep's task."""
+def _effects(scenario, controller: str, data: bytes,
+             prefix: str) -> tuple[list[tuple], list[dict]]:
+    """One run per effect of :data:`REPORT_EFFECTS`, through the sweep's task, on the
+    library ``data`` (the shared object's bytes) already built."""
     rows, out = [], []
-    with tempfile.TemporaryDirectory(prefix="flnn_sil_report_") as tmp:
-        built = build_controller_library(scenario=scenario, controller=controller,
-                                         directory=tmp)
-        data = built.shared.read_bytes()
     rate = scenario.deployment.rate_hz
     for i, (effect, level) in enumerate(REPORT_EFFECTS):
         if level and apply_effect(scenario, effect, level).sil.delay >= \
                 scenario.simulation.t_final * rate:
             continue
         context = SweepContext(scenario=scenario, controller=controller, effect=effect,
-                               rate_hz=rate, library=data, prefix=built.prefix)
+                               rate_hz=rate, library=data, prefix=prefix)
         _, row = sweep_task(SweepPoint(index=i, value=float(level)), context)
         rows.append((SWEEPS[effect].label, _g(level), _g(row["late_max_abs_e"]),
                      _g(row["rms_e_late"]),
