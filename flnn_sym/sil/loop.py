@@ -264,9 +264,9 @@ def run_loop(*, scenario: Scenario, controller: str, library: ControllerLibrary,
     but OK, as the library specifies), which is the drives' command for [t_i, t_i + h);
     MuJoCo takes ``substeps`` steps with ``qfrc_applied = −τ_d`` at the midpoint of each
     step (the midpoint rule: second order in the step for a smooth τ_d); then
-    ``<prefix>_step(h)``. The state starts at q(0) = q_d(0) + e(0), q̇(0) = q̇_d(0) + ė(0)
-    at rest otherwise. Every :data:`CHECK_EVERY` samples ‖x‖ is checked against
-    ``simulation.x_max``.
+    ``<prefix>_step(h)``. The arm starts at q(0) = q_d(0) + e(0), q̇(0) = q̇_d(0) + ė(0);
+    τ_d is the scenario's (amplitude d = 1, as in ``simulate`` and the example). Every
+    :data:`CHECK_EVERY` samples ‖x‖ is checked against ``simulation.x_max``.
     """
     mujoco = require_mujoco()
     sil = scenario.sil
