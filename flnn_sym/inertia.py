@@ -133,6 +133,22 @@ def _evaluate_node(expr: sp.Expr, env: dict, backend: str, memo: dict):
         if exponent.is_Integer:
             return b ** int(exponent)
         raise ValueError(f"non-integer power {exponent} in a bound function")
+    if isinstance(expr, (sp.Abs, sp.sign)):
+        # SymPy writes √(k²(1 + c)²) as k·|1 + c| when the parameters substituted make the
+        # radicand a perfect square (m₁ = m₂ with point masses at the tips, say); its
+        # gradient then holds sign(1 + c), enclosed by [−1, 1] where it may change (the
+        # generalised gradient of |·|, for which the mean-value form stays sound)
+        (arg,) = expr.args
+        a = _evaluate(arg, env, backend, memo)
+        if isinstance(expr, sp.Abs):
+            return abs(a)
+        if backend != "iv":
+            return float(np.sign(a))
+        if a.a > 0:
+            return _iv.mpf(1)
+        if a.b < 0:
+            return _iv.mpf(-1)
+        return _iv.mpf(0) if a.a == 0 and a.b == 0 else _iv.mpf([-1, 1])
     raise ValueError(f"cannot evaluate {type(expr).__name__} in a bound function")
 
 

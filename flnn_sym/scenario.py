@@ -13,6 +13,8 @@ is one line naming the field and the rule; the command line turns it into exit c
 from __future__ import annotations
 
 import math
+import re
+import reprlib
 from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
@@ -43,6 +45,7 @@ __all__ = [
     "Scenario",
     "PARAM_NAMES",
     "MAX_FILE_BYTES",
+    "MAX_NESTING",
     "MAX_MAGNITUDE",
     "ROBOT_RANGE",
     "MAX_T_FINAL",
@@ -51,7 +54,12 @@ __all__ = [
     "MIN_ATOL",
     "RATE_RANGE",
     "GAIN_CONDITION_MAX",
+    "SPD_EIGENVALUE_MIN",
+    "LYAPUNOV_CONDITION_MAX",
+    "MAX_RUN_BYTES",
+    "TRAJECTORY_CHECK_TIMES",
     "gain_condition",
+    "run_bytes",
     "load_scenario",
     "parse_scenario",
     "scenario_to_toml",
@@ -65,6 +73,10 @@ Matrix = tuple[tuple[float, ...], ...]
 
 MAX_FILE_BYTES = 1_000_000
 """Largest scenario file read (the default is 4 kB); a device such as /dev/zero never ends."""
+
+MAX_NESTING = 32
+"""Deepest nesting of arrays and tables in a scenario (the default nests 4 deep). TOML's
+parser recurses once per level: 5,000 nested arrays exhausted Python's stack."""
 
 MAX_MAGNITUDE = 1e12
 """Largest magnitude of any number of a scenario (``simulation.x_max`` excepted). The bounds
@@ -101,6 +113,31 @@ AᵀP + PA = −I). A backward-stable solver leaves a relative residual of about
 Q (P ≤ λ_max(Q)·P_I), with c < 2 measured over k_p, k_v ∈ [1e-8, 1e8]; κ ≤ 1e3 keeps it
 below 2·2.2e-16·1e3 ≈ 4.4e-13, inside the residual tolerance 1e-12 that
 :func:`flnn_sym.lyapunov_design.solve_lyapunov` enforces."""
+
+SPD_EIGENVALUE_MIN = 1.0 / MAX_MAGNITUDE
+"""Smallest eigenvalue of F, Q and Γ: their inverses enter the bounds (λ_max(F⁻¹),
+λ_max(Γ⁻¹)) and must stay within :data:`MAX_MAGNITUDE` as every other number does; and the
+norms of the Lyapunov solve square Q's entries, which underflow to 0 below about 1e-154
+(Q = 1e-300·I gave the residual 0/0)."""
+
+LYAPUNOV_CONDITION_MAX = 1e10
+"""Largest κ(k_p, k_v)·λ_max(Q)/λ_min(Q) (:func:`gain_condition` times the condition number
+of Q). The float solve of AᵀP + PA = −Q leaves a residual ‖AᵀP + PA + Q‖₂ of about
+1.5·eps·κ·λ_max(Q) (measured: at most 1.52·eps·κ·λ_max(Q) over 61 gain pairs with κ <= 1e3
+and Q of condition 1e4 to 1e12, diagonal per joint, per coordinate and rotated). At the
+limit that is below 3.4e-6·λ_min(Q), so −(AᵀP + PA) keeps Q's smallest eigenvalue, on which
+every bound rests, to five digits; at 1e12 the residual reached 0.17·λ_min(Q), and
+Q = diag(1e12, 1e-12, 1e12, 1e-12) gave a P that is not positive definite."""
+
+MAX_RUN_BYTES = 2**30
+"""Most memory [bytes] the stored samples of one run may take: t, the state and the outputs
+of the largest closed loop (Theorem 2's) at every output sample, 8 bytes each
+(:func:`run_bytes`). A run holds them all at once; t_final = 10 s at dt = 1e-6 s (1e7
+samples, 3.8 GiB) was accepted by the sample limit and then ran out of memory."""
+
+TRAJECTORY_CHECK_TIMES = 4097
+"""Evenly spaced times of [0, t_final] at which q_d, q̇_d, q̈_d and τ_d are checked to be
+finite, real and within :data:`MAX_MAGNITUDE` (t = 0 and t_final among them)."""
 
 
 class ScenarioError(ValueError):
@@ -668,7 +705,7 @@ def _number(value: object, field: str, limit: float = MAX_MAGNITUDE) -> float:
         value = float(value)
     except OverflowError:
         raise ScenarioError(field, f"must lie within +-{limit:g} (got an integer of "
-                                   f"{len(str(abs(value)))} digits)") from None
+                                   f"{_digits(value)} digits)") from None
     if not math.isfinite(value):
         raise ScenarioError(field, f"must be finite (got {value})")
     if abs(value) > limit:
@@ -677,9 +714,26 @@ def _number(value: object, field: str, limit: float = MAX_MAGNITUDE) -> float:
     return value
 
 
+def _digits(n: int) -> int:
+    """Decimal digits of an integer, without converting it to text (Python refuses integers
+    of more than 4300 digits)."""
+    n = abs(n)
+    if n < 10**18:
+        return len(str(n))
+    digits = int(n.bit_length() * math.log10(2))    # 10**digits <= n < 10**(digits + 1)
+    return digits + 1 if n >= 10**digits else digits
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 40, 40
+
+
 def _short(value: object) -> str:
-    """repr of a value, cut to one short line for a message."""
-    text = repr(value)
+    """repr of a value, cut to one short line for a message (at most 3 levels of nesting,
+    so that a deeply nested value cannot exhaust the stack; huge integers by their size)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**40:
+        return f"an integer of {_digits(value)} digits"
+    text = _REPR.repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -746,6 +800,67 @@ def gain_condition(kp: float, kv: float) -> float:
     return value if math.isfinite(value) else math.inf
 
 
+def run_bytes(neurons: int, samples: int) -> int:
+    """Memory the stored samples of one run of the largest closed loop take.
+
+    Parameters
+    ----------
+    neurons : int
+        N, the FLNN's neurons.
+    samples : int
+        Output samples of the run (t_final / dt + 1).
+
+    Returns
+    -------
+    int
+        8 bytes times ``samples`` times (1 + state + outputs): t; Theorem 2's state
+        (q, q̇, vec Ŵ, Δ̂: 4 + 2N + 5 numbers); its outputs (e, ė, τ, u_c, f̂, f, τ_d: 2
+        each, and φ: N).
+
+    Notes
+    -----
+    :data:`MAX_RUN_BYTES` bounds it; the sizes are those of
+    :func:`flnn_sym.controller.state_size` and of the closed loop's ``outputs``.
+    """
+    state = 4 + 2 * neurons + 5
+    outputs = 7 * 2 + neurons
+    return 8 * samples * (1 + state + outputs)
+
+
+def _run_memory(sim: SimulationConfig, neurons: int) -> None:
+    samples = int(round(sim.t_final / sim.dt)) + 1
+    need = run_bytes(neurons, samples)
+    if need > MAX_RUN_BYTES:
+        raise ScenarioError("simulation.dt", f"must keep the stored samples of a run within "
+                                             f"{MAX_RUN_BYTES / 2**30:g} GiB (got {samples} "
+                                             f"samples of {need // samples} bytes with "
+                                             f"N = {neurons}: {need / 2**30:.3g} GiB); "
+                                             f"use a larger dt or a shorter t_final")
+
+
+_TRAJECTORY_NAMES = (("q_d", "q_d"), ("dq_d", "q_d"), ("ddq_d", "q_d"), ("tau_d", "tau_d"))
+
+
+def _trajectory_values(trajectory: Trajectory, t_final: float) -> None:
+    """q_d, q̇_d, q̈_d and τ_d finite, real and within MAX_MAGNITUDE on a grid of [0, T]."""
+    from .trajectory import trajectory_function  # CasADi and SymPy: imported when used
+
+    fn = trajectory_function(trajectory)
+    times = np.linspace(0.0, t_final, TRAJECTORY_CHECK_TIMES)
+    outputs = fn.map(times.size)(times.reshape(1, -1))
+    for (name, key), values in zip(_TRAJECTORY_NAMES, outputs, strict=True):
+        values = np.array(values, dtype=float)
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(values) <= MAX_MAGNITUDE)
+        if bad.any():
+            joint, k = (int(i) for i in np.argwhere(bad)[0])
+            raise ScenarioError(f"trajectory.{key}[{joint}]",
+                                f"must keep {name} finite, real and within "
+                                f"+-{MAX_MAGNITUDE:g} on [0, t_final] (checked at "
+                                f"{TRAJECTORY_CHECK_TIMES} evenly spaced times): {name} = "
+                                f"{values[joint, k]:g} at t = {times[k]:g}")
+
+
 def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> dict:
     if not isinstance(raw, dict):
         raise ScenarioError(field, "must be a table")
@@ -781,7 +896,26 @@ def _spd_matrix(value: object, field: str, size: int) -> Matrix:
     eigmin = float(np.linalg.eigvalsh(mat).min())
     if eigmin <= 0:
         raise ScenarioError(field, f"must be positive definite (smallest eigenvalue {eigmin:.6g})")
+    if eigmin < SPD_EIGENVALUE_MIN:
+        raise ScenarioError(field, f"must have every eigenvalue >= {SPD_EIGENVALUE_MIN:g} "
+                                   f"(smallest {eigmin:.6g}): its inverse would exceed "
+                                   f"{MAX_MAGNITUDE:g}, and the squares of its entries "
+                                   f"underflow in the norms of the design")
     return tuple(tuple(float(v) for v in row) for row in mat)
+
+
+def _lyapunov_condition(Q: Matrix, gains: Gains) -> None:
+    """Reject a Q whose Lyapunov solve with these gains cannot resolve λ_min(Q)."""
+    eig = np.linalg.eigvalsh(np.array(Q, dtype=float))
+    kappa = gain_condition(gains.kp, gains.kv)
+    product = kappa * float(eig[-1] / eig[0])
+    if not product <= LYAPUNOV_CONDITION_MAX:
+        raise ScenarioError("theorem1.Q", f"must keep the Lyapunov solve meaningful: "
+                                          f"||A|| ||P_I|| * lambda_max(Q)/lambda_min(Q) <= "
+                                          f"{LYAPUNOV_CONDITION_MAX:g} (got {kappa:.3g} * "
+                                          f"{eig[-1] / eig[0]:.3g} = {product:.3g}); else "
+                                          f"the rounding residual of AᵀP + PA = −Q swamps "
+                                          f"lambda_min(Q) = {eig[0]:.3g}")
 
 
 def _robot(raw: object, field: str) -> RobotParams:
@@ -869,11 +1003,12 @@ def _flnn(raw: object, field: str) -> FLNNConfig:
                  ("neurons", "activation"))
     n = raw["neurons"]
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 200:
-        raise ScenarioError(f"{field}.neurons", f"must be an integer in [1, 200] (got {n!r})")
+        raise ScenarioError(f"{field}.neurons", f"must be an integer in [1, 200] "
+                                                f"(got {_short(n)})")
     activation = raw["activation"]
     if activation not in ("sigmoid", "rbf"):
         raise ScenarioError(f"{field}.activation", f"must be 'sigmoid' or 'rbf' "
-                                                   f"(got {activation!r})")
+                                                   f"(got {_short(activation)})")
 
     def matrix(key: str, rows: int, cols: int) -> Matrix:
         value = raw[key]
@@ -905,7 +1040,8 @@ def _flnn(raw: object, field: str) -> FLNNConfig:
 
 def _intervals(value: object, field: str) -> tuple[Interval, Interval]:
     if not isinstance(value, list) or len(value) != 2:
-        raise ScenarioError(field, f"must be a list of two [lo, hi] intervals (got {value!r})")
+        raise ScenarioError(field, f"must be a list of two [lo, hi] intervals "
+                                   f"(got {_short(value)})")
     out = []
     for i, item in enumerate(value):
         lo, hi = _vector(item, f"{field}[{i}]", 2)
@@ -946,10 +1082,10 @@ def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
     if (isinstance(samples, bool) or not isinstance(samples, int) or samples < 64
             or samples > 2**21 or samples & (samples - 1)):
         raise ScenarioError(f"{field}.samples", f"must be a power of two in [64, 2097152] "
-                                                f"(Sobol balance; got {samples!r})")
+                                                f"(Sobol balance; got {_short(samples)})")
     seed = raw["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"{field}.seed", f"must be an integer >= 0 (got {seed!r})")
+        raise ScenarioError(f"{field}.seed", f"must be an integer >= 0 (got {_short(seed)})")
     return VerifyConfig(x_box=x_box, disturbance=disturbance, initial_e=draws["initial_e"],
                         initial_de=draws["initial_de"], samples=samples, seed=seed)
 
@@ -1024,13 +1160,18 @@ def parse_scenario(raw: dict) -> Scenario:
     :data:`MAX_SAMPLES` samples; atol >= :data:`MIN_ATOL`; x_max above ‖x(0)‖; the gains'
     Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
     """
+    depth, where = _nesting_path(raw)
+    if depth > MAX_NESTING:
+        field = ".".join(where.split(".")[:2]).split("[")[0] or "toml"
+        raise ScenarioError(field, f"must nest arrays and tables at most {MAX_NESTING} deep "
+                                   f"(got more than {MAX_NESTING} levels)")
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
            "theorem1", "theorem2", "simulation", "verify", "actuators", "deployment")
     raw = _table(raw, "", top, top[:-2])
     name = raw["name"]
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise ScenarioError("name", f"must be a non-empty word of letters, digits, - and _ "
-                                    f"(got {name!r})")
+                                    f"(got {_short(name)})")
     if not isinstance(raw["description"], str):
         raise ScenarioError("description", "must be a string")
     robot = _table(raw["robot"], "robot", ("true", "nominal", "uncertainty"),
@@ -1065,6 +1206,7 @@ def parse_scenario(raw: dict) -> Scenario:
                               kappa=_positive(t1["kappa"], "theorem1.kappa"),
                               nu=_positive(t1["nu"], "theorem1.nu"),
                               Q=_spd_matrix(t1["Q"], "theorem1.Q", 4))
+    _lyapunov_condition(theorem1.Q, gains)
 
     keys2 = ("kappa1", "kappa2", "Gamma", "Delta0")
     t2 = _table(raw["theorem2"], "theorem2", keys2, keys2)
@@ -1112,6 +1254,9 @@ def parse_scenario(raw: dict) -> Scenario:
                                                 f"{sim.x_max:g}), or every run is divergent "
                                                 f"at t = 0")
 
+    _run_memory(sim, flnn.neurons)
+    _trajectory_values(trajectory, sim.t_final)
+
     verify = _verify(raw["verify"], "verify", initial)
     actuators = _actuators(raw.get("actuators", {}), "actuators")
     deployment = _deployment(raw.get("deployment", {}), "deployment", sim.t_final)
@@ -1138,6 +1283,68 @@ def default_scenario_path() -> Path:
     return Path(str(resources.files("flnn_sym") / "data" / "paper.toml"))
 
 
+_TOML_TOKENS = re.compile("|".join((
+    r'"""(?:[^\\]|\\.)*?"""',          # multi-line basic string
+    r"'''.*?'''",                     # multi-line literal string
+    r'"(?:[^"\\\n]|\\.)*"',           # basic string
+    r"'[^'\n]*'",                     # literal string
+    r"#[^\n]*",                        # comment
+    r"[\[\]{}]",                       # a bracket
+)), re.DOTALL)
+"""Strings (basic, literal, multi-line), comments and brackets of a TOML text."""
+
+
+def _toml_nesting(text: str) -> int:
+    """Deepest nesting of arrays and inline tables in TOML text (brackets inside strings and
+    comments skipped), without parsing it."""
+    depth = deepest = 0
+    for match in _TOML_TOKENS.finditer(text):
+        token = match.group()
+        if token in ("[", "{"):
+            depth += 1
+            deepest = max(deepest, depth)
+        elif token in ("]", "}"):
+            depth = max(depth - 1, 0)
+    return deepest
+
+
+def _nesting_path(document: object) -> tuple[int, str]:
+    """Depth of a parsed document and the path to its deepest node (iteratively: a document
+    of dotted keys 5,000 deep is parsed without recursion, and must be measured so too)."""
+    deepest, where = 0, ""
+    stack = [(document, 0, "")]
+    while stack:
+        node, depth, path = stack.pop()
+        if isinstance(node, dict):
+            items = node.items()
+        elif isinstance(node, list):
+            items = enumerate(node)
+        else:
+            continue
+        depth += 1
+        if depth > deepest:
+            deepest, where = depth, path
+        if deepest > MAX_NESTING:
+            break
+        for key, value in items:
+            step = f"[{key}]" if isinstance(key, int) else (f".{key}" if path else str(key))
+            stack.append((value, depth, path + step))
+    return deepest, where
+
+
+def _parse_toml(text: str, field: str, where: str) -> dict:
+    """tomllib.loads, with nesting bounded first; errors as ScenarioError(field)."""
+    depth = _toml_nesting(text)
+    if depth > MAX_NESTING:
+        raise ScenarioError(field, f"must nest arrays and inline tables at most {MAX_NESTING} "
+                                   f"deep ({where}nested {depth} deep)")
+    try:
+        return tomllib.loads(text)
+    except (ValueError, RecursionError) as exc:   # TOMLDecodeError, and int() over 4300 digits
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ScenarioError(field, f"must be valid TOML ({where}{detail})") from None
+
+
 def scenario_from_toml(text: str) -> Scenario:
     """Parse and validate a scenario from TOML text (a stored or embedded scenario).
 
@@ -1153,17 +1360,18 @@ def scenario_from_toml(text: str) -> Scenario:
 
     Raises
     ------
-    tomllib.TOMLDecodeError
-        When ``text`` is not TOML.
     ScenarioError
-        For a field that breaks a rule.
+        For a field that breaks a rule; field ``toml`` when ``text`` is not TOML or nests
+        arrays and tables deeper than :data:`MAX_NESTING`.
 
     Notes
     -----
     :func:`load_scenario` is the entry point for files (it names the file in its errors);
     this one serves callers that carry the TOML inside their own documents.
     """
-    return parse_scenario(tomllib.loads(text))
+    if not isinstance(text, str):
+        raise ScenarioError("toml", f"must be a string (got {type(text).__name__})")
+    return parse_scenario(_parse_toml(text, "toml", ""))
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
@@ -1200,11 +1408,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
                                           f"{type(exc).__name__})") from None
     if len(data) > MAX_FILE_BYTES:
         raise ScenarioError("--scenario", f"must be at most {MAX_FILE_BYTES} bytes ({file})")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("--scenario", f"must be valid TOML ({file}: {exc})") from None
-    return parse_scenario(raw)
+    return parse_scenario(_parse_toml(text, "--scenario", f"{file}: "))
 
 
 # --------------------------------------------------------------------------- writing
