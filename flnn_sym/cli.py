@@ -158,6 +158,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_verify(args: argparse.Namespace) -> int:
     from .verify import FAULTS, verify, write_verify
+    from .verify.montecarlo import SchedulerError, check_scheduler
 
     if args.fault is not None and args.fault not in FAULTS:
         raise UsageError("--fault", f"must be one of {', '.join(FAULTS)} (got {args.fault!r})")
@@ -167,6 +168,11 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         if value is not None and not low <= value <= high:
             raise UsageError(option, f"must be an integer in [{low}, {high}] (got "
                                      f"{value if abs(value) < 10**30 else 'a huge integer'})")
+    if args.scheduler is not None:   # before any work: a bad address costs seconds, not minutes
+        try:
+            check_scheduler(args.scheduler, in_process=False)
+        except SchedulerError as exc:
+            raise UsageError("--scheduler", exc.rule) from None
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)
     controllers = ("thm1", "thm2") if args.controller == "both" else (args.controller,)
@@ -175,11 +181,14 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                         monte_carlo=args.monte_carlo, seed=args.seed, workers=args.workers,
                         scheduler=args.scheduler, tighten=not args.no_tighten,
                         fault=args.fault)
+    except SchedulerError as exc:   # the scheduler went away between the check and the work
+        raise UsageError("--scheduler", exc.rule) from None
     except OSError as exc:
         if args.scheduler is None:
             raise
         raise UsageError("--scheduler", f"must be the address of a reachable Dask scheduler "
-                                        f"({type(exc).__name__}: {exc})") from None
+                                        f"({type(exc).__name__}: "
+                                        f"{' '.join(str(exc).split())[:200]})") from None
     write_verify(report, out_dir=out, scenario=scenario)
     *lines, last = report.summary_lines()
     for line in lines:
@@ -190,18 +199,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_certificate(args: argparse.Namespace) -> int:
-    import json
-
-    from .recheck import CertificateFileError, check_certificate
+    from .recheck import CertificateFileError, check_certificate, read_certificate_file
 
     path = Path(args.file)
+    if not args.file or "\0" in args.file:
+        raise UsageError("FILE", "must name a certificate file (got an empty name or a NUL "
+                                 "byte)")
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError("FILE", f"must name a certificate file, and {path} does not "
-                                 f"exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UsageError("FILE", f"must be a JSON certificate file ({path}: {exc})") from None
+        document = read_certificate_file(path)
+    except CertificateFileError as exc:
+        raise UsageError("FILE", str(exc)) from None
     seconds = args.prove_seconds
     if not (math.isfinite(seconds) and 0 <= seconds <= 86_400):
         raise UsageError("--prove-seconds", f"must be a number of seconds in [0, 86400] "

@@ -19,7 +19,130 @@ from .runs import RunSpec, closed_loop, integrate, x_of
 from .verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, SAMPLED, VIOLATED, jsonable
 
 __all__ = ["draw_runs", "MonteCarloContext", "MonteCarloSummary", "Runner", "simulate_task",
-           "check_task"]
+           "check_task", "SchedulerError", "SCHEDULER_TIMEOUT", "check_scheduler"]
+
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds :func:`check_scheduler` waits for a Dask scheduler to answer."""
+
+
+class SchedulerError(ValueError):
+    """An address that names no reachable Dask scheduler (``str``: one line, the rule).
+
+    Parameters
+    ----------
+    rule : str
+        What is wrong with the address.
+
+    Notes
+    -----
+    ``flnn-sym verify --scheduler`` prints it as an error about ``--scheduler`` and exits 2.
+    """
+
+    def __init__(self, rule: str) -> None:
+        self.field = "--scheduler"
+        self.rule = rule
+        super().__init__(f"scheduler address {rule}")
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    text = text if len(text) <= 120 else text[:117] + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def check_scheduler(address: str, *, timeout: float = SCHEDULER_TIMEOUT,
+                    in_process: bool = True) -> str:
+    """Check that ``address`` names a Dask scheduler that answers, before any work is done.
+
+    Parameters
+    ----------
+    address : str
+        ``protocol://host:port`` (``tcp``, ``tls``, ``ws``, ``wss``, ``ucx``; ``inproc`` for
+        a scheduler in this process) or ``host:port`` (tcp).
+    timeout : float
+        Seconds to wait for the scheduler's handshake.
+    in_process : bool
+        Whether an ``inproc://`` address may be given (False for the command line: a new
+        process holds no scheduler).
+
+    Returns
+    -------
+    str
+        The address, as given.
+
+    Raises
+    ------
+    SchedulerError
+        For an empty or malformed address, an unknown protocol, a host that does not
+        resolve, or no Dask handshake within ``timeout`` (nothing listens, or something that
+        is not a Dask scheduler does).
+
+    Notes
+    -----
+    The address is parsed by Dask's own :func:`distributed.comm.parse_address`; the probe is
+    one :func:`distributed.comm.connect` (with the handshake Dask performs), in a thread of
+    its own so that it also works where an event loop is already running (a notebook).
+    """
+    if not isinstance(address, str) or not address.strip():
+        raise SchedulerError(f"must name a Dask scheduler, e.g. tcp://10.0.0.5:8786 (got "
+                             f"{address!r}; leave --scheduler out to run locally)")
+    if any(c.isspace() or not c.isprintable() for c in address) or len(address) > 1000:
+        raise SchedulerError(f"must be one word of printable characters (got {address[:60]!r})")
+    from distributed.comm import registry
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(address, strict=False)
+    if scheme not in registry.backends:
+        raise SchedulerError(f"must use a protocol of Dask ({', '.join(registry.backends)}), "
+                             f"not {scheme!r} (got {address!r})")
+    if scheme == "inproc":
+        if not in_process:
+            raise SchedulerError(f"must be reachable from another process: inproc:// names a "
+                                 f"scheduler inside one Python process (got {address!r})")
+    else:
+        try:
+            host, port = parse_host_port(location)
+        except (ValueError, TypeError):
+            raise SchedulerError(f"must be host:port or protocol://host:port, e.g. "
+                                 f"tcp://10.0.0.5:8786 (got {address!r})") from None
+        if not host or not 0 < int(port) < 65536:
+            raise SchedulerError(f"must name a host and a port in [1, 65535] (got "
+                                 f"{address!r})")
+        import socket
+
+        try:
+            socket.getaddrinfo(host, int(port), type=socket.SOCK_STREAM)
+        except (OSError, UnicodeError) as exc:
+            raise SchedulerError(f"must name a host that resolves ({host!r}: "
+                                 f"{_one_line(exc)})") from None
+        if scheme in ("tcp", "tls", "ws", "wss"):   # a refused port fails at once, not at the
+            try:                                    # end of Dask's retries
+                socket.create_connection((host, int(port)), timeout=timeout).close()
+            except OSError as exc:
+                raise SchedulerError(f"must name a running Dask scheduler: cannot connect "
+                                     f"to {host}:{port} ({_one_line(exc)})") from None
+    try:
+        _probe(address, timeout)
+    except Exception as exc:   # any failure of the handshake: no scheduler answered
+        raise SchedulerError(f"must name a running Dask scheduler: no Dask handshake with "
+                             f"{address} within {timeout:g} s ({_one_line(exc)})") from None
+    return address
+
+
+def _probe(address: str, timeout: float) -> None:
+    """One Dask connection and handshake to ``address``, closed again."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout,
+                             **Security().get_connection_args("client"))
+        await comm.close()
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as thread:
+        thread.submit(asyncio.run, asyncio.wait_for(handshake(), timeout)).result()
 
 
 def draw_runs(scenario: Scenario, n: int, seed: int) -> list[RunSpec]:
@@ -298,11 +421,14 @@ class Runner:
     """
 
     def __init__(self, *, workers: int, scheduler: str | None) -> None:
+        if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+            raise SchedulerError(f"must name a Dask scheduler (got {scheduler!r}; None runs "
+                                 f"locally)")
         self.workers, self.scheduler = workers, scheduler
         self.pool = self.client = None
 
     def __enter__(self) -> Runner:
-        if self.scheduler:
+        if self.scheduler is not None:
             from distributed import Client
 
             self.client = Client(self.scheduler, set_as_default=False, timeout="15s")

@@ -47,6 +47,7 @@ from .montecarlo import (
     MonteCarloContext,
     MonteCarloSummary,
     Runner,
+    check_scheduler,
     check_task,
     draw_runs,
     simulate_task,
@@ -650,6 +651,9 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     ------
     ScenarioError
         When Theorem 1 does not apply (λ_min(Q) <= 1) or ``fault`` is unknown.
+    SchedulerError
+        When ``scheduler`` names no Dask scheduler that answers (checked first, before any
+        work: :func:`~flnn_sym.verify.montecarlo.check_scheduler`).
 
     Notes
     -----
@@ -659,6 +663,8 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     """
     if fault is not None and fault not in FAULTS:
         raise ScenarioError("--fault", f"must be one of {', '.join(FAULTS)} (got {fault!r})")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     theorems = tuple(Theorem(c) for c in controllers)
     if fault == "lambda_no_minus_one" and Theorem.THM1 not in theorems:
         raise ScenarioError("--fault", "lambda_no_minus_one applies to Theorem 1 only")
