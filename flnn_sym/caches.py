@@ -20,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -27,7 +29,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 __all__ = ["cached", "clear_caches", "registered_caches", "readonly", "freeze_arrays",
-           "disk_cache_dir"]
+           "disk_cache_dir", "disk_cache_failed"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 _REGISTRY: list[Any] = []
@@ -141,8 +143,18 @@ def freeze_arrays(instance: Any) -> None:
             object.__setattr__(instance, f.name, readonly(value, dtype=None))
 
 
+_USABLE: set[str] = set()
+"""Cache directories found writable in this process (probed once each)."""
+
+_UNUSABLE: set[str] = set()
+"""Cache directories that could not be used in this process (never probed again)."""
+
+_NOTICED: set[str] = set()
+"""Cache roots already reported on stderr (each is reported once per process)."""
+
+
 def disk_cache_dir(name: str) -> Path | None:
-    """The user's on-disk cache for one kind of entry, or None when caching is off.
+    """The user's on-disk cache for one kind of entry, or None when there is none to use.
 
     Parameters
     ----------
@@ -152,17 +164,79 @@ def disk_cache_dir(name: str) -> Path | None:
     Returns
     -------
     Path or None
-        ``$FLNN_SYM_CACHE_DIR/<name>``, else ``~/.cache/flnn_sym/<name>``; None when
-        ``FLNN_SYM_CACHE_DIR`` is ``off`` (any case, surrounding blanks ignored).
+        ``$FLNN_SYM_CACHE_DIR/<name>``, else ``~/.cache/flnn_sym/<name>`` (an empty
+        ``FLNN_SYM_CACHE_DIR`` counts as unset); None when ``FLNN_SYM_CACHE_DIR`` is ``off``
+        (any case, surrounding blanks ignored), and None when the directory cannot be
+        created or written (a regular file in its place, no permission, a read-only file
+        system): the command then runs without the disk cache, and says so once on stderr.
 
     Notes
     -----
     Read at every call, so a test or a re-check that sets the variable takes effect at
-    once. The directory is not created here.
+    once. The directory is created here and probed once per process with a temporary file
+    (removed again); a cache only saves time, so no command stops because of it.
     """
-    root = os.environ.get("FLNN_SYM_CACHE_DIR")
-    if root is None:
-        root = str(Path.home() / ".cache" / "flnn_sym")
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", "")
     if root.strip().lower() == "off":
         return None
-    return Path(root) / name if name else Path(root)
+    if not root.strip():
+        try:
+            root = str(Path.home() / ".cache" / "flnn_sym")
+        except (RuntimeError, KeyError) as exc:   # no home directory to resolve
+            disk_cache_failed(Path("~/.cache/flnn_sym"), exc)
+            return None
+    path = Path(root) / name if name else Path(root)
+    key = str(path.absolute())
+    if key in _USABLE:
+        return path
+    if key in _UNUSABLE:
+        return None
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except (OSError, ValueError) as exc:          # ValueError: a NUL byte in the path
+        disk_cache_failed(path, exc)
+        return None
+    _USABLE.add(key)
+    return path
+
+
+def disk_cache_failed(directory: Path, error: BaseException) -> None:
+    """Stop using the cache directory ``directory`` in this process, and say so once.
+
+    Parameters
+    ----------
+    directory : Path
+        The cache directory that could not be created, read or written.
+    error : BaseException
+        Why (an ``OSError``, usually).
+
+    Returns
+    -------
+    None
+        Later :func:`disk_cache_dir` calls for it return None; one line goes to stderr the
+        first time a directory under the same root fails.
+
+    Notes
+    -----
+    For writers that meet an error after :func:`disk_cache_dir` found the directory usable
+    (the disk filled up, the permissions changed).
+    """
+    directory = Path(directory)
+    _USABLE.discard(str(directory.absolute()))
+    _UNUSABLE.add(str(directory.absolute()))
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", "").strip() or "~/.cache/flnn_sym"
+    if root in _NOTICED:
+        return
+    _NOTICED.add(root)
+    reason = getattr(error, "strerror", None) or type(error).__name__
+    for place in (directory, *directory.parents):   # name the file in the way, if one is
+        if place.exists() or place.is_symlink():
+            if not place.is_dir():
+                reason = f"{place} is a file, not a directory"
+            break
+    print(f"flnn-sym: note: the disk cache {directory} cannot be used ({reason}); running "
+          f"without it (set FLNN_SYM_CACHE_DIR to a writable directory, or to off)",
+          file=sys.stderr)

@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .caches import disk_cache_dir
+from .caches import disk_cache_dir, disk_cache_failed
 from .scenario import Scenario, scenario_from_toml
 
 __all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
@@ -264,7 +264,12 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     entry = _entry(scenario, options, log)
     target = directory if directory is not None else disk_cache_dir("tune")
     if target is not None:
-        write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
+        try:
+            write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
+        except OSError as exc:
+            if directory is not None:        # an explicit directory is output, not a cache
+                raise
+            disk_cache_failed(Path(target), exc)
     tuned = scenario_from_toml(entry["tuned_toml"])
     return StoredTune(key=entry["key"], source="computed", data=entry["tune"], tuned=tuned,
                       tuned_toml=entry["tuned_toml"], recheck=recheck(entry["tune"], tuned))

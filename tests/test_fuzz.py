@@ -33,7 +33,15 @@ from hypothesis import strategies as st
 from flnn_sym import cli
 from flnn_sym.controller import controller_design, controller_functions, initial_state
 from flnn_sym.lyapunov_design import LYAP_RTOL, lyapunov_design
-from flnn_sym.scenario import ScenarioError, default_scenario_path, load_scenario, parse_scenario
+from flnn_sym.scenario import (
+    MAX_RUN_BYTES,
+    ScenarioError,
+    default_scenario_path,
+    load_scenario,
+    parse_scenario,
+    run_bytes,
+)
+from flnn_sym.trajectory import trajectory_function
 
 try:  # Python >= 3.11
     import tomllib
@@ -62,9 +70,13 @@ EXTREMES = [1e308, -1e308, 1e300, -1e300, 1e-300, 1e-320, 5e-324, -5e-324, 1e12,
 """Finite extremes (overflow, underflow, subnormals, ill-conditioned gains), nan, inf and
 integers beyond double precision."""
 
+EXPRESSIONS = ["sqrt(t)", "t^1.5", "log(t + 1e-300)", "1/(t - 1)", "exp(40*t)", "sqrt(1 - t)",
+               "tan(t)", "asin(t)", "0", "cos(t)"]
+"""Expressions of t finite at t = 0 whose value or derivatives are not, later or at once."""
+
 numbers = st.one_of(st.sampled_from(EXTREMES), st.floats(allow_nan=True, allow_infinity=True),
                     st.integers(min_value=-(2**70), max_value=2**70))
-scalars = st.one_of(numbers, st.booleans(), st.text(max_size=12))
+scalars = st.one_of(numbers, st.booleans(), st.text(max_size=12), st.sampled_from(EXPRESSIONS))
 values = st.one_of(
     numbers, scalars,
     st.lists(numbers, max_size=10),
@@ -132,6 +144,10 @@ def _assert_usable(scenario) -> None:
     assert np.all(np.isfinite(s0)) and np.all(np.isfinite(ds))
     sim = scenario.simulation
     assert 1 <= round(sim.t_final / sim.dt) <= 10_000_000
+    assert run_bytes(scenario.flnn.neurons, round(sim.t_final / sim.dt) + 1) <= MAX_RUN_BYTES
+    times = np.linspace(0.0, sim.t_final, 257)
+    for values in trajectory_function(scenario.trajectory).map(times.size)(times[None, :]):
+        assert np.all(np.isfinite(np.array(values)))
 
 
 # --------------------------------------------------------------------------- (a) loading
@@ -300,3 +316,44 @@ def test_out_of_range_options_name_the_option(argv, workdir, capsys):
     _assert_bad_input(code, err)
     option = argv[1].split("=")[0]
     assert f"'{option}'" in err or "flnn-sym verify: argument" in err, err
+
+
+def _with(path: tuple, value) -> dict:
+    document = copy.deepcopy(RAW)
+    _lookup(document, path[:-1])[path[-1]] = value
+    return document
+
+
+CRASHED_DOWNSTREAM = {
+    "Q = 1e-300": _with(("theorem1", "Q"), 1e-300),
+    "Q = 1e-320": _with(("theorem1", "Q"), 1e-320),
+    "Q = diag(1e12, 1e-12, 1e12, 1e-12)": _with(("theorem1", "Q"), [1e12, 1e-12, 1e12, 1e-12]),
+    "q_d = sqrt(t)": _with(("trajectory", "q_d"), ["sqrt(t)", "0"]),
+    "t_final = 10, dt = 1e-6": {**RAW, "simulation": {**RAW["simulation"], "t_final": 10.0,
+                                                      "dt": 1e-6}},
+}
+"""Scenarios the rules accepted that then crashed in simulate, codegen or verify (the
+Lyapunov solve, the derivative of q_d at 0, 3.8 GiB of samples)."""
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("command", ["simulate", "codegen", "verify", "report"])
+@pytest.mark.parametrize("label", sorted(CRASHED_DOWNSTREAM))
+def test_every_command_rejects_what_crashed_downstream(command, label, workdir, capsys):
+    path = workdir / "crashed.toml"
+    _write(CRASHED_DOWNSTREAM[label], path)
+    code, _, err = _run([*_argv(command, workdir / "out"), f"--scenario={path}"], capsys)
+    _assert_bad_input(code, err)
+    assert not (workdir / "out").exists()
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("text", ["x = " + "[" * 5000 + "]" * 5000,
+                                  "x = " + "{a = " * 3000 + "1" + "}" * 3000])
+def test_every_command_rejects_deeply_nested_toml(text, workdir, capsys):
+    path = workdir / "deep.toml"
+    path.write_text(text + "\n", encoding="utf-8")
+    for command in sorted(COMMANDS):
+        code, _, err = _run([*_argv(command, workdir / "out"), f"--scenario={path}"], capsys)
+        _assert_bad_input(code, err)
+        assert "--scenario" in err and "32 deep" in err

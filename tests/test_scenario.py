@@ -588,3 +588,144 @@ def test_limits_bad_value_exits_2(tmp_path, capsys):
                     encoding="utf-8")
     assert main(["scenario", "show", "--scenario", str(path)]) == 2
     assert "actuators.tau_max[0]" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- past the rules
+# Each was accepted by the rules above and then crashed downstream with a traceback: the
+# Lyapunov solve (simulate, codegen, verify), the memory of a run, TOML's recursive parser.
+ACCEPTED_THEN_CRASHED = [
+    ("theorem1", "Q", "1e-300", "theorem1.Q", "must have every eigenvalue >= 1e-12"),
+    ("theorem1", "Q", "1e-320", "theorem1.Q", "must have every eigenvalue >= 1e-12"),
+    ("theorem1", "Q", "[1e12, 1e-12, 1e12, 1e-12]", "theorem1.Q",
+     "must keep the Lyapunov solve meaningful"),
+    ("theorem1", "Q", "[1e12, 1e-12, 1.0, 1.0]", "theorem1.Q",
+     "lambda_max(Q)/lambda_min(Q) <= 1e+10"),
+    ("theorem1", "F", "1e-300", "theorem1.F", "must have every eigenvalue >= 1e-12"),
+    ("theorem2", "Gamma", "[5.0, 5.0, 1e-13, 5.0, 5.0]", "theorem2.Gamma",
+     "must have every eigenvalue >= 1e-12"),
+    ("trajectory", "q_d", '["sqrt(t)", "0"]', "trajectory.q_d[0]", "dq_d = inf at t = 0"),
+    ("trajectory", "q_d", '["0", "t^1.5"]', "trajectory.q_d[1]", "ddq_d = inf at t = 0"),
+    ("trajectory", "q_d", '["sqrt(1 - t)", "0"]', "trajectory.q_d[0]", "q_d = nan at t = "),
+    ("trajectory", "q_d", '["exp(2*t)", "0"]', "trajectory.q_d[0]", "within +-1e+12"),
+    ("trajectory", "tau_d", '["0", "1/(t - 20)"]', "trajectory.tau_d[1]", "at t = 20"),
+]
+
+
+def _t10_dt(dt: str) -> str:
+    return edit(edit(_canonical_text(), "simulation", "t_final", "10.0"), "simulation", "dt",
+                dt)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("section", "key", "value", "field", "rule"), ACCEPTED_THEN_CRASHED,
+                         ids=[f"{c[3]}={c[2]}" for c in ACCEPTED_THEN_CRASHED])
+def test_a_value_that_crashed_downstream_is_rejected_by_a_named_rule(tmp_path, section, key, value,
+                                                            field, rule):
+    assert_rejected(tmp_path, edit(_canonical_text(), section, key, value), field, rule)
+
+
+@pytest.mark.fast
+def test_the_memory_of_a_run_is_bounded_before_it_is_allocated(tmp_path):
+    """t_final = 10 s at dt = 1e-6 s passed the sample limit (1e7) and then allocated
+    3.8 GiB; 2e6 samples (816 MB) are still accepted."""
+    from flnn_sym.scenario import MAX_RUN_BYTES, run_bytes
+
+    err = assert_rejected(tmp_path, _t10_dt("1e-6"), "simulation.dt",
+                          "must keep the stored samples of a run within 1 GiB")
+    assert "10000001 samples of 408 bytes" in str(err)
+    assert run_bytes(9, 10_000_001) > MAX_RUN_BYTES >= run_bytes(9, 2_000_001)
+    assert load_text(tmp_path, edit(_canonical_text(), "simulation", "dt", "1e-5"))
+
+
+@pytest.mark.fast
+def test_run_bytes_counts_the_state_and_outputs_of_the_largest_closed_loop(paper_scenario):
+    """The bound's sizes are those of the real closed loop (state and every output)."""
+    from flnn_sym.controller import CONTROLLERS, controller_functions, state_size
+    from flnn_sym.scenario import run_bytes
+
+    for n in (1, 9, 200):
+        flnn = dataclasses.replace(paper_scenario.flnn, neurons=n,
+                                   input_weights=tuple((0.1,) * 9 for _ in range(n)))
+        largest = 0
+        for controller in CONTROLLERS:
+            fns = controller_functions(controller, flnn, paper_scenario.trajectory)
+            outputs = sum(fns.outputs.numel_out(i) for i in range(fns.outputs.n_out()))
+            largest = max(largest, 1 + state_size(controller, n) + outputs)
+        assert run_bytes(n, 1000) == 8 * 1000 * largest
+
+
+def test_the_lyapunov_condition_limit_keeps_the_residual_below_lambda_min_Q():
+    """The derivation of LYAPUNOV_CONDITION_MAX: at κ·cond(Q) = 1e10 the float solve's
+    residual stays below 3.4e-6·λ_min(Q) (Q diagonal per joint, the worst shape measured),
+    and −(AᵀP + PA) is positive definite; at 1e24 (Q = diag(1e12, 1e-12, 1e12, 1e-12)) P is not."""
+    import control
+
+    from flnn_sym.lyapunov_design import state_matrices
+    from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition
+
+    for kp, kv in ((4.0, 16.0), (0.01, 0.1), (400.0, 80.0), (1.0, 0.01)):
+        kappa = gain_condition(kp, kv)
+        cond = LYAPUNOV_CONDITION_MAX / kappa
+        A, _ = state_matrices(Gains(kp=kp, kv=kv))
+        for Q in (np.diag([cond, 1.0, cond, 1.0]), np.diag([1.0, cond, 1.0, cond]),
+                  np.diag([cond, cond, 1.0, 1.0])):
+            P = np.asarray(control.lyap(A.T, Q))
+            P = 0.5 * (P + P.T)
+            residual = np.linalg.norm(A.T @ P + P @ A + Q, 2)
+            assert residual <= 3.4e-6 * 1.0, (kp, kv, residual)
+            assert np.linalg.eigvalsh(-(A.T @ P + P @ A)).min() > 0
+    A, _ = state_matrices(Gains(kp=4.0, kv=16.0))
+    P = np.asarray(control.lyap(A.T, np.diag([1e12, 1e-12, 1e12, 1e-12])))
+    assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() <= 0
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("label", "text"), [
+    ("5000 nested arrays", "x = " + "[" * 5000 + "]" * 5000 + "\n"),
+    ("3000 nested inline tables", "x = " + "{a = " * 3000 + "1" + "}" * 3000 + "\n"),
+    ("33 nested arrays", "x = " + "[" * 33 + "]" * 33 + "\n"),
+])
+def test_deeply_nested_toml_is_rejected_before_it_is_parsed(tmp_path, label, text):
+    err = assert_rejected(tmp_path, text + _canonical_text(), "--scenario",
+                          "must nest arrays and inline tables at most 32 deep")
+    assert "bad.toml" in str(err)
+
+
+@pytest.mark.fast
+def test_nesting_is_measured_outside_strings_and_comments(tmp_path):
+    """Brackets in strings and comments do not count: 40 of them still load."""
+    brackets = "[" * 40
+    text = edit(_canonical_text(), "", "description",
+                f'"{brackets}"   # {brackets}')
+    assert load_text(tmp_path, text).description == brackets
+
+
+@pytest.mark.fast
+def test_deeply_nested_dotted_keys_are_rejected_without_recursion(tmp_path):
+    """Dotted keys nest tables without TOML recursion; the document is measured
+    iteratively, and the message quotes no more than three levels of the value."""
+    text = edit(_canonical_text(), "gains", "kp." + ".".join(["a"] * 5000), "1")
+    text = text.replace("\nkp = 4.0\n", "\n")
+    assert_rejected(tmp_path, text, "gains.kp", "must nest arrays and tables at most 32 deep")
+
+
+@pytest.mark.fast
+def test_an_integer_beyond_python_s_conversion_limit_is_invalid_toml(tmp_path):
+    """tomllib raises a plain ValueError for an integer of more than 4300 digits."""
+    assert_rejected(tmp_path, edit(_canonical_text(), "gains", "kp", "9" * 5000), "--scenario",
+                    "must be valid TOML")
+    raw = tomllib.loads(_canonical_text())
+    raw["verify"]["samples"] = 10**5000
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(raw)
+    assert "an integer of 5001 digits" in str(info.value)
+
+
+@pytest.mark.fast
+def test_scenario_from_toml_names_bad_toml_as_field_toml():
+    from flnn_sym.scenario import scenario_from_toml
+
+    for text in ("name = [", "x = " + "[" * 100 + "]" * 100):
+        with pytest.raises(ScenarioError) as info:
+            scenario_from_toml(text)
+        assert info.value.field == "toml" and "\n" not in str(info.value)
