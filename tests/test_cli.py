@@ -201,3 +201,51 @@ def test_every_command_has_a_smoke_test():
     names = {" ".join(path) for path in COMMANDS if path} | {"flnn-sym"}
     leaves = {n for n in names if not any(m.startswith(n + " ") for m in names)}
     assert leaves <= set(SMOKE), leaves - set(SMOKE)
+
+
+# --------------------------------------------------------------------------- --scheduler
+@pytest.fixture
+def no_work(monkeypatch):
+    """verify's work replaced by a failure: a refused option must stop before any of it."""
+    import flnn_sym.cli as cli_module
+    import flnn_sym.verify as verify_module
+
+    def never(*args, **kwargs):
+        raise AssertionError("work started before --scheduler was checked")
+    monkeypatch.setattr(cli_module, "load_scenario", never)
+    monkeypatch.setattr(verify_module, "verify", never)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("address, rule", [
+    ("notanaddress", "must be host:port or protocol://host:port"),
+    ("inproc://x", "must be reachable from another process"),
+    ("", "leave --scheduler out to run locally"),
+    ("tcp://127.0.0.1:{closed}", "must name a running Dask scheduler"),
+])
+def test_a_bad_scheduler_is_refused_before_any_work(address, rule, cli, tmp_path, no_work):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as server:   # a port just closed, no fixed one
+        address = address.format(closed=server.getsockname()[1])
+    result = cli("verify", "--monte-carlo", "4", "--scheduler", address, "--out",
+                 str(tmp_path / "v"))
+    assert_one_line_error(result, "'--scheduler'", rule)
+    assert not (tmp_path / "v").exists()
+
+
+@pytest.mark.fast
+def test_a_scheduler_that_stops_answering_is_still_an_option_error(cli, tmp_path,
+                                                                   monkeypatch):
+    """The check passes, then the cluster goes away before the runs: exit 2, one line."""
+    import flnn_sym.verify as verify_module
+    import flnn_sym.verify.montecarlo as montecarlo
+
+    monkeypatch.setattr(montecarlo, "check_scheduler", lambda address, **kw: address)
+
+    def gone(**kwargs):
+        raise OSError("Timed out trying to connect to tcp://10.0.0.5:8786 after 15 s")
+    monkeypatch.setattr(verify_module, "verify", gone)
+    result = cli("verify", "--monte-carlo", "4", "--scheduler", "tcp://10.0.0.5:8786",
+                 "--out", str(tmp_path / "v"))
+    assert_one_line_error(result, "'--scheduler'", "reachable Dask scheduler")

@@ -386,3 +386,200 @@ def test_prove_seconds_is_validated(tmp_path, capsys, value):
     assert main(["check-certificate", str(path), "--prove-seconds", value]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--prove-seconds" in err
+
+
+# --------------------------------------------------------------------------- malformed files
+def _entry(theorem: str, neurons: int = 9) -> dict:
+    """A certificate object with every field the checker reads, well typed (the values are
+    placeholders: reading must accept it, checking would refute it)."""
+    eye = np.eye(4).tolist()
+    entry = {"theorem": theorem, "name": "paper", "design": "scenario", "kp": 4.0, "kv": 16.0,
+             "W": np.zeros((neurons, 2)).tolist(), "P": eye, "Q": eye,
+             "F": np.eye(neurons).tolist(), "nu": 0.05, "c0": 1.0, "m": 0.1,
+             "lam_min_Q": 1.0, "lam_max_P": 1.0, "lam_min_P": 1.0, "PB_norm": 1.0,
+             "lam_max_F_inv": 1.0, "lam_min_F_inv": 1.0, "lam": 0.5, "delta": 1.0,
+             "x_bound": 2.0, "W_tilde_bound": 2.0, "applies": True, "verdict": "proved"}
+    if theorem == "thm1":
+        entry.update({"eps_N": 80.0, "kappa": 0.1, "gamma": 1.0,
+                      "eps_N_argmax": {"value": 80.0, "t": 1.0, "e": [0.1, 0.2],
+                                       "de": [0.3, 0.4], "arm": {"m1": 0.5, "m2": 2.0},
+                                       "d": [0.0, 1.0], "source": "sobol"},
+                      "status": {"eps_N": {"status": "sampled", "arms": "box"}}})
+    else:
+        entry.update({"eta": [1.0, 2.0, 3.0], "Delta": [0.0] * 5,
+                      "Gamma": (5 * np.eye(5)).tolist(), "kappa1": 0.1, "kappa2": 0.1,
+                      "lam_max_Gamma_inv": 0.2, "lam_min_Gamma_inv": 0.2,
+                      "Delta_tilde_bound": 3.0,
+                      "status": {"eta": {"status": "proved", "global": True, "arms": "true"}}})
+    return entry
+
+
+@pytest.fixture
+def complete(paper_scenario):
+    """A whole, well-typed file: the minimal one with one certificate of each theorem."""
+    doc = _minimal(paper_scenario)
+    doc["certificates"] = [_entry("thm1"), _entry("thm2")]
+    return doc
+
+
+def _read(doc: dict, neurons: int = 9) -> list[dict]:
+    """What check_certificate reads before any check runs: the scenario, S, each object."""
+    R._scenario_of(doc, None)
+    R._read_set(doc)
+    return [R._read_certificate(c, i, neurons) for i, c in enumerate(doc["certificates"])]
+
+
+@pytest.mark.fast
+def test_a_well_typed_file_is_read_whole(complete):
+    thm1, thm2 = _read(complete)
+    assert thm1["argmax"]["arm"] == {"m1": 0.5, "m2": 2.0} and thm1["lam"] == 0.5
+    assert thm2["Gamma"].shape == (5, 5) and thm2["Delta_tilde_bound"] == 3.0
+    not_applying = copy.deepcopy(complete)
+    for key in ("lam", "delta", "x_bound", "W_tilde_bound"):
+        not_applying["certificates"][0][key] = None      # as verify writes them then
+    not_applying["certificates"][0]["applies"] = False
+    assert _read(not_applying)[0]["lam"] is None
+
+
+def _set(path, value):
+    def tamper(doc):
+        node = doc
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+    return tamper
+
+
+def _drop(path):
+    def tamper(doc):
+        node = doc
+        for key in path[:-1]:
+            node = node[key]
+        del node[path[-1]]
+    return tamper
+
+
+MALFORMED = [   # (tamper, the field named, a part of the rule)
+    (_drop(("certificates", 0, "status")), "certificates[0].status", "is missing"),
+    (_drop(("certificates", 1, "status", "eta")), "certificates[1].status.eta", "is missing"),
+    (_set(("certificates", 0, "status"), "proved"), "certificates[0].status",
+     "must be a JSON object"),
+    (_set(("certificates", 0, "lam"), None), "certificates[0].lam", "(got null)"),
+    (_set(("certificates", 1, "Delta_tilde_bound"), None),
+     "certificates[1].Delta_tilde_bound", "(got null)"),
+    (_set(("certificates", 0, "nu"), "0.5"), "certificates[0].nu", "the string '0.5'"),
+    (_set(("certificates", 0, "P", 1, 2), "0.5"), "certificates[0].P[1][2]", "JSON number"),
+    (_set(("certificates", 0, "kp"), 10**400), "certificates[0].kp", "an integer of 401 digits"),
+    (_set(("certificates", 0, "W", 3, 0), 10**400), "certificates[0].W[3][0]",
+     "an integer of 401 digits"),
+    (_set(("certificates", 0, "c0"), True), "certificates[0].c0", "the boolean true"),
+    (_set(("certificates", 1, "eta"), [1.0, 2.0]), "certificates[1].eta", "got 2 entries"),
+    (_set(("certificates", 1, "Gamma", 0), 5.0), "certificates[1].Gamma[0]", "shape (5, 5)"),
+    (_set(("certificates", 0, "applies"), 1), "certificates[0].applies", "true or false"),
+    (_set(("certificates", 0, "name"), ["paper"]), "certificates[0].name", "must be a string"),
+    (_drop(("certificates", 0, "verdict")), "certificates[0].verdict", "is missing"),
+    (_set(("certificates", 0, "status", "eps_N", "arms"), "all"),
+     "certificates[0].status.eps_N.arms", "'true' or 'box'"),
+    (_set(("certificates", 1, "status", "eta", "global"), "yes"),
+     "certificates[1].status.eta.global", "true or false"),
+    (_set(("certificates", 0, "eps_N_argmax", "t"), 10**400),
+     "certificates[0].eps_N_argmax.t", "401 digits"),
+    (_set(("certificates", 0, "eps_N_argmax", "arm"), {"m3": 1.0}),
+     "certificates[0].eps_N_argmax.arm", "must name parameters"),
+    (_set(("certificates", 0, "theorem"), {"thm1": 1}), "certificates[0].theorem",
+     "an object"),
+    (_set(("certificates", 0), [1, 2]), "certificates[0]", "must be a JSON object"),
+    (_set(("S", "time"), 20.0), "S.time", "must be a JSON object"),
+    (_set(("S", "time", "t_final"), -1.0), "S.time.t_final", "must lie in (0, 1e+06]"),
+    (_set(("S", "arm", "lower", 0), -0.4), "S.arm", "must hold arms only"),
+    (_set(("S", "arm", "upper", 4), 2.0), "S.arm", "within its link"),
+    (_set(("S", "disturbance"), [[1.0, 0.0], [0.0, 1.0]]), "S.disturbance", "lo <= hi"),
+    (_set(("S", "x_box", 0), "0.5"), "S.x_box[0]", "the string '0.5'"),
+    (_set(("scenario_toml",), "x = " + "[" * 3000 + "]" * 3000), "scenario_toml",
+     "at most 32 deep"),
+    (_set(("scenario_toml",), 3), "scenario_toml", "must be a string"),
+]
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("tamper, field, rule", MALFORMED,
+                         ids=[f"{f}:{r}" for _, f, r in MALFORMED])
+def test_a_missing_or_ill_typed_field_is_malformed(complete, tamper, field, rule):
+    """Malformed (exit 2) names the field, where these gave 'refuted' or 'not proved' (a
+    deleted status, a null λ) or a traceback (a 401-digit integer)."""
+    tamper(complete)
+    with pytest.raises(R.CertificateFileError) as info:
+        _read(complete)
+    assert info.value.field == field and rule in str(info.value), str(info.value)
+    assert "\n" not in str(info.value)
+    with pytest.raises(R.CertificateFileError):            # and so does the whole check
+        R.check_certificate(complete, prove_seconds=0)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("label, content, rule", [
+    ("10^5-deep arrays", "[" * 100_000 + "]" * 100_000, "at most 32 deep"),
+    ("10^5-deep objects", '{"a": ' * 100_000 + "1" + "}" * 100_000, "at most 32 deep"),
+    ("a 100,000-digit integer", '{"format": ' + "7" * 100_000 + "}", "at most 1000 digits"),
+    ("NaN", '{"format": NaN}', "NaN is not a JSON number"),
+    ("-Infinity", '{"format": -Infinity}', "-Infinity is not a JSON number"),
+    ("not JSON", '{"format": ', "must be a JSON certificate file"),
+    ("an array", "[1, 2]", "must hold a JSON object"),
+    ("not UTF-8", b'{"format": "\xff"}', "must be UTF-8 text"),
+])
+def test_a_file_beyond_the_reader_s_limits_is_malformed(tmp_path, label, content, rule):
+    path = tmp_path / "certificate.json"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    with pytest.raises(R.CertificateFileError) as info:
+        R.read_certificate_file(path)
+    assert rule in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+@pytest.mark.fast
+def test_the_file_is_read_with_a_size_limit(tmp_path, monkeypatch):
+    """/dev/zero never ends; a file one byte over the limit is refused unparsed."""
+    if Path("/dev/zero").exists():
+        with pytest.raises(R.CertificateFileError, match="at most 67108864 bytes"):
+            R.read_certificate_file("/dev/zero")
+    monkeypatch.setattr(R, "MAX_CERTIFICATE_BYTES", 100)
+    path = tmp_path / "certificate.json"
+    path.write_text('{"format": "' + "x" * 100 + '"}')
+    with pytest.raises(R.CertificateFileError, match="at most 100 bytes"):
+        R.read_certificate_file(path)
+    path.write_text('{"format": "x"}')
+    assert R.read_certificate_file(path) == {"format": "x"}
+
+
+@pytest.mark.fast
+def test_nesting_in_strings_does_not_count(tmp_path):
+    path = tmp_path / "certificate.json"
+    path.write_text(json.dumps({"a": "[" * 100 + '\\"{' * 50, "b": [[[1]]]}))
+    assert R.read_certificate_file(path)["b"] == [[[1]]]
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("label, make", [
+    ("deep JSON", lambda doc: "[" * 100_000 + "]" * 100_000),
+    ("huge integer", lambda doc: json.dumps(doc).replace('"format"', '"n": ' + "1" * 100_000
+                                                        + ', "format"', 1)),
+    ("401-digit number", lambda doc: json.dumps(doc).replace('"kp": 4.0', '"kp": ' + "9" * 401)),
+    ("string number", lambda doc: json.dumps(doc).replace('"kp": 4.0', '"kp": "4.0"')),
+    ("no status", lambda doc: json.dumps(doc).replace('"status": {"eps_N"', '"statu": {"eps_N"')),
+    ("null lam", lambda doc: json.dumps(doc).replace('"lam": 0.5', '"lam": null', 1)),
+    ("deep scenario_toml", lambda doc: json.dumps(
+        {**doc, "scenario_toml": "x = " + "[" * 3000 + "]" * 3000})),
+])
+def test_the_command_exits_2_on_a_malformed_file(label, make, complete, tmp_path, capsys):
+    """Exit 1 reads as 'refuted' and 3 as 'not proved': a malformed file is neither."""
+    from flnn_sym.cli import main
+
+    path = tmp_path / "certificate.json"
+    text = make(complete)
+    assert text != json.dumps(complete)
+    path.write_text(text)
+    assert main(["check-certificate", str(path), "--prove-seconds", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("flnn-sym: error: ") and "Traceback" not in err

@@ -67,10 +67,89 @@ def test_monte_carlo_same_results_on_a_pool_and_on_dask(small_scenario, monte_ca
     pool = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8, seed=3,
                     workers=2, tighten=False, prove_eps=False, log=lambda *_: None)
     assert _without_wall(pool.data) == _without_wall(monte_carlo_serial.data)
+    # dashboard_address=None still binds the fixed port 8787 in this Dask version; ":0"
+    # picks a free one (the scheduler's own port is free by default), so no run depends on
+    # which ports the machine has taken
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         dask = V.verify(scenario=small_scenario, controllers=("thm1",), monte_carlo=8,
                         seed=3, scheduler=cluster.scheduler_address, tighten=False,
                         prove_eps=False,
                         log=lambda *_: None)
     assert _without_wall(dask.data) == _without_wall(monte_carlo_serial.data)
+
+
+# --------------------------------------------------------------------------- the scheduler
+@pytest.fixture
+def silent_port():
+    """A TCP port where something accepts connections and never answers (not Dask)."""
+    import socket
+
+    server = socket.create_server(("127.0.0.1", 0))
+    yield server.getsockname()[1]
+    server.close()
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        return server.getsockname()[1]
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("address, rule", [
+    ("", "must name a Dask scheduler"),
+    ("  ", "must name a Dask scheduler"),
+    ("notanaddress", "must be host:port or protocol://host:port"),
+    ("tcp://10.0.0.5", "must be host:port or protocol://host:port"),
+    ("tcp://10.0.0.5:99999", "a port in [1, 65535]"),
+    ("bogus://10.0.0.5:8786", "must use a protocol of Dask"),
+    ("tcp://host.invalid:8786", "must name a host that resolves"),
+    ("tcp://a b:8786", "one word of printable characters"),
+])
+def test_a_bad_scheduler_address_is_refused_at_once(address, rule):
+    from flnn_sym.verify.montecarlo import SchedulerError, check_scheduler
+
+    with pytest.raises(SchedulerError) as info:
+        check_scheduler(address, timeout=0.5)
+    assert rule in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.fast
+def test_a_port_where_no_dask_scheduler_answers_is_refused(silent_port):
+    from flnn_sym.verify.montecarlo import SchedulerError, check_scheduler
+
+    with pytest.raises(SchedulerError, match="cannot connect to 127.0.0.1"):
+        check_scheduler(f"tcp://127.0.0.1:{_closed_port()}", timeout=0.5)
+    with pytest.raises(SchedulerError, match="no Dask handshake with tcp://127.0.0.1"):
+        check_scheduler(f"tcp://127.0.0.1:{silent_port}", timeout=0.5)
+
+
+def test_a_running_scheduler_is_accepted_and_inproc_only_in_its_process():
+    from distributed import LocalCluster
+
+    from flnn_sym.verify.montecarlo import SchedulerError, check_scheduler
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=":0") as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("inproc://")
+        assert check_scheduler(address, timeout=5) == address
+        with pytest.raises(SchedulerError, match="reachable from another process"):
+            check_scheduler(address, in_process=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      protocol="tcp://", dashboard_address=":0") as cluster:
+        assert check_scheduler(cluster.scheduler_address, timeout=5)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("scheduler", ["", " "])
+def test_an_empty_scheduler_never_runs_locally(scheduler, paper_scenario):
+    from flnn_sym.verify.montecarlo import Runner, SchedulerError
+
+    with pytest.raises(SchedulerError):
+        Runner(workers=1, scheduler=scheduler)
+    with pytest.raises(SchedulerError):
+        V.verify(scenario=paper_scenario, monte_carlo=2, scheduler=scheduler,
+                 log=lambda *_: None)
