@@ -1158,7 +1158,13 @@ def parse_scenario(raw: dict) -> Scenario:
     downstream: every number within ±:data:`MAX_MAGNITUDE`; the arms within
     :data:`ROBOT_RANGE`; t_final <= :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT`, at most
     :data:`MAX_SAMPLES` samples; atol >= :data:`MIN_ATOL`; x_max above ‖x(0)‖; the gains'
-    Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
+    Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`; every
+    eigenvalue of F, Q and Γ >= :data:`SPD_EIGENVALUE_MIN`; κ(k_p, k_v)·λ_max(Q)/λ_min(Q)
+    <= :data:`LYAPUNOV_CONDITION_MAX`; q_d, q̇_d, q̈_d and τ_d finite, real and within
+    ±:data:`MAX_MAGNITUDE` at :data:`TRAJECTORY_CHECK_TIMES` evenly spaced times of
+    [0, t_final] (sampled, not proved between them); the stored samples of a run
+    (:func:`run_bytes`) within :data:`MAX_RUN_BYTES`; arrays and tables nested at most
+    :data:`MAX_NESTING` deep.
     """
     depth, where = _nesting_path(raw)
     if depth > MAX_NESTING:
@@ -1390,11 +1396,13 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     Raises
     ------
     ScenarioError
-        For a missing or unreadable file, invalid TOML, or a field that breaks a rule.
+        For a missing or unreadable file, one over :data:`MAX_FILE_BYTES`, invalid TOML,
+        TOML nested deeper than :data:`MAX_NESTING`, or a field that breaks a rule.
 
     Notes
     -----
-    TOML is read with the standard library's :mod:`tomllib`.
+    TOML is read with the standard library's :mod:`tomllib`, after the nesting of its
+    arrays and inline tables is measured (tomllib recurses once per level).
     """
     if path is not None and (not str(path) or "\0" in str(path)):
         raise ScenarioError("--scenario", "must name a file (got an empty name or a NUL byte)")
