@@ -27,10 +27,12 @@ import math
 
 import numpy as np
 import pytest
+from certificate_helpers import complete_document, read_fields
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flnn_sym import cli
+from flnn_sym import recheck as R
 from flnn_sym.controller import controller_design, controller_functions, initial_state
 from flnn_sym.lyapunov_design import LYAP_RTOL, lyapunov_design
 from flnn_sym.scenario import (
@@ -357,3 +359,40 @@ def test_every_command_rejects_deeply_nested_toml(text, workdir, capsys):
         code, _, err = _run([*_argv(command, workdir / "out"), f"--scenario={path}"], capsys)
         _assert_bad_input(code, err)
         assert "--scenario" in err and "32 deep" in err
+
+
+# --------------------------------------------------------------------------- certificate files
+CERTIFICATE = complete_document(load_scenario())
+"""A complete, well-typed certificate file; every mutation starts from a copy."""
+
+CERT_PATHS = [p for p in _paths(CERTIFICATE) if p[0] != "scenario_toml"] + [("scenario_toml",)]
+
+
+@st.composite
+def certificate_mutations(draw):
+    """One mutation of the file: set one field (tables, lists, leaves alike) or delete one."""
+    path = draw(st.sampled_from(CERT_PATHS))
+    if draw(st.booleans()) and not isinstance(path[-1], int):
+        return ("delete", path, None)
+    return ("set", path, draw(st.one_of(values, st.none(), st.integers(
+        min_value=10**300, max_value=10**420))))
+
+
+@settings(max_examples=200, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(mutation=certificate_mutations())
+def test_a_mutated_certificate_file_is_read_or_malformed_in_one_line(mutation):
+    """Reading either accepts the file or raises CertificateFileError, one line naming a
+    field; nothing else (a TypeError, an OverflowError) escapes to the command line."""
+    kind, path, value = mutation
+    document = copy.deepcopy(CERTIFICATE)
+    parent = _lookup(document, path[:-1])
+    if kind == "delete":
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = value
+    try:
+        read_fields(document)
+    except R.CertificateFileError as exc:
+        _assert_one_line(str(exc))
+        return

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from certificate_helpers import complete_document
+from certificate_helpers import read_fields as _read
 from verify_helpers import default_report
 
 from flnn_sym import recheck as R
@@ -389,44 +391,10 @@ def test_prove_seconds_is_validated(tmp_path, capsys, value):
 
 
 # --------------------------------------------------------------------------- malformed files
-def _entry(theorem: str, neurons: int = 9) -> dict:
-    """A certificate object with every field the checker reads, well typed (the values are
-    placeholders: reading must accept it, checking would refute it)."""
-    eye = np.eye(4).tolist()
-    entry = {"theorem": theorem, "name": "paper", "design": "scenario", "kp": 4.0, "kv": 16.0,
-             "W": np.zeros((neurons, 2)).tolist(), "P": eye, "Q": eye,
-             "F": np.eye(neurons).tolist(), "nu": 0.05, "c0": 1.0, "m": 0.1,
-             "lam_min_Q": 1.0, "lam_max_P": 1.0, "lam_min_P": 1.0, "PB_norm": 1.0,
-             "lam_max_F_inv": 1.0, "lam_min_F_inv": 1.0, "lam": 0.5, "delta": 1.0,
-             "x_bound": 2.0, "W_tilde_bound": 2.0, "applies": True, "verdict": "proved"}
-    if theorem == "thm1":
-        entry.update({"eps_N": 80.0, "kappa": 0.1, "gamma": 1.0,
-                      "eps_N_argmax": {"value": 80.0, "t": 1.0, "e": [0.1, 0.2],
-                                       "de": [0.3, 0.4], "arm": {"m1": 0.5, "m2": 2.0},
-                                       "d": [0.0, 1.0], "source": "sobol"},
-                      "status": {"eps_N": {"status": "sampled", "arms": "box"}}})
-    else:
-        entry.update({"eta": [1.0, 2.0, 3.0], "Delta": [0.0] * 5,
-                      "Gamma": (5 * np.eye(5)).tolist(), "kappa1": 0.1, "kappa2": 0.1,
-                      "lam_max_Gamma_inv": 0.2, "lam_min_Gamma_inv": 0.2,
-                      "Delta_tilde_bound": 3.0,
-                      "status": {"eta": {"status": "proved", "global": True, "arms": "true"}}})
-    return entry
-
-
 @pytest.fixture
 def complete(paper_scenario):
     """A whole, well-typed file: the minimal one with one certificate of each theorem."""
-    doc = _minimal(paper_scenario)
-    doc["certificates"] = [_entry("thm1"), _entry("thm2")]
-    return doc
-
-
-def _read(doc: dict, neurons: int = 9) -> list[dict]:
-    """What check_certificate reads before any check runs: the scenario, S, each object."""
-    R._scenario_of(doc, None)
-    R._read_set(doc)
-    return [R._read_certificate(c, i, neurons) for i, c in enumerate(doc["certificates"])]
+    return complete_document(paper_scenario)
 
 
 @pytest.mark.fast
