@@ -390,7 +390,8 @@ def _add_verify(sub) -> None:
                    help="local worker processes for the Monte Carlo (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run the Monte Carlo on this Dask scheduler instead "
-                        "(e.g. tcp://10.0.0.5:8786); same results as locally")
+                        "(e.g. tcp://10.0.0.5:8786); same results as locally. Checked "
+                        "before any work: it must answer within 5 s")
     p.add_argument("--no-tighten", action="store_true",
                    help="skip the gamma and Q optimisation (the paper's certificate only)")
     p.add_argument("--fault", metavar="NAME", default=None,
