@@ -469,7 +469,7 @@ def _read_cache(path: Path | None) -> InertiaBounds | None:
                          argmax=tuple(float(v) for v in d["argmax"]), boxes=int(d["boxes"]),
                          converged=bool(d["converged"]))
                  for d in (data["lam_max_M"], data["lam_min_M"], data["frobenius_sq"])]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):   # a corrupted file
         return None
     return _assemble(*parts)
 

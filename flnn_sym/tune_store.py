@@ -171,7 +171,7 @@ def _read(path: Path, key: str, source: str) -> StoredTune | None:
             return None
         tuned = scenario_from_toml(entry["tuned_toml"])
         checked = recheck(entry["tune"], tuned)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):   # a corrupted file
         return None
     return StoredTune(key=key, source=source, data=entry["tune"], tuned=tuned,
                       tuned_toml=entry["tuned_toml"], recheck=checked)

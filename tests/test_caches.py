@@ -140,3 +140,20 @@ def test_a_command_runs_with_a_cache_path_that_is_a_file(tmp_path):
     assert len(notes) == 1 and str(blocker) in notes[0], result.stderr
     assert "Traceback" not in result.stderr and blocker.read_text() == ""
     assert (tmp_path / "c" / "flnn.h").is_file()
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("content", ["[" * 100_000 + "]" * 100_000, '{"lam_max_M": ' + "9" * 5000
+                                     + "}", "\0\0\0", ""])
+def test_a_corrupted_inertia_cache_file_is_recomputed(content, tmp_path, monkeypatch, fresh):
+    """A cache file nested 10⁵ deep made json recurse out of the stack; it is no entry."""
+    from flnn_sym import inertia
+    from flnn_sym.scenario import PARAM_NAMES, Interval, UncertaintyBox
+
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    values = dict(zip(PARAM_NAMES, (0.8, 2.3, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 9.8), strict=True))
+    box = UncertaintyBox(**{n: Interval(lo=v, hi=v) for n, v in values.items()})
+    path = inertia._cache_file(box, inertia.BOUND_RTOL)
+    path.write_text(content)
+    bounds = inertia.inertia_bounds.__wrapped__(box)
+    assert bounds.m > 0 and inertia._read_cache(path) == bounds    # rewritten, readable
