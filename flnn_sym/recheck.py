@@ -651,7 +651,9 @@ def _read_set(raw: dict, where: str, scenario: Scenario) -> _Set:
         raise CertificateFileError(f"{at}disturbance", "must hold two intervals [lo, hi], "
                                                        "lo <= hi")
     time = _need(S, "time", at)
-    if not isinstance(time, dict) or time.get("kind") not in (EVERY_T, HORIZON):
+    if not isinstance(time, dict):
+        raise CertificateFileError(f"{at}time", f"must be an object (got {_kind(time)})")
+    if time.get("kind") not in (EVERY_T, HORIZON):
         raise CertificateFileError(f"{at}time.kind", f"must be {EVERY_T!r} or {HORIZON!r}")
     every_t = time["kind"] == EVERY_T
     t_final = (float(scenario.simulation.t_final) if every_t
@@ -726,6 +728,9 @@ def _read_certificate(raw: dict, index: int, neurons: int) -> dict:
         raise CertificateFileError(f"{where}theorem", f"must be thm1 or thm2 (got "
                                                       f"{_kind(theorem)})")
     c = {"theorem": theorem, "name": _string(raw, "name", where), "raw": raw, "index": index}
+    if _need(raw, "claim", where) not in (ULTIMATE, ON_HORIZON):
+        raise CertificateFileError(f"{where}claim", f"must be {ULTIMATE!r} or {ON_HORIZON!r} "
+                                                    f"(got {_kind(raw['claim'])})")
     for key in _COMMON_FLOATS:
         c[key] = _float(raw, key, where)
     c["W"] = _array(raw, "W", where, (neurons, 2))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from flnn_sym import recheck as R
-from flnn_sym.scenario import scenario_to_toml
+from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.verify.certificate_file import FORMAT
 
 
@@ -38,18 +38,27 @@ def _entry(theorem: str, neurons: int = 9) -> dict:
 
 
 def complete_document(scenario) -> dict:
-    """The file: the scenario, its S, one certificate object of each theorem."""
+    """The file: the scenario and one certificate object of each theorem, each with its S."""
     box = scenario.uncertainty
+    arm = {"kind": "box", "names": list(PARAM_NAMES), "lower": list(box.lower()),
+           "upper": list(box.upper())}
+    disturbance = [[0.0, 1.0], [0.0, 1.0]]
+    thm1, thm2 = _entry("thm1", scenario.flnn.neurons), _entry("thm2", scenario.flnn.neurons)
+    thm1.update({"claim": "comparison bound on [0, T]",
+                 "S": {"x": {"kind": "box", "half_widths": list(scenario.verify.x_box)},
+                       "arm": dict(arm), "disturbance": disturbance,
+                       "time": {"kind": "[0, T]", "t_final": 20.0}}})
+    thm2.update({"claim": "ultimate bound",
+                 "S": {"x": {"kind": "every x"}, "arm": dict(arm), "disturbance": disturbance,
+                       "time": {"kind": "t >= 0"}}})
     return {"format": FORMAT, "scenario_toml": scenario_to_toml(scenario),
-            "S": {"x_box": list(scenario.verify.x_box),
-                  "arm": {"lower": list(box.lower()), "upper": list(box.upper())},
-                  "disturbance": [[0.0, 1.0], [0.0, 1.0]], "time": {"t_final": 20.0}},
-            "certificates": [_entry("thm1", scenario.flnn.neurons),
-                             _entry("thm2", scenario.flnn.neurons)]}
+            "certificates": [thm1, thm2]}
 
 
 def read_fields(doc: dict, neurons: int = 9) -> list[dict]:
-    """What check_certificate reads before any check runs: the scenario, S, each object."""
-    R._scenario_of(doc, None)
-    R._read_set(doc)
+    """What check_certificate reads before any check runs: the scenario, each object's S,
+    each object."""
+    scenario, _ = R._scenario_of(doc, None)
+    for i, c in enumerate(doc["certificates"]):
+        R._read_set(c, f"certificates[{i}].", scenario)
     return [R._read_certificate(c, i, neurons) for i, c in enumerate(doc["certificates"])]

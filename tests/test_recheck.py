@@ -263,7 +263,8 @@ def _minimal(paper_scenario) -> dict:
          "disturbance": [[0.0, 1.0], [0.0, 1.0]],
          "time": {"kind": "[0, T]", "t_final": 20.0}}
     return {"format": FORMAT, "scenario_toml": scenario_to_toml(paper_scenario),
-            "certificates": [{"theorem": "thm1", "name": "x", "S": S}]}
+            "certificates": [{"theorem": "thm1", "name": "x", "S": S,
+                              "claim": "comparison bound on [0, T]"}]}
 
 
 @pytest.mark.fast
@@ -469,12 +470,22 @@ MALFORMED = [   # (tamper, the field named, a part of the rule)
     (_set(("certificates", 0, "theorem"), {"thm1": 1}), "certificates[0].theorem",
      "an object"),
     (_set(("certificates", 0), [1, 2]), "certificates[0]", "must be a JSON object"),
-    (_set(("S", "time"), 20.0), "S.time", "must be a JSON object"),
-    (_set(("S", "time", "t_final"), -1.0), "S.time.t_final", "must lie in (0, 1e+06]"),
-    (_set(("S", "arm", "lower", 0), -0.4), "S.arm", "must hold arms only"),
-    (_set(("S", "arm", "upper", 4), 2.0), "S.arm", "within its link"),
-    (_set(("S", "disturbance"), [[1.0, 0.0], [0.0, 1.0]]), "S.disturbance", "lo <= hi"),
-    (_set(("S", "x_box", 0), "0.5"), "S.x_box[0]", "the string '0.5'"),
+    (_set(("certificates", 0, "S", "time"), 20.0), "certificates[0].S.time",
+     "must be an object"),
+    (_set(("certificates", 0, "S", "time", "t_final"), -1.0), "certificates[0].S.time.t_final",
+     "must lie in (0, 1e+06]"),
+    (_set(("certificates", 0, "S", "arm", "lower", 0), -0.4), "certificates[0].S.arm",
+     "must hold arms only"),
+    (_set(("certificates", 0, "S", "arm", "upper", 4), 2.0), "certificates[0].S.arm",
+     "within its link"),
+    (_set(("certificates", 1, "S", "disturbance"), [[1.0, 0.0], [0.0, 1.0]]),
+     "certificates[1].S.disturbance", "lo <= hi"),
+    (_set(("certificates", 0, "S", "x", "half_widths", 0), "0.5"),
+     "certificates[0].S.x.half_widths[0]", "the string '0.5'"),
+    (_set(("certificates", 1, "claim"), "forever"), "certificates[1].claim",
+     "must be 'ultimate bound' or"),
+    (_drop(("certificates", 1, "S", "time", "kind")), "certificates[1].S.time.kind",
+     "must be 't >= 0' or '[0, T]'"),
     (_set(("scenario_toml",), "x = " + "[" * 3000 + "]" * 3000), "scenario_toml",
      "at most 32 deep"),
     (_set(("scenario_toml",), 3), "scenario_toml", "must be a string"),
