@@ -196,6 +196,15 @@ def _Q_of(values: dict) -> np.ndarray:
     return 0.5 * (Q + Q.T)
 
 
+def _lyapunov_meaningful(Q: np.ndarray, gains: tuple[float, float]) -> bool:
+    """κ(k_p, k_v)·cond(Q) within :data:`flnn_sym.scenario.LYAPUNOV_CONDITION_MAX`: the rule a
+    scenario's Q must keep, so a tuned design always loads as a scenario."""
+    from .scenario import LYAPUNOV_CONDITION_MAX, gain_condition
+
+    eig = np.linalg.eigvalsh(Q)
+    return gain_condition(*gains) * float(eig[-1] / eig[0]) <= LYAPUNOV_CONDITION_MAX
+
+
 def _gains_of(scenario: Scenario, values: dict) -> Gains:
     """The gains of a design (``values`` kp, kv, else the scenario's), checked by the rules
     of the scenario's ``[gains]``: positive, finite, and a Lyapunov equation of bounded
@@ -678,6 +687,13 @@ def _search(scenario: Scenario, theorem: str, *, budget: int, evaluator: _Evalua
         if key in evaluator.cache:
             return evaluator.cache[key]
         values = _from_unit(theorem, np.asarray(z), fixed_of(gains))
+        if not _lyapunov_meaningful(_Q_of(values), gains):
+            # the scenario's rule (flnn_sym.scenario.LYAPUNOV_CONDITION_MAX): a tuned.toml
+            # with this Q would be refused, so the design is infeasible
+            point = {"values": values, "objective": math.inf, "util": math.inf}
+            evaluator.cache[key] = point
+            points.append(point)
+            return point
         design, Q = design_from_parameters(scenario, values, theorem=theorem)
         objective, details = score(design, Q)
         point = {"values": values, "objective": objective, **details, "util": math.inf}
