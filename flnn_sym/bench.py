@@ -36,9 +36,11 @@ from scipy.integrate import solve_ivp
 
 from . import __version__
 from .codegen.build import CompileError, run_command
+from .codegen.config import real_bits
 from .codegen.kernels import kernel_functions
 from .codegen.library import generate_library
-from .codegen.literals import c_array, c_double, c_real
+from .codegen.limits import PlausibilityLimits, default_limits
+from .codegen.literals import c_array, c_real
 from .codegen.names import DEFAULT_PREFIX, resolve_controllers
 from .codegen.render import render
 from .codegen.vectors import TEST_VECTOR_SEED
@@ -399,12 +401,17 @@ def _callgrind_instructions(program: Path, law: str, counts: tuple[int, int]) ->
 
 
 HAND_RATIO_LIMIT = 1.0
-"""The generated step may cost at most this times the hand-written C law's (issue 13)."""
+"""The generated step may cost at most this times the same job written by hand."""
+
+CHECKSUM_RTOL = {"double": 1e-9, "float": 1e-4}
+"""How closely the summed torques of the library and the hand code must agree over a run:
+double, a few roundings apart; float, two operation orders in single precision (about
+2000 steps of u_f = 6e-8 relative differences each, summed)."""
 
 
 def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
                  repeats: int = 1001, python_calls: int = 2000, cc: str = "gcc",
-                 instructions: bool = True, float_instructions: bool = True,
+                 real: str = "double", instructions: bool = True,
                  design: ControllerDesign | None = None) -> dict:
     """Time one C controller step (torque + adaptation) against hand-written C and Python.
 
@@ -417,68 +424,77 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
     calls : int
         Steps per timed run (a fraction of a millisecond: shorter than a time slice).
     repeats : int
-        Pairs of timed runs (library, hand-written law) in one process.
+        Pairs of timed runs (library, hand-written code) in one process.
     python_calls : int
         Steps timed through the Python ``casadi.Function`` and through NumPy.
     cc : str
-        The C compiler.
+        The C compiler (``gcc``, ``clang``).
+    real : str
+        ``double`` or ``float``: the library's and the hand code's number type.
     instructions : bool
         Count the instructions per step with valgrind's callgrind.
-    float_instructions : bool
-        Count them for the float library too (``instructions_float``).
     design : ControllerDesign or None
         The constants; default the scenario's design.
 
     Returns
     -------
     dict
-        ``name`` (``c_step_<controller>``), ``value`` (ns per step, median over the runs),
-        ``unit`` (``ns``), ``baseline`` (the Python ``casadi.Function`` step),
-        ``baseline_value`` (ns), ``ratio`` (baseline / value: how many times faster C is),
-        ``numpy_value``, ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``,
-        ``instructions`` (per step, or None), ``instructions_float`` (the float library's,
-        or None), ``instructions_method``, ``casadi_operations``
-        (SX operations of law + update), ``target_ns``, ``meets_target``,
-        ``period_fraction_10kHz`` (share of a 100 µs period), ``hand_value`` (ns per step
-        of the hand-written C law, median), ``hand_ratio`` (the median over the pairs of
-        library / hand-written ns: ≤ 1 when the generated step is as fast),
-        ``hand_ratio_quartiles`` (the 25th and 75th percentiles of those ratios),
-        ``hand_ratio_min_time`` (fastest library run over fastest hand-written run),
-        ``hand_instructions``, ``hand_instructions_ratio``, ``hand_ratio_limit``,
-        ``meets_hand`` (both ratios within the limit), ``checksum_difference`` (relative,
-        of the summed torques of the two), ``compiler``, ``cflags``, ``machine``.
+        ``name`` (``c_step_<controller>``, then ``_clang`` for clang, ``_float`` for float),
+        ``value`` (ns per step, median over the runs), ``unit`` (``ns``), ``baseline`` (the
+        Python ``casadi.Function`` step), ``baseline_value`` (ns), ``ratio`` (baseline /
+        value: how many times faster C is), ``numpy_value``, ``ratio_numpy``, ``min_value``,
+        ``calls``, ``repeats``, ``real``, ``instructions`` (per step, or None),
+        ``instructions_method``, ``casadi_operations`` (SX operations of law + update),
+        ``target_ns``, ``meets_target``, ``period_fraction_10kHz`` (share of a 100 µs
+        period), ``hand_value`` (ns per step of the hand-written code, median),
+        ``hand_ratio`` (the median over the pairs of library / hand-written ns: ≤ 1 when the
+        generated step is as fast), ``hand_ratio_quartiles`` (the 25th and 75th
+        percentiles of those ratios), ``hand_ratio_min_time`` (fastest library run over
+        fastest hand-written run), ``hand_instructions``, ``hand_instructions_ratio``,
+        ``hand_ratio_limit``, ``meets_hand`` (both ratios within the limit),
+        ``checksum_difference`` (relative, of the summed torques of the two), ``compiler``,
+        ``cflags``, ``machine``.
+
+    Raises
+    ------
+    ValueError
+        For ``calls`` or ``repeats`` below 1 or an unknown ``real``.
+    RuntimeError
+        If the two disagree (their summed torques beyond :data:`CHECKSUM_RTOL`) or a call
+        returned a nonzero status.
 
     Notes
     -----
     The harness (template ``bench_pair.c``) links the library of ``controller`` (its ``flnn.c``
-    compiled on its own) and the law written by hand, :func:`hand_source` (included into the
-    harness, so the compiler may inline it), with ``-std=c99 -O2``; both cycle through 256
-    seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the initial
-    state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand-written law
-    back to back in alternating order, so a change of the machine's load or clock hits both runs
-    of a pair alike, and each run is timed on the thread's CPU clock
-    (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other processes take; the ratio
-    is the median of the pairs' ratios, its spread the quartiles. Instructions are the
-    difference of two callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on
-    a loaded machine (``perf stat -e instructions`` needs a hardware counter, which a virtual
-    machine often lacks). The two laws must agree (the sums of their torques over ``calls``
-    steps to 10⁻⁹ relative) or this raises ``RuntimeError``. The Python step calls the verified
-    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
-    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
+    compiled on its own) and the same job written by hand, :func:`hand_source` (included into
+    the harness, so the compiler may inline it), with ``-std=c99 -O2``; both cycle through 256
+    seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the
+    initial state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand code
+    back to back in alternating order, so a change of the machine's load or clock hits both
+    runs of a pair alike, and each run is timed on the thread's CPU clock
+    (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other processes take; the
+    ratio is the median of the pairs' ratios, its spread the quartiles. Instructions are the
+    difference of two callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable
+    on a loaded machine (``perf stat -e instructions`` needs a hardware counter, which a
+    virtual machine often lacks). The Python step calls the verified ``torque`` and
+    ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once) and applies
+    the same semi-implicit update; the NumPy step is :func:`numpy_step`.
     """
     controller = resolve_controllers((controller,))[0]
     if calls < 1 or repeats < 1:
         raise ValueError(f"calls and repeats must be >= 1 (got {calls}, {repeats})")
+    if real not in CHECKSUM_RTOL:
+        raise ValueError(f"real must be double or float (got {real!r})")
     design = controller_design(scenario) if design is None else design
     table = _bench_inputs(scenario)
     cflags = ("-std=c99", "-O2")
     runs = _time_c(scenario=scenario, controller=controller, design=design, table=table,
                    cc=cc, cflags=cflags, calls=calls, repeats=repeats,
-                   instructions=instructions, float_instructions=float_instructions)
+                   instructions=instructions, real=real)
     (per_step, count, checksum), (hand_step, hand_count, hand_checksum) = (
         runs["library"], runs["hand"])
-    if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
-        raise RuntimeError(f"{controller}: the library and the hand-written law disagree "
+    if not abs(checksum - hand_checksum) <= CHECKSUM_RTOL[real] * abs(hand_checksum):
+        raise RuntimeError(f"{controller}: the library and the hand-written code disagree "
                            f"(checksums {checksum!r}, {hand_checksum!r})")
     value = statistics.median(per_step)
     hand_value = statistics.median(hand_step)
@@ -490,18 +506,20 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
                                              design=design, table=table, calls=python_calls)
     kernels = kernel_functions(controller=controller, scenario=scenario, design=design)
     operations = kernels.law.n_instructions() + kernels.update.n_instructions()
+    suffix = ("" if cc == "gcc" else f"_{Path(cc).name}") + ("" if real == "double" else "_float")
     return {
-        "name": f"c_step_{controller}", "value": value, "unit": "ns",
+        "name": f"c_step_{controller}{suffix}", "value": value, "unit": "ns",
         "baseline": "the same step through the Python casadi.Function calls",
         "baseline_value": python_value, "ratio": python_value / value,
         "numpy_value": numpy_value, "ratio_numpy": numpy_value / value,
-        "min_value": min(per_step), "calls": calls, "repeats": repeats,
-        "instructions": count, "instructions_float": runs["float"],
+        "min_value": min(per_step), "calls": calls, "repeats": repeats, "real": real,
+        "instructions": count,
         "instructions_method": ("valgrind callgrind, instructions per step (torque + step)"
                                 if count is not None else
                                 "not measured (no valgrind): see casadi_operations"),
-        "hand_baseline": "the same law written by hand in C from SPEC.md (hand.c), same "
-                         "harness, compiler and flags, runs interleaved in one process",
+        "hand_baseline": "the library's job (law, limits, statuses, fault latch) written by "
+                         "hand from the paper's equations (hand.c), same harness, compiler "
+                         "and flags, runs interleaved in one process",
         "hand_value": hand_value, "hand_ratio": hand_ratio,
         "hand_ratio_quartiles": [float(q) for q in np.percentile(ratios, [25, 75])],
         "hand_ratio_min_time": min(per_step) / min(hand_step),
@@ -533,8 +551,10 @@ def _bench_inputs(scenario: Scenario, sets: int = 256) -> np.ndarray:
     return np.array(table)
 
 
-def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign) -> str:
-    """The hand-written C law of ``controller`` (template ``hand.c``): the speed baseline.
+def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign,
+                real: str = "double", limits: PlausibilityLimits | None = None) -> str:
+    """The library's job for ``controller``, written by hand (template ``hand.c``): the
+    speed baseline.
 
     Parameters
     ----------
@@ -544,6 +564,11 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
         ``thm1`` or ``thm2``.
     design : ControllerDesign
         The constants, baked in as numbers.
+    real : str
+        ``double`` or ``float``.
+    limits : PlausibilityLimits or None
+        The plausibility limits it checks; default the scenario's
+        (:func:`flnn_sym.codegen.limits.default_limits`), as the library's.
 
     Returns
     -------
@@ -553,53 +578,105 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     Raises
     ------
     ValueError
-        If F or Γ is not diagonal or the activation is not the paper's sigmoid of p (the
-        hand code is written for those).
+        If F or Γ is not a multiple of the identity or the activation is not the paper's
+        sigmoid of p with N = 9 (the hand code is written for those).
 
     Notes
     -----
-    Written from SPEC.md's equations, not from CasADi's code: the C a careful embedded
-    engineer would write (about 75 lines, no checks), the baseline the generated step is
-    compared with in :func:`bench_c_step`.
+    Written from the paper's equations, not from CasADi's code, as tightly as hand code
+    gets: the constants as literals with their products folded, only the nonzero entries
+    of the rows BᵀP of P, F and Γ as one number each, h(I + hL)⁻¹ as one number per block,
+    one division per neuron, the arm's terms factored; and the library's contract (the same
+    limits, statuses, fault latch and commit rules, the same checks on the bits), so that
+    the two do the same job. It is the baseline the generated step is compared with in
+    :func:`bench_c_step` and :func:`bench_m4_step`.
     """
     controller = resolve_controllers((controller,))[0]
     flnn = scenario.flnn
-    if flnn.activation != "sigmoid" or flnn.input_weights:
-        raise ValueError("the hand-written law is for the sigmoid of p with V = I")
+    if flnn.activation != "sigmoid" or flnn.input_weights or flnn.neurons != 9:
+        raise ValueError("the hand-written law is for the sigmoid of p with V = I (N = 9)")
     F, Gamma = np.asarray(design.F), np.asarray(design.Gamma)
-    if not (np.array_equal(F, np.diag(np.diag(F)))
-            and np.array_equal(Gamma, np.diag(np.diag(Gamma)))):
-        raise ValueError("the hand-written law is for diagonal F and Gamma")
+    f, g = F[0, 0], Gamma[0, 0]
+    if not (np.array_equal(F, f * np.eye(F.shape[0]))
+            and np.array_equal(Gamma, g * np.eye(DELTA_SIZE))):
+        raise ValueError("the hand-written law is for F = f I and Gamma = g I")
+    limits = default_limits(scenario) if limits is None else limits
     alpha = RobotParams.from_vector(design.p0).alpha()
+    grav = design.p0[-1]
     thm2 = controller == "thm2"
-    values = {f"a{i + 1}": c_double(a) for i, a in enumerate(alpha)}
-    values.update(
-        controller=controller, version=__version__, scenario=scenario.name,
-        neurons=str(flnn.neurons), kp=c_double(design.kp), kv=c_double(design.kv),
-        c0=c_double(design.c0), m=c_double(design.m), nu=c_double(design.nu),
-        g=c_double(design.p0[-1]), kappa=c_double(design.kappa1 if thm2 else design.kappa),
-        kappa2=c_double(design.kappa2), thm2="1" if thm2 else "0",
-        P_array=c_array("P", np.asarray(design.P).ravel(order="F")),
-        F_array=c_array("F", np.diag(F)), Gamma_array=c_array("Gamma", np.diag(Gamma)))
-    return render("hand.c", **values)
+    kappa = design.kappa1 if thm2 else design.kappa
+
+    def lit(v: float) -> str:
+        return c_real(float(v), real)
+
+    x = ("e0", "e1", "de0", "de1")
+    P = np.asarray(design.P)
+    rows = [" + ".join(f"{lit(P[2 + j, k])} * {x[k]}" for k in range(4) if P[2 + j, k] != 0)
+            or lit(0.0) for j in range(2)]
+    fx = "f" if real == "float" else ""
+    phi0 = 1.0 / (1.0 + np.exp(-1.0))
+    if thm2:
+        robust = f"""    {{
+        const hreal xn2 = e0 * e0 + e1 * e1 + de0 * de0 + de1 * de1;
+        hreal pn2 = {lit(phi0 * phi0)}, Psi1, Psi3, Psi4, sd, Grn;
+        for (i = 1; i < HAND_N; ++i) pn2 += phi[i] * phi[i];
+        Psi1 = sqrt{fx}(xn2);
+        Psi3 = sqrt{fx}(pn2);
+        Psi4 = sqrt{fx}(f0 * f0 + f1 * f1);
+        sd = s->D[0] + s->D[1] * Psi1 + s->D[2] * xn2 + s->D[3] * Psi3 + s->D[4] * Psi4;
+        gain = {lit(-1.0 / design.m)} * sd * sd / (rn * sd + {lit(design.nu)});
+        Grn = {lit(g)} * rn;
+        s->dD[0] = Grn - {lit(g * design.kappa2)} * s->D[0];
+        s->dD[1] = Grn * Psi1 - {lit(g * design.kappa2)} * s->D[1];
+        s->dD[2] = Grn * xn2 - {lit(g * design.kappa2)} * s->D[2];
+        s->dD[3] = Grn * Psi3 - {lit(g * design.kappa2)} * s->D[3];
+        s->dD[4] = Grn * Psi4 - {lit(g * design.kappa2)} * s->D[4];
+    }}"""
+    else:
+        robust = f"""    {{
+        const hreal fn2 = f0 * f0 + f1 * f1;
+        gain = {lit(-design.c0 / design.m)} * fn2 / (rn * sqrt{fx}(fn2) + {lit(design.nu)});
+    }}"""
+    weight_law = f"""    {{
+        const hreal Fr0 = {lit(f)} * r0, Fr1 = {lit(f)} * r1;
+        for (i = 0; i < HAND_N; ++i) {{
+            s->dW[i] = phi[i] * Fr0 - {lit(f * kappa)} * s->W[i];
+            s->dW[i + HAND_N] = phi[i] * Fr1 - {lit(f * kappa)} * s->W[i + HAND_N];
+        }}
+    }}"""
+    single = real == "float"
+    return render(
+        "hand.c", controller=controller, version=__version__, scenario=scenario.name,
+        real=real, neurons=str(flnn.neurons), f=fx,
+        bits_type="uint32_t" if single else "uint64_t",
+        exp_mask="UINT32_C(0x7F800000)" if single else "UINT64_C(0x7FF0000000000000)",
+        mag_mask="UINT32_C(0x7FFFFFFF)" if single else "UINT64_C(0x7FFFFFFFFFFFFFFF)",
+        real_bits="32" if single else "64",
+        q_max_bits=real_bits(limits.q_max, real), dq_max_bits=real_bits(limits.dq_max, real),
+        ddq_max_bits=real_bits(limits.ddq_max, real), h_max_bits=real_bits(limits.h_max, real),
+        kp=lit(design.kp), kv=lit(design.kv), phi0=lit(phi0), one=lit(1.0), two=lit(2.0),
+        r0=rows[0], r1=rows[1], robust=robust, weight_law=weight_law,
+        a1=lit(alpha[0]), a2=lit(alpha[1]), a3=lit(alpha[2]), a4=lit(alpha[3]),
+        a5g=lit(alpha[4] * grav), a6g=lit(alpha[5] * grav),
+        kappa_f=lit(kappa * f), kappa2_g=lit(design.kappa2 * g), thm2="1" if thm2 else "0")
 
 
 def _build_pair(*, scenario: Scenario, controller: str, design: ControllerDesign,
                 table: np.ndarray, cc: str, cflags: tuple[str, ...], directory: Path,
                 real: str = "double") -> Path:
-    """Write and compile ``bench_pair.c`` with the ``real`` library; return the program."""
+    """Write and compile ``bench_pair.c`` with the ``real`` library and the ``real`` hand
+    code; return the program."""
     s0 = initial_state(scenario, controller)
     D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     lib = directory / f"lib_{real}"
     generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                      prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
     write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
-                                           design=design))
+                                           design=design, real=real))
     write_text(lib / "bench_pair.c", render(
-        "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
+        "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
         lib_inputs=c_array("lib_inputs", table.ravel(), real=real),
-        hand_inputs=c_array("hand_inputs", table.ravel()),
         delta0=c_array("hand_delta0", D0)))
     program = directory / f"bench_pair_{real}"
     run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench_pair.c"),
@@ -609,16 +686,16 @@ def _build_pair(*, scenario: Scenario, controller: str, design: ControllerDesign
 
 def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
-            instructions: bool, float_instructions: bool) -> dict:
-    """Build ``bench_pair.c`` with the library and the hand-written law; time them in pairs.
+            instructions: bool, real: str = "double") -> dict:
+    """Build ``bench_pair.c`` with the ``real`` library and hand code; time them in pairs.
 
-    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…), "float":
-    instructions of the float library or None}``; run r of the one and run r of the other
-    are pair r of one process.
+    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``; run r of the
+    one and run r of the other are pair r of one process.
     """
     with tempfile.TemporaryDirectory() as tmp:
         program = _build_pair(scenario=scenario, controller=controller, design=design,
-                              table=table, cc=cc, cflags=cflags, directory=Path(tmp))
+                              table=table, cc=cc, cflags=cflags, directory=Path(tmp),
+                              real=real)
         run_command([str(program), str(min(calls, 10_000)), "2"])            # warm-up
         stdout = run_command([str(program), str(calls), str(repeats)]).stdout
         pairs = [line.split()[1:] for line in stdout.splitlines() if line.startswith("pair ")]
@@ -629,12 +706,6 @@ def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             count = (_callgrind_instructions(program, name, (2000, 12000)) if instructions
                      else None)
             out[name] = ([float(p[i]) for p in pairs], count, sums[name])
-        out["float"] = None
-        if instructions and float_instructions:
-            single = _build_pair(scenario=scenario, controller=controller, design=design,
-                                 table=table, cc=cc, cflags=cflags, directory=Path(tmp),
-                                 real="float")
-            out["float"] = _callgrind_instructions(single, "library", (2000, 12000))
     return out
 
 

@@ -125,7 +125,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from .codegen import CODEGEN_CONTROLLERS, CodegenError, generate_library, validate_c_identifier
+    import dataclasses
+
+    from .codegen import (
+        CODEGEN_CONTROLLERS,
+        CodegenError,
+        default_limits,
+        generate_library,
+        validate_c_identifier,
+    )
 
     try:
         validate_c_identifier(args.prefix)
@@ -136,8 +144,18 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     names = CODEGEN_CONTROLLERS if args.controller == "all" else (args.controller,)
     try:
         tau_max = None if args.tau_max is None else tuple(args.tau_max.split(","))
+        limits = default_limits(scenario)
+        for name in ("q_max", "dq_max", "ddq_max", "h_max"):
+            value = getattr(args, name)
+            if value is not None:
+                try:
+                    number = float(value)
+                except ValueError:
+                    raise CodegenError(name, f"must be a number (got {value!r})") from None
+                limits = dataclasses.replace(limits, **{name: number})
         files = generate_library(scenario=scenario, out_dir=out, controllers=names,
-                                 prefix=args.prefix, real=args.real, tau_max=tau_max)
+                                 prefix=args.prefix, real=args.real, tau_max=tau_max,
+                                 limits=limits)
     except CodegenError as exc:
         raise UsageError(f"--{exc.field.replace('_', '-')}", exc.rule) from None
     print(f"codegen: wrote {len(files)} files ({', '.join(names)}, prefix {args.prefix}) to "
@@ -331,6 +349,16 @@ def _add_codegen(sub) -> None:
                    help="optional joint torque limits in N m: the torque is clamped and the "
                         "adaptation frozen while it is (anti-windup; outside the theorems' "
                         "assumptions). Default: no limit")
+    p.add_argument("--q-max", metavar="RAD", default=None,
+                   help="plausibility limit on |q_i| and |q_d_i|: beyond it a torque call "
+                        "is a latched fault (default: 100 rad)")
+    p.add_argument("--dq-max", metavar="RAD_S", default=None,
+                   help="plausibility limit on |dq_i| and |dq_d_i| (default: 50 rad/s)")
+    p.add_argument("--ddq-max", metavar="RAD_S2", default=None,
+                   help="plausibility limit on |ddq_d_i| (default: 1000 rad/s^2)")
+    p.add_argument("--h-max", metavar="S", default=None,
+                   help="largest sample period the step accepts (default: 10 periods of "
+                        "[deployment] rate_hz, 0.01 s at 1 kHz)")
     p.set_defaults(func=_cmd_codegen)
 
 

@@ -20,13 +20,28 @@ from .library import manifest_prefix
 from .names import CodegenError, resolve_controllers
 from .sources import EXAMPLE_RATE
 
-__all__ = ["STRICT_CFLAGS", "SANITIZE_FLAGS", "CompileError", "CompiledLibrary", "run_command",
-           "compile_library", "run_test_vectors", "fixed_step_difference"]
+__all__ = ["GCC_WARNINGS", "CLANG_WARNINGS", "STRICT_CFLAGS", "SANITIZE_FLAGS", "CompileError",
+           "CompiledLibrary", "run_command", "compile_library", "run_test_vectors",
+           "fixed_step_difference"]
+
+GCC_WARNINGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow",
+                "-Wdouble-promotion", "-Wcast-qual", "-Wcast-align", "-Wstrict-prototypes",
+                "-Wmissing-prototypes", "-Wmissing-declarations", "-Wundef", "-Wfloat-equal",
+                "-Wswitch-default", "-Wformat=2", "-Wnull-dereference", "-Wduplicated-cond",
+                "-Wduplicated-branches", "-Wlogical-op", "-Wjump-misses-init",
+                "-Wredundant-decls", "-Wbad-function-cast", "-Wold-style-definition", "-Wvla",
+                "-Wwrite-strings", "-Werror")
+"""The documented warning set for gcc: every shipped C file (the library, CasADi's
+``<prefix>_casadi.c`` and ``<prefix>_plant.c``, the example, the test driver) compiles
+without a warning under it, in double and float, for x86-64 and for ARMv7-M."""
+
+CLANG_WARNINGS = ("-Weverything", "-Werror")
+"""The documented warning set for clang: every warning clang has, none excepted."""
 
 STRICT_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
                  "-Wshadow", "-Wdouble-promotion", "-Werror")
-"""The flags the library, the example and the test driver must compile cleanly with (gcc and
-clang, double and float)."""
+"""The flags the tests build the library, the example and the test driver with (gcc and
+clang); the full warning sets are :data:`GCC_WARNINGS` and :data:`CLANG_WARNINGS`."""
 
 SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                   "-fno-omit-frame-pointer", "-g")
@@ -140,8 +155,7 @@ def compile_library(*, library_dir: str | Path, build_dir: str | Path | None = N
         Extra link flags (e.g. the sanitizers).
     shared : bool
         Also build ``lib<prefix>.so`` with ``-fPIC`` from ``<prefix>.c`` and CasADi's
-        ``<prefix>_casadi.c`` (whose kernels ``casadi.external`` loads; built with the
-        ``cflags`` minus the warning flags, as CasADi wrote it).
+        ``<prefix>_casadi.c`` (whose kernels ``casadi.external`` loads).
 
     Returns
     -------
@@ -176,16 +190,15 @@ def compile_library(*, library_dir: str | Path, build_dir: str | Path | None = N
     if shared:
         lib = build / f"lib{prefix}.so"
         casadi_obj = build / f"{prefix}_casadi.o"
-        plain = [f for f in cflags if not f.startswith("-W")]
-        run_command([cc, *plain, "-fPIC", "-c", str(src / f"{prefix}_casadi.c"), "-o",
-                     str(casadi_obj)])
+        run_command([cc, *cflags, "-fPIC", "-I", str(src), "-c",
+                     str(src / f"{prefix}_casadi.c"), "-o", str(casadi_obj)])
         run_command([cc, *cflags, *ldflags, "-fPIC", "-shared", "-I", str(src), "-o", str(lib),
                      str(src / f"{prefix}.c"), str(casadi_obj), "-lm"])
     return CompiledLibrary(build_dir=build, prefix=prefix, example=programs["example"],
                            test_vectors=programs["test_vectors"], shared=lib)
 
 
-def run_test_vectors(*, executable: str | Path, csv: str | Path, rtol: float = 1e-12,
+def run_test_vectors(*, executable: str | Path, csv: str | Path, rtol: float | None = None,
                      env: dict | None = None) -> dict:
     """Run the generated test driver on a CSV of test vectors.
 
@@ -195,8 +208,9 @@ def run_test_vectors(*, executable: str | Path, csv: str | Path, rtol: float = 1
         The compiled ``test_vectors``.
     csv : str or Path
         Rows from :func:`write_test_vectors`.
-    rtol : float
-        Relative tolerance the driver applies.
+    rtol : float or None
+        One relative tolerance for every quantity; None: the driver's own, per quantity
+        (1e-12 each in double, the derived bounds in float).
     env : dict or None
         Environment (e.g. sanitizer options).
 
@@ -204,20 +218,23 @@ def run_test_vectors(*, executable: str | Path, csv: str | Path, rtol: float = 1
     -------
     dict
         ``returncode``, ``rows``, ``max_rel_error`` (quantity → largest relative error),
-        ``api_failures``, ``status_failures``, ``value_failures``, ``stdout``, ``stderr``.
+        ``rtol`` (quantity → the tolerance the driver applied), ``api_failures``,
+        ``status_failures``, ``value_failures``, ``stdout``, ``stderr``.
 
     Notes
     -----
     Does not raise on a failed check: the caller asserts on the numbers.
     """
-    proc = subprocess.run([str(executable), str(csv), repr(float(rtol))], check=False,
-                          capture_output=True, text=True, env=env, timeout=600)
+    command = [str(executable), str(csv)] + ([] if rtol is None else [repr(float(rtol))])
+    proc = subprocess.run(command, check=False, capture_output=True, text=True, env=env,
+                          timeout=600)
     out = {"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr,
-           "max_rel_error": {}}
+           "max_rel_error": {}, "rtol": {}}
     for line in proc.stdout.splitlines():
         parts = line.split()
-        if parts[:1] == ["max_rel_error"] and len(parts) == 3:
+        if parts[:1] == ["max_rel_error"] and len(parts) == 4:
             out["max_rel_error"][parts[1]] = float(parts[2])
+            out["rtol"][parts[1]] = float(parts[3])
         elif line.startswith("rows:"):
             out["rows"] = int(parts[1])
         elif line.startswith("api contract:"):

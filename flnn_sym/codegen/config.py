@@ -2,24 +2,27 @@
 
 ``api.c`` (package data) is plain C, the same for every library; this header gives it the
 names (prefix macros), the controllers (an X-macro over the CasADi kernels), the status
-texts (from :data:`flnn_sym.codegen.status.STATUS_TABLE`), the design constants as
-``static const`` arrays, the generator's version and a SHA-256 of the design constants.
+texts and the latching codes (from :data:`flnn_sym.codegen.status.STATUS_TABLE`), the design
+constants as ``static const`` arrays, the bits of the plausibility limits and the bytes of
+the design's SHA-256.
 """
 
 from __future__ import annotations
 
 import hashlib
+import struct
 
 import numpy as np
 
 from .. import __version__
 from ..controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import Scenario
+from .limits import PlausibilityLimits
 from .literals import c_array, c_real
 from .render import render
 from .status import STATUS_TABLE
 
-__all__ = ["design_sha256", "initial_weights", "config_header"]
+__all__ = ["design_sha256", "initial_weights", "real_bits", "config_header"]
 
 
 def design_sha256(design: ControllerDesign) -> str:
@@ -74,7 +77,32 @@ def initial_weights(scenario: Scenario, controller: str) -> tuple[np.ndarray, np
     D0 = s0[4 + 2 * n:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     if np.any(W0 != 0):
         raise ValueError("W_hat(0) must be zero")
-    return W0, D0
+    return W0, np.where(D0 == 0, 0.0, D0)      # -0 as +0, as the library stores it
+
+
+def real_bits(value: float, real: str = "double") -> str:
+    """The bits of ``value`` rounded to ``real``, as a C integer constant.
+
+    Parameters
+    ----------
+    value : float
+        A finite number.
+    real : str
+        ``double`` or ``float``.
+
+    Returns
+    -------
+    str
+        ``UINT64_C(0x...)`` or ``UINT32_C(0x...)``.
+
+    Notes
+    -----
+    The library compares the bits of its inputs with these (``API_Q_MAX_BITS`` …), so the
+    checks need no floating-point comparison.
+    """
+    if real == "float":
+        return f"UINT32_C(0x{struct.unpack('<I', struct.pack('<f', value))[0]:08X})"
+    return f"UINT64_C(0x{struct.unpack('<Q', struct.pack('<d', value))[0]:016X})"
 
 
 def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
@@ -87,8 +115,8 @@ def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
 
 
 def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
-                  controllers: tuple[str, ...], real: str = "double",
-                  tau_max: tuple[float, float] | None = None,
+                  controllers: tuple[str, ...], limits: PlausibilityLimits,
+                  real: str = "double", tau_max: tuple[float, float] | None = None,
                   adapts_delta: dict[str, bool] | None = None) -> str:
     """The text of ``<prefix>_config.h``.
 
@@ -102,6 +130,8 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         The library's prefix.
     controllers : tuple of str
         The controllers, in library order.
+    limits : PlausibilityLimits
+        The plausibility limits (their bits: ``API_Q_MAX_BITS`` …).
     real : str
         ``double`` or ``float``: the type of the arrays.
     tau_max : tuple of float or None
@@ -117,8 +147,9 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
 
     Notes
     -----
-    One line per controller in ``API_CONTROLLERS`` and per status code in
-    ``API_STATUS_TEXTS``; the arrays are exact (:func:`flnn_sym.codegen.literals.c_array`).
+    One line per controller in ``API_CONTROLLERS``, per status code in
+    ``API_STATUS_TEXTS`` and per latching code in ``API_LATCHING``; the arrays are exact
+    (:func:`flnn_sym.codegen.literals.c_array`).
     """
     p, P = prefix, prefix.upper()
     entries = [f"X({P}_{c.upper()}, {p}_{c})" for c in controllers]
@@ -128,7 +159,7 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         W0, D0 = initial_weights(scenario, c)
         adapts = True if adapts_delta is None else adapts_delta[c]
         arrays.append(f"/* {c} steps Delta_hat: {'yes' if adapts else 'no (its law is zero)'} */")
-        arrays.append(f"#define {p}_{c}_ADAPTS_DELTA {1 if adapts else 0}")
+        arrays.append(f"#define {p}_{c}_ADAPTS_DELTA {'1u' if adapts else '0u'}")
         arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
         arrays.append(c_array(f"{p}_{c}_W_hat0", W0, real=real))
         arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0, real=real))
@@ -138,10 +169,17 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         tau_max_config = (f"/* Torque limits [N m] (flnn-sym codegen --tau-max): the torque is "
                           f"clamped, the\n * adaptation frozen while it is. */\n"
                           f"#define API_TAU_MAX {{{limits}}}\n")
+    latching = [f"X({P}_{code.name})" for code in STATUS_TABLE if code.latches]
+    digest = bytes.fromhex(design_sha256(design))
+    design_bytes = ", ".join(f"0x{b:02X}u" for b in digest)
     return render(
         "config.h", p=p, P=P, version=__version__, scenario=scenario.name,
         k_size=str(design.layout.size), tau_max_config=tau_max_config,
+        q_max_bits=real_bits(limits.q_max, real), dq_max_bits=real_bits(limits.dq_max, real),
+        ddq_max_bits=real_bits(limits.ddq_max, real), h_max_bits=real_bits(limits.h_max, real),
+        design_bytes=design_bytes,
         controller_entries=" \\\n".join(f"    {e}" for e in entries),
         status_entries=" \\\n".join(f"    {s}" for s in statuses),
+        latching_entries=" \\\n".join(f"    {e}" for e in latching),
         k_array=c_array(f"{p}_k", design.constants(), groups=_k_groups(design), real=real),
         initial_arrays="\n".join(arrays))

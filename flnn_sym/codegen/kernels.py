@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import tempfile
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -24,8 +25,9 @@ from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
 __all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "unguarded_norms",
-           "constant_factors_first", "distributed_constants", "calls_first", "kernel_functions",
-           "generate_casadi", "kernel_sizes"]
+           "constant_factors_first", "distributed_constants", "calls_first",
+           "calls_scheduled_first", "kernel_functions", "warning_free", "generate_casadi",
+           "kernel_sizes"]
 
 
 @dataclass(frozen=True)
@@ -44,12 +46,13 @@ class KernelFunctions:
         dDelta_hat)``: both, fused, with the design's structural zeros of ``k`` compiled out.
     leakage : casadi.Function
         ``(h, k) -> (S_W, S_Delta)``: S = h (I + h L)⁻¹ per block, L =
-        −∂(derivative)/∂(state) of the adaptation law (its diagonal blocks); the factor h
-        is taken once per period, not once per weight and step.
+        −∂(derivative)/∂(state) of the adaptation law (its diagonal blocks), as the vector
+        of S's distinct entries (one each for a diagonal F and Γ with equal entries); the
+        factor h is taken once per period, not once per weight and step.
     update : casadi.Function
         ``(h, W_hat, Delta_hat, dW_hat, dDelta_hat, S_W, S_Delta) -> (W_hat_next,
-        Delta_hat_next)``: the semi-implicit Euler step z + S ż (``h`` is unused: S holds
-        it).
+        Delta_hat_next)``: the semi-implicit Euler step z + S ż over those distinct
+        entries (``h`` is unused: S holds it).
     adapts_delta : bool
         False when the law's Δ̂ derivative is exactly zero (Theorem 1): the step then keeps
         Δ̂ (``Delta_hat_next`` is ``Delta_hat``) and the library skips it.
@@ -559,6 +562,72 @@ def calls_first(fn: ca.Function) -> ca.Function:
         return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
 
 
+def calls_scheduled_first(fn: ca.Function) -> ca.Function:
+    """``fn`` with one more output, first: the values of its libm calls, in program order.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+
+    Returns
+    -------
+    casadi.Function
+        Outputs ``(calls, *fn's outputs)``; the same instructions.
+
+    Notes
+    -----
+    CasADi orders a function's instructions depth first from its outputs, so with the calls
+    as the first output every libm call (exp, sin, cos, sqrt) and the few operations its
+    argument needs come first, and the arithmetic that uses their results after them: no
+    value of that arithmetic is live across a call, and a call may change every
+    floating-point register (all of them are caller-saved on x86-64 and ARM), so nothing
+    is stored to the stack and loaded again around the calls. :func:`internal_kernels`
+    drops the extra output's stores from the C (it is never written). Theorem 2's
+    ``flnn_torque`` compiled by gcc 12 -O2: 664 instructions per call against 723, and the
+    time per step 11 % less.
+    """
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    calls = []
+    with _no_simplification():
+        for k in range(fn.n_instructions()):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            if op == ca.OP_INPUT:
+                value = inputs[args[0]].nz[args[1]]
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                value = ca.SX(fn.instruction_constant(k))
+            else:
+                value = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                         else ca.SX.binary(op, work[args[0]], work[args[1]]))
+                if op in _LIBM_OPERATIONS:
+                    calls.append(value)
+            work[res[0]] = value
+        return ca.Function(fn.name(), inputs, [ca.vertcat(*calls)] + outputs,
+                           fn.name_in(), ["calls"] + fn.name_out())
+
+
+def _distinct(S: ca.SX) -> tuple[list[ca.SX], list[int]]:
+    """The distinct expressions among the nonzeros of ``S``, and each nonzero's index."""
+    values: list[ca.SX] = []
+    index = []
+    for i in range(S.nnz()):
+        e = S.nz[i]
+        for j, v in enumerate(values):
+            if ca.is_equal(e, v, 64):
+                index.append(j)
+                break
+        else:
+            index.append(len(values))
+            values.append(e)
+    return values, index
+
+
 def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerDesign,
                      prefix: str = DEFAULT_PREFIX) -> KernelFunctions:
     """Build the functions of ``controller`` that the C library contains.
@@ -589,7 +658,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     -----
     ``law`` evaluates the verified ``torque`` and ``adaptation`` on the same symbols with
     every entry of ``k`` that is exactly zero in ``design`` replaced by a structural zero
-    (F, P and Γ are mostly zero in the default design), then shares common subexpressions
+    (F, P and Γ are mostly zero in the default design) and the entries of equal value by
+    one symbol (F = 20 I reads one number, so its products fold), then shares common
+    subexpressions
     (``casadi.cse``), drops the guards of the norms at 0 (:func:`unguarded_norms`: the same
     numbers and statuses), divides by each shared denominator once
     (:func:`shared_reciprocals`), multiplies constant factors first
@@ -608,8 +679,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     names_in = fns.torque.name_in()
     k = inputs[-1]
     k_values = design.constants()
-    k_pattern = ca.vertcat(*[k[i] if k_values[i] != 0 else ca.SX(0)
-                             for i in range(k_values.size)])
+    first: dict[float, int] = {}        # equal nonzero constants share one symbol
+    k_pattern = ca.vertcat(*[k[first.setdefault(float(v), i)] if v != 0 else ca.SX(0)
+                             for i, v in enumerate(k_values)])
     args = list(inputs[:-1]) + [k_pattern]
     outs = ca.cse(list(fns.torque.call(args)) + list(fns.adaptation.call(args)))
     # A law that leaves Delta_hat alone (Theorem 1: its derivative is exactly zero) has that
@@ -633,24 +705,101 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
         raise ValueError(f"{controller}: the adaptation leakage depends on the signals; the "
                          "semi-implicit step needs a law affine in W_hat and Delta_hat")
     h = ca.SX.sym("h")
-    S_W = h * ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0]))
-    S_Delta = h * ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE))
-    leakage = ca.Function(f"{prefix}_{controller}_leakage", [h, k], [S_W, S_Delta],
+    S_W = ca.cse(h * ca.solve(ca.SX.eye(J_W.shape[0]) - h * J_W, ca.SX.eye(J_W.shape[0])))
+    S_Delta = ca.cse(h * ca.solve(ca.SX.eye(DELTA_SIZE) - h * J_Delta, ca.SX.eye(DELTA_SIZE)))
+    (W_values, W_index), (D_values, D_index) = _distinct(S_W), _distinct(S_Delta)
+    leakage = ca.Function(f"{prefix}_{controller}_leakage", [h, k],
+                          [ca.vertcat(*W_values), ca.vertcat(*D_values)],
                           ["h", "k"], ["S_W", "S_Delta"])
 
     n = scenario.flnn.neurons
     W_u, D_u = ca.SX.sym("W_hat", n, 2), ca.SX.sym("Delta_hat", DELTA_SIZE)
     dW_u, dD_u = ca.SX.sym("dW_hat", n, 2), ca.SX.sym("dDelta_hat", DELTA_SIZE)
-    S_W_u = ca.SX.sym("S_W", S_W.sparsity())
-    S_D_u = ca.SX.sym("S_Delta", S_Delta.sparsity())
-    W_next = W_u + ca.reshape(ca.mtimes(S_W_u, ca.vec(dW_u)), n, 2)
-    D_next = D_u + ca.mtimes(S_D_u, dD_u) if adapts_delta else D_u
+    S_W_u = ca.SX.sym("S_W", len(W_values))
+    S_D_u = ca.SX.sym("S_Delta", len(D_values))
+    S_W_full = ca.SX(S_W.sparsity(), ca.vertcat(*[S_W_u[i] for i in W_index]))
+    S_D_full = ca.SX(S_Delta.sparsity(), ca.vertcat(*[S_D_u[i] for i in D_index]))
+    W_next = W_u + ca.reshape(ca.mtimes(S_W_full, ca.vec(dW_u)), n, 2)
+    D_next = D_u + ca.mtimes(S_D_full, dD_u) if adapts_delta else D_u
     update = ca.Function(f"{prefix}_{controller}_update",
                          [h, W_u, D_u, dW_u, dD_u, S_W_u, S_D_u], [W_next, D_next],
                          ["h", "W_hat", "Delta_hat", "dW_hat", "dDelta_hat", "S_W", "S_Delta"],
                          ["W_hat_next", "Delta_hat_next"])
     return KernelFunctions(controller=controller, torque=torque, adaptation=adaptation,
                            law=law, leakage=leakage, update=update, adapts_delta=adapts_delta)
+
+
+_FUNCTION = re.compile(r"^((?:static |CASADI_SYMBOL_EXPORT )[^;{}]*?\b(\w+)\(([^()]*)\)\s*)"
+                       r"\{\n(.*?)^\}", re.M | re.S)
+_DECLARATION = re.compile(r"\s+(?:const\s+)?(?:casadi_real|casadi_int|int|double|float)\b"
+                          r"[^=();]*;$")
+
+
+def _void_unused(match: re.Match) -> str:
+    """One function of CasADi's file, with ``(void)p;`` for each parameter it does not use."""
+    head, _, params, body = match.groups()
+    names = [re.findall(r"\w+", p)[-1] for p in params.split(",")
+             if p.strip() and p.strip() != "void"]
+    unused = [n for n in names if not re.search(rf"\b{n}\b", body)]
+    lines = body.split("\n")
+    k = 0
+    while k < len(lines) and _DECLARATION.match(lines[k]):
+        k += 1
+    lines[k:k] = [f"  (void){n};" for n in unused]
+    return head + "{\n" + "\n".join(lines) + "}"
+
+
+def warning_free(text: str, header: str, header_name: str) -> str:
+    """CasADi's generated C with the edits that make it compile without warnings.
+
+    Parameters
+    ----------
+    text : str
+        A file CasADi's ``CodeGenerator`` wrote.
+    header : str
+        The header it wrote with it (its prototypes).
+    header_name : str
+        That header's file name, which the file then includes.
+
+    Returns
+    -------
+    str
+        The same functions and statements, with ``(void)p;`` for each parameter a function
+        does not use, ``(a?b:0)`` written ``(!(a>=0&&a<=0)?b:0)`` (the same value: true
+        for a nonzero a and for a NaN, as C's conversion to bool; no implicit conversion
+        and no ``==`` on floats), the helpers ``casadi_sq`` and ``casadi_fabs`` static,
+        its header included and a prototype for each exported function the header lacks.
+
+    Notes
+    -----
+    What ``gcc -Wall -Wextra`` (unused parameters) and ``clang -Weverything``
+    (``-Wfloat-conversion``, ``-Wmissing-prototypes``) find in CasADi's output; the
+    arithmetic is CasADi's, untouched.
+    """
+    text = _FUNCTION.sub(_void_unused, text)
+    text = re.sub(r"\((a\d+)\?", r"(!(\1>=0&&\1<=0)?", text)
+    text = re.sub(r"^casadi_real (casadi_sq|casadi_fabs)\(", r"static casadi_real \1(", text,
+                  flags=re.M)
+    for helper in ("casadi_sq", "casadi_fabs"):          # a static helper must be used
+        if not re.search(rf"\b{helper}\(a", text):
+            text = re.sub(rf"^static casadi_real {helper}\(.*?^\}}\n", "", text,
+                          flags=re.M | re.S)
+            text = re.sub(rf"^#define {helper} .*\n", "", text, flags=re.M)
+    exported = re.findall(r"^CASADI_SYMBOL_EXPORT ([^{;]*?\b(\w+)\([^{;]*?\))\s*\{", text,
+                          flags=re.M)
+    missing = [f"CASADI_SYMBOL_EXPORT {sig};" for sig, name in exported
+               if not re.search(rf"\b{name}\(", header)]
+    marker = "/* Symbol visibility in DLLs */"
+    at = text.index(marker)
+    end = text.index("#endif\n\n", at) + len("#endif\n\n")
+    return (text[:end] + f'#include "{header_name}"\n\n'
+            + "/* Prototypes of the exported functions its header does not declare */\n"
+            + "\n".join(missing) + "\n\n" + text[end:])
+
+
+def _guarded(header: str, guard: str) -> str:
+    """CasADi's header inside an include guard (it has none)."""
+    return f"#ifndef {guard}\n#define {guard}\n\n{header.rstrip()}\n\n#endif /* {guard} */\n"
 
 
 def generate_casadi(functions: list[ca.Function], *, name: str, internal_prefix: str,
@@ -675,15 +824,22 @@ def generate_casadi(functions: list[ca.Function], *, name: str, internal_prefix:
 
     Notes
     -----
-    ``{"with_header": True, "prefix": internal_prefix}``; CasADi writes the files itself.
+    ``{"with_header": True, "prefix": internal_prefix}``; CasADi writes the files, then the
+    ``.c`` is rewritten by :func:`warning_free` and the header gets an include guard (the
+    returned texts are CasADi's own).
     """
     gen = ca.CodeGenerator(name, {"with_header": True, "prefix": internal_prefix})
     for fn in functions:
         gen.add(fn)
     gen.generate(str(directory) + os.sep)
     stem = name[:-2]
-    return ((directory / f"{stem}.c").read_text(encoding="utf-8"),
-            (directory / f"{stem}.h").read_text(encoding="utf-8"))
+    source = (directory / f"{stem}.c").read_text(encoding="utf-8")
+    header = (directory / f"{stem}.h").read_text(encoding="utf-8")
+    (directory / f"{stem}.c").write_text(warning_free(source, header, f"{stem}.h"),
+                                         encoding="utf-8")
+    (directory / f"{stem}.h").write_text(_guarded(header, f"{stem.upper()}_H"),
+                                         encoding="utf-8")
+    return source, header
 
 
 def kernel_sizes(header: str, name: str) -> dict[str, int]:
@@ -732,15 +888,22 @@ _BODY = re.compile(r"^static int (casadi_f\d+)\(const casadi_real\*\* arg, casad
                    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)^\}\n", re.M | re.S)
 
 
-def _kernel_body(name: str, body: str, n_in: int, n_out: int, real: str) -> str:
-    """One CasADi function body as a static function over restrict pointers."""
+def _kernel_body(name: str, body: str, n_in: int, n_out: int, real: str,
+                 skip: int = 0) -> str:
+    """One CasADi function body as a static function over restrict pointers (without its
+    first ``skip`` outputs: their stores are dropped)."""
     lines = body.rstrip("\n").split("\n")
     if not lines or lines[-1].strip() != "return 0;":
         raise RuntimeError(f"{name}: CasADi's body does not end with 'return 0;'")
-    text = "\n".join(lines[:-1])
+    text = "\n".join(line for line in lines[:-1]
+                     if not any(line.strip().startswith(f"if (res[{j}]!=0) res[{j}][")
+                                for j in range(skip)))
+    if skip:
+        text = re.sub(r"res\[(\d+)\]", lambda m: f"res[{int(m.group(1)) - skip}]", text)
+        n_out -= skip
     text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"in\1[\2]", text)
     text = re.sub(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=", r"out\1[\2]=", text)
-    text = re.sub(r"\((a\d+)\?", r"((\1!=0)?", text)          # no float-to-bool conversion
+    text = re.sub(r"\((a\d+)\?", r"(!(\1>=0&&\1<=0)?", text)          # no float-to-bool conversion
     text = text.replace("casadi_real", real).replace("casadi_fabs(", "fabs(")
     if real == "float":
         text = _LIBM_CALL.sub(lambda m: f"{m.group(1)}f(", text)
@@ -753,19 +916,21 @@ def _kernel_body(name: str, body: str, n_in: int, n_out: int, real: str) -> str:
     params += [f"{real} *restrict out{i}" for i in range(n_out)]
     unused = [f"    (void)in{i};" for i in range(n_in) if f"in{i}[" not in text]
     unused += [f"    (void)out{i};" for i in range(n_out) if f"out{i}[" not in text]
+    lines = text.split("\n")
+    k = 0                                  # the (void) casts after the declarations
+    while k < len(lines) and re.match(rf"\s+{real} a\w+", lines[k]):
+        k += 1
     head = f"static void {name}(" + ",\n        ".join(params) + ")\n{\n"
-    return head + "\n".join(unused + [text]) + "\n}\n"
+    return head + "\n".join(lines[:k] + unused + lines[k:]) + "\n}\n"
 
 
-def internal_kernels(c_text: str, functions: list[ca.Function], *, real: str = "double") -> str:
+def internal_kernels(functions: list[ca.Function], *, real: str = "double") -> str:
     """CasADi's code of ``functions`` as static C functions for the library's one compile unit.
 
     Parameters
     ----------
-    c_text : str
-        A file written by :func:`generate_casadi` that contains ``functions``.
     functions : list of casadi.Function
-        The kernels the API calls, by name.
+        The kernels the API calls.
     real : str
         ``double`` or ``float`` (:data:`REAL_TYPES`): the type of every number; with
         ``float`` the literals get an ``f`` suffix and libm's calls their float versions.
@@ -784,22 +949,32 @@ def internal_kernels(c_text: str, functions: list[ca.Function], *, real: str = "
 
     Notes
     -----
-    The statements are CasADi's, in CasADi's order; only the access to the arguments
-    changes (``arg[i]? arg[i][j] : 0`` becomes ``in<i>[j]``, ``if (res[i]!=0) res[i][j]=``
-    becomes ``out<i>[j]=``) and ``(a?b:0)`` tests ``a!=0`` explicitly (the same value, no
-    implicit float-to-bool conversion). Static, so no kernel is visible outside the
-    library's object and two libraries never collide; restrict and the fixed arguments
-    let the compiler inline them into the API.
+    One CasADi ``CodeGenerator`` (in a temporary directory) writes the functions, each with
+    its libm calls scheduled first (:func:`calls_scheduled_first`; the extra output's
+    stores are dropped). The statements are CasADi's, in CasADi's order; only the access to
+    the arguments changes (``arg[i]? arg[i][j] : 0`` becomes ``in<i>[j]``,
+    ``if (res[i]!=0) res[i][j]=`` becomes ``out<i>[j]=``) and ``(a?b:0)`` tests
+    ``!(a>=0&&a<=0)`` (the same value, no implicit float-to-bool conversion). Static, so no
+    kernel is visible outside the library's object and two libraries never collide;
+    restrict and the fixed arguments let the compiler inline them into the API.
     """
     if real not in REAL_TYPES:
         raise ValueError(f"real must be one of {', '.join(REAL_TYPES)} (got {real!r})")
+    scheduled = [calls_scheduled_first(fn) for fn in functions]
+    gen = ca.CodeGenerator("kernels.c", {"prefix": "internal_"})
+    for fn in scheduled:
+        gen.add(fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + os.sep)
+        c_text = (Path(tmp) / "kernels.c").read_text(encoding="utf-8")
     wrappers = dict(_WRAPPER.findall(c_text))
     bodies = dict(_BODY.findall(c_text))
     parts = [f"static {real} casadi_sq({real} x)\n{{\n    return x * x;\n}}\n"]
-    for fn in functions:
+    for fn in scheduled:
         inner = wrappers.get(fn.name())
         if inner is None or inner not in bodies:
             raise RuntimeError(f"{fn.name()} is not in CasADi's generated code")
-        parts.append(f"/* {fn.name()}: CasADi's {inner} */\n"
-                     + _kernel_body(fn.name(), bodies[inner], fn.n_in(), fn.n_out(), real))
+        parts.append(f"/* {fn.name()}: CasADi's {inner}, libm calls first */\n"
+                     + _kernel_body(fn.name(), bodies[inner], fn.n_in(), fn.n_out(), real,
+                                    skip=1))
     return "\n".join(parts)

@@ -19,8 +19,9 @@ from ..dynamics import model_functions
 from ..files import replace_directory, write_json, write_text
 from ..scenario import Scenario, scenario_to_toml
 from ..trajectory import trajectory_function
-from .config import config_header, design_sha256
+from .config import config_header, design_sha256, initial_weights
 from .kernels import REAL_TYPES, generate_casadi, internal_kernels, kernel_functions, renamed
+from .limits import PlausibilityLimits, check_baked_constants, default_limits, validate_limits
 from .names import (
     CODEGEN_CONTROLLERS,
     DEFAULT_PREFIX,
@@ -39,7 +40,7 @@ from .sources import (
     library_source,
     vectors_driver_source,
 )
-from .vectors import TEST_VECTOR_COUNT, write_test_vectors
+from .vectors import DOUBLE_RTOL, TEST_VECTOR_COUNT, VECTOR_GROUPS, write_test_vectors
 
 __all__ = ["MANIFEST", "GENERATOR", "library_files", "manifest_prefix", "generate_library"]
 
@@ -108,13 +109,14 @@ def _check_out_dir(out: Path) -> None:
 
 def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
              controllers: tuple[str, ...], build: Path, real: str,
-             tau_max: tuple[float, float] | None) -> dict[str, str]:
+             tau_max: tuple[float, float] | None,
+             limits: PlausibilityLimits) -> dict[str, str]:
     """Write CasADi's files into ``build``; return the texts of all the others."""
     kernels = {c: kernel_functions(controller=c, scenario=scenario, design=design,
                                    prefix=prefix) for c in controllers}
     functions = [fn for kf in kernels.values() for fn in kf.all()]
-    casadi_source, _ = generate_casadi(functions, name=f"{prefix}_casadi.c",
-                                       internal_prefix=f"{prefix}_casadi_", directory=build)
+    generate_casadi(functions, name=f"{prefix}_casadi.c", internal_prefix=f"{prefix}_casadi_",
+                    directory=build)
     called = [fn for kf in kernels.values() for fn in (kf.law, kf.leakage, kf.update)]
     model = model_functions()
     traj = trajectory_function(scenario.trajectory)
@@ -123,16 +125,18 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     _, plant_header = generate_casadi(plant, name=f"{prefix}_plant.c",
                                       internal_prefix=f"{prefix}_plant_casadi_",
                                       directory=build)
+    kernel_text = internal_kernels(called, real=real).rstrip("\n")
     texts = {
         f"{prefix}.h": header_source(scenario=scenario, design=design, prefix=prefix,
-                                     kernels=kernels, real=real, tau_max=tau_max),
+                                     kernels=kernels, limits=limits, real=real,
+                                     tau_max=tau_max, kernel_text=kernel_text),
         f"{prefix}_config.h": config_header(
             scenario=scenario, design=design, prefix=prefix, controllers=controllers,
-            real=real, tau_max=tau_max,
+            limits=limits, real=real, tau_max=tau_max,
             adapts_delta={c: kf.adapts_delta for c, kf in kernels.items()}),
         f"{prefix}_kernels.h": render(
             "kernels.h", p=prefix, version=__version__, scenario=scenario.name, real=real,
-            kernels=internal_kernels(casadi_source, called, real=real).rstrip("\n")),
+            kernels=kernel_text),
         f"{prefix}.c": library_source(scenario=scenario, prefix=prefix),
         "main.c": example_source(scenario=scenario, prefix=prefix, controllers=controllers,
                                  plant_header=plant_header),
@@ -144,7 +148,8 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
 
 def _write_manifest(build: Path, *, scenario: Scenario, design: ControllerDesign, prefix: str,
                     controllers: tuple[str, ...], real: str,
-                    tau_max: tuple[float, float] | None) -> list[str]:
+                    tau_max: tuple[float, float] | None,
+                    limits: PlausibilityLimits) -> list[str]:
     """Write ``manifest.json`` over the files in ``build``; return their names."""
     files = sorted(f.name for f in build.iterdir() if f.is_file())
     digests = {name: hashlib.sha256((build / name).read_bytes()).hexdigest() for name in files}
@@ -152,8 +157,8 @@ def _write_manifest(build: Path, *, scenario: Scenario, design: ControllerDesign
         "generator": GENERATOR, "version": __version__, "scenario": scenario.name,
         "prefix": prefix, "controllers": list(controllers), "real": real,
         "tau_max": None if tau_max is None else list(tau_max),
-        "design_sha256": design_sha256(design), "library": library_files(prefix),
-        "files": digests})
+        "limits": limits.as_dict(), "design_sha256": design_sha256(design),
+        "library": library_files(prefix), "files": digests})
     return files
 
 
@@ -161,7 +166,8 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
                      controllers: tuple[str, ...] | str = CODEGEN_CONTROLLERS,
                      prefix: str = DEFAULT_PREFIX, design: ControllerDesign | None = None,
                      test_vector_count: int = TEST_VECTOR_COUNT, real: str = "double",
-                     tau_max: tuple[float, float] | None = None) -> list[Path]:
+                     tau_max: tuple[float, float] | None = None,
+                     limits: PlausibilityLimits | None = None) -> list[Path]:
     """Write the C library of ``controllers`` to ``out_dir``.
 
     Parameters
@@ -188,6 +194,9 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
         Optional torque limits (T1, T2) > 0: the torque is clamped and the adaptation
         frozen while it is (anti-windup; outside the theorems' assumptions). Default none.
         [N m]
+    limits : PlausibilityLimits or None
+        The inputs beyond which a call is a fault (``<PREFIX>_Q_MAX`` …); default
+        :func:`~flnn_sym.codegen.limits.default_limits` of the scenario.
 
     Returns
     -------
@@ -197,7 +206,9 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     Raises
     ------
     CodegenError
-        A bad prefix, controller, real type, torque limit or output directory.
+        A bad prefix, controller, real type, torque or plausibility limit, output directory,
+        or a number that does not survive the rounding to ``real``
+        (:func:`~flnn_sym.codegen.limits.check_baked_constants`).
     ScenarioError
         A scenario name that cannot appear in C.
 
@@ -213,26 +224,36 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     if real not in REAL_TYPES:
         raise CodegenError("real", f"must be one of {', '.join(REAL_TYPES)} (got {real!r})")
     tau_max = validate_tau_max(tau_max)
+    limits = validate_limits(default_limits(scenario) if limits is None else limits)
     check_scenario_name(scenario)
     out = Path(out_dir)
     _check_out_dir(out)
     design = controller_design(scenario) if design is None else design
+    initial = {}
+    for c in controllers:
+        W0, D0 = initial_weights(scenario, c)
+        initial[f"{c} W_hat(0)"], initial[f"{c} Delta_hat(0)"] = W0, D0
+    check_baked_constants(design=design, real=real, limits=limits, tau_max=tau_max,
+                          initial=initial)
     out.parent.mkdir(parents=True, exist_ok=True)
     build = Path(tempfile.mkdtemp(prefix=f".{out.name}.build.", dir=out.parent))
     try:
         texts = _sources(scenario=scenario, design=design, prefix=prefix,
-                         controllers=controllers, build=build, real=real, tau_max=tau_max)
+                         controllers=controllers, build=build, real=real, tau_max=tau_max,
+                         limits=limits)
         for name, text in texts.items():
             write_text(build / name, text)
         csv = write_test_vectors(path=build / "test_vectors.csv", scenario=scenario,
                                  design=design, controllers=controllers,
-                                 count=test_vector_count, real=real)
-        rtol = 1e-12 if real == "double" else \
-            float_tolerance(csv=csv, scenario=scenario, design=design)["rtol"]
+                                 count=test_vector_count, real=real, limits=limits)
+        rtol = (dict.fromkeys(VECTOR_GROUPS, DOUBLE_RTOL) if real == "double" else
+                float_tolerance(csv=csv, scenario=scenario, design=design)["by_group"])
         write_text(build / "test_vectors.c", vectors_driver_source(
-            scenario=scenario, prefix=prefix, controllers=controllers, default_rtol=rtol))
+            scenario=scenario, prefix=prefix, controllers=controllers, group_rtol=rtol,
+            limits=limits, real=real))
         files = _write_manifest(build, scenario=scenario, design=design, prefix=prefix,
-                                controllers=controllers, real=real, tau_max=tau_max)
+                                controllers=controllers, real=real, tau_max=tau_max,
+                                limits=limits)
         replace_directory(out, build)
     except BaseException:
         shutil.rmtree(build, ignore_errors=True)

@@ -8,6 +8,8 @@ values computed here; the per-controller and per-status parts are one line each.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from .. import __version__
@@ -15,6 +17,7 @@ from ..controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import PARAM_NAMES, Scenario
 from .config import design_sha256
 from .kernels import KernelFunctions, kernel_sizes
+from .limits import PlausibilityLimits
 from .literals import (
     c_array,
     c_double,
@@ -26,11 +29,12 @@ from .literals import (
 )
 from .names import CONTROLLER_IDS
 from .render import fill, render, template_text
-from .status import SIGNAL_LIMIT, STATUS_TABLE
-from .vectors import vector_csv_columns
+from .stack import image_size, stack_bounds, state_reals
+from .status import STATUS_TABLE
+from .vectors import VECTOR_GROUPS, vector_csv_columns
 
-__all__ = ["EXAMPLE_RATE", "LIBM_CALLS", "API_TEMPLATE", "header_source", "library_source",
-           "example_source", "vectors_driver_source", "build_files"]
+__all__ = ["EXAMPLE_RATE", "LIBM_CALLS", "API_TEMPLATE", "version_parts", "header_source",
+           "library_source", "example_source", "vectors_driver_source", "build_files"]
 
 EXAMPLE_RATE = 1000.0
 """Sample rate of the example's fixed-step loop. [Hz]"""
@@ -74,17 +78,54 @@ def _constants_comment(design: ControllerDesign) -> list[str]:
 
 def _status_lines(P: str, p: str) -> str:
     """The STATUS section of the header comment, from the status table."""
+    heads = [f"{P}_{code.name} ({code.value})" for code in STATUS_TABLE]
+    width = max(len(h) for h in heads) + 1
     lines = []
-    for code in STATUS_TABLE:
-        head = f"{P}_{code.name} ({code.value})".ljust(len(P) + 24)
-        lines.append(f" *   {head} {code.meaning[0]}")
-        lines.extend(" *" + " " * 32 + line for line in code.meaning[1:])
+    for head, code in zip(heads, STATUS_TABLE, strict=True):
+        if 5 + width + max(len(m) for m in code.meaning) <= 100:
+            lines.append(f" *   {head.ljust(width)}{code.meaning[0]}")
+            lines.extend(" *" + " " * (3 + width) + line for line in code.meaning[1:])
+        else:
+            lines.append(f" *   {head} ")
+            lines.extend(" *" + " " * 8 + line for line in code.meaning)
     return fill("\n".join(lines), "STATUS_TABLE", p=p, P=P)
 
 
+def version_parts(version: str = __version__) -> tuple[int, int, int]:
+    """MAJOR, MINOR, PATCH of a version string ``X.Y.Z`` (trailing text ignored).
+
+    Parameters
+    ----------
+    version : str
+        E.g. ``0.1.0``.
+
+    Returns
+    -------
+    tuple of int
+        The three numbers (each below 1000).
+
+    Raises
+    ------
+    RuntimeError
+        If the version does not start with three numbers below 1000 (a packaging fault:
+        ``<PREFIX>_VERSION_NUMBER`` is MAJOR * 1000000 + MINOR * 1000 + PATCH).
+
+    Notes
+    -----
+    ``0.1.0`` gives (0, 1, 0) and ``<PREFIX>_VERSION_NUMBER`` 1000.
+    """
+    match = re.match(r"(\d+)\.(\d+)\.(\d+)", version)
+    parts = tuple(int(g) for g in match.groups()) if match else ()
+    if len(parts) != 3 or any(v >= 1000 for v in parts):
+        raise RuntimeError(f"flnn_sym version {version!r} is not MAJOR.MINOR.PATCH with "
+                           "numbers below 1000")
+    return parts                                    # type: ignore[return-value]
+
+
 def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
-                  kernels: dict[str, KernelFunctions], real: str = "double",
-                  tau_max: tuple[float, float] | None = None) -> str:
+                  kernels: dict[str, KernelFunctions], limits: PlausibilityLimits,
+                  real: str = "double", tau_max: tuple[float, float] | None = None,
+                  kernel_text: str = "") -> str:
     """The text of ``<prefix>.h``, the API a control loop includes.
 
     Parameters
@@ -97,10 +138,14 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         The library's prefix.
     kernels : dict
         Controller → :class:`~flnn_sym.codegen.kernels.KernelFunctions`, in library order.
+    limits : PlausibilityLimits
+        The plausibility limits (``<PREFIX>_Q_MAX`` …).
     real : str
         ``double`` or ``float``: ``<prefix>_real``.
     tau_max : tuple of float or None
         The torque limits, or None. [N m]
+    kernel_text : str
+        The text of ``<prefix>_kernels.h`` (its locals size the stack bounds).
 
     Returns
     -------
@@ -109,34 +154,49 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
 
     Notes
     -----
-    The status enum and its documentation come from
+    The status constants and their documentation come from
     :data:`~flnn_sym.codegen.status.STATUS_TABLE`; the sizes of the state's caches from the
-    leakage kernels' sparsity.
+    leakage kernels' outputs; the stack bounds from :func:`flnn_sym.codegen.stack.stack_bounds`.
     """
     p, P = prefix, prefix.upper()
     controllers = tuple(kernels)
+    n = scenario.flnn.neurons
     delta0 = "unused (thm1)"
     if "thm2" in controllers:
-        D0 = initial_state(scenario, "thm2")[4 + 2 * scenario.flnn.neurons:]
+        D0 = initial_state(scenario, "thm2")[4 + 2 * n:]
         delta0 = "[" + ", ".join(number_text(v) for v in D0) + "] (thm2)"
     tau_max_doc = tau_max_macro = ""
     if tau_max is not None:
-        limits = ", ".join(number_text(v) for v in tau_max)
+        shown = ", ".join(number_text(v) for v in tau_max)
         tau_max_macro = (f"\n#define {P}_TAU_MAX_1 {c_real(tau_max[0], real)}   /* torque limits "
                          f"[N m] */\n#define {P}_TAU_MAX_2 {c_real(tau_max[1], real)}")
         tau_max_doc = (f"\n *\n * TORQUE LIMITS (flnn-sym codegen --tau-max): |tau_i| <= "
-                       f"[{limits}] N m."
+                       f"[{shown}] N m."
                        f"\n * A torque beyond a limit is clamped to it and, while it is, the "
                        f"adaptation is\n * frozen (anti-windup: the step keeps W_hat and "
                        f"Delta_hat; state->saturated is 1).\n * Saturation is outside the "
                        f"assumptions of Theorems 1 and 2: their guarantees do not\n * cover "
                        f"a saturating loop.")
     libm = ", ".join(f"{f}f" if real == "float" else f for f in LIBM_CALLS)
+    major, minor, patch = version_parts()
+    s_w = max(kf.leakage.sparsity_out(0).nnz() for kf in kernels.values())
+    s_delta = max(kf.leakage.sparsity_out(1).nnz() for kf in kernels.values())
+    stack = stack_bounds(kernel_text=kernel_text, real=real, neurons=n, s_w_size=s_w,
+                         s_delta_size=s_delta)
+    latching = [f"{P}_{code.name}" for code in STATUS_TABLE if code.latches]
+    latching_lines = "\n".join(" *     " + ", ".join(latching[i:i + 3]) + ","
+                               for i in range(0, len(latching), 3)).rstrip(",") + ":"
     return render(
         "header.h", p=p, P=P, version=__version__, scenario=scenario.name, real=real,
+        version_major=str(major), version_minor=str(minor), version_patch=str(patch),
+        version_number=str(major * 1_000_000 + minor * 1000 + patch),
         real_bits="32" if real == "float" else "64", design_sha256=design_sha256(design),
-        signal_limit=c_real(SIGNAL_LIMIT, real), libm=libm, tau_max_doc=tau_max_doc,
-        tau_max_macro=tau_max_macro,
+        libm=libm, tau_max_doc=tau_max_doc, tau_max_macro=tau_max_macro,
+        q_max=number_text(limits.q_max), dq_max=number_text(limits.dq_max),
+        ddq_max=number_text(limits.ddq_max), h_max=number_text(limits.h_max),
+        q_max_c=c_real(limits.q_max, real), dq_max_c=c_real(limits.dq_max, real),
+        ddq_max_c=c_real(limits.ddq_max, real), h_max_c=c_real(limits.h_max, real),
+        latching_lines=latching_lines,
         weights_indent=" " * len(f"{p}_status {p}_set_weights("),
         description=comment_safe(scenario.description),
         controller_lines="\n".join(f" *   {P}_{c.upper()}: {_DESCRIBE[c]}."
@@ -144,11 +204,13 @@ def header_source(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         first_id=f"{P}_{controllers[0].upper()}", status_lines=_status_lines(P, p),
         constants_lines="\n".join(f" *   {comment_safe(line)}"
                                    for line in _constants_comment(design)),
-        delta0=delta0, neurons=str(scenario.flnn.neurons),
-        w_size=str(2 * scenario.flnn.neurons), delta_size=str(DELTA_SIZE),
-        k_size=str(design.layout.size),
-        s_w_size=str(max(kf.leakage.sparsity_out(0).nnz() for kf in kernels.values())),
-        s_delta_size=str(max(kf.leakage.sparsity_out(1).nnz() for kf in kernels.values())),
+        delta0=delta0, neurons=str(n), w_size=str(2 * n), delta_size=str(DELTA_SIZE),
+        k_size=str(design.layout.size), s_w_size=str(s_w), s_delta_size=str(s_delta),
+        image_size=str(image_size(neurons=n, real=real)),
+        state_reals=state_reals(neurons=n, s_w_size=s_w, s_delta_size=s_delta),
+        stack_torque=str(stack["torque"]), stack_step=str(stack["step"]),
+        stack_save=str(stack["save"]), stack_restore=str(stack["restore"]),
+        stack_init=str(stack["init"]), stack_max=str(max(stack.values())),
         controller_enum=",\n".join(f"    {P}_{c.upper()} = {CONTROLLER_IDS[c]}"
                                     for c in controllers),
         status_enum=",\n".join(f"    {P}_{code.name} = {code.value}" for code in STATUS_TABLE),
@@ -176,11 +238,6 @@ def library_source(*, scenario: Scenario, prefix: str) -> str:
     """
     return render("library.c", p=prefix, version=__version__, scenario=scenario.name,
                   api=template_text(API_TEMPLATE).rstrip("\n"))
-
-
-def _controller_table(prefix: str, controllers: tuple[str, ...]) -> str:
-    """The rows of the example's and the driver's ``controllers[]`` table."""
-    return "\n".join(f'    {{"{c}", {prefix.upper()}_{c.upper()}}},' for c in controllers)
 
 
 def example_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, ...],
@@ -223,11 +280,14 @@ def example_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, .
         q_d=comment_safe(", ".join(scenario.trajectory.q_d)), param_names=", ".join(PARAM_NAMES),
         p_array=c_array("example_p", arm.vector()), d_array=c_array("example_d", np.ones(2)),
         y0_array=c_array("example_y0", s0[:4]), traj=traj, fwd=fwd,
-        names=", ".join(controllers), controller_table=_controller_table(p, controllers))
+        names=", ".join(controllers),
+        controller_names="\n".join(f'    "{c}",' for c in controllers),
+        controller_ids="\n".join(f"    {p.upper()}_{c.upper()}," for c in controllers))
 
 
 def vectors_driver_source(*, scenario: Scenario, prefix: str, controllers: tuple[str, ...],
-                          default_rtol: float = 1e-12) -> str:
+                          group_rtol: dict[str, float], limits: PlausibilityLimits,
+                          real: str = "double") -> str:
     """The text of ``test_vectors.c``, the driver that checks the library against the CSV.
 
     Parameters
@@ -238,10 +298,14 @@ def vectors_driver_source(*, scenario: Scenario, prefix: str, controllers: tuple
         The library's prefix.
     controllers : tuple of str
         The library's controllers.
-    default_rtol : float
-        The relative tolerance without a command-line argument (``make check``, ``ctest``):
-        1e-12 in double, the derived bound of
-        :func:`flnn_sym.codegen.precision.float_tolerance` in float.
+    group_rtol : dict
+        Quantity (:data:`~flnn_sym.codegen.vectors.VECTOR_GROUPS`) → its relative tolerance
+        without a command-line argument (``make check``, ``ctest``): 1e-12 each in double,
+        the derived bounds of :func:`flnn_sym.codegen.precision.float_tolerance` in float.
+    limits : PlausibilityLimits
+        The plausibility limits (the API checks feed values just beyond them).
+    real : str
+        ``double`` or ``float``.
 
     Returns
     -------
@@ -254,11 +318,16 @@ def vectors_driver_source(*, scenario: Scenario, prefix: str, controllers: tuple
     """
     header = vector_csv_columns(scenario.flnn.neurons)
     num_values = len(header) - 1
+    rtol = ", ".join(repr(float(group_rtol[g])) for g in VECTOR_GROUPS)
     return render(
         "test_vectors.c", p=prefix, P=prefix.upper(), version=__version__,
-        scenario=scenario.name, num_values=str(num_values), default_rtol=repr(float(default_rtol)),
+        scenario=scenario.name, num_values=str(num_values), group_rtol=rtol,
+        rtol_text=", ".join(f"{g} {group_rtol[g]:.3g}" for g in VECTOR_GROUPS),
         line_max=str(32 * (num_values + 1) + 256), header=c_string_lines(",".join(header)),
-        controller_table=_controller_table(prefix, controllers))
+        controller_names="\n".join(f'    "{c}",' for c in controllers),
+        controller_ids="\n".join(f"    {prefix.upper()}_{c.upper()}," for c in controllers),
+        controller_adapts="\n".join(f"    {1 if c == 'thm2' else 0}," for c in controllers),
+        group_names=", ".join(f'"{g}"' for g in VECTOR_GROUPS))
 
 
 def build_files(*, scenario: Scenario, prefix: str,
@@ -283,9 +352,11 @@ def build_files(*, scenario: Scenario, prefix: str,
     -----
     The templates write a literal ``$`` as ``$$`` (``$$(CC)``, ``$${CMAKE_...}``).
     """
-    values = dict(p=prefix, P=prefix.upper(), version=__version__, scenario=scenario.name,
-                  controllers=", ".join(controllers))
+    major, minor, patch = version_parts()
+    values = dict(p=prefix, P=prefix.upper(), version=f"{major}.{minor}.{patch}",
+                  scenario=scenario.name, controllers=", ".join(controllers),
+                  version_major_minor=f"{major}.{minor}")
     used = {"Makefile": ("p", "version", "scenario"),
-            "CMakeLists.txt": ("p", "P", "version", "scenario"),
+            "CMakeLists.txt": ("p", "P", "version", "scenario", "version_major_minor"),
             "README.md": ("p", "version", "scenario", "controllers")}
     return {name: render(name, **{k: values[k] for k in keys}) for name, keys in used.items()}

@@ -1,4 +1,5 @@
-/* bench_pair.c -- ${p}_torque + ${p}_step against the hand-written law of hand.c, interleaved.
+/* bench_pair.c -- ${p}_torque + ${p}_step against the same job written by hand (hand.c),
+ * interleaved.
  *
  * usage: bench_pair CALLS PAIRS [library|hand]
  * Without a third argument: PAIRS pairs of timed runs of CALLS steps, the library's run and
@@ -7,7 +8,8 @@
  * runs of a pair alike. With "library" or "hand": only that law, PAIRS runs (for callgrind).
  * Every run starts from the initial state and walks the same inputs, so the runs of one law
  * compute the same numbers; their torque sums are printed for the comparison of the two.
- * The library may be the float one (its inputs are then the table rounded to float).
+ * The library and the hand code may be the float ones (the inputs are then the table rounded
+ * to float); both get the same inputs and return their statuses, OR-ed together.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -21,7 +23,6 @@
 #define SETS ${sets}
 #define H ${h}
 ${lib_inputs}
-${hand_inputs}
 ${delta0}
 
 static double now_ns(void)
@@ -51,17 +52,19 @@ static double run_library(long calls, double *checksum, int *status)
     return (stop - start) / (double)calls;
 }
 
-static double run_hand(long calls, double *checksum)
+static double run_hand(long calls, double *checksum, int *status)
 {
-    double tau[2], sum = 0.0, start, stop;
+    ${p}_real tau[2];
+    double sum = 0.0, start, stop;
     long i;
     hand_state s;
     hand_init(&s, hand_delta0);
     start = now_ns();
     for (i = 0; i < calls; ++i) {
-        const double *x = hand_inputs + 10 * (i % SETS);
-        hand_torque(&s, x, x + 2, x + 4, x + 6, x + 8, tau);
-        hand_step(&s, H);
+        const ${p}_real *x = lib_inputs + 10 * (i % SETS);
+        *status |= (int)hand_torque(&s, (${p}_real)((double)i * H), x, x + 2, x + 4, x + 6,
+                                    x + 8, tau);
+        *status |= (int)hand_step(&s, H);
         sum += tau[0] + tau[1];
     }
     stop = now_ns();
@@ -90,13 +93,13 @@ int main(int argc, char **argv)
         if (only == 1) {
             run_library(calls, &lib_sum, &status);
         } else if (only == 2) {
-            run_hand(calls, &hand_sum);
+            run_hand(calls, &hand_sum, &status);
         } else if (r % 2 == 0) {
             lib_ns = run_library(calls, &lib_sum, &status);
-            hand_ns = run_hand(calls, &hand_sum);
+            hand_ns = run_hand(calls, &hand_sum, &status);
             printf("pair %.6f %.6f\n", lib_ns, hand_ns);
         } else {
-            hand_ns = run_hand(calls, &hand_sum);
+            hand_ns = run_hand(calls, &hand_sum, &status);
             lib_ns = run_library(calls, &lib_sum, &status);
             printf("pair %.6f %.6f\n", lib_ns, hand_ns);
         }

@@ -5,7 +5,7 @@
  *   ${description}
  * Do not edit; regenerate instead. The numerical kernels (${p}_kernels.h, internal to
  * ${p}.c) are CasADi's CodeGenerator output for the casadi.Functions that flnn-sym derives
- * and verifies (${p}_casadi.c holds that output as CasADi wrote it), in ${real}.
+ * and verifies (${p}_casadi.c holds that output for casadi.external), in ${real}.
  *
  * CONTROLLERS
 ${controller_lines}
@@ -14,33 +14,71 @@ ${controller_lines}
  *
  *     ${p}_state ctl;
  *     ${p}_init(&ctl, ${first_id});
- *     optionally ${p}_set_weights(&ctl, W_hat, Delta_hat);   (warm start, see below)
+ *     optionally ${p}_set_weights(&ctl, W_hat, Delta_hat)   (warm start, see below)
+ *              or ${p}_restore(&ctl, image, size)           (a saved state, see below)
  *     every sample period h, at time t:
  *         status = ${p}_torque(&ctl, t, q, dq, q_d, dq_d, ddq_d, tau);
  *         send tau to the drives (tau is zero when status != ${P}_OK);
  *         ${p}_step(&ctl, h);               (advances W_hat, Delta_hat to t + h)
+ *     after a fault (a nonzero status that latched, see STATUS), once the cause is dealt
+ *     with: ${p}_reset(&ctl);
  *
  * SIGNALS AND UNITS (SI): q, dq: measured joint angles [rad] and velocities [rad/s] (q1 from
  * the horizontal); q_d, dq_d, ddq_d: desired angles, velocities, accelerations; tau: joint
  * torques [N m]; t, h: time and sample period [s]. Every vector has 2 entries (joint 1, 2).
- * t is recorded in the state (state->t) and not used by the law, which is time invariant.
- * Every number is a ${p}_real (${real}). The signals must satisfy |x| <= ${P}_SIGNAL_LIMIT
- * (else ${P}_ERR_INPUT_RANGE). tau_out may be the same array as (or overlap) any input:
- * ${p}_torque copies the signals before it writes tau_out.
+ * The law is time invariant: t is only checked (finite and never decreasing) and recorded
+ * in state->t. Every number is a ${p}_real (${real}). tau_out may be the same array as (or
+ * overlap) any input: ${p}_torque reads every input before it writes tau_out.
  *
- * WARM START AND PERSISTENCE: ${p}_state holds numbers and fixed-width integers only, no
- * pointer, so it may be copied, saved and restored as bytes (same library, same
- * ${P}_DESIGN_SHA256). To start from learned weights, call ${p}_set_weights after
- * ${p}_init with W_hat (N x 2, column-major) and Delta_hat (zeros for thm1); it refuses
- * non-finite values (${P}_ERR_NONFINITE_INPUT) and changes nothing then.
+ * PLAUSIBILITY LIMITS (flnn-sym codegen --q-max, --dq-max, --ddq-max, --h-max): an input
+ * beyond one is a fault, not a signal: the call returns its status, tau_out = 0, nothing
+ * is committed, and the fault latches (see STATUS).
+ *     |q_i|, |q_d_i|   <= ${P}_Q_MAX   = ${q_max} rad            (else ${P}_ERR_INPUT_RANGE)
+ *     |dq_i|, |dq_d_i| <= ${P}_DQ_MAX  = ${dq_max} rad/s        (else ${P}_ERR_SPEED_RANGE)
+ *     |ddq_d_i|        <= ${P}_DDQ_MAX = ${ddq_max} rad/s^2    (else ${P}_ERR_INPUT_RANGE)
+ *     0 < h            <= ${P}_H_MAX   = ${h_max} s             (else ${P}_ERR_PERIOD)
+ *     t finite, t >= the t of the last successful ${p}_torque (else ${P}_ERR_TIME; the
+ *       first torque after ${p}_init, ${p}_reset or ${p}_restore may have any finite t)
+ * NaN and infinity are beyond every limit (${P}_ERR_NONFINITE_INPUT). With the limits the
+ * torque stays a number of physical size: they bound the signals, not the theorems'
+ * region (the certificate names that).${tau_max_doc}
  *
- * STATUS (every function returns one)
+ * STATUS (every function returns a ${p}_status, an int32_t whatever -fshort-enums says)
 ${status_lines}
+ * A fault LATCHES when ${p}_torque or ${p}_step returns one of
+${latching_lines}
+ * from then on ${p}_torque returns ${P}_ERR_FAULT_LATCHED with tau_out = 0 and
+ * ${p}_step does nothing, until ${p}_reset(&ctl) (the weights are kept) or ${p}_init.
+ * state->fault holds the status that latched (0: none).
  * A zero torque is not a safe state for every arm (a loaded arm falls under gravity): the
  * caller's safety layer (brakes, a fallback controller) must act on any nonzero status.
- * The finiteness checks read the bits of each number, so no compiler flag removes them
- * (-ffinite-math-only, -fno-honor-nans and -fno-honor-infinities are tested); do not
- * compile with -ffast-math, which changes the arithmetic (an #error says so).${tau_max_doc}
+ *
+ * ARITHMETIC: compile ${p}.c for IEEE 754 arithmetic as written. -ffast-math, -Ofast,
+ * -funsafe-math-optimizations, -fassociative-math, -freciprocal-math and
+ * -fno-signed-zeros are refused: by an #error where the compiler announces them (gcc, and
+ * clang's __FAST_MATH__) and otherwise by a self-test in ${p}_init, which then returns
+ * ${P}_ERR_BUILD. -ffinite-math-only, -fno-honor-nans, -fno-honor-infinities,
+ * -fno-math-errno, -fno-trapping-math and -ffp-contract=fast are harmless: every finiteness
+ * and range check reads the bits of the numbers with integer arithmetic.
+ *
+ * WARM START AND PERSISTENCE: to start from learned weights, call ${p}_set_weights after
+ * ${p}_init with W_hat (N x 2, column-major) and Delta_hat (Theorem 2: every entry >= 0;
+ * Theorem 1: zeros); it refuses non-finite values (${P}_ERR_NONFINITE_INPUT) and a
+ * negative (Theorem 1: nonzero) Delta_hat (${P}_ERR_WEIGHT_RANGE) and changes nothing then.
+ * ${p}_save writes the state's controller, W_hat, Delta_hat, latched fault and t into
+ * ${P}_IMAGE_SIZE bytes (little-endian, whatever the machine: magic "FLNS", format 1,
+ * ${P}_REAL_BITS, ${P}_VERSION_NUMBER, the 32 bytes of the design's SHA-256, then the
+ * numbers, then a CRC-32 (the zlib/IEEE 802.3 one) of every byte before it; no byte is left
+ * undefined); ${p}_restore refuses a corrupted image (${P}_ERR_IMAGE) and one written by
+ * another version, design, controller set or real type (${P}_ERR_IMAGE_FOREIGN) and then
+ * changes nothing; otherwise it sets the state as ${p}_init does and then W_hat, Delta_hat,
+ * the fault and t (the time check restarts: a restored controller starts a new time base).
+ * ${p}_state holds numbers and fixed-width integers only (no pointer, no padding: every
+ * byte is written by ${p}_init), so it may also be copied with memcpy.
+ * ${P}_VERSION_NUMBER and ${P}_DESIGN_SHA256 are this header's; ${p}_version_number()
+ * and ${p}_design_sha256() return the linked object's, and ${p}_init stores both in the
+ * state (state->library_version, state->design_sha256), so a program can check that
+ * header, object and state belong together.
  *
  * ADAPTATION STEP (${p}_step): semi-implicit (linearly implicit) Euler,
  *     z+ = z + h (I + h L)^-1 dz,    z = (vec W_hat, Delta_hat),
@@ -53,21 +91,27 @@ ${status_lines}
  *      implicitly it contracts for every h > 0 (eigenvalues 1/(1 + h kappa lambda_i(F)) in
  *      (0, 1)); explicit Euler and RK2 grow without bound once h > 2/(kappa lambda_max(F)),
  *      so a high learning gain or a slow loop could destabilise them.
- *   2. With a diagonal Gamma, Delta_hat stays >= 0 for every h (it estimates bounds).
+ *   2. With a diagonal Gamma, Delta_hat stays >= 0 for every h (it estimates bounds); the
+ *      step refuses (${P}_ERR_NONFINITE_OUTPUT) to commit a negative one.
  *   3. The signals and the torque are held over the period (zero-order hold), so the
  *      sampled loop is first order in h whatever the integrator: RK2 would evaluate the law
  *      twice per period for no gain in accuracy.
- *   4. h (I + h L)^-1 is computed once per distinct h and cached in the state: a
+ *   4. h (I + h L)^-1 is computed once per distinct h and cached in the state (one number
+ *      per distinct entry: ${s_w_size} for W_hat, ${s_delta_size} for Delta_hat): a
  *      fixed-rate loop pays a multiply per weight.
  *
  * REAL-TIME PROPERTIES: no dynamic allocation, no recursion, no mutable global or static
  * data (every call works on its state and its stack only; different states may be used
  * from different threads), a fixed operation count in the library's own code (no
- * data-dependent loops; libm's exp, sin and cos do cost more for large arguments, e.g.
- * about +40 % instructions per step at |q1| = 1e9 with glibc, which the signal limit
- * bounds). External calls: libm only (${libm}; glibc may fuse a sin and a cos into
- * sincos), and the compiler may emit memcpy or memset for the array copies (e.g.
+ * data-dependent loops; libm's exp, sin and cos do cost more for large arguments, which
+ * the limits bound). External calls: libm only (${libm}; glibc may fuse a sin and a cos
+ * into sincos), and the compiler may emit memcpy or memset for the array copies (e.g.
  * arm-none-eabi-gcc). No symbol but the API's is visible: the kernels are static. C99.
+ * STACK: the most bytes of stack one call uses, the library's own frames (libm's come on
+ * top), at any optimisation level of gcc and clang (checked with -fstack-usage on x86-64
+ * and ARMv7-M at -O0, -O2 and -Os): ${P}_STACK_TORQUE ${p}_torque, ${P}_STACK_STEP
+ * ${p}_step, ${P}_STACK_SAVE ${p}_save, ${P}_STACK_RESTORE ${p}_restore, ${P}_STACK_INIT
+ * the others; ${P}_STACK_MAX the largest.
  *
  * DESIGN CONSTANTS (static const in ${p}_config.h; k is the packed vector, column-major)
 ${constants_lines}
@@ -86,32 +130,55 @@ extern "C" {
 #endif
 
 #define ${P}_VERSION "${version}"            /* flnn-sym version that wrote it */
+#define ${P}_VERSION_MAJOR ${version_major}
+#define ${P}_VERSION_MINOR ${version_minor}
+#define ${P}_VERSION_PATCH ${version_patch}
+/* MAJOR * 1000000 + MINOR * 1000 + PATCH */
+#define ${P}_VERSION_NUMBER ${version_number}
 #define ${P}_SCENARIO "${scenario}"
 /* SHA-256 of the design constants k (${k_size} IEEE 754 doubles, little-endian, in order). */
 #define ${P}_DESIGN_SHA256 "${design_sha256}"
 #define ${P}_REAL_BITS ${real_bits}              /* ${p}_real is ${real} */
-#define ${P}_SIGNAL_LIMIT ${signal_limit}  /* bound on |q|, |dq|, |q_d|, |dq_d|, |ddq_d| (SI) */${tau_max_macro}
+#define ${P}_Q_MAX ${q_max_c}        /* [rad] bound on |q_i|, |q_d_i| */
+#define ${P}_DQ_MAX ${dq_max_c}       /* [rad/s] bound on |dq_i|, |dq_d_i| */
+#define ${P}_DDQ_MAX ${ddq_max_c}      /* [rad/s^2] bound on |ddq_d_i| */
+#define ${P}_H_MAX ${h_max_c}        /* [s] largest sample period */${tau_max_macro}
 #define ${P}_NEURONS ${neurons}
 #define ${P}_W_HAT_SIZE ${w_size}      /* N x 2, column-major: W_hat[i + N * j] */
 #define ${P}_DELTA_HAT_SIZE ${delta_size}
 #define ${P}_K_SIZE ${k_size}
-#define ${P}_S_W_SIZE ${s_w_size}      /* nonzeros of h (I + h L_W)^-1 */
-#define ${P}_S_DELTA_SIZE ${s_delta_size}  /* nonzeros of h (I + h L_Delta)^-1 */
+#define ${P}_S_W_SIZE ${s_w_size}      /* distinct entries of h (I + h L_W)^-1 */
+#define ${P}_S_DELTA_SIZE ${s_delta_size}  /* distinct entries of h (I + h L_Delta)^-1 */
+#define ${P}_IMAGE_SIZE ${image_size}   /* bytes of a ${p}_save image */
+#define ${P}_STACK_TORQUE ${stack_torque}   /* bytes of stack, at most (see STACK) */
+#define ${P}_STACK_STEP ${stack_step}
+#define ${P}_STACK_SAVE ${stack_save}
+#define ${P}_STACK_RESTORE ${stack_restore}
+#define ${P}_STACK_INIT ${stack_init}
+#define ${P}_STACK_MAX ${stack_max}
 
 typedef ${real} ${p}_real;
 
-typedef enum ${p}_controller {
-${controller_enum}
-} ${p}_controller;
-
-typedef enum ${p}_status {
+/* The status of every call: a fixed-width integer, one of the ${P}_... codes below. */
+typedef int32_t ${p}_status;
+enum ${p}_status_code {
 ${status_enum}
-} ${p}_status;
+};
+
+/* A controller of this library. */
+typedef uint32_t ${p}_controller;
+enum ${p}_controller_id {
+${controller_enum}
+};
 
 typedef struct ${p}_state {
+    uint32_t library_version;                 /* ${P}_VERSION_NUMBER of the object */
     uint32_t controller;                      /* a ${p}_controller, set by ${p}_init */
+    uint32_t fault;                           /* the status that latched a fault, or 0 */
     uint32_t derivative_valid;                /* 1 after a successful torque, 0 after a step */
+    uint32_t time_valid;                      /* 1: t below is the time of the last torque */
     uint32_t saturated;                       /* 1: the last torque was limited (anti-windup) */
+    uint8_t design_sha256[32];                /* the object's design SHA-256, as bytes */
     ${p}_real W_hat[${P}_W_HAT_SIZE];        /* FLNN output weights, eq. (6) */
     ${p}_real Delta_hat[${P}_DELTA_HAT_SIZE];/* Theorem 2 bound estimates (zero for thm1) */
     ${p}_real t;                              /* time of the last successful torque [s] */
@@ -125,7 +192,15 @@ typedef struct ${p}_state {
     ${p}_real S_Delta[${P}_S_DELTA_SIZE];
 } ${p}_state;
 
-/* Set W_hat(0), Delta_hat(0) of `controller`. */
+/* Compile-time checks (C99): the status and controller types are 4 bytes with any enum
+ * setting, and the state has no padding. */
+typedef char ${p}_status_is_four_bytes[sizeof(${p}_status) == 4 ? 1 : -1];
+typedef char ${p}_state_has_no_padding[
+    sizeof(${p}_state) == 6 * sizeof(uint32_t) + 32
+        + sizeof(${p}_real) * (${state_reals}) ? 1 : -1];
+
+/* Set up `state` for `controller`: W_hat(0), Delta_hat(0), no fault, the object's version
+ * and design hash; runs the arithmetic self-test (${P}_ERR_BUILD, see ARITHMETIC). */
 ${p}_status ${p}_init(${p}_state *state, ${p}_controller controller);
 
 /* Warm start: replace W_hat and Delta_hat (after ${p}_init; see WARM START above). */
@@ -139,11 +214,25 @@ ${torque_indent}const ${p}_real dq[2], const ${p}_real q_d[2],
 ${torque_indent}const ${p}_real dq_d[2], const ${p}_real ddq_d[2],
 ${torque_indent}${p}_real tau_out[2]);
 
-/* Advance W_hat, Delta_hat over one sample period h > 0 (semi-implicit Euler, see above). */
+/* Advance W_hat, Delta_hat over one sample period h (semi-implicit Euler, see above). */
 ${p}_status ${p}_step(${p}_state *state, ${p}_real h);
+
+/* Clear a latched fault (and the time check, the last torque and its derivative); the
+ * weights are kept. */
+${p}_status ${p}_reset(${p}_state *state);
+
+/* Write the state into image[0 .. ${P}_IMAGE_SIZE - 1] (size: the bytes available). */
+${p}_status ${p}_save(const ${p}_state *state, uint8_t *image, size_t size);
+
+/* Set the state from an image of ${p}_save (size: its bytes); see PERSISTENCE above. */
+${p}_status ${p}_restore(${p}_state *state, const uint8_t *image, size_t size);
 
 /* A constant string naming a status code. */
 const char *${p}_status_string(${p}_status status);
+
+/* ${P}_VERSION_NUMBER and ${P}_DESIGN_SHA256 of the linked object. */
+uint32_t ${p}_version_number(void);
+const char *${p}_design_sha256(void);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -16,7 +16,8 @@
  *     ./example CONTROLLER [FILE [RATE]]  one controller; FILE ("-": none) gets the
  *                                         trajectory as CSV (t, e1, e2, de1, de2, tau1,
  *                                         tau2, W_hat_norm, Delta_hat_norm) at every
- *                                         sample; RATE is the loop rate in Hz
+ *                                         sample; RATE is the loop rate in Hz, at least
+ *                                         1 / ${P}_H_MAX
  * Exit status 0 when every status was ${P}_OK and the errors are finite.
  */
 #include <math.h>
@@ -26,15 +27,8 @@
 
 #include "${p}.h"
 
-#if defined(__GNUC__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-parameter"
-#endif
 #include "${p}_plant.h"
 #include "${p}_plant.c"
-#if defined(__GNUC__)
-#pragma GCC diagnostic pop
-#endif
 
 #define EXAMPLE_T_FINAL ${t_final_c}
 #define EXAMPLE_RATE ${rate_c}
@@ -47,13 +41,13 @@ ${d_array}
 ${y0_array}
 
 /* The controllers of the library, by name. */
-static const struct {
-    const char *name;
-    ${p}_controller id;
-} controllers[] = {
-${controller_table}
+static const char *const controller_names[] = {
+${controller_names}
 };
-#define CONTROLLER_COUNT (sizeof controllers / sizeof controllers[0])
+static const ${p}_controller controller_ids[] = {
+${controller_ids}
+};
+#define CONTROLLER_COUNT (sizeof controller_ids / sizeof controller_ids[0])
 
 static void trajectory(double t, double q_d[2], double dq_d[2], double ddq_d[2],
                        double tau_d[2])
@@ -129,7 +123,8 @@ static int run(${p}_controller controller, const char *name, FILE *csv, double r
     double y[4], q_d[2], dq_d[2], ddq_d[2], tau_d[2], tau[2] = {0.0, 0.0};
     double e[2] = {0.0, 0.0}, de[2] = {0.0, 0.0}, max_tail = 0.0, t = 0.0, h = 1.0 / rate;
     ${p}_real x[10], tau_r[2] = {0, 0};
-    long i, steps = (long)floor(EXAMPLE_T_FINAL * rate + 0.5), saturated = 0;
+    const double samples = floor(EXAMPLE_T_FINAL * rate + 0.5);
+    long i, steps = (long)samples, saturated = 0;
     ${p}_status status;
     int failures = 0;
     if (${p}_init(&ctl, controller) != ${P}_OK) {
@@ -198,14 +193,16 @@ int main(int argc, char **argv)
     if (argc == 4) {
         char *end;
         rate = strtod(argv[3], &end);
-        if (*end != '\0' || !(rate >= 1.0 && rate <= 1e7)) {
-            fprintf(stderr, "example: RATE must be a number of Hz in [1, 1e7]\n");
+        if (*end != '\0' || !(rate >= 1.0 && rate <= 1e7)
+            || !(1.0 / rate <= (double)${P}_H_MAX)) {
+            fprintf(stderr, "example: RATE must be a number of Hz in [1, 1e7], at least "
+                    "1 / ${P}_H_MAX = %g\n", 1.0 / (double)${P}_H_MAX);
             return 2;
         }
     }
     if (argc == 1) {
         for (c = 0; c < CONTROLLER_COUNT; ++c) {
-            rc |= run(controllers[c].id, controllers[c].name, NULL, rate);
+            rc |= run(controller_ids[c], controller_names[c], NULL, rate);
         }
         return rc;
     }
@@ -217,10 +214,10 @@ int main(int argc, char **argv)
         }
         fprintf(csv, "t,e1,e2,de1,de2,tau1,tau2,W_hat_norm,Delta_hat_norm\n");
     }
-    for (c = 0; c < CONTROLLER_COUNT && strcmp(argv[1], controllers[c].name) != 0; ++c) {
+    for (c = 0; c < CONTROLLER_COUNT && strcmp(argv[1], controller_names[c]) != 0; ++c) {
     }
     if (c < CONTROLLER_COUNT) {
-        rc = run(controllers[c].id, controllers[c].name, csv, rate);
+        rc = run(controller_ids[c], controller_names[c], csv, rate);
     }
     else {
         fprintf(stderr, "example: unknown controller '%s' (controllers: ${names})\n", argv[1]);
