@@ -23,6 +23,7 @@ import platform
 import re
 import shutil
 import statistics
+import struct
 import subprocess
 import tempfile
 import time
@@ -762,8 +763,8 @@ M4_SETS = 16
 """Input sets of the Cortex-M4F harness (the first rows of the host bench's table)."""
 
 
-def _qemu_instructions(program: Path, argument: str) -> int:
-    """Guest instructions ``program argument`` executes under qemu-arm, one per log line.
+def _qemu_instructions(program: Path, *arguments: str) -> int:
+    """Guest instructions ``program arguments`` executes under qemu-arm, one per log line.
 
     ``-singlestep`` makes every translation block one instruction and ``-d exec,nochain``
     logs every block as it runs (chained blocks too), so the lines count executed
@@ -773,11 +774,11 @@ def _qemu_instructions(program: Path, argument: str) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "exec.log"
         command = [shutil.which("qemu-arm") or "qemu-arm", "-singlestep", "-d", "exec,nochain",
-                   "-D", str(log), str(program), argument]
+                   "-D", str(log), str(program), *arguments]
         proc = subprocess.run(command, check=False, capture_output=True, text=True,
                               timeout=600, env={})
         if proc.returncode != 0:
-            raise RuntimeError(f"{program.name} {argument} under qemu-arm: exit "
+            raise RuntimeError(f"{program.name} {' '.join(arguments)} under qemu-arm: exit "
                                f"{proc.returncode}: {proc.stderr.strip()[-300:]}")
         with log.open("rb") as f:
             return sum(chunk.count(b"Trace ") for chunk in iter(lambda: f.read(1 << 20), b""))
@@ -790,10 +791,15 @@ def _m4_build(*, scenario: Scenario, controller: str, design: ControllerDesign, 
     lib = directory / real
     generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                      prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
+    s0 = initial_state(scenario, controller)
+    D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                           design=design, real=real))
     write_text(lib / "bench_m4.c", render(
         "bench_m4.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
-        inputs=c_array("bench_inputs", table.ravel(), real=real)))
+        inputs=c_array("bench_inputs", table.ravel(), real=real),
+        delta0=c_array("hand_delta0", D0)))
     obj, program = lib / f"{DEFAULT_PREFIX}.o", lib / "bench_m4"
     run_command([M4_CC, *M4_CFLAGS, "-c", "-o", str(obj), str(lib / f"{DEFAULT_PREFIX}.c")])
     run_command([M4_CC, *M4_CFLAGS, "-nostartfiles", "--specs=nosys.specs", "-I", str(lib),
@@ -810,7 +816,8 @@ def _flash_bytes(path: Path) -> int:
 
 def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
                   design: ControllerDesign | None = None) -> dict:
-    """Instructions per controller step on a Cortex-M4F, float library against double.
+    """Instructions per controller step on a Cortex-M4F: the float library against the double
+    one and against the same job written by hand in float.
 
     Parameters
     ----------
@@ -831,18 +838,22 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
         ``baseline_value``, ``ratio`` (baseline / value), ``flash_library_float`` and
         ``_double`` (bytes of the library object), ``flash_program_float`` and ``_double``
         (the whole harness: library, newlib's libm and libc, libgcc, the input table),
-        ``calibration`` (instructions counted for a loop of 2 · 1000 more, which must be
-        2000), ``checksums`` (the bits of each library's summed torques), ``steps``,
-        ``method``, ``compiler``, ``cflags``; NaN values and ``unavailable`` without
-        arm-none-eabi-gcc or qemu-arm.
+        ``hand_value`` (instructions per step of the same job written by hand in float,
+        :func:`hand_source`), ``hand_ratio`` (value / hand_value: ≤ 1 when the generated
+        step is as lean), ``hand_ratio_limit``, ``meets_hand``, ``calibration``
+        (instructions counted for a loop of 2 · 1000 more, which must be 2000),
+        ``checksums`` (the bits of each one's summed torques), ``steps``, ``method``,
+        ``compiler``, ``cflags``; NaN values and ``unavailable`` without arm-none-eabi-gcc
+        or qemu-arm.
 
     Raises
     ------
     ValueError
         For ``steps`` outside 1 … 99.
     RuntimeError
-        If a harness fails under qemu or a step returns a nonzero status, or if the
-        calibration loop is not counted exactly.
+        If a harness fails under qemu or a step returns a nonzero status, if the float
+        library and the hand code disagree (their summed torques beyond
+        :data:`CHECKSUM_RTOL`), or if the calibration loop is not counted exactly.
 
     Notes
     -----
@@ -884,23 +895,50 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
             count = (_qemu_instructions(program, f"{steps:02d}")
                      - _qemu_instructions(program, "00")) / steps
             out[real] = (count, flash_lib, flash_program, result.stdout.split()[1])
+            if real == "float":
+                hand = subprocess.run([shutil.which("qemu-arm") or "qemu-arm", str(program),
+                                       f"{steps:02d}", "hand"], check=False,
+                                      capture_output=True, text=True, timeout=600, env={})
+                if hand.returncode != 0:
+                    raise RuntimeError(f"{name}: the hand-written code exited "
+                                       f"{hand.returncode} under qemu-arm: {hand.stdout.strip()}")
+                hand_count = (_qemu_instructions(program, f"{steps:02d}", "hand")
+                              - _qemu_instructions(program, "00", "hand")) / steps
+                hand_checksum = hand.stdout.split()[1]
         calibration = (_qemu_instructions(program, "c2000")
                        - _qemu_instructions(program, "c1000"))
     if calibration != 2000:
         raise RuntimeError(f"{name}: qemu-arm counted {calibration} instructions for a loop "
                            "of 2000: the counting method does not hold here")
+    sums = [struct.unpack(">f", bytes.fromhex(v))[0] for v in (out["float"][3], hand_checksum)]
+    if not abs(sums[0] - sums[1]) <= CHECKSUM_RTOL["float"] * abs(sums[1]):
+        raise RuntimeError(f"{name}: the library and the hand-written code disagree "
+                           f"(summed torques {sums[0]!r}, {sums[1]!r})")
     return {**base, "value": out["float"][0], "baseline_value": out["double"][0],
             "ratio": out["double"][0] / out["float"][0],
+            "hand_value": hand_count, "hand_ratio": out["float"][0] / hand_count,
+            "hand_ratio_limit": HAND_RATIO_LIMIT,
+            "meets_hand": bool(out["float"][0] / hand_count <= HAND_RATIO_LIMIT),
+            "hand_baseline": "the library's job written by hand in float (hand.c), the same "
+                             "harness, compiler and flags",
             "flash_library_float": out["float"][1], "flash_library_double": out["double"][1],
             "flash_program_float": out["float"][2], "flash_program_double": out["double"][2],
             "calibration": calibration,
-            "checksums": {"float": out["float"][3], "double": out["double"][3]}}
+            "checksums": {"float": out["float"][3], "double": out["double"][3],
+                          "hand_float": hand_checksum}}
 
 
 def _codegen_benches() -> dict[str, Callable[..., dict]]:
-    """``c_step_<c>`` (:func:`bench_c_step`) and ``m4_step_<c>`` (:func:`bench_m4_step`)."""
-    out = {f"c_step_{c}": (lambda *, scenario, c=c: bench_c_step(scenario=scenario, controller=c))
-           for c in ("thm1", "thm2")}
+    """``c_step_<c>[_clang][_float]`` (:func:`bench_c_step`: gcc and clang, double and
+    float) and ``m4_step_<c>`` (:func:`bench_m4_step`)."""
+    out: dict[str, Callable[..., dict]] = {}
+    for c in ("thm1", "thm2"):
+        for cc in ("gcc", "clang"):
+            for real in ("double", "float"):
+                name = (f"c_step_{c}" + ("" if cc == "gcc" else "_clang")
+                        + ("" if real == "double" else "_float"))
+                out[name] = (lambda *, scenario, c=c, cc=cc, real=real:
+                             bench_c_step(scenario=scenario, controller=c, cc=cc, real=real))
     out.update({f"m4_step_{c}": (lambda *, scenario, c=c: bench_m4_step(scenario=scenario,
                                                                         controller=c))
                 for c in ("thm1", "thm2")})

@@ -117,7 +117,8 @@ def _k_groups(design: ControllerDesign) -> list[tuple[str, int]]:
 def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
                   controllers: tuple[str, ...], limits: PlausibilityLimits,
                   real: str = "double", tau_max: tuple[float, float] | None = None,
-                  adapts_delta: dict[str, bool] | None = None) -> str:
+                  adapts_delta: dict[str, bool] | None = None,
+                  uniform_step: dict[str, bool] | None = None) -> str:
     """The text of ``<prefix>_config.h``.
 
     Parameters
@@ -139,6 +140,9 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
     adapts_delta : dict or None
         Controller → whether its step changes Δ̂ (``<prefix>_<c>_ADAPTS_DELTA``); default
         all.
+    uniform_step : dict or None
+        Controller → whether its step is z + s ż with one s per block
+        (``<prefix>_<c>_UNIFORM_STEP``, :attr:`KernelFunctions.uniform_step`); default none.
 
     Returns
     -------
@@ -160,6 +164,9 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         adapts = True if adapts_delta is None else adapts_delta[c]
         arrays.append(f"/* {c} steps Delta_hat: {'yes' if adapts else 'no (its law is zero)'} */")
         arrays.append(f"#define {p}_{c}_ADAPTS_DELTA {'1u' if adapts else '0u'}")
+        uniform = False if uniform_step is None else uniform_step[c]
+        arrays.append(f"/* {c}'s step: {'z + s dz, one s per block' if uniform else 'its update kernel'} */")
+        arrays.append(f"#define {p}_{c}_UNIFORM_STEP {'1u' if uniform else '0u'}")
         arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
         arrays.append(c_array(f"{p}_{c}_W_hat0", W0, real=real))
         arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0, real=real))

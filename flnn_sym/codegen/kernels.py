@@ -56,6 +56,10 @@ class KernelFunctions:
     adapts_delta : bool
         False when the law's Δ̂ derivative is exactly zero (Theorem 1): the step then keeps
         Δ̂ (``Delta_hat_next`` is ``Delta_hat``) and the library skips it.
+    uniform_step : bool
+        True when h (I + h L)⁻¹ is one number times the identity per block (a diagonal F and
+        Γ with equal entries): the step is then z + s ż, a loop the library writes itself
+        (the same operations as ``update``), which compilers vectorize.
 
     Notes
     -----
@@ -69,6 +73,7 @@ class KernelFunctions:
     leakage: ca.Function
     update: ca.Function
     adapts_delta: bool = True
+    uniform_step: bool = False
 
     def all(self) -> tuple[ca.Function, ...]:
         """Return the five functions in code generation order.
@@ -725,8 +730,11 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
                          [h, W_u, D_u, dW_u, dD_u, S_W_u, S_D_u], [W_next, D_next],
                          ["h", "W_hat", "Delta_hat", "dW_hat", "dDelta_hat", "S_W", "S_Delta"],
                          ["W_hat_next", "Delta_hat_next"])
+    uniform = all(S.sparsity().is_diag() and len(values) == 1
+                  for S, values in ((S_W, W_values), (S_Delta, D_values)))
     return KernelFunctions(controller=controller, torque=torque, adaptation=adaptation,
-                           law=law, leakage=leakage, update=update, adapts_delta=adapts_delta)
+                           law=law, leakage=leakage, update=update, adapts_delta=adapts_delta,
+                           uniform_step=uniform)
 
 
 _FUNCTION = re.compile(r"^((?:static |CASADI_SYMBOL_EXPORT )[^;{}]*?\b(\w+)\(([^()]*)\)\s*)"

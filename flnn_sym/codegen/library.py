@@ -133,7 +133,8 @@ def _sources(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         f"{prefix}_config.h": config_header(
             scenario=scenario, design=design, prefix=prefix, controllers=controllers,
             limits=limits, real=real, tau_max=tau_max,
-            adapts_delta={c: kf.adapts_delta for c, kf in kernels.items()}),
+            adapts_delta={c: kf.adapts_delta for c, kf in kernels.items()},
+            uniform_step={c: kf.uniform_step for c, kf in kernels.items()}),
         f"{prefix}_kernels.h": render(
             "kernels.h", p=prefix, version=__version__, scenario=scenario.name, real=real,
             kernels=kernel_text),

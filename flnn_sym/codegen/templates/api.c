@@ -13,8 +13,10 @@
  *   API_KERNELS         the internal kernels (static functions), as a "..." string
  *   API_CONTROLLERS(X)  X(id, kernel) for each controller: its constant and the stem of its
  *                       kernels kernel##_law, kernel##_leakage, kernel##_update, of its
- *                       initial weights kernel##_W_hat0, kernel##_Delta_hat0 and of
+ *                       initial weights kernel##_W_hat0, kernel##_Delta_hat0, of
  *                       kernel##_ADAPTS_DELTA (0: its step keeps Delta_hat, which is zero)
+ *                       and of kernel##_UNIFORM_STEP (1: its step is z + s dz with one s
+ *                       per block, S_W[0] and S_Delta[0])
  *   API_STATUS_TEXTS(X) X(code, text) for each status code
  *   API_LATCHING(X)     X(code) for each status code that latches a fault
  *   API_NAME(k)         the design constants (static const)
@@ -134,37 +136,24 @@ static uint32_t API_NAME(any_sign)(const api_real *x, uint32_t n)
     return API_TOP_BIT(acc);
 }
 
-/* The sum of x[0 .. n-1] (n >= 1), in four interleaved partial sums (short dependency
- * chains): a NaN or an infinity when some x[i] is one, since IEEE 754 arithmetic propagates
- * them (and the flags that would let a compiler reassociate them away are refused, see
- * API_NAME(ieee_arithmetic)), or when the sum overflows (numbers near the largest one: a
- * result to refuse as well). One addition per number and one bit test (API_NAME(finite))
- * check what the step commits. */
+/* The sum of x[0 .. n-1] (n >= 2), the even and the odd entries apart (two short
+ * dependency chains, which pair up in a vector register): a NaN or an infinity when some
+ * x[i] is one, since IEEE 754 arithmetic propagates them (and the flags that would let a
+ * compiler reassociate them away are refused, see API_NAME(ieee_arithmetic)), or when the
+ * sum overflows (numbers near the largest one: a result to refuse as well). One addition
+ * per number and one bit test (API_NAME(finite)) check what the step commits. */
 static api_real API_NAME(sum)(const api_real *x, uint32_t n)
 {
-    api_real s0 = x[0], s1, s2, s3;
+    api_real even = x[0], odd = x[1];
     uint32_t i;
-    if (n < 4u) {
-        for (i = 1; i < n; ++i) {
-            s0 += x[i];
-        }
-        return s0;
+    for (i = 2; i + 1 < n; i += 2) {         /* no unroll pragma: it stays a vector loop */
+        even += x[i];
+        odd += x[i + 1];
     }
-    s1 = x[1];
-    s2 = x[2];
-    s3 = x[3];
-    API_UNROLL
-    for (i = 4; i + 3 < n; i += 4) {
-        s0 += x[i];
-        s1 += x[i + 1];
-        s2 += x[i + 2];
-        s3 += x[i + 3];
+    if (i < n) {
+        even += x[i];
     }
-    API_UNROLL
-    for (; i < n; ++i) {
-        s0 += x[i];
-    }
-    return (s0 + s1) + (s2 + s3);
+    return even + odd;
 }
 
 static uint32_t API_NAME(finite)(api_real x)
@@ -501,10 +490,47 @@ static API_COLD api_status API_NAME(prepare_step)(API_NAME(state) *state, api_re
     return API_CONST(OK);
 }
 
+/* The step z + s dz of a leakage h (I + h L)^-1 that is one number s per block (a diagonal F
+ * and Gamma with equal entries): the update kernel's operations as a loop, which compilers
+ * vectorize. */
+static void API_NAME(uniform_step)(api_real *restrict next, const API_NAME(state) *state,
+                                   uint32_t adapts_delta)
+{
+    const api_real s_w = state->S_W[0], s_delta = state->S_Delta[0];
+    uint32_t i;
+    for (i = 0; i < API_CONST(W_HAT_SIZE); ++i) {
+        next[i] = state->W_hat[i] + s_w * state->dW_hat[i];
+    }
+    if (adapts_delta) {
+        for (i = 0; i < API_CONST(DELTA_HAT_SIZE); ++i) {
+            next[API_CONST(W_HAT_SIZE) + i] = state->Delta_hat[i] + s_delta * state->dDelta_hat[i];
+        }
+    }
+}
+
+/* Commit W_hat (and, when it is stepped, Delta_hat) of `next`: their sum finite (see
+ * API_NAME(sum)) and Delta_hat >= 0 by its sign bits, or a latched fault and nothing
+ * committed. */
+static api_status API_NAME(commit)(API_NAME(state) *state, const api_real *next,
+                                   uint32_t adapts_delta)
+{
+    const uint32_t n = API_CONST(W_HAT_SIZE) + (adapts_delta ? API_CONST(DELTA_HAT_SIZE) : 0u);
+    if ((API_NAME(finite)(API_NAME(sum)(next, n)) ^ 1u)
+        | (adapts_delta ? API_NAME(any_sign)(next + API_CONST(W_HAT_SIZE),
+                                             API_CONST(DELTA_HAT_SIZE)) : 0u)) {
+        return API_NAME(latch)(state, API_CONST(ERR_NONFINITE_OUTPUT));
+    }
+    memcpy(state->W_hat, next, sizeof state->W_hat);
+    if (adapts_delta) {
+        memcpy(state->Delta_hat, next + API_CONST(W_HAT_SIZE), sizeof state->Delta_hat);
+    }
+    state->derivative_valid = 0u;
+    return API_CONST(OK);
+}
+
 api_status API_NAME(step)(API_NAME(state) *state, api_real h)
 {
     api_real next[API_CONST(W_HAT_SIZE) + API_CONST(DELTA_HAT_SIZE)];  /* W_hat, Delta_hat */
-    uint32_t adapts_delta = 0u;
     if (state == NULL) {
         return API_CONST(ERR_ARGUMENT);
     }
@@ -521,27 +547,20 @@ api_status API_NAME(step)(API_NAME(state) *state, api_real h)
     switch (state->controller) {
 #define API_UPDATE_CASE(id, kernel)                                                          \
     case id:                                                                                 \
-        kernel##_update(&h, state->W_hat, state->Delta_hat, state->dW_hat, state->dDelta_hat, \
-                        state->S_W, state->S_Delta, next, next + API_CONST(W_HAT_SIZE));      \
-        adapts_delta = kernel##_ADAPTS_DELTA;                                                \
-        break;
+        if (kernel##_UNIFORM_STEP) {                                                         \
+            API_NAME(uniform_step)(next, state, kernel##_ADAPTS_DELTA);                      \
+        }                                                                                    \
+        else {                                                                               \
+            kernel##_update(&h, state->W_hat, state->Delta_hat, state->dW_hat,               \
+                            state->dDelta_hat, state->S_W, state->S_Delta, next,             \
+                            next + API_CONST(W_HAT_SIZE));                                   \
+        }                                                                                    \
+        return API_NAME(commit)(state, next, kernel##_ADAPTS_DELTA);
     API_CONTROLLERS(API_UPDATE_CASE)
 #undef API_UPDATE_CASE
     default:
         return API_CONST(ERR_ARGUMENT);
     }
-    /* W_hat and Delta_hat summed (see API_NAME(sum)), Delta_hat >= 0 by its sign bits (a
-     * controller that does not step it keeps +0 there). */
-    if ((API_NAME(finite)(API_NAME(sum)(next, API_CONST(W_HAT_SIZE) + API_CONST(DELTA_HAT_SIZE)))
-         ^ 1u) | API_NAME(any_sign)(next + API_CONST(W_HAT_SIZE), API_CONST(DELTA_HAT_SIZE))) {
-        return API_NAME(latch)(state, API_CONST(ERR_NONFINITE_OUTPUT));
-    }
-    API_NAME(copy)(state->W_hat, next, API_CONST(W_HAT_SIZE));
-    if (adapts_delta) {
-        API_NAME(copy)(state->Delta_hat, next + API_CONST(W_HAT_SIZE), API_CONST(DELTA_HAT_SIZE));
-    }
-    state->derivative_valid = 0u;
-    return API_CONST(OK);
 }
 
 /* ---------------------------------------------------------------- save and restore

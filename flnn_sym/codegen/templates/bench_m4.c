@@ -1,6 +1,8 @@
-/* bench_m4.c -- ${p}_torque + ${p}_step on a Cortex-M4F under qemu-arm (Linux user mode).
+/* bench_m4.c -- ${p}_torque + ${p}_step on a Cortex-M4F under qemu-arm (Linux user mode),
+ * and the same job written by hand (hand.c).
  *
- * usage: bench_m4 STEPS, or bench_m4 cN (calibration: a 2-instruction loop run N >= 1 times)
+ * usage: bench_m4 STEPS [hand], or bench_m4 cN (calibration: a 2-instruction loop run
+ * N >= 1 times); with "hand" the hand-written code runs instead of the library
  * Built freestanding (no C runtime start files): _start calls main with argc and argv from
  * the stack and ends with Linux's exit system call, and main's one line of output goes out
  * through Linux's write, so nothing but the library, libm and libgcc runs between them.
@@ -10,10 +12,12 @@
 #include <string.h>
 
 #include "${p}.h"
+#include "hand.c"
 
 #define SETS ${sets}
 #define H ${h}
 ${inputs}
+${delta0}
 
 static long linux_call(long number, long a, long b, long c)
 {
@@ -43,8 +47,9 @@ int main(int argc, char **argv)
     ${p}_real tau[2], sum = 0;
     uint64_t bits = 0;
     ${p}_state s;
+    hand_state hs;
     const char *c;
-    if (argc != 2) {
+    if (argc != 2 && !(argc == 3 && argv[2][0] == 'h')) {
         return 2;
     }
     for (c = argv[1] + (argv[1][0] == 'c'); *c >= '0' && *c <= '9'; ++c) {
@@ -55,10 +60,18 @@ int main(int argc, char **argv)
         return 0;
     }
     status |= (uint32_t)${p}_init(&s, ${cid});
+    hand_init(&hs, hand_delta0);
     for (i = 0; i < steps; ++i) {
         const ${p}_real *x = bench_inputs + 10 * (i % SETS);
-        status |= (uint32_t)${p}_torque(&s, (${p}_real)i * H, x, x + 2, x + 4, x + 6, x + 8, tau);
-        status |= (uint32_t)${p}_step(&s, H);
+        if (argc == 3) {
+            status |= (uint32_t)hand_torque(&hs, (${p}_real)i * H, x, x + 2, x + 4, x + 6, x + 8,
+                                            tau);
+            status |= (uint32_t)hand_step(&hs, H);
+        } else {
+            status |= (uint32_t)${p}_torque(&s, (${p}_real)i * H, x, x + 2, x + 4, x + 6, x + 8,
+                                            tau);
+            status |= (uint32_t)${p}_step(&s, H);
+        }
         sum += tau[0] + tau[1];
     }
     memcpy(&bits, &sum, sizeof sum);
