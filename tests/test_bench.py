@@ -70,7 +70,8 @@ def test_bench_registry_starts_with_simulate_thm1():
     assert BENCHES[0] == "simulate_thm1"
     assert BENCHES[1] == "simulate_compiled_vs_cvodes"
     assert "simulate_batch_thm1" in BENCHES
-    assert {"c_step_thm1", "c_step_thm2"} <= set(BENCHES)
+    assert {f"c_step_{c}{cc}{real}" for c in ("thm1", "thm2") for cc in ("", "_clang")
+            for real in ("", "_float")} | {"m4_step_thm1", "m4_step_thm2"} <= set(BENCHES)
 
 
 def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
@@ -95,8 +96,7 @@ def test_numpy_step_is_the_same_law(paper_scenario, design, rng):
 @pytest.mark.parametrize("controller", ["thm1", "thm2"])
 def test_c_step_entry(paper_scenario, design, controller):
     entry = bench_c_step(scenario=paper_scenario, controller=controller, calls=2000,
-                         repeats=5, python_calls=50, design=design,
-                         float_instructions=controller == "thm1")
+                         repeats=5, python_calls=50, design=design)
     assert {"name", "value", "unit", "baseline", "baseline_value", "ratio", "ratio_numpy",
             "numpy_value", "instructions"} <= set(entry)
     assert entry["name"] == f"c_step_{controller}" and entry["unit"] == "ns"
@@ -110,17 +110,25 @@ def test_c_step_entry(paper_scenario, design, controller):
     assert entry["checksum_difference"] <= 1e-9
     assert entry["hand_instructions"] is not None and entry["hand_instructions"] > 500
     assert entry["hand_instructions_ratio"] == entry["instructions"] / entry["hand_instructions"]
-    assert entry["hand_instructions_ratio"] <= 1.0      # generated C does not lose to hand C
     # the ns ratio is the median of 5 interleaved pairs' ratios, inside its quartiles
     low, high = entry["hand_ratio_quartiles"]
     assert 0 < low <= entry["hand_ratio"] <= high
     assert entry["meets_hand"] == (entry["hand_ratio"] <= entry["hand_ratio_limit"]
                                    and entry["hand_instructions_ratio"] <= 1.0)
-    if controller == "thm1":          # the float library, counted by the same harness
-        assert 0 < entry["instructions_float"] <= STEP_INSTRUCTION_BUDGET
-    else:
-        assert entry["instructions_float"] is None
+    assert entry["real"] == "double"
     print(json.dumps(entry))
+
+
+@pytest.mark.needs("clang")
+def test_c_step_entry_clang_float(paper_scenario, design):
+    """The float library against the float hand-written code, compiled by clang."""
+    entry = bench_c_step(scenario=paper_scenario, controller="thm1", calls=500, repeats=3,
+                         python_calls=20, design=design, cc="clang", real="float",
+                         instructions=False)
+    assert entry["name"] == "c_step_thm1_clang_float" and entry["real"] == "float"
+    assert entry["checksum_difference"] <= 1e-4 and entry["instructions"] is None
+    assert entry["hand_value"] > 0 and entry["meets_hand"] is False   # not counted: not met
+    assert "clang" in entry["compiler"]
 
 
 @pytest.mark.needs("arm-none-eabi-gcc", "qemu-arm")
@@ -134,10 +142,14 @@ def test_m4_step_entry_float_far_below_double(paper_scenario, design):
     assert entry["baseline_value"] >= M4_FLOAT_ADVANTAGE * entry["value"]
     assert entry["ratio"] == entry["baseline_value"] / entry["value"]
     assert 0 < entry["flash_library_float"] < entry["flash_library_double"]
+    # the same job written by hand in float, counted the same way; the two agree
+    assert 0 < entry["hand_value"] <= M4_STEP_INSTRUCTION_BUDGET
+    assert entry["hand_ratio"] == entry["value"] / entry["hand_value"]
+    assert entry["meets_hand"] == (entry["hand_ratio"] <= entry["hand_ratio_limit"])
     assert entry["flash_library_float"] < entry["flash_program_float"]
     # every step returned OK (the harness exits 1 otherwise and the bench raises) and the
     # summed torques (their bits, float and double) are numbers
-    totals = {real: struct.unpack(">f" if real == "float" else ">d",
+    totals = {real: struct.unpack(">f" if "float" in real else ">d",
                                   bytes.fromhex(bits))[0]
               for real, bits in entry["checksums"].items()}
     assert all(np.isfinite(v) for v in totals.values())

@@ -1,6 +1,8 @@
 """Issue 13: the law kernel's rewrites (shared reciprocals, no norm guards, constant factors
 first) compute like hand-written C and give the same numbers and statuses."""
 
+import subprocess
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -8,11 +10,14 @@ from tolerances import CODEGEN_RTOL
 
 from flnn_sym.codegen.kernels import (
     calls_first,
+    calls_scheduled_first,
     constant_factors_first,
     distributed_constants,
+    internal_kernels,
     kernel_functions,
     shared_reciprocals,
     unguarded_norms,
+    warning_free,
 )
 from flnn_sym.controller import controller_design, controller_functions
 
@@ -233,3 +238,86 @@ def test_calls_first_reorders_only(paper_scenario, controller, rng):
         args += [rng.normal(size=(paper_scenario.flnn.neurons, 2)), rng.uniform(0, 3, 5)]
         for g, w in zip(lean(*args, k), fns.torque(*args, k), strict=True):
             np.testing.assert_array_equal(np.array(g), np.array(w))
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("controller", ["thm1", "thm2"])
+def test_calls_scheduled_first_computes_the_same(paper_scenario, controller, rng):
+    """The law with its libm calls as an extra first output: in CasADi's order every call
+    comes before the arithmetic that uses the calls' results, and the law's own outputs are
+    bit for bit the same."""
+    design = controller_design(paper_scenario)
+    kf = kernel_functions(controller=controller, scenario=paper_scenario, design=design)
+    scheduled = calls_scheduled_first(kf.law)
+    assert scheduled.n_out() == kf.law.n_out() + 1 and scheduled.name() == kf.law.name()
+    order = [scheduled.instruction_id(k) for k in range(scheduled.n_instructions())]
+    calls = [k for k, op in enumerate(order) if op in (ca.OP_EXP, ca.OP_SIN, ca.OP_COS)]
+    assert len(calls) == 12                              # 8 sigmoids, sin q2, cos of 3 angles
+    first_output = min(k for k, op in enumerate(order)
+                       if op == ca.OP_OUTPUT and scheduled.instruction_output(k)[0] >= 1)
+    assert max(calls) < first_output                     # no output before the last call
+    k = design.constants()
+    for _ in range(20):
+        args = [rng.normal(size=2) for _ in range(5)]
+        args += [rng.normal(size=(paper_scenario.flnn.neurons, 2)), rng.uniform(0, 3, 5)]
+        got, want = scheduled(*args, k)[1:], kf.law(*args, k)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(np.array(g), np.array(w))
+    text = internal_kernels([kf.law], real="double")
+    body = text[text.index(f"static void {kf.law.name()}("):]
+    assert "libm calls first" in text and "out5[" not in body     # the extra output is gone
+    statements = body.splitlines()
+    last_call = max(i for i, line in enumerate(statements)
+                    if "exp(" in line or "cos(" in line or "sin(" in line)
+    first_store = min(i for i, line in enumerate(statements) if "out0[" in line)
+    assert last_call < first_store
+
+
+@pytest.mark.fast
+def test_warning_free_edits_casadis_c_only_where_it_warns(tmp_path):
+    """Unused parameters get (void), (a?b:0) an explicit test, the helpers become static
+    (an unused one goes), every exported function gets a prototype; nothing else changes."""
+    from flnn_sym.codegen.kernels import generate_casadi
+
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    f = ca.Function("demo_f", [x, y], [ca.if_else(x > 0, x * x, 0) + y])
+    source, header = generate_casadi([f], name="demo.c", internal_prefix="demo_",
+                                     directory=tmp_path)
+    written = (tmp_path / "demo.c").read_text()
+    assert written == warning_free(source, header, "demo.h")
+    assert '#include "demo.h"' in written and "(void)iw;" in written and "(void)mem;" in written
+    assert "?" in source and "!(a" in written                # (a?b:0) made explicit
+    assert "casadi_real casadi_sq(" in source and "static casadi_real casadi_sq(" in written
+    assert "casadi_fabs(" not in written                    # unused: removed, not kept static
+    assert (tmp_path / "demo.h").read_text().startswith("#ifndef DEMO_H")
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wmissing-prototypes", "-Werror",
+                    "-I", str(tmp_path), "-c", str(tmp_path / "demo.c"), "-o",
+                    str(tmp_path / "demo.o")], check=True)
+    # CasADi's own file warns (the edits are needed)
+    (tmp_path / "raw.c").write_text(source)
+    proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-c",
+                           str(tmp_path / "raw.c"), "-o", str(tmp_path / "raw.o")],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "unused parameter" in proc.stderr
+
+
+@pytest.mark.fast
+def test_equal_constants_and_a_uniform_leakage(paper_scenario):
+    """F = 20 I and Gamma = 5 I: the leakage is one number per block and the step a loop;
+    with one F entry changed it is two numbers and the update kernel."""
+    import dataclasses
+
+    design = controller_design(paper_scenario)
+    kf = kernel_functions(controller="thm2", scenario=paper_scenario, design=design)
+    assert kf.uniform_step
+    assert kf.leakage.sparsity_out(0).nnz() == 1 and kf.leakage.sparsity_out(1).nnz() == 1
+    F = np.array(design.F)
+    F[3, 3] = 7.0
+    other = kernel_functions(controller="thm2", scenario=paper_scenario,
+                             design=dataclasses.replace(design, F=F))
+    assert not other.uniform_step and other.leakage.sparsity_out(0).nnz() == 2
+    for h in (1e-3, 0.5):
+        S_W = np.array(other.leakage(h, other_k := dataclasses.replace(design, F=F)
+                                     .constants())[0]).ravel()
+        assert sorted(S_W) == sorted({h / (1 + h * design.kappa1 * f) for f in (20.0, 7.0)})
+        assert other_k.size == design.constants().size

@@ -165,17 +165,18 @@ def config_header(*, scenario: Scenario, design: ControllerDesign, prefix: str,
         arrays.append(f"/* {c} steps Delta_hat: {'yes' if adapts else 'no (its law is zero)'} */")
         arrays.append(f"#define {p}_{c}_ADAPTS_DELTA {'1u' if adapts else '0u'}")
         uniform = False if uniform_step is None else uniform_step[c]
-        arrays.append(f"/* {c}'s step: {'z + s dz, one s per block' if uniform else 'its update kernel'} */")
+        step = "z + s dz, one s per block" if uniform else "its update kernel"
+        arrays.append(f"/* {c}'s step: {step} */")
         arrays.append(f"#define {p}_{c}_UNIFORM_STEP {'1u' if uniform else '0u'}")
         arrays.append(f"/* W_hat(0), Delta_hat(0) of {c} */")
         arrays.append(c_array(f"{p}_{c}_W_hat0", W0, real=real))
         arrays.append(c_array(f"{p}_{c}_Delta_hat0", D0, real=real))
     tau_max_config = ""
     if tau_max is not None:
-        limits = ", ".join(c_real(v, real) for v in tau_max)
+        torques = ", ".join(c_real(v, real) for v in tau_max)
         tau_max_config = (f"/* Torque limits [N m] (flnn-sym codegen --tau-max): the torque is "
                           f"clamped, the\n * adaptation frozen while it is. */\n"
-                          f"#define API_TAU_MAX {{{limits}}}\n")
+                          f"#define API_TAU_MAX {{{torques}}}\n")
     latching = [f"X({P}_{code.name})" for code in STATUS_TABLE if code.latches]
     digest = bytes.fromhex(design_sha256(design))
     design_bytes = ", ".join(f"0x{b:02X}u" for b in digest)

@@ -626,6 +626,16 @@ static api_real API_NAME(get_real)(const uint8_t *in)
     return API_NAME(from_bits)(bits);
 }
 
+/* 1 when a[0 .. n-1] and b[0 .. n-1] are the same bytes (memcmp, without a call to libc). */
+static uint32_t API_NAME(same_bytes)(const uint8_t *a, const uint8_t *b, uint32_t n)
+{
+    uint32_t i, differ = 0u;
+    for (i = 0; i < n; ++i) {
+        differ |= (uint32_t)(a[i] ^ b[i]);
+    }
+    return (uint32_t)(differ == 0u);
+}
+
 #define API_LATCHING_CASE(code) case code:
 
 static uint32_t API_NAME(latching)(uint32_t fault)
@@ -678,7 +688,8 @@ api_status API_NAME(restore)(API_NAME(state) *state, const uint8_t *image, size_
     if (state == NULL || image == NULL) {
         return API_CONST(ERR_ARGUMENT);
     }
-    if (size < (size_t)API_CONST(IMAGE_SIZE) || memcmp(image, API_NAME(image_magic), 4) != 0
+    if (size < (size_t)API_CONST(IMAGE_SIZE)
+        || !API_NAME(same_bytes)(image, API_NAME(image_magic), 4)
         || API_NAME(get32)(image + API_IMAGE_CRC) != API_NAME(crc32)(image, API_IMAGE_CRC)) {
         return API_CONST(ERR_IMAGE);          /* not an image, truncated or corrupted */
     }
@@ -686,7 +697,7 @@ api_status API_NAME(restore)(API_NAME(state) *state, const uint8_t *image, size_
     adapts = API_NAME(adapts_delta)(controller);
     if (image[4] != API_IMAGE_FORMAT || image[5] != 0u || image[6] != API_CONST(REAL_BITS)
         || image[7] != 0u || API_NAME(get32)(image + 8) != API_CONST(VERSION_NUMBER)
-        || memcmp(image + 16, API_NAME(design_bytes), 32) != 0 || adapts == 2u) {
+        || !API_NAME(same_bytes)(image + 16, API_NAME(design_bytes), 32) || adapts == 2u) {
         return API_CONST(ERR_IMAGE_FOREIGN);  /* another version, design, controller set */
     }
     fault = API_NAME(get32)(image + 48);
