@@ -467,8 +467,9 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
     Notes
     -----
     The harness (template ``bench_pair.c``) links the library of ``controller`` (its ``flnn.c``
-    compiled on its own) and the same job written by hand, :func:`hand_source` (included into
-    the harness, so the compiler may inline it), with ``-std=c99 -O2``; both cycle through 256
+    compiled on its own) and the same job written by hand, :func:`hand_source` (``hand.c``,
+    compiled on its own too: neither is inlined into the harness or sees its constant h),
+    with ``-std=c99 -O2``; both cycle through 256
     seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the
     initial state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand code
     back to back in alternating order, so a change of the machine's load or clock hits both
@@ -648,7 +649,7 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     single = real == "float"
     return render(
         "hand.c", controller=controller, version=__version__, scenario=scenario.name,
-        real=real, neurons=str(flnn.neurons), f=fx,
+        real=real, f=fx,
         bits_type="uint32_t" if single else "uint64_t",
         exp_mask="UINT32_C(0x7F800000)" if single else "UINT64_C(0x7FF0000000000000)",
         mag_mask="UINT32_C(0x7FFFFFFF)" if single else "UINT64_C(0x7FFFFFFFFFFFFFFF)",
@@ -674,14 +675,19 @@ def _build_pair(*, scenario: Scenario, controller: str, design: ControllerDesign
                      prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
     write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
                                            design=design, real=real))
+    write_text(lib / "hand.h", render("hand.h", real=real, version=__version__,
+                                      neurons=str(scenario.flnn.neurons)))
     write_text(lib / "bench_pair.c", render(
         "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
         lib_inputs=c_array("lib_inputs", table.ravel(), real=real),
         delta0=c_array("hand_delta0", D0)))
     program = directory / f"bench_pair_{real}"
-    run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench_pair.c"),
-                 str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+    objects = []
+    for source in (f"{DEFAULT_PREFIX}.c", "hand.c", "bench_pair.c"):   # one object each
+        objects.append(str(lib / f"{source[:-2]}.o"))
+        run_command([cc, *cflags, "-I", str(lib), "-c", "-o", objects[-1], str(lib / source)])
+    run_command([cc, "-o", str(program), *objects, "-lm"])
     return program
 
 
@@ -795,15 +801,18 @@ def _m4_build(*, scenario: Scenario, controller: str, design: ControllerDesign, 
     D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
                                            design=design, real=real))
+    write_text(lib / "hand.h", render("hand.h", real=real, version=__version__,
+                                      neurons=str(scenario.flnn.neurons)))
     write_text(lib / "bench_m4.c", render(
         "bench_m4.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
         inputs=c_array("bench_inputs", table.ravel(), real=real),
         delta0=c_array("hand_delta0", D0)))
-    obj, program = lib / f"{DEFAULT_PREFIX}.o", lib / "bench_m4"
+    obj, hand, program = lib / f"{DEFAULT_PREFIX}.o", lib / "hand.o", lib / "bench_m4"
     run_command([M4_CC, *M4_CFLAGS, "-c", "-o", str(obj), str(lib / f"{DEFAULT_PREFIX}.c")])
+    run_command([M4_CC, *M4_CFLAGS, "-I", str(lib), "-c", "-o", str(hand), str(lib / "hand.c")])
     run_command([M4_CC, *M4_CFLAGS, "-nostartfiles", "--specs=nosys.specs", "-I", str(lib),
-                 "-o", str(program), str(lib / "bench_m4.c"), str(obj), "-lm"])
+                 "-o", str(program), str(lib / "bench_m4.c"), str(obj), str(hand), "-lm"])
     return program, _flash_bytes(obj), _flash_bytes(program)
 
 
@@ -857,9 +866,10 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
 
     Notes
     -----
-    Each library is built with :data:`M4_CFLAGS` and linked into ``bench_m4.c``, a
-    freestanding harness (no C start files; Linux's exit and write system calls), and run
-    by qemu-arm's Linux user mode, whose default CPU executes the Thumb-2 and FPv4-SP
+    Each library is built with :data:`M4_CFLAGS` and linked, with the hand-written code
+    (``hand.c``, its own object too), into ``bench_m4.c``, a freestanding harness (no C
+    start files; Linux's exit and write system calls), and run by qemu-arm's Linux user
+    mode, whose default CPU executes the Thumb-2 and FPv4-SP
     instructions a Cortex-M4F has. The count per step is the difference of the runs with
     ``steps`` and with 0 steps over ``steps``; the instruction count is exact and
     repeatable, not a cycle count (a Cortex-M4 runs most instructions in one cycle, a

@@ -25,7 +25,8 @@ from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
 __all__ = ["KernelFunctions", "renamed", "shared_reciprocals", "unguarded_norms",
-           "constant_factors_first", "distributed_constants", "calls_first",
+           "constant_factors_first", "distributed_constants",
+           "constants_moved_to_shared_factors", "calls_first",
            "calls_scheduled_first", "kernel_functions", "warning_free", "generate_casadi",
            "kernel_sizes"]
 
@@ -507,6 +508,118 @@ def distributed_constants(fn: ca.Function, constants: int) -> ca.Function:
         return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
 
 
+def constants_moved_to_shared_factors(fn: ca.Function, constants: int) -> ca.Function:
+    """The same SX program with each product (c x) y written x (c y) where that needs fewer
+    run-time multiplications: c a constant, x and y signals.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function.
+    constants : int
+        The index of its input of constants (``k``: known when the C is compiled).
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs, outputs and names.
+
+    Notes
+    -----
+    The weight law (12), (26) is F φ rᵀ − κF Ŵ, and CasADi builds F φ first: with F = f I
+    the N products f φᵢ, then the 2N products (f φᵢ) r_j, where hand-written C forms f r_j
+    (two products) and then φᵢ (f r_j). For every constant c, the products (c x) y whose
+    factor c x is used nowhere else are gathered; when they have fewer distinct y than
+    distinct x, each is written x (c y), c y computed once per y (7 fewer multiplications
+    per step for N = 9). The value differs from the original grouping by one rounding
+    (relative 2u), which the double test vectors' tolerance and the float bound derived
+    from this very program (:mod:`flnn_sym.codegen.precision`) cover.
+    """
+    count = fn.n_instructions()
+    producer: dict[int, int] = {}           # work register -> instruction that wrote it last
+    operands: dict[int, list[int]] = {}     # instruction -> the instructions it reads
+    readers: dict[int, list[int]] = {}
+    is_constant: dict[int, bool] = {}
+    for k in range(count):
+        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            operands[k] = [producer[a] for a in args]
+            for a in operands[k]:
+                readers.setdefault(a, []).append(k)
+        if op == ca.OP_INPUT:
+            is_constant[k] = args[0] == constants
+        elif op == ca.OP_CONST:
+            is_constant[k] = True
+        elif op != ca.OP_OUTPUT:
+            is_constant[k] = all(is_constant[a] for a in operands[k])
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+
+    def scaled(k: int) -> tuple[int, int] | None:
+        """(constant, signal) of a product c x, as instructions, or None."""
+        if fn.instruction_id(k) != ca.OP_MUL or is_constant[k]:
+            return None
+        a, b = operands[k]
+        if is_constant[a] != is_constant[b]:
+            return (a, b) if is_constant[a] else (b, a)
+        return None
+
+    groups: dict[int, list[tuple[int, int, int]]] = {}    # c -> [(product, x, y)]
+    whole: dict[int, bool] = {}                         # c -> every c x only in such products
+    for k in range(count):
+        sx = scaled(k)
+        if sx is None:
+            continue
+        c, x = sx
+        users = readers.get(k, [])
+        candidates = []
+        for m in users:
+            if fn.instruction_id(m) != ca.OP_MUL:
+                break
+            a, b = operands[m]
+            y = b if a == k else a
+            if y == k or is_constant[y]:
+                break
+            candidates.append((m, x, y))
+        else:
+            if candidates:
+                groups.setdefault(c, []).extend(candidates)
+                continue
+        whole[c] = False
+    rewrite: dict[int, tuple[int, int, int]] = {}         # product -> (c, x, y)
+    for c, items in groups.items():
+        if whole.get(c, True) and len({y for _, _, y in items}) < len({x for _, x, _ in items}):
+            rewrite.update({m: (c, x, y) for m, x, y in items})
+    if not rewrite:
+        return fn
+    inputs = fn.sx_in()
+    outputs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    value: dict[int, ca.SX] = {}                        # instruction -> its value
+    shared: dict[tuple[int, int], ca.SX] = {}           # (c, y) -> c y
+    work: dict[int, ca.SX] = {}
+    with _no_simplification():
+        for k in range(count):
+            op, args, res = (fn.instruction_id(k), fn.instruction_input(k),
+                             fn.instruction_output(k))
+            if op == ca.OP_INPUT:
+                v = inputs[args[0]].nz[args[1]]
+            elif op == ca.OP_OUTPUT:
+                outputs[res[0]].nz[res[1]] = work[args[0]]
+                continue
+            elif op == ca.OP_CONST:
+                v = ca.SX(fn.instruction_constant(k))
+            elif k in rewrite:
+                c, x, y = rewrite[k]
+                if (c, y) not in shared:
+                    shared[(c, y)] = ca.SX.binary(ca.OP_MUL, value[c], value[y])
+                v = ca.SX.binary(ca.OP_MUL, value[x], shared[(c, y)])
+            else:
+                v = (ca.SX.unary(op, work[args[0]]) if len(args) == 1
+                     else ca.SX.binary(op, work[args[0]], work[args[1]]))
+            work[res[0]], value[k] = v, v
+        return ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+
+
 _LIBM_OPERATIONS = frozenset({ca.OP_EXP, ca.OP_SIN, ca.OP_COS, ca.OP_SQRT, ca.OP_TAN,
                               ca.OP_LOG, ca.OP_POW, ca.OP_ATAN, ca.OP_ATAN2, ca.OP_TANH})
 """SX operations that become a libm call in C (``fabs`` and ``sqrt`` are single instructions
@@ -698,8 +811,9 @@ def kernel_functions(*, controller: str, scenario: Scenario, design: ControllerD
     law = ca.Function(f"{prefix}_{controller}_law", inputs, outs, names_in,
                       list(fns.torque.name_out()) + list(fns.adaptation.name_out()))
     constants = len(inputs) - 1
-    law = calls_first(distributed_constants(constant_factors_first(
-        shared_reciprocals(unguarded_norms(law), constants), constants), constants))
+    law = calls_first(constants_moved_to_shared_factors(distributed_constants(
+        constant_factors_first(shared_reciprocals(unguarded_norms(law), constants), constants),
+        constants), constants))
 
     dW, dDelta = outs[3], outs[4]
     W_hat, Delta_hat = inputs[5], inputs[6]

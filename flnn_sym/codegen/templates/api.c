@@ -76,13 +76,24 @@ typedef uint64_t api_bits;
 #define API_REAL_BYTES (API_CONST(REAL_BITS) / 8)
 
 /* Loops over the fixed-size arrays are unrolled where the compiler allows it (GCC and Clang
- * read `#pragma GCC unroll`; other compilers see nothing). */
+ * read `#pragma GCC unroll`; other compilers see nothing). API_UNROLL_SCALAR marks the loops
+ * a vector unit runs better as loops (the compiler vectorizes them): they are unrolled on
+ * targets without one only (a Cortex-M4: no loop counter, no branch per number). */
+#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__ARM_FEATURE_MVE) \
+    || defined(__ALTIVEC__) || defined(__riscv_vector)
+#define API_VECTOR_TARGET 1
+#endif
 #if defined(__GNUC__)
 #define API_UNROLL _Pragma("GCC unroll 32")
 #define API_COLD __attribute__((cold, noinline))
 #else
 #define API_UNROLL
 #define API_COLD
+#endif
+#if defined(__GNUC__) && !defined(API_VECTOR_TARGET)
+#define API_UNROLL_SCALAR _Pragma("GCC unroll 32")
+#else
+#define API_UNROLL_SCALAR
 #endif
 
 static api_bits API_NAME(bits)(api_real x)
@@ -136,24 +147,37 @@ static uint32_t API_NAME(any_sign)(const api_real *x, uint32_t n)
     return API_TOP_BIT(acc);
 }
 
-/* The sum of x[0 .. n-1] (n >= 2), the even and the odd entries apart (two short
- * dependency chains, which pair up in a vector register): a NaN or an infinity when some
- * x[i] is one, since IEEE 754 arithmetic propagates them (and the flags that would let a
- * compiler reassociate them away are refused, see API_NAME(ieee_arithmetic)), or when the
- * sum overflows (numbers near the largest one: a result to refuse as well). One addition
- * per number and one bit test (API_NAME(finite)) check what the step commits. */
+/* The sum of x[0 .. n-1] (n >= 1) in four interleaved partial sums (short dependency
+ * chains, which a vector unit keeps in its lanes): a NaN or an infinity when some x[i] is
+ * one, since IEEE 754 arithmetic propagates them (and the flags that would let a compiler
+ * reassociate them away are refused, see API_NAME(ieee_arithmetic)), or when the sum
+ * overflows (numbers near the largest one: a result to refuse as well). One addition per
+ * number and one bit test (API_NAME(finite)) check what the step commits. */
 static api_real API_NAME(sum)(const api_real *x, uint32_t n)
 {
-    api_real even = x[0], odd = x[1];
+    api_real s0 = x[0], s1, s2, s3;
     uint32_t i;
-    for (i = 2; i + 1 < n; i += 2) {         /* no unroll pragma: it stays a vector loop */
-        even += x[i];
-        odd += x[i + 1];
+    if (n < 4u) {
+        for (i = 1; i < n; ++i) {
+            s0 += x[i];
+        }
+        return s0;
     }
-    if (i < n) {
-        even += x[i];
+    s1 = x[1];
+    s2 = x[2];
+    s3 = x[3];
+    API_UNROLL_SCALAR
+    for (i = 4; i + 3 < n; i += 4) {
+        s0 += x[i];
+        s1 += x[i + 1];
+        s2 += x[i + 2];
+        s3 += x[i + 3];
     }
-    return even + odd;
+    API_UNROLL_SCALAR
+    for (; i < n; ++i) {
+        s0 += x[i];
+    }
+    return (s0 + s1) + (s2 + s3);
 }
 
 static uint32_t API_NAME(finite)(api_real x)
@@ -187,7 +211,8 @@ static uint32_t API_NAME(inputs_refused)(const API_NAME(state) *state, api_real 
     const api_bits ddq_off = API_ABOVE(API_DDQ_MAX_BITS);
     api_bits acc = API_NAME(magnitude)(t) + API_NONFINITE;
     uint32_t i;
-    for (i = 0; i < 2; ++i) {                /* no unroll pragma: the compiler pairs them */
+    API_UNROLL_SCALAR
+    for (i = 0; i < 2; ++i) {
         acc |= (API_NAME(magnitude)(q[i]) + q_off) | (API_NAME(magnitude)(q_d[i]) + q_off)
                | (API_NAME(magnitude)(dq[i]) + dq_off) | (API_NAME(magnitude)(dq_d[i]) + dq_off)
                | (API_NAME(magnitude)(ddq_d[i]) + ddq_off);
@@ -498,10 +523,12 @@ static void API_NAME(uniform_step)(api_real *restrict next, const API_NAME(state
 {
     const api_real s_w = state->S_W[0], s_delta = state->S_Delta[0];
     uint32_t i;
+    API_UNROLL_SCALAR
     for (i = 0; i < API_CONST(W_HAT_SIZE); ++i) {
         next[i] = state->W_hat[i] + s_w * state->dW_hat[i];
     }
     if (adapts_delta) {
+        API_UNROLL_SCALAR
         for (i = 0; i < API_CONST(DELTA_HAT_SIZE); ++i) {
             next[API_CONST(W_HAT_SIZE) + i] = state->Delta_hat[i] + s_delta * state->dDelta_hat[i];
         }
@@ -520,9 +547,9 @@ static api_status API_NAME(commit)(API_NAME(state) *state, const api_real *next,
                                              API_CONST(DELTA_HAT_SIZE)) : 0u)) {
         return API_NAME(latch)(state, API_CONST(ERR_NONFINITE_OUTPUT));
     }
-    memcpy(state->W_hat, next, sizeof state->W_hat);
+    API_NAME(copy)(state->W_hat, next, API_CONST(W_HAT_SIZE));
     if (adapts_delta) {
-        memcpy(state->Delta_hat, next + API_CONST(W_HAT_SIZE), sizeof state->Delta_hat);
+        API_NAME(copy)(state->Delta_hat, next + API_CONST(W_HAT_SIZE), API_CONST(DELTA_HAT_SIZE));
     }
     state->derivative_valid = 0u;
     return API_CONST(OK);

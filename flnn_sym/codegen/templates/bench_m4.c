@@ -12,7 +12,7 @@
 #include <string.h>
 
 #include "${p}.h"
-#include "hand.c"
+#include "hand.h"
 
 #define SETS ${sets}
 #define H ${h}

@@ -1,5 +1,5 @@
 /* bench_pair.c -- ${p}_torque + ${p}_step against the same job written by hand (hand.c),
- * interleaved.
+ * interleaved; each is its own object, as a control program links a controller.
  *
  * usage: bench_pair CALLS PAIRS [library|hand]
  * Without a third argument: PAIRS pairs of timed runs of CALLS steps, the library's run and
@@ -18,7 +18,7 @@
 #include <time.h>
 
 #include "${p}.h"
-#include "hand.c"
+#include "hand.h"
 
 #define SETS ${sets}
 #define H ${h}

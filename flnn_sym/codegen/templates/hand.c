@@ -10,14 +10,15 @@
  * And the library's contract, as tight as hand code gets it: the same plausibility limits,
  * statuses and fault latch, every input checked on its bits, the results by the bits of
  * their sums, nothing committed on a failure. Same signatures as the library's pair of
- * calls, so the harness times both the same way.
+ * calls, and compiled as its own object like the library's flnn.c, so the harness times
+ * both the same way.
  */
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
-#define HAND_N ${neurons}
-typedef ${real} hreal;
+#include "hand.h"
+
 typedef ${bits_type} hbits;
 
 #define HAND_EXP ${exp_mask}
@@ -26,11 +27,6 @@ typedef ${bits_type} hbits;
 #define HAND_ABOVE(bound) ((HAND_MAG ^ (hbits)~(hbits)0) - 1u - (bound))
 #define HAND_NONFINITE ((HAND_MAG ^ (hbits)~(hbits)0) - HAND_EXP)
 
-typedef struct {
-    uint32_t fault, derivative_valid, time_valid, pad;
-    hreal W[2 * HAND_N], D[5], t, tau[2], uc[2], f[2], dW[2 * HAND_N], dD[5], h, sw, sd;
-} hand_state;
-
 static hbits hand_bits(hreal x)
 {
     hbits b;
@@ -38,7 +34,7 @@ static hbits hand_bits(hreal x)
     return b;
 }
 
-static void hand_init(hand_state *s, const double D0[5])
+void hand_init(hand_state *s, const double D0[5])
 {
     int i;
     memset(s, 0, sizeof *s);
@@ -80,9 +76,8 @@ static int32_t hand_refuse(hand_state *s, hreal t, const hreal q[2], const hreal
     return status;
 }
 
-static int32_t hand_torque(hand_state *s, hreal t, const hreal q[2], const hreal dq[2],
-                           const hreal qd[2], const hreal dqd[2], const hreal ddqd[2],
-                           hreal tau_out[2])
+int32_t hand_torque(hand_state *s, hreal t, const hreal q[2], const hreal dq[2],
+                    const hreal qd[2], const hreal dqd[2], const hreal ddqd[2], hreal tau_out[2])
 {
     hreal e0, e1, de0, de1, z0, z1, s2, c2, c1, c12, r0, r1, rn, f0, f1, gain, phi[HAND_N];
     hbits acc;
@@ -157,7 +152,7 @@ ${weight_law}
     return 0;
 }
 
-static int32_t hand_step(hand_state *s, hreal h)
+int32_t hand_step(hand_state *s, hreal h)
 {
     hreal Wn[2 * HAND_N], Dn[5], w0, w1, w2, w3;
     hbits hb, sign = 0u;
