@@ -8,11 +8,13 @@ side written directly from the paper's equations, and reports the largest differ
 two trajectories' tracking errors. ``simulate_compiled_vs_cvodes`` times the compiled path
 against the CVODES one in the same process, with their agreement and counters.
 ``simulate_batch_thm1`` times a batch (two threads) against one-by-one runs. Entries registered by
-other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` time one step of the
-generated C library (:mod:`flnn_sym.codegen`) against the same law written by hand in C
-(:func:`hand_source`), and against the same step through the Python ``casadi.Function`` and
-through :func:`numpy_step`, plain NumPy from the paper's equations; ``m4_step_thm1`` and
-``m4_step_thm2`` count the instructions of the float library's step on a Cortex-M4F (qemu-arm)
+other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` (gcc, double) and their
+``_float``, ``_clang`` and ``_clang_float`` variants time one step of the generated C library
+(:mod:`flnn_sym.codegen`) against the library's job written by hand in C
+(:func:`hand_source`; ``hand_ratio``, ``hand_instructions_ratio``), and against the same step
+through the Python ``casadi.Function`` and through :func:`numpy_step`, plain NumPy from the
+paper's equations; ``m4_step_thm1`` and ``m4_step_thm2`` count the instructions of the float
+library's step on a Cortex-M4F (qemu-arm) against the same job written by hand in float and
 against the double library's.
 """
 

@@ -1257,10 +1257,12 @@ def test_the_arithmetic_guard_holds_under_every_flag_combination(library, tmp_pa
 
 def _warning_free(cc: str, flags: tuple[str, ...], library: Path, files: list[str],
                   tmp_path: Path) -> None:
+    # clang warns before optimising (-fsyntax-only suffices); gcc's -Wnull-dereference and
+    # the like need its optimiser
+    output = ["-fsyntax-only"] if cc == "clang" else ["-O2", "-c", "-o", str(tmp_path / "x.o")]
     for name in files:
-        proc = subprocess.run([cc, "-std=c99", "-O2", *flags, "-I", str(library), "-c",
-                               str(library / name), "-o", str(tmp_path / "x.o")],
-                              capture_output=True, text=True)
+        proc = subprocess.run([cc, "-std=c99", *flags, "-I", str(library), str(library / name),
+                               *output], capture_output=True, text=True)
         assert proc.returncode == 0 and "warning" not in proc.stderr, (cc, name, proc.stderr)
 
 
@@ -1452,9 +1454,10 @@ def _stack_chains(obj: Path, su: Path, objdump: str, return_address: int) -> dic
 @pytest.mark.needs("clang", "arm-none-eabi-gcc")
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_the_headers_stack_bounds_hold(library, float_library, real, tmp_path):
-    """FLNN_STACK_*: measured with -fstack-usage and the object's call graph, gcc and clang
-    on x86-64 and arm-none-eabi-gcc on a Cortex-M4F, at -O0, -O2 and -Os, every API call's
-    deepest chain of the library's frames stays within the header's number."""
+    """FLNN_STACK_*: measured with -fstack-usage and the object's call graph (gcc and clang
+    on x86-64 for the double library, arm-none-eabi-gcc on a Cortex-M4F for the float one,
+    at -O0, -O2 and -Os), every API call's deepest chain of the library's frames stays
+    within the header's number."""
     import re
 
     lib = library if real == "double" else float_library
@@ -1465,8 +1468,9 @@ def test_the_headers_stack_bounds_hold(library, float_library, real, tmp_path):
              "flnn_restore": "RESTORE"}
     assert bound["MAX"] == max(v for k, v in bound.items() if k != "MAX")
     worst: dict[str, int] = {}
-    targets = [("gcc", (), "objdump", 0), ("clang", (), "objdump", 8),
-               ("arm-none-eabi-gcc", CORTEX_M4F_FLAGS[2:], "arm-none-eabi-objdump", 0)]
+    arm = ("arm-none-eabi-gcc", CORTEX_M4F_FLAGS[2:], "arm-none-eabi-objdump", 0)
+    targets = ([("gcc", (), "objdump", 0), ("clang", (), "objdump", 8)] if real == "double"
+               else [arm])                          # float is the Cortex-M4F's library
     for cc, flags, objdump, ret in targets:
         for level in ("-O0", "-O2", "-Os"):
             build = tmp_path / f"{cc}{level}"

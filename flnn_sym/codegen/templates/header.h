@@ -97,16 +97,17 @@ ${latching_lines}
  *      sampled loop is first order in h whatever the integrator: RK2 would evaluate the law
  *      twice per period for no gain in accuracy.
  *   4. h (I + h L)^-1 is computed once per distinct h and cached in the state (one number
- *      per distinct entry: ${s_w_size} for W_hat, ${s_delta_size} for Delta_hat): a
- *      fixed-rate loop pays a multiply per weight.
+ *      per distinct entry: ${s_w_size} for W_hat, ${s_delta_size} for Delta_hat): a fixed-rate
+ *      loop pays a multiply per weight.
  *
  * REAL-TIME PROPERTIES: no dynamic allocation, no recursion, no mutable global or static
  * data (every call works on its state and its stack only; different states may be used
  * from different threads), a fixed operation count in the library's own code (no
  * data-dependent loops; libm's exp, sin and cos do cost more for large arguments, which
- * the limits bound). External calls: libm only (${libm}; glibc may fuse a sin and a cos
- * into sincos), and the compiler may emit memcpy or memset for the array copies (e.g.
- * arm-none-eabi-gcc). No symbol but the API's is visible: the kernels are static. C99.
+ * the limits bound). External calls: libm only
+ *     ${libm}
+ * (glibc may fuse a sin and a cos into sincos), and the compiler may emit memcpy or memset
+ * for the array copies (e.g. arm-none-eabi-gcc). No symbol but the API's is visible: the kernels are static. C99.
  * STACK: the most bytes of stack one call uses, the library's own frames (libm's come on
  * top), at any optimisation level of gcc and clang (checked with -fstack-usage on x86-64
  * and ARMv7-M at -O0, -O2 and -Os): ${P}_STACK_TORQUE ${p}_torque, ${P}_STACK_STEP
@@ -116,8 +117,9 @@ ${latching_lines}
  * DESIGN CONSTANTS (static const in ${p}_config.h; k is the packed vector, column-major)
 ${constants_lines}
  *   W_hat(0) = 0;  Delta_hat(0) = ${delta0}
- *   The kernels read only the entries of k that are nonzero above (the zeros are compiled
- *   out): to change the design, regenerate rather than edit k.
+ *   The kernels read only the entries of k that are nonzero above, each distinct value once
+ *   (the zeros are compiled out, equal entries share one number): to change the design,
+ *   regenerate rather than edit k.
  */
 #ifndef ${P}_H
 #define ${P}_H
