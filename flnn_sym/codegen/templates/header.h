@@ -108,11 +108,12 @@ ${latching_lines}
  *     ${libm}
  * (glibc may fuse a sin and a cos into sincos), and the compiler may emit memcpy or memset
  * for the array copies (e.g. arm-none-eabi-gcc). No symbol but the API's is visible: the kernels are static. C99.
- * STACK: the most bytes of stack one call uses, the library's own frames (libm's come on
- * top), at any optimisation level of gcc and clang (checked with -fstack-usage on x86-64
- * and ARMv7-M at -O0, -O2 and -Os): ${P}_STACK_TORQUE ${p}_torque, ${P}_STACK_STEP
- * ${p}_step, ${P}_STACK_SAVE ${p}_save, ${P}_STACK_RESTORE ${p}_restore, ${P}_STACK_INIT
- * the others; ${P}_STACK_MAX the largest.
+ * STACK: bounds on the bytes of stack one call uses, the library's own frames (libm's come
+ * on top), from the code's locals with a margin per frame; they hold for gcc and clang at
+ * -O0, -O2 and -Os on x86-64 and for arm-none-eabi-gcc on ARMv7-M (measured with
+ * -fstack-usage and the object's call graph): ${P}_STACK_TORQUE ${p}_torque,
+ * ${P}_STACK_STEP ${p}_step, ${P}_STACK_SAVE ${p}_save, ${P}_STACK_RESTORE ${p}_restore,
+ * ${P}_STACK_INIT the others; ${P}_STACK_MAX the largest.
  *
  * DESIGN CONSTANTS (static const in ${p}_config.h; k is the packed vector, column-major)
 ${constants_lines}
