@@ -58,8 +58,11 @@ ${latching_lines}
  * -fno-signed-zeros are refused: by an #error where the compiler announces them (gcc, and
  * clang's __FAST_MATH__) and otherwise by a self-test in ${p}_init, which then returns
  * ${P}_ERR_BUILD. -ffinite-math-only, -fno-honor-nans, -fno-honor-infinities,
- * -fno-math-errno, -fno-trapping-math and -ffp-contract=fast are harmless: every finiteness
- * and range check reads the bits of the numbers with integer arithmetic.
+ * -fno-math-errno, -fno-trapping-math and -ffp-contract=fast are accepted: every input is
+ * checked on its bits with integer arithmetic, so no flag removes those checks; the results
+ * are checked by the bits of their sums, which IEEE arithmetic makes non-finite when one is
+ * (a compiler told -ffinite-math-only may assume none is; gcc 12 and clang 14 keep the
+ * checks, which the tests show).
  *
  * WARM START AND PERSISTENCE: to start from learned weights, call ${p}_set_weights after
  * ${p}_init with W_hat (N x 2, column-major) and Delta_hat (Theorem 2: every entry >= 0;
