@@ -8,11 +8,13 @@ side written directly from the paper's equations, and reports the largest differ
 two trajectories' tracking errors. ``simulate_compiled_vs_cvodes`` times the compiled path
 against the CVODES one in the same process, with their agreement and counters.
 ``simulate_batch_thm1`` times a batch (two threads) against one-by-one runs. Entries registered by
-other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` time one step of the
-generated C library (:mod:`flnn_sym.codegen`) against the same law written by hand in C
-(:func:`hand_source`), and against the same step through the Python ``casadi.Function`` and
-through :func:`numpy_step`, plain NumPy from the paper's equations; ``m4_step_thm1`` and
-``m4_step_thm2`` count the instructions of the float library's step on a Cortex-M4F (qemu-arm)
+other stages join the same list: ``c_step_thm1`` and ``c_step_thm2`` (gcc, double) and their
+``_float``, ``_clang`` and ``_clang_float`` variants time one step of the generated C library
+(:mod:`flnn_sym.codegen`) against the library's job written by hand in C
+(:func:`hand_source`; ``hand_ratio``, ``hand_instructions_ratio``), and against the same step
+through the Python ``casadi.Function`` and through :func:`numpy_step`, plain NumPy from the
+paper's equations; ``m4_step_thm1`` and ``m4_step_thm2`` count the instructions of the float
+library's step on a Cortex-M4F (qemu-arm) against the same job written by hand in float and
 against the double library's. ``sil_loop`` (with MuJoCo installed) times the
 software-in-the-loop loop of :mod:`flnn_sym.sil` over 20 s at 1 kHz against MuJoCo stepping
 alone, and reports the overhead of a control period.
@@ -26,6 +28,7 @@ import platform
 import re
 import shutil
 import statistics
+import struct
 import subprocess
 import tempfile
 import time
@@ -39,9 +42,11 @@ from scipy.integrate import solve_ivp
 
 from . import __version__
 from .codegen.build import CompileError, run_command
+from .codegen.config import real_bits
 from .codegen.kernels import kernel_functions
 from .codegen.library import generate_library
-from .codegen.literals import c_array, c_double, c_real
+from .codegen.limits import PlausibilityLimits, default_limits
+from .codegen.literals import c_array, c_real
 from .codegen.names import DEFAULT_PREFIX, resolve_controllers
 from .codegen.render import render
 from .codegen.vectors import TEST_VECTOR_SEED
@@ -402,12 +407,17 @@ def _callgrind_instructions(program: Path, law: str, counts: tuple[int, int]) ->
 
 
 HAND_RATIO_LIMIT = 1.0
-"""The generated step may cost at most this times the hand-written C law's (issue 13)."""
+"""The generated step may cost at most this times the same job written by hand."""
+
+CHECKSUM_RTOL = {"double": 1e-9, "float": 1e-4}
+"""How closely the summed torques of the library and the hand code must agree over a run:
+double, a few roundings apart; float, two operation orders in single precision (about
+2000 steps of u_f = 6e-8 relative differences each, summed)."""
 
 
 def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
                  repeats: int = 1001, python_calls: int = 2000, cc: str = "gcc",
-                 instructions: bool = True, float_instructions: bool = True,
+                 real: str = "double", instructions: bool = True,
                  design: ControllerDesign | None = None) -> dict:
     """Time one C controller step (torque + adaptation) against hand-written C and Python.
 
@@ -420,68 +430,78 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
     calls : int
         Steps per timed run (a fraction of a millisecond: shorter than a time slice).
     repeats : int
-        Pairs of timed runs (library, hand-written law) in one process.
+        Pairs of timed runs (library, hand-written code) in one process.
     python_calls : int
         Steps timed through the Python ``casadi.Function`` and through NumPy.
     cc : str
-        The C compiler.
+        The C compiler (``gcc``, ``clang``).
+    real : str
+        ``double`` or ``float``: the library's and the hand code's number type.
     instructions : bool
         Count the instructions per step with valgrind's callgrind.
-    float_instructions : bool
-        Count them for the float library too (``instructions_float``).
     design : ControllerDesign or None
         The constants; default the scenario's design.
 
     Returns
     -------
     dict
-        ``name`` (``c_step_<controller>``), ``value`` (ns per step, median over the runs),
-        ``unit`` (``ns``), ``baseline`` (the Python ``casadi.Function`` step),
-        ``baseline_value`` (ns), ``ratio`` (baseline / value: how many times faster C is),
-        ``numpy_value``, ``ratio_numpy``, ``min_value``, ``calls``, ``repeats``,
-        ``instructions`` (per step, or None), ``instructions_float`` (the float library's,
-        or None), ``instructions_method``, ``casadi_operations``
-        (SX operations of law + update), ``target_ns``, ``meets_target``,
-        ``period_fraction_10kHz`` (share of a 100 µs period), ``hand_value`` (ns per step
-        of the hand-written C law, median), ``hand_ratio`` (the median over the pairs of
-        library / hand-written ns: ≤ 1 when the generated step is as fast),
-        ``hand_ratio_quartiles`` (the 25th and 75th percentiles of those ratios),
-        ``hand_ratio_min_time`` (fastest library run over fastest hand-written run),
-        ``hand_instructions``, ``hand_instructions_ratio``, ``hand_ratio_limit``,
-        ``meets_hand`` (both ratios within the limit), ``checksum_difference`` (relative,
-        of the summed torques of the two), ``compiler``, ``cflags``, ``machine``.
+        ``name`` (``c_step_<controller>``, then ``_clang`` for clang, ``_float`` for float),
+        ``value`` (ns per step, median over the runs), ``unit`` (``ns``), ``baseline`` (the
+        Python ``casadi.Function`` step), ``baseline_value`` (ns), ``ratio`` (baseline /
+        value: how many times faster C is), ``numpy_value``, ``ratio_numpy``, ``min_value``,
+        ``calls``, ``repeats``, ``real``, ``instructions`` (per step, or None),
+        ``instructions_method``, ``casadi_operations`` (SX operations of law + update),
+        ``target_ns``, ``meets_target``, ``period_fraction_10kHz`` (share of a 100 µs
+        period), ``hand_value`` (ns per step of the hand-written code, median),
+        ``hand_ratio`` (the median over the pairs of library / hand-written ns: ≤ 1 when the
+        generated step is as fast), ``hand_ratio_quartiles`` (the 25th and 75th
+        percentiles of those ratios), ``hand_ratio_min_time`` (fastest library run over
+        fastest hand-written run), ``hand_instructions``, ``hand_instructions_ratio``,
+        ``hand_ratio_limit``, ``meets_hand`` (both ratios within the limit),
+        ``checksum_difference`` (relative, of the summed torques of the two), ``compiler``,
+        ``cflags``, ``machine``.
+
+    Raises
+    ------
+    ValueError
+        For ``calls`` or ``repeats`` below 1 or an unknown ``real``.
+    RuntimeError
+        If the two disagree (their summed torques beyond :data:`CHECKSUM_RTOL`) or a call
+        returned a nonzero status.
 
     Notes
     -----
     The harness (template ``bench_pair.c``) links the library of ``controller`` (its ``flnn.c``
-    compiled on its own) and the law written by hand, :func:`hand_source` (included into the
-    harness, so the compiler may inline it), with ``-std=c99 -O2``; both cycle through 256
-    seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the initial
-    state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand-written law
-    back to back in alternating order, so a change of the machine's load or clock hits both runs
-    of a pair alike, and each run is timed on the thread's CPU clock
-    (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other processes take; the ratio
-    is the median of the pairs' ratios, its spread the quartiles. Instructions are the
-    difference of two callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable on
-    a loaded machine (``perf stat -e instructions`` needs a hardware counter, which a virtual
-    machine often lacks). The two laws must agree (the sums of their torques over ``calls``
-    steps to 10⁻⁹ relative) or this raises ``RuntimeError``. The Python step calls the verified
-    ``torque`` and ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once)
-    and applies the same semi-implicit update; the NumPy step is :func:`numpy_step`.
+    compiled on its own) and the same job written by hand, :func:`hand_source` (``hand.c``,
+    compiled on its own too: neither is inlined into the harness or sees its constant h),
+    with ``-std=c99 -O2``; both cycle through 256
+    seeded input sets near the desired trajectory at h = 10⁻⁴ s (a 10 kHz loop) from the
+    initial state. One process runs ``repeats`` pairs of ``calls`` steps, library and hand code
+    back to back in alternating order, so a change of the machine's load or clock hits both
+    runs of a pair alike, and each run is timed on the thread's CPU clock
+    (``CLOCK_THREAD_CPUTIME_ID``), which does not count the time other processes take; the
+    ratio is the median of the pairs' ratios, its spread the quartiles. Instructions are the
+    difference of two callgrind runs of one law (2000 and 12000 steps) over 10000, repeatable
+    on a loaded machine (``perf stat -e instructions`` needs a hardware counter, which a
+    virtual machine often lacks). The Python step calls the verified ``torque`` and
+    ``adaptation`` functions (NumPy signals, ``k`` converted to a ``DM`` once) and applies
+    the same semi-implicit update; the NumPy step is :func:`numpy_step`.
     """
     controller = resolve_controllers((controller,))[0]
     if calls < 1 or repeats < 1:
         raise ValueError(f"calls and repeats must be >= 1 (got {calls}, {repeats})")
+    if real not in CHECKSUM_RTOL:
+        raise ValueError(f"real must be double or float (got {real!r})")
     design = controller_design(scenario) if design is None else design
     table = _bench_inputs(scenario)
     cflags = ("-std=c99", "-O2")
     runs = _time_c(scenario=scenario, controller=controller, design=design, table=table,
                    cc=cc, cflags=cflags, calls=calls, repeats=repeats,
-                   instructions=instructions, float_instructions=float_instructions)
+                   instructions=instructions, real=real)
     (per_step, count, checksum), (hand_step, hand_count, hand_checksum) = (
         runs["library"], runs["hand"])
-    if not abs(checksum - hand_checksum) <= 1e-9 * abs(hand_checksum):
-        raise RuntimeError(f"{controller}: the library and the hand-written law disagree "
+    if not abs(checksum - hand_checksum) <= CHECKSUM_RTOL[real] * abs(hand_checksum):
+        raise RuntimeError(f"{controller}: the library and the hand-written code disagree "
                            f"(checksums {checksum!r}, {hand_checksum!r})")
     value = statistics.median(per_step)
     hand_value = statistics.median(hand_step)
@@ -493,18 +513,20 @@ def bench_c_step(*, scenario: Scenario, controller: str, calls: int = 2000,
                                              design=design, table=table, calls=python_calls)
     kernels = kernel_functions(controller=controller, scenario=scenario, design=design)
     operations = kernels.law.n_instructions() + kernels.update.n_instructions()
+    suffix = ("" if cc == "gcc" else f"_{Path(cc).name}") + ("" if real == "double" else "_float")
     return {
-        "name": f"c_step_{controller}", "value": value, "unit": "ns",
+        "name": f"c_step_{controller}{suffix}", "value": value, "unit": "ns",
         "baseline": "the same step through the Python casadi.Function calls",
         "baseline_value": python_value, "ratio": python_value / value,
         "numpy_value": numpy_value, "ratio_numpy": numpy_value / value,
-        "min_value": min(per_step), "calls": calls, "repeats": repeats,
-        "instructions": count, "instructions_float": runs["float"],
+        "min_value": min(per_step), "calls": calls, "repeats": repeats, "real": real,
+        "instructions": count,
         "instructions_method": ("valgrind callgrind, instructions per step (torque + step)"
                                 if count is not None else
                                 "not measured (no valgrind): see casadi_operations"),
-        "hand_baseline": "the same law written by hand in C from SPEC.md (hand.c), same "
-                         "harness, compiler and flags, runs interleaved in one process",
+        "hand_baseline": "the library's job (law, limits, statuses, fault latch) written by "
+                         "hand from the paper's equations (hand.c), same harness, compiler "
+                         "and flags, runs interleaved in one process",
         "hand_value": hand_value, "hand_ratio": hand_ratio,
         "hand_ratio_quartiles": [float(q) for q in np.percentile(ratios, [25, 75])],
         "hand_ratio_min_time": min(per_step) / min(hand_step),
@@ -536,8 +558,10 @@ def _bench_inputs(scenario: Scenario, sets: int = 256) -> np.ndarray:
     return np.array(table)
 
 
-def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign) -> str:
-    """The hand-written C law of ``controller`` (template ``hand.c``): the speed baseline.
+def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign,
+                real: str = "double", limits: PlausibilityLimits | None = None) -> str:
+    """The library's job for ``controller``, written by hand (template ``hand.c``): the
+    speed baseline.
 
     Parameters
     ----------
@@ -547,6 +571,11 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
         ``thm1`` or ``thm2``.
     design : ControllerDesign
         The constants, baked in as numbers.
+    real : str
+        ``double`` or ``float``.
+    limits : PlausibilityLimits or None
+        The plausibility limits it checks; default the scenario's
+        (:func:`flnn_sym.codegen.limits.default_limits`), as the library's.
 
     Returns
     -------
@@ -556,72 +585,129 @@ def hand_source(*, scenario: Scenario, controller: str, design: ControllerDesign
     Raises
     ------
     ValueError
-        If F or Γ is not diagonal or the activation is not the paper's sigmoid of p (the
-        hand code is written for those).
+        If F or Γ is not a multiple of the identity or the activation is not the paper's
+        sigmoid of p with N = 9 (the hand code is written for those).
 
     Notes
     -----
-    Written from SPEC.md's equations, not from CasADi's code: the C a careful embedded
-    engineer would write (about 75 lines, no checks), the baseline the generated step is
-    compared with in :func:`bench_c_step`.
+    Written from the paper's equations, not from CasADi's code, as tightly as hand code
+    gets: the constants as literals with their products folded, only the nonzero entries
+    of the rows BᵀP of P, F and Γ as one number each, h(I + hL)⁻¹ as one number per block,
+    one division per neuron, the arm's terms factored; and the library's contract (the same
+    limits, statuses, fault latch and commit rules, the same checks on the bits), so that
+    the two do the same job. It is the baseline the generated step is compared with in
+    :func:`bench_c_step` and :func:`bench_m4_step`.
     """
     controller = resolve_controllers((controller,))[0]
     flnn = scenario.flnn
-    if flnn.activation != "sigmoid" or flnn.input_weights:
-        raise ValueError("the hand-written law is for the sigmoid of p with V = I")
+    if flnn.activation != "sigmoid" or flnn.input_weights or flnn.neurons != 9:
+        raise ValueError("the hand-written law is for the sigmoid of p with V = I (N = 9)")
     F, Gamma = np.asarray(design.F), np.asarray(design.Gamma)
-    if not (np.array_equal(F, np.diag(np.diag(F)))
-            and np.array_equal(Gamma, np.diag(np.diag(Gamma)))):
-        raise ValueError("the hand-written law is for diagonal F and Gamma")
+    f, g = F[0, 0], Gamma[0, 0]
+    if not (np.array_equal(F, f * np.eye(F.shape[0]))
+            and np.array_equal(Gamma, g * np.eye(DELTA_SIZE))):
+        raise ValueError("the hand-written law is for F = f I and Gamma = g I")
+    limits = default_limits(scenario) if limits is None else limits
     alpha = RobotParams.from_vector(design.p0).alpha()
+    grav = design.p0[-1]
     thm2 = controller == "thm2"
-    values = {f"a{i + 1}": c_double(a) for i, a in enumerate(alpha)}
-    values.update(
-        controller=controller, version=__version__, scenario=scenario.name,
-        neurons=str(flnn.neurons), kp=c_double(design.kp), kv=c_double(design.kv),
-        c0=c_double(design.c0), m=c_double(design.m), nu=c_double(design.nu),
-        g=c_double(design.p0[-1]), kappa=c_double(design.kappa1 if thm2 else design.kappa),
-        kappa2=c_double(design.kappa2), thm2="1" if thm2 else "0",
-        P_array=c_array("P", np.asarray(design.P).ravel(order="F")),
-        F_array=c_array("F", np.diag(F)), Gamma_array=c_array("Gamma", np.diag(Gamma)))
-    return render("hand.c", **values)
+    kappa = design.kappa1 if thm2 else design.kappa
+
+    def lit(v: float) -> str:
+        return c_real(float(v), real)
+
+    x = ("e0", "e1", "de0", "de1")
+    P = np.asarray(design.P)
+    rows = [" + ".join(f"{lit(P[2 + j, k])} * {x[k]}" for k in range(4) if P[2 + j, k] != 0)
+            or lit(0.0) for j in range(2)]
+    fx = "f" if real == "float" else ""
+    phi0 = 1.0 / (1.0 + np.exp(-1.0))
+    if thm2:
+        robust = f"""    {{
+        const hreal xn2 = e0 * e0 + e1 * e1 + de0 * de0 + de1 * de1;
+        hreal pn2 = {lit(phi0 * phi0)}, Psi1, Psi3, Psi4, sd, Grn;
+        for (i = 1; i < HAND_N; ++i) pn2 += phi[i] * phi[i];
+        Psi1 = sqrt{fx}(xn2);
+        Psi3 = sqrt{fx}(pn2);
+        Psi4 = sqrt{fx}(f0 * f0 + f1 * f1);
+        sd = s->D[0] + s->D[1] * Psi1 + s->D[2] * xn2 + s->D[3] * Psi3 + s->D[4] * Psi4;
+        gain = {lit(-1.0 / design.m)} * sd * sd / (rn * sd + {lit(design.nu)});
+        Grn = {lit(g)} * rn;
+        s->dD[0] = Grn - {lit(g * design.kappa2)} * s->D[0];
+        s->dD[1] = Grn * Psi1 - {lit(g * design.kappa2)} * s->D[1];
+        s->dD[2] = Grn * xn2 - {lit(g * design.kappa2)} * s->D[2];
+        s->dD[3] = Grn * Psi3 - {lit(g * design.kappa2)} * s->D[3];
+        s->dD[4] = Grn * Psi4 - {lit(g * design.kappa2)} * s->D[4];
+    }}"""
+    else:
+        robust = f"""    {{
+        const hreal fn2 = f0 * f0 + f1 * f1;
+        gain = {lit(-design.c0 / design.m)} * fn2 / (rn * sqrt{fx}(fn2) + {lit(design.nu)});
+    }}"""
+    weight_law = f"""    {{
+        const hreal Fr0 = {lit(f)} * r0, Fr1 = {lit(f)} * r1;
+        for (i = 0; i < HAND_N; ++i) {{
+            s->dW[i] = phi[i] * Fr0 - {lit(f * kappa)} * s->W[i];
+            s->dW[i + HAND_N] = phi[i] * Fr1 - {lit(f * kappa)} * s->W[i + HAND_N];
+        }}
+    }}"""
+    single = real == "float"
+    return render(
+        "hand.c", controller=controller, version=__version__, scenario=scenario.name,
+        real=real, f=fx,
+        bits_type="uint32_t" if single else "uint64_t",
+        exp_mask="UINT32_C(0x7F800000)" if single else "UINT64_C(0x7FF0000000000000)",
+        mag_mask="UINT32_C(0x7FFFFFFF)" if single else "UINT64_C(0x7FFFFFFFFFFFFFFF)",
+        real_bits="32" if single else "64",
+        q_max_bits=real_bits(limits.q_max, real), dq_max_bits=real_bits(limits.dq_max, real),
+        ddq_max_bits=real_bits(limits.ddq_max, real), h_max_bits=real_bits(limits.h_max, real),
+        kp=lit(design.kp), kv=lit(design.kv), phi0=lit(phi0), one=lit(1.0), two=lit(2.0),
+        r0=rows[0], r1=rows[1], robust=robust, weight_law=weight_law,
+        a1=lit(alpha[0]), a2=lit(alpha[1]), a3=lit(alpha[2]), a4=lit(alpha[3]),
+        a5g=lit(alpha[4] * grav), a6g=lit(alpha[5] * grav),
+        kappa_f=lit(kappa * f), kappa2_g=lit(design.kappa2 * g), thm2="1" if thm2 else "0")
 
 
 def _build_pair(*, scenario: Scenario, controller: str, design: ControllerDesign,
                 table: np.ndarray, cc: str, cflags: tuple[str, ...], directory: Path,
                 real: str = "double") -> Path:
-    """Write and compile ``bench_pair.c`` with the ``real`` library; return the program."""
+    """Write and compile ``bench_pair.c`` with the ``real`` library and the ``real`` hand
+    code; return the program."""
     s0 = initial_state(scenario, controller)
     D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
     lib = directory / f"lib_{real}"
     generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                      prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
     write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
-                                           design=design))
+                                           design=design, real=real))
+    write_text(lib / "hand.h", render("hand.h", real=real, version=__version__,
+                                      neurons=str(scenario.flnn.neurons)))
     write_text(lib / "bench_pair.c", render(
-        "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_double(_BENCH_H),
+        "bench_pair.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
         lib_inputs=c_array("lib_inputs", table.ravel(), real=real),
-        hand_inputs=c_array("hand_inputs", table.ravel()),
         delta0=c_array("hand_delta0", D0)))
     program = directory / f"bench_pair_{real}"
-    run_command([cc, *cflags, "-I", str(lib), "-o", str(program), str(lib / "bench_pair.c"),
-                 str(lib / f"{DEFAULT_PREFIX}.c"), "-lm"])
+    objects = []
+    for source in (f"{DEFAULT_PREFIX}.c", "hand.c", "bench_pair.c"):   # one object each
+        objects.append(str(lib / f"{source[:-2]}.o"))
+        run_command([cc, *cflags, "-I", str(lib), "-c", "-o", objects[-1], str(lib / source)])
+    run_command([cc, "-o", str(program), *objects, "-lm"])
     return program
 
 
 def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             table: np.ndarray, cc: str, cflags: tuple[str, ...], calls: int, repeats: int,
-            instructions: bool, float_instructions: bool) -> dict:
-    """Build ``bench_pair.c`` with the library and the hand-written law; time them in pairs.
+            instructions: bool, real: str = "double") -> dict:
+    """Build ``bench_pair.c`` with the ``real`` library and hand code; time them in pairs.
 
-    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…), "float":
-    instructions of the float library or None}``; run r of the one and run r of the other
-    are pair r of one process.
+    Returns ``{"library": (ns per run, instructions, checksum), "hand": (…)}``; run r of the
+    one and run r of the other are pair r of one process.
     """
     with tempfile.TemporaryDirectory() as tmp:
         program = _build_pair(scenario=scenario, controller=controller, design=design,
-                              table=table, cc=cc, cflags=cflags, directory=Path(tmp))
+                              table=table, cc=cc, cflags=cflags, directory=Path(tmp),
+                              real=real)
         run_command([str(program), str(min(calls, 10_000)), "2"])            # warm-up
         stdout = run_command([str(program), str(calls), str(repeats)]).stdout
         pairs = [line.split()[1:] for line in stdout.splitlines() if line.startswith("pair ")]
@@ -632,12 +718,6 @@ def _time_c(*, scenario: Scenario, controller: str, design: ControllerDesign,
             count = (_callgrind_instructions(program, name, (2000, 12000)) if instructions
                      else None)
             out[name] = ([float(p[i]) for p in pairs], count, sums[name])
-        out["float"] = None
-        if instructions and float_instructions:
-            single = _build_pair(scenario=scenario, controller=controller, design=design,
-                                 table=table, cc=cc, cflags=cflags, directory=Path(tmp),
-                                 real="float")
-            out["float"] = _callgrind_instructions(single, "library", (2000, 12000))
     return out
 
 
@@ -694,8 +774,8 @@ M4_SETS = 16
 """Input sets of the Cortex-M4F harness (the first rows of the host bench's table)."""
 
 
-def _qemu_instructions(program: Path, argument: str) -> int:
-    """Guest instructions ``program argument`` executes under qemu-arm, one per log line.
+def _qemu_instructions(program: Path, *arguments: str) -> int:
+    """Guest instructions ``program arguments`` executes under qemu-arm, one per log line.
 
     ``-singlestep`` makes every translation block one instruction and ``-d exec,nochain``
     logs every block as it runs (chained blocks too), so the lines count executed
@@ -705,11 +785,11 @@ def _qemu_instructions(program: Path, argument: str) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "exec.log"
         command = [shutil.which("qemu-arm") or "qemu-arm", "-singlestep", "-d", "exec,nochain",
-                   "-D", str(log), str(program), argument]
+                   "-D", str(log), str(program), *arguments]
         proc = subprocess.run(command, check=False, capture_output=True, text=True,
                               timeout=600, env={})
         if proc.returncode != 0:
-            raise RuntimeError(f"{program.name} {argument} under qemu-arm: exit "
+            raise RuntimeError(f"{program.name} {' '.join(arguments)} under qemu-arm: exit "
                                f"{proc.returncode}: {proc.stderr.strip()[-300:]}")
         with log.open("rb") as f:
             return sum(chunk.count(b"Trace ") for chunk in iter(lambda: f.read(1 << 20), b""))
@@ -722,14 +802,22 @@ def _m4_build(*, scenario: Scenario, controller: str, design: ControllerDesign, 
     lib = directory / real
     generate_library(scenario=scenario, out_dir=lib, controllers=(controller,),
                      prefix=DEFAULT_PREFIX, design=design, test_vector_count=1, real=real)
+    s0 = initial_state(scenario, controller)
+    D0 = s0[4 + 2 * scenario.flnn.neurons:] if controller == "thm2" else np.zeros(DELTA_SIZE)
+    write_text(lib / "hand.c", hand_source(scenario=scenario, controller=controller,
+                                           design=design, real=real))
+    write_text(lib / "hand.h", render("hand.h", real=real, version=__version__,
+                                      neurons=str(scenario.flnn.neurons)))
     write_text(lib / "bench_m4.c", render(
         "bench_m4.c", p=DEFAULT_PREFIX, sets=str(len(table)), h=c_real(_BENCH_H, real),
         cid=f"{DEFAULT_PREFIX.upper()}_{controller.upper()}",
-        inputs=c_array("bench_inputs", table.ravel(), real=real)))
-    obj, program = lib / f"{DEFAULT_PREFIX}.o", lib / "bench_m4"
+        inputs=c_array("bench_inputs", table.ravel(), real=real),
+        delta0=c_array("hand_delta0", D0)))
+    obj, hand, program = lib / f"{DEFAULT_PREFIX}.o", lib / "hand.o", lib / "bench_m4"
     run_command([M4_CC, *M4_CFLAGS, "-c", "-o", str(obj), str(lib / f"{DEFAULT_PREFIX}.c")])
+    run_command([M4_CC, *M4_CFLAGS, "-I", str(lib), "-c", "-o", str(hand), str(lib / "hand.c")])
     run_command([M4_CC, *M4_CFLAGS, "-nostartfiles", "--specs=nosys.specs", "-I", str(lib),
-                 "-o", str(program), str(lib / "bench_m4.c"), str(obj), "-lm"])
+                 "-o", str(program), str(lib / "bench_m4.c"), str(obj), str(hand), "-lm"])
     return program, _flash_bytes(obj), _flash_bytes(program)
 
 
@@ -742,7 +830,8 @@ def _flash_bytes(path: Path) -> int:
 
 def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
                   design: ControllerDesign | None = None) -> dict:
-    """Instructions per controller step on a Cortex-M4F, float library against double.
+    """Instructions per controller step on a Cortex-M4F: the float library against the double
+    one and against the same job written by hand in float.
 
     Parameters
     ----------
@@ -763,24 +852,29 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
         ``baseline_value``, ``ratio`` (baseline / value), ``flash_library_float`` and
         ``_double`` (bytes of the library object), ``flash_program_float`` and ``_double``
         (the whole harness: library, newlib's libm and libc, libgcc, the input table),
-        ``calibration`` (instructions counted for a loop of 2 · 1000 more, which must be
-        2000), ``checksums`` (the bits of each library's summed torques), ``steps``,
-        ``method``, ``compiler``, ``cflags``; NaN values and ``unavailable`` without
-        arm-none-eabi-gcc or qemu-arm.
+        ``hand_value`` (instructions per step of the same job written by hand in float,
+        :func:`hand_source`), ``hand_ratio`` (value / hand_value: ≤ 1 when the generated
+        step is as lean), ``hand_ratio_limit``, ``meets_hand``, ``calibration``
+        (instructions counted for a loop of 2 · 1000 more, which must be 2000),
+        ``checksums`` (the bits of each one's summed torques), ``steps``, ``method``,
+        ``compiler``, ``cflags``; NaN values and ``unavailable`` without arm-none-eabi-gcc
+        or qemu-arm.
 
     Raises
     ------
     ValueError
         For ``steps`` outside 1 … 99.
     RuntimeError
-        If a harness fails under qemu or a step returns a nonzero status, or if the
-        calibration loop is not counted exactly.
+        If a harness fails under qemu or a step returns a nonzero status, if the float
+        library and the hand code disagree (their summed torques beyond
+        :data:`CHECKSUM_RTOL`), or if the calibration loop is not counted exactly.
 
     Notes
     -----
-    Each library is built with :data:`M4_CFLAGS` and linked into ``bench_m4.c``, a
-    freestanding harness (no C start files; Linux's exit and write system calls), and run
-    by qemu-arm's Linux user mode, whose default CPU executes the Thumb-2 and FPv4-SP
+    Each library is built with :data:`M4_CFLAGS` and linked, with the hand-written code
+    (``hand.c``, its own object too), into ``bench_m4.c``, a freestanding harness (no C
+    start files; Linux's exit and write system calls), and run by qemu-arm's Linux user
+    mode, whose default CPU executes the Thumb-2 and FPv4-SP
     instructions a Cortex-M4F has. The count per step is the difference of the runs with
     ``steps`` and with 0 steps over ``steps``; the instruction count is exact and
     repeatable, not a cycle count (a Cortex-M4 runs most instructions in one cycle, a
@@ -816,23 +910,50 @@ def bench_m4_step(*, scenario: Scenario, controller: str, steps: int = 32,
             count = (_qemu_instructions(program, f"{steps:02d}")
                      - _qemu_instructions(program, "00")) / steps
             out[real] = (count, flash_lib, flash_program, result.stdout.split()[1])
+            if real == "float":
+                hand = subprocess.run([shutil.which("qemu-arm") or "qemu-arm", str(program),
+                                       f"{steps:02d}", "hand"], check=False,
+                                      capture_output=True, text=True, timeout=600, env={})
+                if hand.returncode != 0:
+                    raise RuntimeError(f"{name}: the hand-written code exited "
+                                       f"{hand.returncode} under qemu-arm: {hand.stdout.strip()}")
+                hand_count = (_qemu_instructions(program, f"{steps:02d}", "hand")
+                              - _qemu_instructions(program, "00", "hand")) / steps
+                hand_checksum = hand.stdout.split()[1]
         calibration = (_qemu_instructions(program, "c2000")
                        - _qemu_instructions(program, "c1000"))
     if calibration != 2000:
         raise RuntimeError(f"{name}: qemu-arm counted {calibration} instructions for a loop "
                            "of 2000: the counting method does not hold here")
+    sums = [struct.unpack(">f", bytes.fromhex(v))[0] for v in (out["float"][3], hand_checksum)]
+    if not abs(sums[0] - sums[1]) <= CHECKSUM_RTOL["float"] * abs(sums[1]):
+        raise RuntimeError(f"{name}: the library and the hand-written code disagree "
+                           f"(summed torques {sums[0]!r}, {sums[1]!r})")
     return {**base, "value": out["float"][0], "baseline_value": out["double"][0],
             "ratio": out["double"][0] / out["float"][0],
+            "hand_value": hand_count, "hand_ratio": out["float"][0] / hand_count,
+            "hand_ratio_limit": HAND_RATIO_LIMIT,
+            "meets_hand": bool(out["float"][0] / hand_count <= HAND_RATIO_LIMIT),
+            "hand_baseline": "the library's job written by hand in float (hand.c), the same "
+                             "harness, compiler and flags",
             "flash_library_float": out["float"][1], "flash_library_double": out["double"][1],
             "flash_program_float": out["float"][2], "flash_program_double": out["double"][2],
             "calibration": calibration,
-            "checksums": {"float": out["float"][3], "double": out["double"][3]}}
+            "checksums": {"float": out["float"][3], "double": out["double"][3],
+                          "hand_float": hand_checksum}}
 
 
 def _codegen_benches() -> dict[str, Callable[..., dict]]:
-    """``c_step_<c>`` (:func:`bench_c_step`) and ``m4_step_<c>`` (:func:`bench_m4_step`)."""
-    out = {f"c_step_{c}": (lambda *, scenario, c=c: bench_c_step(scenario=scenario, controller=c))
-           for c in ("thm1", "thm2")}
+    """``c_step_<c>[_clang][_float]`` (:func:`bench_c_step`: gcc and clang, double and
+    float) and ``m4_step_<c>`` (:func:`bench_m4_step`)."""
+    out: dict[str, Callable[..., dict]] = {}
+    for c in ("thm1", "thm2"):
+        for cc in ("gcc", "clang"):
+            for real in ("double", "float"):
+                name = (f"c_step_{c}" + ("" if cc == "gcc" else "_clang")
+                        + ("" if real == "double" else "_float"))
+                out[name] = (lambda *, scenario, c=c, cc=cc, real=real:
+                             bench_c_step(scenario=scenario, controller=c, cc=cc, real=real))
     out.update({f"m4_step_{c}": (lambda *, scenario, c=c: bench_m4_step(scenario=scenario,
                                                                         controller=c))
                 for c in ("thm1", "thm2")})
