@@ -173,8 +173,15 @@ def _directions(count: int) -> np.ndarray:
     return u
 
 
+LP_METHODS = ("highs", "highs-ipm", "highs-ds")
+"""HiGHS solvers tried in turn: the default one can stop with numerical difficulties on a
+badly scaled working set (residuals of 10⁴ against φ near 0 on the largest boxes), where the
+interior point method still solves it. Any solver's duals make a valid certificate."""
+
+
 def _lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray):
-    """min t s.t. u_jᵀ(f_k − Wᵀφ_k) ≤ t on the given points: (value, W (N, 2), duals (J, K))."""
+    """min t s.t. u_jᵀ(f_k − Wᵀφ_k) ≤ t on the given points: (value, W (N, 2), duals (J, K)),
+    or None when no solver of :data:`LP_METHODS` solves it."""
     from scipy.optimize import linprog
 
     N, K = phi.shape
@@ -184,10 +191,13 @@ def _lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray):
     A_ub = np.hstack([A_W, -np.ones((K * J, 1))])
     cost = np.zeros(2 * N + 1)
     cost[-1] = 1.0
-    result = linprog(cost, A_ub=A_ub, b_ub=rhs, bounds=[(None, None)] * (2 * N + 1),
-                     method="highs")
-    if result.status != 0:  # pragma: no cover - the LP is always feasible and bounded
-        raise ArithmeticError(f"the residual LP failed: {result.message}")
+    for method in LP_METHODS:
+        result = linprog(cost, A_ub=A_ub, b_ub=rhs, bounds=[(None, None)] * (2 * N + 1),
+                         method=method)
+        if result.status == 0:
+            break
+    else:
+        return None
     W = np.stack([result.x[:N], result.x[N:2 * N]], axis=1)
     return float(result.fun), W, (-np.asarray(result.ineqlin.marginals)).reshape(J, K)
 
@@ -198,12 +208,20 @@ def _solve_lp(phi: np.ndarray, f: np.ndarray, u: np.ndarray, *, start: int = 512
 
     Starts from the ``start`` points of largest ‖f‖ and adds the ``add`` worst violators of
     the current W until none is left (then the working-set LP is the full LP). Its duals are
-    a valid certificate at every round, so stopping early only weakens the bound.
+    a valid certificate at every round, so stopping early only weakens the bound: a round
+    that no solver solves ends the generation with the last round's duals.
     """
     K = phi.shape[1]
     working = np.argsort(-np.hypot(f[0], f[1]))[:min(start, K)]
+    solved = None
     for _ in range(rounds):
-        value, W, mu = _lp(phi[:, working], f[:, working], u)
+        attempt = _lp(phi[:, working], f[:, working], u)
+        if attempt is None:
+            if solved is None:
+                raise ArithmeticError("the residual LP failed with every HiGHS solver")
+            working = solved
+            break
+        (value, W, mu), solved = attempt, working
         residual = u @ (f - W.T @ phi)                     # (J, K)
         worst = residual.max(axis=0)
         worst[working] = -np.inf

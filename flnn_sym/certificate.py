@@ -458,7 +458,8 @@ def _search_solver(flnn, trajectory, kind: str, t_final: float, varying: tuple,
 
 def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesign, *,
                  W: np.ndarray | None = None, eta: np.ndarray | None = None,
-                 starts: int = SEARCH_STARTS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 starts: int = SEARCH_STARTS,
+                 progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local maxima of the fit's residual on S, started from the worst samples.
 
     Parameters
@@ -475,6 +476,9 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
         ... or ‖f‖ − η(‖x‖) (Theorem 2).
     starts : int
         Local maximisations per nested box of :data:`NESTED_SCALES`.
+    progress : callable or None
+        Receives the share of the local maximisations done
+        (:class:`flnn_sym.progress.Progress` or a part of one).
 
     Returns
     -------
@@ -527,6 +531,8 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
     ubx = np.concatenate([[samples.t_final], box, hi[list(varying)]])
     t_out, x_out, p_out = [], [], []
     for c, k in picks:
+        if progress is not None:
+            progress(lambda: (len(t_out) / len(picks), None))
         z0 = np.concatenate([[samples.t[k]], samples.x[:, k], samples.p[list(varying), k]])
         head = W.ravel(order="F") if W is not None else np.asarray(eta, dtype=float)
         par = np.concatenate([head, samples.p[:, k], samples.d_corners[c]])
@@ -577,14 +583,25 @@ def fit_with_search(samples: SampleSet, scenario: Scenario, design: ControllerDe
     underestimate between their points is caught and raised. When the last round still finds
     a larger residual, W (the shape of η) is kept and ε_N (δ₁) raised to cover it, instead of
     another refit: the returned bound holds at every known point.
+
+    Its progress (the first fit, then each round's search and refit, out of at most
+    ``rounds`` rounds) goes to :func:`flnn_sym.progress.current_log`.
     """
+    from .progress import Progress
+
+    progress = Progress("fit on the samples of S, with a local search for larger residuals",
+                        measure=f"of at most {rounds} rounds")
+    stages = 1 + 2 * rounds
     added, result = 0, fit(samples, None)
+    progress.update(1 / stages)
     found, bound, settled = 0.0, 0.0, False
     for round_ in range(1, rounds + 1):
         is_weights = isinstance(result, WeightFit)
         t, x, p = search_worst(samples, scenario, design,
                                W=result.W if is_weights else None,
-                               eta=None if is_weights else result.eta)
+                               eta=None if is_weights else result.eta,
+                               progress=progress.part(2 * round_ - 1, stages))
+        progress.update(2 * round_ / stages)
         extra = join_runs(samples, scenario, design,
                           tuple((t[i:i + 1], x[:, i:i + 1], p[:, i]) for i in range(t.size)),
                           source="search")
@@ -606,10 +623,13 @@ def fit_with_search(samples: SampleSet, scenario: Scenario, design: ControllerDe
             break
         if round_ < rounds:
             result = fit(samples, result)  # optimal again on the enlarged set
+            progress.update((2 * round_ + 1) / stages)
         else:
             # the last search still broke the bound: keep W (η's shape) and raise ε_N (δ₁)
             # to cover every sample, so that no known point of S breaks the bound
             result = cover_samples(result, samples)
+    progress.update(1.0)
+    progress.close(f"{round_} round{'s' if round_ > 1 else ''}")
     log = {"rounds": round_, "points_added": added, "settled": settled,
            "largest_found": found, "bound_before": bound,
            "bound_after": result.eps_N if isinstance(result, WeightFit) else

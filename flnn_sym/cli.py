@@ -259,7 +259,8 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
                                             f"(got {seconds!r})")
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     try:
-        result = check_certificate(document, scenario=scenario, prove_seconds=seconds)
+        result = check_certificate(document, scenario=scenario, prove_seconds=seconds,
+                                   log=print)
     except CertificateFileError as exc:
         raise UsageError("", f"{path}: {exc}") from None
     for line in result.summary_lines():

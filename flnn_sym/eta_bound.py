@@ -41,6 +41,7 @@ from .checks import prove_zero
 from .dynamics import derived_model
 from .expressions import T
 from .inertia import BoundFunction, _even_in_c_form, certify_max
+from .progress import Progress, announce
 from .scenario import PARAM_NAMES, Scenario
 from .tape import interval_function
 from .trajectory import trajectory_expressions
@@ -517,7 +518,9 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
     Notes
     -----
     Each upper bound is the square root, rounded up and checked exactly, of an interval
-    branch and bound's certified maximum (:func:`flnn_sym.inertia.certify_max`).
+    branch and bound's certified maximum (:func:`flnn_sym.inertia.certify_max`). A search
+    over a box of arms is announced up front, and the progress of the five searches goes
+    to :func:`flnn_sym.progress.current_log`.
     """
     key = sups_key(nominal, lo, hi, rtol=rtol, max_boxes=max_boxes) if store else ""
     if store:
@@ -526,15 +529,28 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
             return stored
     names = dict(zip(PARAM_NAMES, nominal, strict=True))
     fixed = {n: float(lo[i]) for i, n in enumerate(PARAM_NAMES) if lo[i] == hi[i]}
-    functions, _ = _arm_functions(names, fixed)
     varying = [i for i, n in enumerate(PARAM_NAMES) if n not in fixed]
+    arms = "every arm of the uncertainty box" if varying else "the true arm"
+    if varying:
+        from .proof.store import store_text
+
+        what = ("η: no stored proof of its suprema over (q2, arm) for this arm box; proving "
+                "them" if store else "η: proving its suprema over (q2, arm) from scratch")
+        announce(f"{what} for {arms} by five interval branch and bounds (minutes: at most "
+                 f"{max_boxes} boxes each). "
+                 + (store_text("This proof") + " (the default scenario's ship with flnn_sym)"
+                    if store else "Nothing stored is read, nothing is stored"))
+    functions, _ = _arm_functions(names, fixed)
     lower = np.concatenate([[-1.0], np.asarray(lo, dtype=float)[varying]])
     upper = np.concatenate([[1.0], np.asarray(hi, dtype=float)[varying]])
     sups = {}
-    for name, fn in functions.items():
-        ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=max_boxes)
-        sups[name[:-3]] = (sqrt_up(ext.certified) if ext.certified > 0 else 0.0,
-                           math.sqrt(max(ext.sampled, 0.0)), bool(ext.converged))
+    with Progress(f"η suprema over (q2, arm), {arms}", measure="of the boxes resolved") \
+            as progress:
+        for i, (name, fn) in enumerate(functions.items()):
+            ext = certify_max(fn, lower, upper, rtol=rtol, max_boxes=max_boxes,
+                              progress=progress.part(i, len(functions)))
+            sups[name[:-3]] = (sqrt_up(ext.certified) if ext.certified > 0 else 0.0,
+                               math.sqrt(max(ext.sampled, 0.0)), bool(ext.converged))
     if store:
         from .proof.store import store_entry
 

@@ -37,6 +37,7 @@ from .checks import Check, StageResult, format_residual
 from .document import Checks, Heading, Math, Paragraph, Table, prose
 from .dynamics import derived_model, model_functions
 from .files import write_text
+from .progress import Progress
 from .scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
 
 __all__ = [
@@ -228,7 +229,7 @@ class Extreme:
 
 def certify_max(
     fn: BoundFunction, lower: np.ndarray, upper: np.ndarray, *, rtol: float = BOUND_RTOL,
-    max_boxes: int = 20_000, mean_value: bool = False,
+    max_boxes: int = 20_000, mean_value: bool = False, progress=None,
 ) -> Extreme:
     """Certify the maximum of ``fn`` over the box [lower, upper] by branch and bound.
 
@@ -246,6 +247,10 @@ def certify_max(
         Also enclose each box by the mean-value form (the function at the centre plus the
         enclosed gradient times the half-widths) and keep the smaller upper bound; it
         converges quadratically where the natural extension suffers from dependency.
+    progress : Progress or None
+        Receives the progress (:class:`flnn_sym.progress.Progress`): the share of the box's
+        volume (relative to the root box) whose upper bound is within the stopping gap of
+        the best value, and the share of ``max_boxes`` spent. None reports nothing.
 
     Returns
     -------
@@ -260,6 +265,11 @@ def certify_max(
     with the natural interval extension. The box with the largest upper bound is split at
     the midpoint of its widest coordinate (relative to the root box); the global bound is the
     largest upper bound still queued, so it only decreases.
+
+    Only the box with the largest bound is split, and it is not yet within the gap, so the
+    volume within the gap never shrinks (the threshold only rises with the best value); it
+    is all of the box (exactly: every split halves a volume) when the search converges. The
+    result does not depend on ``progress``.
     """
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
@@ -297,19 +307,28 @@ def certify_max(
     def point(x: np.ndarray) -> float:
         return float(_evaluate(fn.expr, dict(zip(variables, x, strict=True)), "float"))
 
+    def measure() -> tuple[float, float]:
+        threshold = best + rtol * max(1.0, abs(best))
+        return (min(1.0, sum(entry[4] for entry in heap if -entry[0] <= threshold)),
+                min(1.0, boxes / max_boxes))
+
     best_x = 0.5 * (lower + upper)
     best = point(best_x)
     top0, lo0, hi0 = enclose(lower, upper)
-    heap = [(-top0, 0, lo0, hi0)]
+    # (−bound, insertion counter, box, volume relative to the root box); the counter is
+    # unique, so the heap never compares boxes or volumes
+    heap = [(-top0, 0, lo0, hi0, 1.0)]
     counter, boxes = 1, 1
     while True:
         top = -heap[0][0]
-        _, _, lo, hi = heap[0]
+        _, _, lo, hi, volume = heap[0]
         for candidate in (lo, hi, 0.5 * (lo + hi)):
             v = point(candidate)
             if v > best:
                 best, best_x = v, candidate.copy()
         done = top - best <= rtol * max(1.0, abs(best))
+        if progress is not None:
+            progress(measure, final=done or boxes >= max_boxes)
         if done or boxes >= max_boxes:
             return Extreme(certified=top, sampled=best, argmax=tuple(float(v) for v in best_x),
                            boxes=boxes, converged=done)
@@ -321,7 +340,7 @@ def certify_max(
         left_hi[k], right_lo[k] = mid, mid
         for child_lo, child_hi in ((lo, left_hi), (right_lo, hi)):
             bound, child_lo, child_hi = enclose(child_lo, child_hi)
-            heapq.heappush(heap, (-bound, counter, child_lo, child_hi))
+            heapq.heappush(heap, (-bound, counter, child_lo, child_hi, 0.5 * volume))
             counter += 1
             boxes += 1
 
@@ -398,7 +417,8 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
 
     The three certified extremes are stored in a cache file (``$FLNN_SYM_CACHE_DIR``, else
     ``~/.cache/flnn_sym``) keyed by the box, the tolerance and the source of this module and
-    of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound; set
+    of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound (its
+    progress goes to :func:`flnn_sym.progress.current_log`); set
     ``FLNN_SYM_CACHE_DIR=off`` to always recompute. A changed model or algorithm changes the
     key. A cached certificate is data, not proof: what is read back is re-checked
     (:func:`_recheck`: the attained points reproduce, the gaps are within ``rtol``, no corner
@@ -411,9 +431,13 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
         return from_disk
     lo, hi, fixed = _box(box)
     fns = bound_functions(fixed)
-    lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol)
-    lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol)
-    frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol)
+    with Progress("inertia bounds c0, m (interval branch and bound over q2 and the arm box)",
+                  measure="of the box resolved") as progress:
+        lam_max = certify_max(fns["lam_max"], lo, hi, rtol=rtol, progress=progress.part(0, 3))
+        lam_min = certify_max(fns["neg_lam_min"], lo, hi, rtol=rtol,
+                              progress=progress.part(1, 3))
+        frob = certify_max(fns["frobenius_sq"], lo, hi, rtol=rtol,
+                           progress=progress.part(2, 3))
     for label, ext in (("lambda_max(M)", lam_max), ("-lambda_min(M)", lam_min),
                        ("||I - M^-1||_F^2", frob)):
         if not math.isfinite(ext.certified):

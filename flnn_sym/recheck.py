@@ -48,6 +48,7 @@ from sympy.polys.matrices import DomainMatrix
 from . import exact
 from .certificate import model_error_function
 from .controller import DELTA_SIZE, ControllerDesign
+from .progress import reports_to_log
 from .scenario import (
     PARAM_NAMES,
     Interval,
@@ -909,6 +910,7 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
 
     if not libm_check().holds:
         return None
+    from .progress import Progress, announce, format_seconds
     from .proof import proof_set, prove_max, residual_objective
 
     if S is not None:
@@ -930,8 +932,16 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
                                           x_box=tuple(float(v) for v in S.x_box)))
     claim = float(document_cert["eps_N"])
     ps = proof_set(scenario, time="horizon")
-    bound = prove_max(ps, residual_objective(document_cert["W"]), target=claim,
-                      time_limit=seconds, workers=workers, max_boxes=10**9)
+    announce(f"check-certificate: {document_cert.get('theorem')}/{document_cert.get('name')}: "
+             f"proving ε_N <= {claim:.6g} from scratch by branch and bound (minutes: at most "
+             f"{format_seconds(seconds)} per worker, {workers} workers; nothing stored is "
+             f"read, nothing is stored)")
+    with Progress("ε_N branch and bound", measure="of S resolved", limit=seconds) as progress:
+        bound = prove_max(ps, residual_objective(document_cert["W"]), target=claim,
+                          time_limit=seconds, workers=workers, max_boxes=10**9,
+                          progress=progress)
+        progress.close("proved" if bound.upper <= claim else "refuted" if bound.lower > claim
+                       else "not proved within its time limit")
     if bound.lower > claim:
         return {"status": "refuted", "point": bound.argmax, "value": bound.lower}
     if bound.upper <= claim:
@@ -1250,9 +1260,10 @@ def _search_item(c: dict, scenario: Scenario, S: _Set, points: int, log: dict,
 
 
 # --------------------------------------------------------------------------- the whole file
+@reports_to_log
 def check_certificate(document: dict, *, scenario: Scenario | None = None,
                       search_points: int = SEARCH_POINTS,
-                      prove_seconds: float = PROVE_SECONDS) -> RecheckResult:
+                      prove_seconds: float = PROVE_SECONDS, log=None) -> RecheckResult:
     """Re-verify a certificate file from scratch.
 
     Parameters
@@ -1267,6 +1278,10 @@ def check_certificate(document: dict, *, scenario: Scenario | None = None,
     prove_seconds : float
         Time limit (per worker) of the branch and bound that re-proves each ε_N
         (:func:`prove_eps_N`); 0 attaches no prover.
+    log : callable or None
+        Receives the announcements and the progress of the long proofs (the branch and
+        bounds of ε_N, c₀ and m, η's suprema; :mod:`flnn_sym.progress`); None: the
+        enclosing :func:`flnn_sym.progress.reporting`, silent without one.
 
     Returns
     -------

@@ -43,6 +43,7 @@ from .inertia import inertia_bounds
 from .lyapunov import theorem2_constants
 from .lyapunov_design import lyapunov_design
 from .notation import display
+from .progress import quiet_log, reporting
 from .scenario import Scenario, load_scenario, scenario_to_toml
 from .simulate import comparison_rows, run_simulations
 
@@ -546,13 +547,13 @@ def _check_verification(report, scenario: Scenario) -> None:
 
 
 def _verify_stage(scenario: Scenario, work: Path, build: Path,
-                  report=None) -> tuple[list[Block], dict]:
+                  report=None, log=quiet_log) -> tuple[list[Block], dict]:
     """Run the verification of both theorems (unless given) and turn its results into
-    report blocks."""
+    report blocks; ``log`` receives the announcements and progress of its long proofs."""
     from .verify import verify, write_verify
 
     if report is None:
-        report = verify(scenario=scenario, log=lambda _line: None)
+        report = verify(scenario=scenario, log=log)
     write_verify(report, out_dir=work / "verify", scenario=scenario)
     data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
     blocks: list[Block] = [
@@ -886,7 +887,8 @@ def build_report(*, scenario: Scenario, out_dir: str | Path | None = None,
     work = Path(tempfile.mkdtemp(prefix="flnn_sym_report_"))
     progress = Progress(quiet=quiet, stream=stream)
     try:
-        result = _build(scenario, build, work, progress, measure_timing, verification)
+        with reporting(quiet_log if quiet else stream):   # the long proofs' progress
+            result = _build(scenario, build, work, progress, measure_timing, verification)
         write_text(build / "timing.json", json_text(
             {"note": "wall times of this run: the only file of the report that changes from "
                      "run to run", "stages_s": {k: round(v, 3) for k, v in
@@ -1011,7 +1013,8 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
 
     # 4. verify
     progress.start(3, total, "verify")
-    verify_blocks, verify_results = _verify_stage(scenario, work, build, verification)
+    verify_blocks, verify_results = _verify_stage(
+        scenario, work, build, verification, quiet_log if progress.quiet else progress.stream)
     progress.done(_verdict_line(verify_results))
     blocks += verify_blocks
     results["verification"] = verify_results
@@ -1028,7 +1031,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     # 6. certified design
     progress.start(5, total, "certified design")
     tune_blocks, results["certified_design"] = _tune_stage(
-        scenario, work, build, (lambda _line: None) if progress.quiet else progress.stream)
+        scenario, work, build, quiet_log if progress.quiet else progress.stream)
     progress.done(f"tuned bound {_sig(results['certified_design']['recheck']['x_bound'])} rad, "
                   "re-proved" if results["certified_design"]["run"] else "no tau_max")
     blocks += tune_blocks

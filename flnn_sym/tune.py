@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .progress import Progress, reports_to_log
 from .scenario import GAIN_CONDITION_MAX, Gains, Scenario, ScenarioError, gain_condition
 
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "GAIN_RANGES",
@@ -348,6 +349,8 @@ class _Evaluator:
     count: int = 0
     cache: dict = field(default_factory=dict)
     backend: str = "auto"
+    on_run: object = None
+    """Called with ``count`` after each evaluation is counted (the search's progress)."""
 
     def __post_init__(self) -> None:
         import casadi as ca
@@ -415,6 +418,8 @@ class _Evaluator:
         from .simulate import simulate_batch
 
         self.count += 1
+        if self.on_run is not None:
+            self.on_run(self.count)
         batches = {}
         for which, scen in (("run", self.scenario), ("early", self.early)):
             try:
@@ -1009,6 +1014,7 @@ def _region_ratio(design, certificate, scenario: Scenario) -> float:
                                 x_box=np.array(scenario.verify.x_box))["ratio"])
 
 
+@reports_to_log
 def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUDGET,
          monte_carlo: int = DEFAULT_MONTE_CARLO, seed: int = 0, verify_tuned: bool = True,
          levels: tuple[float, ...] = LEVELS, rate_factors: tuple[float, ...] = RATE_FACTORS,
@@ -1046,7 +1052,8 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     gain_pairs : int
         Gain pairs the gain search evaluates (:data:`GAIN_PAIRS`; at least 4).
     log : callable
-        Receives progress lines.
+        Receives progress lines, and the progress of the design search and of every proof
+        (:mod:`flnn_sym.progress`).
 
     Returns
     -------
@@ -1082,9 +1089,13 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
         claim = None
     else:
         score, claim = _thm1_score(scenario, log)
-    points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
-                            score=score, levels=tuple(levels), log=log,
-                            gain_pairs=gain_pairs if search_gains else 0)
+    with Progress("tune: design search", log=log,
+                  measure=f"of {budget} design evaluations") as progress:
+        evaluator.on_run = lambda count: progress.update(count / budget)
+        points, front = _search(scenario, theorem, budget=budget, evaluator=evaluator,
+                                score=score, levels=tuple(levels), log=log,
+                                gain_pairs=gain_pairs if search_gains else 0)
+        evaluator.on_run = None
     if not front:
         error = _binding(points, tau_max, rate)
         if claim is not None:

@@ -23,13 +23,21 @@ exactly), and the largest enclosure still queued is the proved upper bound.
 - Boxes whose enclosure is below the best value found are dropped; the largest dropped
   enclosure is kept, so the result is max(largest queued, largest dropped) and never rests
   on a floating-point lower bound.
+- Progress (:mod:`flnn_sym.progress`): the share of the box's volume, in coordinates
+  normalised by the root box, that is resolved: dropped, or queued with an enclosure at or
+  below the stopping threshold (the best value plus the target gap, or the target). Every
+  split halves a box, so the volumes are exact powers of two and the share is 1 exactly
+  when the search converges. Several workers report through shared memory to the parent,
+  which shows one bar. Reporting only reads the search's state: the boxes, their order and
+  the result are the same with or without it.
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -322,34 +330,51 @@ def _first_best(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, 
 def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, rtol: float,
             max_boxes: int, batch: int, seed: int, hints: np.ndarray | None,
             time_limit: float, scale: float, floor: float = -math.inf,
-            target: float | None = None) -> tuple[float, _State, bool]:
+            target: float | None = None, progress=None) -> tuple[float, _State, bool]:
     """Best-first branch and bound on one box; returns (upper, state, converged).
 
     ``floor`` is a value attained elsewhere in S (another worker's slab): boxes below it
     cannot hold the maximum over S and the gap is measured against it. With ``target`` the
     search stops as soon as the upper bound is at most the target (proved) or a point
-    exceeds it (refuted).
+    exceeds it (refuted). ``progress`` (a :class:`flnn_sym.progress.Progress` or anything
+    called the same way) receives, every round, a measure returning the share of the box
+    resolved and the share of the budget spent; it is called once more with ``final=True``
+    when the search ends.
     """
     n = ps.n
     root_width = np.where(ps.upper > ps.lower, ps.upper - ps.lower, 1.0)
     state = _first_best(ps, obj, lo0, hi0, seed=seed, hints=hints)
     U, split = _box_bounds(ps, obj, lo0[None], hi0[None], root_width)
     pool = _Pool(n)
-    pool.push(lo0[None], hi0[None], U, split)
+    pool.push(lo0[None], hi0[None], U, split, np.ones(1))
     state.boxes = 1
     t_start = time.perf_counter()
     rounds = 0
+
+    def measure() -> tuple[float, float]:
+        best = max(state.best, floor)
+        threshold = target if target is not None else best + rtol * max(abs(best), scale)
+        spent = max(state.boxes / max_boxes, (time.perf_counter() - t_start) / time_limit)
+        return pool.resolved(threshold), min(spent, 1.0)
+
+    def end(result):
+        if progress is not None:
+            progress(measure, final=True)
+        return result
+
     while True:
         best = max(state.best, floor)
         state.dropped = max(state.dropped, pool.prune(best))
         upper = max(pool.top(), state.dropped)
         if target is not None and (upper <= target or state.best > target):
-            return upper, state, True
+            return end((upper, state, True))
         if target is None and upper - best <= rtol * max(abs(best), scale):
-            return upper, state, True
+            return end((upper, state, True))
         if state.boxes >= max_boxes or time.perf_counter() - t_start > time_limit:
-            return upper, state, False
-        lo, hi, k = pool.take(batch)
+            return end((upper, state, False))
+        if progress is not None:
+            progress(measure)
+        lo, hi, k, v = pool.take(batch)
         m = lo.shape[0]
         rows = np.arange(m)
         mid = 0.5 * (lo[rows, k] + hi[rows, k])
@@ -358,6 +383,7 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
         right_lo[rows, k] = mid
         c_lo = np.vstack([lo, right_lo])
         c_hi = np.vstack([left_hi, hi])
+        c_v = np.concatenate([0.5 * v, 0.5 * v])
         U, split = _box_bounds(ps, obj, c_lo, c_hi, root_width)
         state.boxes += 2 * m
         centres = 0.5 * (c_lo + c_hi)
@@ -373,27 +399,31 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
                 val, x = _local_max(ps, obj, x0, lo0, hi0)
                 if val > state.best:
                     state.best, state.best_x = val, x
-        pool.push(c_lo, c_hi, U, split)
+        pool.push(c_lo, c_hi, U, split, c_v)
 
 
 class _Pool:
     """The queued boxes: preallocated arrays, dead slots marked by U = −inf, compacted
-    when half are dead (so a round costs O(batch + pool/rounds), not a copy of the pool)."""
+    when half are dead (so a round costs O(batch + pool/rounds), not a copy of the pool).
+    Each box carries its volume relative to the root box (a power of two), and the volume
+    dropped so far is summed, for the progress measure."""
 
     def __init__(self, n: int, capacity: int = 1 << 14) -> None:
         self.lo = np.empty((capacity, n))
         self.hi = np.empty((capacity, n))
         self.U = np.full(capacity, -math.inf)
         self.k = np.zeros(capacity, dtype=np.int64)
+        self.v = np.zeros(capacity)
         self.size = 0
         self.dead = 0
+        self.dropped_volume = 0.0
 
-    def push(self, lo, hi, U, k) -> None:
+    def push(self, lo, hi, U, k, v) -> None:
         m = lo.shape[0]
         if self.size + m > self.U.size:
             self._compact(self.size + m)
         sl = slice(self.size, self.size + m)
-        self.lo[sl], self.hi[sl], self.U[sl], self.k[sl] = lo, hi, U, k
+        self.lo[sl], self.hi[sl], self.U[sl], self.k[sl], self.v[sl] = lo, hi, U, k, v
         self.size += m
 
     def _compact(self, need: int) -> None:
@@ -401,10 +431,12 @@ class _Pool:
         capacity = max(self.U.size, 2 * (alive.size + need - self.size))
         lo, hi = np.empty((capacity, self.lo.shape[1])), np.empty((capacity, self.lo.shape[1]))
         U, k = np.full(capacity, -math.inf), np.zeros(capacity, dtype=np.int64)
+        v = np.zeros(capacity)
         a = alive.size
-        lo[:a], hi[:a], U[:a], k[:a] = (self.lo[alive], self.hi[alive], self.U[alive],
-                                        self.k[alive])
-        self.lo, self.hi, self.U, self.k, self.size, self.dead = lo, hi, U, k, a, 0
+        lo[:a], hi[:a], U[:a], k[:a], v[:a] = (self.lo[alive], self.hi[alive], self.U[alive],
+                                               self.k[alive], self.v[alive])
+        self.lo, self.hi, self.U, self.k, self.v, self.size, self.dead = (lo, hi, U, k, v, a,
+                                                                          0)
 
     def prune(self, best: float) -> float:
         """Drop the boxes whose bound is ≤ best; return the largest dropped bound."""
@@ -415,18 +447,26 @@ class _Pool:
         worst = float(np.max(U[drop]))
         U[drop] = -math.inf
         self.dead += int(drop.sum())
+        self.dropped_volume += float(np.sum(self.v[:self.size][drop]))
         return worst
+
+    def resolved(self, threshold: float) -> float:
+        """The volume dropped or queued with a bound ≤ threshold, relative to the root."""
+        U = self.U[:self.size]
+        below = (U <= threshold) & (U > -math.inf)
+        return min(1.0, self.dropped_volume + float(np.sum(self.v[:self.size][below])))
 
     def top(self) -> float:
         return float(np.max(self.U[:self.size])) if self.size else -math.inf
 
     def take(self, m: int):
-        """Remove and return the m boxes with the largest bounds (lo, hi, split coordinate)."""
+        """Remove and return the m boxes with the largest bounds (lo, hi, split coordinate,
+        volume)."""
         alive = self.size - self.dead
         m = min(m, alive)
         U = self.U[:self.size]
         sel = np.argpartition(U, self.size - m)[self.size - m:]
-        out = self.lo[sel].copy(), self.hi[sel].copy(), self.k[sel].copy()
+        out = self.lo[sel].copy(), self.hi[sel].copy(), self.k[sel].copy(), self.v[sel].copy()
         U[sel] = -math.inf
         self.dead += m
         if self.dead > self.size // 2 and self.size > 4096:
@@ -434,16 +474,55 @@ class _Pool:
         return out
 
 
+_SHARED = None
+"""In a worker process: the parent's shared array of (resolved, budget spent) per slab."""
+
+
+def _init_worker(shared) -> None:
+    global _SHARED
+    _SHARED = shared
+
+
+class _SlabReporter:
+    """A worker's progress: its slab's measure written to the shared array, at most every
+    :data:`flnn_sym.progress.POLL` seconds, and when its search ends (then with its budget
+    counted as spent: nothing is left to wait for in that slab)."""
+
+    def __init__(self, shared, slot: int) -> None:
+        from ..progress import POLL
+
+        self.shared, self.slot, self.poll, self.next = shared, slot, POLL, 0.0
+
+    def __call__(self, measure, final: bool = False) -> None:
+        now = time.monotonic()
+        if now < self.next and not final:
+            return
+        self.next = now + self.poll
+        fraction, spent = measure()
+        self.shared[2 * self.slot] = fraction
+        self.shared[2 * self.slot + 1] = 1.0 if final else spent
+
+
 def _worker(args):
-    ps, obj, lo, hi, kwargs = args
-    upper, state, converged = _search(ps, obj, lo, hi, **kwargs)
+    ps, obj, lo, hi, kwargs, slot = args
+    progress = None if _SHARED is None else _SlabReporter(_SHARED, slot)
+    upper, state, converged = _search(ps, obj, lo, hi, progress=progress, **kwargs)
     return upper, state.best, state.best_x, state.boxes, converged
+
+
+def _slabs_measure(shared, workers: int):
+    """The whole box's measure from the slabs' (equal volumes): the mean share resolved,
+    and the budget of the slab with the most left (the search ends with the last slab)."""
+    def measure() -> tuple[float, float]:
+        values = list(shared)
+        return (sum(values[0::2]) / workers, min(values[1::2]))
+    return measure
 
 
 def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
               max_boxes: int = 200_000, batch: int = 512, seed: int = 0, hints=None,
               time_limit: float = math.inf, workers: int = 1,
-              target: float | None = None) -> ProvedBound:
+              target: float | None = None, progress=None) -> ProvedBound:
     """Prove an upper bound on max over S of ``objective`` by branch and bound.
 
     Parameters
@@ -471,6 +550,10 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     target : float or None
         Stop as soon as the upper bound is at most ``target`` (a claim proved) or a point
         exceeds it (refuted), instead of at the gap ``rtol``.
+    progress : Progress or None
+        Receives the progress (:class:`flnn_sym.progress.Progress`: the share of the box's
+        normalised volume resolved and the share of the budget spent); with several workers
+        the parent polls their shared counters. None reports nothing.
 
     Returns
     -------
@@ -479,7 +562,8 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
 
     Notes
     -----
-    The upper bound is sound whatever the budget; see the module docstring.
+    The upper bound is sound whatever the budget; see the module docstring. The result does
+    not depend on ``progress``: the same boxes are split in the same order.
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)
@@ -493,7 +577,8 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
         kwargs.update(floor=first.best,
                       hints=extra if hints is None else np.vstack([hints, extra]))
     if workers <= 1:
-        upper, state, converged = _search(ps, objective, ps.lower, ps.upper, **kwargs)
+        upper, state, converged = _search(ps, objective, ps.lower, ps.upper,
+                                          progress=progress, **kwargs)
         parts = [(upper, state.best, state.best_x, state.boxes, converged)]
     else:
         k = int(np.argmax((ps.upper - ps.lower) / np.where(ps.upper > ps.lower,
@@ -504,9 +589,19 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
         for j in range(workers):
             lo, hi = ps.lower.copy(), ps.upper.copy()
             lo[k], hi[k] = cuts[j], cuts[j + 1]
-            jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}))
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            parts = list(pool.map(_worker, jobs))
+            jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}, j))
+        shared = None if progress is None else multiprocessing.RawArray("d", 2 * workers)
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                 initargs=(shared,)) as pool:
+            futures = [pool.submit(_worker, job) for job in jobs]
+            if shared is not None:
+                from ..progress import POLL
+
+                measure = _slabs_measure(shared, workers)
+                while wait(futures, timeout=POLL).not_done:
+                    progress(measure)
+                progress(measure, final=True)
+            parts = [f.result() for f in futures]
     if first is not None:
         parts.append((first.best, first.best, first.best_x, 0, True))
     upper = max(p[0] for p in parts)

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..caches import disk_cache_dir
+from ..progress import Progress, announce, format_seconds
 from . import bnb, intervals, model
 from .bnb import ProvedBound, _point_values, prove_max, residual_objective
 from .libm import libm_check
@@ -46,7 +47,8 @@ from .model import ProofSet
 from .seal import file_digest, seal_holds, sealed, shipped_holds
 
 __all__ = ["EpsProof", "proved_eps_N", "set_key", "SHIPPED", "TRANSFER_RTOL", "FORMAT",
-           "stored_entries", "store_entry", "write_shipped_digests", "LibmError"]
+           "stored_entries", "store_entry", "write_shipped_digests", "LibmError",
+           "new_proof_line", "store_text"]
 
 FORMAT = "flnn_sym-proof/1"
 """The ``format`` field of an entry."""
@@ -326,7 +328,10 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
     hints : array_like or None
         Known points of large residual (starting points of its lower bound).
     log : callable or None
-        Receives one progress line when a proof is computed.
+        Receives, when a proof is computed, one line up front (which proof, that it runs
+        once and is then stored, its time limit and workers), its progress
+        (:class:`flnn_sym.progress.Progress`) and its closing line; None reports to
+        :func:`flnn_sym.progress.current_log`.
 
     Returns
     -------
@@ -362,14 +367,78 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
                             source=source, key=key)
     if best is not None:
         return best
-    if log is not None:
-        log(f"proving ε_N by branch and bound over S (target gap {rtol:g}, {workers} "
-            f"workers, at most {time_limit:g} s)")
-    bound = prove_max(ps, residual_objective(W), rtol=rtol, workers=workers,
-                      time_limit=time_limit, max_boxes=max_boxes, hints=hints)
+    announce(new_proof_line(ps, W, rtol=rtol, workers=workers, time_limit=time_limit), log)
+    with Progress("ε_N branch and bound", log=log, measure="of S resolved",
+                  limit=time_limit) as progress:
+        bound = prove_max(ps, residual_objective(W), rtol=rtol, workers=workers,
+                          time_limit=time_limit, max_boxes=max_boxes, hints=hints,
+                          progress=progress)
+        progress.close(f"ε_N <= {bound.upper:.6g}, gap {bound.gap:.2%}, {bound.boxes} boxes"
+                       + ("" if bound.converged else ", stopped by its budget"))
     _write(entry_document(ps, W, bound), key, W)
     return EpsProof(eps_N=bound.upper, bound=bound, W_proved=W, transfer=0.0,
                     source="computed", key=key)
+
+
+def store_text(kind: str) -> str:
+    """Where a new proof goes, for the line that announces it.
+
+    Parameters
+    ----------
+    kind : str
+        What is stored (``this proof``), the subject of the sentence.
+
+    Returns
+    -------
+    str
+        ``<kind> runs once and is then stored, sealed, in <dir>``, or that it is not
+        stored when ``FLNN_SYM_CACHE_DIR=off``.
+
+    Notes
+    -----
+    The directory is :func:`flnn_sym.caches.disk_cache_dir` ``("proofs")``, read now.
+    """
+    root = disk_cache_dir("proofs")
+    if root is None:
+        return f"{kind} is not stored (FLNN_SYM_CACHE_DIR=off): it runs again next time"
+    return f"{kind} runs once and is then stored, sealed, in {root}"
+
+
+def new_proof_line(ps: ProofSet, W, *, rtol: float, workers: int, time_limit: float) -> str:
+    """The line that announces a new branch and bound of ε_N, before it starts.
+
+    Parameters
+    ----------
+    ps : ProofSet
+        The set S.
+    W : (N, 2) array_like
+        The weights.
+    rtol, workers, time_limit : float, int, float
+        The branch and bound's target gap, processes and time limit per worker.
+
+    Returns
+    -------
+    str
+        Which proof (ε_N of Theorem 1 for this W, on which S), that it runs once for a new
+        scenario and is then stored, its time limit and workers, and that the default
+        scenario's proofs are shipped.
+
+    Notes
+    -----
+    Printed by :func:`proved_eps_N` when no stored proof covers W.
+    """
+    W = np.asarray(W, dtype=float)
+    arms = "every arm of the uncertainty box" if ps.varying else "the true arm"
+    when = (f"t in [0, {ps.time.upper[0]:g}] s" if ps.time.kind == "horizon"
+            else "every phase of q_d and tau_d")
+    limit = (f"at most {format_seconds(time_limit)} per worker" if math.isfinite(time_limit)
+             else "no time limit")
+    workers = max(1, workers)
+    return (f"ε_N: no stored proof covers this scenario and W; proving ε_N of Theorem 1 by "
+            f"branch and bound (minutes: {limit}, {workers} worker"
+            f"{'s' if workers > 1 else ''}) over S: {when}, {arms}, ‖W‖_F = "
+            f"{np.linalg.norm(W):.4g}, target gap {rtol:.0%}. {store_text('This proof')} "
+            f"(the default scenario's proofs ship with flnn_sym)")
 
 
 def ship(*, seconds: float = 1500.0, log=print) -> list[Path]:

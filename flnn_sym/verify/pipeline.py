@@ -38,6 +38,7 @@ from ..certificate import (
 from ..closed_loop import ClosedLoop
 from ..controller import ControllerDesign, controller_design
 from ..eta_bound import prove_eta
+from ..progress import Progress, reports_to_log
 from ..scenario import PARAM_NAMES, Scenario, ScenarioError
 from ..theorem import THEOREMS, Theorem
 from .cache import Keyed, digest
@@ -254,6 +255,8 @@ def _residual_bounds(keyed: Keyed) -> tuple:
 
     scenario, design = keyed.value
     out = []
+    progress = Progress("certifiability scan (LP lower bounds for every W)",
+                        measure=f"of {len(CERTIFIABILITY_SCALES)} box scales done")
     for scale in CERTIFIABILITY_SCALES:
         box = tuple(scale * v for v in scenario.verify.x_box)
         scaled = replace(scenario, verify=replace(scenario.verify, x_box=box,
@@ -261,6 +264,8 @@ def _residual_bounds(keyed: Keyed) -> tuple:
         samples = sample_set(scaled, design)
         out.append((scale, box, residual_lower_bound(samples, evaluate=model_evaluator(
             samples, scenario=scaled, design=design))))
+        progress.update(len(out) / len(CERTIFIABILITY_SCALES))
+    progress.close()
     return tuple(out)
 
 
@@ -639,6 +644,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   tightened=tightened, monte_carlo=summary, wall=wall)
 
 
+@reports_to_log
 def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
            monte_carlo: int = 0, seed: int = 0, workers: int | None = None,
            scheduler: str | None = None, tighten: bool = True, fault: str | None = None,
@@ -669,7 +675,9 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
         Prove Theorem 1's ε_N on S (:func:`proved_eps`; stored proofs are reused). Without
         it ε_N is the maximum over the samples and the runs, labelled ``sampled``.
     log : callable
-        Receives progress lines.
+        Receives progress lines: the long proofs' announcements and progress too
+        (:mod:`flnn_sym.progress`; :func:`flnn_sym.progress.quiet_log` silences them, and a
+        bar shows on stderr when it is a terminal).
 
     Returns
     -------
