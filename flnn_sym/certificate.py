@@ -590,7 +590,7 @@ def fit_with_search(samples: SampleSet, scenario: Scenario, design: ControllerDe
     from .progress import Progress
 
     progress = Progress("fit on the samples of S, with a local search for larger residuals",
-                        measure=f"of at most {rounds} rounds")
+                        measure=f"done (at most {rounds} rounds of search and refit)")
     stages = 1 + 2 * rounds
     added, result = 0, fit(samples, None)
     progress.update(1 / stages)

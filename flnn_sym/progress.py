@@ -196,7 +196,7 @@ def announce(line: str, log=None) -> None:
     """
     log = current_log() if log is None else log
     if not is_quiet(log):
-        log(line)
+        _say(log, line)
 
 
 def format_seconds(seconds: float) -> str:
@@ -241,8 +241,8 @@ class Progress:
     measure : str
         What the fraction counts, e.g. ``of S resolved`` (after the percentage).
     limit : float or None
-        The computation's time limit in seconds, named in the lines (the budget share
-        passed to :meth:`update` is what enters the estimate).
+        The computation's time limit in seconds, named in the lines; it caps the estimate
+        until the computation reports a budget share (:meth:`estimate`).
     bar : bool or None
         Force the bar on or off; None: a bar exactly when stderr is a terminal.
     clock : callable
@@ -272,6 +272,7 @@ class Progress:
         self.start = clock()
         self.fraction = 0.0
         self.budget: float | None = None
+        self.note = ""
         self.shown = False
         self.closed = False
         self._bar = None
@@ -287,8 +288,9 @@ class Progress:
         Parameters
         ----------
         measure : callable
-            Returns ``(fraction, budget)``: the fraction done in [0, 1] and the share of
-            the budget spent in [0, 1] (or None).
+            Returns ``(fraction, budget)`` or ``(fraction, budget, note)``: the fraction
+            done in [0, 1], the share of the budget spent in [0, 1] (or None) and a short
+            text on the state (a branch and bound's bound and gap).
         final : bool
             The computation has ended: evaluate now, whether a poll is due or not.
 
@@ -307,11 +309,10 @@ class Progress:
         if now < self._next_poll and not final:
             return
         self._next_poll = now + self.poll
-        fraction, budget = measure()
-        self.update(fraction, budget, now=now)
+        self.update(*measure(), now=now)
 
-    def update(self, fraction: float, budget: float | None = None, *,
-               now: float | None = None) -> None:
+    def update(self, fraction: float, budget: float | None = None, note: str | None = None,
+               *, now: float | None = None) -> None:
         """Set the fraction done (and the budget spent) now.
 
         Parameters
@@ -320,6 +321,8 @@ class Progress:
             Fraction done, in [0, 1]; a value below an earlier one is kept at the earlier.
         budget : float or None
             Share of the budget (time limit, box budget) spent, in [0, 1].
+        note : str or None
+            The state in a few words, appended to the line (None keeps the last one).
         now : float or None
             The clock's reading (None: read it).
 
@@ -340,6 +343,8 @@ class Progress:
         self.fraction = max(self.fraction, min(max(float(fraction), 0.0), 1.0))
         if budget is not None:
             self.budget = min(max(float(budget), 0.0), 1.0)
+        if note is not None:
+            self.note = note
         self._samples.append((now, self.fraction))
         while len(self._samples) > 2 and self._samples[1][0] <= now - self._window(now):
             self._samples.popleft()
@@ -349,7 +354,7 @@ class Progress:
         elif now >= self._next_line:
             self._next_line = now + self.interval
             self.shown = True
-            self.log(self.line(now))
+            _say(self.log, self.line(now))
 
     def _window(self, now: float) -> float:
         return max(RATE_WINDOW, 0.5 * (now - self.start))
@@ -367,12 +372,14 @@ class Progress:
         float or None
             (1 − fraction)/rate with the fraction's rate over the last
             max(:data:`RATE_WINDOW`, elapsed/2) seconds, capped by elapsed·(1 − b)/b for
-            the budget share b; None while neither has moved.
+            the budget share b (before any budget is spent, by the time limit less the time
+            elapsed); None while nothing has moved and there is no limit.
 
         Notes
         -----
         The cap is what the budget allows: a branch and bound stops at its time limit
-        (or box budget) whatever its fraction.
+        (or box budget) whatever its fraction. The budget share is the computation's own
+        (a worker's clock starts after its set-up), so it is preferred to ``limit``.
         """
         now = self.clock() if now is None else now
         elapsed = now - self.start
@@ -384,6 +391,8 @@ class Progress:
             guesses.append((1.0 - self.fraction) * (now - t0) / (self.fraction - f0))
         if self.budget is not None and self.budget > 0:
             guesses.append(elapsed * (1.0 - self.budget) / self.budget)
+        elif self.limit:
+            guesses.append(max(self.limit - elapsed, 0.0))
         return min(guesses) if guesses else None
 
     def _left_text(self, now: float) -> str:
@@ -403,7 +412,7 @@ class Progress:
         -------
         str
             ``<description>: 42 % <measure>, 1 min 10 s elapsed, about 2 min 05 s left``
-            (and the time limit when there is one).
+            (and the time limit when there is one, and the note).
 
         Notes
         -----
@@ -412,7 +421,8 @@ class Progress:
         now = self.clock() if now is None else now
         limit = f" (time limit {format_seconds(self.limit)})" if self.limit else ""
         return (f"{self.description}: {_percent(self.fraction)} {self.measure}, "
-                f"{format_seconds(now - self.start)} elapsed, {self._left_text(now)}{limit}")
+                f"{format_seconds(now - self.start)} elapsed, {self._left_text(now)}{limit}"
+                + (f"; {self.note}" if self.note else ""))
 
     def _draw(self, now: float) -> None:
         if self._bar is None:
@@ -422,13 +432,15 @@ class Progress:
                 monitor_interval = 0     # no monitor thread (worker processes fork later)
 
             self._bar = Bar(total=1.0, desc=self.description, file=sys.stderr, leave=False,
-                            dynamic_ncols=True, mininterval=0.0,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+                            dynamic_ncols=True, mininterval=0.0)
             self.shown = True
         self._bar.n = self.fraction
-        limit = f", limit {format_seconds(self.limit)}" if self.limit else ""
-        self._bar.set_postfix_str(f"{format_seconds(now - self.start)} elapsed, "
-                                  f"{self._left_text(now)}{limit}", refresh=False)
+        # short, so that a terminal of 100 columns shows it whole (tqdm cuts what is longer)
+        note = f"; {self.note}" if self.note else ""
+        left = self.estimate(now)
+        text = (f"{_percent(self.fraction)}, {format_seconds(now - self.start)}, "
+                + ("estimating" if left is None else f"~{format_seconds(left)} left") + note)
+        self._bar.bar_format = "{desc}: {bar:20} " + text.replace("{", "{{").replace("}", "}}")
         self._bar.refresh()
 
     # ------------------------------------------------------------------ parts and end
@@ -455,9 +467,9 @@ class Progress:
         """
         def report(measure, final: bool = False):
             def whole():
-                fraction, budget = measure()
-                return (index + fraction) / count, None if budget is None else \
-                    (index + budget) / count
+                fraction, budget, *note = measure()
+                return ((index + fraction) / count,
+                        None if budget is None else (index + budget) / count, *note)
             self(whole, final=final)
         return report
 
@@ -486,8 +498,9 @@ class Progress:
             self._bar = None
         if self.shown and not self.quiet:
             elapsed = format_seconds(self.clock() - self.start)
-            self.log(f"{self.description}: done in {elapsed}, {_percent(self.fraction)} "
-                     f"{self.measure}" + (f"; {outcome}" if outcome else ""))
+            _say(self.log, f"{self.description}: done in {elapsed}, "
+                           f"{_percent(self.fraction)} {self.measure}"
+                 + (f"; {outcome}" if outcome else ""))
 
     def __enter__(self) -> Progress:
         """Start reporting.
@@ -525,9 +538,24 @@ class Progress:
         self.close()
 
 
+def _say(log, line: str) -> None:
+    """Write a line to the log and flush stdout, so that a log file or a CI log shows it at
+    once (``print`` to a pipe is block-buffered)."""
+    log(line)
+    try:
+        sys.stdout.flush()
+    except (AttributeError, OSError, ValueError):
+        pass
+
+
 def _percent(fraction: float) -> str:
-    """The fraction as a percentage rounded down (100 % only when done)."""
-    return f"{math.floor(100.0 * fraction + 1e-9):d} %" if fraction < 1.0 else "100 %"
+    """The fraction as a percentage rounded down (to 0.1 below 10 %; 100 % only when done)."""
+    if fraction >= 1.0:
+        return "100 %"
+    percent = 100.0 * fraction
+    if percent < 10.0:
+        return f"{math.floor(10.0 * percent + 1e-9) / 10.0:.1f} %"
+    return f"{min(math.floor(percent + 1e-9), 99):d} %"
 
 
 def _stderr_is_terminal() -> bool:

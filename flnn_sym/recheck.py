@@ -933,7 +933,7 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
     claim = float(document_cert["eps_N"])
     ps = proof_set(scenario, time="horizon")
     announce(f"check-certificate: {document_cert.get('theorem')}/{document_cert.get('name')}: "
-             f"proving ε_N <= {claim:.6g} from scratch by branch and bound (minutes: at most "
+             f"proving ε_N <= {claim:.4g} from scratch by branch and bound (minutes: at most "
              f"{format_seconds(seconds)} per worker, {workers} workers; nothing stored is "
              f"read, nothing is stored)")
     with Progress("ε_N branch and bound", measure="of S resolved", limit=seconds) as progress:

@@ -43,7 +43,7 @@ from .inertia import inertia_bounds
 from .lyapunov import theorem2_constants
 from .lyapunov_design import lyapunov_design
 from .notation import display
-from .progress import quiet_log, reporting
+from .progress import current_log, quiet_log, reporting
 from .scenario import Scenario, load_scenario, scenario_to_toml
 from .simulate import comparison_rows, run_simulations
 
@@ -547,13 +547,14 @@ def _check_verification(report, scenario: Scenario) -> None:
 
 
 def _verify_stage(scenario: Scenario, work: Path, build: Path,
-                  report=None, log=quiet_log) -> tuple[list[Block], dict]:
+                  report=None) -> tuple[list[Block], dict]:
     """Run the verification of both theorems (unless given) and turn its results into
-    report blocks; ``log`` receives the announcements and progress of its long proofs."""
+    report blocks; the announcements and progress of its long proofs go to the report's
+    stream (:func:`flnn_sym.progress.current_log`), nowhere when quiet."""
     from .verify import verify, write_verify
 
     if report is None:
-        report = verify(scenario=scenario, log=log)
+        report = verify(scenario=scenario, log=current_log() or quiet_log)
     write_verify(report, out_dir=work / "verify", scenario=scenario)
     data = {k: v for k, v in report.data.items() if k != "wall_times_s"}
     blocks: list[Block] = [
@@ -1013,8 +1014,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
 
     # 4. verify
     progress.start(3, total, "verify")
-    verify_blocks, verify_results = _verify_stage(
-        scenario, work, build, verification, quiet_log if progress.quiet else progress.stream)
+    verify_blocks, verify_results = _verify_stage(scenario, work, build, verification)
     progress.done(_verdict_line(verify_results))
     blocks += verify_blocks
     results["verification"] = verify_results

@@ -104,3 +104,49 @@ def test_closure_is_not_claimed_impossible_where_it_can_close(paper_scenario, de
                                   Q=np.array(paper_scenario.theorem1.Q),
                                   x_box=(0.5, 0.5, 1.5, 1.5))
     assert tiny.closes_impossible is True and tiny.level > 1.0
+
+
+
+@pytest.mark.fast
+def test_a_solver_that_fails_falls_back_and_the_bound_still_holds(rng, monkeypatch):
+    """HiGHS's default solver can stop with numerical difficulties (status 4); the LP is then
+    solved by the next solver, and a round no solver solves ends the constraint generation
+    with the last round's duals: the bound still holds for every W."""
+    import functools
+
+    import scipy.optimize
+
+    phi = rng.uniform(0, 1, (5, 400))
+    f = rng.normal(0, 4, (2, 400))
+    samples = _synthetic(phi, f)
+    linprog, calls = scipy.optimize.linprog, []
+    # small working sets, so that the constraint generation takes several rounds
+    monkeypatch.setattr(cf, "_solve_lp", functools.partial(cf._solve_lp, start=8, add=8))
+    reference = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+
+    def failing(fails):
+        def solve(*args, method, **kwargs):
+            calls.append(method)
+            result = linprog(*args, method=method, **kwargs)
+            if fails(method):
+                result.status, result.message = 4, "numerical difficulties"
+            return result
+        return solve
+
+    def holds(bound):
+        return all(samples.residuals(W).max() >= bound.b - bound.r * np.linalg.norm(W) - 1e-12
+                   for W in rng.normal(0, 1.0, (50, 5, 2)))
+
+    monkeypatch.setattr(scipy.optimize, "linprog", failing(lambda m: m == "highs"))
+    bound = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    assert len(calls) > 4 and calls[:4] == ["highs", "highs-ipm"] * 2
+    assert bound.b == pytest.approx(reference.b, rel=1e-6) and holds(bound)
+    calls.clear()          # the second round fails with every solver: the first one's duals
+    monkeypatch.setattr(scipy.optimize, "linprog", failing(lambda m: len(calls) > 1))
+    early = cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))
+    assert calls == ["highs", *cf.LP_METHODS]
+    assert 0 < early.b < reference.b and holds(early)
+    calls.clear()
+    monkeypatch.setattr(scipy.optimize, "linprog", failing(lambda m: True))
+    with pytest.raises(ArithmeticError, match="every HiGHS solver"):
+        cf.residual_lower_bound(samples, evaluate=_exact_evaluator(samples))

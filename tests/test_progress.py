@@ -98,12 +98,15 @@ def test_prove_max_is_bit_identical_with_progress_and_its_measure_ends_at_1(ps, 
     assert plain.converged and watched.converged
     assert _fields(watched) == _fields(plain) and _bits(watched) == _bits(plain)
     assert taken_boxes == order_plain and len(order_plain) > 5   # same boxes, same order
-    fractions = [f for f, _ in rec.values]
-    spent = [b for _, b in rec.values]
+    fractions = [f for f, _, _ in rec.values]
+    spent = [b for _, b, _ in rec.values]
     assert len(fractions) == len(order_plain) + 1 and rec.finals == 1
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
     assert fractions[0] < 0.5 and fractions[-1] == 1.0          # converged: all resolved
     assert all(0.0 <= s <= 1.0 for s in spent)
+    # the note states the bound and the gap, which ends at the result's
+    assert rec.values[-1][2] == (f"max ‖f − Wᵀφ‖ <= {plain.upper:.4g}, gap {plain.gap:.1%} "
+                                 f"(target 5%)")
 
 
 @pytest.mark.fast
@@ -112,7 +115,7 @@ def test_a_search_stopped_by_its_budget_ends_below_1(ps):
     bound = prove_max(ps, residual_objective(W_SMALL), rtol=1e-6, workers=1, max_boxes=3000,
                       progress=rec)
     assert not bound.converged
-    fraction, spent = rec.values[-1]
+    fraction, spent, _ = rec.values[-1]
     assert fraction < 1.0 and spent == 1.0                      # the box budget ran out
 
 
@@ -123,7 +126,9 @@ def test_two_workers_report_through_shared_memory_without_changing_the_result(ps
     watched = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=2,
                         time_limit=60, progress=rec)
     assert _fields(watched) == _fields(plain) and _bits(watched) == _bits(plain)
-    assert rec.finals == 1 and rec.values[-1] == (1.0, 1.0)     # both slabs resolved, ended
+    assert rec.finals == 1 and rec.values[-1][:2] == (1.0, 1.0)  # both slabs resolved, ended
+    assert rec.values[-1][2] == (f"max ‖f − Wᵀφ‖ <= {plain.upper:.4g}, gap {plain.gap:.1%} "
+                                 f"(target 5%)")
 
 
 @pytest.mark.fast
@@ -174,6 +179,10 @@ def test_the_estimate_follows_the_recent_rate_and_the_budget_caps_it():
     assert progress.estimate() == pytest.approx(120 * 0.2 / 0.8)
     progress.update(0.3)                                         # a lower fraction is kept up
     assert progress.fraction == pytest.approx(0.66)
+    limited = P.Progress("x", log=lambda _line: None, bar=False, clock=clock, limit=60.0)
+    clock.now += 10.0
+    limited.update(0.001)            # barely moved, no budget reported yet: the time limit
+    assert limited.estimate() == pytest.approx(50.0)
 
 
 @pytest.mark.fast
@@ -206,10 +215,10 @@ def test_the_bar_shows_after_a_few_seconds_and_is_removed(monkeypatch, capsys):
         clock.now += P.SHOW_AFTER
         progress(lambda: (0.4, None))
         assert progress._bar is not None and progress._bar.n == 0.4
-        assert "elapsed" in str(progress._bar)
+        assert str(progress._bar).endswith("40 %, 4 s, ~6 s left")   # with the estimate
     assert progress._bar is None
     assert lines == [lines[0]] and lines[0].startswith("inertia bounds: done in 4 s")
-    assert "40%" in capsys.readouterr().err       # the bar went to stderr
+    assert "40 %, 4 s, ~6 s left" in capsys.readouterr().err   # the bar went to stderr
 
 
 @pytest.mark.fast

@@ -336,10 +336,10 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
     ``floor`` is a value attained elsewhere in S (another worker's slab): boxes below it
     cannot hold the maximum over S and the gap is measured against it. With ``target`` the
     search stops as soon as the upper bound is at most the target (proved) or a point
-    exceeds it (refuted). ``progress`` (a :class:`flnn_sym.progress.Progress` or anything
-    called the same way) receives, every round, a measure returning the share of the box
-    resolved and the share of the budget spent; it is called once more with ``final=True``
-    when the search ends.
+    exceeds it (refuted). ``progress`` (called as a :class:`flnn_sym.progress.Progress`)
+    receives, every round, a measure returning the share of the box resolved, the share of
+    the budget spent, the upper bound and the best value; it is called once more with
+    ``final=True`` when the search ends.
     """
     n = ps.n
     root_width = np.where(ps.upper > ps.lower, ps.upper - ps.lower, 1.0)
@@ -351,11 +351,12 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
     t_start = time.perf_counter()
     rounds = 0
 
-    def measure() -> tuple[float, float]:
+    def measure() -> tuple[float, float, float, float]:
         best = max(state.best, floor)
         threshold = target if target is not None else best + rtol * max(abs(best), scale)
         spent = max(state.boxes / max_boxes, (time.perf_counter() - t_start) / time_limit)
-        return pool.resolved(threshold), min(spent, 1.0)
+        return (pool.resolved(threshold), min(spent, 1.0), max(pool.top(), state.dropped),
+                best)
 
     def end(result):
         if progress is not None:
@@ -498,9 +499,9 @@ class _SlabReporter:
         if now < self.next and not final:
             return
         self.next = now + self.poll
-        fraction, spent = measure()
-        self.shared[2 * self.slot] = fraction
-        self.shared[2 * self.slot + 1] = 1.0 if final else spent
+        fraction, spent, upper, best = measure()
+        k = _SLOTS * self.slot
+        self.shared[k:k + _SLOTS] = [fraction, 1.0 if final else spent, upper, best]
 
 
 def _worker(args):
@@ -510,13 +511,43 @@ def _worker(args):
     return upper, state.best, state.best_x, state.boxes, converged
 
 
+_SLOTS = 4
+"""Shared values per worker: share resolved, budget spent, upper bound, best value."""
+
+
 def _slabs_measure(shared, workers: int):
     """The whole box's measure from the slabs' (equal volumes): the mean share resolved,
-    and the budget of the slab with the most left (the search ends with the last slab)."""
-    def measure() -> tuple[float, float]:
-        values = list(shared)
-        return (sum(values[0::2]) / workers, min(values[1::2]))
+    the budget of the slab with the most left (the search ends with the last slab), the
+    largest upper bound and the best value."""
+    def measure() -> tuple[float, float, float, float]:
+        v = list(shared)
+        return (sum(v[0::_SLOTS]) / workers, min(v[1::_SLOTS]), max(v[2::_SLOTS]),
+                max(v[3::_SLOTS]))
     return measure
+
+
+class _Watch:
+    """The caller's reporter, fed (share resolved, budget spent, a note with the bound and
+    the gap) from the search's (share, budget, upper, best)."""
+
+    def __init__(self, progress, *, rtol: float, scale: float, target: float | None,
+                 name: str) -> None:
+        self.progress, self.rtol, self.scale, self.target = progress, rtol, scale, target
+        self.name = name
+
+    def note(self, upper: float, best: float) -> str:
+        if not math.isfinite(upper):
+            return ""
+        if self.target is not None:
+            return f"{self.name} <= {upper:.4g} (claim {self.target:.4g})"
+        gap = (upper - best) / max(abs(best), self.scale)
+        return f"{self.name} <= {upper:.4g}, gap {gap:.1%} (target {self.rtol:.0%})"
+
+    def __call__(self, measure, final: bool = False) -> None:
+        def converted():
+            fraction, spent, upper, best = measure()
+            return fraction, spent, self.note(upper, best)
+        self.progress(converted, final=final)
 
 
 def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
@@ -552,8 +583,9 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
         exceeds it (refuted), instead of at the gap ``rtol``.
     progress : Progress or None
         Receives the progress (:class:`flnn_sym.progress.Progress`: the share of the box's
-        normalised volume resolved and the share of the budget spent); with several workers
-        the parent polls their shared counters. None reports nothing.
+        normalised volume resolved, the share of the budget spent and a note with the upper
+        bound and the gap); with several workers the parent polls their shared counters.
+        None reports nothing.
 
     Returns
     -------
@@ -567,6 +599,10 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)
+    if progress is not None:
+        progress = _Watch(progress, rtol=rtol, scale=scale, target=target,
+                          name="max ‖f − Wᵀφ‖" if objective.kind == "residual"
+                          else "max ‖f‖ − η")
     hints = None if hints is None else np.atleast_2d(np.asarray(hints, dtype=float))
     kwargs = dict(rtol=rtol, max_boxes=max_boxes, batch=batch, seed=seed, hints=hints,
                   time_limit=time_limit, scale=scale, target=target)
@@ -590,7 +626,9 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
             lo, hi = ps.lower.copy(), ps.upper.copy()
             lo[k], hi[k] = cuts[j], cuts[j + 1]
             jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}, j))
-        shared = None if progress is None else multiprocessing.RawArray("d", 2 * workers)
+        shared = None
+        if progress is not None:
+            shared = multiprocessing.RawArray("d", [0.0, 0.0, -math.inf, -math.inf] * workers)
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
                                  initargs=(shared,)) as pool:
             futures = [pool.submit(_worker, job) for job in jobs]

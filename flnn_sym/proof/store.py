@@ -92,7 +92,12 @@ def set_key(ps: ProofSet) -> str:
 
 class LibmError(RuntimeError):
     """The prover's assumption on libm's accuracy fails on this machine
-    (:func:`flnn_sym.proof.libm.libm_check`): no ε_N can be proved here."""
+    (:func:`flnn_sym.proof.libm.libm_check`): no ε_N can be proved here.
+
+    Notes
+    -----
+    Its message is the check's one-line summary.
+    """
 
 
 @dataclass(frozen=True)
@@ -373,7 +378,7 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
         bound = prove_max(ps, residual_objective(W), rtol=rtol, workers=workers,
                           time_limit=time_limit, max_boxes=max_boxes, hints=hints,
                           progress=progress)
-        progress.close(f"ε_N <= {bound.upper:.6g}, gap {bound.gap:.2%}, {bound.boxes} boxes"
+        progress.close(f"ε_N <= {bound.upper:.4g}, gap {bound.gap:.1%}, {bound.boxes} boxes"
                        + ("" if bound.converged else ", stopped by its budget"))
     _write(entry_document(ps, W, bound), key, W)
     return EpsProof(eps_N=bound.upper, bound=bound, W_proved=W, transfer=0.0,

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import multiprocessing
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -268,11 +267,25 @@ class MonteCarloSummary:
         return lines
 
 
-def _progress(total: int, description: str):
-    from tqdm import tqdm
+class _RunCount:
+    """The Monte Carlo's progress (:class:`flnn_sym.progress.Progress`): runs done of all."""
 
-    return tqdm(total=total, desc=description, unit="run", disable=not sys.stderr.isatty(),
-                leave=False)
+    def __init__(self, total: int, description: str) -> None:
+        from ..progress import Progress
+
+        self.total, self.done = max(total, 1), 0
+        self.progress = Progress(f"Monte Carlo, {description}", measure=f"of {total} runs")
+
+    def update(self) -> None:
+        self.done += 1
+        self.progress.update(self.done / self.total)
+
+    def close(self) -> None:
+        self.progress.close()
+
+
+def _progress(total: int, description: str) -> _RunCount:
+    return _RunCount(total, description)
 
 
 def _index(value) -> int:
