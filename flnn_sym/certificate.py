@@ -1004,13 +1004,20 @@ def pareto_front(samples: SampleSet, *, kappa: float, rhos: np.ndarray) -> list[
     Notes
     -----
     Every fit is an actual pair (W, ε_N(W)), so a bound computed from any of them is sound;
-    :func:`optimise_gamma` and :func:`optimise_Q` search over the front.
+    :func:`optimise_gamma` and :func:`optimise_Q` search over the front. Its progress goes
+    to :func:`flnn_sym.progress.current_log`.
     """
+    from .progress import Progress
+
+    progress = Progress("Pareto front of ‖W‖ and ε_N on the samples of S",
+                        measure=f"of {len(rhos)} fits done")
     fits, W = [], None
     for rho in rhos:
         fit = fit_ideal_weights(samples, kappa=kappa, rho=float(rho), W0=W)
         fits.append(fit)
         W = fit.W
+        progress.update(len(fits) / len(rhos))
+    progress.close()
     return fits
 
 

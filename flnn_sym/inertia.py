@@ -250,7 +250,8 @@ def certify_max(
     progress : Progress or None
         Receives the progress (:class:`flnn_sym.progress.Progress`): the share of the box's
         volume (relative to the root box) whose upper bound is within the stopping gap of
-        the best value, and the share of ``max_boxes`` spent. None reports nothing.
+        the best value, the share of ``max_boxes`` spent, and the bound and the value
+        attained so far. None reports nothing.
 
     Returns
     -------
@@ -307,10 +308,11 @@ def certify_max(
     def point(x: np.ndarray) -> float:
         return float(_evaluate(fn.expr, dict(zip(variables, x, strict=True)), "float"))
 
-    def measure() -> tuple[float, float]:
+    def measure() -> tuple[float, float, str]:
         threshold = best + rtol * max(1.0, abs(best))
         return (min(1.0, sum(entry[4] for entry in heap if -entry[0] <= threshold)),
-                min(1.0, boxes / max_boxes))
+                min(1.0, boxes / max_boxes),
+                f"max {fn.name} <= {-heap[0][0]:.4g}, attained {best:.4g}")
 
     best_x = 0.5 * (lower + upper)
     best = point(best_x)

@@ -140,9 +140,11 @@ def test_certify_max_is_identical_with_progress_and_its_measure_is_monotone():
     watched = certify_max(fn, lo, hi, rtol=1e-5, progress=rec)
     assert watched == plain and plain.converged and plain.boxes > 20
     assert [float(v).hex() for v in watched.argmax] == [float(v).hex() for v in plain.argmax]
-    fractions = [f for f, _ in rec.values]
+    fractions = [f for f, _, _ in rec.values]
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
     assert fractions[0] < 1.0 and fractions[-1] == 1.0 and rec.finals == 1
+    assert rec.values[-1][2] == (f"max frobenius_sq <= {plain.certified:.4g}, attained "
+                                 f"{plain.sampled:.4g}")
     cut = certify_max(fn, lo, hi, rtol=1e-12, max_boxes=40, progress=(rec := Recorder()))
     assert not cut.converged and rec.values[-1][0] < 1.0 and rec.values[-1][1] == 1.0
 

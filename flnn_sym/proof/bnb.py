@@ -599,6 +599,8 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)
+    if getattr(progress, "quiet", False):
+        progress = None                  # nobody watches: no shared counters, no polling
     if progress is not None:
         progress = _Watch(progress, rtol=rtol, scale=scale, target=target,
                           name="max ‖f − Wᵀφ‖" if objective.kind == "residual"
