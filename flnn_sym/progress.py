@@ -272,6 +272,7 @@ class Progress:
         self.start = clock()
         self.fraction = 0.0
         self.budget: float | None = None
+        self._budget_first: tuple[float, float] | None = None
         self.note = ""
         self.shown = False
         self.closed = False
@@ -343,6 +344,8 @@ class Progress:
         self.fraction = max(self.fraction, min(max(float(fraction), 0.0), 1.0))
         if budget is not None:
             self.budget = min(max(float(budget), 0.0), 1.0)
+            if self.budget > 0 and self._budget_first is None:
+                self._budget_first = (now, self.budget)
         if note is not None:
             self.note = note
         self._samples.append((now, self.fraction))
@@ -371,9 +374,10 @@ class Progress:
         -------
         float or None
             (1 − fraction)/rate with the fraction's rate over the last
-            max(:data:`RATE_WINDOW`, elapsed/2) seconds, capped by elapsed·(1 − b)/b for
-            the budget share b (before any budget is spent, by the time limit less the time
-            elapsed); None while nothing has moved and there is no limit.
+            max(:data:`RATE_WINDOW`, elapsed/2) seconds, capped by (1 − b)/rate for the
+            budget share b and its rate since it was first reported (before any budget is
+            spent, by the time limit less the time elapsed); None while nothing has moved
+            and there is no limit.
 
         Notes
         -----
@@ -389,8 +393,12 @@ class Progress:
         t0, f0 = self._samples[0]
         if self.fraction > f0 and now > t0:
             guesses.append((1.0 - self.fraction) * (now - t0) / (self.fraction - f0))
-        if self.budget is not None and self.budget > 0:
-            guesses.append(elapsed * (1.0 - self.budget) / self.budget)
+        if self._budget_first is not None and self.budget > 0:
+            t1, b1 = self._budget_first
+            if self.budget > b1 and now > t1:     # the budget's own rate since it started
+                guesses.append((1.0 - self.budget) * (now - t1) / (self.budget - b1))
+            else:
+                guesses.append(elapsed * (1.0 - self.budget) / self.budget)
         elif self.limit:
             guesses.append(max(self.limit - elapsed, 0.0))
         return min(guesses) if guesses else None

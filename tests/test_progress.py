@@ -185,6 +185,13 @@ def test_the_estimate_follows_the_recent_rate_and_the_budget_caps_it():
     clock.now += 10.0
     limited.update(0.001)            # barely moved, no budget reported yet: the time limit
     assert limited.estimate() == pytest.approx(50.0)
+    # a worker whose 60 s clock starts 5 s after the bar: the budget's own rate counts
+    late = P.Progress("x", log=lambda _line: None, bar=False, clock=clock, limit=60.0)
+    start = clock.now
+    for second in range(1, 16):
+        clock.now = start + second
+        late.update(0.0, None if second <= 5 else (second - 5) / 60)
+    assert late.estimate() == pytest.approx(50.0)
 
 
 @pytest.mark.fast
