@@ -118,3 +118,22 @@ flnn_sym.csim."""
 CSIM_STATE_RTOL = 1e-5
 """The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.9e-7 for Theorem
 1, 1.8e-7 for Theorem 2; an arm 0.1 % off gives 2e-3)."""
+
+STIFF_REFERENCE_RTOL = 1e-9
+"""The references of the stiff test problems (tests/test_bdf_stiff.py): SciPy's LSODA and
+CasADi's CVODES, both at rtol 1e-12, must agree to this, relative to each state's largest
+magnitude (measured 5e-12 Robertson, 6e-11 van der Pol, 2e-11 HIRES), so that the reference
+error stays a twentieth or less of the smallest error measured (2.3e-8, Robertson at rtol
+1e-8)."""
+
+STIFF_GLOBAL_FACTOR = 200.0
+"""The BDF of flnn_sym/csim on the stiff test problems: the largest error over the samples,
+relative to each state's largest magnitude, at most this times rtol. The step control
+bounds the local error per step; the global error is a modest multiple of it, larger where
+the solution amplifies errors (the relaxation jumps of van der Pol). Measured at rtol 1e-4,
+1e-6, 1e-8: at most 2.3 (Robertson), 56 (van der Pol), 33 (HIRES); a rate constant 1 % off
+gives 1.6e-3 at rtol 1e-8, i.e. 1.6e5."""
+
+STIFF_SHRINK_FACTOR = 10.0
+"""A hundredfold tighter tolerance must shrink that error at least this many times (a code
+whose error follows its tolerance shrinks it about a hundredfold; measured 28 to 104)."""

@@ -42,8 +42,15 @@
  * exact zeros at the ends of each column, which changes no result but makes a matrix whose
  * fast (nearly decoupled) unknowns come first cheap to factor and solve.
  *
- * Failures: a Newton failure with a stale J re-evaluates J and retries the step; with a
- * fresh J the step is halved (quartered after a non-finite f). An error-test failure
+ * Failures: after a Newton failure J is re-evaluated at the predictor of the retried step
+ * (as CVODE does); the step is retried at the same size when J was stale, else (and after a
+ * non-finite f) at a quarter of it (NEWTON_FAILURE_FACTOR). The quarter matters where f is
+ * nearly discontinuous: with a small nu the robustifying term of the controller is a
+ * saturation of width about nu, whose Jacobian inside the layer is of order 1/nu; the state
+ * an error test accepts can lie outside that layer, where Newton oscillates across it for
+ * any step h with h |J| >> 1, so the step must shrink by many decades within one step
+ * (MAX_NEWTON_FAILURES quarterings span 4^20 = 1e12) before it grows again (MAX_FACTOR per
+ * step). An error-test failure
  * shrinks the step by the estimate (between MIN_FACTOR and 0.9 times), at order k-1 when
  * that estimate allows a larger step (at a kink of f, say). The run ends with a
  * status when the step falls below ten round-off units of t, when one step fails to
@@ -65,7 +72,8 @@
 #define MAX_ORDER 5
 #define ROWS (MAX_ORDER + 3)        /* differences 0 ... k+2 are kept */
 #define NEWTON_MAX_ITERATIONS 4
-#define MAX_NEWTON_FAILURES 10      /* in one step */
+#define MAX_NEWTON_FAILURES 20      /* in one step */
+#define NEWTON_FAILURE_FACTOR 0.25  /* step factor after a Newton failure with a fresh J */
 #define MIN_FACTOR 0.2              /* smallest step factor after an error-test failure */
 #define MAX_FACTOR 10.0             /* largest step factor */
 #define KEEP_FACTOR 1.1             /* a step increase below this is not worth an LU */
@@ -605,7 +613,7 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
 {
     const flnn_csim_problem *pb = w->problem;
     long long *count = w->count;
-    int n = w->n, order = 1, equal_steps = 0, lu = LU_NONE, jac_fresh = 1;
+    int n = w->n, order = 1, equal_steps = 0, lu = LU_NONE, jac_fresh = 1, need_jac = 0;
     int newton_failures = 0, last_non_finite = 0;
     long next = 1;
     double t = grid[0], t_end = grid[samples - 1], rate = -1.0, c_lu = 0.0;
@@ -627,6 +635,15 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
             t_new = t_end;
         }
         predict(w, order);
+        if (need_jac) {                       /* retrying after a Newton failure */
+            if (pb->jac(pb->model, t_new, w->y_pred, w->J) != 0) {
+                return FLNN_CSIM_MODEL_ERROR;
+            }
+            count[FLNN_CSIM_JACOBIANS] += 1;
+            jac_fresh = 1;
+            need_jac = 0;
+            lu = LU_NONE;
+        }
         double c = h / w->alpha[order];
         int outcome = DIVERGED, iterations = NEWTON_MAX_ITERATIONS;
         if (lu == LU_OTHER_STEP && fabs(c / c_lu - 1.0) <= STALE_C) {
@@ -645,24 +662,18 @@ static int run(work *w, double h, const double *grid, long samples, double *t_re
         if (outcome == MODEL_ERROR) {
             return FLNN_CSIM_MODEL_ERROR;
         }
-        if (outcome != CONVERGED) {           /* new J, else a smaller step */
+        if (outcome != CONVERGED) {           /* a new J, and a smaller step if J was new */
             count[FLNN_CSIM_NEWTON_FAILURES] += 1;
             last_non_finite = outcome == NON_FINITE;
             if (++newton_failures > MAX_NEWTON_FAILURES) {
                 return failure(last_non_finite, FLNN_CSIM_NEWTON_FAILURE);
             }
-            if (!jac_fresh && outcome != NON_FINITE) {
-                if (pb->jac(pb->model, t_new, w->y_pred, w->J) != 0) {
-                    return FLNN_CSIM_MODEL_ERROR;
-                }
-                count[FLNN_CSIM_JACOBIANS] += 1;
-                jac_fresh = 1;
-            } else {
-                double r = outcome == NON_FINITE ? 0.25 : 0.5;
-                change_step(w, order, r);
-                h *= r;
+            if (jac_fresh || outcome == NON_FINITE) {
+                change_step(w, order, NEWTON_FAILURE_FACTOR);
+                h *= NEWTON_FAILURE_FACTOR;
                 equal_steps = 0;
             }
+            need_jac = outcome != NON_FINITE;   /* at the retried step's predictor */
             lu = LU_NONE;
             continue;
         }
