@@ -6,7 +6,8 @@ With x = [e; ė] and the gains k_p, k_v,
 
 :func:`state_matrices` builds A and B, :func:`solve_lyapunov` solves for P with
 python-control's ``lyap`` (imported there, when first needed) and rejects a residual above
-:data:`LYAP_RTOL`, and :func:`lyapunov_design` bundles what the controllers, the bounds, the
+:data:`LYAP_RTOL` (:func:`lyapunov_residual`: the residual of the stored P, in rational
+arithmetic), and :func:`lyapunov_design` bundles what the controllers, the bounds, the
 certificate and the verification use (P, its extreme eigenvalues, ‖PB‖_F, the eigenvalues of
 A), cached per (gains, Q) with read-only arrays. The symbolic twin and the checks of P
 (SciPy, exact rational, closed form) are in :mod:`flnn_sym.error_system`.
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -26,6 +28,7 @@ __all__ = [
     "LYAP_RTOL",
     "LyapunovDesign",
     "state_matrices",
+    "lyapunov_residual",
     "solve_lyapunov",
     "lyapunov_design",
 ]
@@ -59,6 +62,49 @@ def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+def lyapunov_residual(A: np.ndarray, P: np.ndarray, Q: np.ndarray) -> float:
+    """The relative residual ‖AᵀP + PA + Q‖_F / ‖Q‖_F of a computed P, exactly, rounded up.
+
+    Parameters
+    ----------
+    A, P, Q : (n, n) ndarray
+        The matrices as stored (each float is the binary rational it is).
+
+    Returns
+    -------
+    float
+        The smallest float r with r² at least the exact ratio of the squared norms; inf when
+        Q is zero or the ratio exceeds the floats.
+
+    Notes
+    -----
+    Evaluated in rational arithmetic, so the value is the residual of the P that is used,
+    not of its floating-point evaluation: for k_p = 4, k_v = 1e-8 (Q = 10 I) the
+    floating-point ‖AᵀP + PA + Q‖ / ‖Q‖ is 2.5e-16, the exact one 1.25e-9 (the products
+    of P's entries, of order 1e9, lose their low digits in double precision). Only the
+    standard library is used (no SymPy), so the scenario parser can call it cheaply.
+    """
+    n = A.shape[0]
+    a, p, q = ([[Fraction(float(v)) for v in row] for row in np.asarray(M, dtype=float)]
+               for M in (A, P, Q))
+    top = bottom = Fraction(0)
+    for i in range(n):
+        for j in range(n):
+            entry = q[i][j] + sum(a[k][i] * p[k][j] + p[i][k] * a[k][j] for k in range(n))
+            top += entry * entry
+            bottom += q[i][j] * q[i][j]
+    if bottom == 0:
+        return math.inf
+    ratio = top / bottom
+    try:
+        r = math.sqrt(float(ratio))
+    except OverflowError:
+        return math.inf
+    while Fraction(r) ** 2 < ratio:
+        r = math.nextafter(r, math.inf)
+    return r
+
+
 def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Solve AᵀP + PA = −Q for the symmetric P.
 
@@ -77,7 +123,8 @@ def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     Raises
     ------
     ValueError
-        When the residual exceeds :data:`LYAP_RTOL` or P is not positive definite.
+        When the residual (:func:`lyapunov_residual`) exceeds :data:`LYAP_RTOL` or P is not
+        positive definite.
 
     Notes
     -----
@@ -89,7 +136,7 @@ def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
 
     P = np.asarray(control.lyap(A.T, Q), dtype=float)
     P = 0.5 * (P + P.T)
-    residual = np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q)
+    residual = lyapunov_residual(A, P, Q)
     if not residual <= LYAP_RTOL:
         raise ValueError(f"Lyapunov residual {residual:.2e} exceeds {LYAP_RTOL:.0e}")
     if np.linalg.eigvalsh(P).min() <= 0:
@@ -120,7 +167,7 @@ class LyapunovDesign:
     PB_norm : float
         ‖PB‖_F (the paper's matrix norm is Frobenius).
     residual : float
-        ‖AᵀP + PA + Q‖_F / ‖Q‖_F.
+        ‖AᵀP + PA + Q‖_F / ‖Q‖_F, exact and rounded up (:func:`lyapunov_residual`).
 
     Notes
     -----
@@ -154,7 +201,7 @@ def _design(gains: Gains, Q_rows: tuple[tuple[float, ...], ...]) -> LyapunovDesi
         raise ScenarioError("gains", f"must make A Hurwitz (eigenvalues {eig_A})")
     P = solve_lyapunov(A, Q)
     eig_P = np.linalg.eigvalsh(P)
-    residual = float(np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q))
+    residual = lyapunov_residual(A, P, Q)
     return LyapunovDesign(A=A, B=B, Q=Q, P=P, eig_A=eig_A, lam_min_P=float(eig_P[0]),
                           lam_max_P=float(eig_P[-1]),
                           lam_min_Q=float(np.linalg.eigvalsh(Q)[0]),

@@ -49,9 +49,13 @@ __all__ = [
     "MIN_DT",
     "MAX_SAMPLES",
     "MIN_ATOL",
+    "MAX_ATOL",
+    "RTOL_RANGE",
     "RATE_RANGE",
     "GAIN_CONDITION_MAX",
     "gain_condition",
+    "lyapunov_gate_residual",
+    "check_simulation",
     "load_scenario",
     "parse_scenario",
     "scenario_to_toml",
@@ -91,16 +95,31 @@ MIN_ATOL = 1e-20
 that start at 0 (Ŵ(0) = 0, Δ̂(0) = 0) much below this, and states of order one are only
 resolved to eps ≈ 2.2e-16 anyway."""
 
+MAX_ATOL = 1e-4
+"""Largest integrator absolute tolerance. The states are of order 0.1 to 1 (rad, rad/s, the
+weights): at atol 1e-3 (rtol 1e-8) Theorem 1's e on the default scenario is 2e-3 to 6e-3 rad
+off a run at rtol 1e-11 (13 % to 40 % of its late error of 0.015 rad), at 1e-4 4e-4 to 7e-4
+rad (measured with both integrators)."""
+
+RTOL_RANGE = (1e-14, 1e-3)
+"""Range of the integrators' relative tolerance. Above 1e-3 a run is not a measurement: at
+rtol 1e-2 (atol 1e-10) Theorem 1's e on the default scenario is 2e-3 to 4e-3 rad off a run at
+1e-11 (4e-4 to 7e-4 at 1e-3), at 0.1 and 1 CVODES returns states 0.1 and 3.8 off. Below 1e-14
+(45 rounding units) the error test asks for more than double precision resolves: the runs
+get no more accurate (9e-12 rad from 1e-12 down) and CVODES gives up at 1e-16."""
+
 RATE_RANGE = (1.0, 1e7)
 """Range of the controller's sample rate ``deployment.rate_hz`` [Hz]: the generated example
 loop accepts these rates (at most :data:`MAX_SAMPLES` steps over the horizon, checked too)."""
 
 GAIN_CONDITION_MAX = 1e3
-"""Largest condition number κ(k_p, k_v) = ‖A‖₂‖P_I‖₂ of the Lyapunov equation (P_I solves
-AᵀP + PA = −I). A backward-stable solver leaves a relative residual of about c·eps·κ for any
-Q (P ≤ λ_max(Q)·P_I), with c < 2 measured over k_p, k_v ∈ [1e-8, 1e8]; κ ≤ 1e3 keeps it
-below 2·2.2e-16·1e3 ≈ 4.4e-13, inside the residual tolerance 1e-12 that
-:func:`flnn_sym.lyapunov_design.solve_lyapunov` enforces."""
+"""A condition number κ(k_p, k_v) = ‖A‖₂‖P_I‖₂ of the Lyapunov equation (P_I solves
+AᵀP + PA = −I) up to which a backward-stable solver is sure to leave a relative residual of
+about c·eps·κ <= 4.4e-13 for any Q (c < 2 measured over k_p, k_v ∈ [1e-8, 1e8]), inside the
+tolerance 1e-12 of :func:`flnn_sym.lyapunov_design.solve_lyapunov`. A sufficient condition,
+not a rule of the scenario, which judges the gains by the residual P attains
+(:func:`lyapunov_gate_residual`: k_p = 400, k_v = 40 has κ = 2035 and residual 4.3e-14);
+:mod:`flnn_sym.tune` bounds its gain search by it."""
 
 
 class ScenarioError(ValueError):
@@ -732,7 +751,8 @@ def gain_condition(kp: float, kv: float) -> float:
     solution of AᵀP + PA = −I is P₂ ⊗ I with the closed form p₁₂ = 1/(2k_p),
     p₂₂ = (k_p + 1)/(2k_p k_v), p₁₁ = (k_v² + k_p² + k_p)/(2k_p k_v) (this is
     :func:`flnn_sym.error_system.lyapunov_closed_form` at q = 1); the 2-norms of A and P are
-    those of A₂ and P₂. :data:`GAIN_CONDITION_MAX` bounds it.
+    those of A₂ and P₂. :mod:`flnn_sym.tune` bounds its gain search by
+    :data:`GAIN_CONDITION_MAX`.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         p12 = 1.0 / (2.0 * kp)
@@ -744,6 +764,116 @@ def gain_condition(kp: float, kv: float) -> float:
             return math.inf
         value = float(np.linalg.norm(A2, 2) * np.linalg.norm(P2, 2))
     return value if math.isfinite(value) else math.inf
+
+
+def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
+    """The relative residual of P solved from AᵀP + PA = −Q for the gains, exactly evaluated.
+
+    Parameters
+    ----------
+    gains : Gains
+        k_p, k_v > 0 (A of (9) is then Hurwitz).
+    Q : tuple of tuple of float
+        4 × 4 symmetric positive definite (``theorem1.Q``).
+
+    Returns
+    -------
+    float
+        ‖AᵀP + PA + Q‖_F / ‖Q‖_F of the computed P, in rational arithmetic and rounded up
+        (:func:`flnn_sym.lyapunov_design.lyapunov_residual`); inf when P is not finite.
+
+    Notes
+    -----
+    P comes from SciPy's Bartels–Stewart solver (``solve_continuous_lyapunov``), which is
+    what python-control's ``lyap`` runs where Slycot is not installed, so this is the
+    residual of the P the design uses (:func:`flnn_sym.lyapunov_design.solve_lyapunov`;
+    where Slycot is installed, the design checks its own P the same way). The solver
+    matters: for k_p = 1e-12, k_v = 16 (Q = 10 I) Bartels–Stewart leaves 2.5e-2 where LU on
+    the Kronecker form leaves 1e-13, so no other solver may stand in for the design's. SciPy,
+    not python-control: reading a scenario must not pay seconds for importing the latter.
+    """
+    import scipy.linalg
+
+    from .lyapunov_design import lyapunov_residual, state_matrices
+
+    A, _ = state_matrices(gains)
+    Q_array = np.array(Q, dtype=float)
+    try:
+        with np.errstate(all="ignore"):
+            P = np.asarray(scipy.linalg.solve_continuous_lyapunov(A.T, -Q_array), dtype=float)
+    except (ValueError, np.linalg.LinAlgError):
+        return math.inf
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)):
+        return math.inf
+    return lyapunov_residual(A, P, Q_array)
+
+
+def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = None) -> None:
+    """The rules of a scenario's ``[simulation]`` horizon, grid and tolerances.
+
+    Parameters
+    ----------
+    sim : SimulationConfig
+        The settings (``x_max`` is not checked here: its rule needs x(0)).
+    names : dict of str to str or None
+        How to name each field in the error (default ``simulation.<key>``); e.g. the
+        argument name where :func:`flnn_sym.simulate.simulate` was given the value.
+
+    Returns
+    -------
+    None
+        The settings obey every rule.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the field and the rule: t_final positive, finite and at most
+        :data:`MAX_T_FINAL`; dt at least :data:`MIN_DT` and at most t_final, dividing it into
+        a whole number (at most :data:`MAX_SAMPLES`) of samples, so that a run ends exactly
+        at t_final; rtol in :data:`RTOL_RANGE`; atol in [:data:`MIN_ATOL`,
+        :data:`MAX_ATOL`].
+
+    Notes
+    -----
+    One rule set for the scenario file and for the overrides of ``simulate``, so a run
+    never rounds t_final to its grid and never integrates at tolerances that cannot give a
+    meaningful result.
+    """
+    def name(key: str) -> str:
+        return (names or {}).get(key, f"simulation.{key}")
+
+    t_final, dt, rtol, atol = (float(getattr(sim, key)) for key in ("t_final", "dt", "rtol",
+                                                                     "atol"))
+    if not t_final > 0:
+        raise ScenarioError(name("t_final"), f"must be positive (got {t_final:g})")
+    if not t_final <= MAX_T_FINAL:
+        raise ScenarioError(name("t_final"), f"must be at most {MAX_T_FINAL:g} s (got "
+                                             f"{t_final:g}); t must keep a resolution of "
+                                             f"eps*t <= 2.2e-10 s")
+    if not dt >= MIN_DT or not math.isfinite(dt):
+        raise ScenarioError(name("dt"), f"must be at least {MIN_DT:g} s (got {dt:g}), a "
+                                        f"thousand times finer than a 1 kHz loop")
+    if dt > t_final:
+        raise ScenarioError(name("dt"), f"must not exceed t_final = {t_final:g} s (got "
+                                        f"{dt:g}); a run ends exactly at t_final")
+    steps = t_final / dt
+    if not steps <= MAX_SAMPLES or abs(steps - round(steps)) > 1e-9 * steps:
+        raise ScenarioError(name("dt") if name("t_final") == "simulation.t_final" else
+                            name("t_final"),
+                            f"must divide t_final into a whole number (at most 1e7) of samples "
+                            f"(got t_final = {t_final:g} s, dt = {dt:g} s: {steps:.6g} "
+                            f"samples); a run ends exactly at t_final")
+    lo, hi = RTOL_RANGE
+    if not lo <= rtol <= hi:
+        raise ScenarioError(name("rtol"), f"must lie in [{lo:g}, {hi:g}] (got {rtol:g}): looser "
+                                          f"is no measurement, tighter than double precision "
+                                          f"resolves")
+    if not MIN_ATOL <= atol <= MAX_ATOL:
+        raise ScenarioError(name("atol"), f"must lie in [{MIN_ATOL:g}, {MAX_ATOL:g}] (got "
+                                          f"{atol:g}): the states are of order 0.1 to 1, and "
+                                          f"CVODES cannot control the error of states that "
+                                          f"start at 0 below {MIN_ATOL:g}")
 
 
 def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> dict:
@@ -1020,9 +1150,12 @@ def parse_scenario(raw: dict) -> Scenario:
     optional ``[deployment] rate_hz`` lies in :data:`RATE_RANGE`.
     Extreme finite values are rejected too, so that every accepted number is usable
     downstream: every number within ±:data:`MAX_MAGNITUDE`; the arms within
-    :data:`ROBOT_RANGE`; t_final <= :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT`, at most
-    :data:`MAX_SAMPLES` samples; atol >= :data:`MIN_ATOL`; x_max above ‖x(0)‖; the gains'
-    Lyapunov condition number :func:`gain_condition` <= :data:`GAIN_CONDITION_MAX`.
+    :data:`ROBOT_RANGE`; the ``[simulation]`` rules of :func:`check_simulation` (t_final <=
+    :data:`MAX_T_FINAL`, dt >= :data:`MIN_DT` dividing t_final into at most
+    :data:`MAX_SAMPLES` samples, rtol in :data:`RTOL_RANGE`, atol in [:data:`MIN_ATOL`,
+    :data:`MAX_ATOL`]); x_max above ‖x(0)‖; P of AᵀP + PA = −Q solved for the gains and
+    ``theorem1.Q`` to a relative residual <= ``lyapunov_design.LYAP_RTOL``, evaluated exactly
+    (:func:`lyapunov_gate_residual`).
     """
     top = ("name", "description", "robot", "gains", "trajectory", "initial", "flnn",
            "theorem1", "theorem2", "simulation", "verify", "actuators", "deployment")
@@ -1041,13 +1174,6 @@ def parse_scenario(raw: dict) -> Scenario:
 
     g = _table(raw["gains"], "gains", ("kp", "kv"), ("kp", "kv"))
     gains = Gains(kp=_positive(g["kp"], "gains.kp"), kv=_positive(g["kv"], "gains.kv"))
-    condition = gain_condition(gains.kp, gains.kv)
-    if not condition <= GAIN_CONDITION_MAX:
-        raise ScenarioError("gains", f"must keep the Lyapunov equation AᵀP + PA = −Q "
-                                     f"well-conditioned, ||A|| ||P_I|| <= "
-                                     f"{GAIN_CONDITION_MAX:g} (got {condition:.3g} for kp = "
-                                     f"{gains.kp:g}, kv = {gains.kv:g}); else P cannot be "
-                                     f"solved to its residual tolerance 1e-12")
 
     tr = _table(raw["trajectory"], "trajectory", ("q_d", "tau_d"), ("q_d", "tau_d"))
     trajectory = Trajectory(q_d=_expressions(tr["q_d"], "trajectory.q_d"),
@@ -1085,27 +1211,7 @@ def parse_scenario(raw: dict) -> Scenario:
                            rtol=_positive(s["rtol"], "simulation.rtol"),
                            atol=_positive(s["atol"], "simulation.atol"),
                            x_max=_positive(s["x_max"], "simulation.x_max", math.inf))
-    if sim.t_final > MAX_T_FINAL:
-        raise ScenarioError("simulation.t_final", f"must be at most {MAX_T_FINAL:g} s (got "
-                                                  f"{sim.t_final:g}); t must keep a "
-                                                  f"resolution of eps*t <= 2.2e-10 s")
-    if sim.dt < MIN_DT:
-        raise ScenarioError("simulation.dt", f"must be at least {MIN_DT:g} s (got "
-                                             f"{sim.dt:g}), a thousand times finer than a "
-                                             f"1 kHz loop")
-    if sim.dt > sim.t_final:
-        raise ScenarioError("simulation.dt", f"must not exceed t_final = {sim.t_final}")
-    steps = sim.t_final / sim.dt
-    if not steps <= MAX_SAMPLES or abs(steps - round(steps)) > 1e-9 * steps:
-        raise ScenarioError("simulation.dt", "must divide t_final into a whole number "
-                                             "(at most 1e7) of samples")
-    for key in ("rtol", "atol"):
-        if getattr(sim, key) >= 1:
-            raise ScenarioError(f"simulation.{key}", "must be below 1")
-    if sim.atol < MIN_ATOL:
-        raise ScenarioError("simulation.atol", f"must be at least {MIN_ATOL:g} (got "
-                                               f"{sim.atol:g}); CVODES cannot control the "
-                                               f"error of states that start at 0 below it")
+    check_simulation(sim)
     x0_norm = math.hypot(*initial.e, *initial.de)
     if not sim.x_max > x0_norm:
         raise ScenarioError("simulation.x_max", f"must exceed ||x(0)|| = {x0_norm:g} (got "
@@ -1115,6 +1221,16 @@ def parse_scenario(raw: dict) -> Scenario:
     verify = _verify(raw["verify"], "verify", initial)
     actuators = _actuators(raw.get("actuators", {}), "actuators")
     deployment = _deployment(raw.get("deployment", {}), "deployment", sim.t_final)
+
+    # last, since it solves P (and imports SciPy): every other rule is cheaper
+    from .lyapunov_design import LYAP_RTOL
+
+    residual = lyapunov_gate_residual(gains, theorem1.Q)
+    if not residual <= LYAP_RTOL:
+        raise ScenarioError("gains", f"must let AᵀP + PA = −Q (Q of theorem1) be solved to a "
+                                     f"relative residual ||AᵀP + PA + Q|| / ||Q|| <= "
+                                     f"{LYAP_RTOL:.0e} (got {residual:.3g} for kp = "
+                                     f"{gains.kp:g}, kv = {gains.kv:g}, evaluated exactly)")
 
     return Scenario(name=name, description=raw["description"], robot_true=true,
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,

@@ -264,7 +264,13 @@ BAD_VALUES = [
     ("", "description", "3", "description", "must be a string"),
     ("simulation", "dt", "0.03", "simulation.dt", "must divide t_final"),
     ("simulation", "dt", "30.0", "simulation.dt", "must not exceed t_final"),
-    ("simulation", "rtol", "1.0", "simulation.rtol", "must be below 1"),
+    ("simulation", "rtol", "1.0", "simulation.rtol", "must lie in [1e-14, 0.001] (got 1)"),
+    ("simulation", "rtol", "0.01", "simulation.rtol", "must lie in [1e-14, 0.001] (got 0.01)"),
+    ("simulation", "rtol", "1e-15", "simulation.rtol", "must lie in [1e-14, 0.001]"),
+    ("simulation", "atol", "1.0", "simulation.atol", "must lie in [1e-20, 0.0001] (got 1)"),
+    ("simulation", "atol", "0.001", "simulation.atol", "must lie in [1e-20, 0.0001]"),
+    ("simulation", "t_final", "5.004", "simulation.dt", "must divide t_final into a whole "
+     "number (at most 1e7) of samples (got t_final = 5.004 s, dt = 0.01 s: 500.4 samples)"),
     # missing required keys
     ("robot.true", "m1", None, "robot.true.m1", "is required"),
     ("gains", "kv", None, "gains.kv", "is required"),
@@ -293,12 +299,14 @@ EXTREME_VALUES = [
     ("simulation", "dt", "5e-324", "simulation.dt", "must be at least 1e-06 s"),
     ("simulation", "dt", "1e-6", "simulation.dt", "must divide t_final into a whole number "
      "(at most 1e7)"),
-    ("simulation", "atol", "1e-300", "simulation.atol", "must be at least 1e-20"),
+    ("simulation", "atol", "1e-300", "simulation.atol", "must lie in [1e-20, 0.0001]"),
     ("simulation", "x_max", "1e-12", "simulation.x_max", "must exceed ||x(0)|| = 0.424264"),
-    ("gains", "kp", "1e6", "gains", "must keep the Lyapunov equation"),
-    ("gains", "kv", "1e6", "gains", "||A|| ||P_I|| <= 1000 (got 1.25e+11"),
-    ("gains", "kp", "1e-12", "gains", "P cannot be solved to its residual tolerance 1e-12"),
-    ("gains", "kv", "1e-8", "gains", "must keep the Lyapunov equation"),
+    ("gains", "kp", "1e6", "gains", "must let AᵀP + PA = −Q (Q of theorem1) be solved to a "
+     "relative residual ||AᵀP + PA + Q|| / ||Q|| <= 1e-12 (got 5.05e-11 for kp = 1e+06"),
+    ("gains", "kv", "1e6", "gains", "(got 5.38e-06 for kp = 4, kv = 1e+06, evaluated exactly)"),
+    ("gains", "kp", "1e-12", "gains", "(got 0.0247 for kp = 1e-12, kv = 16"),
+    # the residual of P in floating point is 2.5e-16 here: only the exact one sees 1.25e-9
+    ("gains", "kv", "1e-8", "gains", "(got 1.25e-09 for kp = 4, kv = 1e-08, evaluated exactly)"),
     ("gains", "kp", "1e300", "gains.kp", "must lie within +-1e+12"),
     ("theorem1", "Q", "[1e308, 10.0, 10.0, 10.0]", "theorem1.Q[0]", "must lie within +-1e+12"),
     ("theorem1", "kappa", "9223372036854775807", "theorem1.kappa", "must lie within +-1e+12"),
@@ -364,6 +372,43 @@ def test_gains_at_the_condition_limit_solve_to_the_tolerance():
                     solve_lyapunov(A, Q)  # raises when the residual exceeds 1e-12
                 accepted += 1
     assert accepted >= 20
+
+
+def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
+    """k_p = 400, k_v = 40 is ill-conditioned (κ = 2035 > GAIN_CONDITION_MAX) but P solves to
+    a residual far inside the tolerance: accepted, and the design attains it too."""
+    from flnn_sym.lyapunov_design import LYAP_RTOL, lyapunov_design
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, gain_condition
+
+    text = edit(edit(_canonical_text(), "gains", "kp", "400.0"), "gains", "kv", "40.0")
+    scenario = load_text(tmp_path, text)
+    assert gain_condition(400.0, 40.0) > GAIN_CONDITION_MAX
+    design = lyapunov_design(scenario)
+    assert design.residual <= LYAP_RTOL / 10
+    assert np.all(np.linalg.eigvalsh(design.P) > 0)
+
+
+@pytest.mark.fast
+def test_lyapunov_residual_is_exact():
+    """The exact residual sees what floating point hides, and a P off by 1e-9 fails it."""
+    from flnn_sym.lyapunov_design import (
+        LYAP_RTOL,
+        lyapunov_residual,
+        solve_lyapunov,
+        state_matrices,
+    )
+    from flnn_sym.scenario import Gains
+
+    A, _ = state_matrices(Gains(kp=4.0, kv=1e-8))
+    Q = 10.0 * np.eye(4)
+    with pytest.raises(ValueError, match="Lyapunov residual 1.25e-09 exceeds 1e-12"):
+        solve_lyapunov(A, Q)
+    A, _ = state_matrices(Gains(kp=4.0, kv=16.0))
+    P = solve_lyapunov(A, Q)
+    assert lyapunov_residual(A, P, Q) <= LYAP_RTOL
+    assert lyapunov_residual(A, P * (1 + 1e-9), Q) > 1e-10
+    assert lyapunov_residual(A, np.zeros((4, 4)), Q) == 1.0    # exactly ||Q|| / ||Q||
+    assert lyapunov_residual(A, P, np.zeros((4, 4))) == float("inf")
 
 
 @pytest.mark.parametrize(("section", "key", "value", "field", "rule"), BAD_VALUES,
