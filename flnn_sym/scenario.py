@@ -854,16 +854,23 @@ def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = No
     if not dt >= MIN_DT or not math.isfinite(dt):
         raise ScenarioError(name("dt"), f"must be at least {MIN_DT:g} s (got {dt:g}), a "
                                         f"thousand times finer than a 1 kHz loop")
+    overridden = name("t_final") != "simulation.t_final"      # given apart from the scenario
+    if dt > t_final and overridden:
+        raise ScenarioError(name("t_final"), f"must be at least dt = {dt:g} s (got "
+                                             f"{t_final:g}); a run ends exactly at t_final")
     if dt > t_final:
         raise ScenarioError(name("dt"), f"must not exceed t_final = {t_final:g} s (got "
                                         f"{dt:g}); a run ends exactly at t_final")
     steps = t_final / dt
     if not steps <= MAX_SAMPLES or abs(steps - round(steps)) > 1e-9 * steps:
-        raise ScenarioError(name("dt") if name("t_final") == "simulation.t_final" else
-                            name("t_final"),
-                            f"must divide t_final into a whole number (at most 1e7) of samples "
-                            f"(got t_final = {t_final:g} s, dt = {dt:g} s: {steps:.6g} "
-                            f"samples); a run ends exactly at t_final")
+        got = f"(got t_final = {t_final:g} s, dt = {dt:g} s: {steps:.6g} samples)"
+        if overridden:
+            raise ScenarioError(name("t_final"), f"must be a whole number (at most 1e7) of "
+                                                 f"samples of dt {got}; a run ends exactly "
+                                                 f"at t_final")
+        raise ScenarioError(name("dt"), f"must divide t_final into a whole number (at most "
+                                        f"1e7) of samples {got}; a run ends exactly at "
+                                        f"t_final")
     lo, hi = RTOL_RANGE
     if not lo <= rtol <= hi:
         raise ScenarioError(name("rtol"), f"must lie in [{lo:g}, {hi:g}] (got {rtol:g}): looser "

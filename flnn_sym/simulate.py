@@ -5,11 +5,16 @@
 with :mod:`flnn_sym.csim` (CasADi's C of the loop over the package's own variable-order BDF,
 one C call per run, outputs and divergence test included) and, where no C compiler works
 or with ``backend="cvodes"``, with CasADi's CVODES (BDF, Newton with the exact AD Jacobian,
-dense output). A divergent run (non-finite state, or ‖x‖ above the scenario's ``x_max``)
-stops with a message naming the controller, the time and the state: the compiled run stops
-at the first bad sample; on CVODES the whole horizon is one call and a failed run is
-re-integrated sample by sample to find the last good one. :func:`simulate_batch` runs many
-initial errors, arms and disturbance amplitudes at once (the compiled runs on threads, or
+dense output). A compiled run that gives up (too many steps, a step or Newton failure, a
+non-finite state) is integrated again with CVODES, and the reason is recorded
+(``integrator["fallback"]``, ``summary.json``, ``comparison.md``): no run fails on the
+compiled integrator that CVODES can integrate. A divergent run (non-finite state, or ‖x‖
+above the scenario's ``x_max``) stops with a message naming the controller, the time and the
+state: the compiled run stops at the first bad sample; on CVODES the whole horizon is one
+call and a failed run is re-integrated sample by sample to find the last good one. The run
+settings obey the scenario's rules (:func:`flnn_sym.scenario.check_simulation`): a run ends
+exactly at t_final, at tolerances that give a meaningful result. :func:`simulate_batch`
+runs many initial errors, arms and disturbance amplitudes at once (the compiled runs on threads, or
 CasADi ``map`` of the integrator). The CVODES integrator is the one of
 :func:`flnn_sym.closed_loop.closed_loop_integrator`, shared with :mod:`flnn_sym.verify`,
 which keeps CVODES as its reference.
@@ -21,6 +26,7 @@ controllers overlaid) and ``comparison.md``.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -42,7 +48,14 @@ from .controller import (
 )
 from .csim import METHOD, CompiledLoop, CompiledRun, CompilerUnavailable, Status, compiled_loop
 from .files import write_bytes, write_json, write_text
-from .scenario import Scenario
+from .scenario import (
+    MIN_ATOL,
+    RTOL_RANGE,
+    Scenario,
+    ScenarioError,
+    SimulationConfig,
+    check_simulation,
+)
 
 __all__ = [
     "BACKENDS",
@@ -67,7 +80,8 @@ BACKENDS = ("auto", "compiled", "cvodes")
 """Integrators of :func:`simulate` and :func:`simulate_batch`: ``compiled`` is
 :mod:`flnn_sym.csim` (the loop's C over the package's BDF), ``cvodes`` CasADi's CVODES, and
 ``auto`` the compiled one when a C compiler works, else CVODES (the reason recorded as
-``integrator["fallback"]``)."""
+``integrator["fallback"]``); with ``auto`` a compiled run that gives up is integrated again
+with CVODES (recorded the same way)."""
 
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
                "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
@@ -87,6 +101,9 @@ class SimulationError(RuntimeError):
         x = [e; ė] there.
     reason : str
         What happened.
+    note : str
+        Anything else, appended after the state (e.g. that the compiled integrator had given
+        up first).
 
     Notes
     -----
@@ -94,11 +111,13 @@ class SimulationError(RuntimeError):
     other controllers.
     """
 
-    def __init__(self, controller: str, t: float, state: np.ndarray, reason: str) -> None:
+    def __init__(self, controller: str, t: float, state: np.ndarray, reason: str,
+                 note: str = "") -> None:
         self.controller, self.t, self.state, self.reason = controller, t, state, reason
+        self.note = note
         values = ", ".join(f"{v:.4g}" for v in np.asarray(state, dtype=float).ravel())
         super().__init__(f"controller '{controller}' {reason} at t = {t:.4f} s "
-                         f"(x = [e; de] = [{values}])")
+                         f"(x = [e; de] = [{values}])" + (f"; {note}" if note else ""))
 
 
 @dataclass(frozen=True)
@@ -124,8 +143,10 @@ class SimulationResult:
     integrator : dict
         ``name`` (``csim`` or ``cvodes``), ``method``, ``rtol``, ``atol``, the counters
         (``steps``, ``rhs_calls``, ``jacobians``, ``lu_factorizations``,
-        ``error_test_failures``, ``newton_failures``, ``newton_iterations``) and, when
-        ``backend="auto"`` fell back to CVODES, ``fallback`` (why).
+        ``error_test_failures``, ``newton_failures``, ``newton_iterations``); when
+        ``backend="auto"`` fell back to CVODES, ``fallback`` (why: no compiler, or where and
+        why the compiled run gave up); when the disk cache of the compiled libraries could
+        not be used or held an unloadable library, ``cache`` (what was done instead).
     wall_s : float
         Wall time of the integration. [s]
     extras : dict
@@ -262,6 +283,21 @@ def _compiled_loop(controller: str, scenario: Scenario,
         return None, f"compiled backend unavailable ({exc.reason.splitlines()[0]}): CVODES"
 
 
+def _gave_up(grid: np.ndarray, run: CompiledRun) -> str:
+    """Where and why a compiled run gave up, for ``integrator["fallback"]`` and messages."""
+    last = max(run.samples - 1, 0)
+    why = ("the state became non-finite" if run.status == Status.NON_FINITE else
+           _GAVE_UP.get(run.status, run.status.name))
+    return (f"the compiled BDF gave up after the sample at t = {float(grid[last]):.4f} s "
+            f"({why}; {run.counters['steps']} steps)")
+
+
+def _falls_back(run: CompiledRun) -> bool:
+    """Whether a compiled run that did not finish is integrated again with CVODES: every
+    failure of the integrator (not a run past x_max, nor rejected inputs)."""
+    return run.status not in (Status.OK, Status.STOPPED, Status.BAD_INPUT) and run.samples > 0
+
+
 def _raise_compiled_failure(controller: str, grid: np.ndarray, run: CompiledRun,
                             compiled: CompiledLoop, x_max: float) -> None:
     """Raise :class:`SimulationError` for a compiled run that stopped before the end: the
@@ -318,9 +354,33 @@ def _default_initial_state(scenario: Scenario, controller: str) -> np.ndarray:
 
 
 @cached(maxsize=32)
-def _grid(n_steps: int, dt: float) -> np.ndarray:
-    """The output grid 0, dt, …, n_steps·dt (read-only), shared by every run on it."""
-    return readonly(np.linspace(0.0, n_steps * dt, n_steps + 1))
+def _grid(t_final: float, dt: float) -> np.ndarray:
+    """The output grid 0, dt, …, t_final (read-only), shared by every run on it; dt divides
+    t_final (:func:`flnn_sym.scenario.check_simulation`), and the last sample is t_final
+    itself."""
+    n_steps = int(round(t_final / dt))
+    return readonly(np.linspace(0.0, t_final, n_steps + 1))
+
+
+def _settings(sim: SimulationConfig, **overrides: float | None) -> SimulationConfig:
+    """The run's settings: the scenario's with the given overrides (None: not given), checked
+    by the scenario's rules; an override that breaks one raises ValueError naming it."""
+    given = {}
+    for name, value in overrides.items():
+        if value is None:
+            continue
+        try:
+            given[name] = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number (got {value!r})") from None
+    settings = dataclasses.replace(sim, **given)
+    try:
+        check_simulation(settings, names={name: name for name in given})
+    except ScenarioError as exc:
+        if exc.field in given:
+            raise ValueError(f"{exc.field} {exc.rule}") from None
+        raise
+    return settings
 
 
 def simulate(
@@ -348,10 +408,10 @@ def simulate(
     rtol, atol : float or None
         Integrator tolerances; default the scenario's.
     t_final : float or None
-        Horizon; default the scenario's.
+        Horizon, a whole number of the scenario's dt; default the scenario's.
     backend : {"auto", "compiled", "cvodes"}
         The integrator (:data:`BACKENDS`); ``auto`` is the compiled one when a C compiler
-        works, else CVODES.
+        works, else CVODES, and CVODES again for a compiled run that gives up.
 
     Returns
     -------
@@ -359,13 +419,19 @@ def simulate(
         States and outputs on the grid 0, dt, …, t_final; ``integrator`` names the
         integrator and holds its counters (steps, right-hand-side calls, Jacobians, LU
         factorisations, error-test and Newton failures, Newton iterations) and, when
-        ``auto`` fell back to CVODES, the reason (``fallback``).
+        ``auto`` fell back to CVODES, the reason (``fallback``); ``cache`` when the disk cache
+        of the compiled libraries could not be used as it is.
 
     Raises
     ------
     SimulationError
         When the state becomes non-finite, ‖x‖ exceeds ``simulation.x_max``, or the
-        integrator fails.
+        integrator fails (with ``auto``: CVODES too, after the compiled one gave up).
+    ValueError
+        When ``rtol``, ``atol`` or ``t_final`` breaks the scenario's rules
+        (:func:`flnn_sym.scenario.check_simulation`: the message names the argument and the
+        rule), e.g. a t_final that is not a whole number of samples (a run ends exactly at
+        t_final) or tolerances that cannot give a meaningful result.
     flnn_sym.csim.CompilerUnavailable
         With ``backend="compiled"`` and no working C compiler.
 
@@ -377,33 +443,46 @@ def simulate(
     """
     _check_backend(backend)
     sim = scenario.simulation
+    settings = _settings(sim, rtol=rtol, atol=atol, t_final=t_final)
+    rtol, atol = settings.rtol, settings.atol
     design, k = _default_design(scenario) if design is None else (design, design.constants())
     p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
     d = np.ones(2) if d is None else np.asarray(d, dtype=float)
-    rtol = sim.rtol if rtol is None else rtol
-    atol = sim.atol if atol is None else atol
-    t_final = sim.t_final if t_final is None else t_final
-    grid = _grid(int(round(t_final / sim.dt)), sim.dt)
+    grid = _grid(settings.t_final, sim.dt)
     s0 = _default_initial_state(scenario, controller) if e0 is None and de0 is None else \
         initial_state(scenario, controller, e0=e0, de0=de0)
     start = time.perf_counter()
     compiled, fallback = _compiled_loop(controller, scenario, backend)
+    notes = {} if compiled is None or compiled.cache_note is None else \
+        {"cache": compiled.cache_note}
+    gave_up = None
     if compiled is not None:
         run = compiled.run(grid=grid, s0=s0, p=p, d=d, k=k, rtol=rtol, atol=atol,
                            x_max=sim.x_max)
-        if run.status != Status.OK:
+        if run.status != Status.OK and not (backend == "auto" and _falls_back(run)):
             _raise_compiled_failure(controller, grid, run, compiled, sim.x_max)
-        s, outputs = run.states, compiled.split_outputs(run.outputs)
-        counters = {name: run.counters[name] for name in _CVODES_COUNTERS}
-        integrator = {"name": "csim", "method": METHOD}
-    else:
+        if run.status == Status.OK:
+            s, outputs = run.states, compiled.split_outputs(run.outputs)
+            counters = {name: run.counters[name] for name in _CVODES_COUNTERS}
+            integrator = {"name": "csim", "method": METHOD}
+        else:
+            gave_up = _gave_up(grid, run)
+            fallback, compiled = f"{gave_up}: CVODES", None
+    if compiled is None:
         fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
-        s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k,
-                                                rtol, atol)
+        try:
+            s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d,
+                                                    k, rtol, atol)
+        except SimulationError as exc:
+            if gave_up is None:
+                raise
+            raise SimulationError(exc.controller, exc.t, exc.state, exc.reason,
+                                  f"{gave_up} first") from exc
         integrator = {"name": "cvodes", "method": "BDF"}
     integrator.update(rtol=rtol, atol=atol, **counters)
     if fallback is not None:
         integrator["fallback"] = fallback
+    integrator.update(notes)
     wall = time.perf_counter() - start
     return SimulationResult(controller=controller, t=grid, s=s, outputs=outputs, design=design,
                             p=p, d=d, integrator=integrator, wall_s=wall)
@@ -411,14 +490,17 @@ def simulate(
 
 def _batch_compiled(compiled: CompiledLoop, grid: np.ndarray, x0: np.ndarray, p: np.ndarray,
                     d: np.ndarray, k: np.ndarray, rtol: float, atol: float,
-                    threads: int) -> np.ndarray:
-    """The compiled runs of a batch on ``threads`` threads (ctypes releases the GIL)."""
+                    threads: int) -> tuple[np.ndarray, list[int], list[CompiledRun]]:
+    """The compiled runs of a batch on ``threads`` threads (ctypes releases the GIL); also
+    the runs that gave up (:func:`_falls_back`) and their results."""
     runs = x0.shape[1]
     out = np.empty((runs, x0.shape[0], grid.size))
+    results: list[CompiledRun | None] = [None] * runs
 
     def one(r: int) -> None:
-        out[r] = compiled.run(grid=grid, s0=x0[:, r], p=p[:, r], d=d[:, r], k=k, rtol=rtol,
-                              atol=atol, outputs=False).states
+        results[r] = compiled.run(grid=grid, s0=x0[:, r], p=p[:, r], d=d[:, r], k=k,
+                                  rtol=rtol, atol=atol, outputs=False)
+        out[r] = results[r].states
 
     if threads <= 1 or runs <= 1:
         for r in range(runs):
@@ -426,13 +508,14 @@ def _batch_compiled(compiled: CompiledLoop, grid: np.ndarray, x0: np.ndarray, p:
     else:
         with ThreadPoolExecutor(max_workers=threads) as pool:
             list(pool.map(one, range(runs)))
-    return out
+    failed = [r for r in range(runs) if _falls_back(results[r])]
+    return out, failed, [results[r] for r in failed]
 
 
 def simulate_batch(
     *, scenario: Scenario, controller: str, p: np.ndarray, d: np.ndarray, e0: np.ndarray,
     de0: np.ndarray, design: ControllerDesign | None = None, threads: int = 2,
-    backend: Backend = "auto",
+    backend: Backend = "auto", fallbacks: list | None = None,
 ) -> np.ndarray:
     """Simulate many runs at once, on ``threads`` threads.
 
@@ -454,6 +537,9 @@ def simulate_batch(
         Worker threads.
     backend : {"auto", "compiled", "cvodes"}
         As for :func:`simulate`.
+    fallbacks : list or None
+        When given, receives ``(run, reason)`` for each compiled run that gave up and was
+        integrated again with CVODES (``auto`` only).
 
     Returns
     -------
@@ -461,25 +547,50 @@ def simulate_batch(
         States on the output grid (T = t_final/dt + 1), one block per run; a run that failed
         has NaN from the failure on.
 
+    Raises
+    ------
+    flnn_sym.scenario.ScenarioError
+        When the scenario's ``[simulation]`` settings break its rules (a scenario built
+        with ``dataclasses.replace`` is not checked otherwise).
+    RuntimeError
+        When the CVODES batch (``backend="cvodes"``, or no compiler) gives up on a run.
+
     Notes
     -----
     The arm, disturbance and design are run-time inputs of one compiled library (or of
     one CVODES integrator, mapped with CasADi threads), so a batch builds nothing per run;
-    there is no divergence check inside (the caller checks the states).
+    there is no divergence check inside (the caller checks the states). With ``auto``, a
+    compiled run that gives up is integrated again with CVODES; where CVODES gives up too,
+    the compiled run's states (NaN from its failure on) are kept.
     """
     _check_backend(backend)
-    sim = scenario.simulation
+    sim = _settings(scenario.simulation)
     design = _default_design(scenario)[0] if design is None else design
     n_steps = int(round(sim.t_final / sim.dt))
     runs = p.shape[1]
+    p, d = np.asarray(p, dtype=float), np.asarray(d, dtype=float)
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
     compiled, _ = _compiled_loop(controller, scenario, backend)
     if compiled is not None:
-        return _batch_compiled(compiled, _grid(n_steps, sim.dt), x0, np.asarray(p, dtype=float),
-                               np.asarray(d, dtype=float), design.constants(), sim.rtol,
-                               sim.atol, threads)
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+        grid = _grid(sim.t_final, sim.dt)
+        out, failed, results = _batch_compiled(compiled, grid, x0, p, d, design.constants(),
+                                               sim.rtol, sim.atol, threads)
+        if failed and backend == "auto":
+            integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt,
+                                n_steps, sim.rtol, sim.atol, _key(design.constants()), (),
+                                False)
+            for r, result in zip(failed, results, strict=True):
+                try:
+                    xf = np.array(integ(x0=x0[:, r], p=np.concatenate([[0.0], p[:, r],
+                                                                        d[:, r]]))["xf"])
+                except RuntimeError:
+                    continue
+                out[r] = np.hstack([x0[:, r:r + 1], xf])
+                if fallbacks is not None:
+                    fallbacks.append((r, f"{_gave_up(grid, result)}: CVODES"))
+        return out
     integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
                         sim.rtol, sim.atol, _key(design.constants()), (), False)
     mapped = integ.map(runs, "thread", threads)
@@ -778,9 +889,21 @@ def write_comparison(results: dict[str, SimulationResult], summaries: dict[str, 
           f"Generated by `flnn-sym simulate`. True arm under each controller, t ∈ [0, "
           f"{scenario.simulation.t_final:g}] s, {integrators} (rtol "
           f"{scenario.simulation.rtol:g}, atol {scenario.simulation.atol:g}).\n\n"
-          f"{comparison_table(summaries)}\n")
+          f"{comparison_table(summaries)}\n{_integrator_notes(results)}")
     written.append(write_text(out / "comparison.md", md))
     return written
+
+
+def _integrator_notes(results: dict[str, SimulationResult]) -> str:
+    """The fallbacks and cache notes of the runs, as a Markdown list (empty when none)."""
+    lines = []
+    for name, r in results.items():
+        if "fallback" in r.integrator:
+            lines.append(f"- {name}: integrated with CVODES instead of the compiled BDF: "
+                         f"{r.integrator['fallback'].removesuffix(': CVODES')}.")
+    cache = sorted({r.integrator["cache"] for r in results.values() if "cache" in r.integrator})
+    lines += [f"- Compiled libraries: {note}." for note in cache]
+    return "\nIntegrator notes:\n\n" + "\n".join(lines) + "\n" if lines else ""
 
 
 def convergence_study(result: SimulationResult, *, scenario: Scenario) -> dict:
@@ -797,20 +920,28 @@ def convergence_study(result: SimulationResult, *, scenario: Scenario) -> dict:
     -------
     dict
         ``rtol, atol`` of the re-run, its ``max_abs_e_late``, the ``relative_change`` and
-        ``converged`` (relative change < 1 %).
+        ``converged`` (relative change < 1 %); ``note`` when a tolerance was at its lower
+        limit (:data:`flnn_sym.scenario.RTOL_RANGE`, :data:`flnn_sym.scenario.MIN_ATOL`)
+        and could not be halved.
 
     Notes
     -----
     |q| in p and the norms in u_c are not smooth, so convergence is shown, not assumed.
     """
-    rtol, atol = result.integrator["rtol"] / 2, result.integrator["atol"] / 2
+    rtol = max(result.integrator["rtol"] / 2, RTOL_RANGE[0])
+    atol = max(result.integrator["atol"] / 2, MIN_ATOL)
+    at_limit = [name for name, value in (("rtol", rtol), ("atol", atol))
+                if value == result.integrator[name]]
     again = simulate(scenario=scenario, controller=result.controller, design=result.design,
                      p=result.p, d=result.d, rtol=rtol, atol=atol)
     a = summarize(result)["max_abs_e_late"]
     b = summarize(again)["max_abs_e_late"]
     change = abs(a - b) / max(abs(a), 1e-300)
-    return {"rtol": rtol, "atol": atol, "max_abs_e_late": b, "relative_change": change,
-            "converged": bool(change < 0.01)}
+    study = {"rtol": rtol, "atol": atol, "max_abs_e_late": b, "relative_change": change,
+             "converged": bool(change < 0.01)}
+    if at_limit:
+        study["note"] = f"{' and '.join(at_limit)} at the lower limit: not halved"
+    return study
 
 
 def run_simulations(
@@ -843,7 +974,7 @@ def run_simulations(
     -----
     The comparison (figures and ``comparison.md``) covers the runs that finished.
     """
-    results, summaries, failures = {}, {}, []
+    results, summaries, failures, told = {}, {}, [], set()
     for name in controllers:
         try:
             result = simulate(scenario=scenario, controller=name)
@@ -858,6 +989,11 @@ def run_simulations(
         log(f"simulate: {name}: max |e| (t >= T/2) = {summary['max_abs_e_late']:.4g} rad, "
             f"max |tau| = {max(summary['tau_max_abs']):.4g} N m, "
             f"{summary['wall_s']:.2f} s")
+        for key, text in (("fallback", "integrated with CVODES: {}"), ("cache", "{}")):
+            note = result.integrator.get(key)
+            if note is not None and note not in told:
+                told.add(note)
+                log(f"simulate: {name}: " + text.format(note.removesuffix(": CVODES")))
     if results:
         write_comparison(results, summaries, out_dir=out_dir, scenario=scenario)
     return results, summaries, failures

@@ -2,10 +2,12 @@
 compiler, divergence, batches, the disk cache and the C itself."""
 
 import dataclasses
+import hashlib
 import os
 import re
 import shutil
 import subprocess
+import time
 from importlib import resources
 
 import numpy as np
@@ -23,7 +25,14 @@ from flnn_sym.csim import (
 )
 from flnn_sym.csim import build as csim_build
 from flnn_sym.csim import library as csim_library
-from flnn_sym.simulate import SimulationError, simulate, simulate_batch
+from flnn_sym.simulate import (
+    SimulationError,
+    run_simulations,
+    simulate,
+    simulate_batch,
+    summarize,
+    write_comparison,
+)
 
 COUNTERS = ("steps", "rhs_calls", "jacobians", "lu_factorizations", "error_test_failures",
             "newton_failures", "newton_iterations")
@@ -257,3 +266,193 @@ def test_too_many_steps_is_a_status(pairs, paper_scenario):
     assert 0 < run.samples < reference.t.size and 0 < run.t_reached < 1.0
     assert np.array_equal(run.states[:, :run.samples], reference.s[:, :run.samples])
     assert np.all(np.isnan(run.states[:, run.samples:]))
+
+
+def _with(scenario, *, nu=None, **simulation):
+    """The scenario with Theorem 1's ν and simulation settings replaced."""
+    if nu is not None:
+        scenario = dataclasses.replace(scenario, theorem1=dataclasses.replace(
+            scenario.theorem1, nu=nu))
+    return dataclasses.replace(scenario, simulation=dataclasses.replace(
+        scenario.simulation, **simulation))
+
+
+@pytest.mark.needs("gcc")
+@pytest.mark.parametrize(("controller", "nu", "rtol"), [("thm1", 1e-8, None),
+                                                        ("thm2", 1e-7, None),
+                                                        ("thm1", 1e-6, 1e-6)])
+def test_small_nu_runs_on_the_compiled_bdf(paper_scenario, pairs, controller, nu, rtol):
+    """A small ν makes u_c a saturation thinner than the error tolerance: the compiled BDF
+    integrates these runs itself (no fallback), and, at the default tolerance, within the
+    stated agreement with CVODES."""
+    scenario = _with(paper_scenario, nu=nu, **({"rtol": rtol} if rtol else {}))
+    compiled = simulate(scenario=scenario, controller=controller)
+    assert compiled.integrator["name"] == "csim" and "fallback" not in compiled.integrator
+    assert compiled.integrator["newton_failures"] > 0      # the hard part was met
+    if rtol is None:
+        cvodes = simulate(scenario=scenario, controller=controller, backend="cvodes")
+        e, s = _differences(compiled, cvodes)
+        assert e <= CSIM_E_ATOL and s <= CSIM_STATE_RTOL, (e, s)
+
+
+def _giving_up(monkeypatch, max_steps=50):
+    """Make every compiled run give up after ``max_steps`` steps (a deliberate failure)."""
+    run = csim_library.CompiledLoop.run
+
+    def limited(self, **kwargs):
+        return run(self, **{**kwargs, "max_steps": max_steps})
+
+    monkeypatch.setattr(csim_library.CompiledLoop, "run", limited)
+
+
+@pytest.mark.needs("gcc")
+def test_a_compiled_run_that_gives_up_falls_back_to_cvodes(pairs, paper_scenario, monkeypatch,
+                                                           tmp_path):
+    _, cvodes = pairs["thm1"]
+    _giving_up(monkeypatch)
+    result = simulate(scenario=paper_scenario, controller="thm1")
+    assert result.integrator["name"] == "cvodes"
+    assert result.integrator["fallback"].startswith("the compiled BDF gave up after the sample")
+    assert "(too many steps; 50 steps): CVODES" in result.integrator["fallback"]
+    assert np.array_equal(result.s, cvodes.s)
+    assert summarize(result)["integrator"]["fallback"] == result.integrator["fallback"]
+    write_comparison({"thm1": result}, {"thm1": summarize(result)}, out_dir=tmp_path,
+                     scenario=paper_scenario)
+    text = (tmp_path / "comparison.md").read_text()
+    assert "- thm1: integrated with CVODES instead of the compiled BDF: the compiled BDF gave " \
+           "up after the sample at t = " in text
+    with pytest.raises(SimulationError, match="too many steps"):
+        simulate(scenario=paper_scenario, controller="thm1", backend="compiled")
+    # a batch falls back run by run, and says which
+    scenario = _with(paper_scenario, t_final=1.0)
+    p, d = paper_scenario.robot_true.vector()[:, None], np.ones((2, 1))
+    e0, de0 = np.array([[0.3], [-0.2]]), np.array([[0.1], [0.2]])
+    fallbacks = []
+    batch = simulate_batch(scenario=scenario, controller="thm1", p=p, d=d, e0=e0, de0=de0,
+                           fallbacks=fallbacks)
+    reference = simulate_batch(scenario=scenario, controller="thm1", p=p, d=d, e0=e0,
+                               de0=de0, backend="cvodes")
+    assert np.array_equal(batch, reference)
+    assert [r for r, _ in fallbacks] == [0] and "too many steps" in fallbacks[0][1]
+
+
+def _good_bytes(pairs, paper_scenario):
+    """The bytes of thm1's compiled library (built by the ``pairs`` fixture), to fake a
+    compilation with."""
+    return compiled_loop(ClosedLoop("thm1", paper_scenario.flnn,
+                                    paper_scenario.trajectory)).path.read_bytes()
+
+
+@pytest.mark.needs("gcc")
+@pytest.mark.parametrize("fault", ["file", "unwritable"])
+def test_an_unusable_cache_compiles_into_a_temporary_directory(pairs, paper_scenario,
+                                                               monkeypatch, tmp_path, fault):
+    good = _good_bytes(pairs, paper_scenario)
+    monkeypatch.setattr(csim_build, "_compile",
+                        lambda command, directory, output: output.write_bytes(good))
+    if fault == "file":          # the cache path runs through a regular file
+        (tmp_path / "cache").write_text("not a directory")
+        monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path / "cache"))
+        reason = "Not a directory"
+    else:                        # no permission (root ignores file modes: the call fails)
+        monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path / "cache"))
+
+        mkstemp = csim_build.tempfile.mkstemp
+
+        def refused(*args, **kwargs):
+            if str(kwargs.get("dir", "")).startswith(str(tmp_path / "cache")):
+                raise PermissionError(13, "Permission denied")
+            return mkstemp(*args, **kwargs)
+
+        monkeypatch.setattr(csim_build.tempfile, "mkstemp", refused)
+        reason = "Permission denied"
+    result = simulate(scenario=paper_scenario, controller="thm1")
+    assert result.integrator["name"] == "csim" and np.array_equal(result.s, pairs["thm1"][0].s)
+    note = result.integrator["cache"]
+    assert note == (f"the cache {tmp_path / 'cache' / 'csim'} is not usable ({reason}): "
+                    "compiled into a temporary directory")
+    assert not compiled_loop(ClosedLoop("thm1", paper_scenario.flnn,
+                                        paper_scenario.trajectory)).path.exists()
+    if fault == "file":          # what flnn-sym simulate prints and writes
+        lines = []
+        scenario = _with(paper_scenario, t_final=0.5)
+        _, summaries, failures = run_simulations(scenario=scenario, controllers=("thm1",),
+                                                 out_dir=tmp_path / "out", log=lines.append)
+        assert not failures and f"simulate: thm1: {note}" in lines
+        assert summaries["thm1"]["integrator"]["cache"] == note
+        assert f"- Compiled libraries: {note}." in (tmp_path / "out" / "comparison.md") \
+            .read_text()
+
+
+@pytest.mark.needs("gcc")
+def test_a_stamped_but_unloadable_library_is_evicted_and_rebuilt(pairs, paper_scenario,
+                                                                 monkeypatch, tmp_path):
+    """An intact-looking library (its digest matches) that dlopen refuses is not kept: the
+    run compiles it again and replaces it, so later runs do not fall back to CVODES. (A
+    cache of its own: a process never loads a second file under a path it has loaded.)"""
+    loop = ClosedLoop("thm1", paper_scenario.flnn, paper_scenario.trajectory)
+    good = _good_bytes(pairs, paper_scenario)
+    key = compiled_loop(loop).key
+    monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
+    path = tmp_path / "csim" / f"{key}.so"
+    path.parent.mkdir()
+    bad = b"\x7fELF not a library, stamped as if it were one"
+    path.write_bytes(bad)
+    path.with_name(path.name + ".sha256").write_text(hashlib.sha256(bad).hexdigest() + "\n")
+    assert csim_build._verified(path)
+    monkeypatch.setattr(csim_build, "_compile",
+                        lambda command, directory, output: output.write_bytes(good))
+    rebuilt = compiled_loop(loop)
+    assert rebuilt.compiled is True and rebuilt.path == path
+    assert rebuilt.cache_note.startswith(f"the cached library could not be loaded (cannot "
+                                         f"load {path}")
+    assert rebuilt.cache_note.endswith("evicted and built again")
+    assert path.read_bytes() == good and csim_build._verified(path)
+    run = simulate(scenario=paper_scenario, controller="thm1")
+    assert run.integrator["name"] == "csim" and "evicted" in run.integrator["cache"]
+    assert np.array_equal(run.s, pairs["thm1"][0].s)
+    csim_library._compiled.cache_clear()           # a later process finds a good library
+    again = compiled_loop(loop)
+    assert again.compiled is False and again.cache_note is None
+
+
+@pytest.mark.fast
+def test_stale_build_leftovers_are_removed(tmp_path, monkeypatch):
+    monkeypatch.setattr(csim_build.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    host = csim_build.owner_tag().partition("@")[2]
+    key = "ab" * 32
+    root = tmp_path / "csim"
+    root.mkdir()
+    names = {
+        "dead_partial": root / f".{key}.{dead.pid}@{host}.x1y2.so.tmp",
+        "live_partial": root / f".{key}.{os.getpid()}@{host}.x1y2.so.tmp",
+        "other_host": root / f".{key}.{dead.pid}@elsewhere.x1y2.so.tmp",
+        "fresh_untagged": root / f".{key}.k9j8.so.tmp",
+        "old_untagged": root / f".{key}.k9j7.so.tmp",
+        "old_digest": root / f".{key}.so.sha256.abcd.tmp",
+        "library": root / f"{key}.so",
+        "dead_scratch": tmp_path / "tmp" / f"flnn_csim_{dead.pid}@{host}_q1w2e3",
+        "live_scratch": tmp_path / "tmp" / f"flnn_csim_{os.getpid()}@{host}_q1w2e3",
+        "other_program": tmp_path / "tmp" / f"other_{dead.pid}@{host}_q1w2e3",
+    }
+    for name, path in names.items():
+        if "scratch" in name or name == "other_program":
+            path.mkdir()
+            (path / "loop.c").write_text("int x;")
+        else:
+            path.write_text("x")
+    old = time.time() - 2 * csim_build.STALE_SECONDS
+    for name in ("old_untagged", "old_digest"):
+        os.utime(names[name], (old, old))
+    removed = csim_build.remove_stale_builds(root)
+    gone = {name for name, path in names.items() if not path.exists()}
+    assert gone == {"dead_partial", "old_untagged", "old_digest", "dead_scratch"}
+    assert sorted(removed) == sorted(names[name] for name in gone)
+    # past the age limit everything of the build goes, whatever its owner; the library stays
+    later = time.time() + 2 * csim_build.STALE_SECONDS
+    csim_build.remove_stale_builds(root, now=later)
+    assert {name for name, path in names.items() if path.exists()} == {"library",
+                                                                        "other_program"}

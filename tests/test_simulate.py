@@ -11,7 +11,7 @@ import pytest
 from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
 from flnn_sym.closed_loop import ClosedLoop, closed_loop_integrator
-from flnn_sym.scenario import SimulationConfig, Trajectory, scenario_to_toml
+from flnn_sym.scenario import ScenarioError, SimulationConfig, Trajectory, scenario_to_toml
 from flnn_sym.simulate import (
     CSV_COLUMNS,
     SimulationError,
@@ -179,3 +179,36 @@ def test_simulation_config_fields_are_used(paper_scenario, paper_bounds):
     assert isinstance(scenario.simulation, SimulationConfig)
     r = simulate(scenario=scenario, controller="nn")
     assert r.t.size == 21 and r.t[-1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    ({"t_final": 5.004}, "t_final must be a whole number (at most 1e7) of samples of dt (got "
+                         "t_final = 5.004 s, dt = 0.01 s: 500.4 samples)"),
+    ({"t_final": 0.003}, "t_final must be at least dt = 0.01 s (got 0.003)"),
+    ({"t_final": float("nan")}, "t_final must be positive (got nan)"),
+    ({"rtol": 1.0, "atol": 1.0}, "rtol must lie in [1e-14, 0.001] (got 1)"),
+    ({"atol": 1.0}, "atol must lie in [1e-20, 0.0001] (got 1)"),
+    ({"rtol": 1e-16}, "rtol must lie in [1e-14, 0.001] (got 1e-16)"),
+    ({"rtol": "tight"}, "rtol must be a number (got 'tight')"),
+])
+def test_run_settings_that_cannot_give_a_meaningful_run_are_rejected(paper_scenario,
+                                                                      overrides, message):
+    """Nothing is integrated: CVODES would accept rtol = atol = 1 (and return states 3.8
+    off), and t_final used to be rounded to the grid."""
+    for backend in ("cvodes", "auto"):
+        with pytest.raises(ValueError) as info:
+            simulate(scenario=paper_scenario, controller="ct", backend=backend, **overrides)
+        assert str(info.value).startswith(message), str(info.value)
+
+
+def test_a_run_ends_exactly_at_t_final(paper_scenario, paper_bounds):
+    r = simulate(scenario=paper_scenario, controller="nn", t_final=0.3)
+    assert r.t[-1] == 0.3 and r.t.size == 31
+    # a scenario built around the parser is checked too
+    scenario = _with_simulation(paper_scenario, t_final=5.004)
+    with pytest.raises(ScenarioError, match="'simulation.dt' must divide t_final"):
+        simulate(scenario=scenario, controller="nn")
+    with pytest.raises(ScenarioError, match="'simulation.dt' must divide t_final"):
+        simulate_batch(scenario=scenario, controller="nn", p=np.zeros((9, 1)),
+                       d=np.ones((2, 1)), e0=np.zeros((2, 1)), de0=np.zeros((2, 1)))
+

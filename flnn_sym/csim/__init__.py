@@ -30,13 +30,17 @@ from .build import (
     CFLAGS,
     GENERATED,
     PACKAGE_SOURCES,
+    STALE_SECONDS,
     STRICT_CFLAGS,
+    BuiltLibrary,
     CompilerUnavailable,
     build_library,
     cache_root,
     compiler_command,
+    evict,
     library_key,
     model_functions,
+    remove_stale_builds,
     state_order,
     write_sources,
 )
@@ -53,8 +57,9 @@ from .library import (
     compiled_loop,
 )
 
-__all__ = ["CFLAGS", "GENERATED", "PACKAGE_SOURCES", "STRICT_CFLAGS", "CompilerUnavailable",
-           "build_library", "cache_root", "compiler_command", "library_key", "model_functions",
+__all__ = ["CFLAGS", "GENERATED", "PACKAGE_SOURCES", "STALE_SECONDS", "STRICT_CFLAGS",
+           "BuiltLibrary", "CompilerUnavailable", "build_library", "cache_root",
+           "compiler_command", "evict", "library_key", "model_functions", "remove_stale_builds",
            "state_order", "write_sources", "AGREEMENT_E_ATOL", "AGREEMENT_STATE_RTOL",
            "COUNTER_NAMES", "MAX_STEPS", "METHOD", "CompiledLoop", "CompiledRun", "Status",
            "agreement", "compiled_loop"]

@@ -10,18 +10,29 @@ flags. A library is written to a temporary file and renamed into place, and the 
 its bytes is stored beside it (``<key>.so.sha256``, also renamed into place); a library
 whose bytes do not match is not loaded but built again, so neither a half-written nor a
 corrupted file reaches ``dlopen``.
+
+A cache that cannot be used (not writable, or its path names a regular file) does not stop
+a run: the library is compiled into a temporary directory and the reason is returned
+(:class:`BuiltLibrary`, recorded by :func:`flnn_sym.simulate.simulate`). A build killed
+half-way leaves a partial library in the cache and a scratch directory in the system's
+temporary directory; :func:`remove_stale_builds` removes those whose process is gone (each
+name carries its process id and host) or that are older than :data:`STALE_SECONDS`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shlex
 import shutil
+import socket
 import subprocess
 import tempfile
+import time
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 
@@ -31,7 +42,8 @@ from ..files import write_text
 
 __all__ = ["PACKAGE_SOURCES", "GENERATED", "CFLAGS", "STRICT_CFLAGS", "CompilerUnavailable",
            "compiler_command", "state_order", "model_functions", "write_sources", "cache_root",
-           "library_key", "build_library"]
+           "library_key", "STALE_SECONDS", "SCRATCH_PREFIX", "owner_tag", "remove_stale_builds",
+           "BuiltLibrary", "build_library", "evict"]
 
 PACKAGE_SOURCES = ("bdf.h", "bdf.c", "loop.c")
 """The integrator and its driver: plain C, package data of flnn_sym.csim."""
@@ -284,8 +296,166 @@ def _compile(command: tuple[str, ...], directory: Path, output: Path) -> None:
     _run_all([[*command, "-shared", "-o", str(output), *objects, "-lm"]])
 
 
+STALE_SECONDS = 3600.0
+"""Age after which a build's leftover (partial library, scratch directory) is stale whatever
+its owner: a build takes seconds (its compiler calls time out after 600 s). [s]"""
+
+SCRATCH_PREFIX = "flnn_csim_"
+"""Prefix of a build's scratch directory in the system's temporary directory."""
+
+_TAG = re.compile(r"(\d+)@([A-Za-z0-9-]*)")
+
+
+def owner_tag() -> str:
+    """``<pid>@<host>`` of this process, as build leftovers carry it in their names.
+
+    Returns
+    -------
+    str
+        The process id and the host name (letters, digits and ``-`` only).
+
+    Notes
+    -----
+    :func:`remove_stale_builds` removes an entry of this host whose process is gone; one of
+    another host (a cache on a shared file system) only by its age.
+    """
+    host = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:64]
+    return f"{os.getpid()}@{host}"
+
+
+def _process_gone(tag: str) -> bool:
+    """The owner named by ``<pid>@<host>`` is known to be gone (this host, no such pid)."""
+    match = _TAG.fullmatch(tag)
+    if match is None or match.group(2) != owner_tag().partition("@")[2]:
+        return False
+    pid = int(match.group(1))
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (PermissionError, OverflowError):
+        return False
+    return False
+
+
+def remove_stale_builds(root: Path | None, *, now: float | None = None) -> list[Path]:
+    """Remove the leftovers of killed builds: partial libraries and scratch directories.
+
+    Parameters
+    ----------
+    root : Path or None
+        The cache directory (:func:`cache_root`); None: only the scratch directories.
+    now : float or None
+        The time to measure ages against (default: now). [s since the epoch]
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+
+    Notes
+    -----
+    In ``root``: the partial libraries ``.<key>.<pid>@<host>.<random>.so.tmp`` and the
+    partial digests ``.<key>.so.sha256.<random>.tmp``; in the system's temporary directory:
+    the scratch directories ``flnn_csim_<pid>@<host>_<random>``. An entry is stale when its
+    process (of this host) is gone, or when it is older than :data:`STALE_SECONDS`; only
+    entries of this user that are not symbolic links are touched, and nothing else. A
+    concurrent builder whose partial is removed (its process alive on another host, past
+    the age) fails to store its library and runs from its scratch copy.
+    """
+    now = time.time() if now is None else now
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    places = [(Path(tempfile.gettempdir()),
+               re.compile(re.escape(SCRATCH_PREFIX) + r"(?:(\d+@[A-Za-z0-9-]*)_)?.+"), True)]
+    if root is not None:
+        places.append((root, re.compile(r"\.[0-9a-f]{64}\.(?:(\d+@[A-Za-z0-9-]*)\.)?"
+                                        r".*\.so\.tmp|\.[0-9a-f]{64}\.so\.sha256\..*\.tmp"),
+                       False))
+    removed = []
+    for directory, pattern, is_directory in places:
+        try:
+            entries = list(os.scandir(directory))
+        except OSError:
+            continue
+        for entry in entries:
+            match = pattern.fullmatch(entry.name)
+            if match is None:
+                continue
+            try:
+                info = entry.stat(follow_symlinks=False)
+            except OSError:
+                continue
+            if entry.is_symlink() or (uid is not None and info.st_uid != uid) or \
+                    entry.is_dir(follow_symlinks=False) != is_directory:
+                continue
+            tag = match.group(1)
+            if not (now - info.st_mtime > STALE_SECONDS or (tag and _process_gone(tag))):
+                continue
+            path = Path(entry.path)
+            try:
+                if is_directory:
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            except OSError:
+                continue
+            removed.append(path)
+    return removed
+
+
+class BuiltLibrary(NamedTuple):
+    """The outcome of :func:`build_library`.
+
+    Parameters
+    ----------
+    path : Path
+        The library: in the cache, or (compiled without a usable cache) in the scratch
+        directory.
+    key : str
+        Its :func:`library_key`.
+    compiled : bool
+        Whether it was compiled now (False: read from the cache).
+    scratch_copy : Path or None
+        When compiled now: the library in the scratch directory (the same bytes), which a
+        process that had loaded an older file at ``path`` must load instead.
+    cache_note : str or None
+        Why the cache was not used, when it could not be (None: it was, or it is off).
+    """
+
+    path: Path
+    key: str
+    compiled: bool
+    scratch_copy: Path | None
+    cache_note: str | None
+
+
+def _store(root: Path, key: str, built: Path) -> Path:
+    """Copy ``built`` into the cache as ``<key>.so`` with its digest; both renamed into place."""
+    root.mkdir(parents=True, exist_ok=True)
+    remove_stale_builds(root)
+    library = root / f"{key}.so"
+    fd, partial = tempfile.mkstemp(prefix=f".{key}.{owner_tag()}.", suffix=".so.tmp",
+                                   dir=root)
+    os.close(fd)
+    try:
+        shutil.copyfile(built, partial)
+        digest = _file_sha256(Path(partial))
+        os.chmod(partial, 0o755)
+        os.replace(partial, library)
+    finally:
+        Path(partial).unlink(missing_ok=True)
+    write_text(library.with_name(library.name + ".sha256"), digest + "\n")
+    return library
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
 def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,
-                  scratch: Path) -> tuple[Path, str, bool]:
+                  scratch: Path, *, reuse: bool = True) -> BuiltLibrary:
     """The compiled library of ``loop``: from the cache when it is there and intact.
 
     Parameters
@@ -297,17 +467,17 @@ def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,
     root : Path or None
         The cache directory (:func:`cache_root`); None builds in ``scratch``.
     scratch : Path
-        An existing temporary directory for the sources (and, without a cache, the
-        library; the caller loads it before removing the directory).
+        An existing temporary directory for the sources and the library compiled now (the
+        caller loads it before removing the directory).
+    reuse : bool
+        Use a cached library (False: compile anew and replace it, e.g. after one failed
+        to load).
 
     Returns
     -------
-    path : Path
-        The shared library.
-    key : str
-        Its :func:`library_key`.
-    compiled : bool
-        Whether it was compiled now (False: read from the cache).
+    BuiltLibrary
+        The library's path, key, whether it was compiled now, its scratch copy and, when
+        the cache could not be used, why.
 
     Raises
     ------
@@ -318,27 +488,48 @@ def build_library(loop: ClosedLoop, command: tuple[str, ...], root: Path | None,
     -----
     A cached library is used only when its bytes match the sha256 stored beside it; else
     (a half-written or corrupted file, or a writer that stopped between the two renames) it
-    is built again and renamed over. Concurrent builders each write their own temporary
-    file, so a reader never sees a partial one.
+    is built again and renamed over. The library is compiled in ``scratch`` and copied into
+    the cache through a temporary file, so a reader never sees a partial one. A cache that
+    cannot be read or written (an ``OSError``: no permission, a regular file in its path)
+    leaves the library in ``scratch``, with the reason in ``cache_note``.
     """
     sources = write_sources(loop, scratch)
     key = library_key(sources, command)
+    if root is not None and reuse and _verified(root / f"{key}.so"):
+        return BuiltLibrary(root / f"{key}.so", key, False, None, None)
+    built = scratch / f"{key}.so"
+    _compile(command, scratch, built)
     if root is None:
-        library = scratch / f"{key}.so"
-        _compile(command, scratch, library)
-        return library, key, True
-    library = root / f"{key}.so"
-    if _verified(library):
-        return library, key, False
-    root.mkdir(parents=True, exist_ok=True)
-    fd, partial = tempfile.mkstemp(prefix=f".{key}.", suffix=".so.tmp", dir=root)
-    os.close(fd)
+        return BuiltLibrary(built, key, True, built, None)
     try:
-        _compile(command, scratch, Path(partial))
-        digest = _file_sha256(Path(partial))
-        os.chmod(partial, 0o755)
-        os.replace(partial, library)
-    finally:
-        Path(partial).unlink(missing_ok=True)
-    write_text(library.with_name(library.name + ".sha256"), digest + "\n")
-    return library, key, True
+        library = _store(root, key, built)
+    except OSError as exc:
+        note = (f"the cache {root} is not usable ({_reason(exc)}): compiled into a temporary "
+                f"directory")
+        return BuiltLibrary(built, key, True, built, note)
+    return BuiltLibrary(library, key, True, built, None)
+
+
+def evict(library: Path) -> str | None:
+    """Remove a cached library and its digest (one that is intact but cannot be loaded).
+
+    Parameters
+    ----------
+    library : Path
+        ``<key>.so`` in the cache.
+
+    Returns
+    -------
+    str or None
+        Why it could not be removed (None: removed, or already gone).
+
+    Notes
+    -----
+    A process that has it loaded keeps its mapping; the next build writes a new one.
+    """
+    try:
+        library.with_name(library.name + ".sha256").unlink(missing_ok=True)
+        library.unlink(missing_ok=True)
+    except OSError as exc:
+        return _reason(exc)
+    return None

@@ -9,6 +9,7 @@ one C call (ctypes releases the GIL, so runs may go in parallel threads).
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import enum
 import math
 import tempfile
@@ -19,7 +20,18 @@ import numpy as np
 
 from ..caches import cached
 from ..closed_loop import ClosedLoop
-from .build import CompilerUnavailable, build_library, cache_root, compiler_command, state_order
+from .build import (
+    SCRATCH_PREFIX,
+    BuiltLibrary,
+    CompilerUnavailable,
+    build_library,
+    cache_root,
+    compiler_command,
+    evict,
+    owner_tag,
+    remove_stale_builds,
+    state_order,
+)
 
 __all__ = ["Status", "COUNTER_NAMES", "MAX_STEPS", "METHOD", "AGREEMENT_E_ATOL",
            "AGREEMENT_STATE_RTOL", "CompiledRun", "CompiledLoop", "agreement", "compiled_loop"]
@@ -158,6 +170,10 @@ class CompiledLoop:
         Their lengths.
     order : tuple of int
         The integrator's state x[i] = s[order[i]] (:func:`flnn_sym.csim.build.state_order`).
+    cache_note : str or None
+        What went wrong with the disk cache, when something did: it could not be used (the
+        library was compiled into a temporary directory), or the cached library could not
+        be loaded (it was evicted and built again). None: nothing.
 
     Notes
     -----
@@ -173,6 +189,7 @@ class CompiledLoop:
     output_names: tuple[str, ...]
     output_sizes: tuple[int, ...]
     order: tuple[int, ...]
+    cache_note: str | None = None
 
     def run(self, *, grid: np.ndarray, s0: np.ndarray, p: np.ndarray, d: np.ndarray,
             k: np.ndarray, rtol: float, atol: float, x_max: float = math.inf,
@@ -261,19 +278,15 @@ class CompiledLoop:
                 in zip(self.output_names, offsets[:-1], offsets[1:], strict=True)}
 
 
-def _load(loop: ClosedLoop, path: Path, key: str, compiled: bool) -> CompiledLoop:
-    """dlopen ``path``, declare its entry points and check its sizes against ``loop``."""
+def _load(loop: ClosedLoop, built: BuiltLibrary, *, scratch_copy: bool = False) -> CompiledLoop:
+    """dlopen the library (its scratch copy if asked), declare its entry points and check its
+    sizes against ``loop``."""
+    path = built.scratch_copy if scratch_copy and built.scratch_copy is not None else built.path
     try:
         library = ctypes.CDLL(str(path))
-    except OSError as exc:
+        _declare(library)
+    except (OSError, AttributeError) as exc:
         raise CompilerUnavailable(f"cannot load {path}: {exc}") from exc
-    library.flnn_csim_simulate.restype = ctypes.c_int
-    library.flnn_csim_simulate.argtypes = (
-        ctypes.c_long, *(ctypes.c_void_p,) * 5, ctypes.c_double, ctypes.c_double,
-        ctypes.c_long, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-        ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
-    library.flnn_csim_sizes.restype = None
-    library.flnn_csim_sizes.argtypes = (ctypes.c_void_p,)
     sizes = np.zeros(5, dtype=np.int64)
     library.flnn_csim_sizes(sizes.ctypes.data)
     outputs = loop.outputs
@@ -282,20 +295,47 @@ def _load(loop: ClosedLoop, path: Path, key: str, compiled: bool) -> CompiledLoo
     expected = (*(rhs.numel_in(i) for i in range(1, 5)), sum(output_sizes))
     if tuple(int(v) for v in sizes) != expected:
         raise CompilerUnavailable(f"{path} has sizes {tuple(sizes)}, expected {expected}")
-    return CompiledLoop(loop=loop, path=path, key=key, compiled=compiled, library=library,
-                        sizes=expected, output_names=tuple(outputs.name_out()),
-                        output_sizes=output_sizes, order=state_order(loop))
+    return CompiledLoop(loop=loop, path=built.path, key=built.key, compiled=built.compiled,
+                        library=library, sizes=expected, output_names=tuple(outputs.name_out()),
+                        output_sizes=output_sizes, order=state_order(loop),
+                        cache_note=built.cache_note)
+
+
+def _declare(library: ctypes.CDLL) -> None:
+    """The signatures of the library's entry points (AttributeError: one is missing)."""
+    library.flnn_csim_simulate.restype = ctypes.c_int
+    library.flnn_csim_simulate.argtypes = (
+        ctypes.c_long, *(ctypes.c_void_p,) * 5, ctypes.c_double, ctypes.c_double,
+        ctypes.c_long, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+        ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
+    library.flnn_csim_sizes.restype = None
+    library.flnn_csim_sizes.argtypes = (ctypes.c_void_p,)
 
 
 @cached(maxsize=32)
 def _compiled(loop: ClosedLoop, command: tuple[str, ...],
               root: Path | None) -> CompiledLoop | CompilerUnavailable:
     """The library of ``loop`` for this compiler and cache; a failure is kept too (returned,
-    not raised), so that a missing compiler is found out once per process."""
+    not raised), so that a missing compiler is found out once per process. A cached library
+    that cannot be loaded is evicted and built again."""
+    remove_stale_builds(root)
     try:
-        with tempfile.TemporaryDirectory(prefix="flnn_csim_") as scratch:
-            path, key, compiled = build_library(loop, command, root, Path(scratch))
-            return _load(loop, path, key, compiled)
+        with tempfile.TemporaryDirectory(prefix=f"{SCRATCH_PREFIX}{owner_tag()}_") as scratch:
+            built = build_library(loop, command, root, Path(scratch))
+            try:
+                return _load(loop, built)
+            except CompilerUnavailable as exc:
+                if built.compiled:
+                    raise
+                failure = exc.reason.splitlines()[0]
+            not_removed = evict(built.path)
+            rebuilt = build_library(loop, command, root, Path(scratch), reuse=False)
+            loaded = _load(loop, rebuilt, scratch_copy=True)
+            note = (f"the cached library could not be loaded ({failure}); "
+                    + (f"it could not be evicted ({not_removed}), " if not_removed else
+                       "evicted and ")
+                    + "built again" + (f"; {rebuilt.cache_note}" if rebuilt.cache_note else ""))
+            return dataclasses.replace(loaded, cache_note=note)
     except CompilerUnavailable as exc:
         return exc
 
