@@ -809,7 +809,8 @@ def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
     return lyapunov_residual(A, P, Q_array)
 
 
-def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = None) -> None:
+def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = None,
+                     grid: bool = True) -> None:
     """The rules of a scenario's ``[simulation]`` horizon, grid and tolerances.
 
     Parameters
@@ -819,6 +820,8 @@ def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = No
     names : dict of str to str or None
         How to name each field in the error (default ``simulation.<key>``); e.g. the
         argument name where :func:`flnn_sym.simulate.simulate` was given the value.
+    grid : bool
+        Check the horizon and the grid too (False: the tolerances only).
 
     Returns
     -------
@@ -845,6 +848,22 @@ def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = No
 
     t_final, dt, rtol, atol = (float(getattr(sim, key)) for key in ("t_final", "dt", "rtol",
                                                                      "atol"))
+    if grid:
+        _check_grid(t_final, dt, name)
+    lo, hi = RTOL_RANGE
+    if not lo <= rtol <= hi:
+        raise ScenarioError(name("rtol"), f"must lie in [{lo:g}, {hi:g}] (got {rtol:g}): looser "
+                                          f"is no measurement, tighter than double precision "
+                                          f"resolves")
+    if not MIN_ATOL <= atol <= MAX_ATOL:
+        raise ScenarioError(name("atol"), f"must lie in [{MIN_ATOL:g}, {MAX_ATOL:g}] (got "
+                                          f"{atol:g}): the states are of order 0.1 to 1, and "
+                                          f"CVODES cannot control the error of states that "
+                                          f"start at 0 below {MIN_ATOL:g}")
+
+
+def _check_grid(t_final: float, dt: float, name) -> None:
+    """The horizon and grid rules of :func:`check_simulation` (``name`` names a field)."""
     if not t_final > 0:
         raise ScenarioError(name("t_final"), f"must be positive (got {t_final:g})")
     if not t_final <= MAX_T_FINAL:
@@ -871,16 +890,6 @@ def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = No
         raise ScenarioError(name("dt"), f"must divide t_final into a whole number (at most "
                                         f"1e7) of samples {got}; a run ends exactly at "
                                         f"t_final")
-    lo, hi = RTOL_RANGE
-    if not lo <= rtol <= hi:
-        raise ScenarioError(name("rtol"), f"must lie in [{lo:g}, {hi:g}] (got {rtol:g}): looser "
-                                          f"is no measurement, tighter than double precision "
-                                          f"resolves")
-    if not MIN_ATOL <= atol <= MAX_ATOL:
-        raise ScenarioError(name("atol"), f"must lie in [{MIN_ATOL:g}, {MAX_ATOL:g}] (got "
-                                          f"{atol:g}): the states are of order 0.1 to 1, and "
-                                          f"CVODES cannot control the error of states that "
-                                          f"start at 0 below {MIN_ATOL:g}")
 
 
 def _table(raw: dict, field: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> dict:

@@ -354,17 +354,17 @@ def _default_initial_state(scenario: Scenario, controller: str) -> np.ndarray:
 
 
 @cached(maxsize=32)
-def _grid(t_final: float, dt: float) -> np.ndarray:
-    """The output grid 0, dt, …, t_final (read-only), shared by every run on it; dt divides
-    t_final (:func:`flnn_sym.scenario.check_simulation`), and the last sample is t_final
-    itself."""
-    n_steps = int(round(t_final / dt))
-    return readonly(np.linspace(0.0, t_final, n_steps + 1))
+def _grid(n_steps: int, dt: float, end: float | None = None) -> np.ndarray:
+    """The output grid 0, dt, …, n_steps·dt (read-only), shared by every run on it; with
+    ``end`` (= n_steps·dt up to rounding: t_final) the last sample is ``end`` itself."""
+    return readonly(np.linspace(0.0, n_steps * dt if end is None else end, n_steps + 1))
 
 
-def _settings(sim: SimulationConfig, **overrides: float | None) -> SimulationConfig:
+def _settings(sim: SimulationConfig, *, grid: bool = True,
+              **overrides: float | None) -> SimulationConfig:
     """The run's settings: the scenario's with the given overrides (None: not given), checked
-    by the scenario's rules; an override that breaks one raises ValueError naming it."""
+    by the scenario's rules (``grid``: the horizon and grid too); an override that breaks one
+    raises ValueError naming it."""
     given = {}
     for name, value in overrides.items():
         if value is None:
@@ -375,7 +375,7 @@ def _settings(sim: SimulationConfig, **overrides: float | None) -> SimulationCon
             raise ValueError(f"{name} must be a number (got {value!r})") from None
     settings = dataclasses.replace(sim, **given)
     try:
-        check_simulation(settings, names={name: name for name in given})
+        check_simulation(settings, names={name: name for name in given}, grid=grid)
     except ScenarioError as exc:
         if exc.field in given:
             raise ValueError(f"{exc.field} {exc.rule}") from None
@@ -448,7 +448,7 @@ def simulate(
     design, k = _default_design(scenario) if design is None else (design, design.constants())
     p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
     d = np.ones(2) if d is None else np.asarray(d, dtype=float)
-    grid = _grid(settings.t_final, sim.dt)
+    grid = _grid(int(round(settings.t_final / sim.dt)), sim.dt, settings.t_final)
     s0 = _default_initial_state(scenario, controller) if e0 is None and de0 is None else \
         initial_state(scenario, controller, e0=e0, de0=de0)
     start = time.perf_counter()
@@ -550,8 +550,8 @@ def simulate_batch(
     Raises
     ------
     flnn_sym.scenario.ScenarioError
-        When the scenario's ``[simulation]`` settings break its rules (a scenario built
-        with ``dataclasses.replace`` is not checked otherwise).
+        When the scenario's tolerances break its rules (a scenario built with
+        ``dataclasses.replace`` is not checked otherwise).
     RuntimeError
         When the CVODES batch (``backend="cvodes"``, or no compiler) gives up on a run.
 
@@ -561,10 +561,12 @@ def simulate_batch(
     one CVODES integrator, mapped with CasADi threads), so a batch builds nothing per run;
     there is no divergence check inside (the caller checks the states). With ``auto``, a
     compiled run that gives up is integrated again with CVODES; where CVODES gives up too,
-    the compiled run's states (NaN from its failure on) are kept.
+    the compiled run's states (NaN from its failure on) are kept. The grid has
+    round(t_final/dt) steps of dt, as the sampled loop of :mod:`flnn_sym.tune` counts its
+    steps (which may take a dt that does not divide t_final).
     """
     _check_backend(backend)
-    sim = _settings(scenario.simulation)
+    sim = _settings(scenario.simulation, grid=False)
     design = _default_design(scenario)[0] if design is None else design
     n_steps = int(round(sim.t_final / sim.dt))
     runs = p.shape[1]
@@ -574,7 +576,7 @@ def simulate_batch(
     fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
     compiled, _ = _compiled_loop(controller, scenario, backend)
     if compiled is not None:
-        grid = _grid(sim.t_final, sim.dt)
+        grid = _grid(n_steps, sim.dt)
         out, failed, results = _batch_compiled(compiled, grid, x0, p, d, design.constants(),
                                                sim.rtol, sim.atol, threads)
         if failed and backend == "auto":

@@ -204,11 +204,11 @@ def test_run_settings_that_cannot_give_a_meaningful_run_are_rejected(paper_scena
 def test_a_run_ends_exactly_at_t_final(paper_scenario, paper_bounds):
     r = simulate(scenario=paper_scenario, controller="nn", t_final=0.3)
     assert r.t[-1] == 0.3 and r.t.size == 31
-    # a scenario built around the parser is checked too
-    scenario = _with_simulation(paper_scenario, t_final=5.004)
+    # a scenario built around the parser is checked too (the batch: its tolerances)
     with pytest.raises(ScenarioError, match="'simulation.dt' must divide t_final"):
-        simulate(scenario=scenario, controller="nn")
-    with pytest.raises(ScenarioError, match="'simulation.dt' must divide t_final"):
-        simulate_batch(scenario=scenario, controller="nn", p=np.zeros((9, 1)),
-                       d=np.ones((2, 1)), e0=np.zeros((2, 1)), de0=np.zeros((2, 1)))
+        simulate(scenario=_with_simulation(paper_scenario, t_final=5.004), controller="nn")
+    with pytest.raises(ScenarioError, match="'simulation.rtol' must lie in"):
+        simulate_batch(scenario=_with_simulation(paper_scenario, rtol=0.5), controller="nn",
+                       p=np.zeros((9, 1)), d=np.ones((2, 1)), e0=np.zeros((2, 1)),
+                       de0=np.zeros((2, 1)))
 

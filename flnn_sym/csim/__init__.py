@@ -9,8 +9,20 @@ every design), and ``bdf.c``, a variable-order (1–5), variable-step BDF (the N
 Shampine and Reichelt, 1997) written for this package, integrates it over the output grid
 in one C call, evaluating the outputs and the divergence test at every sample.
 
-- :mod:`flnn_sym.csim.build` — the sources, the compiler, the on-disk cache.
-- :mod:`flnn_sym.csim.library` — the loaded library (ctypes) and one run of it.
+- :mod:`flnn_sym.csim.build` — the sources, the compiler, the on-disk cache (an unusable
+  cache compiles into a temporary directory; leftovers of killed builds are removed).
+- :mod:`flnn_sym.csim.library` — the loaded library (ctypes) and one run of it (a cached
+  library that cannot be loaded is evicted and built again).
+
+Robustness: a small ν of Theorem 1 or 2 makes the robustifying term u_c a saturation thinner
+than the error tolerance (its Jacobian is of order 1/ν inside it); after a Newton failure the
+BDF re-evaluates J at the retried step's predictor and quarters the step (up to 20 times in
+one step), so that it integrates Theorem 1 at ν = 1e-8 and Theorem 2 at ν = 1e-7 (default
+tolerances) and both at ν = 1e-6 with rtol 1e-6, where it used to give up; CVODES gives up
+from ν = 1e-9 (Theorem 1) and 1e-8 (Theorem 2). A run it still gives up on is integrated
+again with CVODES by :func:`flnn_sym.simulate.simulate` (``integrator["fallback"]``).
+``tests/test_bdf_stiff.py`` runs ``bdf.c`` on Robertson's kinetics, van der Pol's oscillator
+(μ = 1e3) and HIRES against independent references.
 
 Agreement with CVODES (the reference of :mod:`flnn_sym.verify`): both integrators meet the
 same local tolerances (rtol, atol), so their trajectories differ by the global errors of

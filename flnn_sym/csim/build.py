@@ -422,6 +422,11 @@ class BuiltLibrary(NamedTuple):
         process that had loaded an older file at ``path`` must load instead.
     cache_note : str or None
         Why the cache was not used, when it could not be (None: it was, or it is off).
+
+    Notes
+    -----
+    :func:`flnn_sym.csim.library.compiled_loop` loads ``path`` (``scratch_copy`` after an
+    eviction) and carries ``cache_note`` into ``CompiledLoop.cache_note``.
     """
 
     path: Path
