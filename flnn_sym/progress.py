@@ -40,7 +40,7 @@ from contextlib import contextmanager
 
 __all__ = ["Progress", "quiet_log", "is_quiet", "reporting", "reports_to_log", "current_log",
            "announce", "format_seconds", "SHOW_AFTER", "PLAIN_INTERVAL", "POLL",
-           "RATE_WINDOW"]
+           "RATE_WINDOW", "against_time_limit"]
 
 SHOW_AFTER = 3.0
 """Seconds a computation runs before its bar shows."""
@@ -571,3 +571,47 @@ def _stderr_is_terminal() -> bool:
         return sys.stderr.isatty()
     except (AttributeError, ValueError):
         return False
+
+
+@contextmanager
+def against_time_limit(progress: Progress, limit: float, note: str = "") -> Iterator[None]:
+    """Report a computation that says nothing of itself by the share of its time limit spent.
+
+    Parameters
+    ----------
+    progress : Progress
+        The bar or plain lines to update.
+    limit : float
+        The computation's time limit [s]: it ends by then, so the time left is at most
+        ``limit`` minus the time elapsed.
+    note : str
+        Appended to each line.
+
+    Yields
+    ------
+    None
+        While the body runs, a daemon thread updates ``progress`` every poll with the share
+        of the time limit spent (the fraction done stays unknown, 0).
+
+    Notes
+    -----
+    For the branch and bound of ε_N, whose search runs in worker processes: the estimate is
+    then an upper bound (the search stops earlier when it reaches its gap).
+    """
+    import threading
+
+    stop = threading.Event()
+    start = time.perf_counter()
+
+    def tick() -> None:
+        while not stop.wait(progress.poll):
+            spent = (time.perf_counter() - start) / limit if limit > 0 else 0.0
+            progress.update(0.0, min(spent, 1.0), note or None)
+
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()

@@ -1139,7 +1139,7 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
 
     if not libm_check().holds:
         return None
-    from .progress import Progress, announce, format_seconds
+    from .progress import Progress, against_time_limit, announce, format_seconds
     from .proof import proof_set, prove_max, residual_objective
 
     if S is not None:
@@ -1166,9 +1166,9 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
              f"{format_seconds(seconds)} per worker, {workers} workers; nothing stored is "
              f"read, nothing is stored)")
     with Progress("ε_N branch and bound", measure="of S resolved", limit=seconds) as progress:
-        bound = prove_max(ps, residual_objective(document_cert["W"]), target=claim,
-                          time_limit=seconds, workers=workers, max_boxes=10**9,
-                          progress=progress)
+        with against_time_limit(progress, seconds):
+            bound = prove_max(ps, residual_objective(document_cert["W"]), target=claim,
+                              time_limit=seconds, workers=workers, max_boxes=10**9)
         progress.close("proved" if bound.upper <= claim else "refuted" if bound.lower > claim
                        else "not proved within its time limit")
     if bound.lower > claim:

@@ -10,8 +10,8 @@ and bounds run on the small S of tests/test_proof_store.py (about a second each)
 
 from __future__ import annotations
 
-import hashlib
 import json
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,7 +20,7 @@ import pytest
 
 from flnn_sym import progress as P
 from flnn_sym.inertia import _box, bound_functions, certify_max
-from flnn_sym.proof import bnb, proof_set, prove_max, residual_objective, store
+from flnn_sym.proof import proof_set, prove_max, residual_objective, store
 from flnn_sym.scenario import load_scenario
 
 W_SMALL = 0.1 * np.array(json.loads((Path(__file__).parent / "data" / "paper_weights.json")
@@ -72,63 +72,32 @@ def _bits(bound):
                                            if n != "d"])]
 
 
-@pytest.fixture
-def taken_boxes(monkeypatch):
-    """The digest of every batch of boxes the branch and bound splits, in order."""
-    log = []
-    take = bnb._Pool.take
-
-    def recording(self, m):
-        out = take(self, m)
-        log.append(hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
-                                           for a in out)).hexdigest())
-        return out
-    monkeypatch.setattr(bnb._Pool, "take", recording)
-    return log
-
-
 @pytest.mark.fast
-def test_prove_max_is_bit_identical_with_progress_and_its_measure_ends_at_1(ps, taken_boxes):
+def test_the_branch_and_bound_of_eps_reports_against_its_time_limit(ps):
+    """The proof of ε_N runs in worker processes and says nothing of itself: the share of its
+    time limit shows, the estimate is an upper bound, and the result is that of a plain run."""
     plain = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=1, time_limit=60)
-    order_plain = list(taken_boxes)
-    taken_boxes.clear()
-    rec = Recorder()
-    watched = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=1,
-                        time_limit=60, progress=rec)
-    assert plain.converged and watched.converged
+    lines: list[str] = []
+    with P.Progress("ε_N branch and bound", log=lines.append, measure="of S resolved",
+                    limit=60.0, bar=False, interval=0.05, poll=0.01) as progress:
+        with P.against_time_limit(progress, 60.0):
+            watched = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=1,
+                                time_limit=60)
+            time.sleep(0.3)                           # at least a few polls, even when fast
+        assert progress.budget is not None and 0.0 < progress.budget < 1.0
+        progress.close("done")
     assert _fields(watched) == _fields(plain) and _bits(watched) == _bits(plain)
-    assert taken_boxes == order_plain and len(order_plain) > 5   # same boxes, same order
-    fractions = [f for f, _, _ in rec.values]
-    spent = [b for _, b, _ in rec.values]
-    assert len(fractions) == len(order_plain) + 1 and rec.finals == 1
-    assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
-    assert fractions[0] < 0.5 and fractions[-1] == 1.0          # converged: all resolved
-    assert all(0.0 <= s <= 1.0 for s in spent)
-    # the note states the bound and the gap, which ends at the result's
-    assert rec.values[-1][2] == (f"max ‖f − Wᵀφ‖ <= {plain.upper:.4g}, gap {plain.gap:.1%} "
-                                 f"(target 5%)")
+    assert any("ε_N branch and bound" in line and "left" in line for line in lines), lines
 
 
 @pytest.mark.fast
-def test_a_search_stopped_by_its_budget_ends_below_1(ps):
-    rec = Recorder()
-    bound = prove_max(ps, residual_objective(W_SMALL), rtol=1e-6, workers=1, max_boxes=3000,
-                      progress=rec)
-    assert not bound.converged
-    fraction, spent, _ = rec.values[-1]
-    assert fraction < 1.0 and spent == 1.0                      # the box budget ran out
-
-
-@pytest.mark.slow
-def test_two_workers_report_through_shared_memory_without_changing_the_result(ps):
-    plain = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=2, time_limit=60)
-    rec = Recorder()
-    watched = prove_max(ps, residual_objective(W_SMALL), rtol=0.05, workers=2,
-                        time_limit=60, progress=rec)
-    assert _fields(watched) == _fields(plain) and _bits(watched) == _bits(plain)
-    assert rec.finals == 1 and rec.values[-1][:2] == (1.0, 1.0)  # both slabs resolved, ended
-    assert rec.values[-1][2] == (f"max ‖f − Wᵀφ‖ <= {plain.upper:.4g}, gap {plain.gap:.1%} "
-                                 f"(target 5%)")
+def test_the_time_limit_ticker_stops_with_its_body():
+    progress = P.Progress("x", log=lambda _line: None, limit=10.0, bar=False, poll=0.01)
+    with P.against_time_limit(progress, 10.0):
+        time.sleep(0.05)
+    budget = progress.budget
+    time.sleep(0.05)
+    assert budget is not None and progress.budget == budget          # no update after it
 
 
 @pytest.mark.fast

@@ -23,21 +23,13 @@ exactly), and the largest enclosure still queued is the proved upper bound.
 - Boxes whose enclosure is below the best value found are dropped; the largest dropped
   enclosure is kept, so the result is max(largest queued, largest dropped) and never rests
   on a floating-point lower bound.
-- Progress (:mod:`flnn_sym.progress`): the share of the box's volume, in coordinates
-  normalised by the root box, that is resolved: dropped, or queued with an enclosure at or
-  below the stopping threshold (the best value plus the target gap, or the target). Every
-  split halves a box, so the volumes are exact powers of two and the share is 1 exactly
-  when the search converges. Several workers report through shared memory to the parent,
-  which shows one bar. Reporting only reads the search's state: the boxes, their order and
-  the result are the same with or without it.
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -330,52 +322,34 @@ def _first_best(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, 
 def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, rtol: float,
             max_boxes: int, batch: int, seed: int, hints: np.ndarray | None,
             time_limit: float, scale: float, floor: float = -math.inf,
-            target: float | None = None, progress=None) -> tuple[float, _State, bool]:
+            target: float | None = None) -> tuple[float, _State, bool]:
     """Best-first branch and bound on one box; returns (upper, state, converged).
 
     ``floor`` is a value attained elsewhere in S (another worker's slab): boxes below it
     cannot hold the maximum over S and the gap is measured against it. With ``target`` the
     search stops as soon as the upper bound is at most the target (proved) or a point
-    exceeds it (refuted). ``progress`` (called as a :class:`flnn_sym.progress.Progress`)
-    receives, every round, a measure returning the share of the box resolved, the share of
-    the budget spent, the upper bound and the best value; it is called once more with
-    ``final=True`` when the search ends.
+    exceeds it (refuted).
     """
     n = ps.n
     root_width = np.where(ps.upper > ps.lower, ps.upper - ps.lower, 1.0)
     state = _first_best(ps, obj, lo0, hi0, seed=seed, hints=hints)
     U, split = _box_bounds(ps, obj, lo0[None], hi0[None], root_width)
     pool = _Pool(n)
-    pool.push(lo0[None], hi0[None], U, split, np.ones(1))
+    pool.push(lo0[None], hi0[None], U, split)
     state.boxes = 1
     t_start = time.perf_counter()
     rounds = 0
-
-    def measure() -> tuple[float, float, float, float]:
-        best = max(state.best, floor)
-        threshold = target if target is not None else best + rtol * max(abs(best), scale)
-        spent = max(state.boxes / max_boxes, (time.perf_counter() - t_start) / time_limit)
-        return (pool.resolved(threshold), min(spent, 1.0), max(pool.top(), state.dropped),
-                best)
-
-    def end(result):
-        if progress is not None:
-            progress(measure, final=True)
-        return result
-
     while True:
         best = max(state.best, floor)
         state.dropped = max(state.dropped, pool.prune(best))
         upper = max(pool.top(), state.dropped)
         if target is not None and (upper <= target or state.best > target):
-            return end((upper, state, True))
+            return upper, state, True
         if target is None and upper - best <= rtol * max(abs(best), scale):
-            return end((upper, state, True))
+            return upper, state, True
         if state.boxes >= max_boxes or time.perf_counter() - t_start > time_limit:
-            return end((upper, state, False))
-        if progress is not None:
-            progress(measure)
-        lo, hi, k, v = pool.take(batch)
+            return upper, state, False
+        lo, hi, k = pool.take(batch)
         m = lo.shape[0]
         rows = np.arange(m)
         mid = 0.5 * (lo[rows, k] + hi[rows, k])
@@ -384,7 +358,6 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
         right_lo[rows, k] = mid
         c_lo = np.vstack([lo, right_lo])
         c_hi = np.vstack([left_hi, hi])
-        c_v = np.concatenate([0.5 * v, 0.5 * v])
         U, split = _box_bounds(ps, obj, c_lo, c_hi, root_width)
         state.boxes += 2 * m
         centres = 0.5 * (c_lo + c_hi)
@@ -400,31 +373,27 @@ def _search(ps: ProofSet, obj: Objective, lo0: np.ndarray, hi0: np.ndarray, *, r
                 val, x = _local_max(ps, obj, x0, lo0, hi0)
                 if val > state.best:
                     state.best, state.best_x = val, x
-        pool.push(c_lo, c_hi, U, split, c_v)
+        pool.push(c_lo, c_hi, U, split)
 
 
 class _Pool:
     """The queued boxes: preallocated arrays, dead slots marked by U = −inf, compacted
-    when half are dead (so a round costs O(batch + pool/rounds), not a copy of the pool).
-    Each box carries its volume relative to the root box (a power of two), and the volume
-    dropped so far is summed, for the progress measure."""
+    when half are dead (so a round costs O(batch + pool/rounds), not a copy of the pool)."""
 
     def __init__(self, n: int, capacity: int = 1 << 14) -> None:
         self.lo = np.empty((capacity, n))
         self.hi = np.empty((capacity, n))
         self.U = np.full(capacity, -math.inf)
         self.k = np.zeros(capacity, dtype=np.int64)
-        self.v = np.zeros(capacity)
         self.size = 0
         self.dead = 0
-        self.dropped_volume = 0.0
 
-    def push(self, lo, hi, U, k, v) -> None:
+    def push(self, lo, hi, U, k) -> None:
         m = lo.shape[0]
         if self.size + m > self.U.size:
             self._compact(self.size + m)
         sl = slice(self.size, self.size + m)
-        self.lo[sl], self.hi[sl], self.U[sl], self.k[sl], self.v[sl] = lo, hi, U, k, v
+        self.lo[sl], self.hi[sl], self.U[sl], self.k[sl] = lo, hi, U, k
         self.size += m
 
     def _compact(self, need: int) -> None:
@@ -432,12 +401,10 @@ class _Pool:
         capacity = max(self.U.size, 2 * (alive.size + need - self.size))
         lo, hi = np.empty((capacity, self.lo.shape[1])), np.empty((capacity, self.lo.shape[1]))
         U, k = np.full(capacity, -math.inf), np.zeros(capacity, dtype=np.int64)
-        v = np.zeros(capacity)
         a = alive.size
-        lo[:a], hi[:a], U[:a], k[:a], v[:a] = (self.lo[alive], self.hi[alive], self.U[alive],
-                                               self.k[alive], self.v[alive])
-        self.lo, self.hi, self.U, self.k, self.v, self.size, self.dead = (lo, hi, U, k, v, a,
-                                                                          0)
+        lo[:a], hi[:a], U[:a], k[:a] = (self.lo[alive], self.hi[alive], self.U[alive],
+                                        self.k[alive])
+        self.lo, self.hi, self.U, self.k, self.size, self.dead = lo, hi, U, k, a, 0
 
     def prune(self, best: float) -> float:
         """Drop the boxes whose bound is ≤ best; return the largest dropped bound."""
@@ -448,26 +415,18 @@ class _Pool:
         worst = float(np.max(U[drop]))
         U[drop] = -math.inf
         self.dead += int(drop.sum())
-        self.dropped_volume += float(np.sum(self.v[:self.size][drop]))
         return worst
-
-    def resolved(self, threshold: float) -> float:
-        """The volume dropped or queued with a bound ≤ threshold, relative to the root."""
-        U = self.U[:self.size]
-        below = (U <= threshold) & (U > -math.inf)
-        return min(1.0, self.dropped_volume + float(np.sum(self.v[:self.size][below])))
 
     def top(self) -> float:
         return float(np.max(self.U[:self.size])) if self.size else -math.inf
 
     def take(self, m: int):
-        """Remove and return the m boxes with the largest bounds (lo, hi, split coordinate,
-        volume)."""
+        """Remove and return the m boxes with the largest bounds (lo, hi, split coordinate)."""
         alive = self.size - self.dead
         m = min(m, alive)
         U = self.U[:self.size]
         sel = np.argpartition(U, self.size - m)[self.size - m:]
-        out = self.lo[sel].copy(), self.hi[sel].copy(), self.k[sel].copy(), self.v[sel].copy()
+        out = self.lo[sel].copy(), self.hi[sel].copy(), self.k[sel].copy()
         U[sel] = -math.inf
         self.dead += m
         if self.dead > self.size // 2 and self.size > 4096:
@@ -475,85 +434,16 @@ class _Pool:
         return out
 
 
-_SHARED = None
-"""In a worker process: the parent's shared array of (resolved, budget spent) per slab."""
-
-
-def _init_worker(shared) -> None:
-    global _SHARED
-    _SHARED = shared
-
-
-class _SlabReporter:
-    """A worker's progress: its slab's measure written to the shared array, at most every
-    :data:`flnn_sym.progress.POLL` seconds, and when its search ends (then with its budget
-    counted as spent: nothing is left to wait for in that slab)."""
-
-    def __init__(self, shared, slot: int) -> None:
-        from ..progress import POLL
-
-        self.shared, self.slot, self.poll, self.next = shared, slot, POLL, 0.0
-
-    def __call__(self, measure, final: bool = False) -> None:
-        now = time.monotonic()
-        if now < self.next and not final:
-            return
-        self.next = now + self.poll
-        fraction, spent, upper, best = measure()
-        k = _SLOTS * self.slot
-        self.shared[k:k + _SLOTS] = [fraction, 1.0 if final else spent, upper, best]
-
-
 def _worker(args):
-    ps, obj, lo, hi, kwargs, slot = args
-    progress = None if _SHARED is None else _SlabReporter(_SHARED, slot)
-    upper, state, converged = _search(ps, obj, lo, hi, progress=progress, **kwargs)
+    ps, obj, lo, hi, kwargs = args
+    upper, state, converged = _search(ps, obj, lo, hi, **kwargs)
     return upper, state.best, state.best_x, state.boxes, converged
-
-
-_SLOTS = 4
-"""Shared values per worker: share resolved, budget spent, upper bound, best value."""
-
-
-def _slabs_measure(shared, workers: int):
-    """The whole box's measure from the slabs' (equal volumes): the mean share resolved,
-    the budget of the slab with the most left (the search ends with the last slab), the
-    largest upper bound and the best value."""
-    def measure() -> tuple[float, float, float, float]:
-        v = list(shared)
-        return (sum(v[0::_SLOTS]) / workers, min(v[1::_SLOTS]), max(v[2::_SLOTS]),
-                max(v[3::_SLOTS]))
-    return measure
-
-
-class _Watch:
-    """The caller's reporter, fed (share resolved, budget spent, a note with the bound and
-    the gap) from the search's (share, budget, upper, best)."""
-
-    def __init__(self, progress, *, rtol: float, scale: float, target: float | None,
-                 name: str) -> None:
-        self.progress, self.rtol, self.scale, self.target = progress, rtol, scale, target
-        self.name = name
-
-    def note(self, upper: float, best: float) -> str:
-        if not math.isfinite(upper):
-            return ""
-        if self.target is not None:
-            return f"{self.name} <= {upper:.4g} (claim {self.target:.4g})"
-        gap = (upper - best) / max(abs(best), self.scale)
-        return f"{self.name} <= {upper:.4g}, gap {gap:.1%} (target {self.rtol:.0%})"
-
-    def __call__(self, measure, final: bool = False) -> None:
-        def converted():
-            fraction, spent, upper, best = measure()
-            return fraction, spent, self.note(upper, best)
-        self.progress(converted, final=final)
 
 
 def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
               max_boxes: int = 200_000, batch: int = 512, seed: int = 0, hints=None,
               time_limit: float = math.inf, workers: int = 1,
-              target: float | None = None, progress=None) -> ProvedBound:
+              target: float | None = None) -> ProvedBound:
     """Prove an upper bound on max over S of ``objective`` by branch and bound.
 
     Parameters
@@ -581,11 +471,6 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
     target : float or None
         Stop as soon as the upper bound is at most ``target`` (a claim proved) or a point
         exceeds it (refuted), instead of at the gap ``rtol``.
-    progress : Progress or None
-        Receives the progress (:class:`flnn_sym.progress.Progress`: the share of the box's
-        normalised volume resolved, the share of the budget spent and a note with the upper
-        bound and the gap); with several workers the parent polls their shared counters.
-        None reports nothing.
 
     Returns
     -------
@@ -594,17 +479,10 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
 
     Notes
     -----
-    The upper bound is sound whatever the budget; see the module docstring. The result does
-    not depend on ``progress``: the same boxes are split in the same order.
+    The upper bound is sound whatever the budget; see the module docstring.
     """
     t0 = time.perf_counter()
     scale = 1.0 if objective.kind == "residual" else max(float(objective.delta[0]), 1.0)
-    if getattr(progress, "quiet", False):
-        progress = None                  # nobody watches: no shared counters, no polling
-    if progress is not None:
-        progress = _Watch(progress, rtol=rtol, scale=scale, target=target,
-                          name="max ‖f − Wᵀφ‖" if objective.kind == "residual"
-                          else "max ‖f‖ − η")
     hints = None if hints is None else np.atleast_2d(np.asarray(hints, dtype=float))
     kwargs = dict(rtol=rtol, max_boxes=max_boxes, batch=batch, seed=seed, hints=hints,
                   time_limit=time_limit, scale=scale, target=target)
@@ -615,8 +493,7 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
         kwargs.update(floor=first.best,
                       hints=extra if hints is None else np.vstack([hints, extra]))
     if workers <= 1:
-        upper, state, converged = _search(ps, objective, ps.lower, ps.upper,
-                                          progress=progress, **kwargs)
+        upper, state, converged = _search(ps, objective, ps.lower, ps.upper, **kwargs)
         parts = [(upper, state.best, state.best_x, state.boxes, converged)]
     else:
         k = int(np.argmax((ps.upper - ps.lower) / np.where(ps.upper > ps.lower,
@@ -627,21 +504,9 @@ def prove_max(ps: ProofSet, objective: Objective, *, rtol: float = 0.01,
         for j in range(workers):
             lo, hi = ps.lower.copy(), ps.upper.copy()
             lo[k], hi[k] = cuts[j], cuts[j + 1]
-            jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}, j))
-        shared = None
-        if progress is not None:
-            shared = multiprocessing.RawArray("d", [0.0, 0.0, -math.inf, -math.inf] * workers)
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                 initargs=(shared,)) as pool:
-            futures = [pool.submit(_worker, job) for job in jobs]
-            if shared is not None:
-                from ..progress import POLL
-
-                measure = _slabs_measure(shared, workers)
-                while wait(futures, timeout=POLL).not_done:
-                    progress(measure)
-                progress(measure, final=True)
-            parts = [f.result() for f in futures]
+            jobs.append((ps, objective, lo, hi, {**kwargs, "seed": seed + j}))
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            parts = list(pool.map(_worker, jobs))
     if first is not None:
         parts.append((first.best, first.best, first.best_x, 0, True))
     upper = max(p[0] for p in parts)

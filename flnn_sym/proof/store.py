@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..caches import disk_cache_dir
-from ..progress import Progress, announce, format_seconds
+from ..progress import Progress, against_time_limit, announce, format_seconds
 from . import bnb, intervals, model
 from .bnb import ProvedBound, _point_values, prove_max, residual_objective
 from .libm import libm_check
@@ -375,9 +375,9 @@ def proved_eps_N(ps: ProofSet, W, *, rtol: float = 0.05, workers: int = 2,
     announce(new_proof_line(ps, W, rtol=rtol, workers=workers, time_limit=time_limit), log)
     with Progress("ε_N branch and bound", log=log, measure="of S resolved",
                   limit=time_limit) as progress:
-        bound = prove_max(ps, residual_objective(W), rtol=rtol, workers=workers,
-                          time_limit=time_limit, max_boxes=max_boxes, hints=hints,
-                          progress=progress)
+        with against_time_limit(progress, time_limit):
+            bound = prove_max(ps, residual_objective(W), rtol=rtol, workers=workers,
+                              time_limit=time_limit, max_boxes=max_boxes, hints=hints)
         progress.close(f"ε_N <= {bound.upper:.4g}, gap {bound.gap:.1%}, {bound.boxes} boxes"
                        + ("" if bound.converged else ", stopped by its budget"))
     _write(entry_document(ps, W, bound), key, W)
