@@ -16,9 +16,9 @@ DIGESTS = {
         "22182ae91f2eb66c566b54554e336659c6401ba7246acb29dfc771eab7abe4a6",
     "eps-f99115b9a0e9ce18a7302297-a46219473be7.json":
         "f41354cb4ca867c0fc014dc785791a42801b0f6fe924d781ccc56874b283febd",
-    "sups-ac7ee86515918bac24c2745bbb740565.json":
-        "87126b866bbbf39eb85c27e941392fb52ddcde59e035995d60b3b9c139a27c40",
-    "sups-c899663e8d7a202c1e04287cf5d06ac5.json":
-        "ff52c645968cb4ff3fe30deb10e074f9a4afc0f0e5f15f629c444a78db225c66",
+    "sups-10d03be67b72dec473faa8f8aeb728f9.json":
+        "f8d5db716a34de619713cf6d646abfe518e9f6bf1949df23124f7e6b4b5c6b3f",
+    "sups-366d909e3c665bb86201833145f5c921.json":
+        "5390e150f85cbe742fb003d1d27bd80a97ec9b39645a4a26b860579a36cd288d",
 }
 """Entry file name to the SHA-256 (hex) of its bytes."""
