@@ -41,7 +41,10 @@ def test_broken_design_is_rejected_naming_the_check(paper_scenario, paper_bounds
     rep = V.verify(scenario=paper_scenario, controllers=(controller,), tighten=False,
                    fault=fault, log=lambda *_: None)
     assert rep.exit_code == 1
-    checks = checks_by_id(rep.data["controllers"][controller]["certificates"]["paper"])
+    # Theorem 2's fault goes into the certificate of the simulated arm (the one for every arm
+    # of the box has slack for this arm, which may hide a halved η)
+    label = "simulated arm" if controller == "thm2" else "paper"
+    checks = checks_by_id(rep.data["controllers"][controller]["certificates"][label])
     assert checks[expected]["status"] == V.VIOLATED, checks[expected]
     worst = checks[expected]["worst"]
     if "re_evaluated" in worst and worst["re_evaluated"].get("rhs") is not None:

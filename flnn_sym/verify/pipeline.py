@@ -613,7 +613,12 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
         # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
         _thm1_true_arm(work)
-    work.base_certs[0] = fault_certificate(fault, work.base_certs[0])
+    # a fault goes into the certificate of the simulated arm where there is one (Theorem 2):
+    # the η of every arm of the box has slack for this arm that may hide a halved η
+    target = next((i for i, c in enumerate(work.base_certs)
+                   if c.scope.get("arm", {}).get("kind") == "point"), 0) \
+        if theorem == Theorem.THM2 else 0
+    work.base_certs[target] = fault_certificate(fault, work.base_certs[target])
     wall["certificate"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     certificates = _subject(work, design=design, certificates=work.base_certs,
