@@ -198,7 +198,7 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
 
     out, result = gains_run
     tuned = load_scenario(out / "tuned.toml")
-    eta = prove_eta(tuned, arms="true")
+    eta = prove_eta(tuned, arms="box")
     cert = theorem2_certificate(design=controller_design(tuned),
                                 Q=tuned.matrix("theorem1.Q"), fit=eta, label="recomputed")
     assert cert.x_bound == result.summary["certificate"]["x_bound"]
@@ -209,7 +209,7 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     at_paper = dataclasses.replace(tuned, gains=short_scenario.gains)
     paper_cert = theorem2_certificate(design=controller_design(at_paper),
                                       Q=at_paper.matrix("theorem1.Q"),
-                                      fit=prove_eta(at_paper, arms="true"), label="paper")
+                                      fit=prove_eta(at_paper, arms="box"), label="paper")
     assert paper_cert.x_bound != pytest.approx(cert.x_bound, rel=EIGEN_BOUND_RTOL)
 
 
