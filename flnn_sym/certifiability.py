@@ -328,6 +328,46 @@ def _spectral_lower(matrix: np.ndarray) -> Fraction:
     return exact.as_fraction(num) / exact.as_fraction(den)
 
 
+def _least_ratio(edges: list, *, lamQ, lamP, kap_over_lamF, kap, cnu, pb, bb2, rr2):
+    """min over the cells [γ_a, γ_b] of the lower end of δ(γ_b)/λ̄(γ_a), or None.
+
+    On each cell, with ρ = ‖PB‖²/γ_b: δ = κρb²/(2(κ + ρr²)) + νc₀ and λ̄ = min{(λ_min(Q) −
+    γ_a)/λ_max(P), κ/λ_max(F⁻¹)} (upper end); cells with λ̄ <= 0 are skipped. The operations
+    are those of ``mpmath.iv`` at its precision (outward rounding, the same results), called
+    on the endpoint pairs directly: the context's conversions and wrappers would cost ten
+    times the arithmetic over thousands of cells.
+    """
+    from mpmath import libmp
+
+    prec = _iv.prec
+    add, sub, mul, div = libmp.mpi_add, libmp.mpi_sub, libmp.mpi_mul, libmp.mpi_div
+    lt, le = libmp.mpi_lt, libmp.mpi_le
+    floor, ceiling, from_float = libmp.round_floor, libmp.round_ceiling, libmp.from_float
+    two, zero = _iv.mpf(2)._mpi_, _iv.mpf(0)._mpi_
+    lam_F_bound = kap_over_lamF._mpi_[1]
+    lam_F_bound = (lam_F_bound, lam_F_bound)
+    lamQ, lamP, kap, cnu = lamQ._mpi_, lamP._mpi_, kap._mpi_, cnu._mpi_
+    pb, bb2, rr2 = pb._mpi_, bb2._mpi_, rr2._mpi_
+    best = None
+    for g_a, g_b in zip(edges[:-1], edges[1:], strict=True):
+        ga = (from_float(g_a, prec, floor), from_float(g_a, prec, ceiling))
+        gb = (from_float(g_b, prec, floor), from_float(g_b, prec, ceiling))
+        rho = div(pb, gb, prec)
+        delta = add(div(mul(mul(kap, rho, prec), bb2, prec),
+                        mul(two, add(kap, mul(rho, rr2, prec), prec), prec), prec), cnu, prec)
+        upper = div(sub(lamQ, ga, prec), lamP, prec)[1]
+        lam_upper = (upper, upper)
+        if lt(lam_F_bound, lam_upper):          # min(.., ..) keeps the first unless the
+            lam_upper = lam_F_bound             # second is smaller
+        if le(lam_upper, zero):
+            continue
+        low = div(delta, lam_upper, prec)[0]
+        ratio = (low, low)
+        if best is None or lt(ratio, best):
+            best = ratio
+    return None if best is None else _iv.make_mpf(best)
+
+
 def closure_lower_bound(bound: ResidualLowerBound, *, design: ControllerDesign,
                         Q: np.ndarray, x_box, cells: int = GAMMA_CELLS) -> ClosureLowerBound:
     """Prove how far the region of any Theorem-1 certificate reaches, and compare with the box.
@@ -378,16 +418,8 @@ def closure_lower_bound(bound: ResidualLowerBound, *, design: ControllerDesign,
     edges = [float(lam_Q) * (0.5 * (1 + math.tanh(z)))
              for z in np.linspace(-12.0, 12.0, cells + 1)]
     edges[0], edges[-1] = 0.0, math.nextafter(float(lam_Q), math.inf)   # cover all of (0, λ)
-    best = None
-    for g_a, g_b in zip(edges[:-1], edges[1:], strict=True):
-        ga, gb = iv(g_a), iv(g_b)
-        rho = pb / gb
-        delta = kap * rho * bb**2 / (2 * (kap + rho * rr**2)) + cnu
-        lam_upper = min(((lamQ - ga) / lamP).b, (kap / lamF).b)   # λ ≤ this on the cell
-        if lam_upper <= 0:
-            continue
-        ratio = (delta / iv(lam_upper)).a
-        best = ratio if best is None else min(best, ratio)
+    best = _least_ratio(edges, lamQ=lamQ, lamP=lamP, kap_over_lamF=kap / lamF, kap=kap,
+                        cnu=cnu, pb=pb, bb2=bb**2, rr2=rr**2)
     level = Fraction(float(best)) if best is not None else Fraction(0)
     level = Fraction(math.nextafter(float(level), 0.0)) if level > 0 else Fraction(0)
     P_inv = exact.solve(P, np.eye(4)).to_list()

@@ -269,9 +269,16 @@ def _disturbance_corners(scenario: Scenario) -> np.ndarray:
     return np.array([[a, b] for a in axes[0] for b in axes[1]], dtype=float)
 
 
+@cached(maxsize=16)
+def _mapped_model_error(flnn, trajectory, n: int) -> ca.Function:
+    """:func:`model_error_function` mapped over ``n`` points (k shared), built once per n:
+    the fits join a few searched points per round, always as many."""
+    return model_error_function(flnn, trajectory).map("flnn_verify_model_error_map", "serial",
+                                                      n, [4], [])
+
+
 def _evaluate(scenario: Scenario, design: ControllerDesign, t: np.ndarray, x: np.ndarray,
               p: np.ndarray, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    fn = model_error_function(scenario.flnn, scenario.trajectory)
     k = design.constants()
     K = t.size
     phi = np.empty((scenario.flnn.neurons, K))
@@ -279,7 +286,7 @@ def _evaluate(scenario: Scenario, design: ControllerDesign, t: np.ndarray, x: np
     for start in range(0, K, EVAL_BLOCK):
         stop = min(K, start + EVAL_BLOCK)
         n = stop - start
-        mapped = fn.map("flnn_verify_model_error_map", "serial", n, [4], [])
+        mapped = _mapped_model_error(scenario.flnn, scenario.trajectory, n)
         for c, corner in enumerate(corners):
             fc, ph = mapped(t[start:stop].reshape(1, -1), x[:, start:stop], p[:, start:stop],
                             np.tile(corner.reshape(2, 1), (1, n)), k)
@@ -427,6 +434,49 @@ def join_runs(samples: SampleSet, scenario: Scenario, design: ControllerDesign,
                      t_final=samples.t_final)
 
 
+# --------------------------------------------------------------------------- selection
+def _largest(values: np.ndarray, k: int) -> np.ndarray:
+    """The indices of the ``k`` largest entries of a 1-D array, increasing.
+
+    The same set as ``np.argsort(-values)[:k]``: a partial selection (``argpartition``,
+    linear time) decides it when the k-th largest value is not tied with a value outside
+    the selection; when it is (or it is NaN), which of the tied entries the sort keeps is
+    the sort's own choice, so the full sort decides, as before.
+    """
+    n = values.size
+    if k <= 0:
+        return np.zeros(0, dtype=np.intp)
+    if k >= n:
+        return np.arange(n)
+    neg = -values
+    part = np.argpartition(neg, k - 1)
+    if np.count_nonzero(neg <= neg[part[k - 1]]) != k:
+        return np.sort(np.argsort(neg)[:k])
+    return np.sort(part[:k])
+
+
+def _leading(values: np.ndarray, m: int) -> np.ndarray:
+    """``np.argsort(-values)[:m]`` for a 1-D array: the same indices in the same order.
+
+    Selected in linear time and then sorted when the ``m`` largest values are distinct and
+    the m-th is not tied with a value outside them (the order is then the values' own);
+    otherwise the full sort decides, as before.
+    """
+    n = values.size
+    if m >= n:
+        return np.argsort(-values)
+    if m <= 0:
+        return np.zeros(0, dtype=np.intp)
+    neg = -values
+    part = np.argpartition(neg, m - 1)[:m]
+    order = part[np.argsort(neg[part])]
+    head = neg[order]
+    if np.count_nonzero(neg <= head[-1]) != m or not np.all(head[1:] > head[:-1]):
+        return np.argsort(neg)[:m]
+    return order
+
+
+
 # --------------------------------------------------------------------------- local search
 @cached(maxsize=16)
 def _search_solver(flnn, trajectory, kind: str, t_final: float, varying: tuple,
@@ -512,7 +562,8 @@ def search_worst(samples: SampleSet, scenario: Scenario, design: ControllerDesig
         inside = np.flatnonzero(depth <= scale)
         if inside.size == 0:
             continue
-        order = np.argsort(-value[:, inside], axis=None)
+        # at most C entries per point: the starts are among the first C(|seen| + starts)
+        order = _leading(value[:, inside].ravel(), value.shape[0] * (len(seen) + starts))
         taken = 0
         for flat in order:
             c, j = np.unravel_index(int(flat), (value.shape[0], inside.size))
@@ -802,8 +853,8 @@ def fit_ideal_weights(samples: SampleSet, *, kappa: float, rho: float,
         G = f.shape[0] * (phi @ phi.T) + 1e-9 * np.eye(N) * f.shape[0] * K
         W0 = np.linalg.solve(G, phi @ f.sum(axis=0).T)
     r2 = squared_residuals(W0)
-    working = np.union1d(np.argsort(-np.sum(f**2, axis=1).ravel())[:_WORKING_BLOCK],
-                         np.argsort(-r2)[:_WORKING_BLOCK])
+    working = np.union1d(_largest(np.sum(f**2, axis=1).ravel(), _WORKING_BLOCK),
+                         _largest(r2, _WORKING_BLOCK))
     W, s = W0, float(r2.max())
     status, iterations, mu = "", 0, np.zeros(0)
     while iterations < 200:
@@ -826,7 +877,7 @@ def fit_ideal_weights(samples: SampleSet, *, kappa: float, rho: float,
         violators = violators[~np.isin(violators, working)]
         if violators.size == 0:
             break
-        worst = violators[np.argsort(-r2[violators])][:_WORKING_BLOCK]
+        worst = violators[_largest(r2[violators], _WORKING_BLOCK)]
         working = np.union1d(working, worst)
     residual = samples.residuals(W)
     c, k = np.unravel_index(int(np.argmax(residual)), residual.shape)

@@ -3,6 +3,8 @@ bound proves that no Theorem 1 certificate closes on the default scenario's boxe
 not claim it where a certificate can close."""
 
 import dataclasses
+import math
+from fractions import Fraction
 
 import mpmath
 import numpy as np
@@ -104,3 +106,48 @@ def test_closure_is_not_claimed_impossible_where_it_can_close(paper_scenario, de
                                   Q=np.array(paper_scenario.theorem1.Q),
                                   x_box=(0.5, 0.5, 1.5, 1.5))
     assert tiny.closes_impossible is True and tiny.level > 1.0
+
+
+def _closure_level_reference(bound, *, design, Q, cells):
+    """The least δ(γ_b)/λ(γ_a) over the cells, with mpmath.iv objects operation by operation
+    (the context's own conversions and rounding), to compare the fast loop against."""
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    P = np.asarray(design.P, dtype=float)
+
+    def frac(value):
+        return iv.mpf(value.numerator) / value.denominator
+
+    lam_Q = cf._rayleigh(np.asarray(Q, dtype=float), 0)
+    lamQ, lamP = frac(lam_Q), frac(cf._rayleigh(P, -1))
+    lamF = frac(1 / cf._rayleigh(np.asarray(design.F, dtype=float), 0))
+    kap = frac(Fraction(float(design.kappa)))
+    cnu = frac(Fraction(float(design.nu)) * Fraction(float(design.c0)))
+    pb, bb, rr = (frac(cf._spectral_lower(P @ B)), frac(max(Fraction(bound.b), 0)),
+                  frac(Fraction(bound.r)))
+    edges = [float(lam_Q) * (0.5 * (1 + math.tanh(z))) for z in np.linspace(-12, 12, cells + 1)]
+    edges[0], edges[-1] = 0.0, math.nextafter(float(lam_Q), math.inf)
+    best = None
+    for g_a, g_b in zip(edges[:-1], edges[1:], strict=True):
+        ga, gb = iv.mpf(float(g_a)), iv.mpf(float(g_b))
+        rho = pb / gb
+        delta = kap * rho * bb**2 / (2 * (kap + rho * rr**2)) + cnu
+        lam_upper = min(((lamQ - ga) / lamP).b, (kap / lamF).b)
+        if lam_upper <= 0:
+            continue
+        ratio = (delta / iv.mpf(lam_upper)).a
+        best = ratio if best is None else min(best, ratio)
+    return float(best)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("b, r", [(74.41, 1e-9), (3.0, 0.7), (1e-3, 40.0)])
+def test_closure_level_is_the_interval_arithmetic_one(paper_scenario, default_design, b, r):
+    """The closure bound's loop over γ works on mpmath's endpoint pairs directly: its level
+    must be the one mpmath.iv computes operation by operation, to the last bit."""
+    bound = cf.ResidualLowerBound(b=b, r=r, lp_value=b, support=(), samples=1, directions=32)
+    Q = paper_scenario.matrix("theorem1.Q")
+    cells = 400
+    got = cf.closure_lower_bound(bound, design=default_design, Q=Q,
+                                 x_box=paper_scenario.verify.x_box, cells=cells)
+    want = _closure_level_reference(bound, design=default_design, Q=Q, cells=cells)
+    assert got.level == math.nextafter(want, 0.0)     # rounded down once more

@@ -260,3 +260,50 @@ def test_cover_raises_eps_to_every_sample(design, samples):
     assert np.array_equal(covered.W, fit.W)
     assert covered.eps_N == samples.residuals(fit.W).max() >= fit.eps_N
     assert covered.dual == fit.dual and covered.gap >= fit.gap
+
+
+# --------------------------------------------------------------------------- selection
+def _with_ties(rng, n: int, kind: str) -> np.ndarray:
+    v = rng.normal(size=n)
+    if kind == "ties":
+        v = np.round(v, 1)                               # many equal values
+    elif kind == "nan":
+        v[rng.integers(0, n, size=max(1, n // 10))] = np.nan
+    elif kind == "signed_zero":
+        v = np.where(rng.random(n) < 0.5, 0.0, -0.0) * np.round(v, 0)
+    return v
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize("kind", ["distinct", "ties", "nan", "signed_zero"])
+def test_partial_selection_selects_what_the_sort_selects(kind):
+    """The working sets and search starts are chosen by a linear-time selection: the set of
+    the k largest (and, for distinct values, the order of the m largest) must be the one
+    np.argsort selects, ties and NaN included, so that no fit changes."""
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 17, 300, 5000):
+        v = _with_ties(rng, n, kind)
+        for k in sorted({0, 1, 2, n // 3, n - 1, n, n + 2}):
+            assert np.array_equal(C._largest(v, k), np.sort(np.argsort(-v)[:k])), (n, k)
+            lead = C._leading(v, k)
+            ref = np.argsort(-v)[:k]
+            # where values tie the sort's own order of them decides (the fallback is the sort)
+            assert np.array_equal(v[lead], v[ref], equal_nan=True), (n, k)
+            if kind in ("distinct", "nan"):
+                assert np.array_equal(lead, ref), (n, k)
+
+
+@pytest.mark.fast
+def test_partial_selection_falls_back_on_a_tie_at_the_cut(monkeypatch):
+    """A tie across the cut is left to the sort (which of the tied entries it keeps is its
+    own choice); a selection that ignored the tie would pick another entry."""
+    v = np.array([5.0, 1.0, 3.0, 3.0, 0.0])
+    calls = []
+    real = np.argsort
+    monkeypatch.setattr(np, "argsort", lambda a, *args, **kw: calls.append(a.size)
+                        or real(a, *args, **kw))
+    assert np.array_equal(C._largest(v, 2), np.sort(real(-v)[:2]))
+    assert calls == [5]                                   # the full sort decided
+    calls.clear()
+    assert np.array_equal(C._largest(v, 3), [0, 2, 3])    # no tie at the cut: no full sort
+    assert calls == []

@@ -12,6 +12,7 @@ contributed to, so the checks of ε along the runs use held-out states.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -51,6 +52,7 @@ from .montecarlo import (
     draw_runs,
     simulate_task,
 )
+from .parallel import SecondProcess
 from .registry import run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
@@ -162,6 +164,7 @@ class _Work:
     prove: bool = True
     scan: bool = True
     true_samples: SampleSet | None = None
+    true_arm: object = None
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
@@ -486,17 +489,34 @@ def _certificate(*, design: ControllerDesign, Q: np.ndarray, fit, eps_N: float, 
 
 def _thm1_true_arm(work: _Work) -> None:
     """Theorem 1 for the true arm alone (the theorem's own reading: an ideal W for the plant):
-    the paper's controller and Q, W fitted and ε_N proved on S with the true arm."""
-    scenario, design = true_arm_scenario(work.scenario), work.design
-    cfg_Q = scenario.matrix("theorem1.Q")
-    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
-    fit, samples, log = _base_fit(base_samples(scenario, design), scenario, design, PB2)
-    fit = cover_samples(fit, samples)
-    proof, eps_N = _eps_proof(work, scenario, fit, design, cfg_Q, scan=True)
-    work.base_certs.append(_certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N,
-                                        label="true arm", proof=proof, search=log,
-                                        scope_scenario=work.scenario))
+    the paper's controller and Q, W fitted and ε_N proved on S with the true arm (or its
+    result collected from the second process, which computed the same)."""
+    if work.true_arm is not None:
+        cert, samples = work.true_arm()
+    else:
+        cert, samples = _true_arm_certificate(scenario=work.scenario, design=work.design,
+                                              prove=work.prove, workers=work.workers,
+                                              log=work.log)
+    work.base_certs.append(cert)
     work.true_samples = samples
+
+
+def _true_arm_certificate(*, scenario: Scenario, design: ControllerDesign, prove: bool,
+                          workers: int, log=print) -> tuple:
+    """The ``true arm`` certificate and S of the true arm: needs nothing from the other
+    certificates, so the second process can build it."""
+    from types import SimpleNamespace
+
+    true_arm = true_arm_scenario(scenario)
+    cfg_Q = true_arm.matrix("theorem1.Q")
+    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
+    fit, samples, search = _base_fit(base_samples(true_arm, design), true_arm, design, PB2)
+    fit = cover_samples(fit, samples)
+    # _eps_proof reads only these three fields of the controller's work
+    proof, eps_N = _eps_proof(SimpleNamespace(prove=prove, workers=workers, log=log),
+                              true_arm, fit, design, cfg_Q, scan=True)
+    return _certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N, label="true arm",
+                        proof=proof, search=search, scope_scenario=scenario), samples
 
 
 def _thm2_certificates(work: _Work) -> None:
@@ -567,8 +587,9 @@ def _check_applies(scenario: Scenario, theorem: Theorem) -> None:
 def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: ControllerDesign,
                        monte_carlo: int, seed: int, runner: Runner, tighten: bool,
                        fault: str | None, log, proof_workers: int = 2,
-                       prove_eps: bool = True) -> ControllerVerification:
-    """One controller: simulate, build S and the certificates, check them (and Monte Carlo)."""
+                       prove_eps: bool = True, true_arm=None) -> ControllerVerification:
+    """One controller: simulate, build S and the certificates, check them (and Monte Carlo);
+    ``true_arm`` collects Theorem 1's true-arm certificate from the second process."""
     wall: dict = {}
     start = time.perf_counter()
     _check_applies(scenario, theorem)
@@ -602,7 +623,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
                  workers=proof_workers, log=log,
-                 prove=prove, scan=fault is None)
+                 prove=prove, scan=fault is None, true_arm=true_arm)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
         # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
@@ -637,6 +658,35 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   sample_counts=work.samples.counts(),
                                   certificates=tuple(certificates), runs=runs,
                                   tightened=tightened, monte_carlo=summary, wall=wall)
+
+
+def _second_tasks(theorems: tuple, *, workers: int, common: dict) -> dict:
+    """What the second process computes while this one builds Theorem 1's other
+    certificates: Theorem 2's whole verification (when Theorem 1 is verified too) and
+    Theorem 1's true-arm certificate (when the verification builds it: tightened, proved,
+    no fault and no Monte Carlo, as in :func:`_verify_controller`)."""
+    tasks = {}
+    if (Theorem.THM1 in theorems and common["tighten"] and common["prove_eps"]
+            and common["fault"] is None):
+        tasks["true arm"] = (_true_arm_in_second, {"scenario": common["scenario"],
+                                                   "workers": common["proof_workers"]})
+    if Theorem.THM1 in theorems and Theorem.THM2 in theorems:
+        tasks[Theorem.THM2] = (_thm2_in_second, dict(common))
+    return tasks
+
+
+def _true_arm_in_second(*, scenario: Scenario, workers: int, log=print) -> tuple:
+    """:func:`_true_arm_certificate` for the scenario's design, in the second process."""
+    return _true_arm_certificate(scenario=scenario, design=controller_design(scenario),
+                                 prove=True, workers=workers, log=log)
+
+
+def _thm2_in_second(*, log=print, **common) -> ControllerVerification:
+    """:func:`_verify_controller` of Theorem 2 (no Monte Carlo), in the second process."""
+    with Runner(workers=1, scheduler=None) as runner:
+        return _verify_controller(theorem=Theorem.THM2,
+                                  base_design=controller_design(common["scenario"]),
+                                  runner=runner, log=log, **common)
 
 
 def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
@@ -694,17 +744,25 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
         raise ScenarioError("--fault", "lambda_no_minus_one applies to Theorem 1 only")
     workers = (os.cpu_count() or 1) if workers is None else workers
     t_start = time.perf_counter()
-    base_design = controller_design(scenario)
-    wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
-    runner = Runner(workers=workers if monte_carlo > 1 else 1,
-                    scheduler=scheduler if monte_carlo else None)
-    with runner:
-        results = tuple(_verify_controller(scenario=scenario, theorem=theorem,
-                                           base_design=base_design, monte_carlo=monte_carlo,
-                                           seed=seed, runner=runner, tighten=tighten,
-                                           fault=fault, log=log,
-                                           proof_workers=max(1, min(workers, 4)),
-                                           prove_eps=prove_eps)
+    common = {"scenario": scenario, "monte_carlo": monte_carlo, "seed": seed,
+              "tighten": tighten, "fault": fault, "proof_workers": max(1, min(workers, 4)),
+              "prove_eps": prove_eps}
+    tasks = _second_tasks(theorems, workers=workers, common=common) \
+        if workers > 1 and not monte_carlo else {}
+    with contextlib.ExitStack() as stack:
+        second = stack.enter_context(SecondProcess(list(tasks.values()))) if tasks else None
+        pending = dict(zip(tasks, second.pending, strict=True)) if tasks else {}
+        base_design = controller_design(scenario)
+        wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
+        runner = stack.enter_context(Runner(workers=workers if monte_carlo > 1 else 1,
+                                            scheduler=scheduler if monte_carlo else None))
+        true_arm = (lambda: second.result(pending["true arm"], log)) \
+            if "true arm" in pending else None
+        results = tuple(second.result(pending[theorem], log) if theorem in pending else
+                        _verify_controller(theorem=theorem, base_design=base_design,
+                                           runner=runner, log=log,
+                                           true_arm=true_arm if theorem == Theorem.THM1
+                                           else None, **common)
                         for theorem in theorems)
     for res in results:
         wall[res.theorem] = res.wall
