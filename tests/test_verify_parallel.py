@@ -51,9 +51,20 @@ def test_second_process_computes_the_same_numbers(paper_scenario, paper_bounds):
     assert pid != os.getpid()
 
 
+def _here(*, value: int, log=print) -> tuple:
+    log("computed")
+    return value, os.getpid()
+
+
 @pytest.mark.fast
 def test_a_second_process_that_dies_is_reported():
-    """A process that exits without a result is an error naming its exit code, not a hang."""
+    """A process that exits without a result is an error naming its exit code, not a hang;
+    by default the tasks it did not finish are computed in this process instead."""
     with SecondProcess([(_dies, {})]) as second, \
             pytest.raises(SecondProcessError, match="exit code 3"):
-        second.result(second.pending[0])
+        second.result(second.pending[0], here=False)
+    lines: list = []
+    with SecondProcess([(_dies, {}), (_here, {"value": 5})]) as second:
+        assert second.result(second.pending[1], log=lines.append) == (5, os.getpid())
+    assert "exit code 3" in lines[0] and "computing it in this process" in lines[0]
+    assert lines[1:] == ["computed"]

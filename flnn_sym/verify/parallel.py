@@ -30,7 +30,12 @@ __all__ = ["SecondProcess", "Pending", "SecondProcessError"]
 
 
 class SecondProcessError(RuntimeError):
-    """The second process stopped without returning a result (it crashed or was killed)."""
+    """The second process stopped without returning a result (it crashed or was killed).
+
+    Notes
+    -----
+    A task's own exception is re-raised as itself; this one means no result came back.
+    """
 
 
 @dataclass
@@ -72,8 +77,8 @@ class SecondProcess:
     """
 
     def __init__(self, tasks: list) -> None:
-        self._payload = pickle.dumps([(fn, kwargs) for fn, kwargs in tasks],
-                                     protocol=pickle.HIGHEST_PROTOCOL)
+        self._tasks = list(tasks)
+        self._payload = pickle.dumps(self._tasks, protocol=pickle.HIGHEST_PROTOCOL)
         self._path = _import_roots([fn for fn, _ in tasks])
         self.pending = [Pending(index=i) for i in range(len(tasks))]
         self._messages: dict = {}
@@ -127,7 +132,7 @@ class SecondProcess:
                     self._messages[index] = (kind, value)
                 self._ready.notify_all()
 
-    def result(self, pending: Pending, log=print):
+    def result(self, pending: Pending, log=print, *, here: bool = True):
         """The result of one task (waiting for it), its log lines first handed to ``log``.
 
         Parameters
@@ -136,6 +141,10 @@ class SecondProcess:
             One of :attr:`pending`.
         log : callable
             Receives the task's log lines, in order.
+        here : bool
+            When the process stopped before sending this result (it crashed or was
+            killed), run the task in this process instead (saying so to ``log``); False
+            raises :class:`SecondProcessError` then.
 
         Returns
         -------
@@ -145,7 +154,7 @@ class SecondProcess:
         Raises
         ------
         SecondProcessError
-            When the process stopped before sending the result.
+            When the process stopped before sending the result and ``here`` is False.
         Exception
             The task's own exception, re-raised.
 
@@ -162,9 +171,14 @@ class SecondProcess:
             log(line)
         if message is None:
             self._proc.wait()
-            raise SecondProcessError(f"the second verification process stopped (exit code "
-                                     f"{self._proc.returncode}, {self._stopped}) before task "
-                                     f"{pending.index} returned")
+            why = (f"the second verification process stopped (exit code "
+                   f"{self._proc.returncode}, {self._stopped}) before task {pending.index} "
+                   f"returned")
+            if not here:
+                raise SecondProcessError(why)
+            fn, kwargs = self._tasks[pending.index]
+            log(f"verify: {why}; computing it in this process")
+            return fn(**kwargs, **({"log": log} if _takes_log(fn) else {}))
         kind, value = message
         if kind == "error":
             raise value
@@ -199,19 +213,27 @@ def _send(stream, message) -> None:
     stream.flush()
 
 
-def _serve(payload: bytes) -> None:
-    """The second process: run each task, send back its log lines and its result."""
+def _takes_log(fn) -> bool:
     import inspect
 
+    return "log" in inspect.signature(fn).parameters
+
+
+def _serve(payload: bytes) -> None:
+    """The second process: run each task, send back its log lines and its result."""
+    import signal
+
+    # Ctrl-C is the caller's to handle: it ends this process when it stops
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)                       # prints go to standard error, not into the results
     sys.stdout = sys.stderr
     for index, (fn, kwargs) in enumerate(pickle.loads(payload)):
-        if "log" in inspect.signature(fn).parameters:
+        if _takes_log(fn):
             kwargs = {**kwargs, "log": lambda line, i=index: _send(out, ("log", i, str(line)))}
         try:
             message = ("done", index, fn(**kwargs))
-        except BaseException as exc:  # noqa: BLE001 - handed to the caller, which re-raises
+        except Exception as exc:  # noqa: BLE001 - handed to the caller, which re-raises
             message = ("error", index, exc)
         _send(out, message)
     out.close()

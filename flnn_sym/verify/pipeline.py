@@ -13,6 +13,7 @@ contributed to, so the checks of ε along the runs use held-out states.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import time
@@ -165,6 +166,7 @@ class _Work:
     scan: bool = True
     true_samples: SampleSet | None = None
     true_arm: object = None
+    bounds: object = None
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
@@ -245,17 +247,33 @@ def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]
     closure of many designs against the same bounds, and the tightened Q shares the
     paper's. Cached by the scenario sections and k_p, k_v and the nominal arm.
     """
+    return list(_residual_bounds(Keyed(_bounds_key(scenario, design), (scenario, design, None))))
+
+
+def _bounds_key(scenario: Scenario, design: ControllerDesign) -> tuple:
     cfg = replace(scenario.verify, samples=CERTIFIABILITY_SAMPLES)
-    key = (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
-           scenario.trajectory, digest([design.kp, design.kv], design.p0))
-    return list(_residual_bounds(Keyed(key, (scenario, design))))
+    return (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
+            scenario.trajectory, digest([design.kp, design.kv], design.p0))
+
+
+def _bounds_in_second(*, scenario: Scenario) -> list:
+    """:func:`residual_bounds` for the scenario's design, in the second process."""
+    return residual_bounds(scenario, controller_design(scenario))
+
+
+def _seed_bounds(scenario: Scenario, design: ControllerDesign, bounds: list) -> None:
+    """Enter bounds the second process computed (the same function on the same values) in
+    :func:`residual_bounds`' cache, so that the certificates here use them."""
+    _residual_bounds(Keyed(_bounds_key(scenario, design), (scenario, design, tuple(bounds))))
 
 
 @cached(maxsize=8)
 def _residual_bounds(keyed: Keyed) -> tuple:
     from ..certifiability import model_evaluator, residual_lower_bound
 
-    scenario, design = keyed.value
+    scenario, design, given = keyed.value
+    if given is not None:
+        return given
     out = []
     for scale in CERTIFIABILITY_SCALES:
         box = tuple(scale * v for v in scenario.verify.x_box)
@@ -429,6 +447,8 @@ def _thm1_certificates(work: _Work) -> None:
         fits["Q+gamma"], work.samples, search_logs["Q+gamma"] = _weight_fit(
             work.samples, scenario, work.new_design, opt["PB_norm"] ** 2 / opt["gamma"],
             front[opt["index"]].W)
+    if work.bounds is not None and work.scan:
+        _seed_bounds(scenario, design, work.bounds())     # the scan, from the second process
     # the fit's sampled maximum covers every sample; ε_N itself is proved on all of S
     for label, fit in fits.items():
         fit = cover_samples(fit, work.samples)
@@ -587,9 +607,11 @@ def _check_applies(scenario: Scenario, theorem: Theorem) -> None:
 def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: ControllerDesign,
                        monte_carlo: int, seed: int, runner: Runner, tighten: bool,
                        fault: str | None, log, proof_workers: int = 2,
-                       prove_eps: bool = True, true_arm=None) -> ControllerVerification:
+                       prove_eps: bool = True, true_arm=None,
+                       bounds=None) -> ControllerVerification:
     """One controller: simulate, build S and the certificates, check them (and Monte Carlo);
-    ``true_arm`` collects Theorem 1's true-arm certificate from the second process."""
+    ``true_arm`` and ``bounds`` collect Theorem 1's true-arm certificate and the residual
+    bounds of the scan from the second process."""
     wall: dict = {}
     start = time.perf_counter()
     _check_applies(scenario, theorem)
@@ -623,7 +645,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
                  workers=proof_workers, log=log,
-                 prove=prove, scan=fault is None, true_arm=true_arm)
+                 prove=prove, scan=fault is None, true_arm=true_arm, bounds=bounds)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
         # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
@@ -662,10 +684,14 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
 
 def _second_tasks(theorems: tuple, *, workers: int, common: dict) -> dict:
     """What the second process computes while this one builds Theorem 1's other
-    certificates: Theorem 2's whole verification (when Theorem 1 is verified too) and
-    Theorem 1's true-arm certificate (when the verification builds it: tightened, proved,
-    no fault and no Monte Carlo, as in :func:`_verify_controller`)."""
+    certificates, in the order they are needed: the residual bounds of Theorem 1's
+    certifiability scan (without a fault), Theorem 1's true-arm certificate (when the
+    verification builds it: tightened, proved, no fault and no Monte Carlo, as in
+    :func:`_verify_controller`) and Theorem 2's whole verification (when Theorem 1 is
+    verified too)."""
     tasks = {}
+    if Theorem.THM1 in theorems and common["fault"] is None:
+        tasks["bounds"] = (_bounds_in_second, {"scenario": common["scenario"]})
     if (Theorem.THM1 in theorems and common["tighten"] and common["prove_eps"]
             and common["fault"] is None):
         tasks["true arm"] = (_true_arm_in_second, {"scenario": common["scenario"],
@@ -756,13 +782,14 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
         wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
         runner = stack.enter_context(Runner(workers=workers if monte_carlo > 1 else 1,
                                             scheduler=scheduler if monte_carlo else None))
-        true_arm = (lambda: second.result(pending["true arm"], log)) \
-            if "true arm" in pending else None
+        fetch = {name: functools.partial(second.result, pending[name], log)
+                 for name in ("true arm", "bounds") if name in pending}
         results = tuple(second.result(pending[theorem], log) if theorem in pending else
                         _verify_controller(theorem=theorem, base_design=base_design,
-                                           runner=runner, log=log,
-                                           true_arm=true_arm if theorem == Theorem.THM1
-                                           else None, **common)
+                                           runner=runner, log=log, **common,
+                                           **({"true_arm": fetch.get("true arm"),
+                                               "bounds": fetch.get("bounds")}
+                                              if theorem == Theorem.THM1 else {}))
                         for theorem in theorems)
     for res in results:
         wall[res.theorem] = res.wall
