@@ -12,6 +12,8 @@ contributed to, so the checks of ε along the runs use held-out states.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import os
 import time
@@ -53,6 +55,7 @@ from .montecarlo import (
     draw_runs,
     simulate_task,
 )
+from .parallel import SecondProcess
 from .registry import run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate, x_of
@@ -164,6 +167,8 @@ class _Work:
     prove: bool = True
     scan: bool = True
     true_samples: SampleSet | None = None
+    true_arm: object = None
+    bounds: object = None
     tight_cert: object = None
     opt: dict | None = None
     new_design: ControllerDesign | None = None
@@ -244,17 +249,33 @@ def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]
     closure of many designs against the same bounds, and the tightened Q shares the
     paper's. Cached by the scenario sections and k_p, k_v and the nominal arm.
     """
+    return list(_residual_bounds(Keyed(_bounds_key(scenario, design), (scenario, design, None))))
+
+
+def _bounds_key(scenario: Scenario, design: ControllerDesign) -> tuple:
     cfg = replace(scenario.verify, samples=CERTIFIABILITY_SAMPLES)
-    key = (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
-           scenario.trajectory, digest([design.kp, design.kv], design.p0))
-    return list(_residual_bounds(Keyed(key, (scenario, design))))
+    return (cfg, scenario.uncertainty, scenario.simulation.t_final, scenario.flnn,
+            scenario.trajectory, digest([design.kp, design.kv], design.p0))
+
+
+def _bounds_in_second(*, scenario: Scenario) -> list:
+    """:func:`residual_bounds` for the scenario's design, in the second process."""
+    return residual_bounds(scenario, controller_design(scenario))
+
+
+def _seed_bounds(scenario: Scenario, design: ControllerDesign, bounds: list) -> None:
+    """Enter bounds the second process computed (the same function on the same values) in
+    :func:`residual_bounds`' cache, so that the certificates here use them."""
+    _residual_bounds(Keyed(_bounds_key(scenario, design), (scenario, design, tuple(bounds))))
 
 
 @cached(maxsize=8)
 def _residual_bounds(keyed: Keyed) -> tuple:
     from ..certifiability import model_evaluator, residual_lower_bound
 
-    scenario, design = keyed.value
+    scenario, design, given = keyed.value
+    if given is not None:
+        return given
     out = []
     progress = Progress("certifiability scan (LP lower bounds for every W)",
                         measure=f"of {len(CERTIFIABILITY_SCALES)} box scales done")
@@ -432,6 +453,8 @@ def _thm1_certificates(work: _Work) -> None:
         fits["Q+gamma"], work.samples, search_logs["Q+gamma"] = _weight_fit(
             work.samples, scenario, work.new_design, opt["PB_norm"] ** 2 / opt["gamma"],
             front[opt["index"]].W)
+    if work.bounds is not None and work.scan:
+        _seed_bounds(scenario, design, work.bounds())     # the scan, from the second process
     # the fit's sampled maximum covers every sample; ε_N itself is proved on all of S
     for label, fit in fits.items():
         fit = cover_samples(fit, work.samples)
@@ -492,17 +515,34 @@ def _certificate(*, design: ControllerDesign, Q: np.ndarray, fit, eps_N: float, 
 
 def _thm1_true_arm(work: _Work) -> None:
     """Theorem 1 for the true arm alone (the theorem's own reading: an ideal W for the plant):
-    the paper's controller and Q, W fitted and ε_N proved on S with the true arm."""
-    scenario, design = true_arm_scenario(work.scenario), work.design
-    cfg_Q = scenario.matrix("theorem1.Q")
-    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
-    fit, samples, log = _base_fit(base_samples(scenario, design), scenario, design, PB2)
-    fit = cover_samples(fit, samples)
-    proof, eps_N = _eps_proof(work, scenario, fit, design, cfg_Q, scan=True)
-    work.base_certs.append(_certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N,
-                                        label="true arm", proof=proof, search=log,
-                                        scope_scenario=work.scenario))
+    the paper's controller and Q, W fitted and ε_N proved on S with the true arm (or its
+    result collected from the second process, which computed the same)."""
+    if work.true_arm is not None:
+        cert, samples = work.true_arm()
+    else:
+        cert, samples = _true_arm_certificate(scenario=work.scenario, design=work.design,
+                                              prove=work.prove, workers=work.workers,
+                                              log=work.log)
+    work.base_certs.append(cert)
     work.true_samples = samples
+
+
+def _true_arm_certificate(*, scenario: Scenario, design: ControllerDesign, prove: bool,
+                          workers: int, log=print) -> tuple:
+    """The ``true arm`` certificate and S of the true arm: needs nothing from the other
+    certificates, so the second process can build it."""
+    from types import SimpleNamespace
+
+    true_arm = true_arm_scenario(scenario)
+    cfg_Q = true_arm.matrix("theorem1.Q")
+    PB2 = float(np.linalg.norm(design.P[:, 2:4])) ** 2
+    fit, samples, search = _base_fit(base_samples(true_arm, design), true_arm, design, PB2)
+    fit = cover_samples(fit, samples)
+    # _eps_proof reads only these three fields of the controller's work
+    proof, eps_N = _eps_proof(SimpleNamespace(prove=prove, workers=workers, log=log),
+                              true_arm, fit, design, cfg_Q, scan=True)
+    return _certificate(design=design, Q=cfg_Q, fit=fit, eps_N=eps_N, label="true arm",
+                        proof=proof, search=search, scope_scenario=scenario), samples
 
 
 def _thm2_certificates(work: _Work) -> None:
@@ -573,8 +613,11 @@ def _check_applies(scenario: Scenario, theorem: Theorem) -> None:
 def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: ControllerDesign,
                        monte_carlo: int, seed: int, runner: Runner, tighten: bool,
                        fault: str | None, log, proof_workers: int = 2,
-                       prove_eps: bool = True) -> ControllerVerification:
-    """One controller: simulate, build S and the certificates, check them (and Monte Carlo)."""
+                       prove_eps: bool = True, true_arm=None,
+                       bounds=None) -> ControllerVerification:
+    """One controller: simulate, build S and the certificates, check them (and Monte Carlo);
+    ``true_arm`` and ``bounds`` collect Theorem 1's true-arm certificate and the residual
+    bounds of the scan from the second process."""
     wall: dict = {}
     start = time.perf_counter()
     _check_applies(scenario, theorem)
@@ -608,7 +651,7 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
     work = _Work(scenario=scenario, theorem=theorem, design=design, fn=fn, spec=spec,
                  samples=samples, tighten=tighten and fault is None, base_certs=[],
                  workers=proof_workers, log=log,
-                 prove=prove, scan=fault is None)
+                 prove=prove, scan=fault is None, true_arm=true_arm, bounds=bounds)
     (_thm1_certificates if theorem == Theorem.THM1 else _thm2_certificates)(work)
     if theorem == Theorem.THM1 and work.tighten and work.prove and not monte_carlo:
         # Monte Carlo runs draw arms from the box, which the true-arm reading does not cover
@@ -648,6 +691,39 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   sample_counts=work.samples.counts(),
                                   certificates=tuple(certificates), runs=runs,
                                   tightened=tightened, monte_carlo=summary, wall=wall)
+
+
+def _second_tasks(theorems: tuple, *, workers: int, common: dict) -> dict:
+    """What the second process computes while this one builds Theorem 1's other
+    certificates, in the order they are needed: the residual bounds of Theorem 1's
+    certifiability scan (without a fault), Theorem 1's true-arm certificate (when the
+    verification builds it: tightened, proved, no fault and no Monte Carlo, as in
+    :func:`_verify_controller`) and Theorem 2's whole verification (when Theorem 1 is
+    verified too)."""
+    tasks = {}
+    if Theorem.THM1 in theorems and common["fault"] is None:
+        tasks["bounds"] = (_bounds_in_second, {"scenario": common["scenario"]})
+    if (Theorem.THM1 in theorems and common["tighten"] and common["prove_eps"]
+            and common["fault"] is None):
+        tasks["true arm"] = (_true_arm_in_second, {"scenario": common["scenario"],
+                                                   "workers": common["proof_workers"]})
+    if Theorem.THM1 in theorems and Theorem.THM2 in theorems:
+        tasks[Theorem.THM2] = (_thm2_in_second, dict(common))
+    return tasks
+
+
+def _true_arm_in_second(*, scenario: Scenario, workers: int, log=print) -> tuple:
+    """:func:`_true_arm_certificate` for the scenario's design, in the second process."""
+    return _true_arm_certificate(scenario=scenario, design=controller_design(scenario),
+                                 prove=True, workers=workers, log=log)
+
+
+def _thm2_in_second(*, log=print, **common) -> ControllerVerification:
+    """:func:`_verify_controller` of Theorem 2 (no Monte Carlo), in the second process."""
+    with Runner(workers=1, scheduler=None) as runner:
+        return _verify_controller(theorem=Theorem.THM2,
+                                  base_design=controller_design(common["scenario"]),
+                                  runner=runner, log=log, **common)
 
 
 @reports_to_log
@@ -713,17 +789,26 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
         raise ScenarioError("--fault", "lambda_no_minus_one applies to Theorem 1 only")
     workers = (os.cpu_count() or 1) if workers is None else workers
     t_start = time.perf_counter()
-    base_design = controller_design(scenario)
-    wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
-    runner = Runner(workers=workers if monte_carlo > 1 else 1,
-                    scheduler=scheduler if monte_carlo else None)
-    with runner:
-        results = tuple(_verify_controller(scenario=scenario, theorem=theorem,
-                                           base_design=base_design, monte_carlo=monte_carlo,
-                                           seed=seed, runner=runner, tighten=tighten,
-                                           fault=fault, log=log,
-                                           proof_workers=max(1, min(workers, 4)),
-                                           prove_eps=prove_eps)
+    common = {"scenario": scenario, "monte_carlo": monte_carlo, "seed": seed,
+              "tighten": tighten, "fault": fault, "proof_workers": max(1, min(workers, 4)),
+              "prove_eps": prove_eps}
+    tasks = _second_tasks(theorems, workers=workers, common=common) \
+        if workers > 1 and not monte_carlo else {}
+    with contextlib.ExitStack() as stack:
+        second = stack.enter_context(SecondProcess(list(tasks.values()))) if tasks else None
+        pending = dict(zip(tasks, second.pending, strict=True)) if tasks else {}
+        base_design = controller_design(scenario)
+        wall: dict = {"inertia_bounds_and_design": time.perf_counter() - t_start}
+        runner = stack.enter_context(Runner(workers=workers if monte_carlo > 1 else 1,
+                                            scheduler=scheduler if monte_carlo else None))
+        fetch = {name: functools.partial(second.result, pending[name], log)
+                 for name in ("true arm", "bounds") if name in pending}
+        results = tuple(second.result(pending[theorem], log) if theorem in pending else
+                        _verify_controller(theorem=theorem, base_design=base_design,
+                                           runner=runner, log=log, **common,
+                                           **({"true_arm": fetch.get("true arm"),
+                                               "bounds": fetch.get("bounds")}
+                                              if theorem == Theorem.THM1 else {}))
                         for theorem in theorems)
     for res in results:
         wall[res.theorem] = res.wall
