@@ -253,8 +253,9 @@ def test_cli_end_to_end(tmp_path, small_scenario_file, capsys):
     assert code == 4
     assert "not certifiable" in stdout and "closure" in stdout
     assert stdout.splitlines()[-1].startswith(
-        "verify: nothing is violated, and it is proved that no certificate of the theorem's "
-        "form closes for a design (exit 4); wrote ")
+        "verify: nothing is violated, but for a design the theorem guarantees nothing: it is "
+        "proved that no certificate of its form keeps the bound's region inside the set S "
+        "where its constants hold (not certifiable) (exit 4); wrote ")
     data = json.loads((out / "verify.json").read_text())
     assert data["passed"] is False and data["exit_code"] == 4 and data["tightness_ratio"] > 1
     for name in ("verify.md", "certificate.json", "figures/V_bound_thm1.png",

@@ -29,8 +29,9 @@ __all__ = ["CertificateVerification", "ControllerVerification", "VerifyReport", 
 
 VERDICTS = {0: "every check holds", 1: "a check is violated",
             3: "nothing is violated, but the certificate is inconclusive",
-            4: "nothing is violated, and it is proved that no certificate of the theorem's "
-               "form closes for a design"}
+            4: "nothing is violated, but for a design the theorem guarantees nothing: it is "
+               "proved that no certificate of its form keeps the bound's region inside the "
+               "set S where its constants hold (not certifiable)"}
 """The overall verdict of each exit code."""
 
 PROOF_CHECKS = {
