@@ -3,6 +3,7 @@
 Pipeline stages, each a module that imports only earlier ones:
 
 - :mod:`flnn_sym.caches` — the one cache policy: registered caches, read-only arrays.
+- :mod:`flnn_sym.progress` — progress bars and lines of the long computations.
 - :mod:`flnn_sym.checks` — the record of a machine check and the symbolic prover.
 - :mod:`flnn_sym.expressions` — safe expressions of time; SymPy → CasADi.
 - :mod:`flnn_sym.scenario` — TOML scenarios as validated frozen dataclasses.
@@ -21,7 +22,9 @@ Pipeline stages, each a module that imports only earlier ones:
 - :mod:`flnn_sym.simulate` — closed-loop runs (compiled, or CVODES), batches, figures (Section 4).
 - :mod:`flnn_sym.certificate` — ideal weights W, ε_N, η and the constants of (18).
 - :mod:`flnn_sym.verify` — the checks of the bound along simulated runs, Monte Carlo.
+- :mod:`flnn_sym.proof` — ε_N by branch and bound; sealed proof stores; the libm check.
 - :mod:`flnn_sym.codegen` — the controller as a C99 library (CasADi CodeGenerator).
+- :mod:`flnn_sym.sil` — the generated C against MuJoCo's simulation of the arm.
 - :mod:`flnn_sym.bench` — speed against baselines run in the same process.
 - :mod:`flnn_sym.document`, :mod:`flnn_sym.report` — the report, Markdown and HTML.
 - :mod:`flnn_sym.cli` — the ``flnn-sym`` command.
