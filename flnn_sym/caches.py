@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 __all__ = ["cached", "clear_caches", "registered_caches", "readonly", "freeze_arrays",
-           "disk_cache_dir", "disk_cache_failed"]
+           "disk_cache_dir", "disk_cache_location", "disk_cache_failed"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 _REGISTRY: list[Any] = []
@@ -151,6 +151,37 @@ _UNUSABLE: set[str] = set()
 
 _NOTICED: set[str] = set()
 """Cache roots already reported on stderr (each is reported once per process)."""
+
+
+def disk_cache_location(name: str) -> Path | None:
+    """Where the user's on-disk cache for one kind of entry is configured, not probed.
+
+    Parameters
+    ----------
+    name : str
+        The kind's sub-directory.
+
+    Returns
+    -------
+    Path or None
+        ``$FLNN_SYM_CACHE_DIR/<name>``, else ``~/.cache/flnn_sym/<name>``; None when caching
+        is ``off`` or no home directory resolves.
+
+    Notes
+    -----
+    For a cache that handles an unusable location itself and says so in its results (the
+    compiled closed loops of :mod:`flnn_sym.csim`); every other cache uses
+    :func:`disk_cache_dir`.
+    """
+    root = os.environ.get("FLNN_SYM_CACHE_DIR", "")
+    if root.strip().lower() == "off":
+        return None
+    if not root.strip():
+        try:
+            root = str(Path.home() / ".cache" / "flnn_sym")
+        except (RuntimeError, KeyError):
+            return None
+    return Path(root) / name if name else Path(root)
 
 
 def disk_cache_dir(name: str) -> Path | None:

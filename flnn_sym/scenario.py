@@ -1486,7 +1486,6 @@ def parse_scenario(raw: dict) -> Scenario:
                               kappa=_positive(t1["kappa"], "theorem1.kappa"),
                               nu=_positive(t1["nu"], "theorem1.nu"),
                               Q=_spd_matrix(t1["Q"], "theorem1.Q", 4))
-    _lyapunov_condition(theorem1.Q, gains)
 
     keys2 = ("kappa1", "kappa2", "Gamma", "Delta0")
     t2 = _table(raw["theorem2"], "theorem2", keys2, keys2)
@@ -1531,6 +1530,7 @@ def parse_scenario(raw: dict) -> Scenario:
                                      f"relative residual ||AᵀP + PA + Q|| / ||Q|| <= "
                                      f"{LYAP_RTOL:.0e} (got {residual:.3g} for kp = "
                                      f"{gains.kp:g}, kv = {gains.kv:g}, evaluated exactly)")
+    _lyapunov_condition(theorem1.Q, gains)
 
     return Scenario(name=name, description=raw["description"], robot_true=true,
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,

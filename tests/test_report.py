@@ -138,7 +138,10 @@ def test_report_opens_with_a_summary_of_its_results(fresh_report, paper_scenario
         row = next(line for line in summary.splitlines()
                    if line.startswith(f"| {name} | the paper's"))
         cells = [c.strip() for c in row.strip("|").split("|")]
-        assert cells[2] == f"{paper['constants']['x_bound']:.4g}"
+        # a limsup only where the certificate claims one (Theorem 1's ε_N holds on [0, T])
+        expected = (f"{paper['constants']['x_bound']:.4g}" if paper["claim"] == "ultimate bound"
+                    else "none: (20) on [0, T] only")
+        assert cells[2] == expected
         assert cells[3] == f"{paper['observed_limsup_x']:.4g}"
         assert cells[5] == paper["verdict"]
         assert f"**{name}: {paper['verdict']}.**" in summary
@@ -163,7 +166,8 @@ def test_summary_follows_the_data(fresh_report, paper_scenario):
     results["derivation"]["failed"] = 2
     text = to_markdown(report_module._summary_blocks(results, paper_scenario))
     assert "2 derivation check(s) fail and a verification check is violated" in text
-    assert "| Theorem 2 | the paper's design and certificate | 1235 |" in text
+    assert ("| Theorem 2 | the paper's design and certificate (every arm of the box) | 1235 |"
+            in text)
     assert "**Theorem 2: violated.** A check fails" in text
 
 

@@ -335,11 +335,13 @@ def test_effects_enter_as_stated(short, timing, libraries):
 
 
 def test_faults_and_divergence_are_reported(short, timing, libraries):
-    # angles beyond the library's signal limit: every torque call is refused
+    # angles beyond the library's signal limit: the first torque call is refused and the
+    # fault latches, so every later one is refused too
     run = _run(short, timing, libraries, noise_q=(1e6, 1e6))
     texts = {code.name: code.text for code in STATUS_TABLE}
     statuses = run.statuses()
-    assert statuses["torque"] == {"ERR_INPUT_RANGE": timing.samples}
+    assert statuses["torque"] == {"ERR_INPUT_RANGE": 1,
+                                  "ERR_FAULT_LATCHED": timing.samples - 1}
     for name in statuses["step"]:
         assert statuses["texts"][name] == texts[name]               # the C's own texts
     assert np.all(run.tau_command == 0.0)

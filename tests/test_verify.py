@@ -31,11 +31,14 @@ def test_default_verdicts_are_conclusive(report):
     for controller in ("thm1", "thm2"):
         certs = report.data["controllers"][controller]["certificates"]
         assert set(certs) == ({"paper", "gamma", "spectral", "true arm", "Q+gamma"}
-                              if controller == "thm1" else {"paper", "Q"})
+                              if controller == "thm1" else {"paper", "simulated arm", "Q"})
         for label, cert in certs.items():
             checks = checks_by_id(cert)
             for c in checks.values():
-                if c["check"] <= 5:
+                if c["id"] == "assumption.horizon" and controller == "thm1":
+                    # ε_N is proved on [0, T]: no limsup is claimed (moot: not certifiable)
+                    assert c["status"] == V.INCONCLUSIVE and cert["claim"] != "ultimate bound"
+                elif c["check"] <= 5:
                     assert c["status"] in (V.PROVED, V.SAMPLED), (controller, label, c)
             if controller == "thm1":
                 assert checks["closure"]["status"] == V.NOT_CERTIFIABLE
@@ -113,9 +116,11 @@ def test_the_typed_report_agrees_with_its_json(report):
     assert report.verdict == report.data["verdict"]
     lines = report.summary_lines()
     assert lines[-1] == f"verify: {report.data['verdict']} (exit 4)"
-    assert lines[0].startswith("verify: thm1 [paper]: not certifiable; limsup ||x|| <= ")
+    assert lines[0].startswith("verify: thm1 [paper] (every arm of the uncertainty box): not "
+                               "certifiable; no limsup is proved")
     assert "  NOT CERTIFIABLE closure (check 6): not certifiable (proved)" in "\n".join(lines)
-    assert any(line.startswith("verify: thm2 [paper]: proved; ") for line in lines)
+    assert any(line.startswith("verify: thm2 [paper] (every arm of the uncertainty box): "
+                               "proved; limsup ||x|| <= ") for line in lines)
 
 
 def test_tightening_lowers_the_guaranteed_bound(report):

@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from ..caches import cached, disk_cache_dir
+from ..caches import cached, disk_cache_location
 from ..closed_loop import ClosedLoop
 from ..files import write_text
 
@@ -226,7 +226,7 @@ def cache_root() -> Path | None:
     The same variable as the caches of :mod:`flnn_sym.inertia` and
     :mod:`flnn_sym.proof.store`; read at every call.
     """
-    return disk_cache_dir("csim")
+    return disk_cache_location("csim")
 
 
 def library_key(sources: dict[str, str], command: tuple[str, ...],

@@ -12,6 +12,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+from ..checks import format_residual
 from ..document import Block, Figure, Heading, Paragraph, Table
 from .binding import build_controller_library
 from .config import SilUnavailable, require_mujoco
@@ -117,8 +118,9 @@ def sil_section(scenario, *, build: Path, number: str = "11",
                    f"period), the torque held over each period, τ_d as a generalised force "
                    f"at each step's midpoint. The scenario's [sil] effects: {on}. MuJoCo's "
                    f"model agrees with the derived one at {check.states} random states to "
-                   f"M {check.M_rel:.1e}, C q̇ + G {check.bias_rel:.1e}, G "
-                   f"{check.G_rel:.1e} (relative; tolerance {check.rtol:g}). Against the "
+                   f"M {format_residual(check.M_rel)}, C q̇ + G "
+                   f"{format_residual(check.bias_rel)}, G {format_residual(check.G_rel)} "
+                   f"(relative; tolerance {check.rtol:g}). Against the "
                    f"library's own sampled loop (its example: RK4 on the derived model at "
                    f"the same rate, the same held torques) and the continuous closed loop, "
                    f"over t ≥ t_final/2:",)),
