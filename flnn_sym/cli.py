@@ -436,7 +436,10 @@ def _add_verify(sub) -> None:
     p.add_argument("--seed", metavar="S", type=int, default=0,
                    help="root seed of the Monte Carlo draws (default: 0)")
     p.add_argument("--workers", metavar="K", type=int, default=None,
-                   help="local worker processes for the Monte Carlo (default: one per core)")
+                   help="local worker processes for the Monte Carlo; without it, 2 or more "
+                        "build Theorem 2, Theorem 1's true-arm certificate and its scan's "
+                        "residual bounds in a second process, with the same results (default: "
+                        "one per core; 1 computes everything in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run the Monte Carlo on this Dask scheduler instead "
                         "(e.g. tcp://10.0.0.5:8786); same results as locally")

@@ -33,7 +33,8 @@ Modules, by concept:
 - :mod:`.sampled`, :mod:`.lemmas` — a sampled inequality, the run context, the lemmas;
 - :mod:`.checks` — one module per numbered check; :mod:`.registry` — their order,
   :func:`static_checks` and :func:`run_checks`;
-- :mod:`.faults`, :mod:`.montecarlo`, :mod:`.pipeline` (:func:`verify`), :mod:`.results`
+- :mod:`.faults`, :mod:`.montecarlo`, :mod:`.parallel` (the second process of a
+  verification), :mod:`.pipeline` (:func:`verify`), :mod:`.results`
   (the typed results), :mod:`.output` (:func:`write_verify`), :mod:`.certificate_file`
   (``certificate.json``, re-checked by :mod:`flnn_sym.recheck`).
 """

@@ -8,6 +8,12 @@ all of S by branch and bound (:func:`proved_eps`; stored proofs are reused), The
 every x and t (:mod:`flnn_sym.eta_bound`); every check of the registry runs on the default run
 of each design and on every Monte Carlo run. Theorem 1's W is fitted on samples no run
 contributed to, so the checks of ε along the runs use held-out states.
+
+With two or more workers and no Monte Carlo, the parts that need nothing from Theorem 1's
+chain of fits (the residual bounds of its certifiability scan, its ``true arm`` certificate
+and Theorem 2's whole verification) are computed by a second process
+(:mod:`flnn_sym.verify.parallel`) meanwhile: the same functions on the same values, so the
+report is the one a serial run (``workers=1``) writes.
 """
 
 from __future__ import annotations
@@ -732,7 +738,9 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     seed : int
         Root seed of the Monte Carlo draws.
     workers : int or None
-        Local worker processes (default: the number of cores; 1 runs in-process).
+        Local worker processes (default: the number of cores; 1 runs in-process). Without
+        Monte Carlo, 2 or more put the residual bounds of Theorem 1's scan, its ``true arm``
+        certificate and Theorem 2's verification in a second process (same results).
     scheduler : str or None
         Address of a Dask scheduler; when given, the runs go to that cluster.
     tighten : bool
