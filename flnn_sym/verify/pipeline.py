@@ -688,7 +688,18 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   tightened=tightened, monte_carlo=summary, wall=wall)
 
 
-def _second_tasks(theorems: tuple, *, workers: int, common: dict) -> dict:
+def _applies(scenario: Scenario, theorems: tuple) -> bool:
+    """Whether every theorem applies (else the verification stops at once, as it would
+    serially, and no second process is started)."""
+    try:
+        for theorem in theorems:
+            _check_applies(scenario, theorem)
+    except ScenarioError:
+        return False
+    return True
+
+
+def _second_tasks(theorems: tuple, *, common: dict) -> dict:
     """What the second process computes while this one builds Theorem 1's other
     certificates, in the order they are needed: the residual bounds of Theorem 1's
     certifiability scan (without a fault), Theorem 1's true-arm certificate (when the
@@ -781,8 +792,8 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     common = {"scenario": scenario, "monte_carlo": monte_carlo, "seed": seed,
               "tighten": tighten, "fault": fault, "proof_workers": max(1, min(workers, 4)),
               "prove_eps": prove_eps}
-    tasks = _second_tasks(theorems, workers=workers, common=common) \
-        if workers > 1 and not monte_carlo else {}
+    tasks = _second_tasks(theorems, common=common) \
+        if workers > 1 and not monte_carlo and _applies(scenario, theorems) else {}
     with contextlib.ExitStack() as stack:
         second = stack.enter_context(SecondProcess(list(tasks.values()))) if tasks else None
         pending = dict(zip(tasks, second.pending, strict=True)) if tasks else {}
