@@ -8,6 +8,12 @@ all of S by branch and bound (:func:`proved_eps`; stored proofs are reused), The
 every x and t (:mod:`flnn_sym.eta_bound`); every check of the registry runs on the default run
 of each design and on every Monte Carlo run. Theorem 1's W is fitted on samples no run
 contributed to, so the checks of ε along the runs use held-out states.
+
+With two or more workers and no Monte Carlo, the parts that need nothing from Theorem 1's
+chain of fits (the residual bounds of its certifiability scan, its ``true arm`` certificate
+and Theorem 2's whole verification) are computed by a second process
+(:mod:`flnn_sym.verify.parallel`) meanwhile: the same functions on the same values, so the
+report is the one a serial run (``workers=1``) writes.
 """
 
 from __future__ import annotations
@@ -693,7 +699,18 @@ def _verify_controller(*, scenario: Scenario, theorem: Theorem, base_design: Con
                                   tightened=tightened, monte_carlo=summary, wall=wall)
 
 
-def _second_tasks(theorems: tuple, *, workers: int, common: dict) -> dict:
+def _applies(scenario: Scenario, theorems: tuple) -> bool:
+    """Whether every theorem applies (else the verification stops at once, as it would
+    serially, and no second process is started)."""
+    try:
+        for theorem in theorems:
+            _check_applies(scenario, theorem)
+    except ScenarioError:
+        return False
+    return True
+
+
+def _second_tasks(theorems: tuple, *, common: dict) -> dict:
     """What the second process computes while this one builds Theorem 1's other
     certificates, in the order they are needed: the residual bounds of Theorem 1's
     certifiability scan (without a fault), Theorem 1's true-arm certificate (when the
@@ -744,7 +761,9 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     seed : int
         Root seed of the Monte Carlo draws.
     workers : int or None
-        Local worker processes (default: the number of cores; 1 runs in-process).
+        Local worker processes (default: the number of cores; 1 runs in-process). Without
+        Monte Carlo, 2 or more put the residual bounds of Theorem 1's scan, its ``true arm``
+        certificate and Theorem 2's verification in a second process (same results).
     scheduler : str or None
         Address of a Dask scheduler; when given, the runs go to that cluster.
     tighten : bool
@@ -792,8 +811,8 @@ def verify(*, scenario: Scenario, controllers: tuple[str, ...] = THEOREMS,
     common = {"scenario": scenario, "monte_carlo": monte_carlo, "seed": seed,
               "tighten": tighten, "fault": fault, "proof_workers": max(1, min(workers, 4)),
               "prove_eps": prove_eps}
-    tasks = _second_tasks(theorems, workers=workers, common=common) \
-        if workers > 1 and not monte_carlo else {}
+    tasks = _second_tasks(theorems, common=common) \
+        if workers > 1 and not monte_carlo and _applies(scenario, theorems) else {}
     with contextlib.ExitStack() as stack:
         second = stack.enter_context(SecondProcess(list(tasks.values()))) if tasks else None
         pending = dict(zip(tasks, second.pending, strict=True)) if tasks else {}
