@@ -3,8 +3,8 @@
 Stage 1 of the pipeline. :func:`build_dynamics` derives M(q), C(q, q̇) (Christoffel symbols)
 and G(q) of eq. (1) from the kinetic and potential energy of two rigid links with general
 m_i, l_i, l_ci, I_i and g. :func:`printed_model` is Section 4's model in α₁…α₆, as printed
-(with the gravity erratum of SPEC.md fixed). :func:`check_dynamics` proves, by simplifying
-to exactly zero, that the two agree under SPEC's α map, that M = Mᵀ, that Ṁ − 2C is
+(with the gravity erratum of docs/paper.md fixed). :func:`check_dynamics` proves, by simplifying
+to exactly zero, that the two agree under the α map of docs/paper.md, that M = Mᵀ, that Ṁ − 2C is
 skew-symmetric, that H = C q̇ + G, that M q̈ + H is the Euler–Lagrange torque, and that
 M q̈ + H = Y(q, q̇, q̈) α with the regressor Y derived by differentiation.
 
@@ -205,7 +205,7 @@ def printed_model(sym: RobotSymbols, *, gravity_as_ocr: bool = False) -> Dynamic
     sym : RobotSymbols
         The symbols.
     gravity_as_ocr : bool
-        When True, use the OCR's cos(q̇₁ + q̇₂) in G instead of SPEC's cos(q₁ + q₂);
+        When True, use the OCR's cos(q̇₁ + q̇₂) in G instead of the corrected cos(q₁ + q₂);
         only for showing that the checks catch it.
 
     Returns
@@ -233,7 +233,7 @@ def printed_model(sym: RobotSymbols, *, gravity_as_ocr: bool = False) -> Dynamic
 
 
 def alpha_map(sym: RobotSymbols) -> dict[sp.Symbol, sp.Expr]:
-    """SPEC.md's map from the physical parameters to α₁…α₆.
+    """The map from the physical parameters to α₁…α₆ (docs/paper.md).
 
     Parameters
     ----------

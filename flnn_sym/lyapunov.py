@@ -357,7 +357,7 @@ def eq15_rhs(s: LyapunovSymbols, A: sp.Matrix, B: sp.Matrix, W_hat_dot: sp.Matri
 
     Notes
     -----
-    The OCR prints the last term as tr(ŴF⁻¹Ŵᵀ); it is tr(W̃ᵀF⁻¹W̃̇) (SPEC.md).
+    The OCR prints the last term as tr(ŴF⁻¹Ŵᵀ); it is tr(W̃ᵀF⁻¹W̃̇) (docs/paper.md, errata).
     """
     Q = -(A.T * s.P + s.P * A)
     W_tilde = s.W - s.W_hat

@@ -3,7 +3,7 @@
 A scenario holds the true arm, the nominal arm of (4), the uncertainty box the designer
 knows, the gains, the desired trajectory and disturbance, the FLNN, the constants of
 Theorems 1 and 2 and the simulation settings. The package ships the default ``paper``
-scenario (SPEC.md, Section 4); :func:`load_scenario` reads it when no file is given and
+scenario (the paper's Section 4, docs/paper.md); :func:`load_scenario` reads it when no file is given and
 :func:`scenario_to_toml` writes any scenario back as TOML.
 
 Every field is validated on load. A violation raises :class:`ScenarioError`, whose message
@@ -227,7 +227,7 @@ class RobotParams:
 
         Notes
         -----
-        The arm of Lewis, Liu and Yesildirek (1995), the paper's reference [4] (SPEC.md).
+        The arm of Lewis, Liu and Yesildirek (1995), the paper's reference [4] (docs/paper.md).
         """
         return cls(m1=0.8, m2=2.3, l1=1.0, l2=1.0, lc1=1.0, lc2=1.0, I1=0.0, I2=0.0, g=9.8)
 
@@ -277,7 +277,7 @@ class RobotParams:
 
         Notes
         -----
-        SPEC.md's map; :mod:`flnn_sym.dynamics` proves it symbolically.
+        The map of docs/paper.md; :mod:`flnn_sym.dynamics` proves it symbolically.
         """
         a2 = self.m2 * self.lc2**2 + self.I2
         return np.array([
@@ -1549,7 +1549,7 @@ def default_scenario_path() -> Path:
 
     Notes
     -----
-    SPEC.md's Section 4 scenario.
+    The paper's Section 4 scenario (docs/paper.md).
     """
     return Path(str(resources.files("flnn_sym") / "data" / "paper.toml"))
 

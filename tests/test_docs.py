@@ -162,7 +162,7 @@ def test_readme_is_short_and_starts_with_the_two_commands():
     lines = text.splitlines()
     assert len(lines) < 150, f"README.md has {len(lines)} lines"
     assert lines[0].startswith("# ") and lines[1] == ""
-    assert lines[2:6] == ["```sh", *QUICK_START, "```"], lines[2:6]
+    assert lines[2:8] == ["## Quick start", "", "```sh", *QUICK_START, "```"], lines[2:8]
 
 
 @pytest.mark.fast
