@@ -3,8 +3,8 @@
 A scenario holds the true arm, the nominal arm of (4), the uncertainty box the designer
 knows, the gains, the desired trajectory and disturbance, the FLNN, the constants of
 Theorems 1 and 2 and the simulation settings. The package ships the default ``paper``
-scenario (the paper's Section 4, docs/paper.md); :func:`load_scenario` reads it when no file is given and
-:func:`scenario_to_toml` writes any scenario back as TOML.
+scenario (the paper's Section 4, docs/paper.md); :func:`load_scenario` reads it when no file
+is given and :func:`scenario_to_toml` writes any scenario back as TOML.
 
 Every field is validated on load. A violation raises :class:`ScenarioError`, whose message
 is one line naming the field and the rule; the command line turns it into exit code 2.

@@ -16,9 +16,9 @@ DIGESTS = {
         "22182ae91f2eb66c566b54554e336659c6401ba7246acb29dfc771eab7abe4a6",
     "eps-f99115b9a0e9ce18a7302297-a46219473be7.json":
         "f41354cb4ca867c0fc014dc785791a42801b0f6fe924d781ccc56874b283febd",
-    "sups-10d03be67b72dec473faa8f8aeb728f9.json":
-        "f8d5db716a34de619713cf6d646abfe518e9f6bf1949df23124f7e6b4b5c6b3f",
-    "sups-366d909e3c665bb86201833145f5c921.json":
-        "5390e150f85cbe742fb003d1d27bd80a97ec9b39645a4a26b860579a36cd288d",
+    "sups-6760d9fc2a6d075cb86b7ca3e01de88b.json":
+        "91464049ceac7a301abf5c96573b02821d8cd275a3d34ac192bcf5008e81cd6e",
+    "sups-e742704757e7d6dc04d4c1d56f4216f1.json":
+        "80239624620f0d2ef1bd1f1f7677f1956c5ec076a599d19c9754ace1648ff45b",
 }
 """Entry file name to the SHA-256 (hex) of its bytes."""
