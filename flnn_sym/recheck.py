@@ -1251,14 +1251,6 @@ GLOBAL_SEARCH_SCALE = 20.0
 """How far beyond S's x-box the search for a counterexample to a global η looks."""
 
 
-def _eps_arms(document_cert: dict) -> str:
-    """``true`` when the file claims ε_N for the true arm only (``status.eps_N.arms``)."""
-    arms = document_cert.get("status", {}).get("eps_N", {}).get("arms", "box")
-    if arms not in ("true", "box"):
-        raise CertificateFileError("status.eps_N.arms", "must be 'true' or 'box'")
-    return arms
-
-
 TIME_SEARCH_FACTOR = 100.0
 """A claim for every t >= 0 is searched on t in [0, TIME_SEARCH_FACTOR · T]: a disturbance
 that is not periodic may exceed η only long after the simulated horizon."""
