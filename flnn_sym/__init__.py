@@ -4,29 +4,31 @@ Pipeline stages, each a module that imports only earlier ones:
 
 - :mod:`flnn_sym.caches` — the one cache policy: registered caches, read-only arrays.
 - :mod:`flnn_sym.progress` — progress bars and lines of the long computations.
-- :mod:`flnn_sym.checks` — the record of a machine check and the symbolic prover.
+- :mod:`flnn_sym.derivation.checks` — the record of a machine check and the symbolic prover.
 - :mod:`flnn_sym.expressions` — safe expressions of time; SymPy → CasADi.
 - :mod:`flnn_sym.scenario` — TOML scenarios as validated frozen dataclasses.
-- :mod:`flnn_sym.dynamics` — M, C, G from the Lagrangian, proved against Section 4.
-- :mod:`flnn_sym.inertia` — certified m and c₀ of eq. (11) by interval arithmetic.
-- :mod:`flnn_sym.lyapunov_design` — the numeric A, B and P of AᵀP + PA = −Q.
-- :mod:`flnn_sym.error_system` — (3), (5), (9) proved; the checks of P.
-- :mod:`flnn_sym.lyapunov` — Theorem 1's chain (13)–(20) and the completed Theorem 2.
-- :mod:`flnn_sym.derive` — runs the symbolic stages and writes ``derivations/``.
+- :mod:`flnn_sym.model.paper` — M, C, G from the Lagrangian, proved against Section 4.
+- :mod:`flnn_sym.certify.inertia` — certified m and c₀ of eq. (11) by interval arithmetic.
+- :mod:`flnn_sym.design.lyapunov_design` — the numeric A, B and P of AᵀP + PA = −Q.
+- :mod:`flnn_sym.design.error_system` — (3), (5), (9) proved; the checks of P.
+- :mod:`flnn_sym.derivation.lyapunov` — Theorem 1's chain (13)–(20) and the completed Theorem 2.
+- :mod:`flnn_sym.derivation.derive` — runs the symbolic stages and writes ``derivations/``.
 - :mod:`flnn_sym.trajectory` — q_d(t), τ_d(t) and their derivatives as CasADi functions.
-- :mod:`flnn_sym.flnn` — the network of (6): input p, sigmoid or RBF φ.
-- :mod:`flnn_sym.controller` — ct, nn, thm1, thm2 as CasADi functions; the closed loop.
-- :mod:`flnn_sym.theorem` — the Theorem type (thm1, thm2) of certificates and verification.
-- :mod:`flnn_sym.closed_loop` — the closed loop as a value; its one CVODES integrator builder.
-- :mod:`flnn_sym.csim` — the closed loop compiled: CasADi's C over a BDF integrator in C.
-- :mod:`flnn_sym.simulate` — closed-loop runs (compiled, or CVODES), batches, figures (Section 4).
-- :mod:`flnn_sym.certificate` — ideal weights W, ε_N, η and the constants of (18).
+- :mod:`flnn_sym.design.flnn` — the network of (6): input p, sigmoid or RBF φ.
+- :mod:`flnn_sym.design.controller` — ct, nn, thm1, thm2 as CasADi functions; the closed loop.
+- :mod:`flnn_sym.design.theorem` — the Theorem type (thm1, thm2) of certificates and verification.
+- :mod:`flnn_sym.simulation.closed_loop` — the closed loop as a value; its one CVODES integrator
+builder.
+- :mod:`flnn_sym.simulation.csim` — the closed loop compiled: CasADi's C over a BDF integrator in C.
+- :mod:`flnn_sym.simulation.simulate` — closed-loop runs (compiled, or CVODES), batches, figures
+(Section 4).
+- :mod:`flnn_sym.certify.certificate` — ideal weights W, ε_N, η and the constants of (18).
 - :mod:`flnn_sym.verify` — the checks of the bound along simulated runs, Monte Carlo.
 - :mod:`flnn_sym.proof` — ε_N by branch and bound; sealed proof stores; the libm check.
 - :mod:`flnn_sym.codegen` — the controller as a C99 library (CasADi CodeGenerator).
 - :mod:`flnn_sym.sil` — the generated C against MuJoCo's simulation of the arm.
 - :mod:`flnn_sym.bench` — speed against baselines run in the same process.
-- :mod:`flnn_sym.document`, :mod:`flnn_sym.report` — the report, Markdown and HTML.
+- :mod:`flnn_sym.derivation.document`, :mod:`flnn_sym.report.build` — the report, Markdown and HTML.
 - :mod:`flnn_sym.cli` — the ``flnn-sym`` command.
 
 The names below are re-exported lazily (PEP 562): ``import flnn_sym`` loads none of the
@@ -40,24 +42,24 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "Check": "checks",
-    "StageResult": "checks",
+    "Check": "derivation.checks",
+    "StageResult": "derivation.checks",
     "clear_caches": "caches",
     "RobotParams": "scenario",
     "Scenario": "scenario",
     "ScenarioError": "scenario",
     "load_scenario": "scenario",
     "scenario_to_toml": "scenario",
-    "robot_symbols": "dynamics",
-    "build_dynamics": "dynamics",
-    "printed_model": "dynamics",
-    "model_functions": "dynamics",
-    "InertiaBounds": "inertia",
-    "inertia_bounds": "inertia",
-    "CONTROLLERS": "controller",
-    "controller_design": "controller",
-    "controller_functions": "controller",
-    "SimulationError": "simulate",
+    "robot_symbols": "model.paper",
+    "build_dynamics": "model.paper",
+    "printed_model": "model.paper",
+    "model_functions": "model.paper",
+    "InertiaBounds": "certify.inertia",
+    "inertia_bounds": "certify.inertia",
+    "CONTROLLERS": "design.controller",
+    "controller_design": "design.controller",
+    "controller_functions": "design.controller",
+    "SimulationError": "simulation.simulate",
 }
 
 __all__ = list(_EXPORTS)

@@ -2,7 +2,7 @@
 
 Each entry times one piece of flnn_sym against a straightforward reference and reports the
 ratio (how many times faster). ``simulate_thm1`` times the default Theorem 1 simulation
-(the compiled closed loop of :mod:`flnn_sym.csim`, or CVODES where no C compiler works)
+(the compiled closed loop of :mod:`flnn_sym.simulation.csim`, or CVODES where no C compiler works)
 against ``scipy.integrate.solve_ivp`` (LSODA, the same tolerances) over a NumPy right-hand
 side written directly from the paper's equations, and reports the largest difference of the
 two trajectories' tracking errors. ``simulate_compiled_vs_cvodes`` times the compiled path
@@ -50,18 +50,18 @@ from .codegen.literals import c_array, c_real
 from .codegen.names import DEFAULT_PREFIX, resolve_controllers
 from .codegen.render import render
 from .codegen.vectors import TEST_VECTOR_SEED
-from .controller import (
+from .design.controller import (
     DELTA_SIZE,
     ControllerDesign,
     controller_design,
     controller_functions,
     initial_state,
 )
-from .csim import agreement
 from .expressions import T
 from .files import write_text
 from .scenario import RobotParams, Scenario
-from .simulate import simulate, simulate_batch
+from .simulation.csim import agreement
+from .simulation.simulate import simulate, simulate_batch
 from .trajectory import trajectory_expressions, trajectory_function
 
 __all__ = ["BENCHES", "TARGET_STEP_NS", "HAND_RATIO_LIMIT", "numpy_thm1_rhs", "numpy_step",
@@ -159,7 +159,8 @@ def bench_simulate_thm1(*, scenario: Scenario, runs: int = 5) -> dict:
     -------
     dict
         ``name, value, unit, baseline, baseline_value, ratio, runs, max_error_difference,
-        integrator`` (the name of the integrator :func:`flnn_sym.simulate.simulate` used).
+        integrator`` (the name of the integrator :func:`flnn_sym.simulation.simulate.simulate`
+        used).
 
     Notes
     -----
@@ -208,18 +209,19 @@ def bench_simulate_compiled_vs_cvodes(*, scenario: Scenario, runs: int = 5,
     dict
         ``name, controller, value, unit, baseline, baseline_value, ratio, runs``, the
         agreement of the
-        two (:func:`flnn_sym.csim.agreement`: ``max_e_difference``,
+        two (:func:`flnn_sym.simulation.csim.agreement`: ``max_e_difference``,
         ``max_state_relative_difference``, ``agrees``) and each integrator's counters
         (``counters``, ``baseline_counters``: steps, right-hand-side calls, Jacobians, …).
 
     Raises
     ------
-    flnn_sym.csim.CompilerUnavailable
+    flnn_sym.simulation.csim.CompilerUnavailable
         Without a working C compiler.
 
     Notes
     -----
-    Both are :func:`flnn_sym.simulate.simulate` (outputs included), warmed up first so that
+    Both are :func:`flnn_sym.simulation.simulate.simulate` (outputs included), warmed up first so
+    that
     neither pays for building its integrator or library.
     """
     results, times = {}, {}
@@ -266,7 +268,7 @@ def bench_simulate_batch(*, scenario: Scenario, runs: int = 16, repeats: int = 3
     The batch draws nothing: every run is the default one, so only speed differs. Both go
     through the default integrator (compiled where a C compiler works): the batch on
     ``threads`` threads and without the per-sample outputs, the baseline one
-    :func:`flnn_sym.simulate.simulate` call after another.
+    :func:`flnn_sym.simulation.simulate.simulate` call after another.
     """
     def column(v):
         return np.tile(np.asarray(v, dtype=float)[:, None], (1, runs))
@@ -973,9 +975,9 @@ def _registry() -> dict[str, Callable[..., dict]]:
 
 
 def _tune_iteration(*, scenario: Scenario) -> dict:
-    """``tune_iteration``: :func:`flnn_sym.tune.bench_iteration` (the scenario's limits need
+    """``tune_iteration``: :func:`flnn_sym.tune.search.bench_iteration` (the scenario's limits need
     not be set: one evaluation measures the runs, it checks no limit)."""
-    from .tune import bench_iteration
+    from .tune.search import bench_iteration
 
     return bench_iteration(scenario=scenario)
 

@@ -12,7 +12,7 @@ then raises ``ValueError: assignment destination is read-only`` instead of silen
 changing the value for everybody else.
 
 A cache on disk holds data, not proof: what is read back is re-checked before it is used
-(see :func:`flnn_sym.inertia.inertia_bounds`).
+(see :func:`flnn_sym.certify.inertia.inertia_bounds`).
 """
 
 from __future__ import annotations
@@ -170,7 +170,7 @@ def disk_cache_location(name: str) -> Path | None:
     Notes
     -----
     For a cache that handles an unusable location itself and says so in its results (the
-    compiled closed loops of :mod:`flnn_sym.csim`); every other cache uses
+    compiled closed loops of :mod:`flnn_sym.simulation.csim`); every other cache uses
     :func:`disk_cache_dir`.
     """
     root = os.environ.get("FLNN_SYM_CACHE_DIR", "")

@@ -131,7 +131,7 @@ def _out_dir(value: str, option: str = "--out") -> Path:
 
 # --------------------------------------------------------------------------- commands
 def _cmd_derive(args: argparse.Namespace) -> int:
-    from .derive import derive, write_derivation
+    from .derivation.derive import derive, write_derivation
 
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)
@@ -148,7 +148,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .simulate import run_simulations
+    from .simulation.simulate import run_simulations
 
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)
@@ -216,7 +216,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import build_report, default_report_dir
+    from .report.build import build_report, default_report_dir
 
     scenario = load_scenario(args.scenario)
     out = _out_dir(args.out) if args.out is not None else default_report_dir(scenario)
@@ -269,7 +269,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_certificate(args: argparse.Namespace) -> int:
-    from .recheck import CertificateFileError, check_certificate, read_certificate_file
+    from .certify.recheck import CertificateFileError, check_certificate, read_certificate_file
 
     path = Path(args.file)
     if not args.file or "\0" in args.file:
@@ -295,7 +295,7 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune import GAIN_PAIRS, TuneError, tune, write_tune
+    from .tune.search import GAIN_PAIRS, TuneError, tune, write_tune
 
     for option, value, low, high in (("--budget", args.budget, 1, 10**6),
                                      ("--monte-carlo", args.monte_carlo, 0, 10**4),
@@ -529,7 +529,7 @@ def _add_check_certificate(sub) -> None:
 
 def _add_tune(sub) -> None:
     """Add the ``tune`` command to the sub-parsers ``sub``."""
-    from .tune import GAIN_PAIRS, GAIN_RANGES, GAIN_SHARE
+    from .tune.search import GAIN_PAIRS, GAIN_RANGES, GAIN_SHARE
 
     p = sub.add_parser("tune", help="search the design for the smallest proved bound within "
                                     "the arm's torque limits",

@@ -131,10 +131,10 @@ GAIN_CONDITION_MAX = 1e3
 """A condition number κ(k_p, k_v) = ‖A‖₂‖P_I‖₂ of the Lyapunov equation (P_I solves
 AᵀP + PA = −I) up to which a backward-stable solver is sure to leave a relative residual of
 about c·eps·κ <= 4.4e-13 for any Q (c < 2 measured over k_p, k_v ∈ [1e-8, 1e8]), inside the
-tolerance 1e-12 of :func:`flnn_sym.lyapunov_design.solve_lyapunov`. A sufficient condition,
+tolerance 1e-12 of :func:`flnn_sym.design.lyapunov_design.solve_lyapunov`. A sufficient condition,
 not a rule of the scenario, which judges the gains by the residual P attains
 (:func:`lyapunov_gate_residual`: k_p = 400, k_v = 40 has κ = 2035 and residual 4.3e-14);
-:mod:`flnn_sym.tune` bounds its gain search by it."""
+:mod:`flnn_sym.tune.search` bounds its gain search by it."""
 
 SPD_EIGENVALUE_MIN = 1.0 / MAX_MAGNITUDE
 """Smallest eigenvalue of F, Q and Γ: their inverses enter the bounds (λ_max(F⁻¹),
@@ -277,7 +277,7 @@ class RobotParams:
 
         Notes
         -----
-        The map of docs/paper.md; :mod:`flnn_sym.dynamics` proves it symbolically.
+        The map of docs/paper.md; :mod:`flnn_sym.model.paper` proves it symbolically.
         """
         a2 = self.m2 * self.lc2**2 + self.I2
         return np.array([
@@ -300,7 +300,7 @@ class Interval:
 
     Notes
     -----
-    A point (lo = hi) means the parameter is known exactly; :mod:`flnn_sym.inertia`
+    A point (lo = hi) means the parameter is known exactly; :mod:`flnn_sym.certify.inertia`
     then substitutes it instead of splitting it.
     """
 
@@ -934,8 +934,8 @@ def gain_condition(kp: float, kv: float) -> float:
     A = [[0, I], [−k_p I, −k_v I]] is A₂ ⊗ I with A₂ = [[0, 1], [−k_p, −k_v]], so the
     solution of AᵀP + PA = −I is P₂ ⊗ I with the closed form p₁₂ = 1/(2k_p),
     p₂₂ = (k_p + 1)/(2k_p k_v), p₁₁ = (k_v² + k_p² + k_p)/(2k_p k_v) (this is
-    :func:`flnn_sym.error_system.lyapunov_closed_form` at q = 1); the 2-norms of A and P are
-    those of A₂ and P₂. :mod:`flnn_sym.tune` bounds its gain search by
+    :func:`flnn_sym.design.error_system.lyapunov_closed_form` at q = 1); the 2-norms of A and P are
+    those of A₂ and P₂. :mod:`flnn_sym.tune.search` bounds its gain search by
     :data:`GAIN_CONDITION_MAX`.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -970,7 +970,7 @@ def run_bytes(neurons: int, samples: int) -> int:
     Notes
     -----
     :data:`MAX_RUN_BYTES` bounds it; the sizes are those of
-    :func:`flnn_sym.controller.state_size` and of the closed loop's ``outputs``.
+    :func:`flnn_sym.design.controller.state_size` and of the closed loop's ``outputs``.
     """
     state = 4 + 2 * neurons + 5
     outputs = 7 * 2 + neurons
@@ -1025,13 +1025,13 @@ def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
     -------
     float
         ‖AᵀP + PA + Q‖_F / ‖Q‖_F of the computed P, in rational arithmetic and rounded up
-        (:func:`flnn_sym.lyapunov_design.lyapunov_residual`); inf when P is not finite.
+        (:func:`flnn_sym.design.lyapunov_design.lyapunov_residual`); inf when P is not finite.
 
     Notes
     -----
     P comes from SciPy's Bartels–Stewart solver (``solve_continuous_lyapunov``), which is
     what python-control's ``lyap`` runs where Slycot is not installed, so this is the
-    residual of the P the design uses (:func:`flnn_sym.lyapunov_design.solve_lyapunov`;
+    residual of the P the design uses (:func:`flnn_sym.design.lyapunov_design.solve_lyapunov`;
     where Slycot is installed, the design checks its own P the same way). The solver
     matters: for k_p = 1e-12, k_v = 16 (Q = 10 I) Bartels–Stewart leaves 2.5e-2 where LU on
     the Kronecker form leaves 1e-13, so no other solver may stand in for the design's. SciPy,
@@ -1039,7 +1039,7 @@ def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
     """
     import scipy.linalg
 
-    from .lyapunov_design import lyapunov_residual, state_matrices
+    from .design.lyapunov_design import lyapunov_residual, state_matrices
 
     A, _ = state_matrices(gains)
     Q_array = np.array(Q, dtype=float)
@@ -1064,7 +1064,7 @@ def check_simulation(sim: SimulationConfig, *, names: dict[str, str] | None = No
         The settings (``x_max`` is not checked here: its rule needs x(0)).
     names : dict of str to str or None
         How to name each field in the error (default ``simulation.<key>``); e.g. the
-        argument name where :func:`flnn_sym.simulate.simulate` was given the value.
+        argument name where :func:`flnn_sym.simulation.simulate.simulate` was given the value.
     grid : bool
         Check the horizon and the grid too (False: the tolerances only).
 
@@ -1522,7 +1522,7 @@ def parse_scenario(raw: dict) -> Scenario:
     sil = _sil(raw.get("sil", {}), "sil", sim.t_final, deployment.rate_hz)
 
     # last, since it solves P (and imports SciPy): every other rule is cheaper
-    from .lyapunov_design import LYAP_RTOL
+    from .design.lyapunov_design import LYAP_RTOL
 
     residual = lyapunov_gate_residual(gains, theorem1.Q)
     if not residual <= LYAP_RTOL:

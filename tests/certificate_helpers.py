@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flnn_sym import recheck as R
+from flnn_sym.certify import recheck as R
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.verify.certificate_file import FORMAT
 

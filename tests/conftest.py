@@ -13,7 +13,7 @@ import tempfile
 import numpy as np
 import pytest
 
-from flnn_sym.inertia import inertia_bounds
+from flnn_sym.certify.inertia import inertia_bounds
 from flnn_sym.scenario import load_scenario
 
 TOOL_PACKAGES = {

@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from tolerances import STIFF_GLOBAL_FACTOR, STIFF_REFERENCE_RTOL, STIFF_SHRINK_FACTOR
 
-from flnn_sym.csim import STRICT_CFLAGS, Status
+from flnn_sym.simulation.csim import STRICT_CFLAGS, Status
 
 DRIVER = Path(__file__).parent / "data" / "stiff_driver.c"
 TOLERANCES = (1e-4, 1e-6, 1e-8)
@@ -61,7 +61,7 @@ PROBLEMS = {
 def stiff_library(tmp_path_factory):
     """bdf.c and the driver, compiled with the package's strict flags."""
     directory = tmp_path_factory.mktemp("bdf_stiff")
-    source = resources.files("flnn_sym.csim")
+    source = resources.files("flnn_sym.simulation.csim")
     for name in ("bdf.c", "bdf.h"):
         (directory / name).write_text(source.joinpath(name).read_text())
     library = directory / "stiff.so"

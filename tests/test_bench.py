@@ -26,7 +26,7 @@ from flnn_sym.bench import (
 )
 from flnn_sym.cli import main
 from flnn_sym.codegen.vectors import _semi_implicit_step
-from flnn_sym.controller import controller_design, controller_functions
+from flnn_sym.design.controller import controller_design, controller_functions
 
 ENTRY_KEYS = {"name", "value", "unit", "baseline", "baseline_value", "ratio"}
 
@@ -198,8 +198,9 @@ def test_tune_iteration_entry_times_both_backends(paper_scenario, monkeypatch):
     torques, and the baseline really ran CVODES (a batch that records its backend)."""
     import dataclasses
 
-    import flnn_sym.simulate as simulate_module
-    from flnn_sym.tune import bench_iteration
+    from flnn_sym.tune.search import bench_iteration
+
+    import flnn_sym.simulation.simulate as simulate_module
 
     short = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
         paper_scenario.simulation, t_final=2.0))

@@ -84,7 +84,7 @@ def test_a_write_that_fails_later_turns_the_cache_off_once(tmp_path, monkeypatch
 def test_the_proof_store_and_the_inertia_cache_run_without_the_disk(tmp_path, monkeypatch,
                                                                    capsys, fresh):
     """The stores skip an unusable cache: nothing is read or written, nothing raises."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
     from flnn_sym.proof import store
     from flnn_sym.scenario import load_scenario
 
@@ -104,8 +104,9 @@ def test_a_tune_run_whose_cache_write_fails_is_still_returned(tmp_path, monkeypa
                                                              fresh):
     """The tune store wrote its new entry without a guard: a full or read-only disk raised
     after the minutes of the search. Now the run is returned and the cache turned off."""
-    from flnn_sym import files, tune_store
+    from flnn_sym import files
     from flnn_sym.scenario import load_scenario, scenario_to_toml
+    from flnn_sym.tune import store as tune_store
 
     scenario = load_scenario()
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
@@ -147,7 +148,7 @@ def test_a_command_runs_with_a_cache_path_that_is_a_file(tmp_path):
                                      + "}", "\0\0\0", ""])
 def test_a_corrupted_inertia_cache_file_is_recomputed(content, tmp_path, monkeypatch, fresh):
     """A cache file nested 10⁵ deep made json recurse out of the stack; it is no entry."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
     from flnn_sym.scenario import PARAM_NAMES, Interval, UncertaintyBox
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))

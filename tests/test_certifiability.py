@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/certifiability.py: the LP lower bound holds for every W, and the closure
+"""Tests of flnn_sym/certify/certifiability.py: the LP lower bound holds for every W, and the
+closure
 bound proves that no Theorem 1 certificate closes on the default scenario's boxes, but does
 not claim it where a certificate can close."""
 
@@ -10,9 +11,9 @@ import mpmath
 import numpy as np
 import pytest
 
-from flnn_sym import certifiability as cf
-from flnn_sym import certificate as C
-from flnn_sym.controller import controller_design
+from flnn_sym.certify import certifiability as cf
+from flnn_sym.certify import certificate as C
+from flnn_sym.design.controller import controller_design
 
 iv = mpmath.iv
 

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/certificate.py: exact arithmetic, the fits, the constants, tightening."""
+"""Tests of flnn_sym/certify/certificate.py: exact arithmetic, the fits, the constants,
+tightening."""
 
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ import numpy as np
 import pytest
 from tolerances import CLOSED_FORM_FIT_RTOL, DUALITY_GAP_RTOL, NUMERIC_RTOL
 
-from flnn_sym import certificate as C
-from flnn_sym.controller import controller_design
-from flnn_sym.error_system import lyapunov_design
-from flnn_sym.simulate import simulate
-from flnn_sym.theorem import Theorem
+from flnn_sym.certify import certificate as C
+from flnn_sym.design.controller import controller_design
+from flnn_sym.design.error_system import lyapunov_design
+from flnn_sym.design.theorem import Theorem
+from flnn_sym.simulation.simulate import simulate
 
 
 @pytest.fixture(scope="module")

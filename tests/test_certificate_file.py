@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from flnn_sym import recheck as R
+from flnn_sym.certify import recheck as R
 from flnn_sym.scenario import parse_scenario
 from flnn_sym.verify import certificate_document, verify, write_certificate, write_verify
 from flnn_sym.verify.certificate_file import FORMAT
@@ -76,7 +76,7 @@ def test_every_certificate_is_written_with_its_constants(document, report):
 
 def test_each_constant_has_a_status_method_and_direction(document):
     status = document["certificates"][0]["status"]
-    # η is proved for every x (flnn_sym.eta_bound), and the file says so and for which arms
+    # η is proved for every x (flnn_sym.certify.eta_bound), and the file says so and for which arms
     assert status["eta"]["status"] == "proved" and status["eta"]["direction"] == "upper"
     assert status["eta"]["global"] is True and status["eta"]["arms"] == "box"
     assert status["c0"]["status"] == "proved" and status["m"]["direction"] == "lower"
@@ -144,7 +144,7 @@ def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
 
 
 def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds, monkeypatch):
-    from flnn_sym.certificate import model_error_function
+    from flnn_sym.certify.certificate import model_error_function
 
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
     doc = _simulated_arm(document)

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/checks.py: the provers every derivation stage rests on, each shown to
+"""Tests of flnn_sym/derivation/checks.py: the provers every derivation stage rests on, each shown
+to
 reject a wrong identity, a wrong certificate and a non-manifest sign."""
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ import dataclasses
 import pytest
 import sympy as sp
 
-from flnn_sym import checks
+from flnn_sym.derivation import checks
 
 pytestmark = pytest.mark.fast
 

@@ -234,9 +234,10 @@ def test_help_is_plain_text(path, cli):
 def test_plain_text_removes_the_markup_and_keeps_the_names():
     from flnn_sym.cli import plain_text
 
-    assert plain_text("``derive`` writes :func:`flnn_sym.derive.derive`'s output") == \
-        "derive writes flnn_sym.derive.derive's output"
-    assert plain_text(":mod:`~flnn_sym.csim`, :data:`LIMIT`, `x`") == "flnn_sym.csim, LIMIT, x"
+    assert plain_text("``derive`` writes :func:`flnn_sym.derivation.derive.derive`'s output") == \
+        "derive writes flnn_sym.derivation.derive.derive's output"
+    assert plain_text(":mod:`~flnn_sym.simulation.csim`, :data:`LIMIT`, `x`") == \
+        "flnn_sym.simulation.csim, LIMIT, x"
     assert plain_text("a ``b\nc`` d") == "a b\nc d"
     assert plain_text("no markup: 2 * 3") == "no markup: 2 * 3"
 

@@ -47,7 +47,7 @@ from flnn_sym.codegen import (
 )
 from flnn_sym.codegen import library as library_module
 from flnn_sym.codegen import render as render_module
-from flnn_sym.controller import controller_design, controller_functions
+from flnn_sym.design.controller import controller_design, controller_functions
 
 pytestmark = pytest.mark.needs("gcc")
 

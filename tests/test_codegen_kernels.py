@@ -19,7 +19,7 @@ from flnn_sym.codegen.kernels import (
     unguarded_norms,
     warning_free,
 )
-from flnn_sym.controller import controller_design, controller_functions
+from flnn_sym.design.controller import controller_design, controller_functions
 
 
 def _divisions(fn: ca.Function, constants: int) -> tuple[int, int]:

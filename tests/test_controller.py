@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/controller.py and flnn_sym/flnn.py: the four laws against NumPy."""
+"""Tests of flnn_sym/design/controller.py and flnn_sym/design/flnn.py: the four laws against
+NumPy."""
 
 import casadi as ca
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 from tolerances import NUMERIC_ATOL, NUMERIC_RTOL
 
 from flnn_sym.bench import numpy_thm1_rhs
-from flnn_sym.controller import (
+from flnn_sym.design.controller import (
     CONTROLLERS,
     DELTA_SIZE,
     ConstantsLayout,
@@ -16,7 +17,7 @@ from flnn_sym.controller import (
     state_size,
     unpack_state,
 )
-from flnn_sym.flnn import flnn_function, norm
+from flnn_sym.design.flnn import flnn_function, norm
 from flnn_sym.scenario import FLNNConfig
 
 

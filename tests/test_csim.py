@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from tolerances import CSIM_E_ATOL, CSIM_STATE_RTOL
 
-from flnn_sym.closed_loop import ClosedLoop
-from flnn_sym.csim import (
+from flnn_sym.simulation.closed_loop import ClosedLoop
+from flnn_sym.simulation.csim import (
     COUNTER_NAMES,
     STRICT_CFLAGS,
     CompilerUnavailable,
@@ -23,9 +23,9 @@ from flnn_sym.csim import (
     compiled_loop,
     write_sources,
 )
-from flnn_sym.csim import build as csim_build
-from flnn_sym.csim import library as csim_library
-from flnn_sym.simulate import (
+from flnn_sym.simulation.csim import build as csim_build
+from flnn_sym.simulation.csim import library as csim_library
+from flnn_sym.simulation.simulate import (
     SimulationError,
     run_simulations,
     simulate,
@@ -192,7 +192,7 @@ def test_disk_cache_is_reused_and_a_corrupted_library_is_rebuilt(pairs, paper_sc
 
 @pytest.mark.fast
 def test_status_and_counters_are_those_of_bdf_h():
-    header = resources.files("flnn_sym.csim").joinpath("bdf.h").read_text()
+    header = resources.files("flnn_sym.simulation.csim").joinpath("bdf.h").read_text()
 
     def enum(name):
         body = re.search(r"enum " + name + r" \{(.*?)\};", header, re.S).group(1)
@@ -214,7 +214,7 @@ def _compile_strict(compiler, directory, names):
 
 def _integrator_strict(compiler, tmp_path):
     """bdf.c alone (it needs nothing generated), and -ffast-math refused."""
-    source = resources.files("flnn_sym.csim")
+    source = resources.files("flnn_sym.simulation.csim")
     for name in ("bdf.c", "bdf.h"):
         (tmp_path / name).write_text(source.joinpath(name).read_text())
     _compile_strict(compiler, tmp_path, ("bdf.c",))

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/derive.py: the committed derivations/ is current, output is deterministic,
+"""Tests of flnn_sym/derivation/derive.py: the committed derivations/ is current, output is
+deterministic,
 and ``flnn-sym derive`` exits 1 when a check fails."""
 
 from __future__ import annotations
@@ -12,10 +13,10 @@ from pathlib import Path
 import pytest
 
 from flnn_sym import cli
-from flnn_sym import derive as derive_module
-from flnn_sym.checks import Check, StageResult
-from flnn_sym.derive import DOCUMENTS, derive, write_derivation
-from flnn_sym.document import Heading, Paragraph
+from flnn_sym.derivation import derive as derive_module
+from flnn_sym.derivation.checks import Check, StageResult
+from flnn_sym.derivation.derive import DOCUMENTS, derive, write_derivation
+from flnn_sym.derivation.document import Heading, Paragraph
 
 DERIVATIONS = Path(__file__).resolve().parent.parent / "derivations"
 STALE = "derivations/ is stale: run `flnn-sym derive` and commit the result"

@@ -221,7 +221,7 @@ def test_links_land(name):
 @pytest.mark.fast
 @pytest.mark.parametrize("name", sorted(pages()))
 def test_named_paths_exist(name):
-    """A path of the repository named in code font (`flnn_sym/tuned/`) exists."""
+    """A path of the repository named in code font (`flnn_sym/tune/tuned/`) exists."""
     for token in re.findall(r"`([^`\n]+)`", pages()[name]):
         word = token.split()[0] if token.split() else ""
         if word.startswith(REPO_ROOTS) and not re.search(r"[<>*{}]|DIR", word):

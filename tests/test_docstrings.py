@@ -24,8 +24,8 @@ MODULES = sorted(info.name for info in pkgutil.walk_packages(flnn_sym.__path__,
 
 
 def test_modules_are_discovered():
-    assert {"flnn_sym.scenario", "flnn_sym.dynamics", "flnn_sym.inertia",
-            "flnn_sym.expressions", "flnn_sym.checks", "flnn_sym.cli"} <= set(MODULES)
+    assert {"flnn_sym.scenario", "flnn_sym.model.paper", "flnn_sym.certify.inertia",
+            "flnn_sym.expressions", "flnn_sym.derivation.checks", "flnn_sym.cli"} <= set(MODULES)
 
 
 def _documented_names(doc: NumpyDocString) -> set[str]:

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/document.py and of the LaTeX subset of flnn_sym/notation.py: formulas
+"""Tests of flnn_sym/derivation/document.py and of the LaTeX subset of
+flnn_sym/derivation/notation.py: formulas
 in LaTeX, SymPy or both, equation tags, check references and tables, lists, prose."""
 
 import xml.etree.ElementTree as ET
@@ -6,8 +7,8 @@ import xml.etree.ElementTree as ET
 import pytest
 import sympy as sp
 
-from flnn_sym.checks import Check, StageResult
-from flnn_sym.document import (
+from flnn_sym.derivation.checks import Check, StageResult
+from flnn_sym.derivation.document import (
     Bullets,
     CheckRef,
     Checks,
@@ -19,7 +20,7 @@ from flnn_sym.document import (
     to_html,
     to_markdown,
 )
-from flnn_sym.notation import latex_to_mathml
+from flnn_sym.derivation.notation import latex_to_mathml
 
 pytestmark = pytest.mark.fast
 
@@ -156,7 +157,7 @@ def test_stage_result_renders_its_blocks():
 def test_round_off_residuals_print_the_same_on_every_machine(one_machine, another):
     """Round-off differs between machines in its digits (4.4e-15 against 5e-15 was seen on two
     x86-64 machines); the printed text is a bound and does not."""
-    from flnn_sym.checks import format_margin, format_residual
+    from flnn_sym.derivation.checks import format_margin, format_residual
 
     assert format_residual(one_machine) == format_residual(another) == "< 1e-13"
     assert format_margin(one_machine) == format_margin(-another) \
@@ -164,7 +165,7 @@ def test_round_off_residuals_print_the_same_on_every_machine(one_machine, anothe
 
 
 def test_residuals_above_round_off_keep_their_size():
-    from flnn_sym.checks import format_margin, format_residual
+    from flnn_sym.derivation.checks import format_margin, format_residual
 
     assert format_residual(0.0) == "0" and format_margin(0.0) == "0"
     assert format_residual(3e-9) == "< 1e-8"          # a truncation error: its decade

@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/dynamics.py.
+"""Tests of flnn_sym/model/paper.py.
 
 Three independent witnesses: the symbolic checks (each shown to fail on a deliberately wrong
 model), the CasADi functions against the SymPy expressions, and Pinocchio, the field's
@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_ATOL, NUMERIC_RTOL, PINOCCHIO_ATOL, PINOCCHIO_RTOL
 
-from flnn_sym.dynamics import (
+from flnn_sym.model.paper import (
     build_dynamics,
     check_dynamics,
     derived_model,

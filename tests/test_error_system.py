@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/error_system.py: every check of the stage passes on the default scenario,
+"""Tests of flnn_sym/design/error_system.py: every check of the stage passes on the default
+scenario,
 and each one fails on a deliberately wrong input (a wrong f, B, P, A, law or model)."""
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_RTOL
 
-from flnn_sym import dynamics
-from flnn_sym import error_system as es
-from flnn_sym.lyapunov_design import solve_lyapunov
+from flnn_sym.design import error_system as es
+from flnn_sym.design.lyapunov_design import solve_lyapunov
+from flnn_sym.model import paper as dynamics
 from flnn_sym.scenario import Gains
 
 STAGE_CHECKS = {

@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/eta_bound.py: the proved η of (23) holds at every sampled state, time
+"""Tests of flnn_sym/certify/eta_bound.py: the proved η of (23) holds at every sampled state, time
 and disturbance (even far outside any box), a wrong η is caught by the same test, and the
 periods behind the 't >= 0' claim are checked."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flnn_sym import eta_bound as eb
-from flnn_sym.certificate import model_error_function
-from flnn_sym.controller import controller_design
+from flnn_sym.certify import eta_bound as eb
+from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.design.controller import controller_design
 from flnn_sym.expressions import T
 from flnn_sym.scenario import Interval, UncertaintyBox
 

@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/exact.py: exact rational decisions on DomainMatrix over QQ."""
+"""Tests of flnn_sym/proof/exact.py: exact rational decisions on DomainMatrix over QQ."""
 
 from fractions import Fraction
 
@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 from tolerances import EIGEN_BOUND_RTOL
 
-from flnn_sym import exact
+from flnn_sym.proof import exact
 
 pytestmark = pytest.mark.fast
 

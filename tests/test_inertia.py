@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/inertia.py: certified m and c₀ of eq. (11) over the uncertainty box."""
+"""Tests of flnn_sym/certify/inertia.py: certified m and c₀ of eq. (11) over the uncertainty box."""
 
 from __future__ import annotations
 
@@ -19,14 +19,14 @@ from tolerances import (
     WRONG_BOUND_FACTOR,
 )
 
-from flnn_sym.dynamics import model_functions
-from flnn_sym.inertia import (
+from flnn_sym.certify.inertia import (
     BoundFunction,
     bound_functions,
     certify_max,
     check_inertia_bounds,
     inertia_bounds,
 )
+from flnn_sym.model.paper import model_functions
 from flnn_sym.scenario import PARAM_NAMES, Interval
 
 ALL_CHECKS = {"inertia.M_positive_definite", "inertia.lam_max_enclosure",
@@ -281,7 +281,7 @@ def test_certify_max_of_a_rational_function():
 
 def test_cache_round_trip_and_corrupt_file(paper_scenario, paper_bounds, tmp_path, monkeypatch):
     """The disk cache returns exactly the computed bounds and ignores a corrupt file."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     path = inertia._cache_file(paper_scenario.uncertainty, inertia.BOUND_RTOL)
@@ -297,7 +297,7 @@ def _unsealed(path):
     """The bounds a cache file holds, read past its seal (what an unsealed reader would take)."""
     import json
 
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     data = json.loads(path.read_text())
     return inertia._assemble(*[inertia.Extreme(
@@ -312,7 +312,7 @@ def test_a_plausibly_lowered_certified_value_is_refused_by_the_seal(paper_scenar
                                                                     monkeypatch):
     """c0's certified value lowered into [attained, certified]: every consistency test of the
     recheck passes, so only the seal stops it."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     box = paper_scenario.uncertainty
@@ -351,7 +351,7 @@ TAMPERINGS = {
 def test_a_tampered_cache_is_detected_and_recomputed(label, paper_scenario, paper_bounds,
                                                      tmp_path, monkeypatch):
     """A cached certificate is data, not proof: an edited file gives the true bounds."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     box = paper_scenario.uncertainty
@@ -369,7 +369,7 @@ def test_a_tampered_cache_is_detected_and_recomputed(label, paper_scenario, pape
 
 def test_an_intact_cache_passes_the_recheck_and_is_used(paper_scenario, paper_bounds, tmp_path,
                                                         monkeypatch):
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     box = paper_scenario.uncertainty
@@ -383,7 +383,7 @@ def test_an_intact_cache_passes_the_recheck_and_is_used(paper_scenario, paper_bo
 def test_a_self_consistent_certificate_of_a_lower_point_is_detected(paper_scenario, paper_bounds,
                                                                    tmp_path, monkeypatch):
     """argmax, sampled and certified all moved to the box's centre: a corner exceeds them."""
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     box = paper_scenario.uncertainty
@@ -404,7 +404,7 @@ def test_a_box_too_wide_to_certify_is_a_scenario_error(paper_scenario, tmp_path,
     """m2 in [1.15, 1000]: the enclosure of λ_max(M) reaches 0, the bounds stay infinite."""
     import functools
 
-    from flnn_sym import inertia
+    from flnn_sym.certify import inertia
     from flnn_sym.scenario import ScenarioError
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))

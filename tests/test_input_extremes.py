@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from flnn_sym.inertia import BOUND_RTOL, inertia_bounds
+from flnn_sym.certify.inertia import BOUND_RTOL, inertia_bounds
 from flnn_sym.scenario import PARAM_NAMES, ROBOT_RANGE, Interval, UncertaintyBox
 
 

@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/lyapunov.py: every check passes, and each fails on a wrong input."""
+"""Tests of flnn_sym/derivation/lyapunov.py: every check passes, and each fails on a wrong input."""
 
 import dataclasses
 
@@ -7,8 +7,8 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_RTOL
 
-from flnn_sym import lyapunov as L
-from flnn_sym.certificate import theorem1_numbers, theorem2_numbers
+from flnn_sym.certify.certificate import theorem1_numbers, theorem2_numbers
+from flnn_sym.derivation import lyapunov as L
 
 
 def _by_id(checks):

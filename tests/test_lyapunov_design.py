@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/lyapunov_design.py: A, B, P of the error system (9), the residual check of
+"""Tests of flnn_sym/design/lyapunov_design.py: A, B, P of the error system (9), the residual check
+of
 solve_lyapunov, and the cache policy (read-only arrays, one clear_caches)."""
 
 from __future__ import annotations
@@ -9,8 +10,8 @@ import numpy as np
 import pytest
 from tolerances import NUMERIC_RTOL
 
-from flnn_sym import lyapunov_design as ld
 from flnn_sym.caches import clear_caches, registered_caches
+from flnn_sym.design import lyapunov_design as ld
 from flnn_sym.scenario import Gains
 
 
@@ -68,7 +69,10 @@ def test_a_Q_override_is_not_frozen_by_the_design(paper_scenario):
 
 def test_clear_caches_empties_every_registered_cache(paper_scenario):
     import flnn_sym
-    from flnn_sym import controller, dynamics, inertia, trajectory
+    from flnn_sym import trajectory
+    from flnn_sym.certify import inertia
+    from flnn_sym.design import controller
+    from flnn_sym.model import paper as dynamics
 
     ld.lyapunov_design(paper_scenario)
     controller.controller_functions("ct", paper_scenario.flnn, paper_scenario.trajectory)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from flnn_sym import progress as P
-from flnn_sym.inertia import _box, bound_functions, certify_max
+from flnn_sym.certify.inertia import _box, bound_functions, certify_max
 from flnn_sym.proof import proof_set, prove_max, residual_objective, store
 from flnn_sym.scenario import load_scenario
 
@@ -221,8 +221,8 @@ def test_a_new_proof_is_announced_once_with_its_store_limit_and_workers(ps, tmp_
 
 @pytest.mark.fast
 def test_the_suprema_over_every_arm_are_announced_and_report_progress(monkeypatch):
-    from flnn_sym import eta_bound
-    from flnn_sym.inertia import Extreme
+    from flnn_sym.certify import eta_bound
+    from flnn_sym.certify.inertia import Extreme
 
     calls = []
 

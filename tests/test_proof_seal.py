@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flnn_sym import eta_bound
+from flnn_sym.certify import eta_bound
 from flnn_sym.proof import libm, proof_set, seal, store
 from flnn_sym.scenario import load_scenario
 
@@ -120,13 +120,14 @@ def test_the_shipped_digests_list_exactly_the_shipped_files():
 @pytest.mark.fast
 def test_the_shipped_suprema_are_the_default_scenario_s():
     """Fails when eta_bound, inertia or the model change without ``python -m
-    flnn_sym.eta_bound`` (the default verification would prove every arm afresh)."""
+    flnn_sym.certify.eta_bound`` (the default verification would prove every arm afresh)."""
     sc = load_scenario()
     nominal = np.asarray(sc.robot_nominal.vector(), dtype=float)
     true_arm = np.asarray(sc.robot_true.vector(), dtype=float)
     for lo, hi in ((sc.uncertainty.lower(), sc.uncertainty.upper()), (true_arm, true_arm)):
         key = eta_bound.sups_key(nominal, lo, hi, rtol=eta_bound.ETA_RTOL, max_boxes=20_000)
-        assert eta_bound._stored_sups(key) is not None, "stale: run python -m flnn_sym.eta_bound"
+        assert eta_bound._stored_sups(key) is not None, \
+            "stale: run python -m flnn_sym.certify.eta_bound"
 
 
 def test_stored_suprema_with_a_lowered_bound_are_not_read(cache):

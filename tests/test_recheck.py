@@ -1,4 +1,4 @@
-"""Tests of flnn_sym.recheck: a certificate file re-checked from scratch (issue 11).
+"""Tests of flnn_sym.certify.recheck: a certificate file re-checked from scratch (issue 11).
 
 One real ``certificate.json`` is built once (the paper scenario's Theorem 1 certificate), then
 tampered with: each tampering must be refuted with a counterexample, and a file whose ε_N is
@@ -19,10 +19,10 @@ from certificate_helpers import complete_document
 from certificate_helpers import read_fields as _read
 from verify_helpers import default_report
 
-from flnn_sym import recheck as R
-from flnn_sym.certificate import model_error_function, theorem1_numbers
+from flnn_sym.certify import recheck as R
+from flnn_sym.certify.certificate import model_error_function, theorem1_numbers
+from flnn_sym.proof.tape import interval_function
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
-from flnn_sym.tape import interval_function
 from flnn_sym.verify import certificate_document
 from flnn_sym.verify.certificate_file import FORMAT
 
@@ -219,7 +219,7 @@ def test_a_not_certifiable_file_is_consistent_and_a_false_verdict_refuted(check,
 
 
 def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_scenario):
-    """The branch and bound of :func:`flnn_sym.recheck.prove_eps_N` on a small S (so that
+    """The branch and bound of :func:`flnn_sym.certify.recheck.prove_eps_N` on a small S (so that
     it takes seconds): a claim above its proved maximum is proved, one below a point of S is
     refuted with that point."""
     from flnn_sym.proof import proof_set, prove_max, residual_objective
@@ -292,7 +292,7 @@ def test_a_malformed_file_is_one_line_naming_the_field(paper_scenario, tamper, f
 
 @pytest.mark.fast
 def test_a_false_definiteness_claim_is_refuted_by_a_vector():
-    from flnn_sym import exact
+    from flnn_sym.proof import exact
 
     S = exact.rational_matrix(np.diag([1.0, -1e-3]))
     item = R._definite_item("x", S, "claim")

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/report.py and flnn_sym/document.py: determinism, freshness, atomicity,
+"""Tests of flnn_sym/report/build.py and flnn_sym/derivation/document.py: determinism, freshness,
+atomicity,
 the HTML checked by a real HTML and XML parser (no browser), and rendered in a real browser."""
 
 import base64
@@ -16,11 +17,11 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
+from flnn_sym.report.build import build_report
 from verify_helpers import default_report
 
-from flnn_sym import report as report_module
-from flnn_sym.checks import Check
-from flnn_sym.document import (
+from flnn_sym.derivation.checks import Check
+from flnn_sym.derivation.document import (
     Checks,
     Figure,
     Heading,
@@ -32,7 +33,7 @@ from flnn_sym.document import (
     to_html,
     to_markdown,
 )
-from flnn_sym.report import build_report
+from flnn_sym.report import build as report_module
 
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / "reports" / "paper"
@@ -107,7 +108,8 @@ def test_report_prints_no_round_off_digits(fresh_report):
 def test_stage_documents_print_no_round_off_digits(paper_scenario, paper_bounds):
     """The inertia bounds and the numeric checks of P and of the model, whose residuals are
     round-off, print them as bounds (the gap column, the P checks, the sampled model)."""
-    from flnn_sym import error_system, inertia
+    from flnn_sym.certify import inertia
+    from flnn_sym.design import error_system
 
     for stage in (inertia.stage(paper_scenario), error_system.stage(paper_scenario)):
         text = to_markdown(list(stage.blocks))
@@ -156,7 +158,7 @@ def test_report_opens_with_a_summary_of_its_results(fresh_report, paper_scenario
 def test_summary_follows_the_data(fresh_report, paper_scenario):
     """The summary is built from the results: a violated check or a failed derivation
     check changes its words and rows."""
-    from flnn_sym.document import to_markdown
+    from flnn_sym.derivation.document import to_markdown
 
     _, result = fresh_report
     results = json.loads(json.dumps(result.results))

@@ -4,7 +4,7 @@ exits 0 (the verdict is written and printed), 3 under ``--strict``, 1 when somet
 import pytest
 
 from flnn_sym import cli
-from flnn_sym import report as report_module
+from flnn_sym.report import build as report_module
 
 
 def _stub(monkeypatch, verdict: str, code: int, failed: int = 0) -> None:

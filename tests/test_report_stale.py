@@ -1,4 +1,4 @@
-"""Temporary report directories left by killed runs (flnn_sym.report.remove_stale_builds):
+"""Temporary report directories left by killed runs (flnn_sym.report.build.remove_stale_builds):
 the next report removes those whose owner process is gone, or that nothing has changed for
 STALE_SECONDS, and never one that a live run on this host is writing."""
 
@@ -11,10 +11,10 @@ import tempfile
 import time
 
 import pytest
+from flnn_sym.report.build import STALE_SECONDS, remove_stale_builds
 
 from flnn_sym import cli
-from flnn_sym import report as report_module
-from flnn_sym.report import STALE_SECONDS, remove_stale_builds
+from flnn_sym.report import build as report_module
 
 
 def _dead_pid() -> int:

@@ -338,7 +338,7 @@ def test_a_huge_integer_is_rejected_without_overflow():
 @pytest.mark.fast
 def test_gain_condition_is_the_lyapunov_closed_form():
     """κ = ‖A‖₂‖P_I‖₂ from the closed form equals the norms of a numeric A and P."""
-    from flnn_sym.lyapunov_design import solve_lyapunov, state_matrices
+    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
     from flnn_sym.scenario import Gains, gain_condition
 
     for kp, kv in ((4.0, 16.0), (100.0, 20.0), (0.5, 0.3)):
@@ -352,7 +352,7 @@ def test_gain_condition_is_the_lyapunov_closed_form():
 @pytest.mark.fast
 def test_gain_condition_limit_keeps_the_residual_inside_the_tolerance():
     """The derivation of GAIN_CONDITION_MAX: c·eps·κ_max within LYAP_RTOL with c = 2."""
-    from flnn_sym.lyapunov_design import LYAP_RTOL
+    from flnn_sym.design.lyapunov_design import LYAP_RTOL
     from flnn_sym.scenario import GAIN_CONDITION_MAX
 
     assert 2 * np.finfo(float).eps * GAIN_CONDITION_MAX <= LYAP_RTOL / 2
@@ -360,7 +360,7 @@ def test_gain_condition_limit_keeps_the_residual_inside_the_tolerance():
 
 def test_gains_at_the_condition_limit_solve_to_the_tolerance():
     """Gains just inside the limit, over five decades, pass solve_lyapunov's residual check."""
-    from flnn_sym.lyapunov_design import solve_lyapunov, state_matrices
+    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
     from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition
 
     accepted = 0
@@ -377,7 +377,7 @@ def test_gains_at_the_condition_limit_solve_to_the_tolerance():
 def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
     """k_p = 400, k_v = 40 is ill-conditioned (κ = 2035 > GAIN_CONDITION_MAX) but P solves to
     a residual far inside the tolerance: accepted, and the design attains it too."""
-    from flnn_sym.lyapunov_design import LYAP_RTOL, lyapunov_design
+    from flnn_sym.design.lyapunov_design import LYAP_RTOL, lyapunov_design
     from flnn_sym.scenario import GAIN_CONDITION_MAX, gain_condition
 
     text = edit(edit(_canonical_text(), "gains", "kp", "400.0"), "gains", "kv", "40.0")
@@ -391,7 +391,7 @@ def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
 @pytest.mark.fast
 def test_lyapunov_residual_is_exact():
     """The exact residual sees what floating point hides, and a P off by 1e-9 fails it."""
-    from flnn_sym.lyapunov_design import (
+    from flnn_sym.design.lyapunov_design import (
         LYAP_RTOL,
         lyapunov_residual,
         solve_lyapunov,
@@ -569,7 +569,9 @@ def test_the_command_line_imports_no_heavy_library():
 @pytest.mark.fast
 def test_lazy_reexports_resolve_to_the_stage_objects():
     import flnn_sym
-    from flnn_sym import caches, controller, inertia, scenario
+    from flnn_sym import caches, scenario
+    from flnn_sym.certify import inertia
+    from flnn_sym.design import controller
 
     assert flnn_sym.load_scenario is scenario.load_scenario
     assert flnn_sym.inertia_bounds is inertia.inertia_bounds
@@ -685,7 +687,7 @@ def test_the_memory_of_a_run_is_bounded_before_it_is_allocated(tmp_path):
 @pytest.mark.fast
 def test_run_bytes_counts_the_state_and_outputs_of_the_largest_closed_loop(paper_scenario):
     """The bound's sizes are those of the real closed loop (state and every output)."""
-    from flnn_sym.controller import CONTROLLERS, controller_functions, state_size
+    from flnn_sym.design.controller import CONTROLLERS, controller_functions, state_size
     from flnn_sym.scenario import run_bytes
 
     for n in (1, 9, 200):
@@ -705,7 +707,7 @@ def test_the_lyapunov_condition_limit_keeps_the_residual_below_lambda_min_Q():
     and −(AᵀP + PA) is positive definite; at 1e24 (Q = diag(1e12, 1e-12, 1e12, 1e-12)) P is not."""
     import control
 
-    from flnn_sym.lyapunov_design import state_matrices
+    from flnn_sym.design.lyapunov_design import state_matrices
     from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition
 
     for kp, kv in ((4.0, 16.0), (0.01, 0.1), (400.0, 80.0), (1.0, 0.01)):

@@ -16,10 +16,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flnn_sym import recheck as R
-from flnn_sym.certificate import theorem2_certificate
-from flnn_sym.controller import controller_design
-from flnn_sym.eta_bound import prove_eta
+from flnn_sym.certify import recheck as R
+from flnn_sym.certify.certificate import theorem2_certificate
+from flnn_sym.certify.eta_bound import prove_eta
+from flnn_sym.design.controller import controller_design
 from flnn_sym.scenario import scenario_to_toml
 from flnn_sym.verify import certificate_document, verify
 from flnn_sym.verify.certificate_file import scenario_hash

@@ -34,7 +34,7 @@ if importlib.util.find_spec("mujoco") is None:     # the test extra installs it
         raise RuntimeError("MuJoCo is required under CI=true: pip install '.[test]'")
     pytest.skip("needs MuJoCo: pip install '.[test]'", allow_module_level=True)
 
-from flnn_sym import sil as S  # noqa: E402  (after the skip above)
+from flnn_sym import sil as S
 
 pytestmark = pytest.mark.needs("gcc")
 
@@ -443,7 +443,7 @@ def test_bench_entry_schema(short):
 
 @pytest.mark.slow
 def test_report_section(short, tmp_path, monkeypatch):
-    from flnn_sym.document import Heading, Paragraph
+    from flnn_sym.derivation.document import Heading, Paragraph
     from flnn_sym.sil import section
 
     blocks, results = S.sil_section(_with(short, t_final=1.0), build=tmp_path)

@@ -1,4 +1,5 @@
-"""Tests of flnn_sym/simulate.py and ``flnn-sym simulate``: reproduction, schema, divergence."""
+"""Tests of flnn_sym/simulation/simulate.py and ``flnn-sym simulate``: reproduction, schema,
+divergence."""
 
 import csv
 import dataclasses
@@ -10,9 +11,9 @@ import numpy as np
 import pytest
 from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
-from flnn_sym.closed_loop import ClosedLoop, closed_loop_integrator
 from flnn_sym.scenario import ScenarioError, SimulationConfig, Trajectory, scenario_to_toml
-from flnn_sym.simulate import (
+from flnn_sym.simulation.closed_loop import ClosedLoop, closed_loop_integrator
+from flnn_sym.simulation.simulate import (
     CSV_COLUMNS,
     SimulationError,
     convergence_study,
@@ -33,7 +34,8 @@ def runs(paper_scenario, paper_bounds):
 
 
 def test_simulate_uses_the_one_closed_loop_integrator(paper_scenario, runs):
-    """simulate builds its CVODES integrator through flnn_sym.closed_loop, cached by value."""
+    """simulate builds its CVODES integrator through flnn_sym.simulation.closed_loop, cached by
+    value."""
     first = simulate(scenario=paper_scenario, controller="thm1", backend="cvodes")
     before = closed_loop_integrator.cache_info()
     again = simulate(scenario=paper_scenario, controller="thm1", backend="cvodes")

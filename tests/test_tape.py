@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/tape.py: the interval replay of a CasADi SX function encloses the exact
+"""Tests of flnn_sym/proof/tape.py: the interval replay of a CasADi SX function encloses the exact
 value, at points and over boxes, and refuses what it cannot enclose."""
 
 import casadi as ca
@@ -6,8 +6,8 @@ import mpmath
 import numpy as np
 import pytest
 
-from flnn_sym import tape
-from flnn_sym.certificate import model_error_function
+from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.proof import tape
 
 iv = mpmath.iv
 
@@ -65,7 +65,7 @@ def test_unsupported_and_mx_functions_are_refused():
 
 
 def test_model_error_enclosure_contains_the_float_model(paper_scenario, paper_bounds, rng):
-    from flnn_sym.controller import controller_design
+    from flnn_sym.design.controller import controller_design
 
     design = controller_design(paper_scenario, c0=paper_bounds.c0, m=paper_bounds.m)
     fn = model_error_function(paper_scenario.flnn, paper_scenario.trajectory)

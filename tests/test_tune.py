@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/tune.py and ``flnn-sym tune``: the files it writes, the independent
+"""Tests of flnn_sym/tune/search.py and ``flnn-sym tune``: the files it writes, the independent
 verification and re-check of the tuned design, infeasible limits, bad input.
 
 The runs use a 2 s horizon of the default scenario and a budget of a few evaluations, so
@@ -42,7 +42,7 @@ def _write(tmp_path, scenario, name="scenario.toml"):
 @pytest.fixture(scope="module")
 def tuned_run(short_scenario, tmp_path_factory):
     """One small-budget tune of Theorem 2, written to a directory."""
-    from flnn_sym.tune import tune, write_tune
+    from flnn_sym.tune.search import tune, write_tune
 
     out = tmp_path_factory.mktemp("tune")
     result = tune(scenario=short_scenario, budget=4, monte_carlo=1, levels=(1.0,),
@@ -76,7 +76,7 @@ def test_tune_writes_files_within_limits(tuned_run, short_scenario):
 def test_tuned_scenario_verifies_and_certificate_rechecks(tuned_run):
     """verify reaches the verdict independently from the file, and check-certificate
     accepts the certificate tune wrote."""
-    from flnn_sym.recheck import check_certificate
+    from flnn_sym.certify.recheck import check_certificate
     from flnn_sym.verify import verify
 
     out, result = tuned_run
@@ -91,7 +91,7 @@ def test_tuned_scenario_verifies_and_certificate_rechecks(tuned_run):
 def test_design_over_tau_max_is_rejected(short_scenario):
     """A design whose peak torque exceeds tau_max is not feasible (the paper design's Monte
     Carlo peak against a limit just below it)."""
-    from flnn_sym.tune import _Evaluator, _paper_values, design_from_parameters
+    from flnn_sym.tune.search import _Evaluator, _paper_values, design_from_parameters
 
     evaluator = _Evaluator(scenario=short_scenario, theorem="thm2", monte_carlo=1, seed=0)
     design, _ = design_from_parameters(short_scenario, _paper_values(short_scenario, "thm2"))
@@ -152,7 +152,7 @@ def gains_run(short_scenario, tmp_path_factory):
     not verified (the default run is). Four gain pairs (the fewest COBYLA allows) of four
     evaluations each, and a budget of 9 evaluations that ends the search after the second
     pair: η is proved twice (3–4 s each), nothing else is slow."""
-    from flnn_sym.tune import tune, write_tune
+    from flnn_sym.tune.search import tune, write_tune
 
     out = tmp_path_factory.mktemp("tune_gains")
     result = tune(scenario=short_scenario, budget=9, monte_carlo=1, levels=(1.0,),
@@ -165,7 +165,7 @@ def gains_run(short_scenario, tmp_path_factory):
 def test_gain_search_writes_the_tuned_gains(gains_run, short_scenario):
     """tuned.toml re-parses with gains other than the paper's, inside the searched range,
     and they are the gains of the design the table reports."""
-    from flnn_sym.tune import GAIN_RANGES
+    from flnn_sym.tune.search import GAIN_RANGES
 
     out, result = gains_run
     tuned = load_scenario(out / "tuned.toml")
@@ -192,9 +192,9 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     """The proved bound of the tuned gains, recomputed from tuned.toml alone (η proved again
     at its gains, P from its Q and gains), is the one tune reports, and it is not the bound
     the paper's gains give the same design."""
-    from flnn_sym.certificate import theorem2_certificate
-    from flnn_sym.controller import controller_design
-    from flnn_sym.eta_bound import prove_eta
+    from flnn_sym.certify.certificate import theorem2_certificate
+    from flnn_sym.certify.eta_bound import prove_eta
+    from flnn_sym.design.controller import controller_design
 
     out, result = gains_run
     tuned = load_scenario(out / "tuned.toml")
@@ -223,8 +223,9 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     ({"kp": 400.0, "kv": 2.0}, "gains"),
 ])
 def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
+    from flnn_sym.tune.search import _paper_values, design_from_parameters
+
     from flnn_sym.scenario import ScenarioError
-    from flnn_sym.tune import _paper_values, design_from_parameters
 
     values = _paper_values(paper_scenario, "thm2") | gains
     with pytest.raises(ScenarioError) as caught:
@@ -235,7 +236,7 @@ def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
 
 @pytest.mark.fast
 def test_gain_search_is_for_theorem_2_only(paper_scenario):
-    from flnn_sym.tune import tune
+    from flnn_sym.tune.search import tune
 
     with pytest.raises(ValueError, match="Theorem 2 only"):
         tune(scenario=paper_scenario, theorem="thm1", search_gains=True)

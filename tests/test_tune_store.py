@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/tune_store.py: the stored ``flnn-sym tune`` runs of the report.
+"""Tests of flnn_sym/tune/store.py: the stored ``flnn-sym tune`` runs of the report.
 
 The key changes with what the run depends on; an entry is found only by its key, re-proved
 when read, and refused when its bound does not reproduce, when it is cut off or when its
@@ -14,8 +14,8 @@ import json
 import pytest
 from verify_helpers import default_report
 
-from flnn_sym import tune_store
 from flnn_sym.scenario import scenario_to_toml
+from flnn_sym.tune import store as tune_store
 
 SMALL = {"theorem": "thm2", "budget": 3, "monte_carlo": 0, "levels": [1.0],
          "rate_factors": [1.0], "front_designs": 0, "verify_tuned": False}
@@ -79,7 +79,7 @@ def test_entries_found_by_key_and_refused_when_wrong(paper_scenario, tmp_path, m
 
 
 def test_a_miss_runs_the_search_once(paper_scenario, tmp_path, monkeypatch):
-    import flnn_sym.tune as tune_module
+    import flnn_sym.tune.search as tune_module
 
     short = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
         paper_scenario.simulation, t_final=2.0))
@@ -99,8 +99,8 @@ def test_a_miss_runs_the_search_once(paper_scenario, tmp_path, monkeypatch):
 
 def test_shipped_run_of_the_default_scenario_is_fresh(paper_scenario):
     """Fails when a module of TUNE_SOURCES, the default scenario or tune's defaults changed:
-    then run ``python -m flnn_sym.tune_store`` and regenerate ``reports/``."""
+    then run ``python -m flnn_sym.tune.store`` and regenerate ``reports/``."""
     for options in tune_store.DEFAULT_OPTIONS.values():
         found = tune_store.stored_tune(paper_scenario, dict(options))
         assert found is not None and found.source == "shipped", (
-            "flnn_sym/tuned/ is stale: run `python -m flnn_sym.tune_store`")
+            "flnn_sym/tune/tuned/ is stale: run `python -m flnn_sym.tune.store`")

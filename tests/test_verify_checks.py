@@ -142,9 +142,10 @@ def test_closure_can_be_proved(paper_scenario, base):
 
 
 def test_a_failing_symbolic_lemma_breaks_the_proof(paper_scenario, base, monkeypatch):
-    """The links proved by flnn_sym.lyapunov's lemmas fail when a lemma does (here a lemma
+    """The links proved by flnn_sym.derivation.lyapunov's lemmas fail when a lemma does (here a
+    lemma
     checked with the dropped '− 1', which lyapunov reports as failing)."""
-    from flnn_sym import lyapunov
+    from flnn_sym.derivation import lyapunov
 
     broken = {c.id: c for c in lyapunov.check_theorem1(drop_minus_one=True)}
     assert not broken["lyapunov.eq17_to_eq19"].passed

@@ -10,8 +10,8 @@ import pytest
 from verify_helpers import checks_by_id, pieces, run_checks
 
 from flnn_sym import verify as V
-from flnn_sym.certificate import fit_ideal_weights, theorem1_certificate, theorem1_numbers
-from flnn_sym.controller import controller_design
+from flnn_sym.certify.certificate import fit_ideal_weights, theorem1_certificate, theorem1_numbers
+from flnn_sym.design.controller import controller_design
 
 
 @pytest.fixture(scope="module")

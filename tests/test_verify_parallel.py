@@ -10,8 +10,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flnn_sym.certificate import sample_set
-from flnn_sym.controller import controller_design
+from flnn_sym.certify.certificate import sample_set
+from flnn_sym.design.controller import controller_design
 from flnn_sym.verify.parallel import SecondProcess, SecondProcessError
 
 

@@ -12,8 +12,8 @@ from verify_helpers import pieces
 
 import flnn_sym
 from flnn_sym import verify as V
-from flnn_sym.closed_loop import closed_loop_integrator
-from flnn_sym.simulate import simulate
+from flnn_sym.simulation.closed_loop import closed_loop_integrator
+from flnn_sym.simulation.simulate import simulate
 
 
 @pytest.fixture(scope="module")

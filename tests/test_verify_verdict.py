@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/verify/verdict.py and of the Theorem type (flnn_sym/theorem.py) through
+"""Tests of flnn_sym/verify/verdict.py and of the Theorem type (flnn_sym/design/theorem.py) through
 the verify records: how parts combine, the exit code, the JSON form of a check."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flnn_sym import verify as V
-from flnn_sym.theorem import THEOREMS, Theorem
+from flnn_sym.design.theorem import THEOREMS, Theorem
 from flnn_sym.verify.verdict import jsonable, worst_status
 
 pytestmark = pytest.mark.fast
@@ -66,7 +66,7 @@ def test_theorem_is_typed_and_round_trips_through_json():
 
 
 def test_certificates_carry_the_theorem_type():
-    from flnn_sym.certificate import Theorem1Certificate, Theorem2Certificate
+    from flnn_sym.certify.certificate import Theorem1Certificate, Theorem2Certificate
 
     assert Theorem1Certificate.theorem is Theorem.THM1
     assert Theorem2Certificate.theorem is Theorem.THM2

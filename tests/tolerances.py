@@ -113,7 +113,7 @@ CSIM_E_ATOL = 1e-6
 |e| difference over 20 s. Two BDF codes differ by their global errors (measured 3e-8 rad
 for Theorem 1, 6e-9 for Theorem 2; CVODES itself is 2e-7 in the state from a run at rtol
 1e-11), not by rounding; an arm 0.1 % off moves e by 4e-5 rad. The stated tolerance of
-flnn_sym.csim."""
+flnn_sym.simulation.csim."""
 
 CSIM_STATE_RTOL = 1e-5
 """The same comparison on every state: max |Δs_i| / max_t |s_i| (measured 2.9e-7 for Theorem

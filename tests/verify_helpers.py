@@ -12,13 +12,13 @@ import functools
 import numpy as np
 
 from flnn_sym import verify as V
-from flnn_sym.certificate import (
+from flnn_sym.certify.certificate import (
     fit_eta,
     fit_ideal_weights,
     theorem1_certificate,
     theorem2_certificate,
 )
-from flnn_sym.controller import controller_design
+from flnn_sym.design.controller import controller_design
 
 SAMPLED_CHECKS = ("vdot_fd", "chain.eq15", "chain.15_16", "comparison_20", "ultimate_bound",
                   "assumption.eps_N", "assumption.eta", "assumption.in_S")

@@ -14,7 +14,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..controller import ControllerDesign, controller_design, controller_functions, initial_state
+from ..design.controller import (
+    ControllerDesign,
+    controller_design,
+    controller_functions,
+    initial_state,
+)
 from ..scenario import Scenario
 from .library import manifest_prefix
 from .names import CodegenError, resolve_controllers
@@ -276,7 +281,7 @@ def fixed_step_difference(*, scenario: Scenario, controller: str, example: str |
     -----
     The reference integrates ``controller_functions(...).rhs(t, s, p, d, k)`` (controller
     acting continuously) with CVODES at the scenario's rtol and atol, with p the true arm,
-    d = 1 and s(0) from :func:`flnn_sym.controller.initial_state`, and samples it at the
+    d = 1 and s(0) from :func:`flnn_sym.design.controller.initial_state`, and samples it at the
     example's instants. The difference is the sampled controller's zero-order hold and the
     semi-implicit step (both O(h)) and, where the sampled loop is too slow for the
     robustifying term's gain (Theorem 1 at 1 kHz), its chattering; the RK4 plant error is

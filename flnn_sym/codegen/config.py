@@ -15,7 +15,7 @@ import struct
 import numpy as np
 
 from .. import __version__
-from ..controller import DELTA_SIZE, ControllerDesign, initial_state
+from ..design.controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import Scenario
 from .limits import PlausibilityLimits
 from .literals import c_array, c_real
@@ -69,7 +69,7 @@ def initial_weights(scenario: Scenario, controller: str) -> tuple[np.ndarray, np
 
     Notes
     -----
-    From :func:`flnn_sym.controller.initial_state`.
+    From :func:`flnn_sym.design.controller.initial_state`.
     """
     n = scenario.flnn.neurons
     s0 = initial_state(scenario, controller)

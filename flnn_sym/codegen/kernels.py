@@ -20,7 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
+from ..design.controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..scenario import Scenario
 from .names import DEFAULT_PREFIX, resolve_controllers, validate_c_identifier
 
@@ -40,7 +40,7 @@ class KernelFunctions:
     controller : str
         ``thm1`` or ``thm2``.
     torque, adaptation : casadi.Function
-        The verified functions of :func:`flnn_sym.controller.controller_functions`, renamed
+        The verified functions of :func:`flnn_sym.design.controller.controller_functions`, renamed
         ``<prefix>_<controller>_torque`` / ``_adaptation``; generic in ``k``.
     law : casadi.Function
         ``(q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, k) -> (tau, u_c, f_hat, dW_hat,
@@ -222,7 +222,7 @@ def unguarded_norms(fn: ca.Function) -> ca.Function:
 
     Notes
     -----
-    :func:`flnn_sym.flnn.norm` is ``if_else(‖v‖² > 0, √‖v‖², 0)`` so that CasADi's
+    :func:`flnn_sym.design.flnn.norm` is ``if_else(‖v‖² > 0, √‖v‖², 0)`` so that CasADi's
     derivative of ‖v‖ at v = 0 is 0, not NaN (CVODES's Newton iteration needs it); the C
     kernels take no derivative. CasADi moves the guard out of the products that contain
     the norm (``x · (c ? √s : 0)`` becomes ``c ? x √s : 0``): the law of Theorem 2 has 16

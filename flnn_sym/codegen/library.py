@@ -14,9 +14,9 @@ import tempfile
 from pathlib import Path
 
 from .. import __version__
-from ..controller import ControllerDesign, controller_design
-from ..dynamics import model_functions
+from ..design.controller import ControllerDesign, controller_design
 from ..files import replace_directory, write_json, write_text
+from ..model.paper import model_functions
 from ..scenario import Scenario, scenario_to_toml
 from ..trajectory import trajectory_function
 from .config import config_header, design_sha256, initial_weights
@@ -184,7 +184,7 @@ def generate_library(*, scenario: Scenario, out_dir: str | Path,
     prefix : str
         Prefix of every C symbol and file (:func:`validate_c_identifier`).
     design : ControllerDesign or None
-        The constants; default :func:`flnn_sym.controller.controller_design` (certified
+        The constants; default :func:`flnn_sym.design.controller.controller_design` (certified
         c₀ and m).
     test_vector_count : int
         Random rows per controller in ``test_vectors.csv``.

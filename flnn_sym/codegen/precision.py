@@ -23,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..controller import ControllerDesign
+from ..design.controller import ControllerDesign
 from ..scenario import Scenario
 
 __all__ = ["FLOAT_UNIT_ROUNDOFF", "LIBM_ULPS", "SECOND_ORDER_FACTOR", "rounding_bound",

@@ -13,7 +13,7 @@ import re
 import numpy as np
 
 from .. import __version__
-from ..controller import DELTA_SIZE, ControllerDesign, initial_state
+from ..design.controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import PARAM_NAMES, Scenario
 from .config import design_sha256
 from .kernels import KernelFunctions, kernel_sizes

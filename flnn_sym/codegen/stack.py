@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import re
 
-from ..controller import DELTA_SIZE
+from ..design.controller import DELTA_SIZE
 
 __all__ = ["FRAME_ALLOWANCE", "POINTER_BYTES", "state_reals", "image_size", "kernel_locals",
            "stack_bounds"]

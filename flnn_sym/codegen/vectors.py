@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controller import DELTA_SIZE, ControllerDesign, controller_functions
+from ..design.controller import DELTA_SIZE, ControllerDesign, controller_functions
 from ..files import write_text
 from ..scenario import Scenario
 from ..trajectory import trajectory_function

@@ -21,7 +21,7 @@ floating point), so the gap (U − lower)/lower says how tight U is.
 
 Not proved here: that the closed loop stays in S (the certificate's invariance argument),
 and anything about a model other than SPEC.md's (the agreement of the box model with the
-CasADi model of :mod:`flnn_sym.controller` is tested at random points, not proved).
+CasADi model of :mod:`flnn_sym.design.controller` is tested at random points, not proved).
 
 Modules: :mod:`~flnn_sym.proof.intervals` (arithmetic), :mod:`~flnn_sym.proof.model` (f, φ
 over boxes and at points, the time domain), :mod:`~flnn_sym.proof.bnb` (branch and bound).

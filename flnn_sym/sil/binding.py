@@ -28,7 +28,7 @@ from ..codegen import STATUS_TABLE, compile_library, generate_library
 from ..codegen.build import run_command
 from ..codegen.names import CONTROLLER_IDS, DEFAULT_PREFIX
 from ..codegen.render import fill
-from ..controller import ControllerDesign
+from ..design.controller import ControllerDesign
 from ..scenario import Scenario
 
 __all__ = ["SIL_CFLAGS", "BuiltLibrary", "ControllerLibrary", "ControllerInstance",

@@ -132,7 +132,7 @@ def two_link_mjcf(params: RobotParams, *, scenario: str) -> str:
     Notes
     -----
     Hinges about z, gravity −g along y, q₁ from the +x axis: the conventions of
-    :func:`flnn_sym.dynamics.build_dynamics`. Numbers are written with ``repr`` so that
+    :func:`flnn_sym.model.paper.build_dynamics`. Numbers are written with ``repr`` so that
     MuJoCo reads the scenario's doubles exactly; the moments are :func:`link_inertias`.
     """
     inertia = link_inertias(params)
@@ -395,11 +395,11 @@ def check_plant(plant: Plant, params: RobotParams, *, states: int = 64,
     -----
     MuJoCo's side: ``mj_fullM`` (the joint-space inertia, with the armature on the diagonal),
     ``mj_rne`` without accelerations (C q̇ + G, and G at q̇ = 0) and ``qfrc_passive``; the
-    derived side: :func:`flnn_sym.dynamics.model_functions` at ``params``, M plus
+    derived side: :func:`flnn_sym.model.paper.model_functions` at ``params``, M plus
     diag(armature). A wrong mass, length, sign or axis of the MJCF fails it.
     """
     mujoco = require_mujoco()
-    from ..dynamics import model_functions
+    from ..model.paper import model_functions
 
     fns = model_functions()
     p = params.vector()

@@ -4,7 +4,8 @@ One call does what ``flnn-sym sil`` does for one controller: it generates and co
 scenario's C library (:mod:`~flnn_sym.sil.binding`), builds MuJoCo's arm with the ``[sil]``
 effects (:mod:`~flnn_sym.sil.plant`) and checks it against the derived model, runs the
 loop (:mod:`~flnn_sym.sil.loop`), runs the library's own sampled loop at the same rate and
-the continuous closed loop (:func:`flnn_sym.simulate.simulate`), and returns everything as
+the continuous closed loop (:func:`flnn_sym.simulation.simulate.simulate`), and returns everything
+as
 one :class:`SilResult`.
 """
 
@@ -14,9 +15,9 @@ import tempfile
 from dataclasses import dataclass, replace
 
 from .. import __version__
-from ..controller import ControllerDesign
+from ..design.controller import ControllerDesign
 from ..scenario import Scenario, SilConfig
-from ..simulate import SimulationError, SimulationResult, simulate, summarize
+from ..simulation.simulate import SimulationError, SimulationResult, simulate, summarize
 from .binding import BuiltLibrary, ControllerLibrary, build_controller_library
 from .config import LoopTiming, SilError, loop_timing, require_mujoco
 from .loop import SilRun, compare_runs, own_sampled_loop, run_loop

@@ -12,8 +12,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from ..checks import format_residual
-from ..document import Block, Figure, Heading, Paragraph, Table
+from ..derivation.checks import format_residual
+from ..derivation.document import Block, Figure, Heading, Paragraph, Table
 from .binding import build_controller_library
 from .config import SilUnavailable, require_mujoco
 from .output import error_figure

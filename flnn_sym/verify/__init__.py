@@ -1,7 +1,7 @@
 """Automatic verification of the λ, δ ultimate bounds against simulated trajectories.
 
-Stage after :mod:`flnn_sym.certificate`. For a controller (Theorem 1 or 2, a
-:class:`~flnn_sym.theorem.Theorem`) it simulates the default run (and, with Monte Carlo, runs
+Stage after :mod:`flnn_sym.certify.certificate`. For a controller (Theorem 1 or 2, a
+:class:`~flnn_sym.design.theorem.Theorem`) it simulates the default run (and, with Monte Carlo, runs
 drawn from the scenario's ranges), builds the certificate on S joined with the visited
 states, and checks, at every output sample:
 
@@ -27,7 +27,7 @@ Modules, by concept:
 
 - :mod:`.verdict` — statuses, :class:`CheckResult`, :func:`combine`, :func:`exit_code`;
 - :mod:`.runs` — :class:`RunSpec`, :class:`RunData`, the closed loop, :func:`integrate`
-  (the integrator is the one of :mod:`flnn_sym.closed_loop`, shared with simulate);
+  (the integrator is the one of :mod:`flnn_sym.simulation.closed_loop`, shared with simulate);
 - :mod:`.chain` — the symbolic chain as one ``casadi.Function``; :mod:`.cache` — caches
   keyed by values;
 - :mod:`.sampled`, :mod:`.lemmas` — a sampled inequality, the run context, the lemmas;
@@ -36,10 +36,10 @@ Modules, by concept:
 - :mod:`.faults`, :mod:`.montecarlo`, :mod:`.parallel` (the second process of a
   verification), :mod:`.pipeline` (:func:`verify`), :mod:`.results`
   (the typed results), :mod:`.output` (:func:`write_verify`), :mod:`.certificate_file`
-  (``certificate.json``, re-checked by :mod:`flnn_sym.recheck`).
+  (``certificate.json``, re-checked by :mod:`flnn_sym.certify.recheck`).
 """
 
-from ..theorem import Theorem
+from ..design.theorem import Theorem
 from .certificate_file import certificate_document, write_certificate
 from .chain import GLOBAL_ERROR_FACTOR, chain_function
 from .checks.base import Check, Outcome

@@ -1,7 +1,7 @@
 """The certificate file: every claim of a verification, re-checkable from the file alone.
 
 ``verify.json`` reports what was checked along the runs; ``certificate.json`` holds what a
-second program needs to re-check the certificates from scratch (:mod:`flnn_sym.recheck`,
+second program needs to re-check the certificates from scratch (:mod:`flnn_sym.certify.recheck`,
 ``flnn-sym check-certificate``): the scenario itself (as TOML, with its content hash), and for
 every certificate its own set S (x-set, arm set, disturbance set and time domain, as data),
 the claim S supports (an ultimate bound for every t >= 0, or the comparison bound (20) on
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..design.theorem import Theorem
 from ..files import json_text, write_text
 from ..scenario import Scenario, scenario_to_toml
-from ..theorem import Theorem
 from .results import VerifyReport
 from .scope import claim_of, scope_of
 from .verdict import jsonable
@@ -48,21 +48,21 @@ DERIVED_RTOL = 1e-12
 """Relative outward move of λ, δ and the ultimate bounds (their float formulas take a few
 roundings of 2⁻⁵³ each; this is thousands of times more)."""
 
-_PROVED_EIGEN = "exact rational Sylvester test of the shifted matrix (flnn_sym.exact)"
+_PROVED_EIGEN = "exact rational Sylvester test of the shifted matrix (flnn_sym.proof.exact)"
 
 _STATUS_COMMON = {
     "lam_min_Q": ("proved", _PROVED_EIGEN + ": Q - lam_min_Q I is positive definite", "lower"),
     "lam_max_P": ("proved", _PROVED_EIGEN + ": lam_max_P I - P is positive definite", "upper"),
     "lam_min_P": ("proved", _PROVED_EIGEN + ": P - lam_min_P I is positive definite", "lower"),
-    "PB_norm": ("proved", "exact rational sum of squares of PB (flnn_sym.exact)", "upper"),
+    "PB_norm": ("proved", "exact rational sum of squares of PB (flnn_sym.proof.exact)", "upper"),
     "lam_max_F_inv": ("proved", _PROVED_EIGEN + ": lam_max_F_inv F - I is positive definite",
                       "upper"),
     "lam_min_F_inv": ("proved", _PROVED_EIGEN + ": I - lam_min_F_inv F is positive definite",
                       "lower"),
     "c0": ("proved", "interval branch and bound of max ||I - M^-1||_F over the arm box and "
-                     "q2 in [-pi, pi] (flnn_sym.inertia)", "upper"),
+                     "q2 in [-pi, pi] (flnn_sym.certify.inertia)", "upper"),
     "m": ("proved", "interval branch and bound of 1/max lam_max(M) over the arm box and q2 "
-                    "(flnn_sym.inertia)", "lower"),
+                    "(flnn_sym.certify.inertia)", "lower"),
     "lam": ("derived", "formula of (18) from the constants above, moved outward", "lower"),
     "delta": ("derived", "formula of (18) from the constants above, moved outward", "upper"),
     "x_bound": ("derived", "sqrt(2 delta/(lam lam_min_P)), moved outward", "upper"),

@@ -10,11 +10,11 @@ import casadi as ca
 import numpy as np
 
 from ..caches import cached
-from ..closed_loop import ClosedLoop
-from ..controller import ControllerDesign, unpack_state
-from ..dynamics import model_functions
+from ..design.controller import ControllerDesign, unpack_state
+from ..design.theorem import Theorem
+from ..model.paper import model_functions
 from ..scenario import PARAM_NAMES
-from ..theorem import Theorem
+from ..simulation.closed_loop import ClosedLoop
 from .cache import Keyed, digest
 from .runs import RunData
 

@@ -7,12 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..certificate import theorem1_numbers
-from ..controller import ControllerDesign, controller_design
-from ..dynamics import model_functions
-from ..lyapunov_design import lyapunov_design
+from ..certify.certificate import theorem1_numbers
+from ..design.controller import ControllerDesign, controller_design
+from ..design.lyapunov_design import lyapunov_design
+from ..design.theorem import Theorem
+from ..model.paper import model_functions
 from ..scenario import Scenario
-from ..theorem import Theorem
 
 __all__ = ["FAULTS", "EXPECTED", "fault_design", "fault_certificate"]
 

@@ -1,11 +1,11 @@
-"""The symbolic lemmas of :mod:`flnn_sym.lyapunov` behind each state-independent link."""
+"""The symbolic lemmas of :mod:`flnn_sym.derivation.lyapunov` behind each state-independent link."""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
 from ..caches import cached
-from ..theorem import Theorem
+from ..design.theorem import Theorem
 from .verdict import PROVED, VIOLATED, CheckResult, Part
 
 __all__ = ["LEMMAS", "lemma_results", "with_lemmas"]
@@ -20,7 +20,7 @@ LEMMAS = {
                    "chain.17_19": ("lyapunov.thm2_eq19",),
                    "assumption.Delta_hat_Psi": ("lyapunov.thm2_invariance",)},
 }
-"""The symbolic lemmas of :mod:`flnn_sym.lyapunov` behind each state-independent link; a
+"""The symbolic lemmas of :mod:`flnn_sym.derivation.lyapunov` behind each state-independent link; a
 link is proved when its lemmas are and its numeric conditions hold exactly."""
 
 
@@ -36,10 +36,10 @@ def lemma_results(theorem: Theorem) -> dict:
     Returns
     -------
     dict of str to Check
-        :func:`flnn_sym.lyapunov.check_theorem1` or ``check_theorem2`` (Theorem 2 with
+        :func:`flnn_sym.derivation.lyapunov.check_theorem1` or ``check_theorem2`` (Theorem 2 with
         Theorem 1's trace identity, which it reuses).
     """
-    from ..lyapunov import check_theorem1, check_theorem2
+    from ..derivation.lyapunov import check_theorem1, check_theorem2
 
     checks = check_theorem1() if theorem == Theorem.THM1 else check_theorem2()
     if theorem == Theorem.THM2:
@@ -74,7 +74,7 @@ def with_lemmas(result: CheckResult, ids: tuple, theorem: Theorem | None = None)
                           else Theorem.THM1)
     lemmas = lemma_results(theorem)
     failed = [i for i in ids if i not in lemmas or not lemmas[i].passed]
-    part = Part("lemmas " + ", ".join(ids) + " (symbolic, flnn_sym.lyapunov)",
+    part = Part("lemmas " + ", ".join(ids) + " (symbolic, flnn_sym.derivation.lyapunov)",
                 VIOLATED if failed else PROVED, True)
     if failed:
         return replace(result, status=VIOLATED, parts=result.parts + (part,),

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..closed_loop import ClosedLoop
-from ..controller import ControllerDesign
+from ..design.controller import ControllerDesign
 from ..scenario import Scenario
+from ..simulation.closed_loop import ClosedLoop
 from .chain import chain_function
 from .registry import run_checks
 from .runs import RunSpec, closed_loop, integrate, x_of

@@ -5,7 +5,8 @@
 certificates of (18) are fitted on samples of S (and tightened: γ, then Q; for Theorem 1 also
 the sharper ``spectral`` analysis and the ``true arm`` reading), Theorem 1's ε_N is proved on
 all of S by branch and bound (:func:`proved_eps`; stored proofs are reused), Theorem 2's η for
-every x and t (:mod:`flnn_sym.eta_bound`); every check of the registry runs on the default run
+every x and t (:mod:`flnn_sym.certify.eta_bound`); every check of the registry runs on the default
+run
 of each design and on every Monte Carlo run. Theorem 1's W is fitted on samples no run
 contributed to, so the checks of ε along the runs use held-out states.
 
@@ -28,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..caches import cached
-from ..certificate import (
+from ..certify.certificate import (
     SampleSet,
     Theorem1Certificate,
     cover_samples,
@@ -43,12 +44,12 @@ from ..certificate import (
     theorem1_numbers,
     theorem2_certificate,
 )
-from ..closed_loop import ClosedLoop
-from ..controller import ControllerDesign, controller_design
-from ..eta_bound import prove_eta
+from ..certify.eta_bound import prove_eta
+from ..design.controller import ControllerDesign, controller_design
+from ..design.theorem import THEOREMS, Theorem
 from ..progress import Progress, reports_to_log
 from ..scenario import PARAM_NAMES, Scenario, ScenarioError
-from ..theorem import THEOREMS, Theorem
+from ..simulation.closed_loop import ClosedLoop
 from .cache import Keyed, digest
 from .chain import chain_function
 from .faults import FAULTS, fault_certificate, fault_design
@@ -83,7 +84,7 @@ def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
     Returns
     -------
     SampleSet
-        :func:`flnn_sym.certificate.sample_set`.
+        :func:`flnn_sym.certify.certificate.sample_set`.
 
     Notes
     -----
@@ -193,7 +194,7 @@ class _Work:
 
 CERTIFIABILITY_SCALES = (0.125, 1.0, 8.0, 32.0)
 """Box scales (times the scenario's x_box) at which Theorem 1's closure is proved impossible
-for every W, ε_N and γ (:mod:`flnn_sym.certifiability`)."""
+for every W, ε_N and γ (:mod:`flnn_sym.certify.certifiability`)."""
 
 CERTIFIABILITY_SAMPLES = 256
 """Sobol points per nested scale of each box for the LP lower bound (fewer points only weaken
@@ -246,7 +247,7 @@ def residual_bounds(scenario: Scenario, design: ControllerDesign) -> list[tuple]
     Returns
     -------
     list of tuple
-        ``(scale, box, bound)`` with the :class:`flnn_sym.certifiability.ResidualLowerBound`
+        ``(scale, box, bound)`` with the :class:`flnn_sym.certify.certifiability.ResidualLowerBound`
         on :data:`CERTIFIABILITY_SAMPLES` Sobol points per nested scale of that box.
 
     Notes
@@ -277,7 +278,7 @@ def _seed_bounds(scenario: Scenario, design: ControllerDesign, bounds: list) -> 
 
 @cached(maxsize=8)
 def _residual_bounds(keyed: Keyed) -> tuple:
-    from ..certifiability import model_evaluator, residual_lower_bound
+    from ..certify.certifiability import model_evaluator, residual_lower_bound
 
     scenario, design, given = keyed.value
     if given is not None:
@@ -299,7 +300,7 @@ def _residual_bounds(keyed: Keyed) -> tuple:
 
 @cached(maxsize=8)
 def _certifiability(keyed: Keyed) -> dict:
-    from ..certifiability import closure_lower_bound
+    from ..certify.certifiability import closure_lower_bound
 
     scenario, design, Q = keyed.value
     rows = []

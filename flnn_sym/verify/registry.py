@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from ..certificate import SampleSet
-from ..closed_loop import ClosedLoop
-from ..controller import ControllerDesign
+from ..certify.certificate import SampleSet
+from ..design.controller import ControllerDesign
 from ..scenario import Scenario
+from ..simulation.closed_loop import ClosedLoop
 from .checks import assumptions, chain_links, closure, comparison, fd, ultimate
 from .checks.base import Check
 from .runs import RunData

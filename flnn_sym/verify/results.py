@@ -9,8 +9,8 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-from ..controller import ControllerDesign
-from ..theorem import Theorem
+from ..design.controller import ControllerDesign
+from ..design.theorem import Theorem
 from .montecarlo import MonteCarloSummary
 from .registry import RunNumbers
 from .scope import arms_text, claim_of, claims_limsup
@@ -189,13 +189,13 @@ class ControllerVerification:
     design : ControllerDesign
         The scenario's design (with the fault, if any).
     sample_counts : dict
-        The samples of S by source (:meth:`flnn_sym.certificate.SampleSet.counts`).
+        The samples of S by source (:meth:`flnn_sym.certify.certificate.SampleSet.counts`).
     certificates : tuple of CertificateVerification
         The scenario design's certificates, then the tightened one.
     runs : dict of str to RunData
         ``base`` (and ``tightened``): the default run of each design.
     tightened : dict or None
-        ``design`` and ``optimisation`` (:func:`flnn_sym.certificate.optimise_Q`) of the
+        ``design`` and ``optimisation`` (:func:`flnn_sym.certify.certificate.optimise_Q`) of the
         tightened Q.
     monte_carlo : MonteCarloSummary or None
         The Monte Carlo runs.
@@ -358,7 +358,7 @@ class VerifyReport:
 
         Notes
         -----
-        A string is converted with :class:`~flnn_sym.theorem.Theorem`.
+        A string is converted with :class:`~flnn_sym.design.theorem.Theorem`.
         """
         return next(c for c in self.controllers if c.theorem == Theorem(theorem))
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..closed_loop import ClosedLoop, closed_loop_integrator
-from ..controller import ControllerDesign, initial_state
+from ..design.controller import ControllerDesign, initial_state
 from ..scenario import PARAM_NAMES, Scenario
+from ..simulation.closed_loop import ClosedLoop, closed_loop_integrator
 
 __all__ = ["RunSpec", "RunData", "closed_loop", "integrate", "x_of", "default_spec"]
 
@@ -91,7 +91,7 @@ def closed_loop(controller: str, flnn, trajectory, *,
     Parameters
     ----------
     controller : str
-        ``thm1`` or ``thm2`` (a :class:`flnn_sym.theorem.Theorem`).
+        ``thm1`` or ``thm2`` (a :class:`flnn_sym.design.theorem.Theorem`).
     flnn : FLNNConfig
         The network.
     trajectory : Trajectory
@@ -103,7 +103,8 @@ def closed_loop(controller: str, flnn, trajectory, *,
     Returns
     -------
     ClosedLoop
-        :class:`flnn_sym.closed_loop.ClosedLoop` (its ``rhs`` has the Ŵ rows −Ŵ̇ − 2κ vec(FŴ)
+        :class:`flnn_sym.simulation.closed_loop.ClosedLoop` (its ``rhs`` has the Ŵ rows −Ŵ̇ − 2κ
+        vec(FŴ)
         for the fault).
 
     Notes
@@ -198,8 +199,9 @@ def integrate(*, fn: ClosedLoop, scenario: Scenario, design: ControllerDesign,
 
     Notes
     -----
-    The integrator of :func:`flnn_sym.simulate.simulate` (the one builder,
-    :func:`flnn_sym.closed_loop.closed_loop_integrator`: CVODES BDF, the constants, arm and
+    The integrator of :func:`flnn_sym.simulation.simulate.simulate` (the one builder,
+    :func:`flnn_sym.simulation.closed_loop.closed_loop_integrator`: CVODES BDF, the constants, arm
+    and
     disturbance folded into the right-hand side, one call over the whole grid), so the sound
     closed loop reproduces ``simulate``; after a failure the run is re-integrated sample by
     sample to find the last good one.

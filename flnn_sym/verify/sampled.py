@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..checks import format_margin
-from ..closed_loop import ClosedLoop
-from ..controller import ControllerDesign
+from ..derivation.checks import format_margin
+from ..design.controller import ControllerDesign
+from ..design.theorem import Theorem
 from ..scenario import Scenario
-from ..theorem import Theorem
+from ..simulation.closed_loop import ClosedLoop
 from .chain import chain_at, evaluate_chain, state_at
 from .runs import RunData, x_of
 from .verdict import PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine

@@ -52,7 +52,7 @@ def _time(domain: str, scenario: Scenario, period: float | None = None,
 
 
 def _eta_time(proof: dict, scenario: Scenario) -> dict:
-    """The time domain of a proved η (:meth:`flnn_sym.eta_bound.EtaBound.as_dict`)."""
+    """The time domain of a proved η (:meth:`flnn_sym.certify.eta_bound.EtaBound.as_dict`)."""
     domain = proof.get("domain", HORIZON)
     if domain == EVERY_T:
         return _time(EVERY_T, scenario)

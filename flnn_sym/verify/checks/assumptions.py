@@ -9,11 +9,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from ... import exact
-from ...certificate import model_error_function
-from ...inertia import inertia_bounds
+from ...certify.certificate import model_error_function
+from ...certify.inertia import inertia_bounds
+from ...design.theorem import Theorem
+from ...proof import exact
 from ...scenario import PARAM_NAMES
-from ...theorem import Theorem
 from ..lemmas import lemma_results
 from ..sampled import RunContext, inequality, sample_text
 from ..scope import ULTIMATE, claim_of, time_text
@@ -121,7 +121,7 @@ def _with_eps_proof(result: CheckResult, proof: dict) -> CheckResult:
 def _with_eta_proof(result: CheckResult, proof: dict) -> CheckResult:
     """Add the decisive part "η proved for every x" to the sampled check of η on S."""
     part = Part(f"η proved for every x, {proof['domain']}, arms: {proof['arms']} "
-                f"(flnn_sym.eta_bound: structural bound, interval branch and bound)",
+                f"(flnn_sym.certify.eta_bound: structural bound, interval branch and bound)",
                 PROVED, True)
     parts = result.parts + (part,)
     return replace(result, status=combine(parts),

@@ -1,7 +1,7 @@
 """Check 2, ``chain.*``: V̇ = (15) <= (16) <= (17) <= −λV + δ (19), link by link.
 
 Each link is sampled along the run; where a link is state-independent algebra it also has an
-exact proof (rational arithmetic, :mod:`flnn_sym.exact`) on the certificate alone, with the
+exact proof (rational arithmetic, :mod:`flnn_sym.proof.exact`) on the certificate alone, with the
 symbolic lemmas behind it.
 """
 
@@ -12,10 +12,10 @@ from fractions import Fraction
 
 import numpy as np
 
-from ... import exact
-from ...checks import format_residual
-from ...lyapunov_design import state_matrices
-from ...theorem import Theorem
+from ...derivation.checks import format_residual
+from ...design.lyapunov_design import state_matrices
+from ...design.theorem import Theorem
+from ...proof import exact
 from ..lemmas import LEMMAS, with_lemmas
 from ..sampled import (
     ROUNDING_RTOL,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...certificate import closure_extent, exact_level
-from ...controller import unpack_state
-from ...theorem import Theorem
+from ...certify.certificate import closure_extent, exact_level
+from ...design.controller import unpack_state
+from ...design.theorem import Theorem
 from ..sampled import RunContext
 from ..verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, CheckResult, Part
 from .assumptions import global_eta

@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .scenario import FLNNConfig
+from ..scenario import FLNNConfig
 
 __all__ = ["INPUT_SIZE", "flnn_input", "activation", "norm", "flnn_function"]
 

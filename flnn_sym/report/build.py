@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from .checks import format_residual
-from .controller import CONTROLLERS, controller_design
-from .derive import DOCUMENTS, Derivation, derive
-from .document import (
+from ..certify.inertia import inertia_bounds
+from ..derivation.checks import format_residual
+from ..derivation.derive import DOCUMENTS, Derivation, derive
+from ..derivation.document import (
     Block,
     Bullets,
     Code,
@@ -40,14 +40,14 @@ from .document import (
     to_html,
     to_markdown,
 )
-from .files import json_text, replace_directory, write_bytes, write_text
-from .inertia import inertia_bounds
-from .lyapunov import theorem2_constants
-from .lyapunov_design import lyapunov_design
-from .notation import display
-from .progress import current_log, quiet_log, reporting
-from .scenario import Scenario, load_scenario, scenario_to_toml
-from .simulate import comparison_rows, run_simulations
+from ..derivation.lyapunov import theorem2_constants
+from ..derivation.notation import display
+from ..design.controller import CONTROLLERS, controller_design
+from ..design.lyapunov_design import lyapunov_design
+from ..files import json_text, replace_directory, write_bytes, write_text
+from ..progress import current_log, quiet_log, reporting
+from ..scenario import Scenario, load_scenario, scenario_to_toml
+from ..simulation.simulate import comparison_rows, run_simulations
 
 __all__ = ["ERRATA", "Progress", "ReportResult", "build_report", "scenario_rows",
            "default_report_dir", "STALE_SECONDS", "remove_stale_builds"]
@@ -541,7 +541,7 @@ def _summary_blocks(results: dict, scenario: Scenario) -> list[Block]:
 
 def _check_verification(report, scenario: Scenario) -> None:
     """A verification given to :func:`build_report` must be the default one of ``scenario``."""
-    from .theorem import THEOREMS
+    from ..design.theorem import THEOREMS
 
     found = (report.scenario, report.fault, report.monte_carlo_runs,
              tuple(str(c.theorem) for c in report.controllers))
@@ -557,7 +557,7 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path,
     """Run the verification of both theorems (unless given) and turn its results into
     report blocks; the announcements and progress of its long proofs go to the report's
     stream (:func:`flnn_sym.progress.current_log`), nowhere when quiet."""
-    from .verify import verify, write_verify
+    from ..verify import verify, write_verify
 
     if report is None:
         report = verify(scenario=scenario, log=current_log() or quiet_log)
@@ -658,8 +658,8 @@ def _prototypes(header: str, prefix: str) -> str:
 def _codegen_stage(scenario: Scenario, work: Path,
                    measure_timing: bool) -> tuple[list[Block], dict, dict]:
     """Generate, compile and check the C library; time one step (timing kept apart)."""
-    from . import codegen
-    from .bench import bench_c_step
+    from .. import codegen
+    from ..bench import bench_c_step
 
     lib_dir = work / "c"
     codegen.generate_library(scenario=scenario, out_dir=lib_dir)
@@ -733,7 +733,8 @@ def _peaks(values) -> str:
     return "—" if values is None else ", ".join(_num(v) for v in values)
 
 
-_INTEGRATOR_TEXT = {"csim": "flnn_sym's compiled BDF (`flnn_sym.csim`, agreeing with CVODES "
+_INTEGRATOR_TEXT = {"csim": "flnn_sym's compiled BDF (`flnn_sym.simulation.csim`, agreeing "
+                            "with CVODES "
                             "to 1e-6 rad)", "cvodes": "CVODES"}
 
 
@@ -769,7 +770,7 @@ def _restored(value):
 def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
     from types import SimpleNamespace
 
-    from .tune import pareto_figure
+    from ..tune.search import pareto_figure
 
     rows = [dict(r, guaranteed_x_bound=_restored(r["guaranteed_x_bound"]),
                  peak_tau_continuous=_restored(r["peak_tau_continuous"]),
@@ -782,7 +783,7 @@ def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
 
 def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[Block], dict]:
     """The "certified design" section: the stored ``flnn-sym tune`` run, re-checked."""
-    from .tune_store import DEFAULT_OPTIONS, cached_tune
+    from ..tune.store import DEFAULT_OPTIONS, cached_tune
 
     blocks: list[Block] = [Heading(2, "10. Certified design", "certified-design")]
     if scenario.actuators.tau_max is None:
@@ -814,8 +815,8 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
                    f"generated C library's sampled loop at {rate} Hz staying within "
                    f"{_num(s['sampled_e_tol'])} rad of the continuous loop and within "
                    f"tau_max. Budget {s['budget']} evaluations ({s['evaluations']} used). "
-                   f"The run is stored (`flnn_sym/tuned/`, key {stored.key[:12]}…, written "
-                   "by `python -m flnn_sym.tune_store`); the measured columns are that run's "
+                   f"The run is stored (`flnn_sym/tune/tuned/`, key {stored.key[:12]}…, written "
+                   "by `python -m flnn_sym.tune.store`); the measured columns are that run's "
                    "measurements. Its guaranteed bound was proved again for this report: η "
                    f"of (23) for the tuned design, δ₁, δ₂, δ₃ = "
                    f"{', '.join(_num(v) for v in cert['eta'])}, for every x and t; λ₂ = "
@@ -1144,7 +1145,7 @@ def _build(scenario: Scenario, build: Path, work: Path, progress: Progress,
     blocks[2:2] = _summary_blocks(results, scenario)
 
     # 7. against an independent physics engine (flnn_sym.sil; says so without MuJoCo)
-    from .sil import sil_section
+    from ..sil import sil_section
     sil_blocks, results["sil"] = sil_section(scenario, build=build)
     blocks += sil_blocks
 

@@ -19,8 +19,8 @@ a = (Δα₅ + Δα₆c, Δα₆c) and b = −Δα₆(1, 1):
 
 so δ₁ = A·sup‖q̈_d‖ + Gr + Σ D_iσ_i sup‖M⁻¹e_i‖ + B c_w (sup‖q̇_d‖)², δ₂ = A‖K‖₂ + 2B c_w
 sup‖q̇_d‖, δ₃ = B c_w. Every sup over (q₂, arm) is certified by the interval branch and bound
-of :func:`flnn_sym.inertia.certify_max`; every sup over t by an interval branch and bound on
-one period of the expressions (:mod:`flnn_sym.tape`), the period itself checked
+of :func:`flnn_sym.certify.inertia.certify_max`; every sup over t by an interval branch and bound on
+one period of the expressions (:mod:`flnn_sym.proof.tape`), the period itself checked
 symbolically; the combination is rounded upward.
 """
 
@@ -36,15 +36,15 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from .caches import cached
-from .checks import prove_zero
-from .dynamics import derived_model
-from .expressions import T
+from ..caches import cached
+from ..derivation.checks import prove_zero
+from ..expressions import T
+from ..model.paper import derived_model
+from ..progress import Progress, announce
+from ..proof.tape import interval_function
+from ..scenario import PARAM_NAMES, Scenario
+from ..trajectory import trajectory_expressions
 from .inertia import BoundFunction, _even_in_c_form, certify_max
-from .progress import Progress, announce
-from .scenario import PARAM_NAMES, Scenario
-from .tape import interval_function
-from .trajectory import trajectory_expressions
 
 __all__ = ["EtaBound", "TimeSup", "prove_eta", "sup_over_time", "common_period", "sqrt_up",
            "arm_sups", "sups_key", "ship"]
@@ -143,7 +143,7 @@ class EtaBound:
 
         Notes
         -----
-        Lets :func:`flnn_sym.certificate.theorem2_certificate` take a proved η in place of
+        Lets :func:`flnn_sym.certify.certificate.theorem2_certificate` take a proved η in place of
         a fitted one.
         """
         return self.as_dict()
@@ -179,7 +179,8 @@ def common_period(exprs) -> sp.Expr | None:
     Returns
     -------
     sympy.Expr or None
-        P > 0 with e(t + P) = e(t) for every e (proved by :func:`flnn_sym.checks.prove_zero`),
+        P > 0 with e(t + P) = e(t) for every e (proved by
+        :func:`flnn_sym.derivation.checks.prove_zero`),
         or None when some e is not periodic or the periods are incommensurable. A constant
         has every period; if all are constant the period is 1.
 
@@ -266,7 +267,7 @@ def sup_over_time(expr: sp.Expr, *, t_final: float, rtol: float = ETA_RTOL,
     -----
     With a checked period P the supremum over [0, P] is the supremum over all t ≥ 0.
     """
-    from .expressions import to_casadi
+    from ..expressions import to_casadi
 
     period = common_period([expr] if period_of is None else list(period_of))
     t = ca.SX.sym("t")
@@ -431,7 +432,8 @@ def _prove_eta_cached(robot_true, robot_nominal, uncertainty, gains, trajectory,
 SUPS_FORMAT = "flnn_sym-arm-sups/1"
 """The ``format`` field of a stored set of suprema over (q₂, arm)."""
 
-_KEYED_MODULES = ("eta_bound", "inertia", "dynamics", "checks", "expressions")
+_KEYED_MODULES = ("certify.eta_bound", "certify.inertia", "model.paper", "derivation.checks",
+                  "expressions")
 """The modules the suprema over (q₂, arm) depend on: their source is part of the key."""
 
 
@@ -472,7 +474,7 @@ def sups_key(nominal, lo, hi, *, rtol: float, max_boxes: int) -> str:
 
 def _stored_sups(key: str) -> dict | None:
     """Stored suprema for ``key`` whose seal holds (shipped or cached), else None."""
-    from .proof.store import stored_entries
+    from ..proof.store import stored_entries
 
     for _, entry in stored_entries(f"sups-{key[:32]}.json"):
         try:
@@ -518,7 +520,7 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
     Notes
     -----
     Each upper bound is the square root, rounded up and checked exactly, of an interval
-    branch and bound's certified maximum (:func:`flnn_sym.inertia.certify_max`). A search
+    branch and bound's certified maximum (:func:`flnn_sym.certify.inertia.certify_max`). A search
     over a box of arms is announced up front, and the progress of the five searches goes
     to :func:`flnn_sym.progress.current_log`.
     """
@@ -532,7 +534,7 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
     varying = [i for i, n in enumerate(PARAM_NAMES) if n not in fixed]
     arms = "every arm of the uncertainty box" if varying else "the true arm"
     if varying:
-        from .proof.store import store_text
+        from ..proof.store import store_text
 
         what = ("η: no stored proof of its suprema over (q2, arm) for this arm box; proving "
                 "them" if store else "η: proving its suprema over (q2, arm) from scratch")
@@ -552,7 +554,7 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
             sups[name[:-3]] = (sqrt_up(ext.certified) if ext.certified > 0 else 0.0,
                                math.sqrt(max(ext.sampled, 0.0)), bool(ext.converged))
     if store:
-        from .proof.store import store_entry
+        from ..proof.store import store_entry
 
         store_entry(_sups_entry(key, sups), f"sups-{key[:32]}.json")
     return sups
@@ -569,14 +571,14 @@ def ship() -> list:
 
     Notes
     -----
-    ``python -m flnn_sym.eta_bound`` calls it; the digests are listed in
+    ``python -m flnn_sym.certify.eta_bound`` calls it; the digests are listed in
     :mod:`flnn_sym.proof.shipped`, and a test fails when the entries no longer match the
     default scenario's keys.
     """
     import json
 
-    from .proof.store import SHIPPED, write_shipped_digests
-    from .scenario import load_scenario
+    from ..proof.store import SHIPPED, write_shipped_digests
+    from ..scenario import load_scenario
 
     scenario = load_scenario()
     SHIPPED.mkdir(exist_ok=True)

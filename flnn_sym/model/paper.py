@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from .caches import cached
-from .checks import Check, StageResult, check_identity
-from .document import Bullets, Checks, Heading, Math, Paragraph, prose
-from .expressions import to_casadi
-from .scenario import PARAM_NAMES
+from ..caches import cached
+from ..derivation.checks import Check, StageResult, check_identity
+from ..derivation.document import Bullets, Checks, Heading, Math, Paragraph, prose
+from ..expressions import to_casadi
+from ..scenario import PARAM_NAMES
 
 __all__ = [
     "RobotSymbols",

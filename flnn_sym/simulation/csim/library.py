@@ -1,7 +1,7 @@
 """A compiled closed loop loaded with ctypes, and one run of it.
 
 :func:`compiled_loop` returns the :class:`CompiledLoop` of a :class:`ClosedLoop` (built or
-read from the disk cache by :mod:`flnn_sym.csim.build`, then kept in memory by
+read from the disk cache by :mod:`flnn_sym.simulation.csim.build`, then kept in memory by
 :func:`flnn_sym.caches.cached`); :meth:`CompiledLoop.run` integrates one run over a grid in
 one C call (ctypes releases the GIL, so runs may go in parallel threads).
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..caches import cached
+from ...caches import cached
 from ..closed_loop import ClosedLoop
 from .build import (
     SCRATCH_PREFIX,
@@ -72,7 +72,7 @@ def agreement(e: np.ndarray, s: np.ndarray, e_reference: np.ndarray,
 
     Notes
     -----
-    The measures of the tolerance stated in :mod:`flnn_sym.csim`.
+    The measures of the tolerance stated in :mod:`flnn_sym.simulation.csim`.
     """
     e_difference = float(np.abs(np.asarray(e) - np.asarray(e_reference)).max())
     scale = np.abs(s_reference).max(axis=1, keepdims=True)
@@ -157,7 +157,7 @@ class CompiledLoop:
     path : Path
         The shared library (may be gone when built without a cache; it stays loaded).
     key : str
-        The sha256 that names it (:func:`flnn_sym.csim.build.library_key`).
+        The sha256 that names it (:func:`flnn_sym.simulation.csim.build.library_key`).
     compiled : bool
         Whether this process compiled it (False: read from the disk cache).
     library : ctypes.CDLL
@@ -169,7 +169,8 @@ class CompiledLoop:
     output_sizes : tuple of int
         Their lengths.
     order : tuple of int
-        The integrator's state x[i] = s[order[i]] (:func:`flnn_sym.csim.build.state_order`).
+        The integrator's state x[i] = s[order[i]]
+        (:func:`flnn_sym.simulation.csim.build.state_order`).
     cache_note : str or None
         What went wrong with the disk cache, when something did: it could not be used (the
         library was compiled into a temporary directory), or the cached library could not

@@ -23,13 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from . import exact
+from ..design.error_system import symbolic_state_matrices
+from ..design.lyapunov_design import lyapunov_design
+from ..proof import exact
+from ..scenario import Scenario
 from .checks import Check, Inequality, StageResult, check_identity, check_inequality
 from .document import Bullets, Checks, Heading, Math, Paragraph, prose
-from .error_system import symbolic_state_matrices
-from .lyapunov_design import lyapunov_design
 from .notation import display
-from .scenario import Scenario
 
 __all__ = [
     "LyapunovSymbols",
@@ -185,7 +185,7 @@ def state_matrices_symbolic(s: LyapunovSymbols) -> tuple[sp.Matrix, sp.Matrix]:
 
     Notes
     -----
-    :func:`flnn_sym.error_system.symbolic_state_matrices` in this derivation's gain symbols;
+    :func:`flnn_sym.design.error_system.symbolic_state_matrices` in this derivation's gain symbols;
     the numeric A, B are checked against them in the error-system stage.
     """
     return symbolic_state_matrices(s.kp, s.kv)

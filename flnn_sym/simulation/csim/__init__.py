@@ -1,6 +1,7 @@
 """Compiled closed-loop simulation: the loop's C from CasADi over a BDF integrator in C.
 
-Stage after :mod:`flnn_sym.closed_loop`, before :mod:`flnn_sym.simulate`, which uses it by
+Stage after :mod:`flnn_sym.simulation.closed_loop`, before :mod:`flnn_sym.simulation.simulate`,
+which uses it by
 default. CVODES through CasADi's plugin costs about 2 µs of overhead per right-hand-side
 call; here the whole run is compiled: CasADi generates C for the loop's right-hand side,
 its dense Jacobian and its outputs, with the arm p, the disturbance d and the design
@@ -9,9 +10,9 @@ every design), and ``bdf.c``, a variable-order (1–5), variable-step BDF (the N
 Shampine and Reichelt, 1997) written for this package, integrates it over the output grid
 in one C call, evaluating the outputs and the divergence test at every sample.
 
-- :mod:`flnn_sym.csim.build` — the sources, the compiler, the on-disk cache (an unusable
+- :mod:`flnn_sym.simulation.csim.build` — the sources, the compiler, the on-disk cache (an unusable
   cache compiles into a temporary directory; leftovers of killed builds are removed).
-- :mod:`flnn_sym.csim.library` — the loaded library (ctypes) and one run of it (a cached
+- :mod:`flnn_sym.simulation.csim.library` — the loaded library (ctypes) and one run of it (a cached
   library that cannot be loaded is evicted and built again).
 
 Robustness: a small ν of Theorem 1 or 2 makes the robustifying term u_c a saturation thinner
@@ -20,7 +21,7 @@ BDF re-evaluates J at the retried step's predictor and quarters the step (up to 
 one step), so that it integrates Theorem 1 at ν = 1e-8 and Theorem 2 at ν = 1e-7 (default
 tolerances) and both at ν = 1e-6 with rtol 1e-6, where it used to give up; CVODES gives up
 from ν = 1e-9 (Theorem 1) and 1e-8 (Theorem 2). A run it still gives up on is integrated
-again with CVODES by :func:`flnn_sym.simulate.simulate` (``integrator["fallback"]``).
+again with CVODES by :func:`flnn_sym.simulation.simulate.simulate` (``integrator["fallback"]``).
 ``tests/test_bdf_stiff.py`` runs ``bdf.c`` on Robertson's kinetics, van der Pol's oscillator
 (μ = 1e3) and HIRES against independent references.
 

@@ -31,14 +31,14 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from . import dynamics
-from .caches import cached, disk_cache_dir
-from .checks import Check, StageResult, format_residual
-from .document import Checks, Heading, Math, Paragraph, Table, prose
-from .dynamics import derived_model, model_functions
-from .files import write_text
-from .progress import Progress
-from .scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
+from ..caches import cached, disk_cache_dir
+from ..derivation.checks import Check, StageResult, format_residual
+from ..derivation.document import Checks, Heading, Math, Paragraph, Table, prose
+from ..files import write_text
+from ..model import paper as dynamics
+from ..model.paper import derived_model, model_functions
+from ..progress import Progress
+from ..scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
 
 __all__ = [
     "Extreme",
@@ -187,7 +187,7 @@ def bound_functions(fixed: tuple[tuple[str, float], ...] = ()) -> dict[str, Boun
 
     Notes
     -----
-    Built from :func:`flnn_sym.dynamics.derived_model`'s M (not from typed formulas), with
+    Built from :func:`flnn_sym.model.paper.derived_model`'s M (not from typed formulas), with
     cos q₂ replaced by c. The determinant is expanded so that the cos q₂ terms that cancel
     in a d − b² do cancel before interval evaluation.
     """
@@ -435,7 +435,7 @@ def inertia_bounds(box: UncertaintyBox, rtol: float = BOUND_RTOL) -> InertiaBoun
 
     The three certified extremes are stored in a cache file (``$FLNN_SYM_CACHE_DIR``, else
     ``~/.cache/flnn_sym``) keyed by the box, the tolerance and the source of this module and
-    of :mod:`flnn_sym.dynamics`, so another process skips the ~10 s branch and bound (its
+    of :mod:`flnn_sym.model.paper`, so another process skips the ~10 s branch and bound (its
     progress goes to :func:`flnn_sym.progress.current_log`); set
     ``FLNN_SYM_CACHE_DIR=off`` to always recompute. A changed model or algorithm changes the
     key. A cached certificate is data, not proof: what is read back is re-checked
@@ -489,7 +489,7 @@ def _cache_file(box: UncertaintyBox, rtol: float) -> Path | None:
 def _read_cache(path: Path | None) -> InertiaBounds | None:
     """Bounds from the disk cache, only when the entry's seal holds
     (:mod:`flnn_sym.proof.seal`): an edited certified value is never read back."""
-    from .proof.seal import seal_holds
+    from ..proof.seal import seal_holds
 
     try:
         if path is None or not path.is_file():
@@ -558,7 +558,7 @@ def _recheck(bounds: InertiaBounds, box: UncertaintyBox, rtol: float) -> bool:
 def _write_cache(path: Path | None, bounds: InertiaBounds) -> None:
     if path is None:
         return
-    from .proof.seal import sealed
+    from ..proof.seal import sealed
 
     data = {name: dataclasses.asdict(getattr(bounds, name))
             for name in ("lam_max_M", "lam_min_M", "frobenius_sq")}
@@ -594,7 +594,7 @@ def check_inertia_bounds(
     list of Check
         ``inertia.M_positive_definite``, ``inertia.lam_max_enclosure``,
         ``inertia.c0_enclosure`` (interval); ``inertia.m_sampled``, ``inertia.c0_sampled``
-        (sampled, through the independent CasADi M⁻¹ of :mod:`flnn_sym.dynamics`);
+        (sampled, through the independent CasADi M⁻¹ of :mod:`flnn_sym.model.paper`);
         ``inertia.true_arm_in_box``.
 
     Notes

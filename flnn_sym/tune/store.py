@@ -4,16 +4,16 @@ A tuning run costs minutes (hundreds of closed-loop batches, the generated C at 
 rates, the independent verification of the tuned scenario), so the report does not search
 again each time it is built. Each finished run is stored as a JSON entry keyed by
 everything its result depends on (:func:`tune_key`): the scenario (its TOML), the options of
-:func:`flnn_sym.tune.tune`, and the source of the modules that decide what the search
+:func:`flnn_sym.tune.search.tune`, and the source of the modules that decide what the search
 evaluates and measures (:data:`TUNE_SOURCES`). A changed scenario, option or module never
 reuses an old run. Entries live in two places: shipped with the package
-(``flnn_sym/tuned/``, for the default scenario; read only; written by
-``python -m flnn_sym.tune_store``) and the user's cache (``$FLNN_SYM_CACHE_DIR/tune``, else
+(``flnn_sym/tune/tuned/``, for the default scenario; read only; written by
+``python -m flnn_sym.tune.store``) and the user's cache (``$FLNN_SYM_CACHE_DIR/tune``, else
 ``~/.cache/flnn_sym/tune``; ``FLNN_SYM_CACHE_DIR=off`` disables it).
 
 A stored run is data, not proof. What the report states as proved is proved again when an
 entry is read (:func:`recheck`): the tuned scenario is parsed and validated from its TOML,
-η is proved again for it (:func:`flnn_sym.eta_bound.prove_eta`), its Theorem 2 certificate
+η is proved again for it (:func:`flnn_sym.certify.eta_bound.prove_eta`), its Theorem 2 certificate
 is rebuilt, and the guaranteed bound must reproduce the stored one to
 :data:`RECHECK_RTOL`; an entry that fails is not used. The measured columns (peak torques,
 observed errors, the sampled loop of the C library) are the stored run's measurements and
@@ -28,8 +28,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .caches import disk_cache_dir, disk_cache_failed
-from .scenario import Scenario, scenario_from_toml
+from ..caches import disk_cache_dir, disk_cache_failed
+from ..scenario import Scenario, scenario_from_toml
 
 __all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
            "StoredTune", "tune_key", "recheck", "stored_tune", "cached_tune", "main"]
@@ -40,8 +40,9 @@ FORMAT = "flnn_sym-tune/1"
 SHIPPED = Path(__file__).with_name("tuned")
 """Entries shipped with the package (the default scenario's runs)."""
 
-TUNE_SOURCES = ("tune.py", "simulate.py", "closed_loop.py", "controller.py", "eta_bound.py",
-                "certificate.py", "lyapunov_design.py")
+TUNE_SOURCES = ("tune/search.py", "simulation/simulate.py", "simulation/closed_loop.py",
+                "design/controller.py", "certify/eta_bound.py", "certify/certificate.py",
+                "design/lyapunov_design.py")
 """Modules of the package whose source is part of the key: the search, the runs it
 measures, the loop, the proved η and the certificate."""
 
@@ -49,7 +50,7 @@ RECHECK_RTOL = 1e-9
 """A stored guaranteed bound must reproduce to this relative error when it is re-proved."""
 
 DEFAULT_OPTIONS = {"thm2": {"theorem": "thm2", "search_gains": True}}
-"""The runs the report shows for a scenario, by theorem: :func:`flnn_sym.tune.tune`'s
+"""The runs the report shows for a scenario, by theorem: :func:`flnn_sym.tune.search.tune`'s
 defaults (its budget, Monte Carlo runs, seed, levels and rates) with the gains k_p, k_v
 searched too (``flnn-sym tune --search-gains``)."""
 
@@ -62,7 +63,7 @@ def tune_key(scenario: Scenario, options: dict) -> str:
     scenario : Scenario
         The scenario tuned.
     options : dict
-        Keyword arguments of :func:`flnn_sym.tune.tune` (JSON data).
+        Keyword arguments of :func:`flnn_sym.tune.search.tune` (JSON data).
 
     Returns
     -------
@@ -74,12 +75,12 @@ def tune_key(scenario: Scenario, options: dict) -> str:
     -----
     The options are serialised with sorted keys, so their order does not matter.
     """
-    from .scenario import scenario_to_toml
+    from ..scenario import scenario_to_toml
 
     digest = hashlib.sha256()
     digest.update(scenario_to_toml(scenario).encode())
     digest.update(json.dumps(options, sort_keys=True).encode())
-    package = Path(__file__).parent
+    package = Path(__file__).parents[1]
     for name in TUNE_SOURCES:
         digest.update(name.encode())
         digest.update((package / name).read_bytes())
@@ -97,7 +98,7 @@ class StoredTune:
     source : str
         ``shipped``, ``cache`` or ``computed``.
     data : dict
-        ``tune.json`` of the run (:meth:`flnn_sym.tune.TuneResult.as_dict`).
+        ``tune.json`` of the run (:meth:`flnn_sym.tune.search.TuneResult.as_dict`).
     tuned : Scenario
         The tuned scenario, parsed from the stored TOML.
     tuned_toml : str
@@ -142,14 +143,14 @@ def recheck(data: dict, tuned: Scenario) -> dict:
 
     Notes
     -----
-    η is proved for every arm of the uncertainty box, as :func:`flnn_sym.tune.tune` proves
+    η is proved for every arm of the uncertainty box, as :func:`flnn_sym.tune.search.tune` proves
     it, and cached per
     process by what it depends on, so a report that has verified the same gains pays
     nothing for it.
     """
-    from .certificate import theorem2_certificate
-    from .controller import controller_design
-    from .eta_bound import prove_eta
+    from ..certify.certificate import theorem2_certificate
+    from ..certify.eta_bound import prove_eta
+    from ..design.controller import controller_design
 
     if data.get("theorem") != "thm2":
         raise ValueError(f"theorem: only thm2 runs are re-checked (got {data.get('theorem')!r})")
@@ -190,7 +191,7 @@ def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
     scenario : Scenario
         The scenario.
     options : dict
-        Keyword arguments of :func:`flnn_sym.tune.tune`.
+        Keyword arguments of :func:`flnn_sym.tune.search.tune`.
 
     Returns
     -------
@@ -217,8 +218,8 @@ def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
 
 
 def _entry(scenario: Scenario, options: dict, log) -> dict:
-    from .scenario import scenario_to_toml
-    from .tune import tune
+    from ..scenario import scenario_to_toml
+    from .search import tune
 
     result = tune(scenario=scenario, log=log, **options)
     return {"format": FORMAT, "key": tune_key(scenario, options), "options": options,
@@ -234,7 +235,7 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     scenario : Scenario
         The scenario (it must set ``[actuators] tau_max``).
     options : dict
-        Keyword arguments of :func:`flnn_sym.tune.tune` (JSON data).
+        Keyword arguments of :func:`flnn_sym.tune.search.tune` (JSON data).
     log : callable
         Receives progress lines (a search runs for minutes).
     directory : Path or None
@@ -248,14 +249,14 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
 
     Raises
     ------
-    flnn_sym.tune.TuneError
+    flnn_sym.tune.search.TuneError
         When the limits are infeasible.
 
     Notes
     -----
     A new entry is written atomically (temporary file, then rename).
     """
-    from .files import json_text, write_text
+    from ..files import json_text, write_text
 
     found = stored_tune(scenario, options)
     if found is not None and (directory is None or found.source == "shipped"):
@@ -277,7 +278,7 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
 
 
 def main() -> int:
-    """Write the shipped entries of the default scenario (``python -m flnn_sym.tune_store``).
+    """Write the shipped entries of the default scenario (``python -m flnn_sym.tune.store``).
 
     Returns
     -------
@@ -288,7 +289,7 @@ def main() -> int:
     -----
     A shipped entry that is still fresh is kept; a stale one is replaced by a new run.
     """
-    from .scenario import load_scenario
+    from ..scenario import load_scenario
 
     scenario = load_scenario()
     for options in DEFAULT_OPTIONS.values():

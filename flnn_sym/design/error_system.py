@@ -1,6 +1,6 @@
 """The error system (3), (5) and its state-space form (9): A, B and the Lyapunov matrix P.
 
-Stage 3 of the pipeline, after :mod:`flnn_sym.dynamics` and :mod:`flnn_sym.inertia`.
+Stage 3 of the pipeline, after :mod:`flnn_sym.model.paper` and :mod:`flnn_sym.certify.inertia`.
 
 Symbolic half. From the plant (1), M q̈ + H + τ_d = τ, with ζ = q̈_d − k_v ė − k_p e,
 :func:`check_computed_torque` proves that the law (2) gives (3), :func:`check_error_system`
@@ -15,12 +15,12 @@ With x = [e; ė] and the gains k_p, k_v,
     A = [[0, I], [−k_p I, −k_v I]],   B = [0; I],   AᵀP + PA = −Q.
 
 :func:`lyapunov_closed_form` solves the Lyapunov equation for Q = q·I in closed form; the
-numeric A, B and P (:func:`flnn_sym.lyapunov_design.lyapunov_design`) have their own module,
+numeric A, B and P (:func:`flnn_sym.design.lyapunov_design.lyapunov_design`) have their own module,
 and :func:`check_lyapunov_solution` checks that P against SciPy, against the exact rational
 solution and against the closed form.
 
 The provers it uses (an exact zero test in a field of rational functions, inequalities
-proved from non-negative certificates) live in :mod:`flnn_sym.checks`.
+proved from non-negative certificates) live in :mod:`flnn_sym.derivation.checks`.
 """
 
 from __future__ import annotations
@@ -31,16 +31,16 @@ import numpy as np
 import scipy.linalg
 import sympy as sp
 
-from .checks import (
+from ..derivation.checks import (
     Check,
     StageResult,
     check_identity,
     format_residual,
     is_manifestly_positive,
 )
-from .document import Checks, Heading, Math, Paragraph, Table, prose
+from ..derivation.document import Checks, Heading, Math, Paragraph, Table, prose
+from ..scenario import Scenario
 from .lyapunov_design import LYAP_RTOL, LyapunovDesign, lyapunov_design, state_matrices
-from .scenario import Scenario
 
 __all__ = [
     "SAMPLED_RTOL",
@@ -800,10 +800,10 @@ def check_error_system_model(*, p_true: np.ndarray, p_nominal: np.ndarray, kp: f
     Notes
     -----
     Independent of the symbolic proof: q̈ comes from the CasADi forward dynamics
-    (:func:`flnn_sym.dynamics.model_functions`) with the true arm, τ from (4) or (8) with the
+    (:func:`flnn_sym.model.paper.model_functions`) with the true arm, τ from (4) or (8) with the
     nominal arm, and f from (5) with M, H, M⁻¹ of both arms.
     """
-    from .dynamics import model_functions
+    from ..model.paper import model_functions
 
     fns = model_functions()
     rng = np.random.default_rng(seed)

@@ -1,7 +1,8 @@
 """``flnn-sym derive``: run every derivation stage and write ``derivations/``.
 
 Each stage module offers ``stage(scenario) -> StageResult``, its document as blocks of
-:mod:`flnn_sym.document`; this module lists them, joins their blocks into the documents of
+:mod:`flnn_sym.derivation.document`; this module lists them, joins their blocks into the documents
+of
 :data:`DOCUMENTS`, each written twice (``<name>.md``, Markdown with LaTeX, and
 ``<name>.html``, self-contained HTML with MathML), and their checks into ``checks.json``.
 The same scenario gives the same bytes.
@@ -13,11 +14,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import dynamics, error_system, inertia, lyapunov
+from ..certify import inertia
+from ..design import error_system
+from ..files import json_text, write_text
+from ..model import paper as dynamics
+from ..scenario import Scenario
+from . import lyapunov
 from .checks import Check, StageResult
 from .document import Block, Heading, Paragraph, to_html, to_markdown
-from .files import json_text, write_text
-from .scenario import Scenario
 
 __all__ = ["DOCUMENTS", "STAGES", "Derivation", "derive", "write_derivation"]
 

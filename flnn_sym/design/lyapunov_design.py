@@ -10,7 +10,7 @@ python-control's ``lyap`` (imported there, when first needed) and rejects a resi
 arithmetic), and :func:`lyapunov_design` bundles what the controllers, the bounds, the
 certificate and the verification use (P, its extreme eigenvalues, ‖PB‖_F, the eigenvalues of
 A), cached per (gains, Q) with read-only arrays. The symbolic twin and the checks of P
-(SciPy, exact rational, closed form) are in :mod:`flnn_sym.error_system`.
+(SciPy, exact rational, closed form) are in :mod:`flnn_sym.design.error_system`.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from .caches import cached, freeze_arrays
-from .scenario import Gains, Scenario, ScenarioError
+from ..caches import cached, freeze_arrays
+from ..scenario import Gains, Scenario, ScenarioError
 
 __all__ = [
     "LYAP_RTOL",
@@ -173,7 +173,8 @@ class LyapunovDesign:
     -----
     Built by :func:`lyapunov_design` (cached per gains and Q, so shared by every caller: its
     arrays are read-only); the Lyapunov equation is that of (10)–(12), and
-    :mod:`flnn_sym.lyapunov` takes λ_min(P), λ_max(P), λ_min(Q) and ‖PB‖_F of (14)–(18) from
+    :mod:`flnn_sym.derivation.lyapunov` takes λ_min(P), λ_max(P), λ_min(Q) and ‖PB‖_F of (14)–(18)
+    from
     here.
     """
 

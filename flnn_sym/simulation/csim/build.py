@@ -13,7 +13,7 @@ corrupted file reaches ``dlopen``.
 
 A cache that cannot be used (not writable, or its path names a regular file) does not stop
 a run: the library is compiled into a temporary directory and the reason is returned
-(:class:`BuiltLibrary`, recorded by :func:`flnn_sym.simulate.simulate`). A build killed
+(:class:`BuiltLibrary`, recorded by :func:`flnn_sym.simulation.simulate.simulate`). A build killed
 half-way leaves a partial library in the cache and a scratch directory in the system's
 temporary directory; :func:`remove_stale_builds` removes those whose process is gone (each
 name carries its process id and host) or that are older than :data:`STALE_SECONDS`.
@@ -36,9 +36,9 @@ from typing import NamedTuple
 
 import casadi as ca
 
-from ..caches import cached, disk_cache_location
+from ...caches import cached, disk_cache_location
+from ...files import write_text
 from ..closed_loop import ClosedLoop
-from ..files import write_text
 
 __all__ = ["PACKAGE_SOURCES", "GENERATED", "CFLAGS", "STRICT_CFLAGS", "CompilerUnavailable",
            "compiler_command", "state_order", "model_functions", "write_sources", "cache_root",
@@ -46,7 +46,7 @@ __all__ = ["PACKAGE_SOURCES", "GENERATED", "CFLAGS", "STRICT_CFLAGS", "CompilerU
            "BuiltLibrary", "build_library", "evict"]
 
 PACKAGE_SOURCES = ("bdf.h", "bdf.c", "loop.c")
-"""The integrator and its driver: plain C, package data of flnn_sym.csim."""
+"""The integrator and its driver: plain C, package data of flnn_sym.simulation.csim."""
 
 GENERATED = ("flnn_csim_model", "flnn_csim_jacobian")
 """Stems of the CasADi-generated files (``.c`` and ``.h``) that ``loop.c`` includes: the
@@ -70,7 +70,7 @@ class CompilerUnavailable(RuntimeError):
 
     Notes
     -----
-    :func:`flnn_sym.simulate.simulate` with ``backend="auto"`` falls back to CVODES on
+    :func:`flnn_sym.simulation.simulate.simulate` with ``backend="auto"`` falls back to CVODES on
     it and records the reason in ``SimulationResult.integrator``.
     """
 
@@ -223,7 +223,7 @@ def cache_root() -> Path | None:
 
     Notes
     -----
-    The same variable as the caches of :mod:`flnn_sym.inertia` and
+    The same variable as the caches of :mod:`flnn_sym.certify.inertia` and
     :mod:`flnn_sym.proof.store`; read at every call.
     """
     return disk_cache_location("csim")
@@ -425,7 +425,7 @@ class BuiltLibrary(NamedTuple):
 
     Notes
     -----
-    :func:`flnn_sym.csim.library.compiled_loop` loads ``path`` (``scratch_copy`` after an
+    :func:`flnn_sym.simulation.csim.library.compiled_loop` loads ``path`` (``scratch_copy`` after an
     eviction) and carries ``cache_note`` into ``CompiledLoop.cache_note``.
     """
 

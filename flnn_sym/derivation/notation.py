@@ -81,7 +81,7 @@ def display(constants: dict) -> dict:
     Parameters
     ----------
     constants : dict
-        From :func:`flnn_sym.lyapunov.theorem1_constants` or ``theorem2_constants``; must
+        From :func:`flnn_sym.derivation.lyapunov.theorem1_constants` or ``theorem2_constants``; must
         hold ``symbols`` (name → Symbol).
 
     Returns
@@ -377,7 +377,7 @@ def latex_to_mathml(latex: str) -> str:
     Notes
     -----
     Formulas that are SymPy expressions are printed by SymPy's MathML printer instead
-    (:func:`flnn_sym.document.mathml`); this covers the hand-written prose.
+    (:func:`flnn_sym.derivation.document.mathml`); this covers the hand-written prose.
     """
     parser = _LatexParser(latex)
     out = parser.sequence(stop=())

@@ -109,7 +109,7 @@ class StageResult:
     name : str
         Stage name.
     blocks : tuple of Block
-        The derivation document, as blocks of :mod:`flnn_sym.document` (rendered to
+        The derivation document, as blocks of :mod:`flnn_sym.derivation.document` (rendered to
         Markdown and to HTML by ``flnn-sym derive``, and carried into the report).
     checks : tuple of Check
         The checks the stage performed, in document order.

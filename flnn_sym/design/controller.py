@@ -21,13 +21,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .caches import cached, freeze_arrays
-from .dynamics import model_functions
+from ..caches import cached, freeze_arrays
+from ..certify.inertia import inertia_bounds
+from ..model.paper import model_functions
+from ..scenario import PARAM_NAMES, FLNNConfig, Scenario, Trajectory
+from ..trajectory import trajectory_function
 from .flnn import activation, flnn_input, norm
-from .inertia import inertia_bounds
 from .lyapunov_design import lyapunov_design
-from .scenario import PARAM_NAMES, FLNNConfig, Scenario, Trajectory
-from .trajectory import trajectory_function
 
 __all__ = [
     "CONTROLLERS",
@@ -231,8 +231,8 @@ def controller_design(
 
     Notes
     -----
-    By default P solves AᵀP + PA = −Q (:func:`flnn_sym.lyapunov_design.lyapunov_design`) and
-    c₀, m are :func:`flnn_sym.inertia.inertia_bounds` over the uncertainty box.
+    By default P solves AᵀP + PA = −Q (:func:`flnn_sym.design.lyapunov_design.lyapunov_design`) and
+    c₀, m are :func:`flnn_sym.certify.inertia.inertia_bounds` over the uncertainty box.
     """
     bounds = inertia_bounds(scenario.uncertainty) if c0 is None or m is None else None
     return ControllerDesign(

@@ -6,7 +6,8 @@ The report and the derivation documents are built as lists of blocks (:class:`He
 :class:`CheckRef` references. A formula is a SymPy expression, a LaTeX string, or a sequence
 of both. :func:`to_markdown` prints the math as LaTeX (SymPy's LaTeX printer for
 expressions); :func:`to_html` prints it as presentation MathML (SymPy's MathML printer,
-extended for accents such as V̇, Ŵ, W̃, and :func:`flnn_sym.notation.latex_to_mathml` for the
+extended for accents such as V̇, Ŵ, W̃, and :func:`flnn_sym.derivation.notation.latex_to_mathml`
+for the
 hand-written LaTeX), so the HTML renders its math with no network and no JavaScript library.
 Figures are embedded in the HTML as data URIs.
 """
@@ -159,7 +160,8 @@ def mathml(expr, *, display: bool = False) -> str:
     ----------
     expr : sympy.Basic or str or tuple
         A SymPy expression (relations such as ``sp.Le`` print as ≤), a LaTeX string of the
-        subset :func:`flnn_sym.notation.latex_to_mathml` reads, or a tuple of both, printed
+        subset :func:`flnn_sym.derivation.notation.latex_to_mathml` reads, or a tuple of both,
+        printed
         in order as one formula.
     display : bool
         Block (True) or inline (False).
@@ -262,7 +264,7 @@ def prose(text: str, checks: dict[str, Check] | None = None) -> tuple:
     ----------
     text : str
         Text; every ``$...$`` pair is a formula in the LaTeX subset of
-        :func:`flnn_sym.notation.latex_to_mathml`. Leading and trailing line breaks are
+        :func:`flnn_sym.derivation.notation.latex_to_mathml`. Leading and trailing line breaks are
         dropped and each line's indentation removed, so an indented triple-quoted string
         gives the same text as an unindented one.
     checks : dict of str to Check, optional

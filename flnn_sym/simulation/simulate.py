@@ -1,8 +1,9 @@
 """Closed-loop simulation of the true arm under each controller: Section 4 of the paper.
 
 :func:`simulate` integrates the closed-loop right-hand side of
-:func:`flnn_sym.controller.controller_functions` on the scenario's sampling grid, by default
-with :mod:`flnn_sym.csim` (CasADi's C of the loop over the package's own variable-order BDF,
+:func:`flnn_sym.design.controller.controller_functions` on the scenario's sampling grid, by default
+with :mod:`flnn_sym.simulation.csim` (CasADi's C of the loop over the package's own variable-order
+BDF,
 one C call per run, outputs and divergence test included) and, where no C compiler works
 or with ``backend="cvodes"``, with CasADi's CVODES (BDF, Newton with the exact AD Jacobian,
 dense output). A compiled run that gives up (too many steps, a step or Newton failure, a
@@ -16,7 +17,7 @@ settings obey the scenario's rules (:func:`flnn_sym.scenario.check_simulation`):
 exactly at t_final, at tolerances that give a meaningful result. :func:`simulate_batch`
 runs many initial errors, arms and disturbance amplitudes at once (the compiled runs on threads, or
 CasADi ``map`` of the integrator). The CVODES integrator is the one of
-:func:`flnn_sym.closed_loop.closed_loop_integrator`, shared with :mod:`flnn_sym.verify`,
+:func:`flnn_sym.simulation.closed_loop.closed_loop_integrator`, shared with :mod:`flnn_sym.verify`,
 which keeps CVODES as its reference.
 
 :func:`write_simulation` writes ``<controller>/trajectory.csv`` and ``summary.json``;
@@ -36,9 +37,8 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from .caches import cached, readonly
-from .closed_loop import ClosedLoop, closed_loop_integrator
-from .controller import (
+from ..caches import cached, readonly
+from ..design.controller import (
     CONTROLLERS,
     ControllerDesign,
     controller_design,
@@ -46,9 +46,8 @@ from .controller import (
     initial_state,
     unpack_state,
 )
-from .csim import METHOD, CompiledLoop, CompiledRun, CompilerUnavailable, Status, compiled_loop
-from .files import write_bytes, write_json, write_text
-from .scenario import (
+from ..files import write_bytes, write_json, write_text
+from ..scenario import (
     MIN_ATOL,
     RTOL_RANGE,
     Scenario,
@@ -56,6 +55,8 @@ from .scenario import (
     SimulationConfig,
     check_simulation,
 )
+from .closed_loop import ClosedLoop, closed_loop_integrator
+from .csim import METHOD, CompiledLoop, CompiledRun, CompilerUnavailable, Status, compiled_loop
 
 __all__ = [
     "BACKENDS",
@@ -78,7 +79,8 @@ __all__ = [
 Backend = Literal["auto", "compiled", "cvodes"]
 BACKENDS = ("auto", "compiled", "cvodes")
 """Integrators of :func:`simulate` and :func:`simulate_batch`: ``compiled`` is
-:mod:`flnn_sym.csim` (the loop's C over the package's BDF), ``cvodes`` CasADi's CVODES, and
+:mod:`flnn_sym.simulation.csim` (the loop's C over the package's BDF), ``cvodes`` CasADi's CVODES,
+and
 ``auto`` the compiled one when a C compiler works, else CVODES (the reason recorded as
 ``integrator["fallback"]``); with ``auto`` a compiled run that gives up is integrated again
 with CVODES (recorded the same way)."""
@@ -180,7 +182,8 @@ def _integrator(controller: str, flnn, trajectory, dt: float, samples: int, rtol
                 error_on_fail: bool = True) -> ca.Function:
     """CVODES over ``samples`` output steps of ``dt`` from a start time t0.
 
-    The one builder, :func:`flnn_sym.closed_loop.closed_loop_integrator` (cached there): with
+    The one builder, :func:`flnn_sym.simulation.closed_loop.closed_loop_integrator` (cached there):
+    with
     ``pd`` = (p, d) the arm and disturbance are built in and the only parameter is t0;
     without, the parameter vector is [t0, p (9), d (2)].
     """
@@ -396,9 +399,9 @@ def simulate(
     scenario : Scenario
         Trajectory, disturbance, initial error, horizon and tolerances.
     controller : str
-        One of :data:`flnn_sym.controller.CONTROLLERS`.
+        One of :data:`flnn_sym.design.controller.CONTROLLERS`.
     design : ControllerDesign or None
-        Design constants; default :func:`flnn_sym.controller.controller_design`.
+        Design constants; default :func:`flnn_sym.design.controller.controller_design`.
     p : (9,) ndarray or None
         True arm; default the scenario's.
     d : (2,) ndarray or None
@@ -432,13 +435,13 @@ def simulate(
         (:func:`flnn_sym.scenario.check_simulation`: the message names the argument and the
         rule), e.g. a t_final that is not a whole number of samples (a run ends exactly at
         t_final) or tolerances that cannot give a meaningful result.
-    flnn_sym.csim.CompilerUnavailable
+    flnn_sym.simulation.csim.CompilerUnavailable
         With ``backend="compiled"`` and no working C compiler.
 
     Notes
     -----
     Both integrators are BDF because the robustifying term makes the loop stiff: near
-    x = 0 its gain is about c₀‖Ŵᵀφ‖²/(mν). The compiled one (:mod:`flnn_sym.csim`) agrees
+    x = 0 its gain is about c₀‖Ŵᵀφ‖²/(mν). The compiled one (:mod:`flnn_sym.simulation.csim`) agrees
     with CVODES to the tolerance stated there.
     """
     _check_backend(backend)
@@ -524,7 +527,7 @@ def simulate_batch(
     scenario : Scenario
         Trajectory, horizon, tolerances.
     controller : str
-        One of :data:`flnn_sym.controller.CONTROLLERS`.
+        One of :data:`flnn_sym.design.controller.CONTROLLERS`.
     p : (9, R) ndarray
         True arm per run.
     d : (2, R) ndarray
@@ -562,7 +565,7 @@ def simulate_batch(
     there is no divergence check inside (the caller checks the states). With ``auto``, a
     compiled run that gives up is integrated again with CVODES; where CVODES gives up too,
     the compiled run's states (NaN from its failure on) are kept. The grid has
-    round(t_final/dt) steps of dt, as the sampled loop of :mod:`flnn_sym.tune` counts its
+    round(t_final/dt) steps of dt, as the sampled loop of :mod:`flnn_sym.tune.search` counts its
     steps (which may take a dt that does not divide t_final).
     """
     _check_backend(backend)
@@ -735,7 +738,7 @@ def write_simulation(result: SimulationResult, *, out_dir: str | Path) -> dict:
     return summary
 
 
-_INTEGRATOR_NAMES = {"csim": "compiled BDF (flnn_sym.csim)", "cvodes": "CVODES"}
+_INTEGRATOR_NAMES = {"csim": "compiled BDF (flnn_sym.simulation.csim)", "cvodes": "CVODES"}
 """How ``comparison.md`` names the integrators."""
 
 _LABELS = {"ct": "computed torque (4)", "nn": "CT + FLNN, no $u_c$",

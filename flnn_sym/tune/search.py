@@ -5,11 +5,11 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
 (``[deployment] rate_hz``):
 
 - **Theorem 2.** η of (23) is proved for every x and t and every arm of the uncertainty box
-  (:func:`flnn_sym.eta_bound.prove_eta`: the guarantee holds for whichever arm of the box is
+  (:func:`flnn_sym.certify.eta_bound.prove_eta`: the guarantee holds for whichever arm of the box is
   the real one) and depends only on the box, k_p, k_v, the trajectory and the disturbance,
   so for fixed
   gains the guaranteed limsup ‖x‖ ≤ √(2δ₂/(λ₂λ_min(P))) is a closed-form function of Q, F,
-  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certificate.theorem2_numbers`), and its closure holds
+  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certify.certificate.theorem2_numbers`), and its closure holds
   (η needs no box). :func:`tune` minimises it with SciPy's COBYLA (derivative-free,
   constrained) over :data:`THM2_RANGES`, subject to the peak |τ_i| of the continuous loop
   along the default run and a seeded Monte Carlo of initial errors, arms and disturbances
@@ -31,7 +31,7 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
   ``k`` (which carry k_p and k_v into the closed loop, the replica and the C library) and
   ``tuned.toml``'s ``[gains]``.
 - **Theorem 1.** ε_N is only sampled, so no design gets a proved bound;
-  :mod:`flnn_sym.certifiability` proves a lower bound on the region any certificate of the
+  :mod:`flnn_sym.certify.certifiability` proves a lower bound on the region any certificate of the
   theorem's form promises. Its residual bound b does not depend on the design, so it is
   computed once per box scale, and COBYLA searches Q, F, κ, ν (within ``tau_max``) for the
   design that comes closest to closing. The claim covers exactly the designs evaluated.
@@ -51,8 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .progress import Progress, reports_to_log
-from .scenario import GAIN_CONDITION_MAX, Gains, Scenario, ScenarioError, gain_condition
+from ..progress import Progress, reports_to_log
+from ..scenario import GAIN_CONDITION_MAX, Gains, Scenario, ScenarioError, gain_condition
 
 __all__ = ["TuneError", "TuneResult", "THM2_RANGES", "THM1_RANGES", "GAIN_RANGES",
            "GAIN_DIGITS", "GAIN_PAIRS", "GAIN_SHARE", "SAMPLED_E_TOL", "PEAK_DT", "EARLY_T",
@@ -91,7 +91,7 @@ a constraint."""
 
 GAIN_DIGITS = 3
 """Significant digits the searched gains are rounded to. η of (23) is proved once per rounded
-pair (:func:`flnn_sym.eta_bound.prove_eta`, 2–6 s each), so the optimiser's small steps
+pair (:func:`flnn_sym.certify.eta_bound.prove_eta`, 2–6 s each), so the optimiser's small steps
 reuse the proof instead of proving it again."""
 
 GAIN_PAIRS = 14
@@ -200,7 +200,7 @@ def _Q_of(values: dict) -> np.ndarray:
 def _lyapunov_meaningful(Q: np.ndarray, gains: tuple[float, float]) -> bool:
     """κ(k_p, k_v)·cond(Q) within :data:`flnn_sym.scenario.LYAPUNOV_CONDITION_MAX`: the rule a
     scenario's Q must keep, so a tuned design always loads as a scenario."""
-    from .scenario import LYAPUNOV_CONDITION_MAX, gain_condition
+    from ..scenario import LYAPUNOV_CONDITION_MAX, gain_condition
 
     eig = np.linalg.eigvalsh(Q)
     return gain_condition(*gains) * float(eig[-1] / eig[0]) <= LYAPUNOV_CONDITION_MAX
@@ -266,7 +266,7 @@ def design_from_parameters(scenario: Scenario, values: dict, *, theorem: str = "
     -------
     design : ControllerDesign
         k_p, k_v, and P solving AᵀP + PA = −Q with A of those gains
-        (:func:`flnn_sym.lyapunov_design.solve_lyapunov`).
+        (:func:`flnn_sym.design.lyapunov_design.solve_lyapunov`).
     Q : (4, 4) ndarray
         The Q of the design.
 
@@ -280,8 +280,8 @@ def design_from_parameters(scenario: Scenario, values: dict, *, theorem: str = "
     -----
     Only the searched fields change; the rest is the scenario's design.
     """
-    from .controller import controller_design
-    from .lyapunov_design import solve_lyapunov, state_matrices
+    from ..design.controller import controller_design
+    from ..design.lyapunov_design import solve_lyapunov, state_matrices
 
     gains = _gains_of(scenario, values)
     base = controller_design(scenario)
@@ -321,7 +321,7 @@ def tuned_scenario(scenario: Scenario, values: dict, *, theorem: str = "thm2") -
     Q, F, ν and the gains are shared by both theorems in a scenario, so the tuned ones also
     change the Theorem 1 controller of the file.
     """
-    from .scenario import parse_scenario, scenario_to_toml
+    from ..scenario import parse_scenario, scenario_to_toml
 
     try:
         import tomllib
@@ -364,8 +364,8 @@ class _Evaluator:
     def __post_init__(self) -> None:
         import casadi as ca
 
-        from .controller import controller_functions
-        from .verify import draw_runs
+        from ..design.controller import controller_functions
+        from ..verify import draw_runs
 
         sc = self.scenario
         early = min(EARLY_T, sc.simulation.t_final)
@@ -400,7 +400,7 @@ class _Evaluator:
     def sampled(self, design, x_run: np.ndarray) -> dict:
         """Peak |τ_i| of the sampled loop at ``rate_hz`` (default run) and its largest
         tracking-error difference from the continuous run ``x_run`` on the output grid."""
-        from .controller import initial_state
+        from ..design.controller import initial_state
 
         s0 = initial_state(self.scenario, self.theorem)
         z0 = np.concatenate([[0.0], s0, design.constants(), self.p[:, 0]])
@@ -424,7 +424,7 @@ class _Evaluator:
 
     def runs(self, design) -> dict:
         """Peak |τ_i| per joint over the default and Monte Carlo runs, and the default run."""
-        from .simulate import simulate_batch
+        from ..simulation.simulate import simulate_batch
 
         self.count += 1
         if self.on_run is not None:
@@ -475,9 +475,9 @@ def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
     i, y = (q, q̇), Ŵ, Δ̂, k and the arm p; per step it outputs τ_i and e_i."""
     import casadi as ca
 
-    from .controller import DELTA_SIZE, ConstantsLayout, controller_functions
-    from .dynamics import model_functions
-    from .trajectory import trajectory_function
+    from ..design.controller import DELTA_SIZE, ConstantsLayout, controller_functions
+    from ..model.paper import model_functions
+    from ..trajectory import trajectory_function
 
     fns = controller_functions(theorem, flnn, trajectory)
     n = flnn.neurons
@@ -520,7 +520,7 @@ def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
 
 def _thm2_bound(design, eta) -> tuple[float, dict]:
     """The guaranteed limsup ‖x‖ of Theorem 2 in floating point (the search's objective)."""
-    from .certificate import theorem2_numbers
+    from ..certify.certificate import theorem2_numbers
 
     I = np.eye(2)
     A = np.block([[np.zeros((2, 2)), I], [-design.kp * I, -design.kv * I]])
@@ -540,13 +540,13 @@ def _thm2_bound(design, eta) -> tuple[float, dict]:
 def _sampled_loop(scenario: Scenario, design, theorem: str, rates: list[float],
                   evaluator: _Evaluator, log) -> dict:
     """Generate and compile the C library of ``design``; run its sampled loop at each rate
-    and compare it with the continuous loop (:func:`~flnn_sym.simulate.simulate_batch`'s
+    and compare it with the continuous loop (:func:`~flnn_sym.simulation.simulate.simulate_batch`'s
     default integrator) at the same instants."""
     import subprocess
 
-    from .codegen import compile_library, generate_library
-    from .controller import controller_functions
-    from .simulate import simulate_batch
+    from ..codegen import compile_library, generate_library
+    from ..design.controller import controller_functions
+    from ..simulation.simulate import simulate_batch
 
     fns = controller_functions(theorem, scenario.flnn, scenario.trajectory)
     out = {}
@@ -632,7 +632,7 @@ class TuneResult:
         -----
         Infinite numbers are written as None.
         """
-        from .verify.verdict import jsonable
+        from ..verify.verdict import jsonable
 
         def clean(obj):
             if isinstance(obj, float) and not math.isfinite(obj):
@@ -854,7 +854,7 @@ def _carry(scenario: Scenario, values: dict, gains: tuple[float, float]) -> dict
     """``values`` moved to ``gains``: ν, κ₁ times and Γ, F over α = λ_max(P')/λ_max(P),
     P' the Lyapunov matrix of the new gains at the same Q (the gauge of :data:`THM2_RANGES`,
     exact when P' = αP), as the warm start of the search at the new pair."""
-    from .lyapunov_design import solve_lyapunov, state_matrices
+    from ..design.lyapunov_design import solve_lyapunov, state_matrices
 
     Q = _Q_of(values)
     old = solve_lyapunov(state_matrices(_gains_of(scenario, values))[0], Q)
@@ -897,7 +897,7 @@ def _stage_one(scenario: Scenario, base: dict):
     κ₁ ≥ 1.01·λ_Q/P/F, where λ_Q/P = λ_min(Q)/λ_max(P): the values at which neither term of
     λ₂ = min{λ_min(Q)/λ_max(P), κ₁λ_min(F), κ₂λ_min(Γ)} falls below the first while δ₂'s
     ½κ₂‖Δ‖² is smallest."""
-    from .lyapunov_design import solve_lyapunov, state_matrices
+    from ..design.lyapunov_design import solve_lyapunov, state_matrices
 
     A, _ = state_matrices(_gains_of(scenario, base))
 
@@ -924,10 +924,10 @@ def _thm2_score(eta_of):
 
 
 def _eta_proofs(scenario: Scenario, log):
-    """η of (23) proved once per gain pair: :func:`flnn_sym.eta_bound.prove_eta` on the
+    """η of (23) proved once per gain pair: :func:`flnn_sym.certify.eta_bound.prove_eta` on the
     scenario with those gains (every arm of the box); returns ``eta_of((kp, kv))`` and the dict of
     proofs it fills."""
-    from .eta_bound import prove_eta
+    from ..certify.eta_bound import prove_eta
 
     proofs: dict = {}
 
@@ -1019,7 +1019,7 @@ def _row(label: str, point: dict, *, sampled: dict | None, rate: float,
 
 def _region_ratio(design, certificate, scenario: Scenario) -> float:
     """How far {V <= max(V(0), δ/λ)} of the default run reaches, in units of x_box."""
-    from .certificate import closure_extent, exact_level
+    from ..certify.certificate import closure_extent, exact_level
 
     x0 = np.array([*scenario.initial.e, *scenario.initial.de])
     level = max(exact_level(x0=x0, P=certificate.P, W_tilde0=certificate.W, F=certificate.F,
@@ -1175,8 +1175,8 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
                "tuned": best["design"]}
     report = None
     if theorem == "thm2":
-        from .certificate import theorem2_certificate
-        from .controller import controller_design
+        from ..certify.certificate import theorem2_certificate
+        from ..design.controller import controller_design
 
         design = controller_design(tuned)
         eta = eta_of((tuned.gains.kp, tuned.gains.kv))
@@ -1201,7 +1201,7 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
     else:
         summary["certifiability"] = claim(points)
     if verify_tuned:
-        from .verify import verify
+        from ..verify import verify
 
         log(f"tune: verifying {tuned.name} ({theorem}) independently")
         report = verify(scenario=tuned, controllers=(theorem,), tighten=False, workers=1,
@@ -1215,11 +1215,11 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
 
 # --------------------------------------------------------------------------- Theorem 1
 def _thm1_score(scenario: Scenario, log):
-    """The closure lower bound of :mod:`flnn_sym.certifiability` per design (b computed once
+    """The closure lower bound of :mod:`flnn_sym.certify.certifiability` per design (b computed once
     per box scale: it does not depend on the design), and the claim over the designs."""
-    from .certifiability import closure_lower_bound
-    from .controller import controller_design
-    from .verify.pipeline import residual_bounds
+    from ..certify.certifiability import closure_lower_bound
+    from ..design.controller import controller_design
+    from ..verify.pipeline import residual_bounds
 
     base = controller_design(scenario)
     t0 = time.perf_counter()
@@ -1247,7 +1247,8 @@ def _thm1_score(scenario: Scenario, log):
                 "covers": "exactly the designs evaluated (their parameters are in rows and "
                           "tune.json), each at every box scale; nothing is claimed between "
                           "them",
-                "method": "flnn_sym.certifiability: LP dual on samples of S re-evaluated in "
+                "method": "flnn_sym.certify.certifiability: LP dual on samples of S re-evaluated "
+                          "in "
                           "interval arithmetic (every W), closure lower bound over every "
                           "gamma (exact)"}
 
@@ -1336,7 +1337,7 @@ def pareto_figure(result: TuneResult, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .files import write_bytes
+    from ..files import write_bytes
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     rows = sorted(result.rows, key=lambda r: r["guaranteed_x_bound"])
@@ -1382,8 +1383,8 @@ def write_tune(result: TuneResult, *, out_dir: str | Path) -> list[Path]:
     ``certificate.json`` is :func:`flnn_sym.verify.write_certificate` of the tuned
     scenario's verification; ``flnn-sym check-certificate`` re-checks it.
     """
-    from .files import json_text, write_text
-    from .scenario import scenario_to_toml
+    from ..files import json_text, write_text
+    from ..scenario import scenario_to_toml
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1391,7 +1392,7 @@ def write_tune(result: TuneResult, *, out_dir: str | Path) -> list[Path]:
              write_text(out / "tune.json", json_text(result.as_dict())),
              write_text(out / "tune.md", _markdown(result))]
     if result.certificate_report is not None:
-        from .verify import write_certificate
+        from ..verify import write_certificate
 
         files.append(write_certificate(result.certificate_report, result.tuned, out_dir=out))
     if result.theorem == "thm2":

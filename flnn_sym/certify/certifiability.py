@@ -12,7 +12,7 @@ weight γ closes, or says that it cannot prove it:
    certificate: for **every** W, max over S of ‖f − Wᵀφ‖ ≥ Σ μ_kj u_jᵀf_k − ⟨W, R⟩ ≥
    b − r‖W‖_F with R = Σ μ_kj φ_k u_jᵀ (zero up to the LP's round-off) and r ≥ ‖R‖_F.
    b and r are re-evaluated at the dual's support points by outward-rounded interval
-   arithmetic on the model's own expression graph (:mod:`flnn_sym.tape`), so they are
+   arithmetic on the model's own expression graph (:mod:`flnn_sym.proof.tape`), so they are
    proved, not sampled: any W has a point of S where the residual is at least b − r‖W‖_F.
 2. :func:`closure_lower_bound`: δ = ½κ‖W‖² + ½(‖PB‖²/γ)ε_N² + νc₀ ≥
    ½κρb²/(κ + ρr²) + νc₀ (ρ = ‖PB‖²/γ, minimised over ‖W‖ in closed form), and
@@ -35,11 +35,11 @@ from fractions import Fraction
 import mpmath
 import numpy as np
 
-from . import exact
+from ..design.controller import ControllerDesign
+from ..proof import exact
+from ..proof.tape import interval_function
+from ..scenario import Scenario
 from .certificate import SampleSet, model_error_function
-from .controller import ControllerDesign
-from .scenario import Scenario
-from .tape import interval_function
 
 __all__ = [
     "ResidualLowerBound",
@@ -255,7 +255,7 @@ def model_evaluator(samples: SampleSet, *, scenario: Scenario, design: Controlle
 
     Notes
     -----
-    The enclosures come from :func:`flnn_sym.tape.interval_function` on the same CasADi
+    The enclosures come from :func:`flnn_sym.proof.tape.interval_function` on the same CasADi
     function the samples were computed with.
     """
     fn = interval_function(model_error_function(scenario.flnn, scenario.trajectory))

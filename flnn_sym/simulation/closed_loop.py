@@ -1,6 +1,6 @@
 """The closed loop as a value, and the one builder of its CVODES integrator.
 
-Stage after :mod:`flnn_sym.controller`, before :mod:`flnn_sym.simulate` and
+Stage after :mod:`flnn_sym.design.controller`, before :mod:`flnn_sym.simulation.simulate` and
 :mod:`flnn_sym.verify`, which both integrate through :func:`closed_loop_integrator`: a
 closed loop is named by hashable values (:class:`ClosedLoop`), and every integrator is built
 once per (loop, grid, tolerances, constants) and reused (``functools.lru_cache``, no
@@ -13,10 +13,10 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 
-from .caches import cached
-from .controller import ConstantsLayout, ControllerFunctions, controller_functions
-from .scenario import PARAM_NAMES, FLNNConfig, Trajectory
-from .theorem import Theorem
+from ..caches import cached
+from ..design.controller import ConstantsLayout, ControllerFunctions, controller_functions
+from ..design.theorem import Theorem
+from ..scenario import PARAM_NAMES, FLNNConfig, Trajectory
 
 __all__ = ["ClosedLoop", "closed_loop_functions", "closed_loop_integrator"]
 
@@ -28,7 +28,8 @@ class ClosedLoop:
     Parameters
     ----------
     controller : str
-        One of :data:`flnn_sym.controller.CONTROLLERS` (a :class:`flnn_sym.theorem.Theorem`
+        One of :data:`flnn_sym.design.controller.CONTROLLERS` (a
+        :class:`flnn_sym.design.theorem.Theorem`
         is one).
     flnn : FLNNConfig
         The network.
@@ -43,7 +44,7 @@ class ClosedLoop:
     Hashable and compared by value, so it keys the caches of the functions
     (:func:`closed_loop_functions`), the integrators (:func:`closed_loop_integrator`) and the
     chain of :mod:`flnn_sym.verify`. ``rhs``, ``outputs``, ``neurons`` and ``state_size`` are
-    those of its :class:`~flnn_sym.controller.ControllerFunctions`.
+    those of its :class:`~flnn_sym.design.controller.ControllerFunctions`.
     """
 
     controller: str
@@ -89,7 +90,7 @@ def closed_loop_functions(loop: ClosedLoop) -> ControllerFunctions:
     Returns
     -------
     ControllerFunctions
-        :func:`flnn_sym.controller.controller_functions`; with ``flip_weight_sign``, ``rhs``
+        :func:`flnn_sym.design.controller.controller_functions`; with ``flip_weight_sign``, ``rhs``
         is rebuilt from the public one: the Ŵ rows become −Ŵ̇ − 2κ vec(FŴ), i.e.
         Ŵ̇ = −Fφxᵀ PB − κFŴ instead of Fφxᵀ PB − κFŴ of (12)/(26).
 
@@ -138,7 +139,7 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
     rtol, atol : float
         CVODES tolerances.
     k : tuple of float
-        The design constants (:meth:`flnn_sym.controller.ControllerDesign.constants`).
+        The design constants (:meth:`flnn_sym.design.controller.ControllerDesign.constants`).
     pd : tuple of float
         (p (9), d (2)) built into the right-hand side, or empty for a batch.
     error_on_fail : bool

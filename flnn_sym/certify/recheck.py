@@ -6,11 +6,11 @@ and, where it can, by a different code path from the one that built it:
 
 - the scenario is read back from the file's own ``scenario_toml`` (unless one is given);
 - λ_min(Q): Q_eff = −(AᵀP + PA) is formed *exactly* in rationals from the file's float P
-  (A from k_p, k_v), and Q_eff − λ_min(Q)·I ≻ 0 is decided exactly (:mod:`flnn_sym.exact`):
+  (A from k_p, k_v), and Q_eff − λ_min(Q)·I ≻ 0 is decided exactly (:mod:`flnn_sym.proof.exact`):
   the V̇ of the proof uses that very P. That P solves its Lyapunov equation for the file's Q is
   checked exactly too. Every other eigenvalue bound and ‖PB‖_F is decided exactly; a false
   one is refuted by a vector whose exact Rayleigh quotient breaks it;
-- c₀ and m are re-derived by the interval branch and bound of :mod:`flnn_sym.inertia` with
+- c₀ and m are re-derived by the interval branch and bound of :mod:`flnn_sym.certify.inertia` with
   its disk and memory caches bypassed;
 - λ, δ and the ultimate bounds are recomputed from the claimed constants in outward-rounded
   interval arithmetic (:mod:`mpmath`), and the closure in exact rationals;
@@ -18,7 +18,7 @@ and, where it can, by a different code path from the one that built it:
   evaluated at scrambled Sobol points of S (seeded, not the verifier's seeds) at every corner
   of the disturbance box, then maximised locally (L-BFGS-B within the box) from the best of
   them and from the file's own worst sample; a point whose interval enclosure
-  (:mod:`flnn_sym.tape`) lies wholly above the claim refutes it. When none is found the
+  (:mod:`flnn_sym.proof.tape`) lies wholly above the claim refutes it. When none is found the
   claim is *not proved* — unless a prover (:func:`prove_eps_N`, :func:`prove_eta`) proves it.
 
 Each item is ``proved``, ``refuted`` (with a counterexample) or ``not proved``; the file is
@@ -48,11 +48,11 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 from scipy.stats import qmc
 from sympy.polys.matrices import DomainMatrix
 
-from . import exact
-from .certificate import model_error_function
-from .controller import DELTA_SIZE, ControllerDesign
-from .progress import reports_to_log
-from .scenario import (
+from ..design.controller import DELTA_SIZE, ControllerDesign
+from ..progress import reports_to_log
+from ..proof import exact
+from ..proof.tape import interval_function
+from ..scenario import (
     MAX_T_FINAL,
     PARAM_NAMES,
     ROBOT_RANGE,
@@ -63,9 +63,9 @@ from .scenario import (
     scenario_from_toml,
     scenario_to_toml,
 )
-from .tape import interval_function
-from .verify.certificate_file import FORMAT, scenario_hash
-from .verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE
+from ..verify.certificate_file import FORMAT, scenario_hash
+from ..verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE
+from .certificate import model_error_function
 
 __all__ = [
     "PROVED",
@@ -1135,18 +1135,18 @@ def prove_eps_N(document_cert: dict, scenario: Scenario, S: _Set | None = None, 
     """
     if seconds <= 0 or document_cert.get("theorem") != "thm1":
         return None
-    from .proof.libm import libm_check
+    from ..proof.libm import libm_check
 
     if not libm_check().holds:
         return None
-    from .progress import Progress, against_time_limit, announce, format_seconds
-    from .proof import proof_set, prove_max, residual_objective
+    from ..progress import Progress, against_time_limit, announce, format_seconds
+    from ..proof import proof_set, prove_max, residual_objective
 
     if S is not None:
         if scenario.flnn.activation != "sigmoid":
             return None
         if np.array_equal(S.lower, S.upper):
-            from .verify.pipeline import true_arm_scenario
+            from ..verify.pipeline import true_arm_scenario
 
             if not np.array_equal(S.lower, np.asarray(scenario.robot_true.vector())):
                 return None
@@ -1200,7 +1200,7 @@ def prove_eta(document_cert: dict, scenario: Scenario, S: _Set | None = None) ->
     dict or None
         ``{"status": "proved", "method": ...}`` when the file says η holds for every x
         (status ``eta.global``) and η, re-derived from the scenario from scratch (no cache)
-        by :mod:`flnn_sym.eta_bound`, is at most the claimed one, entry by entry; else None.
+        by :mod:`flnn_sym.certify.eta_bound`, is at most the claimed one, entry by entry; else None.
 
     Notes
     -----
@@ -1231,7 +1231,8 @@ def prove_eta(document_cert: dict, scenario: Scenario, S: _Set | None = None) ->
     claimed = np.asarray(document_cert["eta"], dtype=float)
     if np.all(claimed >= fresh.eta):
         return {"status": PROVED,
-                "method": f"re-derived from the scenario (flnn_sym.eta_bound, no cache): η = "
+                "method": "re-derived from the scenario (flnn_sym.certify.eta_bound, no cache): "
+                          f"η = "
                           f"({', '.join(f'{v:.6g}' for v in fresh.eta)}) <= the claim, for "
                           f"every x, {fresh.domain}, {arms} arm(s)"}
     return None

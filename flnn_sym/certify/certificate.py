@@ -20,7 +20,7 @@ not say how to obtain them. This module does it:
 - :func:`theorem1_certificate` and :func:`theorem2_certificate` assemble every constant of
   (18) and of Theorem 2 with outward rounding: λ_min(Q), λ_min(P), λ_min(F⁻¹) are rounded
   down and λ_max(P), λ_max(F⁻¹), ‖PB‖_F up, each proved by exact rational arithmetic
-  (:mod:`flnn_sym.exact`), so that the algebraic links of the chain hold exactly.
+  (:mod:`flnn_sym.proof.exact`), so that the algebraic links of the chain hold exactly.
 - :func:`optimise_gamma` and :func:`optimise_Q` tighten the bound: γ of the generalised
   Young step ‖x‖‖PB‖ε_N <= (γ/2)‖x‖² + ‖PB‖²ε_N²/(2γ), and Q (hence P, hence the
   controller) at fixed ‖PB‖_F.
@@ -41,13 +41,13 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import qmc
 
-from . import exact
-from .caches import cached
-from .controller import DELTA_SIZE, ControllerDesign, controller_functions
-from .lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
-from .scenario import PARAM_NAMES, Scenario
-from .theorem import Theorem
-from .trajectory import trajectory_function
+from ..caches import cached
+from ..design.controller import DELTA_SIZE, ControllerDesign, controller_functions
+from ..design.lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
+from ..design.theorem import Theorem
+from ..proof import exact
+from ..scenario import PARAM_NAMES, Scenario
+from ..trajectory import trajectory_function
 
 __all__ = [
     "SampleSet",
@@ -137,7 +137,7 @@ def model_error_function(flnn, trajectory) -> ca.Function:
 
     Notes
     -----
-    Built from the ``outputs`` function of :func:`flnn_sym.controller.controller_functions`
+    Built from the ``outputs`` function of :func:`flnn_sym.design.controller.controller_functions`
     at q = q_d(t) + e, q̇ = q̇_d(t) + ė (Ŵ plays no part in f or φ), so f is exactly the model
     error of (5) that the closed loop sees.
     """
@@ -638,7 +638,7 @@ def fit_with_search(samples: SampleSet, scenario: Scenario, design: ControllerDe
     Its progress (the first fit, then each round's search and refit, out of at most
     ``rounds`` rounds) goes to :func:`flnn_sym.progress.current_log`.
     """
-    from .progress import Progress
+    from ..progress import Progress
 
     progress = Progress("fit on the samples of S, with a local search for larger residuals",
                         measure=f"done (at most {rounds} rounds of search and refit)")
@@ -1058,7 +1058,7 @@ def pareto_front(samples: SampleSet, *, kappa: float, rhos: np.ndarray) -> list[
     :func:`optimise_gamma` and :func:`optimise_Q` search over the front. Its progress goes
     to :func:`flnn_sym.progress.current_log`.
     """
-    from .progress import Progress
+    from ..progress import Progress
 
     progress = Progress("Pareto front of ‖W‖ and ε_N on the samples of S",
                         measure=f"of {len(rhos)} fits done")
@@ -1087,10 +1087,11 @@ _THM2_NAMES = {"lam_min_Q": "lambda_minQ", "lam_max_P": "lambda_maxP",
 
 @cached(maxsize=2)
 def _formulas(theorem: Theorem):
-    """λ, δ and the bounds of :mod:`flnn_sym.lyapunov` (the proved ones), as float functions."""
+    """λ, δ and the bounds of :mod:`flnn_sym.derivation.lyapunov` (the proved ones), as float
+    functions."""
     import sympy as sp
 
-    from .lyapunov import theorem1_constants, theorem2_constants
+    from ..derivation.lyapunov import theorem1_constants, theorem2_constants
 
     if theorem == Theorem.THM1:
         c, names, bounds = theorem1_constants(), _THM1_NAMES, ("x_bound", "W_tilde_bound")
@@ -1145,7 +1146,7 @@ def theorem1_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float, PB
 
     Notes
     -----
-    The formulas are those :mod:`flnn_sym.lyapunov` proves (``theorem1_constants``),
+    The formulas are those :mod:`flnn_sym.derivation.lyapunov` proves (``theorem1_constants``),
     evaluated numerically: λ(γ) = min{(λ_min(Q) − γ)/λ_max(P), κ/λ_max(F⁻¹)},
     δ(γ) = ½κ‖W‖² + ‖PB‖²ε_N²/(2γ) + νc₀ (18), limsup ‖x‖ <= √(2δ/(λ λ_min(P))) and
     limsup ‖W̃‖ <= √(2δ/(λ λ_min(F⁻¹))) from (14) and (20). The theorem applies when
@@ -1195,7 +1196,7 @@ def theorem2_numbers(*, lam_min_Q: float, lam_max_P: float, lam_min_P: float,
 
     Notes
     -----
-    The formulas of :mod:`flnn_sym.lyapunov` (``theorem2_constants``), evaluated
+    The formulas of :mod:`flnn_sym.derivation.lyapunov` (``theorem2_constants``), evaluated
     numerically: λ₂ = min{λ_min(Q)/λ_max(P), κ₁/λ_max(F⁻¹), κ₂/λ_max(Γ⁻¹)},
     δ₂ = ½κ₁‖W‖² + ½κ₂‖Δ‖² + ν, from V̇ <= −λ₂V + δ₂ for V of (28), assuming Δ̂ᵀΨ >= 0 and
     ‖f‖ <= η on the region.
@@ -1283,7 +1284,7 @@ class Theorem1Certificate(_Common):
         :meth:`WeightFit.summary`.
     proof : dict
         What is proved beyond the fit, by key: ``eps_N`` (:mod:`flnn_sym.proof.store`, a
-        branch and bound over S) and ``certifiability`` (:mod:`flnn_sym.certifiability`,
+        branch and bound over S) and ``certifiability`` (:mod:`flnn_sym.certify.certifiability`,
         whether any certificate of the form can close).
     scope : dict
         The set S the constants were proved on and its time domain
@@ -1361,7 +1362,8 @@ class Theorem2Certificate(_Common):
     fit : dict
         :meth:`EtaFit.summary` (or the proof's summary when η is proved).
     proof : dict
-        What is proved beyond the fit, by key: ``eta`` (:func:`flnn_sym.eta_bound.prove_eta`:
+        What is proved beyond the fit, by key: ``eta``
+        (:func:`flnn_sym.certify.eta_bound.prove_eta`:
         η of (23) for every x, the stated time domain and the stated arms).
     scope : dict
         The set S the constants were proved on and its time domain
@@ -1430,7 +1432,7 @@ def _state_matrix(kp: float, kv: float) -> np.ndarray:
 def _matrix_constants(Q: np.ndarray, P: np.ndarray, F: np.ndarray, *, kp: float,
                       kv: float) -> dict:
     """The outward-rounded constants of the matrices; λ_min(Q) for the Q the stored P solves
-    exactly (:func:`flnn_sym.exact.lyapunov_rhs`), not only for the Q it was computed from."""
+    exactly (:func:`flnn_sym.proof.exact.lyapunov_rhs`), not only for the Q it was computed from."""
     B = np.vstack([np.zeros((2, 2)), np.eye(2)])
     lam_min_Q, _ = exact.eigenvalue_bounds(Q)
     lam_min_Q = exact.lower_eigenvalue_bound(exact.lyapunov_rhs(_state_matrix(kp, kv), P),
@@ -1485,7 +1487,7 @@ def theorem1_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: Weight
         mats["PB_norm"] = exact.spectral_upper(design.P @ B)
         proof["PB_norm"] = {"status": "proved", "direction": "upper", "kind": "spectral",
                             "method": "exact: PB_norm^2 I - (PB)^T PB is positive definite "
-                                      "(Sylvester, flnn_sym.exact), so PB_norm > ||PB||_2"}
+                                      "(Sylvester, flnn_sym.proof.exact), so PB_norm > ||PB||_2"}
     eps_N = fit.eps_N if eps_N is None else float(eps_N)
     numbers = theorem1_numbers(c0=design.c0, kappa=design.kappa, nu=design.nu,
                                W_norm=fit.W_norm, eps_N=eps_N, gamma=gamma, **mats)
@@ -1511,7 +1513,7 @@ def theorem2_certificate(*, design: ControllerDesign, Q: np.ndarray, fit: EtaFit
         The Q of the bound.
     fit : EtaFit or EtaBound
         δ₁, δ₂, δ₃ of (23): fitted on samples, or proved
-        (:class:`flnn_sym.eta_bound.EtaBound`).
+        (:class:`flnn_sym.certify.eta_bound.EtaBound`).
     label : str
         Name of this certificate.
     proof : dict or None
