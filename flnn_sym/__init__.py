@@ -1,35 +1,31 @@
 """flnn_sym: the robust FLNN compensating computed-torque controller of Bai, Fang and Ge (2001).
 
-Pipeline stages, each a module that imports only earlier ones:
+Folders by stage, each importing only earlier ones:
 
-- :mod:`flnn_sym.caches` — the one cache policy: registered caches, read-only arrays.
-- :mod:`flnn_sym.progress` — progress bars and lines of the long computations.
-- :mod:`flnn_sym.derivation.checks` — the record of a machine check and the symbolic prover.
-- :mod:`flnn_sym.expressions` — safe expressions of time; SymPy → CasADi.
-- :mod:`flnn_sym.scenario` — TOML scenarios as validated frozen dataclasses.
-- :mod:`flnn_sym.model.paper` — M, C, G from the Lagrangian, proved against Section 4.
-- :mod:`flnn_sym.certify.inertia` — certified m and c₀ of eq. (11) by interval arithmetic.
-- :mod:`flnn_sym.design.lyapunov_design` — the numeric A, B and P of AᵀP + PA = −Q.
-- :mod:`flnn_sym.design.error_system` — (3), (5), (9) proved; the checks of P.
-- :mod:`flnn_sym.derivation.lyapunov` — Theorem 1's chain (13)–(20) and the completed Theorem 2.
-- :mod:`flnn_sym.derivation.derive` — runs the symbolic stages and writes ``derivations/``.
-- :mod:`flnn_sym.trajectory` — q_d(t), τ_d(t) and their derivatives as CasADi functions.
-- :mod:`flnn_sym.design.flnn` — the network of (6): input p, sigmoid or RBF φ.
-- :mod:`flnn_sym.design.controller` — ct, nn, thm1, thm2 as CasADi functions; the closed loop.
-- :mod:`flnn_sym.design.theorem` — the Theorem type (thm1, thm2) of certificates and verification.
-- :mod:`flnn_sym.simulation.closed_loop` — the closed loop as a value; its one CVODES integrator
-builder.
-- :mod:`flnn_sym.simulation.csim` — the closed loop compiled: CasADi's C over a BDF integrator in C.
-- :mod:`flnn_sym.simulation.simulate` — closed-loop runs (compiled, or CVODES), batches, figures
-(Section 4).
-- :mod:`flnn_sym.certify.certificate` — ideal weights W, ε_N, η and the constants of (18).
+- :mod:`flnn_sym.scenario` — TOML scenarios as validated frozen dataclasses;
+  :mod:`flnn_sym.expressions` (safe expressions of time, SymPy → CasADi) and
+  :mod:`flnn_sym.trajectory` (q_d(t), τ_d(t) as CasADi functions) beside it.
+- :mod:`flnn_sym.model` — the robot model interface and its sources (the paper's arm).
+- :mod:`flnn_sym.derivation` — machine checks, the document model, the Lyapunov analysis of
+  (13)–(31), ``flnn-sym derive``.
+- :mod:`flnn_sym.design` — the error system (3), (5), (9), A, B, P, the network of (6), the
+  four control laws, the Theorem type.
+- :mod:`flnn_sym.simulation` — the closed loop as a value, compiled (``csim``) or CVODES;
+  runs, batches, figures (Section 4).
+- :mod:`flnn_sym.proof` — outward-rounded intervals, exact arithmetic, ε_N by branch and
+  bound, sealed proof stores, the libm check.
+- :mod:`flnn_sym.certify` — m and c₀ of (11), η of (23), the certificates of (18), the
+  re-check of a certificate file.
 - :mod:`flnn_sym.verify` — the checks of the bound along simulated runs, Monte Carlo.
-- :mod:`flnn_sym.proof` — ε_N by branch and bound; sealed proof stores; the libm check.
+- :mod:`flnn_sym.tune` — certified design and its stored runs.
 - :mod:`flnn_sym.codegen` — the controller as a C99 library (CasADi CodeGenerator).
 - :mod:`flnn_sym.sil` — the generated C against MuJoCo's simulation of the arm.
-- :mod:`flnn_sym.bench` — speed against baselines run in the same process.
-- :mod:`flnn_sym.derivation.document`, :mod:`flnn_sym.report.build` — the report, Markdown and HTML.
-- :mod:`flnn_sym.cli` — the ``flnn-sym`` command.
+- :mod:`flnn_sym.report` — every stage on one scenario, written up as one report.
+- :mod:`flnn_sym.cli` — the ``flnn-sym`` command; :mod:`flnn_sym.caches`,
+  :mod:`flnn_sym.files`, :mod:`flnn_sym.progress` — cache policy, atomic output, progress.
+
+The benchmarks of ``flnn-sym bench`` live beside the package in ``benchmarks/``
+(:mod:`flnn_sym.benchmarks` finds them); the maintainer's ship commands in ``tools/``.
 
 The names below are re-exported lazily (PEP 562): ``import flnn_sym`` loads none of the
 stages, so ``flnn-sym --help`` does not pay for CasADi, SymPy or python-control; a name's

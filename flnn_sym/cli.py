@@ -161,8 +161,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     import json
 
-    from .bench import BENCHES, format_table, run_benches
+    from .benchmarks import BenchmarksMissing, benchmarks_module
 
+    try:
+        bench = benchmarks_module("bench")
+    except BenchmarksMissing as exc:
+        raise UsageError("bench", str(exc)) from None
+    BENCHES, format_table, run_benches = bench.BENCHES, bench.format_table, bench.run_benches
     if args.only is not None and args.only not in BENCHES:
         raise UsageError("--only", f"must be one of {', '.join(BENCHES)} (got {args.only!r})")
     scenario = load_scenario(args.scenario)

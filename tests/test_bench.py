@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/bench.py: the reference agrees, the schema holds (no timing asserted)."""
+"""Tests of benchmarks/bench.py: the reference agrees, the schema holds (no timing asserted)."""
 
 import json
 import struct
@@ -15,7 +15,7 @@ from tolerances import (
     STEP_INSTRUCTION_BUDGET,
 )
 
-from flnn_sym.bench import (
+from benchmarks.bench import (
     BENCHES,
     bench_c_step,
     bench_m4_step,
@@ -184,7 +184,7 @@ def test_cli_json_schema(capsys):
 
 
 def test_eps_proof_entry_reuses_the_stored_proof(paper_scenario):
-    from flnn_sym.bench import bench_eps_proof
+    from benchmarks.bench import bench_eps_proof
 
     entry = bench_eps_proof(scenario=paper_scenario, runs=1)
     assert entry["name"] == "eps_proof_stored" and "eps_proof_stored" in BENCHES
@@ -198,9 +198,8 @@ def test_tune_iteration_entry_times_both_backends(paper_scenario, monkeypatch):
     torques, and the baseline really ran CVODES (a batch that records its backend)."""
     import dataclasses
 
-    from flnn_sym.tune.search import bench_iteration
-
     import flnn_sym.simulation.simulate as simulate_module
+    from flnn_sym.tune.search import bench_iteration
 
     short = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
         paper_scenario.simulation, t_final=2.0))

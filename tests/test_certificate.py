@@ -13,7 +13,7 @@ from tolerances import CLOSED_FORM_FIT_RTOL, DUALITY_GAP_RTOL, NUMERIC_RTOL
 
 from flnn_sym.certify import certificate as C
 from flnn_sym.design.controller import controller_design
-from flnn_sym.design.error_system import lyapunov_design
+from flnn_sym.design.lyapunov_design import lyapunov_design
 from flnn_sym.design.theorem import Theorem
 from flnn_sym.simulation.simulate import simulate
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from tolerances import NUMERIC_ATOL, NUMERIC_RTOL
 
-from flnn_sym.bench import numpy_thm1_rhs
+from benchmarks.bench import numpy_thm1_rhs
 from flnn_sym.design.controller import (
     CONTROLLERS,
     DELTA_SIZE,

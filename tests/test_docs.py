@@ -268,7 +268,7 @@ def test_named_commands_and_options_exist(name):
     every `flnn-sym bench --only NAME` a bench entry."""
     import argparse
 
-    from flnn_sym.bench import BENCHES
+    from benchmarks.bench import BENCHES
     from flnn_sym.cli import build_parser
 
     def subparsers(parser):

@@ -12,8 +12,9 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_RTOL
 
+from flnn_sym.derivation import error_system_document as esd
 from flnn_sym.design import error_system as es
-from flnn_sym.design.lyapunov_design import solve_lyapunov
+from flnn_sym.design.lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
 from flnn_sym.model import paper as dynamics
 from flnn_sym.scenario import Gains
 
@@ -39,12 +40,12 @@ def symbols():
 
 @pytest.fixture(scope="module")
 def paper_stage(paper_scenario):
-    return es.stage(paper_scenario)
+    return esd.error_system_stage(paper_scenario)
 
 
 @pytest.fixture(scope="module")
 def paper_design(paper_scenario):
-    return es.lyapunov_design(paper_scenario)
+    return lyapunov_design(paper_scenario)
 
 
 # --------------------------------------------------------------------------- the stage
@@ -65,7 +66,7 @@ def test_document_cites_equations_and_ends_with_the_table(paper_stage):
 
 
 def test_stage_is_deterministic(paper_scenario, paper_stage):
-    again = es.stage(paper_scenario)
+    again = esd.error_system_stage(paper_scenario)
     assert again.markdown == paper_stage.markdown
     assert again.checks == paper_stage.checks
 
@@ -205,7 +206,7 @@ def test_hurwitz_passes_and_fails_for_negative_kv(symbols, paper_design, paper_s
     kp, kv = paper_scenario.gains.kp, paper_scenario.gains.kv
     assert all(c.passed for c in es.check_hurwitz(A_sym, (symbols.kp, symbols.kv),
                                                   paper_design, kp, kv))
-    A_bad, _ = es.state_matrices(Gains(kp=kp, kv=-kv))
+    A_bad, _ = state_matrices(Gains(kp=kp, kv=-kv))
     design_bad = dataclasses.replace(paper_design, A=A_bad, eig_A=np.linalg.eigvals(A_bad))
     checks = es.check_hurwitz(A_sym, (symbols.kp, symbols.kv), design_bad, kp, -kv)
     assert failed_ids(checks) == {"error_system.A_hurwitz"}
@@ -221,7 +222,7 @@ def test_charpoly_fails_for_a_wrong_A(symbols, paper_design, paper_scenario):
 
 def test_state_space_symbolic_matches_numeric(paper_scenario, symbols):
     A_sym, B_sym = es.symbolic_state_matrices(symbols.kp, symbols.kv)
-    A, B = es.state_matrices(paper_scenario.gains)
+    A, B = state_matrices(paper_scenario.gains)
     values = {symbols.kp: paper_scenario.gains.kp, symbols.kv: paper_scenario.gains.kv}
     assert np.array_equal(np.array(A_sym.subs(values).tolist(), dtype=float), A)
     assert np.array_equal(np.array(B_sym.tolist(), dtype=float), B)
@@ -229,7 +230,7 @@ def test_state_space_symbolic_matches_numeric(paper_scenario, symbols):
 
 # --------------------------------------------------------------------------- sampled model checks
 def _model_check_arguments(scenario):
-    A, B = es.state_matrices(scenario.gains)
+    A, B = state_matrices(scenario.gains)
     return dict(p_true=scenario.robot_true.vector(), p_nominal=scenario.robot_nominal.vector(),
                 kp=scenario.gains.kp, kv=scenario.gains.kv, A=A, B=B)
 
@@ -251,7 +252,7 @@ def test_eq9_model_check_fails_for_a_wrong_B(paper_scenario):
 
 def test_eq9_model_check_fails_for_a_wrong_A(paper_scenario):
     arguments = _model_check_arguments(paper_scenario)
-    arguments["A"] = es.state_matrices(Gains(kp=paper_scenario.gains.kp,
+    arguments["A"] = state_matrices(Gains(kp=paper_scenario.gains.kp,
                                              kv=paper_scenario.gains.kv + 1.0))[0]
     assert "error_system.eq9_model_sampled" in failed_ids(
         es.check_error_system_model(**arguments))
@@ -272,19 +273,20 @@ def test_eq5_model_check_fails_for_a_wrong_plant(paper_scenario, monkeypatch):
 
 # ------------------------------------------------------------------ stage-level inline checks
 def test_stage_flags_numeric_matrices_that_differ(paper_scenario, monkeypatch):
-    real = es.state_matrices
+    real = state_matrices
 
     def wrong(gains):
         A, B = real(gains)
         return A, -B
 
-    monkeypatch.setattr(es, "state_matrices", wrong)
-    assert "error_system.state_matrices_numeric" in failed_ids(es.stage(paper_scenario).checks)
+    monkeypatch.setattr(esd, "state_matrices", wrong)
+    assert "error_system.state_matrices_numeric" in \
+        failed_ids(esd.error_system_stage(paper_scenario).checks)
 
 
 def test_stage_flags_invariants_that_disagree_with_the_closed_form(paper_scenario, monkeypatch):
-    design = es.lyapunov_design(paper_scenario)
+    design = lyapunov_design(paper_scenario)
     wrong = dataclasses.replace(design, lam_min_P=design.lam_min_P * (1 + 1e-6))
-    monkeypatch.setattr(es, "lyapunov_design", lambda scenario, Q=None: wrong)
+    monkeypatch.setattr(esd, "lyapunov_design", lambda scenario, Q=None: wrong)
     assert "error_system.invariants_closed_form_numeric" in \
-        failed_ids(es.stage(paper_scenario).checks)
+        failed_ids(esd.error_system_stage(paper_scenario).checks)

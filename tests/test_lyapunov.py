@@ -9,6 +9,7 @@ from tolerances import NUMERIC_RTOL
 
 from flnn_sym.certify.certificate import theorem1_numbers, theorem2_numbers
 from flnn_sym.derivation import lyapunov as L
+from flnn_sym.derivation.lyapunov_document import lyapunov_stage
 
 
 def _by_id(checks):
@@ -35,7 +36,7 @@ def test_every_check_passes(theorem1, theorem2, paper_scenario):
 
 
 def test_stage_document(paper_scenario):
-    result = L.stage(paper_scenario)
+    result = lyapunov_stage(paper_scenario)
     assert result.passed and result.name == "lyapunov"
     for text in ("(15)", "(19)", "(20)", "Theorem 2", "A2", r"\lambda_2 =", "| `lyapunov.eq15`"):
         assert text in result.markdown, text

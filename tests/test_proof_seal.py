@@ -127,7 +127,7 @@ def test_the_shipped_suprema_are_the_default_scenario_s():
     for lo, hi in ((sc.uncertainty.lower(), sc.uncertainty.upper()), (true_arm, true_arm)):
         key = eta_bound.sups_key(nominal, lo, hi, rtol=eta_bound.ETA_RTOL, max_boxes=20_000)
         assert eta_bound._stored_sups(key) is not None, \
-            "stale: run python -m flnn_sym.certify.eta_bound"
+            "stale: run python tools/ship.py eta"
 
 
 def test_stored_suprema_with_a_lowered_bound_are_not_read(cache):

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import pytest
 import sympy as sp
-from flnn_sym.report.build import build_report
 from verify_helpers import default_report
 
 from flnn_sym.derivation.checks import Check
@@ -34,6 +33,7 @@ from flnn_sym.derivation.document import (
     to_markdown,
 )
 from flnn_sym.report import build as report_module
+from flnn_sym.report.build import build_report
 
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / "reports" / "paper"
@@ -108,10 +108,10 @@ def test_report_prints_no_round_off_digits(fresh_report):
 def test_stage_documents_print_no_round_off_digits(paper_scenario, paper_bounds):
     """The inertia bounds and the numeric checks of P and of the model, whose residuals are
     round-off, print them as bounds (the gap column, the P checks, the sampled model)."""
-    from flnn_sym.certify import inertia
-    from flnn_sym.design import error_system
+    from flnn_sym.derivation.error_system_document import error_system_stage
+    from flnn_sym.derivation.model_document import inertia_stage
 
-    for stage in (inertia.stage(paper_scenario), error_system.stage(paper_scenario)):
+    for stage in (inertia_stage(paper_scenario), error_system_stage(paper_scenario)):
         text = to_markdown(list(stage.blocks))
         digits = round_off_digits(text)
         assert not digits, f"{stage.name}: round-off printed with its digits: {digits}"

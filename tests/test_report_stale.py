@@ -11,10 +11,10 @@ import tempfile
 import time
 
 import pytest
-from flnn_sym.report.build import STALE_SECONDS, remove_stale_builds
 
 from flnn_sym import cli
 from flnn_sym.report import build as report_module
+from flnn_sym.report.build import STALE_SECONDS, remove_stale_builds
 
 
 def _dead_pid() -> int:

@@ -223,9 +223,8 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     ({"kp": 400.0, "kv": 2.0}, "gains"),
 ])
 def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
-    from flnn_sym.tune.search import _paper_values, design_from_parameters
-
     from flnn_sym.scenario import ScenarioError
+    from flnn_sym.tune.search import _paper_values, design_from_parameters
 
     values = _paper_values(paper_scenario, "thm2") | gains
     with pytest.raises(ScenarioError) as caught:

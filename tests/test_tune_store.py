@@ -99,8 +99,8 @@ def test_a_miss_runs_the_search_once(paper_scenario, tmp_path, monkeypatch):
 
 def test_shipped_run_of_the_default_scenario_is_fresh(paper_scenario):
     """Fails when a module of TUNE_SOURCES, the default scenario or tune's defaults changed:
-    then run ``python -m flnn_sym.tune.store`` and regenerate ``reports/``."""
+    then run ``python tools/ship.py tune`` and regenerate ``reports/``."""
     for options in tune_store.DEFAULT_OPTIONS.values():
         found = tune_store.stored_tune(paper_scenario, dict(options))
         assert found is not None and found.source == "shipped", (
-            "flnn_sym/tune/tuned/ is stale: run `python -m flnn_sym.tune.store`")
+            "flnn_sym/tune/tuned/ is stale: run `python tools/ship.py tune`")

@@ -143,7 +143,7 @@ def test_tightening_lowers_the_guaranteed_bound(report):
 def test_shipped_proofs_cover_the_default_certificates(report):
     """Freshness of flnn_sym/proof/proved/: every ε_N of the default verification comes
     from a shipped proof (when this fails, S, the fit or the prover changed: run
-    ``python -m flnn_sym.proof.store`` and commit the new entries)."""
+    ``python tools/ship.py eps`` and commit the new entries)."""
     from flnn_sym.proof.store import SHIPPED
 
     shipped = [json.loads(p.read_text()) for p in sorted(SHIPPED.glob("eps-*.json"))]
@@ -151,7 +151,7 @@ def test_shipped_proofs_cover_the_default_certificates(report):
     for cv in report.controller(V.Theorem.THM1).certificates:
         proof = cv.certificate.proof["eps_N"]
         assert any(e["key"] == proof["key"] and e["W"] == proof["W_proved"] for e in shipped), \
-            (cv.label, "stale shipped proofs: run python -m flnn_sym.proof.store")
+            (cv.label, "stale shipped proofs: run python tools/ship.py eps")
 
 
 def test_theorem1_fits_on_states_no_run_contributed(report):

@@ -47,7 +47,7 @@ from ..trajectory import trajectory_expressions
 from .inertia import BoundFunction, _even_in_c_form, certify_max
 
 __all__ = ["EtaBound", "TimeSup", "prove_eta", "sup_over_time", "common_period", "sqrt_up",
-           "arm_sups", "sups_key", "ship"]
+           "arm_sups", "sups_key", "sups_entry"]
 
 _iv = mpmath.iv
 _C = sp.Symbol("c", real=True)
@@ -491,7 +491,25 @@ def _stored_sups(key: str) -> dict | None:
     return None
 
 
-def _sups_entry(key: str, sups: dict) -> dict:
+def sups_entry(key: str, sups: dict) -> dict:
+    """The stored form of the suprema of :func:`arm_sups`.
+
+    Parameters
+    ----------
+    key : str
+        :func:`sups_key`.
+    sups : dict
+        :func:`arm_sups`'s suprema, by name.
+
+    Returns
+    -------
+    dict
+        ``format``, ``key`` and the suprema as lists.
+
+    Notes
+    -----
+    Written to the user's sealed cache, or shipped by ``python tools/ship.py eta``.
+    """
     return {"format": SUPS_FORMAT, "key": key,
             "sups": {name: list(v) for name, v in sups.items()}}
 
@@ -556,47 +574,8 @@ def arm_sups(nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, rtol: float
     if store:
         from ..proof.store import store_entry
 
-        store_entry(_sups_entry(key, sups), f"sups-{key[:32]}.json")
+        store_entry(sups_entry(key, sups), f"sups-{key[:32]}.json")
     return sups
-
-
-def ship() -> list:
-    """Prove the suprema over (q₂, arm) of the default scenario's η afresh (every arm of the
-    box, and the true arm) and store them with the package.
-
-    Returns
-    -------
-    list of Path
-        The entries written (old ones are removed).
-
-    Notes
-    -----
-    ``python -m flnn_sym.certify.eta_bound`` calls it; the digests are listed in
-    :mod:`flnn_sym.proof.shipped`, and a test fails when the entries no longer match the
-    default scenario's keys.
-    """
-    import json
-
-    from ..proof.store import SHIPPED, write_shipped_digests
-    from ..scenario import load_scenario
-
-    scenario = load_scenario()
-    SHIPPED.mkdir(exist_ok=True)
-    for old in SHIPPED.glob("sups-*.json"):
-        old.unlink()
-    written = []
-    nominal = np.asarray(scenario.robot_nominal.vector(), dtype=float)
-    true_arm = np.asarray(scenario.robot_true.vector(), dtype=float)
-    for lo, hi in ((scenario.uncertainty.lower(), scenario.uncertainty.upper()),
-                   (true_arm, true_arm)):
-        key = sups_key(nominal, lo, hi, rtol=ETA_RTOL, max_boxes=20_000)
-        sups = arm_sups(nominal, np.asarray(lo), np.asarray(hi), rtol=ETA_RTOL,
-                        max_boxes=20_000)
-        path = SHIPPED / f"sups-{key[:32]}.json"
-        path.write_text(json.dumps(_sups_entry(key, sups), indent=1, sort_keys=True) + "\n")
-        written.append(path)
-    write_shipped_digests()
-    return written
 
 
 def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int,
@@ -642,8 +621,3 @@ def _prove_eta(scenario, *, arms: str, rtol: float, max_boxes: int,
                   "sup_tau_d": [s.as_dict() for s in sigma], "D": D})
     return EtaBound(delta1=float(delta1.b), delta2=float(delta2.b), delta3=float(delta3.b),
                     arms=arms, domain=domain, terms=terms)
-
-
-if __name__ == "__main__":  # pragma: no cover - the maintainer's command
-    for written in ship():
-        print(written)

@@ -32,13 +32,12 @@ import numpy as np
 import sympy as sp
 
 from ..caches import cached, disk_cache_dir
-from ..derivation.checks import Check, StageResult, format_residual
-from ..derivation.document import Checks, Heading, Math, Paragraph, Table, prose
+from ..derivation.checks import Check, format_residual
 from ..files import write_text
 from ..model import paper as dynamics
 from ..model.paper import derived_model, model_functions
 from ..progress import Progress
-from ..scenario import PARAM_NAMES, RobotParams, Scenario, ScenarioError, UncertaintyBox
+from ..scenario import PARAM_NAMES, RobotParams, ScenarioError, UncertaintyBox
 
 __all__ = [
     "Extreme",
@@ -48,7 +47,6 @@ __all__ = [
     "certify_max",
     "inertia_bounds",
     "check_inertia_bounds",
-    "stage",
     "BOUND_RTOL",
 ]
 
@@ -673,56 +671,3 @@ def _relative_gap(gap: float, value: float) -> str:
         else f"{gap:.3g}"
 
 
-def stage(scenario: Scenario) -> StageResult:
-    """The bound table of ``derivations/dynamics.md``: λ(M), m and c₀ of eq. (11).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Supplies the uncertainty box and the true arm.
-
-    Returns
-    -------
-    StageResult
-        Document blocks (the table of certified and sampled values) and the checks.
-
-    Notes
-    -----
-    Method ``interval`` for the certified values, ``sampled`` for the cross-check through
-    the CasADi model.
-    """
-    b = inertia_bounds(scenario.uncertainty)
-    checks = check_inertia_bounds(b, scenario.uncertainty, true_arm=scenario.robot_true)
-    box = scenario.uncertainty
-    varying = [n for n in PARAM_NAMES if getattr(box, n).lo < getattr(box, n).hi]
-    box_parts: tuple = ()
-    for k, n in enumerate(varying):
-        box_parts += ((", " if k else ""),
-                      Math(rf"{n} \in [{getattr(box, n).lo:g}, {getattr(box, n).hi:g}]"))
-    blocks = (
-        Heading(2, "Inertia bounds over the uncertainty box, eq. (11)", "inertia"),
-        Paragraph((f"Scenario `{scenario.name}`. Box: ", *(box_parts or ("no parameter varies",)),
-                   *prose(rf""", and $q_2 \in [-\pi, \pi]$ (that is
-            $\cos q_2 \in [-1, 1]$, exactly). Certified values come from branch and bound with
-            outward-rounded interval arithmetic (mpmath `iv`), stopped when the certified bound
-            is within {BOUND_RTOL:.0e} (relative) of the attained value; the attained value is
-            the best point found."""))),
-        Table(("quantity", "certified", "attained", "relative gap", "boxes"), (
-            (Math(r"\max \lambda_{\max}(M)"), f"{b.lam_max_M.certified:.12g}",
-             f"{b.lam_max_M.sampled:.12g}", _relative_gap(b.lam_max_M.gap, b.lam_max_M.certified),
-             f"{b.lam_max_M.boxes}"),
-            (Math(r"\min \lambda_{\min}(M)"), f"{-b.lam_min_M.certified:.12g}",
-             f"{-b.lam_min_M.sampled:.12g}", _relative_gap(b.lam_min_M.gap, b.lam_min_M.certified),
-             f"{b.lam_min_M.boxes}"),
-            (Math(r"m = \min \lambda_{\min}(M^{-1}) = 1/\max\lambda_{\max}(M)"),
-             f"{b.m:.12g} (lower bound)", f"{b.m_sampled:.12g}",
-             _relative_gap(b.m_sampled - b.m, b.m), ""),
-            (Math(r"c_0 = \max \lVert I - M^{-1}\rVert_F"), f"{b.c0:.12g} (upper bound)",
-             f"{b.c0_sampled:.12g}", _relative_gap(b.c0 - b.c0_sampled, b.c0),
-             f"{b.frobenius_sq.boxes}"))),
-        Paragraph(prose(rf"The controller of Theorem 1 uses $m = {b.m:.12g}$ and "
-                        rf"$c_0 = {b.c0:.12g}$.")),
-        Heading(3, "Checks", "inertia-checks"),
-        Checks(tuple(checks)),
-    )
-    return StageResult(name="inertia", blocks=blocks, checks=tuple(checks))

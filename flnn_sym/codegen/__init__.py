@@ -42,7 +42,7 @@ the rounding to ``real`` (:func:`~flnn_sym.codegen.limits.check_baked_constants`
 :func:`compile_library` builds the library with gcc or clang (``subprocess.run``, never a
 shell string); :func:`run_test_vectors` and :func:`fixed_step_difference` check the result
 against Python. The C step's benchmark, against the same law written by hand in C, is
-:func:`flnn_sym.bench.bench_c_step` (and :func:`flnn_sym.bench.bench_m4_step` on a
+:func:`benchmarks.c_step.bench_c_step` (and :func:`benchmarks.c_step.bench_m4_step` on a
 Cortex-M4F).
 
 Modules: :mod:`~flnn_sym.codegen.names` (prefix, controllers, torque limits),

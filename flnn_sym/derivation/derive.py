@@ -1,9 +1,8 @@
 """``flnn-sym derive``: run every derivation stage and write ``derivations/``.
 
-Each stage module offers ``stage(scenario) -> StageResult``, its document as blocks of
-:mod:`flnn_sym.derivation.document`; this module lists them, joins their blocks into the documents
-of
-:data:`DOCUMENTS`, each written twice (``<name>.md``, Markdown with LaTeX, and
+Each stage offers ``stage(scenario) -> StageResult``, its document as blocks of
+:mod:`flnn_sym.derivation.document`; this module lists them, joins their blocks into the
+documents of :data:`DOCUMENTS`, each written twice (``<name>.md``, Markdown with LaTeX, and
 ``<name>.html``, self-contained HTML with MathML), and their checks into ``checks.json``.
 The same scenario gives the same bytes.
 """
@@ -14,22 +13,21 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..certify import inertia
-from ..design import error_system
 from ..files import json_text, write_text
-from ..model import paper as dynamics
 from ..scenario import Scenario
-from . import lyapunov
 from .checks import Check, StageResult
 from .document import Block, Heading, Paragraph, to_html, to_markdown
+from .error_system_document import error_system_stage
+from .lyapunov_document import lyapunov_stage
+from .model_document import dynamics_stage, inertia_stage
 
 __all__ = ["DOCUMENTS", "STAGES", "Derivation", "derive", "write_derivation"]
 
 STAGES: dict[str, Callable[[Scenario], StageResult]] = {
-    "dynamics": dynamics.stage,
-    "inertia": inertia.stage,
-    "error_system": error_system.stage,
-    "lyapunov": lyapunov.stage,
+    "dynamics": dynamics_stage,
+    "inertia": inertia_stage,
+    "error_system": error_system_stage,
+    "lyapunov": lyapunov_stage,
 }
 """Stage name → stage function, in pipeline order."""
 

@@ -21,8 +21,7 @@ import casadi as ca
 import sympy as sp
 
 from ..caches import cached
-from ..derivation.checks import Check, StageResult, check_identity
-from ..derivation.document import Bullets, Checks, Heading, Math, Paragraph, prose
+from ..derivation.checks import Check, check_identity
 from ..expressions import to_casadi
 from ..scenario import PARAM_NAMES
 
@@ -477,70 +476,3 @@ def derived_model() -> tuple[RobotSymbols, Dynamics]:
 __all__.append("derived_model")
 
 
-def stage(scenario: object = None) -> StageResult:
-    """The symbolic part of ``derivations/dynamics.md`` and its checks.
-
-    Parameters
-    ----------
-    scenario : Scenario or None
-        Unused: the derivation is for general parameters. Accepted so that every stage has
-        the same signature.
-
-    Returns
-    -------
-    StageResult
-        Document blocks of the energies, M, C, G, the printed model, the α map, the
-        regressor, and the identity checks.
-
-    Notes
-    -----
-    Equation numbers are the paper's.
-    """
-    sym, dyn = derived_model()
-    printed = printed_model(sym)
-    checks = check_dynamics(sym, dyn, printed)
-    known = {c.id: c for c in checks}
-    Y = regressor(sym, printed)
-    blocks = (
-        Heading(1, "Dynamics of the planar two-link arm — eq. (1) and Section 4", "dynamics"),
-        Paragraph(("Every identity below is proved by SymPy\n(the difference of the two sides "
-                   "simplifies to exactly 0); the table at the end lists the checks.",)),
-        Heading(2, "Plant, eq. (1)", "dynamics-plant"),
-        Math(r"M(q)\ddot q + H(q,\dot q) + \tau_d = \tau, \qquad H = C(q,\dot q)\dot q + G(q).",
-             display=True, tag="1"),
-        Heading(2, "Lagrangian", "dynamics-lagrangian"),
-        Paragraph(prose(r"""
-            Link $i$ has mass $m_i$, length $l_i$, centre of mass at $l_{ci}$ from its joint and
-            centroidal inertia $I_i$; $q_1$ is measured from the horizontal and gravity acts
-            along $-y$.""")),
-        Math((r"T = ", dyn.kinetic), display=True),
-        Math((r"U = ", dyn.potential), display=True),
-        Heading(2, prose(r"Inertia matrix $M = \partial^2 T/\partial\dot q^2$"),
-                "dynamics-inertia-matrix"),
-        Math((r"M(q) = ", dyn.M), display=True),
-        Heading(2, "Coriolis matrix from the Christoffel symbols", "dynamics-coriolis"),
-        Math((r"""C_{kj} = \tfrac12 \sum_i \Big(\frac{\partial M_{kj}}{\partial q_i}
-+ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\Big)\dot q_i,
-\qquad C = """, dyn.C), display=True),
-        Heading(2, prose(r"Gravity $G = \partial U/\partial q$"), "dynamics-gravity"),
-        Math((r"G(q) = ", dyn.G), display=True),
-        Heading(2, "The printed Section-4 model", "dynamics-printed"),
-        Math((r"M = ", printed.M, r",\quad C = ", printed.C, r",\quad G = ", printed.G),
-             display=True),
-        Paragraph(prose(r"""
-            Erratum: the OCR prints $\cos(\dot q_1 + \dot q_2)$ in $G$; gravity depends
-            on the angles, so it is $\cos(q_1 + q_2)$. The check `dynamics.printed_G` proves this
-            reading; it fails on the OCR reading (see the test suite).""", known)),
-        Paragraph(("The α map (the physical parameters of each link to the α of Section 4):",)),
-        Bullets(tuple((Math((k, " = ", v)),) for k, v in alpha_map(sym).items())),
-        Heading(2, "Linearity in the parameters", "dynamics-regressor"),
-        Paragraph(prose(r"The regressor is derived as "
-                        r"$Y = \partial (M\ddot q + H)/\partial\alpha$:")),
-        Math((r"Y(q,\dot q,\ddot q) = ", Y), display=True),
-        Heading(2, "Checks", "dynamics-checks"),
-        Checks(tuple(checks)),
-    )
-    return StageResult(name="dynamics", blocks=blocks, checks=tuple(checks))
-
-
-__all__.append("stage")

@@ -1,7 +1,7 @@
 """SHA-256 of each proof entry shipped in ``flnn_sym/proof/proved/``.
 
-Written by the ship commands (``python -m flnn_sym.proof.store``,
-``python -m flnn_sym.certify.eta_bound``) together with the entries; a shipped entry is
+Written by the ship commands (``python tools/ship.py eps``,
+``python tools/ship.py eta``) together with the entries; a shipped entry is
 read only when its bytes have the digest listed here (:mod:`flnn_sym.proof.seal`).
 """
 

@@ -446,57 +446,6 @@ def new_proof_line(ps: ProofSet, W, *, rtol: float, workers: int, time_limit: fl
             f"(the default scenario's proofs ship with flnn_sym)")
 
 
-def ship(*, seconds: float = 1500.0, log=print) -> list[Path]:
-    """Prove the default scenario's ε_N afresh and store the proofs in :data:`SHIPPED`.
-
-    Parameters
-    ----------
-    seconds : float
-        Time limit per worker of each branch and bound.
-    log : callable
-        Receives progress lines.
-
-    Returns
-    -------
-    list of Path
-        The entries written (the old ones are removed).
-
-    Notes
-    -----
-    Runs ``flnn-sym verify --controller thm1`` on the default scenario with an empty cache,
-    so every proof is computed, then replaces the shipped entries with the ones it wrote.
-    ``python -m flnn_sym.proof.store`` calls it; a test fails when the shipped entries no
-    longer cover the default certificates (after a change of S, the fit or the prover).
-    """
-    from ..scenario import load_scenario
-    from ..verify import verify
-
-    saved = {k: os.environ.get(k) for k in ("FLNN_SYM_CACHE_DIR", "FLNN_SYM_EPS_SECONDS")}
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["FLNN_SYM_CACHE_DIR"] = tmp
-        os.environ["FLNN_SYM_EPS_SECONDS"] = repr(float(seconds))
-        try:
-            verify(scenario=load_scenario(), controllers=("thm1",), log=log)
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-        SHIPPED.mkdir(exist_ok=True)
-        for old in SHIPPED.glob("eps-*.json"):
-            old.unlink()
-        written = []
-        for path in sorted((Path(tmp) / "proofs").glob("eps-*.json")):
-            entry = json.loads(path.read_text())
-            entry.pop("seal", None)           # a shipped entry is listed, not sealed
-            target = SHIPPED / path.name
-            target.write_text(json.dumps(entry, indent=1, sort_keys=True) + "\n")
-            written.append(target)
-    write_shipped_digests()
-    return written
-
-
 def write_shipped_digests() -> Path:
     """List the SHA-256 of every shipped entry in :mod:`flnn_sym.proof.shipped`.
 
@@ -514,10 +463,8 @@ def write_shipped_digests() -> Path:
                for path in sorted(SHIPPED.glob("*.json"))}
     lines = ['"""SHA-256 of each proof entry shipped in ``flnn_sym/proof/proved/``.',
              "",
-             "Written by the ship commands (``python -m flnn_sym.proof.store``,",
-             "``python -m flnn_sym.certify.eta_bound``) together with the entries; a shipped",
-             "entry is read only when its bytes have the digest listed here",
-             '(:mod:`flnn_sym.proof.seal`).',
+             "Written by ``python tools/ship.py`` together with the entries; a shipped entry is",
+             "read only when its bytes have the digest listed here (:mod:`flnn_sym.proof.seal`).",
              '"""',
              "",
              '__all__ = ["DIGESTS"]',
@@ -531,14 +478,3 @@ def write_shipped_digests() -> Path:
         fh.write("\n".join(lines))
     os.replace(tmp, target)
     return target
-
-
-if __name__ == "__main__":  # pragma: no cover - the maintainer's command
-    import argparse
-
-    parser = argparse.ArgumentParser(description="Prove the default scenario's ε_N afresh "
-                                                 "and ship the proofs with the package.")
-    parser.add_argument("--seconds", type=float, default=1500.0,
-                        help="time limit per worker of each branch and bound")
-    for entry in ship(seconds=parser.parse_args().seconds):
-        print(entry)

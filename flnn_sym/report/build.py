@@ -659,7 +659,7 @@ def _codegen_stage(scenario: Scenario, work: Path,
                    measure_timing: bool) -> tuple[list[Block], dict, dict]:
     """Generate, compile and check the C library; time one step (timing kept apart)."""
     from .. import codegen
-    from ..bench import bench_c_step
+    from ..benchmarks import BenchmarksMissing, benchmarks_module
 
     lib_dir = work / "c"
     codegen.generate_library(scenario=scenario, out_dir=lib_dir)
@@ -675,8 +675,15 @@ def _codegen_stage(scenario: Scenario, work: Path,
                for c in codegen.CODEGEN_CONTROLLERS}
     operations = {c: k.law.n_instructions() + k.update.n_instructions()
                   for c, k in kernels.items()}
-    timing = {c: bench_c_step(scenario=scenario, controller=c)
-              for c in codegen.CODEGEN_CONTROLLERS} if measure_timing else {}
+    timing = {}
+    if measure_timing:
+        try:
+            bench_c_step = benchmarks_module("c_step").bench_c_step
+        except BenchmarksMissing:
+            bench_c_step = None   # timing.json then says the C step was not timed
+        if bench_c_step is not None:
+            timing = {c: bench_c_step(scenario=scenario, controller=c)
+                      for c in codegen.CODEGEN_CONTROLLERS}
     header = (lib_dir / f"{codegen.DEFAULT_PREFIX}.h").read_text()
     results = {
         "controllers": list(codegen.CODEGEN_CONTROLLERS),
@@ -816,7 +823,7 @@ def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[
                    f"{_num(s['sampled_e_tol'])} rad of the continuous loop and within "
                    f"tau_max. Budget {s['budget']} evaluations ({s['evaluations']} used). "
                    f"The run is stored (`flnn_sym/tune/tuned/`, key {stored.key[:12]}…, written "
-                   "by `python -m flnn_sym.tune.store`); the measured columns are that run's "
+                   "by `python tools/ship.py tune`); the measured columns are that run's "
                    "measurements. Its guaranteed bound was proved again for this report: η "
                    f"of (23) for the tuned design, δ₁, δ₂, δ₃ = "
                    f"{', '.join(_num(v) for v in cert['eta'])}, for every x and t; λ₂ = "

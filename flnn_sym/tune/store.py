@@ -8,7 +8,7 @@ everything its result depends on (:func:`tune_key`): the scenario (its TOML), th
 evaluates and measures (:data:`TUNE_SOURCES`). A changed scenario, option or module never
 reuses an old run. Entries live in two places: shipped with the package
 (``flnn_sym/tune/tuned/``, for the default scenario; read only; written by
-``python -m flnn_sym.tune.store``) and the user's cache (``$FLNN_SYM_CACHE_DIR/tune``, else
+``python tools/ship.py tune``) and the user's cache (``$FLNN_SYM_CACHE_DIR/tune``, else
 ``~/.cache/flnn_sym/tune``; ``FLNN_SYM_CACHE_DIR=off`` disables it).
 
 A stored run is data, not proof. What the report states as proved is proved again when an
@@ -32,7 +32,7 @@ from ..caches import disk_cache_dir, disk_cache_failed
 from ..scenario import Scenario, scenario_from_toml
 
 __all__ = ["FORMAT", "SHIPPED", "TUNE_SOURCES", "RECHECK_RTOL", "DEFAULT_OPTIONS",
-           "StoredTune", "tune_key", "recheck", "stored_tune", "cached_tune", "main"]
+           "StoredTune", "tune_key", "recheck", "stored_tune", "cached_tune", "entry_name"]
 
 FORMAT = "flnn_sym-tune/1"
 """The ``format`` field of an entry."""
@@ -179,7 +179,25 @@ def _read(path: Path, key: str, source: str) -> StoredTune | None:
                       tuned_toml=entry["tuned_toml"], recheck=checked)
 
 
-def _entry_name(scenario: Scenario, options: dict) -> str:
+def entry_name(scenario: Scenario, options: dict) -> str:
+    """The file name of a stored run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario tuned.
+    options : dict
+        The options of the run (``theorem`` among them).
+
+    Returns
+    -------
+    str
+        ``<scenario>-<theorem>.json``.
+
+    Notes
+    -----
+    The key inside the entry, not its name, decides whether it is read back.
+    """
     return f"{scenario.name}-{options.get('theorem', 'thm2')}.json"
 
 
@@ -204,7 +222,7 @@ def stored_tune(scenario: Scenario, options: dict) -> StoredTune | None:
     foreign file counts as no entry.
     """
     key = tune_key(scenario, options)
-    name = _entry_name(scenario, options)
+    name = entry_name(scenario, options)
     places = [(SHIPPED / name, "shipped")]
     user = disk_cache_dir("tune")
     if user is not None:
@@ -267,7 +285,7 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     target = directory if directory is not None else disk_cache_dir("tune")
     if target is not None:
         try:
-            write_text(Path(target) / _entry_name(scenario, options), json_text(entry))
+            write_text(Path(target) / entry_name(scenario, options), json_text(entry))
         except OSError as exc:
             if directory is not None:        # an explicit directory is output, not a cache
                 raise
@@ -275,29 +293,3 @@ def cached_tune(scenario: Scenario, options: dict, *, log=print,
     tuned = scenario_from_toml(entry["tuned_toml"])
     return StoredTune(key=entry["key"], source="computed", data=entry["tune"], tuned=tuned,
                       tuned_toml=entry["tuned_toml"], recheck=recheck(entry["tune"], tuned))
-
-
-def main() -> int:
-    """Write the shipped entries of the default scenario (``python -m flnn_sym.tune.store``).
-
-    Returns
-    -------
-    int
-        0.
-
-    Notes
-    -----
-    A shipped entry that is still fresh is kept; a stale one is replaced by a new run.
-    """
-    from ..scenario import load_scenario
-
-    scenario = load_scenario()
-    for options in DEFAULT_OPTIONS.values():
-        stored = cached_tune(scenario, dict(options), directory=SHIPPED)
-        print(f"tune_store: {SHIPPED / _entry_name(scenario, options)}: guaranteed bound "
-              f"{stored.recheck['x_bound']:.6g} rad, re-checked")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover - command line
-    raise SystemExit(main())
