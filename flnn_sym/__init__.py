@@ -39,7 +39,7 @@ from typing import Any
 
 _EXPORTS = {
     "Check": "derivation.checks",
-    "StageResult": "derivation.checks",
+    "StageResult": "derivation.document",
     "clear_caches": "caches",
     "RobotParams": "scenario",
     "Scenario": "scenario",

@@ -14,9 +14,9 @@ import pytest
 
 from flnn_sym import cli
 from flnn_sym.derivation import derive as derive_module
-from flnn_sym.derivation.checks import Check, StageResult
+from flnn_sym.derivation.checks import Check
 from flnn_sym.derivation.derive import DOCUMENTS, derive, write_derivation
-from flnn_sym.derivation.document import Heading, Paragraph
+from flnn_sym.derivation.document import Heading, Paragraph, StageResult
 
 DERIVATIONS = Path(__file__).resolve().parent.parent / "derivations"
 STALE = "derivations/ is stale: run `flnn-sym derive` and commit the result"

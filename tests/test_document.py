@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import pytest
 import sympy as sp
 
-from flnn_sym.derivation.checks import Check, StageResult
+from flnn_sym.derivation.checks import Check
 from flnn_sym.derivation.document import (
     Bullets,
     CheckRef,
@@ -15,6 +15,7 @@ from flnn_sym.derivation.document import (
     Heading,
     Math,
     Paragraph,
+    StageResult,
     mathml,
     prose,
     to_html,

@@ -45,7 +45,7 @@ def test_the_registry_drives_run_checks(paper_scenario, base):
             "extra.V_positive", V.SAMPLED if np.all(ctx.values["V"] > 0) else V.VIOLATED,
             "V > 0 at the samples", samples=int(ctx.run.t.size))})
 
-    added = V.Check(number=7, titles=(("extra.V_positive", "V > 0", "(13)"),), run=extra)
+    added = V.NumberedCheck(number=7, titles=(("extra.V_positive", "V > 0", "(13)"),), run=extra)
     checks, _ = run_checks(paper_scenario, base, "thm1", registry=(*V.REGISTRY, added))
     assert list(checks)[-1] == "extra.V_positive"
     assert checks["extra.V_positive"].status == V.SAMPLED

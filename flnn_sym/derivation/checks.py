@@ -18,7 +18,6 @@ from sympy.polys.rings import PolyRing
 
 __all__ = [
     "Check",
-    "StageResult",
     "KINDS",
     "METHODS",
     "prove_zero",
@@ -98,42 +97,6 @@ class Check:
             "passed": bool(self.passed),
             "detail": self.detail,
         }
-
-
-@dataclass(frozen=True)
-class StageResult:
-    """What one derivation stage hands to ``flnn-sym derive``.
-
-    Parameters
-    ----------
-    name : str
-        Stage name.
-    blocks : tuple of Block
-        The derivation document, as blocks of :mod:`flnn_sym.derivation.document` (rendered to
-        Markdown and to HTML by ``flnn-sym derive``, and carried into the report).
-    checks : tuple of Check
-        The checks the stage performed, in document order.
-
-    Notes
-    -----
-    Stages are pure: they return blocks and checks and write nothing themselves.
-    """
-
-    name: str
-    blocks: tuple = ()
-    checks: tuple[Check, ...] = field(default_factory=tuple)
-
-    @property
-    def passed(self) -> bool:
-        """bool : True when every check of the stage passed."""
-        return all(c.passed for c in self.checks)
-
-    @property
-    def markdown(self) -> str:
-        """str : The document as Markdown with LaTeX math."""
-        from .document import to_markdown  # the document model imports Check from here
-
-        return to_markdown(list(self.blocks))
 
 
 def prove_zero(expr: sp.Expr | sp.MatrixBase) -> bool:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from ..files import json_text, write_text
 from ..scenario import Scenario
-from .checks import Check, StageResult
-from .document import Block, Heading, Paragraph, to_html, to_markdown
+from .checks import Check
+from .document import Block, Heading, Paragraph, StageResult, to_html, to_markdown
 from .error_system_document import error_system_stage
 from .lyapunov_document import lyapunov_stage
 from .model_document import dynamics_stage, inertia_stage

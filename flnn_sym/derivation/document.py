@@ -17,7 +17,7 @@ from __future__ import annotations
 import base64
 import html
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import sympy as sp
@@ -27,6 +27,7 @@ from .checks import Check
 from .notation import EigMax, EigMin, Norm, latex_to_mathml  # noqa: F401 - printed by _Printer
 
 __all__ = [
+    "StageResult",
     "Math",
     "CheckRef",
     "Heading",
@@ -686,3 +687,37 @@ def to_html(blocks: list[Block], *, title: str, base_dir: Path) -> str:
             raise TypeError(f"unknown block {type(b).__name__}")
     out.extend(["</body>", "</html>"])
     return "\n".join(out) + "\n"
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """What one derivation stage hands to ``flnn-sym derive``.
+
+    Parameters
+    ----------
+    name : str
+        Stage name.
+    blocks : tuple of Block
+        The derivation document, as blocks of :mod:`flnn_sym.derivation.document` (rendered to
+        Markdown and to HTML by ``flnn-sym derive``, and carried into the report).
+    checks : tuple of Check
+        The checks the stage performed, in document order.
+
+    Notes
+    -----
+    Stages are pure: they return blocks and checks and write nothing themselves.
+    """
+
+    name: str
+    blocks: tuple = ()
+    checks: tuple[Check, ...] = field(default_factory=tuple)
+
+    @property
+    def passed(self) -> bool:
+        """bool : True when every check of the stage passed."""
+        return all(c.passed for c in self.checks)
+
+    @property
+    def markdown(self) -> str:
+        """str : The document as Markdown with LaTeX math."""
+        return to_markdown(list(self.blocks))

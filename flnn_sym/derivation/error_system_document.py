@@ -29,12 +29,8 @@ from ..design.error_system import (
 )
 from ..design.lyapunov_design import LYAP_RTOL, lyapunov_design, state_matrices
 from ..scenario import Scenario
-from .checks import (
-    Check,
-    StageResult,
-    format_residual,
-)
-from .document import Checks, Heading, Math, Paragraph, Table, prose
+from .checks import Check, format_residual
+from .document import Checks, Heading, Math, Paragraph, StageResult, Table, prose
 
 __all__ = ["error_system_stage"]
 

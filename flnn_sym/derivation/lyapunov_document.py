@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from ..design.lyapunov_design import lyapunov_design
 from ..scenario import Scenario
-from .checks import StageResult
-from .document import Bullets, Checks, Heading, Math, Paragraph, prose
+from .document import Bullets, Checks, Heading, Math, Paragraph, StageResult, prose
 from .lyapunov import (
     check_assumptions,
     check_theorem1,

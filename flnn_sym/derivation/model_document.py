@@ -17,8 +17,7 @@ from ..model.paper import (
     regressor,
 )
 from ..scenario import PARAM_NAMES, Scenario
-from .checks import StageResult
-from .document import Bullets, Checks, Heading, Math, Paragraph, Table, prose
+from .document import Bullets, Checks, Heading, Math, Paragraph, StageResult, Table, prose
 
 __all__ = ["dynamics_stage", "inertia_stage"]
 

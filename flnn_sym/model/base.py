@@ -156,6 +156,11 @@ class RobotModel:
         ------
         ModelError
             When the length is wrong or a value is not finite.
+
+        Notes
+        -----
+        Only the length and finiteness are checked here; a robot source checks its own
+        physical rules (positive masses, an inertia that is positive definite).
         """
         p = np.asarray(values, dtype=float).reshape(-1)
         if p.size != len(self.param_names):

@@ -42,7 +42,7 @@ Modules, by concept:
 from ..design.theorem import Theorem
 from .certificate_file import certificate_document, write_certificate
 from .chain import GLOBAL_ERROR_FACTOR, chain_function
-from .checks.base import Check, Outcome
+from .checks.base import NumberedCheck, Outcome
 from .checks.chain_links import LYAP_CONSISTENCY_RTOL, STEPS
 from .checks.fd import FD_REFINE, FD_REFINE_MAX, FD_SAFETY
 from .checks.ultimate import ENTRY_SLACK, LATE_FRACTION
@@ -90,7 +90,7 @@ __all__ = [
     "Theorem",
     "Part",
     "CheckResult",
-    "Check",
+    "NumberedCheck",
     "Outcome",
     "RunContext",
     "RunNumbers",

@@ -17,7 +17,7 @@ from ..design.controller import ControllerDesign
 from ..scenario import Scenario
 from ..simulation.closed_loop import ClosedLoop
 from .checks import assumptions, chain_links, closure, comparison, fd, ultimate
-from .checks.base import Check
+from .checks.base import NumberedCheck
 from .runs import RunData
 from .sampled import RunContext
 from .verdict import CheckResult
@@ -25,7 +25,7 @@ from .verdict import CheckResult
 __all__ = ["REGISTRY", "CHECK_TITLES", "RunNumbers", "check_titles", "static_checks",
            "run_checks"]
 
-REGISTRY: tuple[Check, ...] = (
+REGISTRY: tuple[NumberedCheck, ...] = (
     fd.CHECK,
     chain_links.CHECK,
     comparison.CHECK,
@@ -37,12 +37,12 @@ REGISTRY: tuple[Check, ...] = (
 bound, 5 the assumptions, 6 closure."""
 
 
-def check_titles(registry: tuple[Check, ...] = REGISTRY) -> dict[str, tuple[int, str, str]]:
-    """Check id → (number, statement, equation), in report order.
+def check_titles(registry: tuple[NumberedCheck, ...] = REGISTRY) -> dict[str, tuple[int, str, str]]:
+    """NumberedCheck id → (number, statement, equation), in report order.
 
     Parameters
     ----------
-    registry : tuple of Check
+    registry : tuple of NumberedCheck
         The checks.
 
     Returns
@@ -59,7 +59,7 @@ def check_titles(registry: tuple[Check, ...] = REGISTRY) -> dict[str, tuple[int,
 
 
 CHECK_TITLES = check_titles()
-"""Check id → (number in the issue, statement, equation)."""
+"""NumberedCheck id → (number in the issue, statement, equation)."""
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class RunNumbers:
 
 def static_checks(certificate, *, scenario: Scenario, design: ControllerDesign,
                   samples: SampleSet,
-                  registry: tuple[Check, ...] = REGISTRY) -> dict[str, CheckResult]:
+                  registry: tuple[NumberedCheck, ...] = REGISTRY) -> dict[str, CheckResult]:
     """The checks of a certificate that do not depend on a trajectory.
 
     Parameters
@@ -133,7 +133,7 @@ def static_checks(certificate, *, scenario: Scenario, design: ControllerDesign,
         The controller (its gains, c₀, m).
     samples : SampleSet
         The samples of S on which ε_N (η) was established.
-    registry : tuple of Check
+    registry : tuple of NumberedCheck
         The checks (default :data:`REGISTRY`).
 
     Returns
@@ -159,7 +159,8 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
                static: dict[str, CheckResult], neurons: int, controller: str,
                series: bool = False, fn: ClosedLoop | None = None,
                design: ControllerDesign | None = None,
-               registry: tuple[Check, ...] = REGISTRY) -> tuple[list[CheckResult], RunNumbers]:
+               registry: tuple[NumberedCheck, ...] = REGISTRY,
+               ) -> tuple[list[CheckResult], RunNumbers]:
     """Every check of one run against one certificate, merged with the static parts.
 
     Parameters
@@ -185,7 +186,7 @@ def run_checks(certificate, *, run: RunData, chain: ca.Function, scenario: Scena
         where the 10 ms samples under-resolve V (:data:`flnn_sym.verify.FD_REFINE`).
     design : ControllerDesign or None
         Its constants.
-    registry : tuple of Check
+    registry : tuple of NumberedCheck
         The checks to run, in order (default :data:`REGISTRY`).
 
     Returns

@@ -18,7 +18,7 @@ from ..lemmas import lemma_results
 from ..sampled import RunContext, inequality, sample_text
 from ..scope import ULTIMATE, claim_of, time_text
 from ..verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["CHECK"]
 
@@ -359,7 +359,7 @@ def run(ctx: RunContext) -> Outcome:
     return Outcome(checks)
 
 
-CHECK = Check(number=5, titles=(
+CHECK = NumberedCheck(number=5, titles=(
     ("assumption.eps_N", "‖ε‖ = ‖f − Wᵀφ‖ <= ε_N", "(9)"),
     ("assumption.eta", "‖f‖ <= η = δ₁ + δ₂‖x‖ + δ₃‖x‖²", "(23)"),
     ("assumption.Delta_hat_Psi", "Δ̂ᵀΨ >= 0", "(25)"),

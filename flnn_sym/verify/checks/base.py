@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from ..sampled import RunContext
 from ..verdict import CheckResult
 
-__all__ = ["Check", "Outcome"]
+__all__ = ["NumberedCheck", "Outcome"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class Outcome:
 
 
 def _no_static(certificate, *, scenario, design, samples) -> dict:
-    """No static parts: the default ``static`` of a :class:`Check`.
+    """No static parts: the default ``static`` of a :class:`NumberedCheck`.
 
     Parameters
     ----------
@@ -58,7 +58,7 @@ def _no_static(certificate, *, scenario, design, samples) -> dict:
 
 
 @dataclass(frozen=True)
-class Check:
+class NumberedCheck:
     """One numbered check.
 
     Parameters

@@ -24,7 +24,7 @@ from ..sampled import (
     sample_text,
 )
 from ..verdict import PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["STEPS", "LYAP_CONSISTENCY_RTOL", "CHECK"]
 
@@ -297,7 +297,7 @@ def run(ctx: RunContext) -> Outcome:
     })
 
 
-CHECK = Check(number=2, titles=(
+CHECK = NumberedCheck(number=2, titles=(
     ("chain.eq15", "V̇ = (15)", "(15)"),
     ("chain.15_16", "(15) <= (16)", "(16)"),
     ("chain.16_17", "(16) <= (17)", "(17)"),

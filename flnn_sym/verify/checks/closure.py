@@ -10,7 +10,7 @@ from ...design.theorem import Theorem
 from ..sampled import RunContext
 from ..verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, CheckResult, Part
 from .assumptions import global_eta
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["CHECK"]
 
@@ -92,6 +92,6 @@ def run(ctx: RunContext) -> Outcome:
                                 "level": float(level)}})
 
 
-CHECK = Check(number=6, titles=(
+CHECK = NumberedCheck(number=6, titles=(
     ("closure", "{V <= max(V(0), δ/λ)} projected on x lies inside S", "(20)"),), run=run)
 """Check 6."""

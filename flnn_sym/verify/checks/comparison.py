@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..sampled import ROUNDING_RTOL, RunContext, inequality
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["CHECK"]
 
@@ -34,6 +34,6 @@ def run(ctx: RunContext) -> Outcome:
         tol=ROUNDING_RTOL * (np.abs(V) + np.abs(bound20)) + noise, skip_first=True)})
 
 
-CHECK = Check(number=3, titles=(
+CHECK = NumberedCheck(number=3, titles=(
     ("comparison_20", "V(t) <= δ/λ + (V(0) − δ/λ)e^{−λt}", "(20)"),), run=run)
 """Check 3."""

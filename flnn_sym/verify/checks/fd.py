@@ -8,7 +8,7 @@ from ..chain import evaluate_chain
 from ..runs import RunData, integrator
 from ..sampled import RunContext
 from ..verdict import INCONCLUSIVE, SAMPLED, VIOLATED, CheckResult
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["FD_SAFETY", "FD_REFINE", "FD_REFINE_MAX", "CHECK"]
 
@@ -145,6 +145,7 @@ def run(ctx: RunContext) -> Outcome:
                                            worst, samples=int(fd.size))})
 
 
-CHECK = Check(number=1, titles=(("vdot_fd", "exact V̇ = finite difference of V(t)", "(13)"),),
-              run=run)
+CHECK = NumberedCheck(number=1,
+                      titles=(("vdot_fd", "exact V̇ = finite difference of V(t)", "(13)"),),
+                      run=run)
 """Check 1."""

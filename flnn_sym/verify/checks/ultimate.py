@@ -10,7 +10,7 @@ import numpy as np
 
 from ..sampled import ROUNDING_RTOL, RunContext, inequality
 from ..verdict import INCONCLUSIVE, VIOLATED
-from .base import Check, Outcome
+from .base import NumberedCheck, Outcome
 
 __all__ = ["LATE_FRACTION", "ENTRY_SLACK", "envelope", "CHECK"]
 
@@ -96,7 +96,7 @@ def run(ctx: RunContext) -> Outcome:
                     "entry_predicted": entry_predicted})
 
 
-CHECK = Check(number=4, titles=(
+CHECK = NumberedCheck(number=4, titles=(
     ("ultimate_bound", "‖x(t)‖ inside the envelope of (20) and the ultimate bound", "(20)"),),
     run=run)
 """Check 4."""
