@@ -49,6 +49,7 @@ from scipy.stats import qmc
 from sympy.polys.matrices import DomainMatrix
 
 from ..design.controller import DELTA_SIZE, ControllerDesign
+from ..design.lyapunov_design import state_matrix
 from ..progress import reports_to_log
 from ..proof import exact
 from ..proof.tape import interval_function
@@ -794,8 +795,7 @@ def _symmetric_item(id: str, M: np.ndarray) -> RecheckItem | None:
 
 
 def _state_matrix(kp: float, kv: float) -> DomainMatrix:
-    zero, one = np.zeros((2, 2)), np.eye(2)
-    return exact.rational_matrix(np.block([[zero, one], [-kp * one, -kv * one]]))
+    return exact.rational_matrix(state_matrix(kp, kv))
 
 
 def _matrix_items(c: dict) -> list[RecheckItem]:

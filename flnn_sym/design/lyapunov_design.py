@@ -27,6 +27,7 @@ from ..scenario import Gains, Scenario, ScenarioError
 __all__ = [
     "LYAP_RTOL",
     "LyapunovDesign",
+    "state_matrix",
     "state_matrices",
     "lyapunov_residual",
     "solve_lyapunov",
@@ -35,6 +36,31 @@ __all__ = [
 
 LYAP_RTOL = 1e-12
 """Largest accepted relative residual ‖AᵀP + PA + Q‖ / ‖Q‖ of a computed P."""
+
+
+def state_matrix(kp: float, kv: float, n: int = 2) -> np.ndarray:
+    """A of the state-space error system (9) for n joints: the one home of A(k_p, k_v).
+
+    Parameters
+    ----------
+    kp, kv : float
+        The gains.
+    n : int
+        The number of joints.
+
+    Returns
+    -------
+    (2n, 2n) ndarray
+        [[0, I], [−k_p I, −k_v I]].
+
+    Notes
+    -----
+    Every numeric A of the package (the Lyapunov design, the certificates, their re-check,
+    the tuner) is this one; the symbolic twin is
+    :func:`flnn_sym.design.error_system.symbolic_state_matrices`.
+    """
+    eye, zero = np.eye(n), np.zeros((n, n))
+    return np.block([[zero, eye], [-kp * eye, -kv * eye]])
 
 
 def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
@@ -56,9 +82,8 @@ def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
     -----
     Eq. (9); x = [e; ė]. The symbolic twin is :func:`symbolic_state_matrices`.
     """
-    eye, zero = np.eye(2), np.zeros((2, 2))
-    A = np.block([[zero, eye], [-gains.kp * eye, -gains.kv * eye]])
-    B = np.vstack([zero, eye])
+    A = state_matrix(gains.kp, gains.kv)
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
     return A, B
 
 
