@@ -148,7 +148,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .simulation.simulate import run_simulations
+    from .simulation.output import run_simulations
 
     out = _out_dir(args.out)
     scenario = load_scenario(args.scenario)

@@ -25,14 +25,8 @@ from flnn_sym.simulation.csim import (
 )
 from flnn_sym.simulation.csim import build as csim_build
 from flnn_sym.simulation.csim import library as csim_library
-from flnn_sym.simulation.simulate import (
-    SimulationError,
-    run_simulations,
-    simulate,
-    simulate_batch,
-    summarize,
-    write_comparison,
-)
+from flnn_sym.simulation.output import run_simulations, summarize, write_comparison
+from flnn_sym.simulation.simulate import SimulationError, simulate, simulate_batch
 
 COUNTERS = ("steps", "rhs_calls", "jacobians", "lu_factorizations", "error_test_failures",
             "newton_failures", "newton_iterations")

@@ -13,15 +13,8 @@ from tolerances import CONVERGENCE_RTOL, REPRODUCTION_FACTOR, SIM_ATOL
 
 from flnn_sym.scenario import ScenarioError, SimulationConfig, Trajectory, scenario_to_toml
 from flnn_sym.simulation.closed_loop import ClosedLoop, closed_loop_integrator
-from flnn_sym.simulation.simulate import (
-    CSV_COLUMNS,
-    SimulationError,
-    convergence_study,
-    run_simulations,
-    simulate,
-    simulate_batch,
-    summarize,
-)
+from flnn_sym.simulation.output import CSV_COLUMNS, convergence_study, run_simulations, summarize
+from flnn_sym.simulation.simulate import SimulationError, simulate, simulate_batch
 
 SUMMARY_KEYS = {"controller", "t_final", "c0", "m", "e_final", "de_final", "max_abs_e_late",
                 "rms_e_late", "W_final_norm", "tau_max_abs", "tau_rms", "integrator", "wall_s"}

@@ -47,7 +47,7 @@ from ..design.lyapunov_design import lyapunov_design
 from ..files import json_text, replace_directory, write_bytes, write_text
 from ..progress import current_log, quiet_log, reporting
 from ..scenario import Scenario, load_scenario, scenario_to_toml
-from ..simulation.simulate import comparison_rows, run_simulations
+from ..simulation.output import comparison_rows, run_simulations
 
 __all__ = ["ERRATA", "Progress", "ReportResult", "build_report", "scenario_rows",
            "default_report_dir", "STALE_SECONDS", "remove_stale_builds"]

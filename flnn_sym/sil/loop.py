@@ -46,7 +46,7 @@ _BLOCK = 4096
 
 
 def late_mask(t: np.ndarray) -> np.ndarray:
-    """The late samples, t >= t_final/2 (as :func:`flnn_sym.simulation.simulate.summarize`).
+    """The late samples, t >= t_final/2 (as :func:`flnn_sym.simulation.output.summarize`).
 
     Parameters
     ----------

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_json, write_text
-from ..simulation.simulate import _figure_module, _save
+from ..simulation.output import _figure_module, _save
 from .run import SilResult
 
 __all__ = ["CSV_COLUMNS", "trajectory_csv", "write_sil", "error_figure", "torque_figure",

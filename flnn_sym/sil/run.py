@@ -17,7 +17,8 @@ from dataclasses import dataclass, replace
 from .. import __version__
 from ..design.controller import ControllerDesign
 from ..scenario import Scenario, SilConfig
-from ..simulation.simulate import SimulationError, SimulationResult, simulate, summarize
+from ..simulation.output import summarize
+from ..simulation.simulate import SimulationError, SimulationResult, simulate
 from .binding import BuiltLibrary, ControllerLibrary, build_controller_library
 from .config import LoopTiming, SilError, loop_timing, require_mujoco
 from .loop import SilRun, compare_runs, own_sampled_loop, run_loop

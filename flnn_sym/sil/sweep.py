@@ -20,7 +20,7 @@ import numpy as np
 
 from ..files import write_json, write_text
 from ..scenario import MAX_MAGNITUDE, Scenario
-from ..simulation.simulate import _figure_module, _save
+from ..simulation.output import _figure_module, _save
 from .binding import ControllerLibrary, build_controller_library, load_library_bytes
 from .config import SilError, loop_timing, require_mujoco
 from .loop import run_loop

@@ -16,7 +16,7 @@ __all__ = ["LATE_FRACTION", "ENTRY_SLACK", "envelope", "CHECK"]
 
 LATE_FRACTION = 0.5
 """The observed limsup ‖x‖ is the maximum over t >= LATE_FRACTION · t_final (as ``late`` in
-:func:`flnn_sym.simulation.simulate.summarize`)."""
+:func:`flnn_sym.simulation.output.summarize`)."""
 
 ENTRY_SLACK = 0.01
 """The predicted entry time is when the bound (20) guarantees ‖x‖ <= (1 + ENTRY_SLACK)·b; it
