@@ -1,4 +1,4 @@
-"""Temporary report directories left by killed runs (flnn_sym.report.build.remove_stale_builds):
+"""Temporary report directories left by killed runs (flnn_sym.report.stale.remove_stale_builds):
 the next report removes those whose owner process is gone, or that nothing has changed for
 STALE_SECONDS, and never one that a live run on this host is writing."""
 
@@ -14,7 +14,8 @@ import pytest
 
 from flnn_sym import cli
 from flnn_sym.report import build as report_module
-from flnn_sym.report.build import STALE_SECONDS, remove_stale_builds
+from flnn_sym.report import stale
+from flnn_sym.report.stale import STALE_SECONDS, remove_stale_builds
 
 
 def _dead_pid() -> int:
@@ -47,7 +48,7 @@ def _make(parent, name: str, age: float = 0.0):
 
 @pytest.mark.fast
 def test_only_stale_directories_of_the_report_are_removed(tmp_path, live_pid):
-    host = report_module._host()
+    host = stale._host()
     old = STALE_SECONDS + 3600
     dead = _dead_pid()
     cases = {   # name -> (age, removed?)
@@ -93,7 +94,7 @@ def test_a_report_removes_what_killed_runs_left_and_keeps_a_live_run(tmp_path, m
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     reports = tmp_path / "reports"
     reports.mkdir()
-    host, dead = report_module._host(), _dead_pid()
+    host, dead = stale._host(), _dead_pid()
     killed = [_make(reports, f".r.build.{host}-{dead}.abcd1234"),
               _make(scratch, f"flnn_sym_report_{host}-{dead}.abcd1234")]
     live = [_make(reports, f".r.build.{host}-{live_pid}.abcd1234"),
