@@ -1,4 +1,4 @@
-"""Tests of flnn_sym.verify.certificate_file: certificate.json (issue 11)."""
+"""Tests of flnn_sym.verify.certificate_file: certificate.json."""
 
 from __future__ import annotations
 

@@ -709,7 +709,7 @@ def test_out_of_range_signal_is_a_status_not_a_huge_torque(library, paper_scenar
 @pytest.mark.fast
 def test_c_law_without_norm_guards_at_the_norms_zeros(compiled, paper_scenario, design,
                                                        tmp_path):
-    """Issue 13: the kernels drop the guards of ‖v‖ = 0 (kernels.unguarded_norms); through
+    """The kernels drop the guards of ‖v‖ = 0 (rewrites.unguarded_norms); through
     the C API, rows with e = ė = 0, squares that underflow, Ŵ = 0, Δ̂ = 0 and weights whose
     norms overflow give the guarded Python functions' values and statuses."""
     from flnn_sym.codegen.vectors import _reference_row, vector_csv_columns

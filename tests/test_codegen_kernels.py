@@ -8,16 +8,15 @@ import numpy as np
 import pytest
 from tolerances import CODEGEN_RTOL
 
-from flnn_sym.codegen.kernels import (
+from flnn_sym.codegen.casadi_text import internal_kernels, warning_free
+from flnn_sym.codegen.kernels import kernel_functions
+from flnn_sym.codegen.rewrites import (
     calls_first,
     calls_scheduled_first,
     constant_factors_first,
     distributed_constants,
-    internal_kernels,
-    kernel_functions,
     shared_reciprocals,
     unguarded_norms,
-    warning_free,
 )
 from flnn_sym.design.controller import controller_design, controller_functions
 
@@ -277,7 +276,7 @@ def test_calls_scheduled_first_computes_the_same(paper_scenario, controller, rng
 def test_warning_free_edits_casadis_c_only_where_it_warns(tmp_path):
     """Unused parameters get (void), (a?b:0) an explicit test, the helpers become static
     (an unused one goes), every exported function gets a prototype; nothing else changes."""
-    from flnn_sym.codegen.kernels import generate_casadi
+    from flnn_sym.codegen.casadi_text import generate_casadi
 
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     f = ca.Function("demo_f", [x, y], [ca.if_else(x > 0, x * x, 0) + y])

@@ -46,7 +46,7 @@ def test_design_numbers_are_those_of_P(paper_scenario):
 
 
 def test_cached_design_arrays_are_read_only(paper_scenario):
-    """Issue 10: lyapunov_design(sc).P[0, 0] += 1 changed P for every later caller."""
+    """lyapunov_design(sc).P[0, 0] += 1 changed P for every later caller."""
     design = ld.lyapunov_design(paper_scenario)
     before = design.P.copy()
     for name in ("A", "B", "Q", "P", "eig_A"):

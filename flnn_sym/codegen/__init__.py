@@ -16,14 +16,14 @@ plausibility limits on its inputs (``limits``):
   includes ``<prefix>_kernels.h``, CasADi's ``CodeGenerator`` output for the kernels the API
   calls (per controller ``_law``: torque and adaptation fused, the design's structural zeros
   of ``k`` compiled out; ``_leakage``: (I + hL)⁻¹; ``_update``: the step) made ``static``
-  over ``restrict`` pointers (:func:`~flnn_sym.codegen.kernels.internal_kernels`), so the
+  over ``restrict`` pointers (:func:`~flnn_sym.codegen.casadi_text.internal_kernels`), so the
   object exports the API and nothing else. No dynamic allocation, no mutable globals, libm
   only; the finiteness and range checks read the bits, so no compiler flag removes them, a
   fault latches until ``<prefix>_reset``, and ``<prefix>_init`` refuses a build whose
   arithmetic is not IEEE 754 as written;
 - ``<prefix>_casadi.c`` / ``.h``: CasADi's output (all five functions per controller
   exported; ``torque`` and ``adaptation`` are the verified functions) for
-  ``casadi.external``, made warning-free (:func:`~flnn_sym.codegen.kernels.warning_free`);
+  ``casadi.external``, made warning-free (:func:`~flnn_sym.codegen.casadi_text.warning_free`);
   not part of the library;
 - ``main.c`` with ``<prefix>_plant.c`` / ``.h`` (CasADi: the arm's forward dynamics and the
   trajectory): an example that runs the default scenario's controller at 1 kHz against the
@@ -69,8 +69,9 @@ from .build import (
     fixed_step_difference,
     run_test_vectors,
 )
+from .casadi_text import REAL_TYPES, internal_kernels
 from .config import design_sha256
-from .kernels import REAL_TYPES, KernelFunctions, internal_kernels, kernel_functions
+from .kernels import KernelFunctions, kernel_functions
 from .library import generate_library
 from .limits import PlausibilityLimits, baked_real, default_limits
 from .names import (

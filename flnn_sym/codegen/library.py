@@ -19,8 +19,9 @@ from ..files import replace_directory, write_json, write_text
 from ..model.paper import model_functions
 from ..scenario import Scenario, scenario_to_toml
 from ..trajectory import trajectory_function
+from .casadi_text import REAL_TYPES, generate_casadi, internal_kernels
 from .config import config_header, design_sha256, initial_weights
-from .kernels import REAL_TYPES, generate_casadi, internal_kernels, kernel_functions, renamed
+from .kernels import kernel_functions
 from .limits import PlausibilityLimits, check_baked_constants, default_limits, validate_limits
 from .names import (
     CODEGEN_CONTROLLERS,
@@ -33,6 +34,7 @@ from .names import (
 )
 from .precision import float_tolerance
 from .render import render
+from .rewrites import renamed
 from .sources import (
     build_files,
     example_source,

@@ -15,8 +15,9 @@ import numpy as np
 from .. import __version__
 from ..design.controller import DELTA_SIZE, ControllerDesign, initial_state
 from ..scenario import PARAM_NAMES, Scenario
+from .casadi_text import kernel_sizes
 from .config import design_sha256
-from .kernels import KernelFunctions, kernel_sizes
+from .kernels import KernelFunctions
 from .limits import PlausibilityLimits
 from .literals import (
     c_array,

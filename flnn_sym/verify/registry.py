@@ -38,7 +38,7 @@ bound, 5 the assumptions, 6 closure."""
 
 
 def check_titles(registry: tuple[NumberedCheck, ...] = REGISTRY) -> dict[str, tuple[int, str, str]]:
-    """NumberedCheck id → (number, statement, equation), in report order.
+    """Check id → (number, statement, equation), in report order.
 
     Parameters
     ----------
@@ -59,7 +59,7 @@ def check_titles(registry: tuple[NumberedCheck, ...] = REGISTRY) -> dict[str, tu
 
 
 CHECK_TITLES = check_titles()
-"""NumberedCheck id → (number in the issue, statement, equation)."""
+"""Check id → (the number of its check, statement, equation)."""
 
 
 @dataclass(frozen=True)
