@@ -1,0 +1,1030 @@
+"""A planar arm of n revolute links (1 ≤ n ≤ 6) from its link parameters.
+
+The arm moves in a vertical plane, gravity g along −y, as the paper's two-link arm
+(:mod:`flnn_sym.dynamics`): q₁ is the angle of link 1 from the horizontal, q_i (i ≥ 2) the
+angle of link i relative to link i − 1, so that link i points along φ_i = q₁ + … + q_i.
+Link i (:class:`PlanarLink`) has mass m_i, length l_i, its centre of mass at l_ci from its
+joint on the line to the next joint, and centroidal inertia I_i about the axis normal to the
+plane.
+
+:func:`planar_dynamics` derives M(q), C(q, q̇) (Christoffel symbols) and G(q) of eq. (1)
+from the Lagrangian with SymPy, every parameter symbolic, once per n. :func:`check_planar`
+proves, each by an exact symbolic zero test, that the energies are those of the links, that
+M q̈ + C q̇ + G is the Euler–Lagrange torque, M = Mᵀ, Ṁ − 2C skew, H = C q̇ + G, that
+M q̈ + H = Y(q, q̇, q̈) θ with the 2n base parameters θ, and that M ≻ 0 for all q; for n = 2
+also that the model is the paper's arm of :func:`flnn_sym.dynamics.build_dynamics`.
+:func:`planar_model` crosses to numbers once, as a :class:`~flnn_sym.model.base.RobotModel`
+with p = (m₁, l₁, l_c1, I₁, …, m_n, l_n, l_cn, I_n, g).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.polyerrors import CoercionFailed
+from sympy.polys.rings import PolyRing
+
+from ..caches import cached
+from ..checks import Check, StageResult, check_identity, prove_zero_exact
+from ..document import Bullets, Checks, Heading, Math, Paragraph, Table, prose
+from ..expressions import to_casadi
+from .base import ModelError, ModelFunctions, RobotModel, model_functions_from
+
+__all__ = [
+    "MAX_LINKS",
+    "MASS_RANGE",
+    "LENGTH_RANGE",
+    "INERTIA_MAX",
+    "JOINT_INERTIA_MIN",
+    "GRAVITY_RANGE",
+    "PlanarLink",
+    "planar_links",
+    "PlanarSymbols",
+    "PlanarDynamics",
+    "planar_symbols",
+    "build_planar_dynamics",
+    "planar_dynamics",
+    "planar_parameters",
+    "planar_regressor",
+    "planar_euler_lagrange_torque",
+    "check_planar",
+    "planar_param_names",
+    "planar_model",
+    "PLANAR3",
+    "PLANAR3_GRAVITY",
+    "planar3_model",
+    "planar_stage",
+]
+
+MAX_LINKS = 6
+"""The most links :func:`planar_dynamics` derives (the symbolic checks of six links take
+a few seconds; see docs/robots.md for the measured times)."""
+
+MASS_RANGE = (1e-6, 1e4)
+"""[kg] A link's mass m lies in this range: positive, and neither a speck nor a ship."""
+
+LENGTH_RANGE = (1e-4, 100.0)
+"""[m] A link's length l (joint to next joint) lies in this range."""
+
+INERTIA_MAX = 1e4
+"""[kg m²] A link's centroidal inertia I lies in [0, INERTIA_MAX]."""
+
+JOINT_INERTIA_MIN = 1e-12
+"""[kg m²] Each link's inertia about its own joint, m l_c² + I, is at least this: a link
+whose mass sits on its joint axis (l_c = 0) must have I > 0. This is the hypothesis of the
+proof that M ≻ 0 for all q (:func:`check_planar`, ``planar.M_positive_definite``)."""
+
+GRAVITY_RANGE = (0.0, 100.0)
+"""[m/s²] g lies in this range; g = 0 is an arm in a horizontal plane."""
+
+_FIELDS = ("m", "l", "lc", "I")
+_UNITS = {"m": "kg", "l": "m", "lc": "m", "I": "kg m^2"}
+
+
+def _number(value, field: str) -> str | None:
+    """Why ``value`` is not a finite real number (None when it is)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return f"{field} must be a number, got {value!r}"
+    if not math.isfinite(float(value)):
+        return f"{field} must be finite, got {value}"
+    return None
+
+
+def _link_problem(m, l, lc, I) -> str | None:  # noqa: E741 - the link length is l
+    """The first rule a link's parameters break, as ``field ... rule`` (None if none)."""
+    values = {"m": m, "l": l, "lc": lc, "I": I}
+    for field in _FIELDS:
+        problem = _number(values[field], field)
+        if problem:
+            return problem
+    m, l, lc, I = (float(values[f]) for f in _FIELDS)  # noqa: E741
+    if not MASS_RANGE[0] <= m <= MASS_RANGE[1]:
+        return f"m must lie in [{MASS_RANGE[0]:g}, {MASS_RANGE[1]:g}] kg, got {m:g}"
+    if not LENGTH_RANGE[0] <= l <= LENGTH_RANGE[1]:
+        return f"l must lie in [{LENGTH_RANGE[0]:g}, {LENGTH_RANGE[1]:g}] m, got {l:g}"
+    if not 0.0 <= lc <= l:
+        return f"lc must lie in [0, l] = [0, {l:g}] m (centre of mass on the link), got {lc:g}"
+    if not 0.0 <= I <= INERTIA_MAX:
+        return f"I must lie in [0, {INERTIA_MAX:g}] kg m^2, got {I:g}"
+    if m * lc * lc + I < JOINT_INERTIA_MIN:
+        return (f"I must be > 0 when lc = {lc:g}: m lc^2 + I = {m * lc * lc + I:.3g} kg m^2 "
+                f"must be at least {JOINT_INERTIA_MIN:g} (else M can be singular)")
+    return None
+
+
+@dataclass(frozen=True)
+class PlanarLink:
+    """One link of a planar arm, joint to next joint.
+
+    Parameters
+    ----------
+    m : float
+        [kg] Mass, in :data:`MASS_RANGE`.
+    l : float
+        [m] Length from its joint to the next joint, in :data:`LENGTH_RANGE`.
+    lc : float
+        [m] Distance of the centre of mass from its joint, on the line to the next joint:
+        0 ≤ l_c ≤ l.
+    I : float
+        [kg m²] Centroidal moment of inertia about the axis normal to the plane, in
+        [0, :data:`INERTIA_MAX`].
+
+    Raises
+    ------
+    ModelError
+        When a field is not a finite number or breaks its rule, or when m l_c² + I is below
+        :data:`JOINT_INERTIA_MIN` (a massless point on the joint axis).
+
+    Notes
+    -----
+    The rule 0 ≤ l_c ≤ l keeps the centre of mass on the link (a counterweight behind the
+    joint is outside this model); m l_c² + I > 0 is the hypothesis under which M ≻ 0 is
+    proved for every q. :func:`planar_links` builds links from plain mappings and names the
+    link in its messages.
+    """
+
+    m: float  # [kg]
+    l: float  # noqa: E741 - [m] the length, as in the paper
+    lc: float  # [m]
+    I: float  # noqa: E741 - [kg m^2]
+
+    def __post_init__(self) -> None:
+        problem = _link_problem(self.m, self.l, self.lc, self.I)
+        if problem:
+            raise ModelError(f"planar link: {problem}")
+
+    def values(self) -> tuple[float, float, float, float]:
+        """Return (m, l, l_c, I) as floats.
+
+        Returns
+        -------
+        tuple of float
+            The four parameters in the order of p.
+
+        Notes
+        -----
+        The order of :func:`planar_param_names` within one link.
+        """
+        return (float(self.m), float(self.l), float(self.lc), float(self.I))
+
+
+def planar_links(rows: Sequence) -> tuple[PlanarLink, ...]:
+    """Validate the links of a planar arm, naming the link that breaks a rule.
+
+    Parameters
+    ----------
+    rows : sequence of PlanarLink or mapping
+        Root to tip; a mapping has exactly the keys ``m``, ``l``, ``lc``, ``I`` (a TOML
+        table ``[[robot.links]]``, say).
+
+    Returns
+    -------
+    tuple of PlanarLink
+        The links.
+
+    Raises
+    ------
+    ModelError
+        One line: ``link 2: lc must lie in [0, l] = [0, 0.8] m ...``, or the count is not
+        1 to :data:`MAX_LINKS`.
+
+    Notes
+    -----
+    Links are numbered from 1 at the base, as q₁ … q_n.
+    """
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence):
+        raise ModelError(f"links must be a list of 1 to {MAX_LINKS} links, got "
+                         f"{type(rows).__name__}")
+    if not 1 <= len(rows) <= MAX_LINKS:
+        raise ModelError(f"links must have 1 to {MAX_LINKS} entries, got {len(rows)}")
+    out = []
+    for i, row in enumerate(rows, start=1):
+        if isinstance(row, PlanarLink):
+            out.append(row)
+            continue
+        if not isinstance(row, Mapping):
+            raise ModelError(f"link {i}: must be a table with keys m, l, lc, I, got "
+                             f"{type(row).__name__}")
+        missing = [f for f in _FIELDS if f not in row]
+        unknown = sorted(str(k) for k in row if k not in _FIELDS)
+        if missing:
+            raise ModelError(f"link {i}: {missing[0]} is missing (a link has m, l, lc, I)")
+        if unknown:
+            raise ModelError(f"link {i}: unknown field {unknown[0]!r} (a link has m, l, lc, I)")
+        problem = _link_problem(*(row[f] for f in _FIELDS))
+        if problem:
+            raise ModelError(f"link {i}: {problem}")
+        out.append(PlanarLink(*(row[f] for f in _FIELDS)))
+    return tuple(out)
+
+
+def _check_n(n) -> int:
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 1 <= n <= MAX_LINKS:
+        raise ModelError(f"planar arm: the number of links must be an integer from 1 to "
+                         f"{MAX_LINKS}, got {n!r}")
+    return int(n)
+
+
+# --------------------------------------------------------------------------- symbols
+@dataclass(frozen=True)
+class PlanarSymbols:
+    """SymPy symbols of the planar n-link arm.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    q, dq, ddq : (n, 1) sympy.Matrix
+        Joint angles ``q1 … qn``, velocities ``dq1 …`` and accelerations ``ddq1 …``.
+    m, l, lc, I : tuple of sympy.Symbol
+        Per-link masses, lengths, centre-of-mass distances and centroidal inertias
+        (``m1``, ``l1``, ``lc1``, ``I1``, …).
+    g : sympy.Symbol
+        Gravity.
+    theta : (2n, 1) sympy.Matrix
+        The base parameters as free symbols: J̄₁, s̄₁, …, J̄_n, s̄_n
+        (:func:`planar_parameters`).
+
+    Notes
+    -----
+    Names and assumptions are those of :func:`flnn_sym.dynamics.robot_symbols` (real joint
+    symbols; positive masses, lengths and g; non-negative l_c and I), so for n = 2 the two
+    models share their symbols.
+    """
+
+    n: int
+    q: sp.Matrix
+    dq: sp.Matrix
+    ddq: sp.Matrix
+    m: tuple[sp.Symbol, ...]
+    l: tuple[sp.Symbol, ...]  # noqa: E741
+    lc: tuple[sp.Symbol, ...]
+    I: tuple[sp.Symbol, ...]  # noqa: E741
+    g: sp.Symbol
+    theta: sp.Matrix
+
+    @property
+    def params(self) -> tuple[sp.Symbol, ...]:
+        """tuple of sympy.Symbol : p's symbols, (m₁, l₁, l_c1, I₁, …, g)."""
+        per_link = (s for i in range(self.n)
+                    for s in (self.m[i], self.l[i], self.lc[i], self.I[i]))
+        return (*per_link, self.g)
+
+    @property
+    def phi(self) -> tuple[sp.Expr, ...]:
+        """tuple of sympy.Expr : absolute link angles φ_i = q₁ + … + q_i."""
+        return tuple(sp.Add(*self.q[: i + 1]) for i in range(self.n))
+
+
+def planar_symbols(n: int) -> PlanarSymbols:
+    """Create the symbols of the planar n-link arm.
+
+    Parameters
+    ----------
+    n : int
+        Number of links, 1 to :data:`MAX_LINKS`.
+
+    Returns
+    -------
+    PlanarSymbols
+        Fresh containers of the (interned) symbols.
+
+    Raises
+    ------
+    ModelError
+        When n is not an integer from 1 to :data:`MAX_LINKS`.
+
+    Notes
+    -----
+    A pure factory: every call returns equal symbols.
+    """
+    n = _check_n(n)
+    idx = range(1, n + 1)
+    return PlanarSymbols(
+        n=n,
+        q=sp.Matrix([sp.Symbol(f"q{i}", real=True) for i in idx]),
+        dq=sp.Matrix([sp.Symbol(f"dq{i}", real=True) for i in idx]),
+        ddq=sp.Matrix([sp.Symbol(f"ddq{i}", real=True) for i in idx]),
+        m=tuple(sp.Symbol(f"m{i}", positive=True) for i in idx),
+        l=tuple(sp.Symbol(f"l{i}", positive=True) for i in idx),
+        lc=tuple(sp.Symbol(f"lc{i}", nonnegative=True) for i in idx),
+        I=tuple(sp.Symbol(f"I{i}", nonnegative=True) for i in idx),
+        g=sp.Symbol("g", positive=True),
+        theta=sp.Matrix([sp.Symbol(f"{name}bar_{i}", real=True)
+                         for i in idx for name in ("J", "s")]),
+    )
+
+
+# --------------------------------------------------------------------------- derivation
+@dataclass(frozen=True)
+class PlanarDynamics:
+    """Symbolic model of eq. (1) of a planar n-link arm.
+
+    Parameters
+    ----------
+    centres : tuple of (2, 1) sympy.Matrix
+        Centre-of-mass positions r_i(q) in the plane (x right, y up).
+    kinetic : sympy.Expr
+        Kinetic energy T(q, q̇), in closed form.
+    potential : sympy.Expr
+        Potential energy U(q).
+    M : (n, n) sympy.Matrix
+        Inertia matrix ∂²T/∂q̇².
+    C : (n, n) sympy.Matrix
+        Coriolis/centripetal matrix (Christoffel symbols of M).
+    G : (n, 1) sympy.Matrix
+        Gravity torques ∂U/∂q.
+    H : (n, 1) sympy.Matrix
+        C q̇ + G.
+
+    Notes
+    -----
+    Built in one step by :func:`build_planar_dynamics`; :func:`check_planar` proves its
+    identities, and is shown by the test suite to fail on deliberately wrong fields.
+    """
+
+    centres: tuple[sp.Matrix, ...]
+    kinetic: sp.Expr
+    potential: sp.Expr
+    M: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+    H: sp.Matrix
+
+
+def _centre_offsets(sym: PlanarSymbols, i: int) -> list[sp.Expr]:
+    """a_ij: link i's centre of mass is Σ_j a_ij (cos φ_j, sin φ_j) (0-based i, j ≤ i)."""
+    return [*sym.l[:i], sym.lc[i]]
+
+
+def _christoffel(M: sp.Matrix, q: sp.Matrix, dq: sp.Matrix) -> sp.Matrix:
+    n = M.shape[0]
+    dM = [M.diff(q[i]) for i in range(n)]
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sp.expand(sp.Rational(1, 2) * sum(
+                (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(n)))
+    return C
+
+
+def build_planar_dynamics(sym: PlanarSymbols) -> PlanarDynamics:
+    """Derive M, C, G of the planar arm from its Lagrangian.
+
+    Parameters
+    ----------
+    sym : PlanarSymbols
+        The symbols (their n is the number of links).
+
+    Returns
+    -------
+    PlanarDynamics
+        M = ∂²T/∂q̇², C from the Christoffel symbols of M, G = ∂U/∂q, each entry expanded.
+
+    Notes
+    -----
+    Link i's centre of mass is r_i = Σ_{j<i} l_j u(φ_j) + l_ci u(φ_i), u(φ) = (cos φ,
+    sin φ), and it turns at ω_i = φ̇_i. Its speed is |ṙ_i|² = Σ_{a,b ≤ i} a_ia a_ib φ̇_a φ̇_b
+    cos(φ_a − φ_b) (a_ij = l_j for j < i, a_ii = l_ci), which is how T is written:
+    T = ½ Σ_i (m_i |ṙ_i|² + I_i φ̇_i²), U = g Σ_i m_i y_i. ``planar.energies`` proves this T
+    equal to ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i² of the Cartesian r_i. With q₁ from the
+    horizontal and q_i relative, n = 2 is the paper's arm (``planar.paper_arm``).
+    """
+    n = sym.n
+    phi = sym.phi
+    dphi = [sp.Add(*sym.dq[: i + 1]) for i in range(n)]
+    centres = []
+    kinetic = sp.S.Zero
+    potential = sp.S.Zero
+    for i in range(n):
+        a = _centre_offsets(sym, i)
+        centres.append(sp.Matrix([sp.Add(*(a[j] * sp.cos(phi[j]) for j in range(i + 1))),
+                                  sp.Add(*(a[j] * sp.sin(phi[j]) for j in range(i + 1)))]))
+        speed2 = sp.Add(*(a[j] ** 2 * dphi[j] ** 2 for j in range(i + 1)))
+        speed2 += sp.Add(*(2 * a[j] * a[k] * dphi[j] * dphi[k] * sp.cos(phi[j] - phi[k])
+                           for j in range(i + 1) for k in range(j)))
+        kinetic += sp.Rational(1, 2) * (sym.m[i] * speed2 + sym.I[i] * dphi[i] ** 2)
+        potential += sym.g * sym.m[i] * centres[i][1]
+    kinetic = sp.expand(kinetic)
+    potential = sp.expand(potential)
+    M = sp.hessian(kinetic, list(sym.dq)).applyfunc(sp.expand)
+    C = _christoffel(M, sym.q, sym.dq)
+    G = sp.Matrix([sp.expand(sp.diff(potential, qi)) for qi in sym.q])
+    H = (C * sym.dq + G).applyfunc(sp.expand)
+    return PlanarDynamics(centres=tuple(centres), kinetic=kinetic, potential=potential,
+                          M=M, C=C, G=G, H=H)
+
+
+@cached(maxsize=None)
+def planar_dynamics(n: int) -> tuple[PlanarSymbols, PlanarDynamics]:
+    """The symbols and derived model of the planar n-link arm, derived once per n.
+
+    Parameters
+    ----------
+    n : int
+        Number of links, 1 to :data:`MAX_LINKS`.
+
+    Returns
+    -------
+    (PlanarSymbols, PlanarDynamics)
+        From :func:`planar_symbols` and :func:`build_planar_dynamics`.
+
+    Raises
+    ------
+    ModelError
+        When n is not an integer from 1 to :data:`MAX_LINKS`.
+
+    Notes
+    -----
+    Cached (the derivation is pure and its result immutable): later calls with the same n
+    return the same objects.
+    """
+    sym = planar_symbols(n)
+    return sym, build_planar_dynamics(sym)
+
+
+# --------------------------------------------------------------------------- parameters
+def planar_parameters(sym: PlanarSymbols) -> dict[sp.Symbol, sp.Expr]:
+    """The base parameters θ of the planar arm in terms of the link parameters.
+
+    Parameters
+    ----------
+    sym : PlanarSymbols
+        The symbols.
+
+    Returns
+    -------
+    dict
+        ``{J̄_i: I_i + m_i l_ci² + l_i² μ_i, s̄_i: m_i l_ci + l_i μ_i}``, μ_i = Σ_{j>i} m_j.
+
+    Notes
+    -----
+    J̄_i is the inertia about joint i of link i with the masses of links i+1 … n lumped at
+    joint i+1; s̄_i its first moment about joint i along the link. The lengths l_i are
+    geometry, not parameters: they stay in the regressor. For n = 2, the paper's α are
+    α₁ = J̄₁ + J̄₂, α₂ = α₃ = J̄₂, α₄ = l₁s̄₂, α₅ = s̄₁, α₆ = s̄₂.
+    """
+    out = {}
+    for i in range(sym.n):
+        mu = sp.Add(*sym.m[i + 1:])
+        out[sym.theta[2 * i]] = sym.I[i] + sym.m[i] * sym.lc[i] ** 2 + sym.l[i] ** 2 * mu
+        out[sym.theta[2 * i + 1]] = sym.m[i] * sym.lc[i] + sym.l[i] * mu
+    return out
+
+
+def planar_regressor(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
+    """The regressor Y(q, q̇, q̈) with M q̈ + H = Y θ, derived by differentiation.
+
+    Parameters
+    ----------
+    sym : PlanarSymbols
+        The symbols.
+    dyn : PlanarDynamics
+        The model (normally :func:`build_planar_dynamics`).
+
+    Returns
+    -------
+    (n, 2n) sympy.Matrix
+        Y = ∂τ_θ/∂θ, where τ_θ is M q̈ + H with the link parameters eliminated in favour of
+        θ: I_i = J̄_i − m_i l_ci² − l_i² μ_i, then l_ci = (s̄_i − l_i μ_i)/m_i.
+
+    Notes
+    -----
+    For a model linear in θ, τ_θ is free of m, l_c and I, and M q̈ + H = Y θ holds
+    exactly; ``planar.regressor`` proves both. For a model that is not, Y keeps inertial
+    parameters and the check fails.
+    """
+    torque = dyn.M * sym.ddq + dyn.H
+    inertias = {}
+    offsets = {}
+    for i in range(sym.n):
+        mu = sp.Add(*sym.m[i + 1:])
+        J, s = sym.theta[2 * i], sym.theta[2 * i + 1]
+        inertias[sym.I[i]] = J - sym.m[i] * sym.lc[i] ** 2 - sym.l[i] ** 2 * mu
+        offsets[sym.lc[i]] = (s - sym.l[i] * mu) / sym.m[i]
+    torque = torque.xreplace(inertias).applyfunc(sp.expand)
+    torque = torque.xreplace(offsets).applyfunc(sp.expand)
+    return torque.jacobian(list(sym.theta)).applyfunc(sp.expand)
+
+
+def planar_euler_lagrange_torque(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
+    """The torque d/dt(∂L/∂q̇) − ∂L/∂q of L = T − U of ``dyn``.
+
+    Parameters
+    ----------
+    sym : PlanarSymbols
+        The symbols.
+    dyn : PlanarDynamics
+        Supplies the energies.
+
+    Returns
+    -------
+    (n, 1) sympy.Matrix
+        The Euler–Lagrange torque, a function of q, q̇, q̈.
+
+    Notes
+    -----
+    The total time derivative is taken by the chain rule through q and q̇.
+    """
+    lagrangian = dyn.kinetic - dyn.potential
+    n = sym.n
+    rows = []
+    for i in range(n):
+        p_i = sp.diff(lagrangian, sym.dq[i])
+        dp_i = sp.Add(*(sp.diff(p_i, sym.q[j]) * sym.dq[j] + sp.diff(p_i, sym.dq[j]) * sym.ddq[j]
+                        for j in range(n)))
+        rows.append(sp.expand(dp_i - sp.diff(lagrangian, sym.q[i])))
+    return sp.Matrix(rows)
+
+
+# --------------------------------------------------------------------------- checks
+def _torus_zero(expr, sym: PlanarSymbols) -> bool | None:
+    """Exact zero test of a trigonometric polynomial in q through the link angles.
+
+    q_i = φ_i − φ_{i−1} (a bijective linear change of variables), every sine and cosine of
+    a sum expanded, sin φ_i, cos φ_i replaced by symbols s_i, c_i; the polynomial (rational
+    coefficients) is then reduced modulo s_i² + c_i² − 1 (s_i² → 1 − c_i², a Gröbner basis,
+    so the remainder is unique) and must vanish. None: ``expr`` is no such polynomial."""
+    phi = sp.symbols(f"phi1:{sym.n + 1}", real=True)
+    back = {sym.q[0]: phi[0]}
+    back.update({sym.q[i]: phi[i] - phi[i - 1] for i in range(1, sym.n)})
+    out = sp.expand(sp.expand_trig(sp.sympify(expr).xreplace(back)))
+    if out == 0:
+        return True
+    sines = [sp.Dummy(f"s{i}") for i in range(sym.n)]
+    cosines = [sp.Dummy(f"c{i}") for i in range(sym.n)]
+    atoms = {sp.sin(phi[i]): sines[i] for i in range(sym.n)}
+    atoms.update({sp.cos(phi[i]): cosines[i] for i in range(sym.n)})
+    out = out.xreplace(atoms)
+    if out.atoms(sp.Function) or any(not e.is_Integer or e < 0 for e in
+                                     (p.exp for p in out.atoms(sp.Pow))):
+        return None
+    generators = sorted(out.free_symbols, key=sp.default_sort_key)
+    ring = PolyRing(generators, QQ)
+    try:
+        poly = ring.from_expr(out)
+    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
+        return None
+    for s_i, c_i in zip(sines, cosines, strict=True):
+        if s_i not in out.free_symbols:
+            continue
+        k = generators.index(s_i)
+        c_r = ring.gens[generators.index(c_i)] if c_i in generators else ring(0)
+        reduced = ring(0)
+        for monomial, coefficient in poly.terms():
+            e = monomial[k]
+            rest = list(monomial)
+            rest[k] = e % 2
+            reduced += ring({tuple(rest): coefficient}) * (1 - c_r**2) ** (e // 2)
+        poly = reduced
+    return poly == 0
+
+
+def _polynomial_zero(expr) -> bool | None:
+    """Exact zero test of a polynomial in symbols and function applications (each sine or
+    cosine of an angle sum an independent symbol, as in :func:`flnn_sym.checks.prove_zero_exact`
+    but without putting a polynomial over a common denominator). None: not a polynomial."""
+    expr = sp.expand(sp.sympify(expr))
+    if expr == 0:
+        return True
+    atoms = {f: sp.Dummy(f"f{k}") for k, f in enumerate(sorted(expr.atoms(sp.Function),
+                                                                key=sp.default_sort_key))}
+    out = expr.xreplace(atoms)
+    if out.atoms(sp.Function) or any(not p.exp.is_Integer or p.exp < 0
+                                     for p in out.atoms(sp.Pow)):
+        return None
+    generators = sorted(out.free_symbols, key=sp.default_sort_key)
+    try:
+        return PolyRing(generators, QQ).from_expr(out) == 0
+    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
+        return None
+
+
+def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str) -> Check:
+    """:func:`flnn_sym.checks.check_identity`, with the polynomial residuals of the dynamics
+    decided in the polynomial ring first."""
+    left, right = sp.Matrix(lhs), sp.Matrix(rhs)
+    if left.shape != right.shape:
+        return check_identity(id=id, equation="(1)", lhs=left, rhs=right, statement=statement)
+    rest = []
+    for entry in left - right:
+        decided = _polynomial_zero(entry)
+        if decided is False:
+            return Check(id, "(1)", "identity", "symbolic", False,
+                         f"{statement}: residual does not simplify to 0")
+        if decided is None:
+            rest.append(entry)
+    return check_identity(id=id, equation="(1)", lhs=sp.Matrix(rest or [0]),
+                          rhs=sp.zeros(len(rest or [0]), 1), statement=statement)
+
+
+def _prove_trig_zero(residual: sp.Matrix, sym: PlanarSymbols) -> bool:
+    """Exact zero test of every entry (:func:`_torus_zero`, then
+    :func:`flnn_sym.checks.prove_zero_exact` for what is not a trigonometric polynomial)."""
+    for entry in residual:
+        decided = True if entry == 0 else _torus_zero(entry, sym)
+        if decided is None:
+            decided = prove_zero_exact(entry)
+        if not decided:
+            return False
+    return True
+
+
+def _trig_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str,
+                   sym: PlanarSymbols) -> Check:
+    ok = lhs.shape == rhs.shape and _prove_trig_zero(sp.Matrix(lhs) - sp.Matrix(rhs), sym)
+    detail = f"{statement}: residual simplifies to 0" if ok else \
+        f"{statement}: residual does not simplify to 0"
+    return Check(id, "(1)", "identity", "symbolic", ok, detail)
+
+
+def _cartesian_energies(sym: PlanarSymbols, dyn: PlanarDynamics) -> tuple[sp.Expr, sp.Expr]:
+    """T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i² and U = g Σ m_i y_i from the positions alone."""
+    kinetic = sp.S.Zero
+    potential = sp.S.Zero
+    for i, r in enumerate(dyn.centres):
+        v = r.jacobian(sym.q) * sym.dq
+        omega = sp.Add(*sym.dq[: i + 1])
+        kinetic += sp.Rational(1, 2) * (sym.m[i] * (v.T * v)[0] + sym.I[i] * omega**2)
+        potential += sym.g * sym.m[i] * r[1]
+    return kinetic, potential
+
+
+def _positive_definite(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
+    """M ≻ 0 for all q: M is a Gram matrix whose first non-zero column of q̇ meets a link."""
+    n = sym.n
+    jacobians = [r.jacobian(sym.q) for r in dyn.centres]
+    rows = [sp.Matrix([[1 if j <= i else 0 for j in range(n)]]) for i in range(n)]
+    gram = sp.zeros(n, n)
+    for i in range(n):
+        gram += sym.m[i] * jacobians[i].T * jacobians[i] + sym.I[i] * rows[i].T * rows[i]
+    reasons = []
+    if len(dyn.centres) != n or not _prove_trig_zero(dyn.M - gram, sym):
+        reasons.append("M − Σ (m_i J_iᵀJ_i + I_i w_iᵀw_i) does not simplify to 0")
+    distal = [jacobians[i][:, j] for i in range(n) for j in range(i + 1, n)]
+    if any(not _prove_trig_zero(column, sym) for column in distal):
+        reasons.append("a joint moves the centre of mass of a link before it")
+    own = [(jacobians[i][:, i].T * jacobians[i][:, i])[0] - sym.lc[i] ** 2 for i in range(n)]
+    if not _prove_trig_zero(sp.Matrix(own), sym):
+        reasons.append("joint i does not move link i's centre of mass at speed l_ci q̇_i")
+    statement = "M(q) ≻ 0 for all q when every link has m_i l_ci² + I_i > 0"
+    if reasons:
+        return Check("planar.M_positive_definite", "(1)", "inequality", "symbolic", False,
+                     f"{statement}: " + "; ".join(reasons))
+    return Check(
+        "planar.M_positive_definite", "(1)", "inequality", "symbolic", True,
+        f"{statement}: M = Σ (m_i J_iᵀJ_i + I_i w_iᵀw_i) exactly (J_i = ∂r_i/∂q, w_i = "
+        "∂ω_i/∂q̇), J_i's columns past i are 0 and |J_i e_i| = l_ci; so for q̇ ≠ 0 with "
+        "first non-zero entry q̇_k, q̇ᵀMq̇ ≥ (m_k l_ck² + I_k) q̇_k² > 0")
+
+
+def check_planar(sym: PlanarSymbols, dyn: PlanarDynamics) -> list[Check]:
+    """Prove the identities of a planar arm's model, and M ≻ 0.
+
+    Parameters
+    ----------
+    sym : PlanarSymbols
+        The symbols.
+    dyn : PlanarDynamics
+        The model under test (normally :func:`planar_dynamics`).
+
+    Returns
+    -------
+    list of Check
+        ``planar.energies`` (T, U of the Cartesian centres of mass), ``planar.euler_lagrange``,
+        ``planar.M_symmetric``, ``planar.skew_symmetry``, ``planar.H_definition``,
+        ``planar.regressor``, ``planar.M_positive_definite``, and for n = 2
+        ``planar.paper_arm`` (equal to :func:`flnn_sym.dynamics.build_dynamics`).
+
+    Notes
+    -----
+    Each identity is decided exactly: in the field of rational functions with sin and cos
+    of each angle sum as independent symbols (:func:`flnn_sym.checks.check_identity`), or,
+    where s² + c² = 1 is needed (the Cartesian energies, the Gram form of M), in the link
+    angles φ_i = q₁ + … + q_i with every sine and cosine of a difference expanded, where
+    the two sides are polynomials in sin φ_i, cos φ_i that must agree term by term.
+    ``planar.M_positive_definite`` proves M = Σ_i (m_i J_iᵀJ_i + I_i w_iᵀw_i), that column
+    j > i of J_i is zero and that |J_i e_i|² = l_ci² (each symbolically); then for q̇ ≠ 0
+    with first non-zero entry q̇_k, links before k stand still and link k turns about its
+    fixed joint, so q̇ᵀMq̇ ≥ (m_k l_ck² + I_k) q̇_k² > 0 — positive for every q under the
+    link rule m l_c² + I > 0 (:data:`JOINT_INERTIA_MIN`). Each check is shown by the test
+    suite to fail on a deliberately wrong model.
+    """
+    n = sym.n
+    kinetic, potential = _cartesian_energies(sym, dyn)
+    checks = [
+        _trig_identity(id="planar.energies", lhs=sp.Matrix([dyn.kinetic, dyn.potential]),
+                       rhs=sp.Matrix([kinetic, potential]), sym=sym,
+                       statement="T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i², U = g Σ m_i y_i "
+                                 "of the centres of mass r_i(q)"),
+        _exact_identity(id="planar.euler_lagrange",
+                       lhs=dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G,
+                       rhs=planar_euler_lagrange_torque(sym, dyn),
+                       statement="M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"),
+        _exact_identity(id="planar.M_symmetric", lhs=dyn.M, rhs=dyn.M.T,
+                       statement="M = Mᵀ"),
+    ]
+    M_dot = sp.zeros(n, n)
+    for i in range(n):
+        M_dot += dyn.M.diff(sym.q[i]) * sym.dq[i]
+    skew = M_dot - 2 * dyn.C
+    checks.append(_exact_identity(
+        id="planar.skew_symmetry", lhs=skew + skew.T, rhs=sp.zeros(n, n),
+        statement="Ṁ − 2C is skew-symmetric: (Ṁ − 2C) + (Ṁ − 2C)ᵀ = 0"))
+    checks.append(_exact_identity(id="planar.H_definition", lhs=dyn.H,
+                                 rhs=dyn.C * sym.dq + dyn.G, statement="H = C q̇ + G"))
+    checks.append(_regressor_check(sym, dyn))
+    checks.append(_positive_definite(sym, dyn))
+    if n == 2:
+        checks.append(_paper_arm_check(sym, dyn))
+    return checks
+
+
+def _regressor_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
+    Y = planar_regressor(sym, dyn)
+    inertial = set(sym.m) | set(sym.lc) | set(sym.I)
+    statement = "M q̈ + H = Y(q, q̇, q̈) θ, θ = (J̄₁, s̄₁, …, J̄_n, s̄_n), Y free of m, l_c, I"
+    stray = sorted(str(s) for s in Y.free_symbols & inertial)
+    if stray:
+        return Check("planar.regressor", "(1)", "identity", "symbolic", False,
+                     f"{statement}: Y depends on {', '.join(stray)} (not linear in θ)")
+    return _exact_identity(id="planar.regressor", lhs=dyn.M * sym.ddq + dyn.H,
+                           rhs=Y * sym.theta.xreplace(planar_parameters(sym)),
+                           statement=statement)
+
+
+def _paper_arm_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
+    from ..dynamics import derived_model  # the paper's arm, for n = 2 only
+
+    _, paper = derived_model()
+    return _exact_identity(
+        id="planar.paper_arm",
+        lhs=sp.Matrix([dyn.M, dyn.C, dyn.G.T]), rhs=sp.Matrix([paper.M, paper.C, paper.G.T]),
+        statement="n = 2: M, C, G equal those of the paper's arm (flnn_sym.dynamics)")
+
+
+# --------------------------------------------------------------------------- numeric model
+def planar_param_names(n: int) -> tuple[str, ...]:
+    """Names of the entries of p for n links.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    tuple of str
+        ``("m1", "l1", "lc1", "I1", …, "mn", "ln", "lcn", "In", "g")``: 4n + 1 names.
+
+    Raises
+    ------
+    ModelError
+        When n is not an integer from 1 to :data:`MAX_LINKS`.
+
+    Notes
+    -----
+    The order of :attr:`PlanarSymbols.params`.
+    """
+    return tuple(str(s) for s in planar_symbols(n).params)
+
+
+def _matrix_to_casadi(mat: sp.Matrix, symbols: dict) -> ca.SX:
+    rows, cols = mat.shape
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = to_casadi(sp.sympify(mat[i, j]), symbols)
+    return out
+
+
+@cached(maxsize=None)
+def _functions(n: int, prefix: str) -> ModelFunctions:
+    sym, dyn = planar_dynamics(n)
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    p = ca.SX.sym("p", 4 * n + 1)
+    symbols = {sym.q[i]: q[i] for i in range(n)}
+    symbols.update({sym.dq[i]: dq[i] for i in range(n)})
+    symbols.update({s: p[i] for i, s in enumerate(sym.params)})
+    M = _matrix_to_casadi(dyn.M, symbols)
+    C = _matrix_to_casadi(dyn.C, symbols)
+    G = _matrix_to_casadi(dyn.G, symbols)
+    return model_functions_from(q, dq, p, M, C, G, prefix=prefix)
+
+
+_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
+
+
+def _gravity(g) -> float:
+    problem = _number(g, "g")
+    if problem:
+        raise ModelError(f"planar arm: {problem}")
+    if not GRAVITY_RANGE[0] <= float(g) <= GRAVITY_RANGE[1]:
+        raise ModelError(f"planar arm: g must lie in [{GRAVITY_RANGE[0]:g}, "
+                         f"{GRAVITY_RANGE[1]:g}] m/s^2, got {float(g):g}")
+    return float(g)
+
+
+def planar_model(links: Sequence, *, g: float = 9.81, name: str | None = None) -> RobotModel:
+    """The planar arm of the given links as a :class:`~flnn_sym.model.base.RobotModel`.
+
+    Parameters
+    ----------
+    links : sequence of PlanarLink or mapping
+        1 to :data:`MAX_LINKS` links, root to tip (see :func:`planar_links`).
+    g : float
+        [m/s²] Gravity along −y, in :data:`GRAVITY_RANGE`.
+    name : str or None
+        Short name (letters, digits, ``_``; starting with a letter); ``planar<n>`` when None.
+        The CasADi functions are named ``flnn_<name>_M`` etc.
+
+    Returns
+    -------
+    RobotModel
+        Revolute joints ``joint1 … jointn``; p = (m₁, l₁, l_c1, I₁, …, m_n, l_n, l_cn, I_n,
+        g) with the given values as ``default_params``; ``configuration`` = (1, …, n − 1)
+        (M depends on q₂ … q_n only).
+
+    Raises
+    ------
+    ModelError
+        One line naming the link and field, g or the name that breaks its rule.
+
+    Notes
+    -----
+    The symbolic model is derived once per n (:func:`planar_dynamics`) and the CasADi
+    functions built once per n and name; only ``default_params`` depends on the numbers.
+    Run :func:`check_planar` (or :func:`planar_stage`) for the proofs.
+    """
+    links = planar_links(links)
+    g = _gravity(g)
+    n = len(links)
+    if name is None:
+        name = f"planar{n}"
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ModelError(f"planar arm: name must be a letter followed by up to 39 letters, "
+                         f"digits or _, got {name!r}")
+    values = tuple(v for link in links for v in link.values()) + (g,)
+    return RobotModel(
+        name=name,
+        source=(f"planar {n}-link arm from link parameters: SymPy Lagrangian, Christoffel C, "
+                "flnn_sym.model.planar"),
+        joints=tuple(f"joint{i}" for i in range(1, n + 1)),
+        joint_types=("revolute",) * n,
+        param_names=planar_param_names(n),
+        default_params=values,
+        configuration=tuple(range(1, n)),
+        functions=_functions(n, f"flnn_{name}"),
+    )
+
+
+PLANAR3 = (
+    PlanarLink(m=0.8, l=1.0, lc=1.0, I=0.0),
+    PlanarLink(m=2.3, l=1.0, lc=1.0, I=0.0),
+    PlanarLink(m=0.5, l=0.5, lc=0.5, I=0.0),
+)
+"""A three-link arm in the spirit of the paper's: its true arm (1 m links, point masses of
+0.8 and 2.3 kg at the tips) with a 0.5 m wrist link carrying 0.5 kg at its tip."""
+
+PLANAR3_GRAVITY = 9.8
+"""[m/s²] The gravity of :data:`PLANAR3`, the paper's value."""
+
+
+def planar3_model() -> RobotModel:
+    """The packaged three-link example :data:`PLANAR3` as a robot model.
+
+    Returns
+    -------
+    RobotModel
+        ``planar_model(PLANAR3, g=PLANAR3_GRAVITY, name="planar3")``.
+
+    Notes
+    -----
+    The robot of the ``planar3`` scenario.
+    """
+    return planar_model(PLANAR3, g=PLANAR3_GRAVITY, name="planar3")
+
+
+# --------------------------------------------------------------------------- document
+def _format(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def _collected(mat: sp.Matrix) -> sp.Matrix:
+    """``mat`` with each entry's terms grouped by its sines and cosines, for printing."""
+    return mat.applyfunc(lambda e: sp.collect(e, sorted(e.atoms(sp.sin, sp.cos),
+                                                        key=sp.default_sort_key)))
+
+
+def planar_stage(links: Sequence, *, g: float = 9.81) -> StageResult:
+    """The derivation document of a planar arm and its checks.
+
+    Parameters
+    ----------
+    links : sequence of PlanarLink or mapping
+        The links (see :func:`planar_links`).
+    g : float
+        [m/s²] Gravity, in :data:`GRAVITY_RANGE`.
+
+    Returns
+    -------
+    StageResult
+        Named ``planar<n>``: the link table, the centres of mass, T and U, M, C, G (in full
+        for n ≤ 3), the base parameters θ, the regressor (n ≤ 2), and the checks of
+        :func:`check_planar`.
+
+    Raises
+    ------
+    ModelError
+        For links or g that break their rules.
+
+    Notes
+    -----
+    The symbolic derivation is for general parameters; the numbers only fill the table.
+    """
+    links = planar_links(links)
+    g = _gravity(g)
+    n = len(links)
+    sym, dyn = planar_dynamics(n)
+    checks = check_planar(sym, dyn)
+    known = {c.id: c for c in checks}
+    name = f"planar{n}"
+    rows = tuple((str(i), *(_format(v) for v in link.values()))
+                 for i, link in enumerate(links, start=1))
+    blocks: list = [
+        Heading(1, f"Dynamics of the planar {n}-link arm — eq. (1)", name),
+        Paragraph(("Every identity below is proved by SymPy\n(the difference of the two sides "
+                   "is decided to be exactly 0); the table at the end lists the checks.",)),
+        Heading(2, "Links", f"{name}-links"),
+        Paragraph(prose(rf"""
+            Revolute joints in a vertical plane, gravity $g = {_format(g)}$ m/s² along $-y$;
+            $q_1$ is measured from the horizontal, $q_i$ relative to link $i-1$. Link $i$
+            has mass $m_i$, length $l_i$, centre of mass at $l_{{ci}}$ from its joint on
+            the line to the next joint and centroidal inertia $I_i$.""")),
+        Table(("link", "m [kg]", "l [m]", "lc [m]", "I [kg m²]"), rows),
+        Heading(2, "Lagrangian", f"{name}-lagrangian"),
+        Paragraph(prose(r"""
+            With the link angles $\varphi_i = q_1 + \dots + q_i$ and
+            $u(\varphi) = (\cos\varphi, \sin\varphi)$, link $i$'s centre of mass is at
+            $r_i = \sum_{j<i} l_j u(\varphi_j) + l_{ci} u(\varphi_i)$ and turns at
+            $\omega_i = \dot\varphi_i$;
+            $T = \tfrac12\sum_i (m_i \dot r_i^T \dot r_i + I_i\omega_i^2)$,
+            $U = g\sum_i m_i y_i$.""", known)),
+    ]
+    if n <= 3:
+        blocks += [
+            Math((r"T = \tfrac12 \dot q^T M(q) \dot q, \qquad U = ", dyn.potential),
+                 display=True),
+            Heading(2, prose(r"Inertia matrix $M = \partial^2 T/\partial\dot q^2$"),
+                    f"{name}-inertia-matrix"),
+            Math((r"M(q) = ", _collected(dyn.M)), display=True),
+            Heading(2, "Coriolis matrix from the Christoffel symbols", f"{name}-coriolis"),
+            Math((r"""C_{kj} = \tfrac12 \sum_i \Big(\frac{\partial M_{kj}}{\partial q_i}
++ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\Big)\dot q_i,
+\qquad C = """, _collected(dyn.C)), display=True),
+            Heading(2, prose(r"Gravity $G = \partial U/\partial q$"), f"{name}-gravity"),
+            Math((r"G(q) = ", _collected(dyn.G)), display=True),
+        ]
+    else:
+        blocks += [
+            Paragraph(prose(rf"""
+                For {n} links the closed forms of $T$, $U$, $M$, $C$ and $G$ run to
+                {sum(len(sp.Add.make_args(e)) for e in dyn.M)} terms in $M$ alone and are
+                not printed: they are `planar_dynamics({n})` of `flnn_sym.model.planar`, and
+                the model's CasADi functions and generated C evaluate them.""")),
+        ]
+    blocks += [
+        Heading(2, "Linearity in the parameters", f"{name}-regressor"),
+        Paragraph(prose(r"""
+            With $\mu_i = \sum_{j>i} m_j$, the dynamics are linear in the $2n$ base
+            parameters below (the lengths are geometry and stay in the regressor), and the
+            regressor is derived as $Y = \partial (M\ddot q + H)/\partial\theta$ after
+            $I_i$ and $l_{ci}$ are eliminated in favour of $\theta$.""")),
+        Bullets(tuple((Math((k, " = ", v)),) for k, v in planar_parameters(sym).items())),
+    ]
+    if n <= 2:
+        blocks.append(Math((r"Y(q,\dot q,\ddot q) = ", planar_regressor(sym, dyn)),
+                           display=True))
+    blocks += [
+        Heading(2, "Positive definiteness", f"{name}-positive-definite"),
+        Paragraph(prose(r"""
+            $M = \sum_i (m_i J_i^T J_i + I_i w_i^T w_i)$ with $J_i = \partial r_i/\partial q$
+            and $w_i = \partial\omega_i/\partial\dot q$, so $M \succeq 0$. Joints after $i$
+            do not move link $i$, and joint $i$ moves its centre of mass at speed
+            $l_{ci}|\dot q_i|$; so for $\dot q \ne 0$ whose first non-zero entry is
+            $\dot q_k$, $\dot q^T M \dot q \ge (m_k l_{ck}^2 + I_k)\dot q_k^2 > 0$, for every
+            $q$, because each link has $m_i l_{ci}^2 + I_i > 0$
+            (`planar.M_positive_definite`).""", known)),
+    ]
+    if n == 2:
+        blocks.append(Paragraph(prose(
+            "For two links this is the paper's arm (`planar.paper_arm`).", known)))
+    blocks += [Heading(2, "Checks", f"{name}-checks"), Checks(tuple(checks))]
+    return StageResult(name=name, blocks=tuple(blocks), checks=tuple(checks))
