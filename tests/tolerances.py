@@ -20,6 +20,14 @@ PINOCCHIO_ATOL = 1e-10
 """Issue 2: the derived M, H, G agree with Pinocchio to 1e-10 (absolute part, for near-zero
 torques)."""
 
+PLANAR_PINOCCHIO_RTOL = 1e-12
+"""The planar n-link arm's M, C q̇ and G against Pinocchio's chain at random states (relative
+part): two evaluations of the same mechanics in double precision, O(10) entries, differ by
+rounding (~1e-15); a centre of mass 1 % off gives ~1e-2."""
+
+PLANAR_PINOCCHIO_ATOL = 1e-12
+"""The same comparison's absolute part, for entries that vanish (C q̇ at rest, G upright)."""
+
 SPEC_VALUE_RTOL = 1e-12
 """Values printed in SPEC.md to one decimal (α = [5.4, 2.3, ...]) are exact decimals; the
 float arithmetic that produces them from the masses is off by a few ulps only."""
