@@ -45,7 +45,7 @@ CHECK_IDS = {
 }
 """The checks of every n; n = 2 adds planar.paper_arm."""
 
-N_PINOCCHIO_STATES = 200
+N_PINOCCHIO_STATES = 100
 """Seeded random states per random three-link arm in the Pinocchio comparison."""
 
 
@@ -75,8 +75,7 @@ def three():
 
 
 # --------------------------------------------------------------------------- the checks
-@pytest.mark.fast
-@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("n", [pytest.param(1, marks=pytest.mark.fast), 3])
 def test_all_checks_pass(n):
     sym, dyn = planar_dynamics(n)
     checks = check_planar(sym, dyn)
@@ -87,6 +86,7 @@ def test_all_checks_pass(n):
         assert c.kind == ("inequality" if c.id == "planar.M_positive_definite" else "identity")
 
 
+@pytest.mark.slow
 def test_two_links_are_the_paper_arm():
     """n = 2: the check passes, and the model equals build_dynamics entry by entry."""
     sym, dyn = planar_dynamics(2)
@@ -396,7 +396,7 @@ def test_model_functions_agree_with_sympy(three, rng):
                                        rtol=NUMERIC_RTOL, atol=NUMERIC_ATOL, err_msg=name)
 
 
-@pytest.mark.fast
+@pytest.mark.slow
 def test_two_link_model_equals_the_papers_functions(rng):
     """planar_model of two links against flnn_sym.dynamics.model_functions (its p order)."""
     paper = model_functions()

@@ -607,9 +607,11 @@ def _polynomial_zero(expr) -> bool | None:
         return None
 
 
-def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str) -> Check:
-    """:func:`flnn_sym.checks.check_identity`, with the polynomial residuals of the dynamics
-    decided in the polynomial ring first."""
+def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str,
+                    sym: PlanarSymbols) -> Check:
+    """:func:`flnn_sym.checks.check_identity`, with the residuals of the dynamics decided in
+    the polynomial ring first (sines and cosines of angle sums as independent symbols), and
+    where that finds a non-zero polynomial, on the torus (:func:`_torus_zero`)."""
     left, right = sp.Matrix(lhs), sp.Matrix(rhs)
     if left.shape != right.shape:
         return check_identity(id=id, equation="(1)", lhs=left, rhs=right, statement=statement)
@@ -617,8 +619,10 @@ def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str) 
     for entry in left - right:
         decided = _polynomial_zero(entry)
         if decided is False:
-            return Check(id, "(1)", "identity", "symbolic", False,
-                         f"{statement}: residual does not simplify to 0")
+            decided = _torus_zero(entry, sym)
+            if not decided:
+                return Check(id, "(1)", "identity", "symbolic", False,
+                             f"{statement}: residual does not simplify to 0")
         if decided is None:
             rest.append(entry)
     return check_identity(id=id, equation="(1)", lhs=sp.Matrix(rest or [0]),
@@ -725,21 +729,21 @@ def check_planar(sym: PlanarSymbols, dyn: PlanarDynamics) -> list[Check]:
                        statement="T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i², U = g Σ m_i y_i "
                                  "of the centres of mass r_i(q)"),
         _exact_identity(id="planar.euler_lagrange",
-                       lhs=dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G,
-                       rhs=planar_euler_lagrange_torque(sym, dyn),
-                       statement="M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"),
-        _exact_identity(id="planar.M_symmetric", lhs=dyn.M, rhs=dyn.M.T,
-                       statement="M = Mᵀ"),
+                        lhs=dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G,
+                        rhs=planar_euler_lagrange_torque(sym, dyn), sym=sym,
+                        statement="M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"),
+        _exact_identity(id="planar.M_symmetric", lhs=dyn.M, rhs=dyn.M.T, sym=sym,
+                        statement="M = Mᵀ"),
     ]
     M_dot = sp.zeros(n, n)
     for i in range(n):
         M_dot += dyn.M.diff(sym.q[i]) * sym.dq[i]
     skew = M_dot - 2 * dyn.C
     checks.append(_exact_identity(
-        id="planar.skew_symmetry", lhs=skew + skew.T, rhs=sp.zeros(n, n),
+        id="planar.skew_symmetry", lhs=skew + skew.T, rhs=sp.zeros(n, n), sym=sym,
         statement="Ṁ − 2C is skew-symmetric: (Ṁ − 2C) + (Ṁ − 2C)ᵀ = 0"))
-    checks.append(_exact_identity(id="planar.H_definition", lhs=dyn.H,
-                                 rhs=dyn.C * sym.dq + dyn.G, statement="H = C q̇ + G"))
+    checks.append(_exact_identity(id="planar.H_definition", lhs=dyn.H, sym=sym,
+                                  rhs=dyn.C * sym.dq + dyn.G, statement="H = C q̇ + G"))
     checks.append(_regressor_check(sym, dyn))
     checks.append(_positive_definite(sym, dyn))
     if n == 2:
@@ -756,7 +760,7 @@ def _regressor_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
         return Check("planar.regressor", "(1)", "identity", "symbolic", False,
                      f"{statement}: Y depends on {', '.join(stray)} (not linear in θ)")
     return _exact_identity(id="planar.regressor", lhs=dyn.M * sym.ddq + dyn.H,
-                           rhs=Y * sym.theta.xreplace(planar_parameters(sym)),
+                           rhs=Y * sym.theta.xreplace(planar_parameters(sym)), sym=sym,
                            statement=statement)
 
 
@@ -767,6 +771,7 @@ def _paper_arm_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
     return _exact_identity(
         id="planar.paper_arm",
         lhs=sp.Matrix([dyn.M, dyn.C, dyn.G.T]), rhs=sp.Matrix([paper.M, paper.C, paper.G.T]),
+        sym=sym,
         statement="n = 2: M, C, G equal those of the paper's arm (flnn_sym.dynamics)")
 
 
