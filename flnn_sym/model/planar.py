@@ -608,21 +608,22 @@ def _polynomial_zero(expr) -> bool | None:
 
 
 def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str,
-                    sym: PlanarSymbols) -> Check:
+                    sym: PlanarSymbols, torus: bool = False) -> Check:
     """:func:`flnn_sym.checks.check_identity`, with the residuals of the dynamics decided in
-    the polynomial ring first (sines and cosines of angle sums as independent symbols), and
-    where that finds a non-zero polynomial, on the torus (:func:`_torus_zero`)."""
+    the polynomial ring first (sines and cosines of angle sums as independent symbols), and,
+    with ``torus``, where that finds a non-zero polynomial, on the torus (:func:`_torus_zero`:
+    for a second derivation whose closed forms may differ by s² + c² = 1)."""
     left, right = sp.Matrix(lhs), sp.Matrix(rhs)
     if left.shape != right.shape:
         return check_identity(id=id, equation="(1)", lhs=left, rhs=right, statement=statement)
     rest = []
     for entry in left - right:
         decided = _polynomial_zero(entry)
+        if decided is False and torus:
+            decided = bool(_torus_zero(entry, sym))
         if decided is False:
-            decided = _torus_zero(entry, sym)
-            if not decided:
-                return Check(id, "(1)", "identity", "symbolic", False,
-                             f"{statement}: residual does not simplify to 0")
+            return Check(id, "(1)", "identity", "symbolic", False,
+                         f"{statement}: residual does not simplify to 0")
         if decided is None:
             rest.append(entry)
     return check_identity(id=id, equation="(1)", lhs=sp.Matrix(rest or [0]),
@@ -771,7 +772,7 @@ def _paper_arm_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
     return _exact_identity(
         id="planar.paper_arm",
         lhs=sp.Matrix([dyn.M, dyn.C, dyn.G.T]), rhs=sp.Matrix([paper.M, paper.C, paper.G.T]),
-        sym=sym,
+        sym=sym, torus=True,
         statement="n = 2: M, C, G equal those of the paper's arm (flnn_sym.dynamics)")
 
 
