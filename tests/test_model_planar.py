@@ -465,10 +465,12 @@ def _compare_with_pinocchio(model, links, g, rng, states):
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T  # crba fills the upper triangle only
         G_pin = pin.computeGeneralizedGravity(chain, data, q).copy()
         Cdq_pin = pin.nonLinearEffects(chain, data, q, dq).copy() - G_pin
-        ours = {"M": model.functions.M(q, p).full(),
-                "C dq": model.functions.C(q, dq, p).full() @ dq,
+        # Pinocchio's Coriolis matrix is the one of the Christoffel symbols too
+        C_pin = pin.computeCoriolisMatrix(chain, data, q, dq).copy()
+        C = model.functions.C(q, dq, p).full()
+        ours = {"M": model.functions.M(q, p).full(), "C dq": C @ dq, "C": C,
                 "G": model.functions.G(q, p).full().ravel()}
-        for name, reference in (("M", M_pin), ("C dq", Cdq_pin), ("G", G_pin)):
+        for name, reference in (("M", M_pin), ("C dq", Cdq_pin), ("C", C_pin), ("G", G_pin)):
             np.testing.assert_allclose(ours[name], reference, rtol=PLANAR_PINOCCHIO_RTOL,
                                        atol=PLANAR_PINOCCHIO_ATOL, err_msg=name)
             worst = max(worst, float(np.max(np.abs(ours[name] - reference))))
