@@ -309,16 +309,16 @@ def planar_symbols(n: int) -> PlanarSymbols:
     idx = range(1, n + 1)
     return PlanarSymbols(
         n=n,
-        q=sp.Matrix([sp.Symbol(f"q{i}", real=True) for i in idx]),
-        dq=sp.Matrix([sp.Symbol(f"dq{i}", real=True) for i in idx]),
-        ddq=sp.Matrix([sp.Symbol(f"ddq{i}", real=True) for i in idx]),
+        q=sp.ImmutableMatrix([sp.Symbol(f"q{i}", real=True) for i in idx]),
+        dq=sp.ImmutableMatrix([sp.Symbol(f"dq{i}", real=True) for i in idx]),
+        ddq=sp.ImmutableMatrix([sp.Symbol(f"ddq{i}", real=True) for i in idx]),
         m=tuple(sp.Symbol(f"m{i}", positive=True) for i in idx),
         l=tuple(sp.Symbol(f"l{i}", positive=True) for i in idx),
         lc=tuple(sp.Symbol(f"lc{i}", nonnegative=True) for i in idx),
         I=tuple(sp.Symbol(f"I{i}", nonnegative=True) for i in idx),
         g=sp.Symbol("g", positive=True),
-        theta=sp.Matrix([sp.Symbol(f"{name}bar_{i}", real=True)
-                         for i in idx for name in ("J", "s")]),
+        theta=sp.ImmutableMatrix([sp.Symbol(f"{name}bar_{i}", real=True)
+                                  for i in idx for name in ("J", "s")]),
     )
 
 
@@ -346,6 +346,7 @@ class PlanarDynamics:
 
     Notes
     -----
+    Matrices are ``sympy.ImmutableMatrix`` (the derivation is cached and shared).
     Built in one step by :func:`build_planar_dynamics`; :func:`check_planar` proves its
     identities, and is shown by the test suite to fail on deliberately wrong fields.
     """
@@ -418,8 +419,10 @@ def build_planar_dynamics(sym: PlanarSymbols) -> PlanarDynamics:
     C = _christoffel(M, sym.q, sym.dq)
     G = sp.Matrix([sp.expand(sp.diff(potential, qi)) for qi in sym.q])
     H = (C * sym.dq + G).applyfunc(sp.expand)
-    return PlanarDynamics(centres=tuple(centres), kinetic=kinetic, potential=potential,
-                          M=M, C=C, G=G, H=H)
+    frozen = sp.ImmutableMatrix
+    return PlanarDynamics(centres=tuple(frozen(r) for r in centres), kinetic=kinetic,
+                          potential=potential, M=frozen(M), C=frozen(C), G=frozen(G),
+                          H=frozen(H))
 
 
 @cached(maxsize=None)
