@@ -186,6 +186,11 @@ def _wrong_models(sym, dyn):
         # Gravity of the tip link with m_n squared, H consistent: not linear in θ.
         "not_linear_in_theta": (_with(dyn, G=dyn.G.subs(sym.m[last], sym.m[last] ** 2)),
                                 {"planar.euler_lagrange", "planar.regressor"}),
+        # A gravity term that is no trigonometric polynomial (tanh q₁), H consistent: the
+        # checks leave the polynomial ring for SymPy's general expressions, and still fail.
+        "G_not_trigonometric": (_with(dyn, G=dyn.G + sp.Matrix(
+            [sym.m[0] * sym.g * sp.tanh(sym.q[0])] + [0] * (n - 1))),
+            {"planar.euler_lagrange", "planar.regressor"}),
         # The arm with its tip link a massless point on its joint axis (l_c = I = 0): M, C, G
         # agree with each other and with Euler-Lagrange, but M is singular; the energies no
         # longer contain the link's I, and M ≻ 0 fails (joint n moves no mass).
@@ -202,9 +207,9 @@ def _wrong_models(sym, dyn):
 
 WRONG_MODEL_LABELS = [
     "C_sign_flipped", "C_sign_flipped_H_stale", "C_christoffel_half_dropped", "G_sign_flipped",
-    "H_wrong", "M_not_symmetric", "M_missing_inertia", "kinetic_energy_wrong",
-    "potential_energy_wrong", "not_linear_in_theta", "tip_link_point_on_axis",
-    "centre_moved_by_a_later_joint",
+    "H_wrong", "G_not_trigonometric", "M_not_symmetric", "M_missing_inertia",
+    "kinetic_energy_wrong", "potential_energy_wrong", "not_linear_in_theta",
+    "tip_link_point_on_axis", "centre_moved_by_a_later_joint",
 ]
 
 

@@ -502,8 +502,16 @@ def planar_regressor(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
     -----
     For a model linear in θ, τ_θ is free of m, l_c and I, and M q̈ + H = Y θ holds
     exactly; ``planar.regressor`` proves both. For a model that is not, Y keeps inertial
-    parameters and the check fails.
+    parameters and the check fails. Where M q̈ + H is a polynomial in q̇, q̈, the parameters
+    and sines and cosines of angle sums (always, for :func:`build_planar_dynamics`), the
+    eliminations are done in that polynomial ring with 1/m_i a generator (fast for six
+    links); otherwise by SymPy's ``xreplace`` and ``expand``.
     """
+    computed = _regressor_rows(sym, dyn)
+    if computed is not None:
+        ring, _, rows, inverse = computed
+        back = {w: 1 / m for w, m in zip(inverse, sym.m, strict=True)}
+        return sp.Matrix([[ring.expr(y).xreplace(back) for y in row] for row in rows])
     torque = dyn.M * sym.ddq + dyn.H
     inertias = {}
     offsets = {}
@@ -515,6 +523,129 @@ def planar_regressor(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
     torque = torque.xreplace(inertias).applyfunc(sp.expand)
     torque = torque.xreplace(offsets).applyfunc(sp.expand)
     return torque.jacobian(list(sym.theta)).applyfunc(sp.expand)
+
+
+def _regressor_rows(sym: PlanarSymbols, dyn: PlanarDynamics):
+    """(ring, torque, Y, w) in a :class:`_TrigRing` with w_i = 1/m_i as generators, or None.
+
+    The eliminations of :func:`planar_regressor` are compositions in the ring, and
+    m_i w_i = 1 is applied monomial by monomial (Laurent polynomials in m_i); what is left
+    of m, l_c, I and w in τ_θ shows up in Y."""
+    n = sym.n
+    inverse = [sp.Dummy(f"w{i}") for i in range(n)]
+    torque_exprs = list(dyn.M * sym.ddq + dyn.H)
+    ring = _trig_ring(sym, torque_exprs, extra=(*sym.theta, *sym.m, *sym.l, *sym.lc, *sym.I,
+                                                *inverse))
+    if ring is None:
+        return None
+    try:
+        torque = [ring.element(e) for e in torque_exprs]
+    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
+        return None
+    gen = ring.element
+    inertias, offsets = [], []
+    for i in range(n):
+        mu = sum((gen(m) for m in sym.m[i + 1:]), ring.ring(0))
+        J, s = gen(sym.theta[2 * i]), gen(sym.theta[2 * i + 1])
+        inertias.append((gen(sym.I[i]), J - gen(sym.m[i]) * gen(sym.lc[i]) ** 2
+                         - gen(sym.l[i]) ** 2 * mu))
+        offsets.append((gen(sym.lc[i]), (s - gen(sym.l[i]) * mu) * gen(inverse[i])))
+    generators = list(ring.ring.symbols)
+    pairs = [(generators.index(m), generators.index(w)) for m, w in zip(sym.m, inverse,
+                                                                          strict=True)]
+    theta_gens = [gen(t) for t in sym.theta]
+    rows = []
+    for t in torque:
+        t = t.compose(inertias).compose(offsets)
+        reduced = {}
+        for monomial, coefficient in t.terms():
+            exponents = list(monomial)
+            for a, b in pairs:
+                k = min(exponents[a], exponents[b])
+                exponents[a] -= k
+                exponents[b] -= k
+            key = tuple(exponents)
+            reduced[key] = reduced.get(key, 0) + coefficient
+        t = ring.ring({k: v for k, v in reduced.items() if v != 0})
+        rows.append([t.diff(x) for x in theta_gens])
+    return ring, torque, rows, inverse
+
+
+@dataclass(frozen=True)
+class _TrigRing:
+    """Polynomials over Q in q̇, q̈, the parameters and the sine and cosine of each angle sum
+    (as independent generators), with the derivative along q_j by the chain rule."""
+
+    ring: PolyRing
+    atoms: dict  # sin or cos of an angle sum -> its generator's symbol
+    pairs: tuple  # (cos generator, sin generator, coefficients of q in the angle)
+
+    def element(self, expr):
+        return self.ring.from_expr(sp.sympify(expr).xreplace(self.atoms))
+
+    def expr(self, element) -> sp.Expr:
+        back = {v: k for k, v in self.atoms.items()}
+        return sp.expand(element.as_expr().xreplace(back))
+
+    def diff_q(self, element, j: int):
+        out = self.ring(0)
+        for c, s, coefficients in self.pairs:
+            if coefficients[j]:
+                out += coefficients[j] * (c * element.diff(s) - s * element.diff(c))
+        return out
+
+
+def _trig_ring(sym: PlanarSymbols, exprs, extra=()) -> _TrigRing | None:
+    """The :class:`_TrigRing` of ``exprs`` (and the symbols ``extra``), or None when they are
+    not such polynomials."""
+    arguments = set()
+    for e in exprs:
+        for f in sp.sympify(e).atoms(sp.Function):
+            arg = f.args[0]
+            if not isinstance(f, (sp.sin, sp.cos)) or not arg.free_symbols <= set(sym.q):
+                return None
+            arguments.add(arg)
+    atoms, pairs = {}, []
+    for k, arg in enumerate(sorted(arguments, key=sp.default_sort_key)):
+        cos, sin = sp.cos(arg), sp.sin(arg)
+        coefficients = [arg.diff(qi) for qi in sym.q]
+        if not (isinstance(cos, sp.cos) and isinstance(sin, sp.sin)) \
+                or any(not c.is_Integer for c in coefficients) \
+                or arg.xreplace(dict.fromkeys(sym.q, 0)) != 0:
+            return None
+        atoms[cos], atoms[sin] = sp.Dummy(f"c{k}"), sp.Dummy(f"s{k}")
+        pairs.append((atoms[cos], atoms[sin], tuple(int(c) for c in coefficients)))
+    free = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(sym.q)
+    free |= set(sym.dq) | set(sym.ddq) | set(extra)
+    generators = sorted(free, key=sp.default_sort_key) + list(atoms.values())
+    try:
+        ring = PolyRing(generators, QQ)
+    except (ValueError, TypeError):
+        return None
+    index = {g: ring.gens[i] for i, g in enumerate(generators)}
+    pairs = tuple((index[c], index[s], co) for c, s, co in pairs)
+    return _TrigRing(ring=ring, atoms=atoms, pairs=pairs)
+
+
+def _euler_lagrange_rows(sym: PlanarSymbols, dyn: PlanarDynamics):
+    """(ring, rows) of the Euler–Lagrange torque computed in a :class:`_TrigRing`, or None."""
+    ring = _trig_ring(sym, [dyn.kinetic, dyn.potential, *dyn.M, *dyn.C, *dyn.G])
+    if ring is None:
+        return None
+    try:
+        lagrangian = ring.element(dyn.kinetic - dyn.potential)
+    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
+        return None
+    dq = [ring.element(x) for x in sym.dq]
+    ddq = [ring.element(x) for x in sym.ddq]
+    rows = []
+    for i in range(sym.n):
+        p_i = lagrangian.diff(dq[i])
+        dp_i = ring.ring(0)
+        for j in range(sym.n):
+            dp_i += ring.diff_q(p_i, j) * dq[j] + p_i.diff(dq[j]) * ddq[j]
+        rows.append(dp_i - ring.diff_q(lagrangian, i))
+    return ring, rows
 
 
 def planar_euler_lagrange_torque(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
@@ -530,12 +661,20 @@ def planar_euler_lagrange_torque(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.
     Returns
     -------
     (n, 1) sympy.Matrix
-        The Euler–Lagrange torque, a function of q, q̇, q̈.
+        The Euler–Lagrange torque, a function of q, q̇, q̈, expanded.
 
     Notes
     -----
-    The total time derivative is taken by the chain rule through q and q̇.
+    The total time derivative is taken by the chain rule through q and q̇. Where L is a
+    polynomial in q̇, the parameters and sines and cosines of sums of joint angles (always,
+    for :func:`build_planar_dynamics`), the derivatives are taken in that polynomial ring,
+    d cos(S)/dq_j = −(∂S/∂q_j) sin(S) and d sin(S)/dq_j = (∂S/∂q_j) cos(S) (fast for six
+    links); otherwise by SymPy's ``diff``.
     """
+    computed = _euler_lagrange_rows(sym, dyn)
+    if computed is not None:
+        ring, rows = computed
+        return sp.Matrix([ring.expr(row) for row in rows])
     lagrangian = dyn.kinetic - dyn.potential
     n = sym.n
     rows = []
@@ -732,10 +871,7 @@ def check_planar(sym: PlanarSymbols, dyn: PlanarDynamics) -> list[Check]:
                        rhs=sp.Matrix([kinetic, potential]), sym=sym,
                        statement="T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i², U = g Σ m_i y_i "
                                  "of the centres of mass r_i(q)"),
-        _exact_identity(id="planar.euler_lagrange",
-                        lhs=dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G,
-                        rhs=planar_euler_lagrange_torque(sym, dyn), sym=sym,
-                        statement="M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"),
+        _euler_lagrange_check(sym, dyn),
         _exact_identity(id="planar.M_symmetric", lhs=dyn.M, rhs=dyn.M.T, sym=sym,
                         statement="M = Mᵀ"),
     ]
@@ -755,17 +891,51 @@ def check_planar(sym: PlanarSymbols, dyn: PlanarDynamics) -> list[Check]:
     return checks
 
 
+def _euler_lagrange_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
+    statement = "M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"
+    lhs = dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G
+    computed = _euler_lagrange_rows(sym, dyn)
+    if computed is not None:
+        ring, rows = computed
+        try:
+            ok = all(ring.element(left) == right for left, right in zip(lhs, rows, strict=True))
+        except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
+            ok = None
+        if ok is not None:
+            detail = f"{statement}: residual simplifies to 0" if ok else \
+                f"{statement}: residual does not simplify to 0"
+            return Check("planar.euler_lagrange", "(1)", "identity", "symbolic", ok, detail)
+    return _exact_identity(id="planar.euler_lagrange", lhs=lhs, sym=sym, statement=statement,
+                           rhs=planar_euler_lagrange_torque(sym, dyn))
+
+
 def _regressor_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
-    Y = planar_regressor(sym, dyn)
     inertial = set(sym.m) | set(sym.lc) | set(sym.I)
     statement = "M q̈ + H = Y(q, q̇, q̈) θ, θ = (J̄₁, s̄₁, …, J̄_n, s̄_n), Y free of m, l_c, I"
-    stray = sorted(str(s) for s in Y.free_symbols & inertial)
-    if stray:
-        return Check("planar.regressor", "(1)", "identity", "symbolic", False,
-                     f"{statement}: Y depends on {', '.join(stray)} (not linear in θ)")
-    return _exact_identity(id="planar.regressor", lhs=dyn.M * sym.ddq + dyn.H,
-                           rhs=Y * sym.theta.xreplace(planar_parameters(sym)), sym=sym,
-                           statement=statement)
+    computed = _regressor_rows(sym, dyn)
+    if computed is not None:
+        ring, torque, rows, inverse = computed
+        label = {x: str(x) for x in inertial}
+        label.update({w: f"1/{m}" for w, m in zip(inverse, sym.m, strict=True)})
+        used = {ring.ring.symbols[k] for row in rows for y in row for monomial in y.monoms()
+                for k, e in enumerate(monomial) if e}
+        stray = sorted(label[x] for x in used if x in label)
+        if not stray:
+            theta = [ring.element(v) for v in planar_parameters(sym).values()]
+            ok = all(t == sum((y * v for y, v in zip(row, theta, strict=True)), ring.ring(0))
+                     for t, row in zip(torque, rows, strict=True))
+            detail = f"{statement}: residual simplifies to 0" if ok else \
+                f"{statement}: residual does not simplify to 0"
+            return Check("planar.regressor", "(1)", "identity", "symbolic", ok, detail)
+    else:
+        Y = planar_regressor(sym, dyn)
+        stray = sorted(str(s) for s in Y.free_symbols & inertial)
+        if not stray:
+            return _exact_identity(id="planar.regressor", lhs=dyn.M * sym.ddq + dyn.H,
+                                   rhs=Y * sym.theta.xreplace(planar_parameters(sym)),
+                                   sym=sym, statement=statement)
+    return Check("planar.regressor", "(1)", "identity", "symbolic", False,
+                 f"{statement}: Y depends on {', '.join(stray)} (not linear in θ)")
 
 
 def _paper_arm_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
