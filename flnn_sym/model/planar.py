@@ -336,7 +336,7 @@ class PlanarDynamics:
     potential : sympy.Expr
         Potential energy U(q).
     M : (n, n) sympy.Matrix
-        Inertia matrix ∂²T/∂q̇².
+        Inertia matrix ∂²T/∂q̇² (read off the quadratic form T).
     C : (n, n) sympy.Matrix
         Coriolis/centripetal matrix (Christoffel symbols of M).
     G : (n, 1) sympy.Matrix
@@ -363,6 +363,29 @@ class PlanarDynamics:
 def _centre_offsets(sym: PlanarSymbols, i: int) -> list[sp.Expr]:
     """a_ij: link i's centre of mass is Σ_j a_ij (cos φ_j, sin φ_j) (0-based i, j ≤ i)."""
     return [*sym.l[:i], sym.lc[i]]
+
+
+def _hessian_of_quadratic(form: sp.Expr, x: sp.Matrix) -> sp.Matrix:
+    """∂²f/∂x² of an expanded quadratic form f in x, read off its terms: a term c x_k² gives
+    2c at (k, k), a term c x_k x_j gives c at (k, j) and (j, k); by differentiation where f
+    has a term of another degree in x."""
+    n = len(x)
+    index = {xi: k for k, xi in enumerate(x)}
+    out = [[[] for _ in range(n)] for _ in range(n)]
+    for term in sp.Add.make_args(form):
+        coefficient, monomial = term.as_independent(*x, as_Add=False)
+        powers = monomial.as_powers_dict()
+        if any(v not in index or not (e.is_Integer and e > 0) for v, e in powers.items()) \
+                or sum(powers.values()) != 2:
+            return sp.hessian(form, list(x)).applyfunc(sp.expand)
+        pair = [index[v] for v, e in powers.items() for _ in range(int(e))]
+        k, j = pair
+        if k == j:
+            out[k][k].append(2 * coefficient)
+        else:
+            out[k][j].append(coefficient)
+            out[j][k].append(coefficient)
+    return sp.Matrix(n, n, lambda k, j: sp.expand(sp.Add(*out[k][j])))
 
 
 def _christoffel(M: sp.Matrix, q: sp.Matrix, dq: sp.Matrix) -> sp.Matrix:
@@ -415,7 +438,7 @@ def build_planar_dynamics(sym: PlanarSymbols) -> PlanarDynamics:
         potential += sym.g * sym.m[i] * centres[i][1]
     kinetic = sp.expand(kinetic)
     potential = sp.expand(potential)
-    M = sp.hessian(kinetic, list(sym.dq)).applyfunc(sp.expand)
+    M = _hessian_of_quadratic(kinetic, sym.dq)
     C = _christoffel(M, sym.q, sym.dq)
     G = sp.Matrix([sp.expand(sp.diff(potential, qi)) for qi in sym.q])
     H = (C * sym.dq + G).applyfunc(sp.expand)
