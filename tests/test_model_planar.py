@@ -518,7 +518,7 @@ def test_stage_document(tmp_path: Path):
     assert {c.id for c in result.checks} == CHECK_IDS
     md = result.markdown
     for text in ("## Inertia matrix", "M(q) = ", "C = ", "G(q) = ", r"\bar{J}_{3}",
-                 "`planar.M_positive_definite` (passed)", "| 2 | 2.3 | 1 | 1 | 0 |"):
+                 "`planar.M_positive_definite` (passed)", "| 2 | 2.3 | 1 | 1 | 0 | 2.3 |"):
         assert text in md, text
     assert "<math" in to_html(list(result.blocks), title="planar3", base_dir=tmp_path)
 

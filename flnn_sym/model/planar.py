@@ -1158,7 +1158,8 @@ def planar_stage(links: Sequence, *, g: float = 9.81) -> StageResult:
     checks = check_planar(sym, dyn)
     known = {c.id: c for c in checks}
     name = f"planar{n}"
-    rows = tuple((str(i), *(_format(v) for v in link.values()))
+    rows = tuple((str(i), *(_format(v) for v in link.values()),
+                  _format(link.m * link.lc**2 + link.I))
                  for i, link in enumerate(links, start=1))
     blocks: list = [
         Heading(1, f"Dynamics of the planar {n}-link arm — eq. (1)", name),
@@ -1170,7 +1171,7 @@ def planar_stage(links: Sequence, *, g: float = 9.81) -> StageResult:
             $q_1$ is measured from the horizontal, $q_i$ relative to link $i-1$. Link $i$
             has mass $m_i$, length $l_i$, centre of mass at $l_{{ci}}$ from its joint on
             the line to the next joint and centroidal inertia $I_i$.""")),
-        Table(("link", "m [kg]", "l [m]", "lc [m]", "I [kg m²]"), rows),
+        Table(("link", "m [kg]", "l [m]", "lc [m]", "I [kg m²]", "m lc² + I [kg m²]"), rows),
         Heading(2, "Lagrangian", f"{name}-lagrangian"),
         Paragraph(prose(r"""
             With the link angles $\varphi_i = q_1 + \dots + q_i$ and
@@ -1223,7 +1224,8 @@ def planar_stage(links: Sequence, *, g: float = 9.81) -> StageResult:
             $l_{ci}|\dot q_i|$; so for $\dot q \ne 0$ whose first non-zero entry is
             $\dot q_k$, $\dot q^T M \dot q \ge (m_k l_{ck}^2 + I_k)\dot q_k^2 > 0$, for every
             $q$, because each link has $m_i l_{ci}^2 + I_i > 0$
-            (`planar.M_positive_definite`).""", known)),
+            (`planar.M_positive_definite`; the last column of the link table, at least
+            """ + f"{JOINT_INERTIA_MIN:g}" + r""" kg m² by the link rule).""", known)),
     ]
     if n == 2:
         blocks.append(Paragraph(prose(
