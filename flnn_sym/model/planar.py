@@ -830,13 +830,17 @@ def _cartesian_energies(sym: PlanarSymbols, dyn: PlanarDynamics) -> tuple[sp.Exp
 def _positive_definite(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
     """M ≻ 0 for all q: M is a Gram matrix whose first non-zero column of q̇ meets a link."""
     n = sym.n
+    statement = "M(q) ≻ 0 for all q when every link has m_i l_ci² + I_i > 0"
+    if len(dyn.centres) != n or any(r.shape != (2, 1) for r in dyn.centres):
+        return Check("planar.M_positive_definite", "(1)", "inequality", "symbolic", False,
+                     f"{statement}: the model has no (2, 1) centre of mass per link")
     jacobians = [r.jacobian(sym.q) for r in dyn.centres]
     rows = [sp.Matrix([[1 if j <= i else 0 for j in range(n)]]) for i in range(n)]
     gram = sp.zeros(n, n)
     for i in range(n):
         gram += sym.m[i] * jacobians[i].T * jacobians[i] + sym.I[i] * rows[i].T * rows[i]
     reasons = []
-    if len(dyn.centres) != n or not _prove_trig_zero(dyn.M - gram, sym):
+    if not _prove_trig_zero(dyn.M - gram, sym):
         reasons.append("M − Σ (m_i J_iᵀJ_i + I_i w_iᵀw_i) does not simplify to 0")
     distal = [jacobians[i][:, j] for i in range(n) for j in range(i + 1, n)]
     if any(not _prove_trig_zero(column, sym) for column in distal):
@@ -844,7 +848,6 @@ def _positive_definite(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
     own = [(jacobians[i][:, i].T * jacobians[i][:, i])[0] - sym.lc[i] ** 2 for i in range(n)]
     if not _prove_trig_zero(sp.Matrix(own), sym):
         reasons.append("joint i does not move link i's centre of mass at speed l_ci q̇_i")
-    statement = "M(q) ≻ 0 for all q when every link has m_i l_ci² + I_i > 0"
     if reasons:
         return Check("planar.M_positive_definite", "(1)", "inequality", "symbolic", False,
                      f"{statement}: " + "; ".join(reasons))
