@@ -18,15 +18,15 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_ATOL, NUMERIC_RTOL, PLANAR_PINOCCHIO_ATOL, PLANAR_PINOCCHIO_RTOL
 
-from flnn_sym.document import to_html
-from flnn_sym.dynamics import alpha_map, derived_model, model_functions, robot_symbols
+from flnn_sym.derivation.document import to_html
+from flnn_sym.derivation.planar_document import planar_stage
 from flnn_sym.model.base import ModelError, RobotModel
+from flnn_sym.model.paper import alpha_map, derived_model, model_functions, robot_symbols
 from flnn_sym.model.planar import (
     MAX_LINKS,
     PLANAR3,
     PLANAR3_GRAVITY,
     PlanarLink,
-    check_planar,
     planar3_model,
     planar_dynamics,
     planar_links,
@@ -34,9 +34,9 @@ from flnn_sym.model.planar import (
     planar_param_names,
     planar_parameters,
     planar_regressor,
-    planar_stage,
     planar_symbols,
 )
+from flnn_sym.model.planar_checks import check_planar
 from flnn_sym.scenario import PARAM_NAMES, RobotParams
 
 CHECK_IDS = {
@@ -529,3 +529,17 @@ def test_stage_of_four_links_says_where_the_closed_forms_are():
     assert result.passed
     assert "not printed" in result.markdown and "planar_dynamics(4)" in result.markdown
     assert "M(q) = " not in result.markdown
+
+
+@pytest.mark.fast
+def test_a_parameter_vector_that_breaks_a_link_rule_is_refused():
+    """RobotModel.params applies the planar link rules to a p (e.g. a corner of a box)."""
+    model = planar3_model()
+    p = np.array(model.default_params)
+    assert np.array_equal(model.params(p), p)
+    for index, value, words in ((2, 5.0, "link 1: lc"), (4, -1.0, "link 2: m"),
+                                (len(p) - 1, -9.8, "g")):
+        bad = p.copy()
+        bad[index] = value
+        with pytest.raises(ModelError, match=words):
+            model.params(bad)

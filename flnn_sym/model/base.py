@@ -15,7 +15,8 @@ inertias. A scenario's nominal model, true arm and uncertainty box are values of
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -99,6 +100,10 @@ class RobotModel:
         inertia bounds range over these and over the parameter box.
     functions : ModelFunctions
         M, C, G, H, M⁻¹ and the forward dynamics.
+    check_params : callable or None
+        The source's physical rules on a parameter vector (positive masses, a centre of mass
+        on its link, ...): ``check_params(p)`` raises :class:`ModelError` naming the entry and
+        the rule. :meth:`params` calls it after its own checks.
 
     Notes
     -----
@@ -114,6 +119,7 @@ class RobotModel:
     default_params: tuple[float, ...]
     configuration: tuple[int, ...]
     functions: ModelFunctions
+    check_params: Callable[[np.ndarray], None] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.joints)
@@ -159,8 +165,8 @@ class RobotModel:
 
         Notes
         -----
-        Only the length and finiteness are checked here; a robot source checks its own
-        physical rules (positive masses, an inertia that is positive definite).
+        The length and finiteness are checked here, then the source's own physical rules
+        (:attr:`check_params`).
         """
         p = np.asarray(values, dtype=float).reshape(-1)
         if p.size != len(self.param_names):
@@ -169,6 +175,8 @@ class RobotModel:
         for name, v in zip(self.param_names, p, strict=True):
             if not math.isfinite(v):
                 raise ModelError(f"robot {self.name}: parameter {name} must be finite, got {v}")
+        if self.check_params is not None:
+            self.check_params(p)
         return p
 
 

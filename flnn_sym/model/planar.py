@@ -32,8 +32,6 @@ from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
 from ..caches import cached
-from ..checks import Check, StageResult, check_identity, prove_zero_exact
-from ..document import Bullets, Checks, Heading, Math, Paragraph, Table, prose
 from ..expressions import to_casadi
 from .base import ModelError, ModelFunctions, RobotModel, model_functions_from
 
@@ -53,14 +51,12 @@ __all__ = [
     "planar_dynamics",
     "planar_parameters",
     "planar_regressor",
-    "planar_euler_lagrange_torque",
-    "check_planar",
     "planar_param_names",
     "planar_model",
     "PLANAR3",
     "PLANAR3_GRAVITY",
     "planar3_model",
-    "planar_stage",
+
 ]
 
 MAX_LINKS = 6
@@ -594,387 +590,6 @@ def _regressor_rows(sym: PlanarSymbols, dyn: PlanarDynamics):
     return ring, torque, rows, inverse
 
 
-@dataclass(frozen=True)
-class _TrigRing:
-    """Polynomials over Q in q̇, q̈, the parameters and the sine and cosine of each angle sum
-    (as independent generators), with the derivative along q_j by the chain rule."""
-
-    ring: PolyRing
-    atoms: dict  # sin or cos of an angle sum -> its generator's symbol
-    pairs: tuple  # (cos generator, sin generator, coefficients of q in the angle)
-
-    def element(self, expr):
-        return self.ring.from_expr(sp.sympify(expr).xreplace(self.atoms))
-
-    def expr(self, element) -> sp.Expr:
-        back = {v: k for k, v in self.atoms.items()}
-        return sp.expand(element.as_expr().xreplace(back))
-
-    def diff_q(self, element, j: int):
-        out = self.ring(0)
-        for c, s, coefficients in self.pairs:
-            if coefficients[j]:
-                out += coefficients[j] * (c * element.diff(s) - s * element.diff(c))
-        return out
-
-
-def _trig_ring(sym: PlanarSymbols, exprs, extra=()) -> _TrigRing | None:
-    """The :class:`_TrigRing` of ``exprs`` (and the symbols ``extra``), or None when they are
-    not such polynomials."""
-    arguments = set()
-    for e in exprs:
-        for f in sp.sympify(e).atoms(sp.Function):
-            arg = f.args[0]
-            if not isinstance(f, (sp.sin, sp.cos)) or not arg.free_symbols <= set(sym.q):
-                return None
-            arguments.add(arg)
-    atoms, pairs = {}, []
-    for k, arg in enumerate(sorted(arguments, key=sp.default_sort_key)):
-        cos, sin = sp.cos(arg), sp.sin(arg)
-        coefficients = [arg.diff(qi) for qi in sym.q]
-        if not (isinstance(cos, sp.cos) and isinstance(sin, sp.sin)) \
-                or any(not c.is_Integer for c in coefficients) \
-                or arg.xreplace(dict.fromkeys(sym.q, 0)) != 0:
-            return None
-        atoms[cos], atoms[sin] = sp.Dummy(f"c{k}"), sp.Dummy(f"s{k}")
-        pairs.append((atoms[cos], atoms[sin], tuple(int(c) for c in coefficients)))
-    free = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(sym.q)
-    free |= set(sym.dq) | set(sym.ddq) | set(extra)
-    generators = sorted(free, key=sp.default_sort_key) + list(atoms.values())
-    try:
-        ring = PolyRing(generators, QQ)
-    except (ValueError, TypeError):
-        return None
-    index = {g: ring.gens[i] for i, g in enumerate(generators)}
-    pairs = tuple((index[c], index[s], co) for c, s, co in pairs)
-    return _TrigRing(ring=ring, atoms=atoms, pairs=pairs)
-
-
-def _euler_lagrange_rows(sym: PlanarSymbols, dyn: PlanarDynamics):
-    """(ring, rows) of the Euler–Lagrange torque computed in a :class:`_TrigRing`, or None."""
-    ring = _trig_ring(sym, [dyn.kinetic, dyn.potential, *dyn.M, *dyn.C, *dyn.G])
-    if ring is None:
-        return None
-    try:
-        lagrangian = ring.element(dyn.kinetic - dyn.potential)
-    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
-        return None
-    dq = [ring.element(x) for x in sym.dq]
-    ddq = [ring.element(x) for x in sym.ddq]
-    rows = []
-    for i in range(sym.n):
-        p_i = lagrangian.diff(dq[i])
-        dp_i = ring.ring(0)
-        for j in range(sym.n):
-            dp_i += ring.diff_q(p_i, j) * dq[j] + p_i.diff(dq[j]) * ddq[j]
-        rows.append(dp_i - ring.diff_q(lagrangian, i))
-    return ring, rows
-
-
-def planar_euler_lagrange_torque(sym: PlanarSymbols, dyn: PlanarDynamics) -> sp.Matrix:
-    """The torque d/dt(∂L/∂q̇) − ∂L/∂q of L = T − U of ``dyn``.
-
-    Parameters
-    ----------
-    sym : PlanarSymbols
-        The symbols.
-    dyn : PlanarDynamics
-        Supplies the energies.
-
-    Returns
-    -------
-    (n, 1) sympy.Matrix
-        The Euler–Lagrange torque, a function of q, q̇, q̈, expanded.
-
-    Notes
-    -----
-    The total time derivative is taken by the chain rule through q and q̇. Where L is a
-    polynomial in q̇, the parameters and sines and cosines of sums of joint angles (always,
-    for :func:`build_planar_dynamics`), the derivatives are taken in that polynomial ring,
-    d cos(S)/dq_j = −(∂S/∂q_j) sin(S) and d sin(S)/dq_j = (∂S/∂q_j) cos(S) (fast for six
-    links); otherwise by SymPy's ``diff``.
-    """
-    computed = _euler_lagrange_rows(sym, dyn)
-    if computed is not None:
-        ring, rows = computed
-        return sp.Matrix([ring.expr(row) for row in rows])
-    lagrangian = dyn.kinetic - dyn.potential
-    n = sym.n
-    rows = []
-    for i in range(n):
-        p_i = sp.diff(lagrangian, sym.dq[i])
-        dp_i = sp.Add(*(sp.diff(p_i, sym.q[j]) * sym.dq[j] + sp.diff(p_i, sym.dq[j]) * sym.ddq[j]
-                        for j in range(n)))
-        rows.append(sp.expand(dp_i - sp.diff(lagrangian, sym.q[i])))
-    return sp.Matrix(rows)
-
-
-# --------------------------------------------------------------------------- checks
-def _torus_zero(expr, sym: PlanarSymbols) -> bool | None:
-    """Exact zero test of a trigonometric polynomial in q through the link angles.
-
-    q_i = φ_i − φ_{i−1} (a bijective linear change of variables), every sine and cosine of
-    a sum expanded, sin φ_i, cos φ_i replaced by symbols s_i, c_i; the polynomial (rational
-    coefficients) is then reduced modulo s_i² + c_i² − 1 (s_i² → 1 − c_i², a Gröbner basis,
-    so the remainder is unique) and must vanish. None: ``expr`` is no such polynomial."""
-    phi = sp.symbols(f"phi1:{sym.n + 1}", real=True)
-    back = {sym.q[0]: phi[0]}
-    back.update({sym.q[i]: phi[i] - phi[i - 1] for i in range(1, sym.n)})
-    out = sp.expand(sp.expand_trig(sp.sympify(expr).xreplace(back)))
-    if out == 0:
-        return True
-    sines = [sp.Dummy(f"s{i}") for i in range(sym.n)]
-    cosines = [sp.Dummy(f"c{i}") for i in range(sym.n)]
-    atoms = {sp.sin(phi[i]): sines[i] for i in range(sym.n)}
-    atoms.update({sp.cos(phi[i]): cosines[i] for i in range(sym.n)})
-    out = out.xreplace(atoms)
-    if out.atoms(sp.Function) or any(not e.is_Integer or e < 0 for e in
-                                     (p.exp for p in out.atoms(sp.Pow))):
-        return None
-    generators = sorted(out.free_symbols, key=sp.default_sort_key)
-    ring = PolyRing(generators, QQ)
-    try:
-        poly = ring.from_expr(out)
-    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
-        return None
-    for s_i, c_i in zip(sines, cosines, strict=True):
-        if s_i not in out.free_symbols:
-            continue
-        k = generators.index(s_i)
-        c_r = ring.gens[generators.index(c_i)] if c_i in generators else ring(0)
-        reduced = ring(0)
-        for monomial, coefficient in poly.terms():
-            e = monomial[k]
-            rest = list(monomial)
-            rest[k] = e % 2
-            reduced += ring({tuple(rest): coefficient}) * (1 - c_r**2) ** (e // 2)
-        poly = reduced
-    return poly == 0
-
-
-def _polynomial_zero(expr) -> bool | None:
-    """Exact zero test of a polynomial in symbols and function applications (each sine or
-    cosine of an angle sum an independent symbol, as in :func:`flnn_sym.checks.prove_zero_exact`
-    but without putting a polynomial over a common denominator). None: not a polynomial."""
-    expr = sp.expand(sp.sympify(expr))
-    if expr == 0:
-        return True
-    atoms = {f: sp.Dummy(f"f{k}") for k, f in enumerate(sorted(expr.atoms(sp.Function),
-                                                                key=sp.default_sort_key))}
-    out = expr.xreplace(atoms)
-    if out.atoms(sp.Function) or any(not p.exp.is_Integer or p.exp < 0
-                                     for p in out.atoms(sp.Pow)):
-        return None
-    generators = sorted(out.free_symbols, key=sp.default_sort_key)
-    try:
-        return PolyRing(generators, QQ).from_expr(out) == 0
-    except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
-        return None
-
-
-def _exact_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str,
-                    sym: PlanarSymbols, torus: bool = False) -> Check:
-    """:func:`flnn_sym.checks.check_identity`, with the residuals of the dynamics decided in
-    the polynomial ring first (sines and cosines of angle sums as independent symbols), and,
-    with ``torus``, where that finds a non-zero polynomial, on the torus (:func:`_torus_zero`:
-    for a second derivation whose closed forms may differ by s² + c² = 1)."""
-    left, right = sp.Matrix(lhs), sp.Matrix(rhs)
-    if left.shape != right.shape:
-        return check_identity(id=id, equation="(1)", lhs=left, rhs=right, statement=statement)
-    rest = []
-    for entry in left - right:
-        decided = _polynomial_zero(entry)
-        if decided is False and torus:
-            decided = bool(_torus_zero(entry, sym))
-        if decided is False:
-            return Check(id, "(1)", "identity", "symbolic", False,
-                         f"{statement}: residual does not simplify to 0")
-        if decided is None:
-            rest.append(entry)
-    return check_identity(id=id, equation="(1)", lhs=sp.Matrix(rest or [0]),
-                          rhs=sp.zeros(len(rest or [0]), 1), statement=statement)
-
-
-def _prove_trig_zero(residual: sp.Matrix, sym: PlanarSymbols) -> bool:
-    """Exact zero test of every entry (:func:`_torus_zero`, then
-    :func:`flnn_sym.checks.prove_zero_exact` for what is not a trigonometric polynomial)."""
-    for entry in residual:
-        decided = True if entry == 0 else _torus_zero(entry, sym)
-        if decided is None:
-            decided = prove_zero_exact(entry)
-        if not decided:
-            return False
-    return True
-
-
-def _trig_identity(*, id: str, lhs: sp.Matrix, rhs: sp.Matrix, statement: str,
-                   sym: PlanarSymbols) -> Check:
-    ok = lhs.shape == rhs.shape and _prove_trig_zero(sp.Matrix(lhs) - sp.Matrix(rhs), sym)
-    detail = f"{statement}: residual simplifies to 0" if ok else \
-        f"{statement}: residual does not simplify to 0"
-    return Check(id, "(1)", "identity", "symbolic", ok, detail)
-
-
-def _cartesian_energies(sym: PlanarSymbols, dyn: PlanarDynamics) -> tuple[sp.Expr, sp.Expr]:
-    """T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i² and U = g Σ m_i y_i from the positions alone."""
-    kinetic = sp.S.Zero
-    potential = sp.S.Zero
-    for i, r in enumerate(dyn.centres):
-        v = r.jacobian(sym.q) * sym.dq
-        omega = sp.Add(*sym.dq[: i + 1])
-        kinetic += sp.Rational(1, 2) * (sym.m[i] * (v.T * v)[0] + sym.I[i] * omega**2)
-        potential += sym.g * sym.m[i] * r[1]
-    return kinetic, potential
-
-
-def _positive_definite(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
-    """M ≻ 0 for all q: M is a Gram matrix whose first non-zero column of q̇ meets a link."""
-    n = sym.n
-    statement = "M(q) ≻ 0 for all q when every link has m_i l_ci² + I_i > 0"
-    if len(dyn.centres) != n or any(r.shape != (2, 1) for r in dyn.centres):
-        return Check("planar.M_positive_definite", "(1)", "inequality", "symbolic", False,
-                     f"{statement}: the model has no (2, 1) centre of mass per link")
-    jacobians = [r.jacobian(sym.q) for r in dyn.centres]
-    rows = [sp.Matrix([[1 if j <= i else 0 for j in range(n)]]) for i in range(n)]
-    gram = sp.zeros(n, n)
-    for i in range(n):
-        gram += sym.m[i] * jacobians[i].T * jacobians[i] + sym.I[i] * rows[i].T * rows[i]
-    reasons = []
-    if not _prove_trig_zero(dyn.M - gram, sym):
-        reasons.append("M − Σ (m_i J_iᵀJ_i + I_i w_iᵀw_i) does not simplify to 0")
-    distal = [jacobians[i][:, j] for i in range(n) for j in range(i + 1, n)]
-    if any(not _prove_trig_zero(column, sym) for column in distal):
-        reasons.append("a joint moves the centre of mass of a link before it")
-    own = [(jacobians[i][:, i].T * jacobians[i][:, i])[0] - sym.lc[i] ** 2 for i in range(n)]
-    if not _prove_trig_zero(sp.Matrix(own), sym):
-        reasons.append("joint i does not move link i's centre of mass at speed l_ci q̇_i")
-    if reasons:
-        return Check("planar.M_positive_definite", "(1)", "inequality", "symbolic", False,
-                     f"{statement}: " + "; ".join(reasons))
-    return Check(
-        "planar.M_positive_definite", "(1)", "inequality", "symbolic", True,
-        f"{statement}: M = Σ (m_i J_iᵀJ_i + I_i w_iᵀw_i) exactly (J_i = ∂r_i/∂q, w_i = "
-        "∂ω_i/∂q̇), J_i's columns past i are 0 and |J_i e_i| = l_ci; so for q̇ ≠ 0 with "
-        "first non-zero entry q̇_k, q̇ᵀMq̇ ≥ (m_k l_ck² + I_k) q̇_k² > 0")
-
-
-def check_planar(sym: PlanarSymbols, dyn: PlanarDynamics) -> list[Check]:
-    """Prove the identities of a planar arm's model, and M ≻ 0.
-
-    Parameters
-    ----------
-    sym : PlanarSymbols
-        The symbols.
-    dyn : PlanarDynamics
-        The model under test (normally :func:`planar_dynamics`).
-
-    Returns
-    -------
-    list of Check
-        ``planar.energies`` (T, U of the Cartesian centres of mass), ``planar.euler_lagrange``,
-        ``planar.M_symmetric``, ``planar.skew_symmetry``, ``planar.H_definition``,
-        ``planar.regressor``, ``planar.M_positive_definite``, and for n = 2
-        ``planar.paper_arm`` (equal to :func:`flnn_sym.dynamics.build_dynamics`).
-
-    Notes
-    -----
-    Each identity is decided exactly: in the field of rational functions with sin and cos
-    of each angle sum as independent symbols (:func:`flnn_sym.checks.check_identity`), or,
-    where s² + c² = 1 is needed (the Cartesian energies, the Gram form of M), in the link
-    angles φ_i = q₁ + … + q_i with every sine and cosine of a difference expanded, where
-    the two sides are polynomials in sin φ_i, cos φ_i that must agree term by term.
-    ``planar.M_positive_definite`` proves M = Σ_i (m_i J_iᵀJ_i + I_i w_iᵀw_i), that column
-    j > i of J_i is zero and that |J_i e_i|² = l_ci² (each symbolically); then for q̇ ≠ 0
-    with first non-zero entry q̇_k, links before k stand still and link k turns about its
-    fixed joint, so q̇ᵀMq̇ ≥ (m_k l_ck² + I_k) q̇_k² > 0 — positive for every q under the
-    link rule m l_c² + I > 0 (:data:`JOINT_INERTIA_MIN`). Each check is shown by the test
-    suite to fail on a deliberately wrong model.
-    """
-    n = sym.n
-    kinetic, potential = _cartesian_energies(sym, dyn)
-    checks = [
-        _trig_identity(id="planar.energies", lhs=sp.Matrix([dyn.kinetic, dyn.potential]),
-                       rhs=sp.Matrix([kinetic, potential]), sym=sym,
-                       statement="T = ½ Σ m_i ṙ_iᵀṙ_i + ½ Σ I_i ω_i², U = g Σ m_i y_i "
-                                 "of the centres of mass r_i(q)"),
-        _euler_lagrange_check(sym, dyn),
-        _exact_identity(id="planar.M_symmetric", lhs=dyn.M, rhs=dyn.M.T, sym=sym,
-                        statement="M = Mᵀ"),
-    ]
-    M_dot = sp.zeros(n, n)
-    for i in range(n):
-        M_dot += dyn.M.diff(sym.q[i]) * sym.dq[i]
-    skew = M_dot - 2 * dyn.C
-    checks.append(_exact_identity(
-        id="planar.skew_symmetry", lhs=skew + skew.T, rhs=sp.zeros(n, n), sym=sym,
-        statement="Ṁ − 2C is skew-symmetric: (Ṁ − 2C) + (Ṁ − 2C)ᵀ = 0"))
-    checks.append(_exact_identity(id="planar.H_definition", lhs=dyn.H, sym=sym,
-                                  rhs=dyn.C * sym.dq + dyn.G, statement="H = C q̇ + G"))
-    checks.append(_regressor_check(sym, dyn))
-    checks.append(_positive_definite(sym, dyn))
-    if n == 2:
-        checks.append(_paper_arm_check(sym, dyn))
-    return checks
-
-
-def _euler_lagrange_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
-    statement = "M q̈ + C q̇ + G = d/dt ∂L/∂q̇ − ∂L/∂q"
-    lhs = dyn.M * sym.ddq + dyn.C * sym.dq + dyn.G
-    computed = _euler_lagrange_rows(sym, dyn)
-    if computed is not None:
-        ring, rows = computed
-        try:
-            ok = all(ring.element(left) == right for left, right in zip(lhs, rows, strict=True))
-        except (ValueError, TypeError, sp.PolynomialError, CoercionFailed):
-            ok = None
-        if ok is not None:
-            detail = f"{statement}: residual simplifies to 0" if ok else \
-                f"{statement}: residual does not simplify to 0"
-            return Check("planar.euler_lagrange", "(1)", "identity", "symbolic", ok, detail)
-    return _exact_identity(id="planar.euler_lagrange", lhs=lhs, sym=sym, statement=statement,
-                           rhs=planar_euler_lagrange_torque(sym, dyn))
-
-
-def _regressor_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
-    inertial = set(sym.m) | set(sym.lc) | set(sym.I)
-    statement = "M q̈ + H = Y(q, q̇, q̈) θ, θ = (J̄₁, s̄₁, …, J̄_n, s̄_n), Y free of m, l_c, I"
-    computed = _regressor_rows(sym, dyn)
-    if computed is not None:
-        ring, torque, rows, inverse = computed
-        label = {x: str(x) for x in inertial}
-        label.update({w: f"1/{m}" for w, m in zip(inverse, sym.m, strict=True)})
-        used = {ring.ring.symbols[k] for row in rows for y in row for monomial in y.monoms()
-                for k, e in enumerate(monomial) if e}
-        stray = sorted(label[x] for x in used if x in label)
-        if not stray:
-            theta = [ring.element(v) for v in planar_parameters(sym).values()]
-            ok = all(t == sum((y * v for y, v in zip(row, theta, strict=True)), ring.ring(0))
-                     for t, row in zip(torque, rows, strict=True))
-            detail = f"{statement}: residual simplifies to 0" if ok else \
-                f"{statement}: residual does not simplify to 0"
-            return Check("planar.regressor", "(1)", "identity", "symbolic", ok, detail)
-    else:
-        Y = planar_regressor(sym, dyn)
-        stray = sorted(str(s) for s in Y.free_symbols & inertial)
-        if not stray:
-            return _exact_identity(id="planar.regressor", lhs=dyn.M * sym.ddq + dyn.H,
-                                   rhs=Y * sym.theta.xreplace(planar_parameters(sym)),
-                                   sym=sym, statement=statement)
-    return Check("planar.regressor", "(1)", "identity", "symbolic", False,
-                 f"{statement}: Y depends on {', '.join(stray)} (not linear in θ)")
-
-
-def _paper_arm_check(sym: PlanarSymbols, dyn: PlanarDynamics) -> Check:
-    from ..dynamics import derived_model  # the paper's arm, for n = 2 only
-
-    _, paper = derived_model()
-    return _exact_identity(
-        id="planar.paper_arm",
-        lhs=sp.Matrix([dyn.M, dyn.C, dyn.G.T]), rhs=sp.Matrix([paper.M, paper.C, paper.G.T]),
-        sym=sym, torus=True,
-        statement="n = 2: M, C, G equal those of the paper's arm (flnn_sym.dynamics)")
-
-
 # --------------------------------------------------------------------------- numeric model
 def planar_param_names(n: int) -> tuple[str, ...]:
     """Names of the entries of p for n links.
@@ -1087,7 +702,16 @@ def planar_model(links: Sequence, *, g: float = 9.81, name: str | None = None) -
         default_params=values,
         configuration=tuple(range(1, n)),
         functions=_functions(n, f"flnn_{name}"),
+        check_params=_check_planar_params,
     )
+
+
+def _check_planar_params(p) -> None:
+    """The link rules of :func:`planar_links` and the gravity rule on a parameter vector."""
+    n = (len(p) - 1) // 4
+    planar_links([dict(zip(_FIELDS, (float(v) for v in p[4 * i:4 * i + 4]), strict=True))
+                  for i in range(n)])
+    _gravity(float(p[-1]))
 
 
 PLANAR3 = (
@@ -1117,121 +741,57 @@ def planar3_model() -> RobotModel:
     return planar_model(PLANAR3, g=PLANAR3_GRAVITY, name="planar3")
 
 
-# --------------------------------------------------------------------------- document
-def _format(value: float) -> str:
-    return f"{value:.6g}"
+@dataclass(frozen=True)
+class _TrigRing:
+    """Polynomials over Q in q̇, q̈, the parameters and the sine and cosine of each angle sum
+    (as independent generators), with the derivative along q_j by the chain rule."""
+
+    ring: PolyRing
+    atoms: dict  # sin or cos of an angle sum -> its generator's symbol
+    pairs: tuple  # (cos generator, sin generator, coefficients of q in the angle)
+
+    def element(self, expr):
+        return self.ring.from_expr(sp.sympify(expr).xreplace(self.atoms))
+
+    def expr(self, element) -> sp.Expr:
+        back = {v: k for k, v in self.atoms.items()}
+        return sp.expand(element.as_expr().xreplace(back))
+
+    def diff_q(self, element, j: int):
+        out = self.ring(0)
+        for c, s, coefficients in self.pairs:
+            if coefficients[j]:
+                out += coefficients[j] * (c * element.diff(s) - s * element.diff(c))
+        return out
 
 
-def _collected(mat: sp.Matrix) -> sp.Matrix:
-    """``mat`` with each entry's terms grouped by its sines and cosines, for printing."""
-    return mat.applyfunc(lambda e: sp.collect(e, sorted(e.atoms(sp.sin, sp.cos),
-                                                        key=sp.default_sort_key)))
-
-
-def planar_stage(links: Sequence, *, g: float = 9.81) -> StageResult:
-    """The derivation document of a planar arm and its checks.
-
-    Parameters
-    ----------
-    links : sequence of PlanarLink or mapping
-        The links (see :func:`planar_links`).
-    g : float
-        [m/s²] Gravity, in :data:`GRAVITY_RANGE`.
-
-    Returns
-    -------
-    StageResult
-        Named ``planar<n>``: the link table, the centres of mass, T and U, M, C, G (in full
-        for n ≤ 3), the base parameters θ, the regressor (n ≤ 2), and the checks of
-        :func:`check_planar`.
-
-    Raises
-    ------
-    ModelError
-        For links or g that break their rules.
-
-    Notes
-    -----
-    The symbolic derivation is for general parameters; the numbers only fill the table.
-    """
-    links = planar_links(links)
-    g = _gravity(g)
-    n = len(links)
-    sym, dyn = planar_dynamics(n)
-    checks = check_planar(sym, dyn)
-    known = {c.id: c for c in checks}
-    name = f"planar{n}"
-    rows = tuple((str(i), *(_format(v) for v in link.values()),
-                  _format(link.m * link.lc**2 + link.I))
-                 for i, link in enumerate(links, start=1))
-    blocks: list = [
-        Heading(1, f"Dynamics of the planar {n}-link arm — eq. (1)", name),
-        Paragraph(("Every identity below is proved by SymPy\n(the difference of the two sides "
-                   "is decided to be exactly 0); the table at the end lists the checks.",)),
-        Heading(2, "Links", f"{name}-links"),
-        Paragraph(prose(rf"""
-            Revolute joints in a vertical plane, gravity $g = {_format(g)}$ m/s² along $-y$;
-            $q_1$ is measured from the horizontal, $q_i$ relative to link $i-1$. Link $i$
-            has mass $m_i$, length $l_i$, centre of mass at $l_{{ci}}$ from its joint on
-            the line to the next joint and centroidal inertia $I_i$.""")),
-        Table(("link", "m [kg]", "l [m]", "lc [m]", "I [kg m²]", "m lc² + I [kg m²]"), rows),
-        Heading(2, "Lagrangian", f"{name}-lagrangian"),
-        Paragraph(prose(r"""
-            With the link angles $\varphi_i = q_1 + \dots + q_i$ and
-            $u(\varphi) = (\cos\varphi, \sin\varphi)$, link $i$'s centre of mass is at
-            $r_i = \sum_{j<i} l_j u(\varphi_j) + l_{ci} u(\varphi_i)$ and turns at
-            $\omega_i = \dot\varphi_i$;
-            $T = \tfrac12\sum_i (m_i \dot r_i^T \dot r_i + I_i\omega_i^2)$,
-            $U = g\sum_i m_i y_i$.""", known)),
-    ]
-    if n <= 3:
-        blocks += [
-            Math((r"T = \tfrac12 \dot q^T M(q) \dot q, \qquad U = ", dyn.potential),
-                 display=True),
-            Heading(2, prose(r"Inertia matrix $M = \partial^2 T/\partial\dot q^2$"),
-                    f"{name}-inertia-matrix"),
-            Math((r"M(q) = ", _collected(dyn.M)), display=True),
-            Heading(2, "Coriolis matrix from the Christoffel symbols", f"{name}-coriolis"),
-            Math((r"""C_{kj} = \tfrac12 \sum_i \Big(\frac{\partial M_{kj}}{\partial q_i}
-+ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\Big)\dot q_i,
-\qquad C = """, _collected(dyn.C)), display=True),
-            Heading(2, prose(r"Gravity $G = \partial U/\partial q$"), f"{name}-gravity"),
-            Math((r"G(q) = ", _collected(dyn.G)), display=True),
-        ]
-    else:
-        blocks += [
-            Paragraph(prose(rf"""
-                For {n} links the closed forms of $T$, $U$, $M$, $C$ and $G$ run to
-                {sum(len(sp.Add.make_args(e)) for e in dyn.M)} terms in $M$ alone and are
-                not printed: they are `planar_dynamics({n})` of `flnn_sym.model.planar`, and
-                the model's CasADi functions and generated C evaluate them.""")),
-        ]
-    blocks += [
-        Heading(2, "Linearity in the parameters", f"{name}-regressor"),
-        Paragraph(prose(r"""
-            With $\mu_i = \sum_{j>i} m_j$, the dynamics are linear in the $2n$ base
-            parameters below (the lengths are geometry and stay in the regressor), and the
-            regressor is derived as $Y = \partial (M\ddot q + H)/\partial\theta$ after
-            $I_i$ and $l_{ci}$ are eliminated in favour of $\theta$.""")),
-        Bullets(tuple((Math((k, " = ", v)),) for k, v in planar_parameters(sym).items())),
-    ]
-    if n <= 2:
-        blocks.append(Math((r"Y(q,\dot q,\ddot q) = ", planar_regressor(sym, dyn)),
-                           display=True))
-    blocks += [
-        Heading(2, "Positive definiteness", f"{name}-positive-definite"),
-        Paragraph(prose(r"""
-            $M = \sum_i (m_i J_i^T J_i + I_i w_i^T w_i)$ with $J_i = \partial r_i/\partial q$
-            and $w_i = \partial\omega_i/\partial\dot q$, so $M \succeq 0$. Joints after $i$
-            do not move link $i$, and joint $i$ moves its centre of mass at speed
-            $l_{ci}|\dot q_i|$; so for $\dot q \ne 0$ whose first non-zero entry is
-            $\dot q_k$, $\dot q^T M \dot q \ge (m_k l_{ck}^2 + I_k)\dot q_k^2 > 0$, for every
-            $q$, because each link has $m_i l_{ci}^2 + I_i > 0$
-            (`planar.M_positive_definite`; the last column of the link table, at least
-            """ + f"{JOINT_INERTIA_MIN:g}" + r""" kg m² by the link rule).""", known)),
-    ]
-    if n == 2:
-        blocks.append(Paragraph(prose(
-            "For two links this is the paper's arm (`planar.paper_arm`).", known)))
-    blocks += [Heading(2, "Checks", f"{name}-checks"), Checks(tuple(checks))]
-    return StageResult(name=name, blocks=tuple(blocks), checks=tuple(checks))
+def _trig_ring(sym: PlanarSymbols, exprs, extra=()) -> _TrigRing | None:
+    """The :class:`_TrigRing` of ``exprs`` (and the symbols ``extra``), or None when they are
+    not such polynomials."""
+    arguments = set()
+    for e in exprs:
+        for f in sp.sympify(e).atoms(sp.Function):
+            arg = f.args[0]
+            if not isinstance(f, (sp.sin, sp.cos)) or not arg.free_symbols <= set(sym.q):
+                return None
+            arguments.add(arg)
+    atoms, pairs = {}, []
+    for k, arg in enumerate(sorted(arguments, key=sp.default_sort_key)):
+        cos, sin = sp.cos(arg), sp.sin(arg)
+        coefficients = [arg.diff(qi) for qi in sym.q]
+        if not (isinstance(cos, sp.cos) and isinstance(sin, sp.sin)) \
+                or any(not c.is_Integer for c in coefficients) \
+                or arg.xreplace(dict.fromkeys(sym.q, 0)) != 0:
+            return None
+        atoms[cos], atoms[sin] = sp.Dummy(f"c{k}"), sp.Dummy(f"s{k}")
+        pairs.append((atoms[cos], atoms[sin], tuple(int(c) for c in coefficients)))
+    free = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(sym.q)
+    free |= set(sym.dq) | set(sym.ddq) | set(extra)
+    generators = sorted(free, key=sp.default_sort_key) + list(atoms.values())
+    try:
+        ring = PolyRing(generators, QQ)
+    except (ValueError, TypeError):
+        return None
+    index = {g: ring.gens[i] for i, g in enumerate(generators)}
+    pairs = tuple((index[c], index[s], co) for c, s, co in pairs)
+    return _TrigRing(ring=ring, atoms=atoms, pairs=pairs)
