@@ -23,7 +23,8 @@ import numpy as np
 
 from ..caches import cached, freeze_arrays
 from ..certify.inertia import inertia_bounds
-from ..model.paper import model_functions
+from ..model.base import RobotModel
+from ..model.paper import paper_model
 from ..scenario import PARAM_NAMES, FLNNConfig, Scenario, Trajectory
 from ..trajectory import trajectory_function
 from .flnn import activation, flnn_input, norm
@@ -57,14 +58,21 @@ class ConstantsLayout:
     ----------
     neurons : int
         N; sets the size of F.
+    joints : int
+        n; sets the size of P (2n × 2n).
+    params : int
+        Length of the arm's parameter vector; sets the size of p0.
 
     Notes
     -----
-    Order: kp, kv, P (4×4), c0, m, F (N×N), kappa, nu, p0 (9, the nominal arm), kappa1,
-    kappa2, Gamma (5×5); matrices column-major.
+    Order: kp, kv, P (2n×2n), c0, m, F (N×N), kappa, nu, p0 (the nominal arm), kappa1,
+    kappa2, Gamma (5×5); matrices column-major. The defaults are the paper's arm (n = 2,
+    nine parameters).
     """
 
     neurons: int
+    joints: int = 2
+    params: int = len(PARAM_NAMES)
 
     def shapes(self) -> dict[str, tuple[int, int]]:
         """Return the name → shape table in packing order.
@@ -78,9 +86,9 @@ class ConstantsLayout:
         -----
         Scalars are (1, 1).
         """
-        n = self.neurons
-        return {"kp": (1, 1), "kv": (1, 1), "P": (4, 4), "c0": (1, 1), "m": (1, 1),
-                "F": (n, n), "kappa": (1, 1), "nu": (1, 1), "p0": (len(PARAM_NAMES), 1),
+        n, x = self.neurons, 2 * self.joints
+        return {"kp": (1, 1), "kv": (1, 1), "P": (x, x), "c0": (1, 1), "m": (1, 1),
+                "F": (n, n), "kappa": (1, 1), "nu": (1, 1), "p0": (self.params, 1),
                 "kappa1": (1, 1), "kappa2": (1, 1), "Gamma": (DELTA_SIZE, DELTA_SIZE)}
 
     @property
@@ -192,7 +200,8 @@ class ControllerDesign:
     @property
     def layout(self) -> ConstantsLayout:
         """ConstantsLayout : the packing of :meth:`constants`."""
-        return ConstantsLayout(self.flnn.neurons)
+        return ConstantsLayout(self.flnn.neurons, joints=self.P.shape[0] // 2,
+                               params=self.p0.size)
 
     def constants(self) -> np.ndarray:
         """Return the packed constants vector ``k``.
@@ -246,7 +255,7 @@ def controller_design(
     )
 
 
-def state_size(controller: str, neurons: int) -> int:
+def state_size(controller: str, neurons: int, joints: int = 2) -> int:
     """Length of the augmented state s of ``controller``.
 
     Parameters
@@ -255,11 +264,14 @@ def state_size(controller: str, neurons: int) -> int:
         One of :data:`CONTROLLERS`.
     neurons : int
         N.
+    joints : int
+        n.
 
     Returns
     -------
     int
-        4 (ct), 4 + 2N (nn, thm1), 4 + 2N + 5 (thm2).
+        2n (ct), 2n + nN (nn, thm1), 2n + nN + 5 (thm2); 4, 4 + 2N, 4 + 2N + 5 for two
+        joints.
 
     Notes
     -----
@@ -267,8 +279,9 @@ def state_size(controller: str, neurons: int) -> int:
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-    return {"ct": 4, "nn": 4 + 2 * neurons, "thm1": 4 + 2 * neurons,
-            "thm2": 4 + 2 * neurons + DELTA_SIZE}[controller]
+    x = 2 * joints
+    return {"ct": x, "nn": x + joints * neurons, "thm1": x + joints * neurons,
+            "thm2": x + joints * neurons + DELTA_SIZE}[controller]
 
 
 def initial_state(scenario: Scenario, controller: str, *, e0: np.ndarray | None = None,
@@ -297,29 +310,33 @@ def initial_state(scenario: Scenario, controller: str, *, e0: np.ndarray | None 
     q_d, dq_d, _, _ = (np.array(v).ravel() for v in traj(0.0))
     e = np.array(scenario.initial.e if e0 is None else e0, dtype=float)
     de = np.array(scenario.initial.de if de0 is None else de0, dtype=float)
-    s = np.zeros(state_size(controller, scenario.flnn.neurons))
-    s[:2], s[2:4] = q_d + e, dq_d + de
+    n = q_d.size
+    s = np.zeros(state_size(controller, scenario.flnn.neurons, n))
+    s[:n], s[n:2 * n] = q_d + e, dq_d + de
     if controller == "thm2":
         s[-DELTA_SIZE:] = scenario.theorem2.Delta0
     return s
 
 
-def unpack_state(s: np.ndarray, controller: str, neurons: int) -> dict[str, np.ndarray]:
+def unpack_state(s: np.ndarray, controller: str, neurons: int,
+                 joints: int = 2) -> dict[str, np.ndarray]:
     """Split augmented state(s) into q, q̇, Ŵ and Δ̂.
 
     Parameters
     ----------
-    s : (n,) or (n, T) ndarray
+    s : (size,) or (size, T) ndarray
         One state or a trajectory of states (columns).
     controller : str
         One of :data:`CONTROLLERS`.
     neurons : int
         N.
+    joints : int
+        n.
 
     Returns
     -------
     dict
-        ``q`` (2, ...), ``dq`` (2, ...), ``W_hat`` (N, 2, ...) when present, ``Delta_hat``
+        ``q`` (n, ...), ``dq`` (n, ...), ``W_hat`` (N, n, ...) when present, ``Delta_hat``
         (5, ...) when present.
 
     Notes
@@ -327,12 +344,13 @@ def unpack_state(s: np.ndarray, controller: str, neurons: int) -> dict[str, np.n
     vec Ŵ is column-major.
     """
     s = np.asarray(s, dtype=float)
-    out = {"q": s[0:2], "dq": s[2:4]}
+    j = joints
+    out = {"q": s[0:j], "dq": s[j:2 * j]}
     if controller != "ct":
-        w = s[4:4 + 2 * neurons]
-        out["W_hat"] = w.reshape((2, neurons) + w.shape[1:]).swapaxes(0, 1)
+        w = s[2 * j:2 * j + j * neurons]
+        out["W_hat"] = w.reshape((j, neurons) + w.shape[1:]).swapaxes(0, 1)
     if controller == "thm2":
-        out["Delta_hat"] = s[4 + 2 * neurons:]
+        out["Delta_hat"] = s[2 * j + j * neurons:]
     return out
 
 
@@ -372,29 +390,36 @@ class ControllerFunctions:
     @property
     def state_size(self) -> int:
         """int : length of s."""
-        return state_size(self.controller, self.neurons)
+        return state_size(self.controller, self.neurons, self.joints)
+
+    @property
+    def joints(self) -> int:
+        """int : n, the arm's joint count."""
+        return int(self.torque.size1_in(0))
 
 
-def _law(controller: str, flnn: FLNNConfig, q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, K):
+def _law(controller: str, flnn: FLNNConfig, robot: RobotModel, q, dq, q_d, dq_d, ddq_d, W_hat,
+         Delta_hat, K):
     """Symbolic torque and adaptation of ``controller``; K = unpacked constants."""
-    fns = model_functions()
+    fns = robot.functions
+    j = robot.n
     e, de = q - q_d, dq - dq_d
     x = ca.vertcat(e, de)
     zeta = ddq_d - K["kv"] * de - K["kp"] * e
     tau0 = fns.M(q, K["p0"]) @ zeta + fns.H(q, dq, K["p0"])
-    zero2 = ca.SX.zeros(2, 1)
+    zero_n = ca.SX.zeros(j, 1)
     p_in = flnn_input(e, de, zeta, q)
     phi = activation(p_in, flnn)
     if controller == "ct":
-        return tau0, zero2, zero2, ca.SX.zeros(*W_hat.shape), ca.SX.zeros(DELTA_SIZE, 1), phi
-    B = ca.DM(np.vstack([np.zeros((2, 2)), np.eye(2)]))
+        return tau0, zero_n, zero_n, ca.SX.zeros(*W_hat.shape), ca.SX.zeros(DELTA_SIZE, 1), phi
+    B = ca.DM(np.vstack([np.zeros((j, j)), np.eye(j)]))
     BtPx = B.T @ K["P"] @ x                       # Bᵀ P x = (xᵀ P B)ᵀ
     f_hat = W_hat.T @ phi
     kappa = K["kappa1"] if controller == "thm2" else K["kappa"]
     dW_hat = K["F"] @ phi @ BtPx.T - kappa * K["F"] @ W_hat          # (12) / (26)
     dDelta = ca.SX.zeros(DELTA_SIZE, 1)
     if controller == "nn":
-        u_c = zero2
+        u_c = zero_n
     elif controller == "thm1":
         f_norm = norm(f_hat)
         u_c = -(1 / K["m"]) * K["c0"] * ca.sumsqr(f_hat) / (norm(BtPx) * f_norm + K["nu"]) \
@@ -410,8 +435,8 @@ def _law(controller: str, flnn: FLNNConfig, q, dq, q_d, dq_d, ddq_d, W_hat, Delt
 
 
 @cached(maxsize=64)
-def controller_functions(controller: str, flnn: FLNNConfig,
-                         trajectory: Trajectory) -> ControllerFunctions:
+def controller_functions(controller: str, flnn: FLNNConfig, trajectory: Trajectory,
+                         robot: RobotModel | None = None) -> ControllerFunctions:
     """Build the CasADi functions of ``controller`` (cached).
 
     Parameters
@@ -422,6 +447,8 @@ def controller_functions(controller: str, flnn: FLNNConfig,
         The network (fixes N and φ).
     trajectory : Trajectory
         q_d(t), τ_d(t) (used by ``rhs`` and ``outputs``).
+    robot : RobotModel or None
+        The arm (n joints, its parameter vector p); None is the paper's two-link arm.
 
     Returns
     -------
@@ -436,15 +463,16 @@ def controller_functions(controller: str, flnn: FLNNConfig,
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-    n = flnn.neurons
-    layout = ConstantsLayout(n)
-    q, dq = ca.SX.sym("q", 2), ca.SX.sym("dq", 2)
-    q_d, dq_d, ddq_d = ca.SX.sym("q_d", 2), ca.SX.sym("dq_d", 2), ca.SX.sym("ddq_d", 2)
-    W_hat = ca.SX.sym("W_hat", n, 2)
+    robot = paper_model() if robot is None else robot
+    n, j = flnn.neurons, robot.n
+    layout = ConstantsLayout(n, joints=j, params=len(robot.param_names))
+    q, dq = ca.SX.sym("q", j), ca.SX.sym("dq", j)
+    q_d, dq_d, ddq_d = ca.SX.sym("q_d", j), ca.SX.sym("dq_d", j), ca.SX.sym("ddq_d", j)
+    W_hat = ca.SX.sym("W_hat", n, j)
     Delta_hat = ca.SX.sym("Delta_hat", DELTA_SIZE)
     k = ca.SX.sym("k", layout.size)
     K = layout.unpack(k)
-    tau, u_c, f_hat, dW, dDelta, _ = _law(controller, flnn, q, dq, q_d, dq_d, ddq_d, W_hat,
+    tau, u_c, f_hat, dW, dDelta, _ = _law(controller, flnn, robot, q, dq, q_d, dq_d, ddq_d, W_hat,
                                           Delta_hat, K)
     law_in = [q, dq, q_d, dq_d, ddq_d, W_hat, Delta_hat, k]
     law_names = ["q", "dq", "q_d", "dq_d", "ddq_d", "W_hat", "Delta_hat", "k"]
@@ -455,22 +483,22 @@ def controller_functions(controller: str, flnn: FLNNConfig,
 
     # closed loop
     t = ca.SX.sym("t")
-    s = ca.SX.sym("s", state_size(controller, n))
-    p = ca.SX.sym("p", len(PARAM_NAMES))
-    d = ca.SX.sym("d", 2)
-    qs, dqs = s[0:2], s[2:4]
-    Ws = ca.reshape(s[4:4 + 2 * n], n, 2) if controller != "ct" else ca.SX.zeros(n, 2)
-    Ds = s[4 + 2 * n:] if controller == "thm2" else ca.SX.zeros(DELTA_SIZE, 1)
+    s = ca.SX.sym("s", state_size(controller, n, j))
+    p = ca.SX.sym("p", len(robot.param_names))
+    d = ca.SX.sym("d", j)
+    qs, dqs = s[0:j], s[j:2 * j]
+    Ws = ca.reshape(s[2 * j:2 * j + j * n], n, j) if controller != "ct" else ca.SX.zeros(n, j)
+    Ds = s[2 * j + j * n:] if controller == "thm2" else ca.SX.zeros(DELTA_SIZE, 1)
     traj = trajectory_function(trajectory)
     qd_t, dqd_t, ddqd_t, taud_t = traj(t)
     tau_d = d * taud_t
-    tau_s, u_c_s, f_hat_s, dW_s, dD_s, phi_s = _law(controller, flnn, qs, dqs, qd_t, dqd_t,
-                                                     ddqd_t, Ws, Ds, K)
-    fns = model_functions()
+    tau_s, u_c_s, f_hat_s, dW_s, dD_s, phi_s = _law(controller, flnn, robot, qs, dqs, qd_t,
+                                                     dqd_t, ddqd_t, Ws, Ds, K)
+    fns = robot.functions
     ddq = fns.forward(qs, dqs, tau_s, tau_d, p)
     parts = [dqs, ddq]
     if controller != "ct":
-        parts.append(ca.reshape(dW_s, 2 * n, 1))
+        parts.append(ca.reshape(dW_s, j * n, 1))
     if controller == "thm2":
         parts.append(dD_s)
     rhs = ca.Function(f"flnn_{controller}_rhs", [t, s, p, d, k], [ca.vertcat(*parts)],

@@ -13,10 +13,30 @@ import numpy as np
 
 from ..scenario import FLNNConfig
 
-__all__ = ["INPUT_SIZE", "flnn_input", "activation", "norm", "flnn_function"]
+__all__ = ["INPUT_SIZE", "input_size", "flnn_input", "activation", "norm", "flnn_function"]
 
 INPUT_SIZE = 9
-"""Length of the paper's input vector p."""
+"""Length of the paper's input vector p (two joints)."""
+
+
+def input_size(joints: int) -> int:
+    """Length of the input vector p of an arm of ``joints`` joints.
+
+    Parameters
+    ----------
+    joints : int
+        n.
+
+    Returns
+    -------
+    int
+        1 + 4n: p = [1, eᵀ, ėᵀ, ζᵀ, |q|ᵀ]ᵀ (9 for the paper's two joints).
+
+    Notes
+    -----
+    Section 4's input processing, one entry per joint for each of e, ė, ζ and |q|.
+    """
+    return 1 + 4 * int(joints)
 
 
 def norm(v: ca.SX) -> ca.SX:
@@ -47,23 +67,23 @@ def flnn_input(e: ca.SX, de: ca.SX, zeta: ca.SX, q: ca.SX) -> ca.SX:
 
     Parameters
     ----------
-    e, de : (2, 1) casadi.SX
+    e, de : (n, 1) casadi.SX
         Tracking error and its derivative.
-    zeta : (2, 1) casadi.SX
+    zeta : (n, 1) casadi.SX
         ζ = q̈_d − k_v ė − k_p e.
-    q : (2, 1) casadi.SX
-        Joint angles.
+    q : (n, 1) casadi.SX
+        Joint coordinates.
 
     Returns
     -------
-    (9, 1) casadi.SX
-        p = [1, e, ė, ζ, |q₁|, |q₂|].
+    (1 + 4n, 1) casadi.SX
+        p = [1, e, ė, ζ, |q₁|, …, |q_n|] (for two joints, Section 4's p ∈ R⁹).
 
     Notes
     -----
     The OCR prints ‖q₁‖; for a scalar that is |q₁|.
     """
-    return ca.vertcat(1, e, de, zeta, ca.fabs(q[0]), ca.fabs(q[1]))
+    return ca.vertcat(1, e, de, zeta, ca.fabs(q))
 
 
 def activation(p: ca.SX, config: FLNNConfig) -> ca.SX:
@@ -71,7 +91,7 @@ def activation(p: ca.SX, config: FLNNConfig) -> ca.SX:
 
     Parameters
     ----------
-    p : (9, 1) casadi.SX
+    p : (1 + 4n, 1) casadi.SX
         Input vector.
     config : FLNNConfig
         Activation and its constants.
@@ -87,7 +107,7 @@ def activation(p: ca.SX, config: FLNNConfig) -> ca.SX:
     (the paper's φ(z) elementwise on p). ``rbf``: φᵢ = exp(−‖p − cᵢ‖²/(2wᵢ²)).
     """
     if config.activation == "sigmoid":
-        V = np.array(config.input_weights) if config.input_weights else np.eye(INPUT_SIZE)
+        V = np.array(config.input_weights) if config.input_weights else np.eye(p.numel())
         z = ca.mtimes(ca.DM(V), p)
         return 1 / (1 + ca.exp(-z))
     if config.activation == "rbf":
@@ -99,22 +119,24 @@ def activation(p: ca.SX, config: FLNNConfig) -> ca.SX:
     raise ValueError(f"unknown activation {config.activation!r}")
 
 
-def flnn_function(config: FLNNConfig) -> ca.Function:
+def flnn_function(config: FLNNConfig, joints: int = 2) -> ca.Function:
     """The network as a named CasADi function.
 
     Parameters
     ----------
     config : FLNNConfig
         The network.
+    joints : int
+        n, the arm's joint count (p ∈ R^{1+4n}).
 
     Returns
     -------
     casadi.Function
-        ``flnn_phi(p) -> phi`` with p ∈ R⁹, φ ∈ R^N.
+        ``flnn_phi(p) -> phi`` with p ∈ R^{1+4n} (R⁹ for two joints), φ ∈ R^N.
 
     Notes
     -----
     The controllers inline the same expression (:func:`activation`).
     """
-    p = ca.SX.sym("p", INPUT_SIZE)
+    p = ca.SX.sym("p", input_size(joints))
     return ca.Function("flnn_phi", [p], [activation(p, config)], ["p"], ["phi"])

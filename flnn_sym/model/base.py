@@ -107,8 +107,9 @@ class RobotModel:
 
     Notes
     -----
-    Frozen and compared by value except for ``functions``; build one through a robot
-    source's constructor, which validates the description and raises :class:`ModelError`.
+    Frozen, compared and hashed by value except for ``functions`` and ``check_params``
+    (which follow from the rest), so a model keys caches; build one through a robot source's
+    constructor, which validates the description and raises :class:`ModelError`.
     """
 
     name: str
@@ -118,7 +119,7 @@ class RobotModel:
     param_names: tuple[str, ...]
     default_params: tuple[float, ...]
     configuration: tuple[int, ...]
-    functions: ModelFunctions
+    functions: ModelFunctions = field(compare=False)
     check_params: Callable[[np.ndarray], None] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:

@@ -24,11 +24,11 @@ from ..caches import cached
 from ..derivation.checks import Check, check_identity
 from ..expressions import to_casadi
 from ..scenario import PARAM_NAMES
+from .base import ModelFunctions, RobotModel
 
 __all__ = [
     "RobotSymbols",
     "Dynamics",
-    "ModelFunctions",
     "robot_symbols",
     "build_dynamics",
     "printed_model",
@@ -37,6 +37,7 @@ __all__ = [
     "euler_lagrange_torque",
     "check_dynamics",
     "model_functions",
+    "paper_model",
 ]
 
 
@@ -371,39 +372,6 @@ def check_dynamics(sym: RobotSymbols, dyn: Dynamics, printed: Dynamics) -> list[
     return checks
 
 
-@dataclass(frozen=True)
-class ModelFunctions:
-    """Named CasADi functions of the arm; ``p`` is the parameter vector (9,).
-
-    Parameters
-    ----------
-    M : casadi.Function
-        ``M(q, p) -> M`` (2, 2).
-    C : casadi.Function
-        ``C(q, dq, p) -> C`` (2, 2).
-    G : casadi.Function
-        ``G(q, p) -> G`` (2, 1).
-    H : casadi.Function
-        ``H(q, dq, p) -> H`` (2, 1).
-    M_inv : casadi.Function
-        ``M_inv(q, p) -> M_inv`` (2, 2).
-    forward : casadi.Function
-        ``forward(q, dq, tau, tau_d, p) -> ddq``: q̈ = M⁻¹(τ − H − τ_d).
-
-    Notes
-    -----
-    Built once by :func:`model_functions` from the derived SymPy model; callers pass
-    and receive ``numpy`` arrays (``.full()``).
-    """
-
-    M: ca.Function
-    C: ca.Function
-    G: ca.Function
-    H: ca.Function
-    M_inv: ca.Function
-    forward: ca.Function
-
-
 @cached(maxsize=1)
 def _derived() -> tuple[RobotSymbols, Dynamics]:
     sym = robot_symbols()
@@ -476,3 +444,27 @@ def derived_model() -> tuple[RobotSymbols, Dynamics]:
 __all__.append("derived_model")
 
 
+@cached(maxsize=1)
+def paper_model() -> RobotModel:
+    """The paper's planar two-link arm as a :class:`~flnn_sym.model.base.RobotModel`.
+
+    Returns
+    -------
+    RobotModel
+        Joints ``q1``, ``q2`` (revolute), p in :data:`flnn_sym.scenario.PARAM_NAMES` order,
+        M depending on q₂ only, the functions of :func:`model_functions`.
+
+    Notes
+    -----
+    ``default_params`` is the paper's true arm of Section 4 (the default scenario's
+    ``robot_true``); a scenario supplies its own nominal arm, true arm and box.
+    """
+    from ..scenario import load_scenario  # the packaged scenario holds the paper's numbers
+
+    true_arm = load_scenario().robot_true.vector()
+    return RobotModel(
+        name="paper", source="the planar two-link arm of Section 4: SymPy Lagrangian, "
+        "Christoffel C, proved against the printed α model (flnn_sym.model.paper)",
+        joints=("q1", "q2"), joint_types=("revolute", "revolute"), param_names=PARAM_NAMES,
+        default_params=tuple(float(v) for v in true_arm), configuration=(1,),
+        functions=model_functions())
