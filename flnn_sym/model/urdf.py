@@ -22,9 +22,11 @@ stay where the URDF puts them. p = (1, …, 1) is the URDF itself.
   semidefinite (a Gram form with m > 0 and I positive definite), so M is monotone in p in
   the Loewner order: over a box of p, λ_min(M) is least at the lower corner and λ_max(M)
   greatest at the upper one.
-- M is built at q₁ = 0: joint 1 moves every moving body rigidly about (or along) a fixed
-  axis, which maps all velocities by one rotation and leaves the kinetic energy unchanged,
-  so M(q₁, q₂, …) = M(0, q₂, …) exactly; M's expression is then structurally free of q₁.
+- M_ij (i ≤ j) is computed in the axes of joint j's child link, from the relative poses
+  T_j⁻¹T_ℓ of the links beyond it, which depend on q_(j+1) … q_k only and are taken from
+  adam's forward kinematics with q_1 … q_j set to 0: short expressions without the
+  cancellations of world-frame products, so their enclosures stay narrow, and M is
+  structurally free of q₁.
 - G = −Σ_links s_m m J_vᵀ g, the gradient of the potential energy.
 - C from the Christoffel symbols of M (:func:`christoffel`, with ∂M/∂q by CasADi's
   ``jacobian``): C_ij = Σ_k ½(∂M_ij/∂q_k + ∂M_ik/∂q_j − ∂M_jk/∂q_i) q̇_k, so that
@@ -59,7 +61,7 @@ import sympy as sp
 
 from ..checks import Check, format_residual, prove_zero_exact
 from ..inertia import Extreme, InertiaBounds
-from ..proof.intervals import Affine, Interval, down_sub, up
+from ..proof.intervals import Affine, Interval, up
 from .base import ModelError, RobotModel, model_functions_from
 
 __all__ = [
@@ -536,6 +538,57 @@ def _jacobians(chain: UrdfChain, frames, q):
     return out
 
 
+def _inertia_upper(chain: UrdfChain, frames, q, p):
+    """The upper triangle of M, each M_ij (i ≤ j) in the axes of joint j's child link.
+
+    Inner products do not depend on the frame they are computed in. In frame j, the pose
+    of a link ℓ beyond j is ^jT_ℓ = T_j⁻¹T_ℓ, which depends on q_(j+1) … q_k only, and so
+    equals its value with q_1 … q_j set to 0 (where T_j is a constant); joint i < j is
+    placed by (^iT_j)⁻¹, likewise from q_(i+1) … q_j. The expressions are then short and
+    free of the cancellations of world-frame products (RᵀR = I), which keeps their interval
+    enclosures narrow. In particular M depends on q₁ not at all.
+    """
+    n = chain.n
+    axes = [ca.DM(a) for a in _axes(chain)]
+    revolute = [t == "revolute" for t in chain.joint_types]
+
+    def zeroed(upto):
+        return ca.vertcat(ca.SX.zeros(upto + 1), q[upto + 1:]) if upto + 1 < n else \
+            ca.SX.zeros(n)
+
+    def relative(frame_link, target, upto):
+        qz = zeroed(upto)
+        A, B = frames[frame_link](qz), frames[target](qz)
+        R = A[:3, :3].T
+        return R @ B[:3, :3], R @ (B[:3, 3] - A[:3, 3])
+
+    upper = [[ca.SX(0) for _ in range(n)] for _ in range(n)]
+    for j in range(n):
+        # joints i ≤ j in frame j: axis z_i and origin o_i
+        z, o = {j: axes[j]}, {j: ca.SX.zeros(3)}
+        for i in range(j):
+            R_ij, p_ij = relative(chain.child_links[i], chain.child_links[j], i)   # ^iT_j
+            z[i] = R_ij.T @ axes[i]
+            o[i] = -(R_ij.T @ p_ij)
+        for k in range(j, n):
+            s_m, s_I = p[2 * k], p[2 * k + 1]
+            for (link, mass), com, inertia in zip(chain.masses[k], chain.com[k],
+                                                  chain.inertia[k], strict=True):
+                R, pos = relative(chain.child_links[j], link, j)                # ^jT_ℓ
+                c = pos + R @ ca.DM(com)
+                I = ca.DM(np.reshape(inertia, (3, 3)))
+                w_j = R.T @ z[j] if revolute[j] else None
+                Jv_j = ca.cross(z[j], c - o[j]) if revolute[j] else z[j]
+                for i in range(j + 1):
+                    Jv_i = ca.cross(z[i], c - o[i]) if revolute[i] else z[i]
+                    term = s_m * (mass * ca.dot(Jv_i, Jv_j))
+                    if revolute[i] and revolute[j]:
+                        w_i = R.T @ z[i]
+                        term = term + s_I * ca.dot(w_i, I @ w_j)
+                    upper[i][j] = upper[i][j] + term
+    return upper
+
+
 def _dynamics(chain: UrdfChain, frames, q, p, gravity):
     """M (mirrored upper triangle), G and C in SX."""
     n = chain.n
@@ -544,20 +597,7 @@ def _dynamics(chain: UrdfChain, frames, q, p, gravity):
     for k, mass, Jv, _, _ in _jacobians(chain, frames, q):
         for i in range(k + 1):
             G[i] = G[i] - p[2 * k] * mass * ca.dot(Jv[i], g)
-    # M at q₁ = 0: joint 1 moves every moving body rigidly about (along) a fixed axis, which
-    # maps velocities by the same rotation and leaves the kinetic energy unchanged, so
-    # M(q₁, q₂, …) = M(0, q₂, …) exactly, and M's expression is then free of q₁
-    q_m = ca.vertcat(ca.SX(0), q[1:]) if n > 1 else ca.SX.zeros(1)
-    upper = [[ca.SX(0) for _ in range(n)] for _ in range(n)]
-    for k, mass, Jv, w, I in _jacobians(chain, frames, q_m):
-        s_m, s_I = p[2 * k], p[2 * k + 1]
-        Iw = [I @ w_i if w_i is not None else None for w_i in w]
-        for i in range(k + 1):
-            for j in range(i, k + 1):
-                term = s_m * (mass * ca.dot(Jv[i], Jv[j]))
-                if w[i] is not None and w[j] is not None:
-                    term = term + s_I * ca.dot(w[i], Iw[j])
-                upper[i][j] = upper[i][j] + term
+    upper = _inertia_upper(chain, frames, q, p)
     M = ca.SX(n, n)
     for i in range(n):
         for j in range(i, n):
@@ -631,6 +671,8 @@ def urdf_model(path, *, joints=None, gravity=(0.0, 0.0, -9.81), name=None) -> Ro
     q = ca.SX.sym("q", n)
     p = ca.SX.sym("p", 2 * n)
     M, C, G, dq = _dynamics(chain, _frames(chain), q, p, gvec)
+    # common subexpressions merged (about half the instructions of M and C for 7 joints)
+    M, C, G = ca.cse(M), ca.cse(C), ca.cse(G)
     configuration = tuple(i for i in range(n) if ca.depends_on(M, q[i]))
     prefix = "flnn_" + re.sub(r"\W", "_", label)
     param_names = tuple(f"{kind}_scale_{link}" for link in chain.child_links
@@ -813,13 +855,17 @@ def evaluate_sx_intervals(function: ca.Function, boxes, *, arithmetic: str = "af
 
 
 # --------------------------------------------------------------------------- eigenvalue bounds
-def _verified_pd(A: np.ndarray, shift: np.ndarray) -> np.ndarray:
-    """True where A − shift·I (exact floats) is positive definite, by interval Cholesky."""
+def _verified_pd(A: np.ndarray, shift: np.ndarray, diagonal: np.ndarray) -> np.ndarray:
+    """True where A − shift·I − diag(diagonal) (exact floats) is positive definite.
+
+    Interval Cholesky: the exact pivots of the matrix lie in the outward-rounded intervals,
+    so positive lower ends prove every pivot positive.
+    """
     K, n, _ = A.shape
     L = [[None] * n for _ in range(n)]
     ok = np.ones(K, dtype=bool)
     for j in range(n):
-        d = Interval.point(A[:, j, j]) - Interval.point(shift)
+        d = Interval.point(A[:, j, j]) - (Interval.point(shift) + Interval.point(diagonal[:, j]))
         for k in range(j):
             d = d - L[j][k].square()
         ok &= d.lo > 0
@@ -833,15 +879,17 @@ def _verified_pd(A: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return ok
 
 
-def _lambda_min_lower(A: np.ndarray) -> np.ndarray:
-    """Rigorous lower bounds on λ_min of symmetric float matrices (K, n, n)."""
-    lam = np.linalg.eigvalsh(A)[:, 0]
-    scale = np.max(np.abs(A), axis=(1, 2)) * A.shape[1]
+def _lambda_min_lower(A: np.ndarray, diagonal: np.ndarray) -> np.ndarray:
+    """Rigorous lower bounds on λ_min(A − diag(diagonal)), A symmetric floats (K, n, n)."""
+    n = A.shape[1]
+    approx = A - diagonal[:, :, None] * np.eye(n)
+    lam = np.linalg.eigvalsh(approx)[:, 0]
+    scale = np.max(np.abs(approx), axis=(1, 2)) * n
     out = np.full(lam.shape, -np.inf)
     todo = np.ones(lam.shape, dtype=bool)
     for tau in (2.0**-40, 2.0**-30, 2.0**-20):
         shift = lam - tau * scale - 1e-300
-        ok = todo & _verified_pd(A, shift)
+        ok = todo & _verified_pd(A, shift, diagonal)
         out = np.where(ok, shift, out)
         todo &= ~ok
         if not todo.any():
@@ -862,8 +910,10 @@ def _box_eigen_bounds(M: ca.Function, lower: np.ndarray, upper: np.ndarray,
 
     M(x) = M₀ + Σ_k ε_k A_k + E with |E| ≤ e (affine forms); λ_min is concave and λ_max
     convex in ε, so their extremes over ε ∈ [−1, 1]^d sit at vertices; each vertex matrix
-    is formed in floats (its rounding bounded entrywise), its extreme eigenvalues verified by
-    interval Cholesky, and ‖E + rounding‖₂ ≤ its largest row sum is subtracted (Weyl).
+    is formed in floats (its rounding bounded entrywise by P together with E). With
+    Δ = diag(row sums of P), −Δ ⪯ M(x) − V(ε) ⪯ Δ, so λ_min(M(x)) ≥ min_v λ_min(V_v − Δ)
+    and λ_max(M(x)) ≤ max_v λ_max(V_v + Δ), each verified by interval Cholesky (a row with
+    small errors, as the light wrist rows, loses little: sharper than Weyl's ‖P‖∞).
     Beyond ``max_vertices`` vertices, M₀ alone with Σ|A_k| moved into E.
     """
     ops = _AffineOps(lower, upper)
@@ -892,14 +942,18 @@ def _box_eigen_bounds(M: ca.Function, lower: np.ndarray, upper: np.ndarray,
     signs = np.array(list(itertools.product((-1.0, 1.0), repeat=d))).reshape(-1, d)
     V = c[:, None] + np.einsum("vd,bdij->bvij", signs, a)
     rounding = up(2.0**-50 * (d + 1) * absolute)
-    P = up(e + rounding)
-    radius = up(np.max(np.sum(P, axis=2), axis=1))              # ‖P‖∞ ≥ ‖E‖₂
+    P = up(e + rounding)                           # |M(x) − V(ε)| ≤ P entrywise
+    # for symmetric E with |E| ≤ P: xᵀEx ≥ −Σ_ij P_ij|x_i||x_j| ≥ −Σ_i x_i² Σ_j P_ij (by
+    # 2|x_i||x_j| ≤ x_i² + x_j²), so −diag(row sums of P) ⪯ M(x) − V(ε) ⪯ diag(row sums)
+    shift = up(np.sum(P, axis=2))
+    shift = np.where(np.isfinite(shift), shift, np.inf)
     flat = V.reshape(-1, n, n)
-    lo_v = _lambda_min_lower(flat).reshape(B, -1)
-    hi_v = -_lambda_min_lower(-flat).reshape(B, -1)
-    lam_min = down_sub(np.min(lo_v, axis=1), radius)
-    lam_max = np.nextafter(np.max(hi_v, axis=1) + radius, np.inf)
-    bad = ~np.isfinite(radius)
+    per_vertex = np.repeat(shift, V.shape[1], axis=0)
+    bad = ~np.all(np.isfinite(shift), axis=1)
+    per_vertex = np.where(np.isfinite(per_vertex), per_vertex, 0.0)
+    lo_v = _lambda_min_lower(flat, per_vertex).reshape(B, -1)
+    hi_v = -_lambda_min_lower(-flat, per_vertex).reshape(B, -1)
+    lam_min, lam_max = np.min(lo_v, axis=1), np.max(hi_v, axis=1)
     return _Bounds(np.where(bad, -np.inf, lam_min), np.where(bad, np.inf, lam_max), split)
 
 
@@ -1303,7 +1357,7 @@ def check_skew_sampled(model: RobotModel, *, samples: int = 16, seed: int = 0,
         Md, C = (np.asarray(v) for v in f(qi, dqi, model.default_params))
         scale = np.linalg.norm(Md) + 2 * np.linalg.norm(C)
         worst = max(worst, abs(float(x @ (Md - 2 * C) @ x)) / (scale * (x @ x)))
-    ok = worst <= 1e-12
+    ok = bool(worst <= 1e-12)
     return Check(id, "(1)", "identity", "sampled", ok,
                  f"x^T (Mdot - 2C) x = 0 at {samples} random states, Mdot by forward "
                  f"differentiation of M: largest relative |x^T (Mdot - 2C) x| "
@@ -1359,20 +1413,20 @@ def check_inertia_bounds(bounds: InertiaBounds, model: RobotModel, lower=None, u
     conf = ", ".join(f"q{i + 1}" for i in model.configuration) or "no coordinate"
     where = (f"over {conf} and the box of the {len(model.param_names)} scale factors "
              f"({bounds.lam_min_M.boxes} + {bounds.lam_max_M.boxes} boxes)")
-    pd = lam_lo > 0
+    pd = bool(lam_lo > 0)
     converged = bounds.lam_min_M.converged and bounds.lam_max_M.converged
     return (
         Check(f"{id}.positive_definite", "(1)", "inequality", "interval", pd,
               f"M is positive definite {where}: lambda_min(M) >= {lam_lo:.6g} "
               f"(attained {-bounds.lam_min_M.sampled:.6g})" if pd else
               f"lambda_min(M) is not proved positive {where}: lower bound {lam_lo:.6g}"),
-        Check(f"{id}.bounds", "(11)", "bound", "interval", pd and math.isfinite(lam_hi),
+        Check(f"{id}.bounds", "(11)", "bound", "interval", bool(pd and math.isfinite(lam_hi)),
               f"{lam_lo:.6g} <= lambda(M) <= {lam_hi:.6g} {where}; attained "
               f"{-bounds.lam_min_M.sampled:.6g} and {bounds.lam_max_M.sampled:.6g}"
               f"{'' if converged else ' (budget reached before the gap)'}; m = {bounds.m:.6g}, "
               f"c0 = {bounds.c0:.6g}"),
         Check(f"{id}.sampled", "(11)", "bound", "sampled",
-              lam_lo <= worst_lo and worst_hi <= lam_hi,
+              bool(lam_lo <= worst_lo and worst_hi <= lam_hi),
               f"at {samples} random points of the configuration and parameter box the "
               f"eigenvalues of M lie in [{worst_lo:.6g}, {worst_hi:.6g}], inside "
               f"[{lam_lo:.6g}, {lam_hi:.6g}]" if lam_lo <= worst_lo and worst_hi <= lam_hi else
@@ -1457,7 +1511,7 @@ def check_against_pinocchio(model: RobotModel, path, *, gravity=(0.0, 0.0, -9.81
             ref = np.linalg.norm(theirs[key])
             worst[key] = max(worst[key], np.linalg.norm(ours[key] - theirs[key])
                              / max(ref, 1e-300))
-    ok = all(v <= rtol for v in worst.values())
+    ok = bool(all(v <= rtol for v in worst.values()))
     return Check(id, "(1)", "identity", "sampled", ok,
                  f"M, C, G agree with Pinocchio {pin.__version__} at {samples} random states: "
                  "largest relative differences "
