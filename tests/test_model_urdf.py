@@ -263,6 +263,9 @@ def test_masses_and_inertias(tmp_path):
     _raises(r"link a: inertia must be positive definite", path)
     path = _urdf(tmp_path, [_CHAIN_LINKS[0], ("a", 1.0, 0.05), _CHAIN_LINKS[2]], _CHAIN_JOINTS)
     _raises(r"link a: inertia must satisfy the triangle inequality", path)
+    path = _urdf(tmp_path, [_CHAIN_LINKS[0], ("a", 1e308, 0.01), ("b", 1e308, 0.01)],
+                 _CHAIN_JOINTS)
+    _raises(r"urdf arm.urdf: M or G is not finite at q = 0.7·1", path, gravity=(0, 0, -100))
     root = ET.parse(_urdf(tmp_path, _CHAIN_LINKS, _CHAIN_JOINTS)).getroot()
     link = root.find("link[@name='b']")
     link.remove(link.find("inertial"))

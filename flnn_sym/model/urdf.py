@@ -127,6 +127,13 @@ class UrdfChain:
         Joint limits from the file ((−inf, inf) where it gives none).
     xml : str
         The file's text with every joint axis normalised to unit length (what adam reads).
+    masses : tuple of tuple of (str, float)
+        Per body, (link, mass [kg]) of each of its links with an ``<inertial>``.
+    com : tuple of tuple of (float, float, float)
+        Per body, each such link's centre of mass in the link's axes [m].
+    inertia : tuple of tuple of tuple of float
+        Per body, each such link's rotational inertia about its centre of mass in the link's
+        axes, row-major 3×3 [kg m²].
 
     Notes
     -----
@@ -651,7 +658,8 @@ def urdf_model(path, *, joints=None, gravity=(0.0, 0.0, -9.81), name=None) -> Ro
     Raises
     ------
     ModelError
-        See :func:`read_urdf_chain`; also a gravity that is not three finite numbers.
+        See :func:`read_urdf_chain`; also a gravity that is not three finite numbers, and a
+        file whose numbers are so large that M or G overflows at q = 0 or 0.7·1.
 
     Notes
     -----
@@ -674,6 +682,12 @@ def urdf_model(path, *, joints=None, gravity=(0.0, 0.0, -9.81), name=None) -> Ro
     # common subexpressions merged (about half the instructions of M and C for 7 joints)
     M, C, G = ca.cse(M), ca.cse(C), ca.cse(G)
     configuration = tuple(i for i in range(n) if ca.depends_on(M, q[i]))
+    probe = ca.Function("probe", [q, p], [M, G])
+    for q0 in (np.zeros(n), np.full(n, 0.7)):
+        if not all(np.all(np.isfinite(np.asarray(v))) for v in probe(q0, np.ones(2 * n))):
+            raise ModelError(f"urdf {Path(chain.path).name}: M or G is not finite at q = "
+                             f"{q0[0]:g}·1; the masses, inertias, lengths and gravity must be "
+                             "of physical size")
     prefix = "flnn_" + re.sub(r"\W", "_", label)
     param_names = tuple(f"{kind}_scale_{link}" for link in chain.child_links
                         for kind in ("m", "I"))
