@@ -925,9 +925,10 @@ def _box_eigen_bounds(M: ca.Function, lower: np.ndarray, upper: np.ndarray,
     M(x) = M₀ + Σ_k ε_k A_k + E with |E| ≤ e (affine forms); λ_min is concave and λ_max
     convex in ε, so their extremes over ε ∈ [−1, 1]^d sit at vertices; each vertex matrix
     is formed in floats (its rounding bounded entrywise by P together with E). With
-    Δ = diag(row sums of P), −Δ ⪯ M(x) − V(ε) ⪯ Δ, so λ_min(M(x)) ≥ min_v λ_min(V_v − Δ)
-    and λ_max(M(x)) ≤ max_v λ_max(V_v + Δ), each verified by interval Cholesky (a row with
-    small errors, as the light wrist rows, loses little: sharper than Weyl's ‖P‖∞).
+    Δ = diag(Σ_j P_ij t_j/t_i) for a positive t, −Δ ⪯ M(x) − V(ε) ⪯ Δ, so
+    λ_min(M(x)) ≥ min_v λ_min(V_v − Δ) and λ_max(M(x)) ≤ max_v λ_max(V_v + Δ), each
+    verified by interval Cholesky; t = 1 and t along M₀'s extreme eigenvector (loss about
+    vᵀPv) are both tried (each sharper than Weyl's ‖P‖∞).
     Beyond ``max_vertices`` vertices, M₀ alone with Σ|A_k| moved into E.
     """
     ops = _AffineOps(lower, upper)
@@ -957,18 +958,28 @@ def _box_eigen_bounds(M: ca.Function, lower: np.ndarray, upper: np.ndarray,
     V = c[:, None] + np.einsum("vd,bdij->bvij", signs, a)
     rounding = up(2.0**-50 * (d + 1) * absolute)
     P = up(e + rounding)                           # |M(x) − V(ε)| ≤ P entrywise
-    # for symmetric E with |E| ≤ P: xᵀEx ≥ −Σ_ij P_ij|x_i||x_j| ≥ −Σ_i x_i² Σ_j P_ij (by
-    # 2|x_i||x_j| ≤ x_i² + x_j²), so −diag(row sums of P) ⪯ M(x) − V(ε) ⪯ diag(row sums)
-    shift = up(np.sum(P, axis=2))
-    shift = np.where(np.isfinite(shift), shift, np.inf)
+    # for symmetric E with |E| ≤ P and any t > 0: xᵀEx ≥ −Σ_ij P_ij|x_i||x_j| ≥
+    # −Σ_i x_i² Σ_j P_ij t_j/t_i (by 2|x_i||x_j| ≤ x_i² t_j/t_i + x_j² t_i/t_j), so
+    # −Δ(t) ⪯ M(x) − V(ε) ⪯ Δ(t) with Δ(t) = diag(Σ_j P_ij t_j/t_i). Two t, the better
+    # bound kept: t = 1 (row sums) and the modulus of M₀'s extreme eigenvector v (floored at
+    # 0.1 of its largest entry), for which vᵀΔ(t)v ≈ vᵀPv, the least first-order loss.
+    _, vectors = np.linalg.eigh(np.where(np.isfinite(c), c, 0.0))
     flat = V.reshape(-1, n, n)
-    per_vertex = np.repeat(shift, V.shape[1], axis=0)
-    bad = ~np.all(np.isfinite(shift), axis=1)
-    per_vertex = np.where(np.isfinite(per_vertex), per_vertex, 0.0)
-    lo_v = _lambda_min_lower(flat, per_vertex).reshape(B, -1)
-    hi_v = -_lambda_min_lower(-flat, per_vertex).reshape(B, -1)
-    lam_min, lam_max = np.min(lo_v, axis=1), np.max(hi_v, axis=1)
-    return _Bounds(np.where(bad, -np.inf, lam_min), np.where(bad, np.inf, lam_max), split)
+    bound = {"min": np.full(B, -np.inf), "max": np.full(B, np.inf)}
+    for (end, column), floor in itertools.product((("min", 0), ("max", -1)), (1.0, 0.1)):
+        t = np.abs(vectors[:, :, column])
+        t = np.maximum(t, floor * np.max(t, axis=1, keepdims=True))
+        ratio = up(t[:, None, :] / np.nextafter(t[:, :, None], 0.0))        # ≥ t_j / t_i
+        shift = up(np.sum(up(P * ratio), axis=2))
+        bad = ~np.all(np.isfinite(shift), axis=1)
+        per_vertex = np.repeat(np.where(bad[:, None], 0.0, shift), V.shape[1], axis=0)
+        if end == "min":
+            v = np.min(_lambda_min_lower(flat, per_vertex).reshape(B, -1), axis=1)
+            bound[end] = np.maximum(bound[end], np.where(bad, -np.inf, v))
+        else:
+            v = np.max(-_lambda_min_lower(-flat, per_vertex).reshape(B, -1), axis=1)
+            bound[end] = np.minimum(bound[end], np.where(bad, np.inf, v))
+    return _Bounds(bound["min"], bound["max"], split)
 
 
 def eigen_bounds(M: ca.Function, lower, upper, *, rtol: float = BOUND_RTOL,
