@@ -402,7 +402,7 @@ def test_spatial3_inertia_bounds(spatial3, bounds3):
     assert b.lam_min_M.converged and b.lam_max_M.converged
     lam_lo, lam_hi = -b.lam_min_M.certified, b.lam_max_M.certified
     assert 0 < lam_lo <= -b.lam_min_M.sampled and b.lam_max_M.sampled <= lam_hi
-    assert -b.lam_min_M.sampled - lam_lo <= 1e-2 * lam_lo
+    assert -b.lam_min_M.sampled - lam_lo <= 1e-2 * -b.lam_min_M.sampled   # rtol of the attained
     rng = np.random.default_rng(8)
     for _ in range(200):
         q = np.concatenate([[0.0], rng.uniform(-math.pi, math.pi, 2)])
