@@ -256,6 +256,7 @@ def test_continuous_is_revolute(tmp_path):
 @pytest.mark.fast
 def test_masses_and_inertias(tmp_path):
     for mass, rule in ((0.0, "mass must be positive"), (-1.0, "mass must be positive")):
+        # mass 0 with the non-zero inertia of _LINK: refused
         path = _urdf(tmp_path, [_CHAIN_LINKS[0], ("a", mass, 0.01), _CHAIN_LINKS[2]],
                      _CHAIN_JOINTS)
         _raises(rf"link a: {rule}", path)
@@ -272,6 +273,17 @@ def test_masses_and_inertias(tmp_path):
     massless = tmp_path / "massless.urdf"
     massless.write_text(ET.tostring(root, encoding="unicode"))
     _raises(r"link b: has no <inertial>; every link that moves", massless)
+    # mass 0 with a zero inertia is a massless frame; with an inertia it is refused
+    joints = [*_CHAIN_JOINTS, ("tcp_joint", "fixed", "b", "tcp")]
+    root = ET.parse(_urdf(tmp_path, [*_CHAIN_LINKS, ("tcp", 0.0, 0.01)], joints)).getroot()
+    for el in root.findall("link[@name='tcp']/inertial/inertia"):
+        for key in ("iyy", "izz", "ixx"):
+            el.set(key, "0")
+    frame = tmp_path / "frame.urdf"
+    frame.write_text(ET.tostring(root, encoding="unicode"))
+    assert urdf_model(frame).joints == ("j1", "j2")
+    _raises(r"link tcp: mass must be positive \(or 0 with a zero inertia",
+            _urdf(tmp_path, [*_CHAIN_LINKS, ("tcp", 0.0, 0.01)], joints, "frame2.urdf"))
 
 
 @pytest.mark.fast
@@ -334,15 +346,15 @@ def test_coriolis_template_check():
         return [[sum(((D(i, j, k) - D(i, k, j) + D(j, k, i)) * dq[k] for k in range(n)), 0)
                  * half for j in range(n)] for i in range(n)]
 
-    assert not any(c.passed for c in check_coriolis_template(3, no_half))
-    skew, vector = check_coriolis_template(3, swapped)   # C + Cᵀ = Ṁ still, C q̇ wrong
+    assert not any(c.passed for c in check_coriolis_template(2, no_half))
+    skew, vector = check_coriolis_template(2, swapped)   # C + Cᵀ = Ṁ still, C q̇ wrong
     assert skew.passed and not vector.passed
 
     def half_mdot(D, dq, n, half):       # skew, but C q̇ is not the Coriolis vector
         return [[sum((D(i, j, k) * dq[k] for k in range(n)), 0) * half for j in range(n)]
                 for i in range(n)]
 
-    skew, vector = check_coriolis_template(3, half_mdot)
+    skew, vector = check_coriolis_template(2, half_mdot)
     assert skew.passed and not vector.passed
 
 

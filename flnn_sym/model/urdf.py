@@ -233,18 +233,21 @@ def _inertial(link, name: str):
     if mass_el is None:
         raise ModelError(f"link {name}: <inertial> must have a <mass>")
     mass = _attr_float(mass_el, "value", f"link {name} mass")
-    if not mass > 0:
-        raise ModelError(f"link {name}: mass must be positive, got {mass:g}")
-    origin = inertial.find("origin")
-    xyz = _floats(None if origin is None else origin.get("xyz"), 3,
-                  f"link {name} inertial origin xyz", "0 0 0")
-    rpy = _floats(None if origin is None else origin.get("rpy"), 3,
-                  f"link {name} inertial origin rpy", "0 0 0")
     el = inertial.find("inertia")
     if el is None:
         raise ModelError(f"link {name}: <inertial> must have an <inertia>")
     v = {k: _attr_float(el, k, f"link {name} inertia")
          for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    if mass == 0 and not any(v.values()):
+        return None                    # a massless frame (mass 0 and a zero inertia)
+    if not mass > 0:
+        raise ModelError(f"link {name}: mass must be positive (or 0 with a zero inertia, a "
+                         f"massless frame), got {mass:g}")
+    origin = inertial.find("origin")
+    xyz = _floats(None if origin is None else origin.get("xyz"), 3,
+                  f"link {name} inertial origin xyz", "0 0 0")
+    rpy = _floats(None if origin is None else origin.get("rpy"), 3,
+                  f"link {name} inertial origin rpy", "0 0 0")
     I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
                   [v["ixz"], v["iyz"], v["izz"]]])
     if not _positive_definite_exact(I):
@@ -291,7 +294,8 @@ def read_urdf_chain(path, joints=None) -> UrdfChain:
     Notes
     -----
     A ``continuous`` joint is a revolute joint without limits. Links without
-    ``<inertial>`` are massless frames; every moving body must have mass.
+    ``<inertial>``, or with mass 0 and a zero inertia, are massless frames; every moving
+    body must have mass.
     """
     file = Path(path)
     if not file.is_file():
