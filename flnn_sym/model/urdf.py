@@ -57,9 +57,10 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
-import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.rings import ring
 
-from ..checks import Check, format_residual, prove_zero_exact
+from ..checks import Check, format_residual
 from ..inertia import Extreme, InertiaBounds
 from ..proof.intervals import Affine, Interval, up
 from .base import ModelError, RobotModel, model_functions_from
@@ -487,7 +488,7 @@ def christoffel(D, dq, n: int, half):
     n : int
         Number of joints.
     half : scalar
-        The number ½ in the arithmetic of ``D`` (0.5 for SX, ``sympy.Rational(1, 2)``).
+        The number ½ in the arithmetic of ``D`` (0.5 for SX, QQ(1, 2) in a polynomial ring).
 
     Returns
     -------
@@ -497,7 +498,7 @@ def christoffel(D, dq, n: int, half):
     Notes
     -----
     The same function builds the model's C (in SX) and the template whose skew and
-    Coriolis-vector identities :func:`check_coriolis_template` proves (in SymPy).
+    Coriolis-vector identities :func:`check_coriolis_template` proves (in exact polynomial arithmetic).
     """
     return [[sum(((D(i, j, k) + D(i, k, j) - D(j, k, i)) * dq[k] for k in range(n)),
                  0 * half) * half for j in range(n)] for i in range(n)]
@@ -1294,7 +1295,7 @@ def check_coriolis_template(n: int, template=christoffel, *,
     n : int
         Number of joints.
     template : callable
-        ``template(D, dq, n, half)`` as :func:`christoffel`.
+        ``template(D, dq, n, half)`` as :func:`christoffel` (called with polynomials).
     id : str
         Prefix of the two check identifiers (``.skew``, ``.vector``).
 
@@ -1304,8 +1305,9 @@ def check_coriolis_template(n: int, template=christoffel, *,
         ``identity``, ``symbolic``: with ∂M_ij/∂q_k = d_ijk independent symbols symmetric
         in (i, j), N = Ṁ − 2C with Ṁ_ij = Σ_k d_ijk q̇_k satisfies N + Nᵀ = 0, and
         (C q̇)_i = Σ_jk d_ijk q̇_j q̇_k − ½ Σ_jk d_jki q̇_j q̇_k (the Coriolis and centripetal
-        terms of Lagrange's equations), both expanded to 0 by
-        :func:`flnn_sym.checks.prove_zero_exact`.
+        terms of Lagrange's equations), both decided exactly in the polynomial ring
+        Q[d, q̇] (SymPy's ``sympy.polys.rings``, where a polynomial is 0 only if every
+        coefficient is).
 
     Notes
     -----
@@ -1313,23 +1315,25 @@ def check_coriolis_template(n: int, template=christoffel, *,
     whose ∂M/∂q is symmetric in (i, j) structurally and whose C is this template applied
     to it (:func:`_dynamics`).
     """
-    dq = sp.symbols(f"dq1:{n + 1}", real=True)
-    d = {(i, j, k): sp.Symbol(f"d_{i + 1}{j + 1}{k + 1}", real=True)
-         for i in range(n) for j in range(i, n) for k in range(n)}
+    keys = [(i, j, k) for i in range(n) for j in range(i, n) for k in range(n)]
+    names = [f"d_{i + 1}_{j + 1}_{k + 1}" for i, j, k in keys] + [f"dq{k + 1}" for k in range(n)]
+    R, *gens = ring(",".join(names), QQ)          # exact polynomials over the rationals
+    d = dict(zip(keys, gens[:len(keys)], strict=True))
+    dq = gens[len(keys):]
 
     def D(i, j, k):
         return d[(min(i, j), max(i, j), k)]
 
-    C = sp.Matrix(template(D, dq, n, sp.Rational(1, 2)))
-    Mdot = sp.Matrix(n, n, lambda i, j: sum(D(i, j, k) * dq[k] for k in range(n)))
-    N = Mdot - 2 * C
-    skew = prove_zero_exact(N + N.T)
-    v = sp.Matrix(dq)
-    lagrange = sp.Matrix([sum(D(i, j, k) * dq[j] * dq[k] for j in range(n) for k in range(n))
-                          - sp.Rational(1, 2) * sum(D(j, k, i) * dq[j] * dq[k]
-                                                    for j in range(n) for k in range(n))
-                          for i in range(n)])
-    vector = prove_zero_exact(C * v - lagrange)
+    half = R(QQ(1, 2))
+    C = template(D, dq, n, half)
+    N = [[sum((D(i, j, k) * dq[k] for k in range(n)), R(0)) - 2 * C[i][j] for j in range(n)]
+         for i in range(n)]
+    skew = all(N[i][j] + N[j][i] == 0 for i in range(n) for j in range(n))
+    lagrange = [sum((D(i, j, k) * dq[j] * dq[k] for j in range(n) for k in range(n)), R(0))
+                - half * sum((D(j, k, i) * dq[j] * dq[k] for j in range(n) for k in range(n)),
+                             R(0)) for i in range(n)]
+    vector = all(sum((C[i][j] * dq[j] for j in range(n)), R(0)) - lagrange[i] == 0
+                 for i in range(n))
     return (
         Check(f"{id}.skew", "(1)", "identity", "symbolic", skew,
               "Mdot - 2C is skew-symmetric: (Mdot - 2C) + (Mdot - 2C)^T expands to 0 for the "
