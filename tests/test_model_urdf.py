@@ -159,13 +159,18 @@ def test_inverse_times_M_is_identity(arm7):
 
 @pytest.mark.skipif(importlib.util.find_spec("example_robot_data") is None,
                     reason="example-robot-data is not installed")
-def test_panda_from_example_robot_data():  # pragma: no cover - optional package
-    from example_robot_data.robots_loader import PandaLoader
+@pytest.mark.parametrize("name, joints", [
+    ("panda", [f"panda_joint{i}" for i in range(1, 8)]),      # the fingers are held at 0
+    ("ur5", None),
+])
+def test_example_robot_data_arms(name, joints):  # pragma: no cover - optional package
+    from example_robot_data import load_full
 
-    path = PandaLoader().df_path
-    joints = [f"panda_joint{i}" for i in range(1, 8)]
+    path = load_full(name)[2]
     model = urdf_model(path, joints=joints)
-    assert check_against_pinocchio(model, path, samples=3).passed
+    assert model.n == (7 if name == "panda" else 6)
+    check = check_against_pinocchio(model, path, samples=3)
+    assert check.passed, check.detail
 
 
 # --------------------------------------------------------------------------- bad files

@@ -48,7 +48,6 @@ import hashlib
 import itertools
 import math
 import re
-import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from fractions import Fraction
@@ -498,7 +497,8 @@ def christoffel(D, dq, n: int, half):
     Notes
     -----
     The same function builds the model's C (in SX) and the template whose skew and
-    Coriolis-vector identities :func:`check_coriolis_template` proves (in exact polynomial arithmetic).
+    Coriolis-vector identities :func:`check_coriolis_template` proves (in exact polynomial
+    arithmetic).
     """
     return [[sum(((D(i, j, k) + D(i, k, j) - D(j, k, i)) * dq[k] for k in range(n)),
                  0 * half) * half for j in range(n)] for i in range(n)]
@@ -1607,17 +1607,3 @@ def urdf_checks(path, *, joints=None, gravity=(0.0, 0.0, -9.81), lower=None, upp
     except ImportError:
         pass
     return tuple(out)
-
-
-def _measure(name: str, repeats: int = 200) -> dict:  # pragma: no cover - used by hand
-    t0 = time.perf_counter()
-    model = urdf_model(robot_path(name))
-    built = time.perf_counter() - t0
-    f = model.functions
-    q = np.linspace(0.1, 0.7, model.n)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        f.M(q, model.default_params)
-        f.C(q, q, model.default_params)
-        f.G(q, model.default_params)
-    return {"build_s": built, "MCG_s": (time.perf_counter() - t0) / repeats}
