@@ -377,10 +377,11 @@ def test_mass_property_check():
 def test_sx_intervals_enclose_the_function(arithmetic):
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     out = ca.vertcat(ca.sin(x) * ca.cos(y) / (2 + y * y), ca.sqrt(1 + x * x) - 2 * x,
-                     ca.fabs(x - y) + ca.exp(0.3 * y), 1 / (3 + x))
+                     ca.fabs(x - y) + ca.exp(0.3 * y), 1 / (3 + x), x**3 - y**4 + x**-2,
+                     ca.fmin(x, y) * ca.fmax(x, 2 * y))
     f = ca.Function("f", [x, y], [out, ca.SX(2, 1)])          # structural zeros
     rng = np.random.default_rng(7)
-    centre = rng.uniform(-2, 2, (50, 2))
+    centre = rng.uniform(0.5, 2, (50, 2)) * rng.choice([-1, 1], (50, 2))   # x away from 0
     lo, hi = centre - 0.3, centre + 0.3
     iv, zero = evaluate_sx_intervals(f, (lo, hi), arithmetic=arithmetic)
     assert np.all(zero.lo == 0) and np.all(zero.hi == 0)
@@ -390,6 +391,8 @@ def test_sx_intervals_enclose_the_function(arithmetic):
         assert np.all(iv.lo[:, :, 0] <= values) and np.all(values <= iv.hi[:, :, 0])
     with pytest.raises(ValueError, match="operation atan2 has no interval enclosure"):
         evaluate_sx_intervals(ca.Function("g", [x, y], [ca.atan2(x, y)]), ([[0, 1]], [[1, 2]]))
+    with pytest.raises(ValueError, match="operation "):        # a non-integer power
+        evaluate_sx_intervals(ca.Function("h", [x, y], [x**0.3, x**y]), ([[1, 1]], [[2, 2]]))
     with pytest.raises(ValueError, match="boxes: lower must be <= upper"):
         evaluate_sx_intervals(f, ([[1.0, 0.0]], [[0.0, 1.0]]))
 

@@ -749,6 +749,11 @@ class _IntervalOps:
     def interval(x):
         return x
 
+    @staticmethod
+    def extreme(largest, x, y):
+        pick = np.maximum if largest else np.minimum
+        return Interval(pick(x.lo, y.lo), pick(x.hi, y.hi))
+
 
 class _AffineOps(_IntervalOps):
     def __init__(self, lower, upper):
@@ -783,6 +788,11 @@ class _AffineOps(_IntervalOps):
     def interval(x):
         return x.interval()
 
+    @staticmethod
+    def extreme(largest, x, y):
+        return Affine.from_interval(_IntervalOps.extreme(largest, x.interval(), y.interval()),
+                                    x.n)
+
 
 def _run_sx(function: ca.Function, ops):
     """Run an SX function's instruction list in ``ops``; one value per output nonzero."""
@@ -804,6 +814,10 @@ def _run_sx(function: ca.Function, ops):
         elif op in _BINARY:
             a, b = function.instruction_input(k)
             work[function.instruction_output(k)[0]] = ops.binary(_BINARY[op], work[a], work[b])
+        elif op in (ca.OP_FMIN, ca.OP_FMAX):
+            a, b = function.instruction_input(k)
+            work[function.instruction_output(k)[0]] = ops.extreme(op == ca.OP_FMAX, work[a],
+                                                                  work[b])
         elif op in _UNARY:
             a = function.instruction_input(k)[0]
             work[function.instruction_output(k)[0]] = ops.apply(_UNARY[op], work[a])
@@ -820,7 +834,7 @@ def evaluate_sx_intervals(function: ca.Function, boxes, *, arithmetic: str = "af
     ----------
     function : casadi.Function
         An SX function (``is_a("SXFunction")``) of + − × ÷, neg, sq, twice, 1/x, sin, cos,
-        sqrt, fabs and exp.
+        sqrt, fabs, exp, fmin and fmax (CasADi writes integer powers with sq and ×).
     boxes : (lower, upper)
         Two (B, N) arrays: per box, bounds of every input nonzero, inputs in order
         (N = Σ ``function.nnz_in(i)``); a coordinate with lower = upper is that float.
