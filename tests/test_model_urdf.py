@@ -27,9 +27,9 @@ from flnn_sym.model.urdf import (
     evaluate_sx_intervals,
     read_urdf_chain,
     robot_path,
-    urdf_checks,
     urdf_inertia_bounds,
     urdf_model,
+    urdf_stage,
 )
 
 pin = pytest.importorskip("pinocchio")
@@ -449,10 +449,13 @@ def test_inertia_bound_checks_catch_wrong_bounds(spatial3, bounds3):
         urdf_inertia_bounds(spatial3, np.zeros(6), np.ones(6))
 
 
-def test_urdf_checks_all_pass():
-    checks = urdf_checks(robot_path("spatial3"), rtol=1e-2, samples=4)
-    assert all(c.passed for c in checks), [c.detail for c in checks if not c.passed]
-    methods = {c.id: c.method for c in checks}
+def test_urdf_stage_all_checks_pass():
+    stage = urdf_stage(robot_path("spatial3"), rtol=1e-2, samples=4)
+    assert stage.passed, [c.detail for c in stage.checks if not c.passed]
+    methods = {c.id: c.method for c in stage.checks}
     assert methods["urdf.coriolis.skew"] == "symbolic"
     assert methods["urdf.skew_sampled"] == methods["urdf.pinocchio"] == "sampled"
     assert methods["urdf.inertia.positive_definite"] == "interval"
+    assert "| elbow | revolute | forearm, tool | 1.6 |" in stage.markdown
+    assert len(stage.checks) == 10                     # urdf_checks' list, Pinocchio last
+    assert stage.checks[-1].id == "urdf.pinocchio"

@@ -59,7 +59,8 @@ import numpy as np
 from sympy.polys.domains import QQ
 from sympy.polys.rings import ring
 
-from ..checks import Check, format_residual
+from ..checks import Check, StageResult, format_residual
+from ..document import Checks, Heading, Paragraph, Table, prose
 from ..inertia import Extreme, InertiaBounds
 from ..proof.intervals import Affine, Interval, up
 from .base import ModelError, RobotModel, model_functions_from
@@ -82,6 +83,7 @@ __all__ = [
     "check_inertia_bounds",
     "check_against_pinocchio",
     "urdf_checks",
+    "urdf_stage",
     "BOUND_RTOL",
     "PINOCCHIO_RTOL",
 ]
@@ -1350,12 +1352,12 @@ def check_coriolis_template(n: int, template=christoffel, *,
                  for i in range(n))
     return (
         Check(f"{id}.skew", "(1)", "identity", "symbolic", skew,
-              "Mdot - 2C is skew-symmetric: (Mdot - 2C) + (Mdot - 2C)^T expands to 0 for the "
-              f"Christoffel template with independent dM_ij/dq_k (n = {n})"
-              if skew else "(Mdot - 2C) + (Mdot - 2C)^T does not expand to 0"),
+              "Mdot - 2C is skew-symmetric: (Mdot - 2C) + (Mdot - 2C)^T is the zero polynomial "
+              f"for the Christoffel template with independent dM_ij/dq_k (n = {n})"
+              if skew else "(Mdot - 2C) + (Mdot - 2C)^T is not the zero polynomial"),
         Check(f"{id}.vector", "(1)", "identity", "symbolic", vector,
-              "C dq = Mdot dq - 1/2 d(dq^T M dq)/dq (Lagrange's equations) expands to 0 for "
-              f"the Christoffel template (n = {n})"
+              "C dq = Mdot dq - 1/2 d(dq^T M dq)/dq (Lagrange's equations), an identity of "
+              f"polynomials for the Christoffel template (n = {n})"
               if vector else "C dq differs from Mdot dq - 1/2 d(dq^T M dq)/dq"),
     )
 
@@ -1604,6 +1606,12 @@ def urdf_checks(path, *, joints=None, gravity=(0.0, 0.0, -9.81), lower=None, upp
     -----
     Builds the model with :func:`urdf_model`.
     """
+    return _checks_and_bounds(path, joints, gravity, lower, upper, q_lower, q_upper, rtol,
+                              max_boxes, samples, seed)[0]
+
+
+def _checks_and_bounds(path, joints, gravity, lower, upper, q_lower, q_upper, rtol, max_boxes,
+                       samples, seed):
     chain = read_urdf_chain(path, joints)
     model = urdf_model(path, joints=joints, gravity=gravity)
     q = ca.SX.sym("q", model.n)
@@ -1620,4 +1628,74 @@ def urdf_checks(path, *, joints=None, gravity=(0.0, 0.0, -9.81), lower=None, upp
                                            seed=seed))
     except ImportError:
         pass
-    return tuple(out)
+    return tuple(out), chain, model, bounds
+
+
+def urdf_stage(path, *, joints=None, gravity=(0.0, 0.0, -9.81), lower=None, upper=None,
+               q_lower=None, q_upper=None, rtol: float = BOUND_RTOL, max_boxes: int = 20_000,
+               samples: int = 8, seed: int = 0) -> StageResult:
+    """The derivation document of a URDF arm: its bodies, its inertia bounds, its checks.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The URDF file.
+    joints : sequence of str or None
+        As :func:`urdf_model`.
+    gravity : sequence of 3 float
+        As :func:`urdf_model`.
+    lower, upper : sequence of float or None
+        The parameter box (None: the URDF's own values).
+    q_lower, q_upper : sequence of float or None
+        Joint ranges of the inertia bounds (None: all angles).
+    rtol : float
+        Relative gap of the inertia bounds.
+    max_boxes : int
+        Box budget of each extreme.
+    samples : int
+        Random states of the sampled checks.
+    seed : int
+        Seed of the samples.
+
+    Returns
+    -------
+    StageResult
+        ``name="urdf"``: a table of the moving bodies and their parameters, the table of the
+        inertia bounds and the checks of :func:`urdf_checks`.
+
+    Notes
+    -----
+    Pure: it reads the file and writes nothing.
+    """
+    checks, chain, model, b = _checks_and_bounds(path, joints, gravity, lower, upper, q_lower,
+                                                 q_upper, rtol, max_boxes, samples, seed)
+    p_lo = model.params(model.default_params if lower is None else lower)
+    p_hi = model.params(model.default_params if upper is None else upper)
+    bodies = tuple(
+        (name, kind, ", ".join(link for link, _ in chain.masses[k]),
+         f"{sum(m for _, m in chain.masses[k]):.6g}",
+         f"[{p_lo[2 * k]:g}, {p_hi[2 * k]:g}]", f"[{p_lo[2 * k + 1]:g}, {p_hi[2 * k + 1]:g}]")
+        for k, (name, kind) in enumerate(zip(model.joints, model.joint_types, strict=True)))
+    conf = ", ".join(f"q{i + 1}" for i in model.configuration) or "no coordinate"
+    lam_lo, lam_hi = -b.lam_min_M.certified, b.lam_max_M.certified
+    blocks = (
+        Heading(2, f"The arm {model.name} from its URDF", "urdf"),
+        Paragraph(prose(f"{model.source}. Each moving body k has a mass scale $s_{{m,k}}$ and "
+                        "an inertia scale $s_{I,k}$: its links' masses and rotational "
+                        "inertias about their centres of mass are multiplied by them, the "
+                        "centres of mass stay; $M$, $C$, $G$ are linear in "
+                        "$p = (s_{m,1}, s_{I,1}, \\dots)$. $C$ comes from the Christoffel "
+                        f"symbols of $M$. $M$ depends on {conf}.")),
+        Table(("joint", "type", "links", "mass [kg]", "s_m", "s_I"), bodies),
+        Table(("quantity", "proved", "attained", "boxes"), (
+            ("min lambda_min(M)", f"{lam_lo:.9g} (lower bound)",
+             f"{-b.lam_min_M.sampled:.9g}", f"{b.lam_min_M.boxes}"),
+            ("max lambda_max(M)", f"{lam_hi:.9g} (upper bound)", f"{b.lam_max_M.sampled:.9g}",
+             f"{b.lam_max_M.boxes}"),
+            ("m = 1/max lambda_max(M)", f"{b.m:.9g} (lower bound)", f"{b.m_sampled:.9g}", ""),
+            ("c0 >= max ||I - M^-1||_F", f"{b.c0:.9g} (upper bound)",
+             f"{b.c0_sampled:.9g}", ""))),
+        Heading(3, "Checks", "urdf-checks"),
+        Checks(tuple(checks)),
+    )
+    return StageResult(name="urdf", blocks=blocks, checks=tuple(checks))
