@@ -459,21 +459,11 @@ def read_urdf_chain(path, joints=None) -> UrdfChain:
 
 
 def _branch_link(path_a, path_b, parent_link, root_link) -> str:
-    common = 0
-    for x, y in zip(path_a, path_b, strict=False):
-        if x != y:
-            break
-        common += 1
-    return root_link if common == 0 else _child_of_joint(path_a[common - 1], parent_link,
-                                                         path_a, path_b)
-
-
-def _child_of_joint(joint, parent_link, path_a, path_b) -> str:
-    # the parent link of the first joints that differ is where the paths part
+    """The link where two root paths of joints part: the parent of their first difference."""
     for x, y in zip(path_a, path_b, strict=False):
         if x != y:
             return parent_link[x]
-    return parent_link[joint]
+    return root_link if not path_a else parent_link[path_a[-1]]
 
 
 # --------------------------------------------------------------------------- the model
@@ -527,8 +517,8 @@ def _axes(chain: UrdfChain) -> list[np.ndarray]:
             for n in chain.joints]
 
 
-def _jacobians(chain: UrdfChain, frames, q):
-    """Per moving link: (k, mass, J_v columns, joint axes in the link's axes, inertia)."""
+def _com_jacobians(chain: UrdfChain, frames, q):
+    """Per moving link with mass: (body k, mass, J_v columns of its centre of mass, world)."""
     n = chain.n
     axes = _axes(chain)
     poses = {link: fk(q) for link, fk in frames.items()}
@@ -540,15 +530,11 @@ def _jacobians(chain: UrdfChain, frames, q):
     revolute = [t == "revolute" for t in chain.joint_types]
     out = []
     for k in range(n):
-        for (link, mass), com, inertia in zip(chain.masses[k], chain.com[k], chain.inertia[k],
-                                              strict=True):
+        for (link, mass), com in zip(chain.masses[k], chain.com[k], strict=True):
             H = poses[link]
-            R = H[:3, :3]
-            c = H[:3, 3] + R @ ca.DM(com)
-            Jv = [ca.cross(z[i], c - o[i]) if revolute[i] else z[i] for i in range(k + 1)]
-            # joint axes in the link's axes: J_ωᵀ R I Rᵀ J_ω = (Rᵀ z)ᵀ I (Rᵀ z)
-            w = [R.T @ z[i] if revolute[i] else None for i in range(k + 1)]
-            out.append((k, mass, Jv, w, ca.DM(np.reshape(inertia, (3, 3)))))
+            c = H[:3, 3] + H[:3, :3] @ ca.DM(com)
+            out.append((k, mass, [ca.cross(z[i], c - o[i]) if revolute[i] else z[i]
+                                  for i in range(k + 1)]))
     return out
 
 
@@ -608,7 +594,7 @@ def _dynamics(chain: UrdfChain, frames, q, p, gravity):
     n = chain.n
     g = ca.DM(gravity)
     G = [ca.SX(0) for _ in range(n)]
-    for k, mass, Jv, _, _ in _jacobians(chain, frames, q):
+    for k, mass, Jv in _com_jacobians(chain, frames, q):
         for i in range(k + 1):
             G[i] = G[i] - p[2 * k] * mass * ca.dot(Jv[i], g)
     upper = _inertia_upper(chain, frames, q, p)
