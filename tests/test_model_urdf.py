@@ -259,6 +259,26 @@ def test_continuous_is_revolute(tmp_path):
 
 
 @pytest.mark.fast
+def test_prismatic_joint_agrees_with_pinocchio(tmp_path):
+    links = [*_CHAIN_LINKS, ("c", 0.7, 0.01)]
+    path = _urdf(tmp_path, links, [*_CHAIN_JOINTS, ("j3", "prismatic", "b", "c")])
+    # sliding along the revolute axes (y) leaves M unchanged: q3 is not a coordinate of M
+    assert urdf_model(path).configuration == (1,)
+    root = ET.parse(path).getroot()
+    root.find("joint[@name='j3']/axis").set("xyz", "1 0 0")
+    path.write_text(ET.tostring(root, encoding="unicode"))
+    model = urdf_model(path)
+    assert model.joint_types == ("revolute", "revolute", "prismatic")
+    assert model.configuration == (1, 2)
+    check = check_against_pinocchio(model, path, samples=4)
+    assert check.passed, check.detail
+    with pytest.raises(ModelError, match="q range of joint j3: must be finite"):
+        urdf_inertia_bounds(model)
+    b = urdf_inertia_bounds(model, q_lower=[0, -3.2, -0.2], q_upper=[0, 3.2, 0.3], rtol=1e-2)
+    assert 0 < -b.lam_min_M.certified <= -b.lam_min_M.sampled
+
+
+@pytest.mark.fast
 def test_masses_and_inertias(tmp_path):
     for mass, rule in ((0.0, "mass must be positive"), (-1.0, "mass must be positive")):
         # mass 0 with the non-zero inertia of _LINK: refused
