@@ -13,8 +13,11 @@ import numpy as np
 import pytest
 
 from flnn_sym.certify.inertia import Extreme, InertiaBounds
+from flnn_sym.certify.urdf_inertia import eigen_bounds, urdf_inertia_bounds
+from flnn_sym.derivation.urdf_document import urdf_stage
 from flnn_sym.model.base import ModelError, RobotModel, model_functions_from
-from flnn_sym.model.urdf import (
+from flnn_sym.model.urdf import christoffel, read_urdf_chain, robot_path, urdf_model
+from flnn_sym.model.urdf_checks import (
     check_against_pinocchio,
     check_coriolis_template,
     check_inertia_bounds,
@@ -22,15 +25,8 @@ from flnn_sym.model.urdf import (
     check_mass_properties,
     check_skew_sampled,
     check_symmetric,
-    christoffel,
-    eigen_bounds,
-    evaluate_sx_intervals,
-    read_urdf_chain,
-    robot_path,
-    urdf_inertia_bounds,
-    urdf_model,
-    urdf_stage,
 )
+from flnn_sym.proof.sx_intervals import evaluate_sx_intervals
 
 pin = pytest.importorskip("pinocchio")
 
