@@ -16,7 +16,8 @@ import casadi as ca
 from ..caches import cached
 from ..design.controller import ConstantsLayout, ControllerFunctions, controller_functions
 from ..design.theorem import Theorem
-from ..scenario import PARAM_NAMES, FLNNConfig, Trajectory
+from ..model.base import RobotModel
+from ..scenario import FLNNConfig, Trajectory
 
 __all__ = ["ClosedLoop", "closed_loop_functions", "closed_loop_integrator"]
 
@@ -38,6 +39,8 @@ class ClosedLoop:
     flip_weight_sign : bool
         The fault ``weight_sign`` of :mod:`flnn_sym.verify`: the learning term of the weight
         law (12)/(26) has its sign flipped.
+    robot : RobotModel or None
+        The arm; None is the paper's two-link arm.
 
     Notes
     -----
@@ -51,6 +54,7 @@ class ClosedLoop:
     flnn: FLNNConfig
     trajectory: Trajectory
     flip_weight_sign: bool = False
+    robot: RobotModel | None = None
 
     @property
     def functions(self) -> ControllerFunctions:
@@ -101,22 +105,23 @@ def closed_loop_functions(loop: ClosedLoop) -> ControllerFunctions:
     flipped here. controller.py is not changed.
     """
     controller = loop.controller
-    fn = controller_functions(controller, loop.flnn, loop.trajectory)
+    fn = controller_functions(controller, loop.flnn, loop.trajectory, loop.robot)
     if not loop.flip_weight_sign:
         return fn
-    n = fn.neurons
-    layout = ConstantsLayout(n)
+    n, j = fn.neurons, fn.joints
+    layout = ConstantsLayout(n, joints=j, params=fn.rhs.size1_in(2))
     t, s = ca.SX.sym("t"), ca.SX.sym("s", fn.state_size)
-    p, d = ca.SX.sym("p", len(PARAM_NAMES)), ca.SX.sym("d", 2)
+    p, d = ca.SX.sym("p", fn.rhs.size1_in(2)), ca.SX.sym("d", j)
     k = ca.SX.sym("k", layout.size)
     K = layout.unpack(k)
     ds = fn.rhs(t, s, p, d, k)
     kappa = K["kappa1"] if controller == Theorem.THM2 else K["kappa"]
-    W_hat = ca.reshape(s[4:4 + 2 * n], n, 2)
-    flipped = -ds[4:4 + 2 * n] - 2 * kappa * ca.vec(K["F"] @ W_hat)
-    parts = [ds[0:4], flipped]
+    x = 2 * j
+    W_hat = ca.reshape(s[x:x + j * n], n, j)
+    flipped = -ds[x:x + j * n] - 2 * kappa * ca.vec(K["F"] @ W_hat)
+    parts = [ds[0:x], flipped]
     if controller == Theorem.THM2:
-        parts.append(ds[4 + 2 * n:])
+        parts.append(ds[x + j * n:])
     rhs = ca.Function(f"flnn_{controller}_rhs_weight_sign_flipped", [t, s, p, d, k],
                       [ca.vertcat(*parts)], ["t", "s", "p", "d", "k"], ["ds"])
     return replace(fn, rhs=rhs)
@@ -141,7 +146,8 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
     k : tuple of float
         The design constants (:meth:`flnn_sym.design.controller.ControllerDesign.constants`).
     pd : tuple of float
-        (p (9), d (2)) built into the right-hand side, or empty for a batch.
+        (p, d) built into the right-hand side (nine and two entries for the paper's arm),
+        or empty for a batch.
     error_on_fail : bool
         Raise when CVODES gives up (else the states are NaN from there on).
 
@@ -149,8 +155,7 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
     -------
     casadi.Function
         ``flnn_<controller>_integrator(x0, p) -> xf``: with ``pd`` the parameter is t0;
-        without, it is [t0, p (9), d (2)], so one integrator serves a batch of arms and
-        disturbances.
+        without, it is [t0, p, d], so one integrator serves a batch of arms and disturbances.
 
     Notes
     -----
@@ -162,13 +167,14 @@ def closed_loop_integrator(loop: ClosedLoop, *, dt: float, samples: int, rtol: f
     rhs = closed_loop_functions(loop).rhs
     x = ca.SX.sym("x", rhs.size1_in(1))
     tau = ca.SX.sym("tau")
+    n_p, n_d = rhs.size1_in(2), rhs.size1_in(3)
     if pd:
         par = ca.SX.sym("par", 1)
         values = ca.DM(list(pd))
-        p, d = values[0:9], values[9:11]
+        p, d = values[0:n_p], values[n_p:n_p + n_d]
     else:
-        par = ca.SX.sym("par", 1 + len(PARAM_NAMES) + 2)
-        p, d = par[1:10], par[10:12]
+        par = ca.SX.sym("par", 1 + n_p + n_d)
+        p, d = par[1:1 + n_p], par[1 + n_p:1 + n_p + n_d]
     dae = {"x": x, "t": tau, "p": par, "ode": rhs(par[0] + tau, x, p, d, ca.DM(list(k)))}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
             "error_on_fail": error_on_fail, "disable_internal_warnings": True}
