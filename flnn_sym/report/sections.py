@@ -5,9 +5,12 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import sympy as sp
 
+from .. import codegen
+from ..benchmarks import BenchmarksMissing, benchmarks_module
 from ..derivation.checks import format_residual
 from ..derivation.document import (
     Block,
@@ -21,8 +24,12 @@ from ..derivation.document import (
 from ..derivation.lyapunov import theorem2_constants
 from ..derivation.notation import display
 from ..design.controller import controller_design
+from ..design.theorem import THEOREMS
 from ..progress import current_log, quiet_log
 from ..scenario import Scenario
+from ..tune.search import pareto_figure
+from ..tune.store import DEFAULT_OPTIONS, cached_tune
+from ..verify import verify, write_verify
 from .summary import _arm_words, _verdict_line
 from .text import _CONSTANT_ROWS, _copy_figure, _num
 
@@ -31,7 +38,6 @@ __all__ = []
 
 def _check_verification(report, scenario: Scenario) -> None:
     """A verification given to :func:`build_report` must be the default one of ``scenario``."""
-    from ..design.theorem import THEOREMS
 
     found = (report.scenario, report.fault, report.monte_carlo_runs,
              tuple(str(c.theorem) for c in report.controllers))
@@ -47,7 +53,6 @@ def _verify_stage(scenario: Scenario, work: Path, build: Path,
     """Run the verification of both theorems (unless given) and turn its results into
     report blocks; the announcements and progress of its long proofs go to the report's
     stream (:func:`flnn_sym.progress.current_log`), nowhere when quiet."""
-    from ..verify import verify, write_verify
 
     if report is None:
         report = verify(scenario=scenario, log=current_log() or quiet_log)
@@ -148,8 +153,6 @@ def _prototypes(header: str, prefix: str) -> str:
 def _codegen_stage(scenario: Scenario, work: Path,
                    measure_timing: bool) -> tuple[list[Block], dict, dict]:
     """Generate, compile and check the C library; time one step (timing kept apart)."""
-    from .. import codegen
-    from ..benchmarks import BenchmarksMissing, benchmarks_module
 
     lib_dir = work / "c"
     codegen.generate_library(scenario=scenario, out_dir=lib_dir)
@@ -265,9 +268,7 @@ def _restored(value):
 
 
 def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
-    from types import SimpleNamespace
 
-    from ..tune.search import pareto_figure
 
     rows = [dict(r, guaranteed_x_bound=_restored(r["guaranteed_x_bound"]),
                  peak_tau_continuous=_restored(r["peak_tau_continuous"]),
@@ -280,7 +281,6 @@ def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
 
 def _tune_stage(scenario: Scenario, work: Path, build: Path, log) -> tuple[list[Block], dict]:
     """The "certified design" section: the stored ``flnn-sym tune`` run, re-checked."""
-    from ..tune.store import DEFAULT_OPTIONS, cached_tune
 
     blocks: list[Block] = [Heading(2, "10. Certified design", "certified-design")]
     if scenario.actuators.tau_max is None:

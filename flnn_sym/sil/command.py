@@ -13,9 +13,12 @@ import argparse
 import os
 from pathlib import Path
 
+from ..codegen import CodegenError
 from ..scenario import Scenario
 from .config import SilError
-from .sweep import SWEEPS
+from .output import write_sil
+from .run import sil
+from .sweep import SWEEPS, sweep, write_sweep
 
 __all__ = ["SIL_DESCRIPTION", "add_sil_arguments", "run_sil_command"]
 
@@ -135,10 +138,6 @@ def run_sil_command(args: argparse.Namespace, *, out: Path, scenario: Scenario) 
     -----
     Nothing is written before the run has succeeded.
     """
-    from ..codegen import CodegenError
-    from .output import write_sil
-    from .run import sil
-    from .sweep import sweep, write_sweep
 
     grid, workers = _checked(args)
     tau_max = None if args.tau_max is None else tuple(args.tau_max.split(","))

@@ -11,10 +11,14 @@ one :class:`SilResult`.
 
 from __future__ import annotations
 
+import json
+import statistics
 import tempfile
+import time
 from dataclasses import dataclass, replace
 
 from .. import __version__
+from ..codegen import REAL_TYPES, CodegenError, validate_tau_max
 from ..design.controller import ControllerDesign
 from ..scenario import Scenario, SilConfig
 from ..simulation.output import summarize
@@ -310,7 +314,6 @@ def sil(*, scenario: Scenario, controller: str = "thm2", rate_hz: float | None =
 
 def _library_options(real: str, tau_max):
     """The library's real type and torque limits checked before anything is built."""
-    from ..codegen import REAL_TYPES, CodegenError, validate_tau_max
 
     if real not in REAL_TYPES:
         raise CodegenError("real", f"must be one of {', '.join(REAL_TYPES)} (got {real!r})")
@@ -319,7 +322,6 @@ def _library_options(real: str, tau_max):
 
 def _library_info(built: BuiltLibrary, *, real: str, tau_max) -> dict:
     """What ``summary.json`` records of the library."""
-    import json
 
     manifest = json.loads((built.directory / "manifest.json").read_text(encoding="utf-8"))
     return {"prefix": built.prefix, "controller": built.controller, "real": real,
@@ -383,8 +385,6 @@ def bench_loop(*, scenario: Scenario, controller: str = "thm2", runs: int = 3,
     Built once (library and plant), warmed up by one run, then timed; both sides in this
     process.
     """
-    import statistics
-    import time
 
     mujoco = require_mujoco()
     scenario = replace(scenario, simulation=replace(scenario.simulation, t_final=t_final))

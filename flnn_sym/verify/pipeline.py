@@ -25,10 +25,13 @@ import math
 import os
 import time
 from dataclasses import dataclass, replace
+from types import SimpleNamespace
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from ..caches import cached
+from ..certify.certifiability import closure_lower_bound, model_evaluator, residual_lower_bound
 from ..certify.certificate import (
     SampleSet,
     Theorem1Certificate,
@@ -48,7 +51,10 @@ from ..certify.eta_bound import prove_eta
 from ..design.controller import ControllerDesign, controller_design
 from ..design.theorem import THEOREMS, Theorem
 from ..progress import Progress, reports_to_log
-from ..scenario import PARAM_NAMES, Scenario, ScenarioError
+from ..proof import proof_set
+from ..proof.libm import libm_check
+from ..proof.store import proved_eps_N
+from ..scenario import PARAM_NAMES, Interval, Scenario, ScenarioError, UncertaintyBox
 from ..simulation.closed_loop import ClosedLoop
 from .cache import Keyed, digest
 from .chain import chain_function
@@ -104,7 +110,6 @@ def _base_samples(keyed: Keyed) -> SampleSet:
 
 def _best_gamma_fixed(certificate_kwargs: dict, W_norm: float, eps_N: float) -> float:
     """γ minimising the thm1 bound for a fixed (‖W‖, ε_N)."""
-    from scipy.optimize import minimize_scalar
 
     lam_min_Q = certificate_kwargs["lam_min_Q"]
 
@@ -278,7 +283,6 @@ def _seed_bounds(scenario: Scenario, design: ControllerDesign, bounds: list) -> 
 
 @cached(maxsize=8)
 def _residual_bounds(keyed: Keyed) -> tuple:
-    from ..certify.certifiability import model_evaluator, residual_lower_bound
 
     scenario, design, given = keyed.value
     if given is not None:
@@ -300,7 +304,6 @@ def _residual_bounds(keyed: Keyed) -> tuple:
 
 @cached(maxsize=8)
 def _certifiability(keyed: Keyed) -> dict:
-    from ..certify.certifiability import closure_lower_bound
 
     scenario, design, Q = keyed.value
     rows = []
@@ -354,7 +357,6 @@ def true_arm_scenario(scenario: Scenario) -> Scenario:
     Used for the samples, the fit, the proof of ε_N and the certifiability scan of the
     ``true arm`` certificate only; c₀ and m stay those of the whole box (the controller's).
     """
-    from ..scenario import Interval, UncertaintyBox
 
     point = {n: Interval(lo=float(v), hi=float(v))
              for n, v in zip(PARAM_NAMES, scenario.robot_true.vector(), strict=True)}
@@ -364,7 +366,6 @@ def true_arm_scenario(scenario: Scenario) -> Scenario:
 def _eps_proof_set(scenario: Scenario):
     """S of Theorem 1's ε_N as the prover's box: the x-box, every arm of the uncertainty box,
     the disturbance range and t in [0, T] (the samples' horizon; no limsup is claimed)."""
-    from ..proof import proof_set
 
     return proof_set(scenario, time="horizon")
 
@@ -397,7 +398,6 @@ def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
     -----
     :func:`flnn_sym.proof.store.proved_eps_N` does the work and the caching.
     """
-    from ..proof.store import proved_eps_N
 
     ps = _eps_proof_set(scenario)
     hints = None
@@ -415,7 +415,6 @@ def proved_eps(scenario: Scenario, W: np.ndarray, *, hint: dict | None = None,
     true_arm = bool(np.array_equal(scenario.uncertainty.lower(),
                                    scenario.uncertainty.upper()))
     arms = "the true arm" if true_arm else "every arm of the box"
-    from ..proof.libm import libm_check
 
     method = (f"branch and bound over S in outward-rounded affine arithmetic "
               f"(flnn_sym.proof; {libm_check().summary()}): "
@@ -490,7 +489,6 @@ def _eps_proof(work: _Work, scenario: Scenario, fit, design: ControllerDesign, Q
     (with ``scan``) and the optimality gap between them."""
     proof, eps_N = {}, fit.eps_N
     if work.prove:
-        from ..proof.libm import libm_check
 
         check = libm_check()
         if check.holds:
@@ -538,7 +536,6 @@ def _true_arm_certificate(*, scenario: Scenario, design: ControllerDesign, prove
                           workers: int, log=print) -> tuple:
     """The ``true arm`` certificate and S of the true arm: needs nothing from the other
     certificates, so the second process can build it."""
-    from types import SimpleNamespace
 
     true_arm = true_arm_scenario(scenario)
     cfg_Q = true_arm.matrix("theorem1.Q")
