@@ -6,12 +6,18 @@ obtained here by symbolic differentiation, never asked of the user.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import sympy as sp
 
 from .caches import cached
 from .expressions import T, parse_time_expression, to_casadi
-from .scenario import Trajectory
+
+if TYPE_CHECKING:
+    # the argument's type only, from the module that defines it: the scenario parser checks
+    # q_d and τ_d with this module, which therefore imports no part of the scenario at run time
+    from .scenario.schema import Trajectory
 
 __all__ = ["TrajectoryExpressions", "trajectory_expressions", "trajectory_function"]
 

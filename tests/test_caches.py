@@ -149,11 +149,11 @@ def test_a_command_runs_with_a_cache_path_that_is_a_file(tmp_path):
 def test_a_corrupted_inertia_cache_file_is_recomputed(content, tmp_path, monkeypatch, fresh):
     """A cache file nested 10⁵ deep made json recurse out of the stack; it is no entry."""
     from flnn_sym.certify import inertia
-    from flnn_sym.scenario import PARAM_NAMES, Interval, UncertaintyBox
+    from flnn_sym.scenario import PARAM_NAMES, ParamRange, UncertaintyBox
 
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     values = dict(zip(PARAM_NAMES, (0.8, 2.3, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 9.8), strict=True))
-    box = UncertaintyBox(**{n: Interval(lo=v, hi=v) for n, v in values.items()})
+    box = UncertaintyBox(**{n: ParamRange(lo=v, hi=v) for n, v in values.items()})
     path = inertia._cache_file(box, inertia.BOUND_RTOL)
     path.write_text(content)
     bounds = inertia.inertia_bounds.__wrapped__(box)

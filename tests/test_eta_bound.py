@@ -12,7 +12,7 @@ from flnn_sym.certify import eta_bound as eb
 from flnn_sym.certify.certificate import model_error_function
 from flnn_sym.design.controller import controller_design
 from flnn_sym.expressions import T
-from flnn_sym.scenario import Interval, UncertaintyBox
+from flnn_sym.scenario import ParamRange, UncertaintyBox
 
 
 @pytest.mark.fast
@@ -69,7 +69,7 @@ def test_true_arm_eta_holds_everywhere_and_wrong_ones_fail(paper_scenario, true_
 def test_box_eta_on_a_small_box(paper_scenario, rng):
     box = UncertaintyBox(**{**{f.name: getattr(paper_scenario.uncertainty, f.name)
                                for f in dataclasses.fields(UncertaintyBox)},
-                            "m1": Interval(lo=0.75, hi=0.85), "m2": Interval(lo=2.2, hi=2.4)})
+                            "m1": ParamRange(lo=0.75, hi=0.85), "m2": ParamRange(lo=2.2, hi=2.4)})
     scenario = dataclasses.replace(paper_scenario, uncertainty=box)
     eta = eb.prove_eta(scenario, arms="box", max_boxes=300)    # sound at any budget
     assert eta.arms == "box"

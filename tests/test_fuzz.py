@@ -34,8 +34,9 @@ from hypothesis import strategies as st
 from flnn_sym import cli
 from flnn_sym.certify import recheck as R
 from flnn_sym.design.controller import controller_design, controller_functions, initial_state
-from flnn_sym.design.lyapunov_design import LYAP_RTOL, lyapunov_design
+from flnn_sym.design.lyapunov_design import lyapunov_design
 from flnn_sym.scenario import (
+    LYAP_RTOL,
     MAX_RUN_BYTES,
     ScenarioError,
     default_scenario_path,

@@ -27,7 +27,7 @@ from flnn_sym.certify.inertia import (
     inertia_bounds,
 )
 from flnn_sym.model.paper import model_functions
-from flnn_sym.scenario import PARAM_NAMES, Interval
+from flnn_sym.scenario import PARAM_NAMES, ParamRange
 
 ALL_CHECKS = {"inertia.M_positive_definite", "inertia.lam_max_enclosure",
               "inertia.c0_enclosure", "inertia.m_sampled", "inertia.c0_sampled",
@@ -211,7 +211,7 @@ def test_check_fails_for_a_true_arm_outside_the_box(paper_scenario, paper_bounds
 def test_check_fails_for_bounds_of_a_smaller_box(paper_scenario, paper_bounds):
     """Bounds certified for a sub-box do not cover the whole box: the samples show it."""
     box = paper_scenario.uncertainty
-    small = dataclasses.replace(box, m1=Interval(lo=0.8, hi=0.8), m2=Interval(lo=2.3, hi=2.3))
+    small = dataclasses.replace(box, m1=ParamRange(lo=0.8, hi=0.8), m2=ParamRange(lo=2.3, hi=2.3))
     checks = check_inertia_bounds(inertia_bounds(small), box)
     assert {"inertia.m_sampled", "inertia.c0_sampled"} <= failed_ids(checks)
 
@@ -219,10 +219,10 @@ def test_check_fails_for_bounds_of_a_smaller_box(paper_scenario, paper_bounds):
 # --------------------------------------------------------------------------- other boxes
 def test_distributed_arm_box(paper_scenario):
     """A box in which an inertia and a mass vary, with lc < l and I > 0 (substituted exactly)."""
-    point = lambda v: Interval(lo=v, hi=v)  # noqa: E731
-    box = dataclasses.replace(paper_scenario.uncertainty, m1=Interval(lo=0.5, hi=1.0),
+    point = lambda v: ParamRange(lo=v, hi=v)  # noqa: E731
+    box = dataclasses.replace(paper_scenario.uncertainty, m1=ParamRange(lo=0.5, hi=1.0),
                               m2=point(1.5), l1=point(0.8), lc1=point(0.5), lc2=point(0.6),
-                              I1=point(0.02), I2=Interval(lo=0.01, hi=0.05))
+                              I1=point(0.02), I2=ParamRange(lo=0.01, hi=0.05))
     bounds = inertia_bounds(box)
     assert failed_ids(check_inertia_bounds(bounds, box, samples=5000)) == set()
     for ext in (bounds.lam_max_M, bounds.lam_min_M, bounds.frobenius_sq):
@@ -410,7 +410,7 @@ def test_a_box_too_wide_to_certify_is_a_scenario_error(paper_scenario, tmp_path,
     monkeypatch.setenv("FLNN_SYM_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(inertia, "certify_max",
                         functools.partial(inertia.certify_max, max_boxes=40))  # for time
-    box = dataclasses.replace(paper_scenario.uncertainty, m2=Interval(lo=1.15, hi=1000.0))
+    box = dataclasses.replace(paper_scenario.uncertainty, m2=ParamRange(lo=1.15, hi=1000.0))
     with pytest.raises(ScenarioError) as info:
         inertia.inertia_bounds.__wrapped__(box)
     assert info.value.field == "robot.uncertainty"

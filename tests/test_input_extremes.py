@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from flnn_sym.certify.inertia import BOUND_RTOL, inertia_bounds
-from flnn_sym.scenario import PARAM_NAMES, ROBOT_RANGE, Interval, UncertaintyBox
+from flnn_sym.scenario import PARAM_NAMES, ROBOT_RANGE, ParamRange, UncertaintyBox
 
 
 def _point_box(m1: float, m2: float) -> UncertaintyBox:
     values = {"m1": m1, "m2": m2, "l1": 1.0, "l2": 1.0, "lc1": 1.0, "lc2": 1.0, "I1": 0.0,
               "I2": 0.0, "g": 9.8}
-    return UncertaintyBox(**{n: Interval(lo=values[n], hi=values[n]) for n in PARAM_NAMES})
+    return UncertaintyBox(**{n: ParamRange(lo=values[n], hi=values[n]) for n in PARAM_NAMES})
 
 
 def _inertia(m1: float, m2: float, c: float) -> np.ndarray:

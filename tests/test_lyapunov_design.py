@@ -1,6 +1,6 @@
-"""Tests of flnn_sym/design/lyapunov_design.py: A, B, P of the error system (9), the residual check
-of
-solve_lyapunov, and the cache policy (read-only arrays, one clear_caches)."""
+"""Tests of flnn_sym/design/lyapunov_design.py: A, B (flnn_sym.scenario.state_matrices), P of
+the error system (9), the residual check of solve_lyapunov, and the cache policy (read-only
+arrays, one clear_caches)."""
 
 from __future__ import annotations
 
@@ -12,24 +12,24 @@ from tolerances import NUMERIC_RTOL
 
 from flnn_sym.caches import clear_caches, registered_caches
 from flnn_sym.design import lyapunov_design as ld
-from flnn_sym.scenario import Gains
+from flnn_sym.scenario import LYAP_RTOL, Gains, state_matrices
 
 
 @pytest.mark.fast
 def test_state_matrices_are_those_of_eq9():
-    A, B = ld.state_matrices(Gains(kp=4.0, kv=16.0))
+    A, B = state_matrices(Gains(kp=4.0, kv=16.0))
     assert np.array_equal(A, [[0, 0, 1, 0], [0, 0, 0, 1], [-4, 0, -16, 0], [0, -4, 0, -16]])
     assert np.array_equal(B, [[0, 0], [0, 0], [1, 0], [0, 1]])
 
 
 def test_solve_lyapunov_rejects_a_non_hurwitz_A():
-    A, _ = ld.state_matrices(Gains(kp=4.0, kv=-16.0))
+    A, _ = state_matrices(Gains(kp=4.0, kv=-16.0))
     with pytest.raises(ValueError, match="not positive definite"):
         ld.solve_lyapunov(A, 10.0 * np.eye(4))
 
 
 def test_solve_lyapunov_solves_the_equation(paper_scenario):
-    A, _ = ld.state_matrices(paper_scenario.gains)
+    A, _ = state_matrices(paper_scenario.gains)
     Q = paper_scenario.matrix("theorem1.Q")
     P = ld.solve_lyapunov(A, Q)
     assert np.linalg.norm(A.T @ P + P @ A + Q) <= NUMERIC_RTOL * np.linalg.norm(Q)
@@ -41,7 +41,7 @@ def test_design_numbers_are_those_of_P(paper_scenario):
     assert design.lam_min_P == pytest.approx(eig[0], rel=NUMERIC_RTOL)
     assert design.lam_max_P == pytest.approx(eig[-1], rel=NUMERIC_RTOL)
     assert design.PB_norm == pytest.approx(np.linalg.norm(design.P @ design.B), rel=NUMERIC_RTOL)
-    assert design.residual <= ld.LYAP_RTOL
+    assert design.residual <= LYAP_RTOL
     assert np.all(design.eig_A.real < 0)
 
 
@@ -85,7 +85,7 @@ def test_clear_caches_empties_every_registered_cache(paper_scenario):
     flnn_sym.clear_caches()
     assert flnn_sym.clear_caches is clear_caches
     assert all(f.cache_info().currsize == 0 for f in registered_caches())
-    assert ld.lyapunov_design(paper_scenario).residual <= ld.LYAP_RTOL  # rebuilt on demand
+    assert ld.lyapunov_design(paper_scenario).residual <= LYAP_RTOL  # rebuilt on demand
 
 
 @pytest.mark.fast

@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/scenario.py: the default scenario, the TOML round trip, every rule."""
+"""Tests of flnn_sym/scenario/: the default scenario, the TOML round trip, every rule."""
 
 from __future__ import annotations
 
@@ -338,8 +338,8 @@ def test_a_huge_integer_is_rejected_without_overflow():
 @pytest.mark.fast
 def test_gain_condition_is_the_lyapunov_closed_form():
     """κ = ‖A‖₂‖P_I‖₂ from the closed form equals the norms of a numeric A and P."""
-    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
-    from flnn_sym.scenario import Gains, gain_condition
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import Gains, gain_condition, state_matrices
 
     for kp, kv in ((4.0, 16.0), (100.0, 20.0), (0.5, 0.3)):
         A, _ = state_matrices(Gains(kp=kp, kv=kv))
@@ -352,16 +352,15 @@ def test_gain_condition_is_the_lyapunov_closed_form():
 @pytest.mark.fast
 def test_gain_condition_limit_keeps_the_residual_inside_the_tolerance():
     """The derivation of GAIN_CONDITION_MAX: c·eps·κ_max within LYAP_RTOL with c = 2."""
-    from flnn_sym.design.lyapunov_design import LYAP_RTOL
-    from flnn_sym.scenario import GAIN_CONDITION_MAX
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, LYAP_RTOL
 
     assert 2 * np.finfo(float).eps * GAIN_CONDITION_MAX <= LYAP_RTOL / 2
 
 
 def test_gains_at_the_condition_limit_solve_to_the_tolerance():
     """Gains just inside the limit, over five decades, pass solve_lyapunov's residual check."""
-    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
-    from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition, state_matrices
 
     accepted = 0
     for kp in np.logspace(-3, 3, 13):
@@ -377,8 +376,8 @@ def test_gains_at_the_condition_limit_solve_to_the_tolerance():
 def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
     """k_p = 400, k_v = 40 is ill-conditioned (κ = 2035 > GAIN_CONDITION_MAX) but P solves to
     a residual far inside the tolerance: accepted, and the design attains it too."""
-    from flnn_sym.design.lyapunov_design import LYAP_RTOL, lyapunov_design
-    from flnn_sym.scenario import GAIN_CONDITION_MAX, gain_condition
+    from flnn_sym.design.lyapunov_design import lyapunov_design
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, LYAP_RTOL, gain_condition
 
     text = edit(edit(_canonical_text(), "gains", "kp", "400.0"), "gains", "kv", "40.0")
     scenario = load_text(tmp_path, text)
@@ -391,13 +390,8 @@ def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
 @pytest.mark.fast
 def test_lyapunov_residual_is_exact():
     """The exact residual sees what floating point hides, and a P off by 1e-9 fails it."""
-    from flnn_sym.design.lyapunov_design import (
-        LYAP_RTOL,
-        lyapunov_residual,
-        solve_lyapunov,
-        state_matrices,
-    )
-    from flnn_sym.scenario import Gains
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import LYAP_RTOL, Gains, lyapunov_residual, state_matrices
 
     A, _ = state_matrices(Gains(kp=4.0, kv=1e-8))
     Q = 10.0 * np.eye(4)
@@ -707,8 +701,7 @@ def test_the_lyapunov_condition_limit_keeps_the_residual_below_lambda_min_Q():
     and −(AᵀP + PA) is positive definite; at 1e24 (Q = diag(1e12, 1e-12, 1e12, 1e-12)) P is not."""
     import control
 
-    from flnn_sym.design.lyapunov_design import state_matrices
-    from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition
+    from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition, state_matrices
 
     for kp, kv in ((4.0, 16.0), (0.01, 0.1), (400.0, 80.0), (1.0, 0.01)):
         kappa = gain_condition(kp, kv)

@@ -43,10 +43,10 @@ from scipy.stats import qmc
 
 from ..caches import cached
 from ..design.controller import DELTA_SIZE, ControllerDesign, controller_functions
-from ..design.lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
+from ..design.lyapunov_design import lyapunov_design, solve_lyapunov
 from ..design.theorem import Theorem
 from ..proof import exact
-from ..scenario import PARAM_NAMES, Scenario
+from ..scenario import PARAM_NAMES, Scenario, state_matrices
 from ..trajectory import trajectory_function
 
 __all__ = [

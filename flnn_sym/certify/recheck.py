@@ -56,7 +56,7 @@ from ..scenario import (
     MAX_T_FINAL,
     PARAM_NAMES,
     ROBOT_RANGE,
-    Interval,
+    ParamRange,
     Scenario,
     ScenarioError,
     UncertaintyBox,
@@ -949,7 +949,7 @@ def _inertia(S: _Set):
     """c₀ and m over the file's arm box, recomputed (no memory or disk cache)."""
     from .inertia import inertia_bounds
 
-    box = UncertaintyBox(**{n: Interval(lo=float(lo), hi=float(hi)) for n, lo, hi
+    box = UncertaintyBox(**{n: ParamRange(lo=float(lo), hi=float(hi)) for n, lo, hi
                             in zip(PARAM_NAMES, S.lower, S.upper, strict=True)})
     with _no_disk_cache():
         return inertia_bounds.__wrapped__(box)

@@ -39,8 +39,8 @@ from ..derivation.checks import (
     is_manifestly_positive,
 )
 from ..derivation.document import Checks, Heading, Math, Paragraph, Table, prose
-from ..scenario import Scenario
-from .lyapunov_design import LYAP_RTOL, LyapunovDesign, lyapunov_design, state_matrices
+from ..scenario import LYAP_RTOL, Scenario, state_matrices
+from .lyapunov_design import LyapunovDesign, lyapunov_design
 
 __all__ = [
     "SAMPLED_RTOL",

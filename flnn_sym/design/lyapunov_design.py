@@ -4,106 +4,32 @@ With x = [e; ė] and the gains k_p, k_v,
 
     A = [[0, I], [−k_p I, −k_v I]],   B = [0; I],   AᵀP + PA = −Q.
 
-:func:`state_matrices` builds A and B, :func:`solve_lyapunov` solves for P with
+The scenario's rule on the gains and Q builds A and B
+(:func:`flnn_sym.scenario.state_matrices`) and the exact residual
+(:func:`flnn_sym.scenario.lyapunov_residual`); :func:`solve_lyapunov` solves for P with
 python-control's ``lyap`` (imported there, when first needed) and rejects a residual above
-:data:`LYAP_RTOL` (:func:`lyapunov_residual`: the residual of the stored P, in rational
-arithmetic), and :func:`lyapunov_design` bundles what the controllers, the bounds, the
-certificate and the verification use (P, its extreme eigenvalues, ‖PB‖_F, the eigenvalues of
-A), cached per (gains, Q) with read-only arrays. The symbolic twin and the checks of P
-(SciPy, exact rational, closed form) are in :mod:`flnn_sym.design.error_system`.
+:data:`flnn_sym.scenario.LYAP_RTOL`, and :func:`lyapunov_design` bundles what the
+controllers, the bounds, the certificate and the verification use (P, its extreme
+eigenvalues, ‖PB‖_F, the eigenvalues of A), cached per (gains, Q) with read-only arrays. The
+symbolic twin and the checks of P (SciPy, exact rational, closed form) are in
+:mod:`flnn_sym.design.error_system`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from fractions import Fraction
 
 import numpy as np
 
 from ..caches import cached, freeze_arrays
-from ..scenario import Gains, Scenario, ScenarioError
+from ..scenario import LYAP_RTOL, Gains, Scenario, ScenarioError, lyapunov_residual, state_matrices
 
 __all__ = [
-    "LYAP_RTOL",
     "LyapunovDesign",
-    "state_matrices",
-    "lyapunov_residual",
     "solve_lyapunov",
     "lyapunov_design",
 ]
-
-LYAP_RTOL = 1e-12
-"""Largest accepted relative residual ‖AᵀP + PA + Q‖ / ‖Q‖ of a computed P."""
-
-
-def state_matrices(gains: Gains) -> tuple[np.ndarray, np.ndarray]:
-    """A and B of the state-space error system (9).
-
-    Parameters
-    ----------
-    gains : Gains
-        k_p and k_v.
-
-    Returns
-    -------
-    A : (4, 4) ndarray
-        [[0, I], [−k_p I, −k_v I]].
-    B : (4, 2) ndarray
-        [0; I].
-
-    Notes
-    -----
-    Eq. (9); x = [e; ė]. The symbolic twin is :func:`symbolic_state_matrices`.
-    """
-    eye, zero = np.eye(2), np.zeros((2, 2))
-    A = np.block([[zero, eye], [-gains.kp * eye, -gains.kv * eye]])
-    B = np.vstack([zero, eye])
-    return A, B
-
-
-def lyapunov_residual(A: np.ndarray, P: np.ndarray, Q: np.ndarray) -> float:
-    """The relative residual ‖AᵀP + PA + Q‖_F / ‖Q‖_F of a computed P, exactly, rounded up.
-
-    Parameters
-    ----------
-    A, P, Q : (n, n) ndarray
-        The matrices as stored (each float is the binary rational it is).
-
-    Returns
-    -------
-    float
-        The smallest float r with r² at least the exact ratio of the squared norms; inf when
-        Q is zero or the ratio exceeds the floats.
-
-    Notes
-    -----
-    Evaluated in rational arithmetic, so the value is the residual of the P that is used,
-    not of its floating-point evaluation: for k_p = 4, k_v = 1e-8 (Q = 10 I) the
-    floating-point ‖AᵀP + PA + Q‖ / ‖Q‖ is 2.5e-16, the exact one 1.25e-9 (the products
-    of P's entries, of order 1e9, lose their low digits in double precision). Only the
-    standard library is used (no SymPy), so the scenario parser can call it cheaply.
-    """
-    n = A.shape[0]
-    a, p, q = ([[Fraction(float(v)) for v in row] for row in np.asarray(M, dtype=float)]
-               for M in (A, P, Q))
-    top = bottom = Fraction(0)
-    for i in range(n):
-        for j in range(n):
-            entry = q[i][j] + sum(a[k][i] * p[k][j] + p[i][k] * a[k][j] for k in range(n))
-            top += entry * entry
-            bottom += q[i][j] * q[i][j]
-    if bottom == 0:
-        return math.inf
-    ratio = top / bottom
-    try:
-        r = math.sqrt(float(ratio))
-    except OverflowError:
-        return math.inf
-    while Fraction(r) ** 2 < ratio:
-        r = math.nextafter(r, math.inf)
-    return r
-
 
 def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Solve AᵀP + PA = −Q for the symmetric P.
@@ -123,8 +49,8 @@ def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     Raises
     ------
     ValueError
-        When the residual (:func:`lyapunov_residual`) exceeds :data:`LYAP_RTOL` or P is not
-        positive definite.
+        When the residual (:func:`flnn_sym.scenario.lyapunov_residual`) exceeds
+        :data:`flnn_sym.scenario.LYAP_RTOL` or P is not positive definite.
 
     Notes
     -----
@@ -167,7 +93,8 @@ class LyapunovDesign:
     PB_norm : float
         ‖PB‖_F (the paper's matrix norm is Frobenius).
     residual : float
-        ‖AᵀP + PA + Q‖_F / ‖Q‖_F, exact and rounded up (:func:`lyapunov_residual`).
+        ‖AᵀP + PA + Q‖_F / ‖Q‖_F, exact and rounded up
+        (:func:`flnn_sym.scenario.lyapunov_residual`).
 
     Notes
     -----

@@ -354,9 +354,9 @@ def true_arm_scenario(scenario: Scenario) -> Scenario:
     Used for the samples, the fit, the proof of ε_N and the certifiability scan of the
     ``true arm`` certificate only; c₀ and m stay those of the whole box (the controller's).
     """
-    from ..scenario import Interval, UncertaintyBox
+    from ..scenario import ParamRange, UncertaintyBox
 
-    point = {n: Interval(lo=float(v), hi=float(v))
+    point = {n: ParamRange(lo=float(v), hi=float(v))
              for n, v in zip(PARAM_NAMES, scenario.robot_true.vector(), strict=True)}
     return replace(scenario, uncertainty=UncertaintyBox(**point))
 

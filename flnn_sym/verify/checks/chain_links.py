@@ -13,9 +13,9 @@ from fractions import Fraction
 import numpy as np
 
 from ...derivation.checks import format_residual
-from ...design.lyapunov_design import state_matrices
 from ...design.theorem import Theorem
 from ...proof import exact
+from ...scenario import state_matrices
 from ..lemmas import LEMMAS, with_lemmas
 from ..sampled import (
     ROUNDING_RTOL,
@@ -30,7 +30,7 @@ __all__ = ["STEPS", "LYAP_CONSISTENCY_RTOL", "CHECK"]
 
 LYAP_CONSISTENCY_RTOL = 1e-10
 """‖AᵀP + PA + Q‖_F/‖Q‖_F above which the certificate's Q is not the one the controller's P
-was solved for (lyapunov_design.LYAP_RTOL accepts 1e-12 for a solved P)."""
+was solved for (flnn_sym.scenario.LYAP_RTOL accepts 1e-12 for a solved P)."""
 
 STEPS = {
     Theorem.THM1: (
