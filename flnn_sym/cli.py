@@ -295,7 +295,9 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tune.search import GAIN_PAIRS, TuneError, tune, write_tune
+    from .tune.parameters import GAIN_PAIRS
+    from .tune.result import write_tune
+    from .tune.search import TuneError, tune
 
     for option, value, low, high in (("--budget", args.budget, 1, 10**6),
                                      ("--monte-carlo", args.monte_carlo, 0, 10**4),
@@ -529,7 +531,7 @@ def _add_check_certificate(sub) -> None:
 
 def _add_tune(sub) -> None:
     """Add the ``tune`` command to the sub-parsers ``sub``."""
-    from .tune.search import GAIN_PAIRS, GAIN_RANGES, GAIN_SHARE
+    from .tune.parameters import GAIN_PAIRS, GAIN_RANGES, GAIN_SHARE
 
     p = sub.add_parser("tune", help="search the design for the smallest proved bound within "
                                     "the arm's torque limits",

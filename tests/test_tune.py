@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/tune/search.py and ``flnn-sym tune``: the files it writes, the independent
+"""Tests of flnn_sym/tune/ and ``flnn-sym tune``: the files it writes, the independent
 verification and re-check of the tuned design, infeasible limits, bad input.
 
 The runs use a 2 s horizon of the default scenario and a budget of a few evaluations, so
@@ -15,7 +15,19 @@ import pytest
 from tolerances import EIGEN_BOUND_RTOL
 
 from flnn_sym.cli import main
-from flnn_sym.scenario import ActuatorConfig, load_scenario, scenario_to_toml
+from flnn_sym.scenario import (
+    ActuatorConfig,
+    Gains,
+    ScenarioError,
+    load_scenario,
+    scenario_from_toml,
+    scenario_to_toml,
+)
+from flnn_sym.tune.designs import design_from_parameters
+from flnn_sym.tune.evaluation import _Evaluator
+from flnn_sym.tune.parameters import GAIN_RANGES, _paper_values
+from flnn_sym.tune.result import write_tune
+from flnn_sym.tune.search import tune
 
 try:  # Python >= 3.11
     import tomllib
@@ -42,8 +54,6 @@ def _write(tmp_path, scenario, name="scenario.toml"):
 @pytest.fixture(scope="module")
 def tuned_run(short_scenario, tmp_path_factory):
     """One small-budget tune of Theorem 2, written to a directory."""
-    from flnn_sym.tune.search import tune, write_tune
-
     out = tmp_path_factory.mktemp("tune")
     result = tune(scenario=short_scenario, budget=4, monte_carlo=1, levels=(1.0,),
                   rate_factors=(1.0,), front_designs=0, log=lambda line: None)
@@ -91,8 +101,6 @@ def test_tuned_scenario_verifies_and_certificate_rechecks(tuned_run):
 def test_design_over_tau_max_is_rejected(short_scenario):
     """A design whose peak torque exceeds tau_max is not feasible (the paper design's Monte
     Carlo peak against a limit just below it)."""
-    from flnn_sym.tune.search import _Evaluator, _paper_values, design_from_parameters
-
     evaluator = _Evaluator(scenario=short_scenario, theorem="thm2", monte_carlo=1, seed=0)
     design, _ = design_from_parameters(short_scenario, _paper_values(short_scenario, "thm2"))
     runs = evaluator.runs(design)
@@ -152,8 +160,6 @@ def gains_run(short_scenario, tmp_path_factory):
     not verified (the default run is). Four gain pairs (the fewest COBYLA allows) of four
     evaluations each, and a budget of 9 evaluations that ends the search after the second
     pair: η is proved twice (3–4 s each), nothing else is slow."""
-    from flnn_sym.tune.search import tune, write_tune
-
     out = tmp_path_factory.mktemp("tune_gains")
     result = tune(scenario=short_scenario, budget=9, monte_carlo=1, levels=(1.0,),
                   rate_factors=(1.0,), front_designs=0, search_gains=True, gain_pairs=4,
@@ -165,8 +171,6 @@ def gains_run(short_scenario, tmp_path_factory):
 def test_gain_search_writes_the_tuned_gains(gains_run, short_scenario):
     """tuned.toml re-parses with gains other than the paper's, inside the searched range,
     and they are the gains of the design the table reports."""
-    from flnn_sym.tune.search import GAIN_RANGES
-
     out, result = gains_run
     tuned = load_scenario(out / "tuned.toml")
     gains = (tuned.gains.kp, tuned.gains.kv)
@@ -219,14 +223,12 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     ({"kv": -16.0}, "gains.kv"),
     ({"kp": math.nan}, "gains.kp"),
     ({"kp": math.inf}, "gains.kp"),
-    # positive, but the Lyapunov equation of A(kp, kv) is too ill-conditioned
-    ({"kp": 400.0, "kv": 2.0}, "gains"),
+    # positive, but P of AᵀP + PA = −Q (Q = 10 I) leaves the exact residual 1.25e-9
+    ({"kp": 4.0, "kv": 1e-8}, "gains"),
+    # the gains are fine, but κ·cond(Q) exceeds LYAPUNOV_CONDITION_MAX
+    ({"joint_weight": 1e9}, "theorem1.Q"),
 ])
 def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
-    from flnn_sym.tune.search import _paper_values, design_from_parameters
-
-    from flnn_sym.scenario import ScenarioError
-
     values = _paper_values(paper_scenario, "thm2") | gains
     with pytest.raises(ScenarioError) as caught:
         design_from_parameters(paper_scenario, values)
@@ -236,9 +238,36 @@ def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
 
 @pytest.mark.fast
 def test_gain_search_is_for_theorem_2_only(paper_scenario):
-    from flnn_sym.tune.search import tune
-
     with pytest.raises(ValueError, match="Theorem 2 only"):
         tune(scenario=paper_scenario, theorem="thm1", search_gains=True)
     with pytest.raises(ValueError, match="gain_pairs"):
         tune(scenario=paper_scenario, search_gains=True, gain_pairs=3)
+
+
+@pytest.mark.fast
+@pytest.mark.parametrize(("kp", "kv", "accepted"), [
+    (400.0, 40.0, True),     # κ = 2035 > GAIN_CONDITION_MAX, residual 4.3e-14
+    (400.0, 2.0, True),      # κ = 4.0e4, residual 2.7e-14
+    (4.0, 1e-8, False),      # exact residual 1.25e-9 > LYAP_RTOL
+])
+def test_tune_judges_the_gains_by_the_scenarios_rule(paper_scenario, kp, kv, accepted):
+    """A design's gains pass exactly when the scenario with them loads: the search and the
+    scenario apply one Lyapunov rule, so ill-conditioned gains whose P the scenario accepts
+    are searched too, and every design the search keeps loads as tuned.toml."""
+    as_scenario = dataclasses.replace(paper_scenario, gains=Gains(kp=kp, kv=kv))
+    try:
+        scenario_from_toml(scenario_to_toml(as_scenario))
+        loads = True
+    except ScenarioError as exc:
+        assert exc.field == "gains"
+        loads = False
+    values = _paper_values(paper_scenario, "thm2") | {"kp": kp, "kv": kv}
+    try:
+        design, _ = design_from_parameters(paper_scenario, values)
+        designed = True
+    except ScenarioError as exc:
+        assert exc.field == "gains"
+        designed = False
+    assert loads == designed == accepted
+    if designed:
+        assert (design.kp, design.kv) == (kp, kv)

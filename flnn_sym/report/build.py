@@ -770,7 +770,7 @@ def _restored(value):
 def _tune_figure(stored, scenario: Scenario, work: Path, build: Path) -> str:
     from types import SimpleNamespace
 
-    from ..tune.search import pareto_figure
+    from ..tune.result import pareto_figure
 
     rows = [dict(r, guaranteed_x_bound=_restored(r["guaranteed_x_bound"]),
                  peak_tau_continuous=_restored(r["peak_tau_continuous"]),

@@ -40,11 +40,15 @@ FORMAT = "flnn_sym-tune/1"
 SHIPPED = Path(__file__).with_name("tuned")
 """Entries shipped with the package (the default scenario's runs)."""
 
-TUNE_SOURCES = ("tune/search.py", "simulation/simulate.py", "simulation/closed_loop.py",
-                "design/controller.py", "certify/eta_bound.py", "certify/certificate.py",
-                "design/lyapunov_design.py")
-"""Modules of the package whose source is part of the key: the search, the runs it
-measures, the loop, the proved η and the certificate."""
+TUNE_SOURCES = ("tune/parameters.py", "tune/designs.py", "tune/evaluation.py",
+                "tune/sweep.py", "tune/search.py", "tune/result.py",
+                "scenario/lyapunov_rule.py", "simulation/simulate.py",
+                "simulation/closed_loop.py", "design/controller.py", "certify/eta_bound.py",
+                "certify/certificate.py", "design/lyapunov_design.py")
+"""Modules of the package whose source is part of the key: the search (every module of
+:mod:`flnn_sym.tune` but this one, and the scenario's Lyapunov rule, which decides the gain
+pairs and designs it may evaluate), the runs it measures, the loop, the proved η and the
+certificate."""
 
 RECHECK_RTOL = 1e-9
 """A stored guaranteed bound must reproduce to this relative error when it is re-proved."""
