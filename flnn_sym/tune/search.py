@@ -36,17 +36,11 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
   computed once per box scale, and COBYLA searches Q, F, κ, ν (within ``tau_max``) for the
   design that comes closest to closing. The claim covers exactly the designs evaluated.
 
-:func:`write_tune` writes ``tuned.toml`` (the scenario with the tuned design),
+:func:`~flnn_sym.tune.result.write_tune` writes ``tuned.toml`` (the scenario with the tuned design),
 ``certificate.json`` (from :func:`flnn_sym.verify.verify` on it, independently),
 ``tune.json``, ``tune.md`` and ``figures/pareto.png``.
 
-The modules of :mod:`flnn_sym.tune` (import each name from the module that defines it):
-:mod:`~flnn_sym.tune.parameters` (the searched range, light to import),
-:mod:`~flnn_sym.tune.designs` (a point as a design and as a scenario),
-:mod:`~flnn_sym.tune.evaluation` (the closed-loop runs and the sampled loop),
-:mod:`~flnn_sym.tune.sweep` (the Pareto sweep and the gain search), this module (:func:`tune`,
-its scores and its error), :mod:`~flnn_sym.tune.result` (the result and its files) and
-:mod:`~flnn_sym.tune.store` (the stored runs).
+The modules of the search are listed in :mod:`flnn_sym.tune`.
 """
 
 from __future__ import annotations
