@@ -769,3 +769,89 @@ def test_scenario_from_toml_names_bad_toml_as_field_toml():
         with pytest.raises(ScenarioError) as info:
             scenario_from_toml(text)
         assert info.value.field == "toml" and "\n" not in str(info.value)
+
+
+# --------------------------------------------------------------------------- imports
+def _import_graph(package_dir):
+    """Module → the package modules it imports when it runs: every ``import`` and ``from``
+    (inside functions too, ``if TYPE_CHECKING:`` blocks aside), and the parent packages an
+    import of a submodule runs first."""
+    import ast
+    from pathlib import Path
+
+    root = Path(package_dir).parent
+    modules = {}
+    for path in Path(package_dir).rglob("*.py"):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {name: set() for name in modules}
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        typing_only = {id(node) for block in ast.walk(tree) if isinstance(block, ast.If)
+                       and "TYPE_CHECKING" in ast.unparse(block.test)
+                       for node in ast.walk(block)}
+        base = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+        for node in ast.walk(tree):
+            if id(node) in typing_only or not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            else:
+                stem = node.module or ""
+                if node.level:
+                    stem = ".".join(base[:len(base) - node.level + 1] + [stem]).strip(".")
+                targets = [stem] + [f"{stem}.{alias.name}" for alias in node.names]
+            for target in targets:
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                while target and target != name and not name.startswith(target + "."):
+                    graph[name].add(target)
+                    target = target.rpartition(".")[0]
+    return graph
+
+
+def _cycles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while not component or w != v:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+            if len(component) > 1:
+                found.append(component)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+@pytest.mark.fast
+def test_the_scenario_is_in_no_import_cycle():
+    """No module of flnn_sym.scenario lies on an import cycle (the design and the trajectory
+    import the scenario, never the other way round), and the finder sees a planted cycle."""
+    from pathlib import Path
+
+    import flnn_sym
+
+    graph = _import_graph(Path(flnn_sym.__file__).parent)
+    assert {"flnn_sym.scenario.parse", "flnn_sym.design.lyapunov_design"} <= set(graph)
+    assert "flnn_sym.scenario" in graph["flnn_sym.design.lyapunov_design"]
+    on_cycles = [c for c in _cycles(graph) if any(m.startswith("flnn_sym.scenario") or m in (
+        "flnn_sym.trajectory", "flnn_sym.design.lyapunov_design") for m in c)]
+    assert not on_cycles, on_cycles
+    graph["flnn_sym.scenario.run"].add("flnn_sym.design.lyapunov_design")   # the old edge
+    assert any("flnn_sym.scenario" in c for c in _cycles(graph))

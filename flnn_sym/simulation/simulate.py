@@ -565,7 +565,7 @@ def simulate_batch(
     there is no divergence check inside (the caller checks the states). With ``auto``, a
     compiled run that gives up is integrated again with CVODES; where CVODES gives up too,
     the compiled run's states (NaN from its failure on) are kept. The grid has
-    round(t_final/dt) steps of dt, as the sampled loop of :mod:`flnn_sym.tune.search` counts its
+    round(t_final/dt) steps of dt, as the sampled loop of :mod:`flnn_sym.tune.evaluation` counts its
     steps (which may take a dt that does not divide t_final).
     """
     _check_backend(backend)

@@ -102,7 +102,7 @@ class StoredTune:
     source : str
         ``shipped``, ``cache`` or ``computed``.
     data : dict
-        ``tune.json`` of the run (:meth:`flnn_sym.tune.search.TuneResult.as_dict`).
+        ``tune.json`` of the run (:meth:`flnn_sym.tune.result.TuneResult.as_dict`).
     tuned : Scenario
         The tuned scenario, parsed from the stored TOML.
     tuned_toml : str
