@@ -10,9 +10,8 @@ import scipy.linalg
 
 from flnn_sym.design.controller import ConstantsLayout, controller_functions, unpack_state
 from flnn_sym.design.flnn import input_size
-from flnn_sym.design.lyapunov_design import state_matrix
 from flnn_sym.model.planar import planar3_model
-from flnn_sym.scenario import FLNNConfig, Trajectory
+from flnn_sym.scenario import FLNNConfig, Trajectory, state_matrix
 from flnn_sym.trajectory import trajectory_function
 
 TRAJECTORY = Trajectory(q_d=("0.5*sin(t)", "0.3*cos(2*t)", "-0.2*sin(t)"),

@@ -14,9 +14,9 @@ from tolerances import NUMERIC_RTOL
 
 from flnn_sym.derivation import error_system_document as esd
 from flnn_sym.design import error_system as es
-from flnn_sym.design.lyapunov_design import lyapunov_design, solve_lyapunov, state_matrices
+from flnn_sym.design.lyapunov_design import lyapunov_design, solve_lyapunov
 from flnn_sym.model import paper as dynamics
-from flnn_sym.scenario import Gains
+from flnn_sym.scenario import Gains, state_matrices
 
 STAGE_CHECKS = {
     "error_system.eq3", "error_system.eq5", "error_system.f_ocr_erratum", "error_system.eq9",

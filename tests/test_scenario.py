@@ -1,4 +1,4 @@
-"""Tests of flnn_sym/scenario.py: the default scenario, the TOML round trip, every rule."""
+"""Tests of flnn_sym/scenario/: the default scenario, the TOML round trip, every rule."""
 
 from __future__ import annotations
 
@@ -338,8 +338,8 @@ def test_a_huge_integer_is_rejected_without_overflow():
 @pytest.mark.fast
 def test_gain_condition_is_the_lyapunov_closed_form():
     """κ = ‖A‖₂‖P_I‖₂ from the closed form equals the norms of a numeric A and P."""
-    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
-    from flnn_sym.scenario import Gains, gain_condition
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import Gains, gain_condition, state_matrices
 
     for kp, kv in ((4.0, 16.0), (100.0, 20.0), (0.5, 0.3)):
         A, _ = state_matrices(Gains(kp=kp, kv=kv))
@@ -352,16 +352,15 @@ def test_gain_condition_is_the_lyapunov_closed_form():
 @pytest.mark.fast
 def test_gain_condition_limit_keeps_the_residual_inside_the_tolerance():
     """The derivation of GAIN_CONDITION_MAX: c·eps·κ_max within LYAP_RTOL with c = 2."""
-    from flnn_sym.design.lyapunov_design import LYAP_RTOL
-    from flnn_sym.scenario import GAIN_CONDITION_MAX
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, LYAP_RTOL
 
     assert 2 * np.finfo(float).eps * GAIN_CONDITION_MAX <= LYAP_RTOL / 2
 
 
 def test_gains_at_the_condition_limit_solve_to_the_tolerance():
     """Gains just inside the limit, over five decades, pass solve_lyapunov's residual check."""
-    from flnn_sym.design.lyapunov_design import solve_lyapunov, state_matrices
-    from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, Gains, gain_condition, state_matrices
 
     accepted = 0
     for kp in np.logspace(-3, 3, 13):
@@ -377,8 +376,8 @@ def test_gains_at_the_condition_limit_solve_to_the_tolerance():
 def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
     """k_p = 400, k_v = 40 is ill-conditioned (κ = 2035 > GAIN_CONDITION_MAX) but P solves to
     a residual far inside the tolerance: accepted, and the design attains it too."""
-    from flnn_sym.design.lyapunov_design import LYAP_RTOL, lyapunov_design
-    from flnn_sym.scenario import GAIN_CONDITION_MAX, gain_condition
+    from flnn_sym.design.lyapunov_design import lyapunov_design
+    from flnn_sym.scenario import GAIN_CONDITION_MAX, LYAP_RTOL, gain_condition
 
     text = edit(edit(_canonical_text(), "gains", "kp", "400.0"), "gains", "kv", "40.0")
     scenario = load_text(tmp_path, text)
@@ -391,13 +390,8 @@ def test_gains_are_judged_by_the_residual_p_attains(tmp_path):
 @pytest.mark.fast
 def test_lyapunov_residual_is_exact():
     """The exact residual sees what floating point hides, and a P off by 1e-9 fails it."""
-    from flnn_sym.design.lyapunov_design import (
-        LYAP_RTOL,
-        lyapunov_residual,
-        solve_lyapunov,
-        state_matrices,
-    )
-    from flnn_sym.scenario import Gains
+    from flnn_sym.design.lyapunov_design import solve_lyapunov
+    from flnn_sym.scenario import LYAP_RTOL, Gains, lyapunov_residual, state_matrices
 
     A, _ = state_matrices(Gains(kp=4.0, kv=1e-8))
     Q = 10.0 * np.eye(4)
@@ -707,8 +701,7 @@ def test_the_lyapunov_condition_limit_keeps_the_residual_below_lambda_min_Q():
     and −(AᵀP + PA) is positive definite; at 1e24 (Q = diag(1e12, 1e-12, 1e12, 1e-12)) P is not."""
     import control
 
-    from flnn_sym.design.lyapunov_design import state_matrices
-    from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition
+    from flnn_sym.scenario import LYAPUNOV_CONDITION_MAX, Gains, gain_condition, state_matrices
 
     for kp, kv in ((4.0, 16.0), (0.01, 0.1), (400.0, 80.0), (1.0, 0.01)):
         kappa = gain_condition(kp, kv)
@@ -776,3 +769,89 @@ def test_scenario_from_toml_names_bad_toml_as_field_toml():
         with pytest.raises(ScenarioError) as info:
             scenario_from_toml(text)
         assert info.value.field == "toml" and "\n" not in str(info.value)
+
+
+# --------------------------------------------------------------------------- imports
+def _import_graph(package_dir):
+    """Module → the package modules it imports when it runs: every ``import`` and ``from``
+    (inside functions too, ``if TYPE_CHECKING:`` blocks aside), and the parent packages an
+    import of a submodule runs first."""
+    import ast
+    from pathlib import Path
+
+    root = Path(package_dir).parent
+    modules = {}
+    for path in Path(package_dir).rglob("*.py"):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {name: set() for name in modules}
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        typing_only = {id(node) for block in ast.walk(tree) if isinstance(block, ast.If)
+                       and "TYPE_CHECKING" in ast.unparse(block.test)
+                       for node in ast.walk(block)}
+        base = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+        for node in ast.walk(tree):
+            if id(node) in typing_only or not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            else:
+                stem = node.module or ""
+                if node.level:
+                    stem = ".".join(base[:len(base) - node.level + 1] + [stem]).strip(".")
+                targets = [stem] + [f"{stem}.{alias.name}" for alias in node.names]
+            for target in targets:
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                while target and target != name and not name.startswith(target + "."):
+                    graph[name].add(target)
+                    target = target.rpartition(".")[0]
+    return graph
+
+
+def _cycles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while not component or w != v:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+            if len(component) > 1:
+                found.append(component)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+@pytest.mark.fast
+def test_the_scenario_is_in_no_import_cycle():
+    """No module of flnn_sym.scenario lies on an import cycle (the design and the trajectory
+    import the scenario, never the other way round), and the finder sees a planted cycle."""
+    from pathlib import Path
+
+    import flnn_sym
+
+    graph = _import_graph(Path(flnn_sym.__file__).parent)
+    assert {"flnn_sym.scenario.parse", "flnn_sym.design.lyapunov_design"} <= set(graph)
+    assert "flnn_sym.scenario" in graph["flnn_sym.design.lyapunov_design"]
+    on_cycles = [c for c in _cycles(graph) if any(m.startswith("flnn_sym.scenario") or m in (
+        "flnn_sym.trajectory", "flnn_sym.design.lyapunov_design") for m in c)]
+    assert not on_cycles, on_cycles
+    graph["flnn_sym.scenario.run"].add("flnn_sym.design.lyapunov_design")   # the old edge
+    assert any("flnn_sym.scenario" in c for c in _cycles(graph))

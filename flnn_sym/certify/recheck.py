@@ -49,7 +49,6 @@ from scipy.stats import qmc
 from sympy.polys.matrices import DomainMatrix
 
 from ..design.controller import DELTA_SIZE, ControllerDesign
-from ..design.lyapunov_design import state_matrix
 from ..progress import reports_to_log
 from ..proof import exact
 from ..proof.tape import interval_function
@@ -57,12 +56,13 @@ from ..scenario import (
     MAX_T_FINAL,
     PARAM_NAMES,
     ROBOT_RANGE,
-    Interval,
+    ParamRange,
     Scenario,
     ScenarioError,
     UncertaintyBox,
     scenario_from_toml,
     scenario_to_toml,
+    state_matrix,
 )
 from ..verify.certificate_file import FORMAT, scenario_hash
 from ..verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE
@@ -949,7 +949,7 @@ def _inertia(S: _Set):
     """c₀ and m over the file's arm box, recomputed (no memory or disk cache)."""
     from .inertia import inertia_bounds
 
-    box = UncertaintyBox(**{n: Interval(lo=float(lo), hi=float(hi)) for n, lo, hi
+    box = UncertaintyBox(**{n: ParamRange(lo=float(lo), hi=float(hi)) for n, lo, hi
                             in zip(PARAM_NAMES, S.lower, S.upper, strict=True)})
     with _no_disk_cache():
         return inertia_bounds.__wrapped__(box)

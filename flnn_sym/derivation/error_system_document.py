@@ -27,8 +27,8 @@ from ..design.error_system import (
     model_error_ocr,
     symbolic_state_matrices,
 )
-from ..design.lyapunov_design import LYAP_RTOL, lyapunov_design, state_matrices
-from ..scenario import Scenario
+from ..design.lyapunov_design import lyapunov_design
+from ..scenario import LYAP_RTOL, Scenario, state_matrices
 from .checks import Check, format_residual
 from .document import Checks, Heading, Math, Paragraph, StageResult, Table, prose
 

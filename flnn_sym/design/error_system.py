@@ -37,7 +37,8 @@ from ..derivation.checks import (
     format_residual,
     is_manifestly_positive,
 )
-from .lyapunov_design import LYAP_RTOL, LyapunovDesign
+from ..scenario import LYAP_RTOL
+from .lyapunov_design import LyapunovDesign
 
 __all__ = [
     "SAMPLED_RTOL",

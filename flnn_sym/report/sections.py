@@ -27,7 +27,7 @@ from ..design.controller import controller_design
 from ..design.theorem import THEOREMS
 from ..progress import current_log, quiet_log
 from ..scenario import Scenario
-from ..tune.search import pareto_figure
+from ..tune.result import pareto_figure
 from ..tune.store import DEFAULT_OPTIONS, cached_tune
 from ..verify import verify, write_verify
 from .summary import _arm_words, _verdict_line

@@ -54,7 +54,7 @@ from ..progress import Progress, reports_to_log
 from ..proof import proof_set
 from ..proof.libm import libm_check
 from ..proof.store import proved_eps_N
-from ..scenario import PARAM_NAMES, Interval, Scenario, ScenarioError, UncertaintyBox
+from ..scenario import PARAM_NAMES, ParamRange, Scenario, ScenarioError, UncertaintyBox
 from ..simulation.closed_loop import ClosedLoop
 from .cache import Keyed, digest
 from .chain import chain_function
@@ -358,7 +358,7 @@ def true_arm_scenario(scenario: Scenario) -> Scenario:
     ``true arm`` certificate only; c₀ and m stay those of the whole box (the controller's).
     """
 
-    point = {n: Interval(lo=float(v), hi=float(v))
+    point = {n: ParamRange(lo=float(v), hi=float(v))
              for n, v in zip(PARAM_NAMES, scenario.robot_true.vector(), strict=True)}
     return replace(scenario, uncertainty=UncertaintyBox(**point))
 
