@@ -25,9 +25,11 @@ from ..caches import cached, freeze_arrays
 from ..certify.inertia import inertia_bounds
 from ..model.base import RobotModel
 from ..model.paper import paper_model
+from ..model.sources import robot_model
 from ..scenario import PARAM_NAMES, FLNNConfig, Scenario, Trajectory
 from ..trajectory import trajectory_function
 from .flnn import activation, flnn_input, norm
+from .inertia_estimate import estimated_inertia_constants
 from .lyapunov_design import lyapunov_design
 
 __all__ = [
@@ -241,15 +243,25 @@ def controller_design(
     Notes
     -----
     By default P solves AᵀP + PA = −Q (:func:`flnn_sym.design.lyapunov_design.lyapunov_design`) and
-    c₀, m are :func:`flnn_sym.certify.inertia.inertia_bounds` over the uncertainty box.
+    c₀, m are :func:`flnn_sym.certify.inertia.inertia_bounds` over the uncertainty box (the
+    paper's arm), else the sampled estimate of
+    :func:`flnn_sym.design.inertia_estimate.estimated_inertia_constants`.
     """
-    bounds = inertia_bounds(scenario.uncertainty) if c0 is None or m is None else None
+    if c0 is None or m is None:
+        if scenario.is_paper_arm:
+            bounds = inertia_bounds(scenario.uncertainty)
+            proved_c0, proved_m = bounds.c0, bounds.m
+        else:   # no proved bounds for this arm yet: the sampled estimate
+            proved_c0, proved_m = estimated_inertia_constants(robot_model(scenario),
+                                                              *scenario.box())
+        c0 = proved_c0 if c0 is None else c0
+        m = proved_m if m is None else m
     return ControllerDesign(
         kp=scenario.gains.kp, kv=scenario.gains.kv,
         P=lyapunov_design(scenario).P if P is None else np.asarray(P, dtype=float),
-        c0=bounds.c0 if c0 is None else float(c0), m=bounds.m if m is None else float(m),
+        c0=float(c0), m=float(m),
         F=scenario.matrix("theorem1.F"), kappa=scenario.theorem1.kappa,
-        nu=scenario.theorem1.nu, p0=scenario.robot_nominal.vector(),
+        nu=scenario.theorem1.nu, p0=scenario.nominal_params(),
         kappa1=scenario.theorem2.kappa1, kappa2=scenario.theorem2.kappa2,
         Gamma=scenario.matrix("theorem2.Gamma"), flnn=scenario.flnn,
     )

@@ -23,7 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..caches import cached, freeze_arrays
-from ..scenario import LYAP_RTOL, Gains, Scenario, ScenarioError, lyapunov_residual, state_matrices
+from ..scenario import (
+    LYAP_RTOL,
+    Gains,
+    Scenario,
+    ScenarioError,
+    lyapunov_residual,
+    state_matrix,
+)
 
 __all__ = [
     "LyapunovDesign",
@@ -121,8 +128,10 @@ class LyapunovDesign:
 
 
 def _design(gains: Gains, Q_rows: tuple[tuple[float, ...], ...]) -> LyapunovDesign:
-    A, B = state_matrices(gains)
     Q = np.array(Q_rows, dtype=float)
+    n = Q.shape[0] // 2
+    A = state_matrix(gains.kp, gains.kv, n)
+    B = np.vstack([np.zeros((n, n)), np.eye(n)])
     eig_A = np.linalg.eigvals(A)
     eig_A = eig_A[np.lexsort((eig_A.imag, eig_A.real))]
     if not np.all(eig_A.real < 0):

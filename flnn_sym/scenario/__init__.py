@@ -59,7 +59,14 @@ from .lyapunov_rule import (
     state_matrices,
     state_matrix,
 )
-from .parse import default_scenario_path, load_scenario, parse_scenario, scenario_from_toml
+from .parse import (
+    PACKAGED,
+    default_scenario_path,
+    load_scenario,
+    packaged_scenario_path,
+    parse_scenario,
+    scenario_from_toml,
+)
 from .run import check_simulation, run_bytes
 from .schema import (
     PARAM_NAMES,
@@ -71,6 +78,7 @@ from .schema import (
     Matrix,
     ParamRange,
     RobotParams,
+    RobotSource,
     Scenario,
     SilConfig,
     SimulationConfig,
@@ -86,6 +94,7 @@ __all__ = [
     "scenario_from_toml",
     "ScenarioError",
     "RobotParams",
+    "RobotSource",
     "ParamRange",
     "UncertaintyBox",
     "Gains",
@@ -133,4 +142,6 @@ __all__ = [
     "parse_scenario",
     "scenario_to_toml",
     "default_scenario_path",
+    "PACKAGED",
+    "packaged_scenario_path",
 ]

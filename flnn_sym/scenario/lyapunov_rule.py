@@ -189,7 +189,7 @@ def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
     gains : Gains
         k_p, k_v > 0 (A of (9) is then Hurwitz).
     Q : tuple of tuple of float
-        4 × 4 symmetric positive definite (``theorem1.Q``).
+        2n × 2n symmetric positive definite (``theorem1.Q``; 4 × 4 for two joints).
 
     Returns
     -------
@@ -210,8 +210,8 @@ def lyapunov_gate_residual(gains: Gains, Q: Matrix) -> float:
     # imported when first used: SciPy takes 0.5 s, and `import flnn_sym.scenario` stays light
     import scipy.linalg
 
-    A, _ = state_matrices(gains)
     Q_array = np.array(Q, dtype=float)
+    A = state_matrix(gains.kp, gains.kv, Q_array.shape[0] // 2)
     try:
         with np.errstate(all="ignore"):
             P = np.asarray(scipy.linalg.solve_continuous_lyapunov(A.T, -Q_array), dtype=float)

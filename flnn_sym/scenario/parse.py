@@ -23,10 +23,12 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 from .fields import _positive, _short, _spd_matrix, _table, _vector
 from .limits import MAX_FILE_BYTES, MAX_NESTING, ScenarioError
 from .lyapunov_rule import check_lyapunov
+from .robots import robot_source
 from .run import _run_memory, _trajectory_values, check_simulation
 from .schema import (
     Gains,
     InitialError,
+    RobotSource,
     Scenario,
     SimulationConfig,
     Theorem1Config,
@@ -44,15 +46,19 @@ from .sections import (
     _verify,
 )
 
-__all__ = ["parse_scenario", "scenario_from_toml", "load_scenario", "default_scenario_path"]
+__all__ = ["PACKAGED", "parse_scenario", "scenario_from_toml", "load_scenario",
+           "default_scenario_path", "packaged_scenario_path"]
 
-def parse_scenario(raw: dict) -> Scenario:
+def parse_scenario(raw: dict, base: Path | None = None) -> Scenario:
     """Validate a scenario given as a parsed TOML document.
 
     Parameters
     ----------
     raw : dict
         The document, as :func:`tomllib.loads` returns it.
+    base : pathlib.Path or None
+        The directory of the scenario file: a relative ``[robot] urdf`` path is taken from
+        there (None: from the current directory).
 
     Returns
     -------
@@ -104,31 +110,38 @@ def parse_scenario(raw: dict) -> Scenario:
                                     f"(got {_short(name)})")
     if not isinstance(raw["description"], str):
         raise ScenarioError("description", "must be a string")
-    robot = _table(raw["robot"], "robot", ("true", "nominal", "uncertainty"),
-                   ("true", "nominal", "uncertainty"))
-    true = _robot(robot["true"], "robot.true")
-    nominal = _robot(robot["nominal"], "robot.nominal")
-    box = _uncertainty(robot["uncertainty"], "robot.uncertainty", nominal, true)
+    robot_raw = raw["robot"]
+    if isinstance(robot_raw, dict) and robot_raw.get("source", "paper") != "paper":
+        source = robot_source(robot_raw, "robot", base)
+        true = nominal = box = None
+    else:
+        robot = _table(robot_raw, "robot", ("source", "true", "nominal", "uncertainty"),
+                       ("true", "nominal", "uncertainty"))
+        true = _robot(robot["true"], "robot.true")
+        nominal = _robot(robot["nominal"], "robot.nominal")
+        box = _uncertainty(robot["uncertainty"], "robot.uncertainty", nominal, true)
+        source = RobotSource()
+    joints = source.joint_count
 
     g = _table(raw["gains"], "gains", ("kp", "kv"), ("kp", "kv"))
     gains = Gains(kp=_positive(g["kp"], "gains.kp"), kv=_positive(g["kv"], "gains.kv"))
 
     tr = _table(raw["trajectory"], "trajectory", ("q_d", "tau_d"), ("q_d", "tau_d"))
-    trajectory = Trajectory(q_d=_expressions(tr["q_d"], "trajectory.q_d"),
-                            tau_d=_expressions(tr["tau_d"], "trajectory.tau_d"))
+    trajectory = Trajectory(q_d=_expressions(tr["q_d"], "trajectory.q_d", joints),
+                            tau_d=_expressions(tr["tau_d"], "trajectory.tau_d", joints))
 
     ini = _table(raw["initial"], "initial", ("e", "de"), ("e", "de"))
-    initial = InitialError(e=_vector(ini["e"], "initial.e", 2),
-                           de=_vector(ini["de"], "initial.de", 2))
+    initial = InitialError(e=_vector(ini["e"], "initial.e", joints),
+                           de=_vector(ini["de"], "initial.de", joints))
 
-    flnn = _flnn(raw["flnn"], "flnn")
+    flnn = _flnn(raw["flnn"], "flnn", 1 + 4 * joints)
     n = flnn.neurons
 
     t1 = _table(raw["theorem1"], "theorem1", ("F", "kappa", "nu", "Q"), ("F", "kappa", "nu", "Q"))
     theorem1 = Theorem1Config(F=_spd_matrix(t1["F"], "theorem1.F", n),
                               kappa=_positive(t1["kappa"], "theorem1.kappa"),
                               nu=_positive(t1["nu"], "theorem1.nu"),
-                              Q=_spd_matrix(t1["Q"], "theorem1.Q", 4))
+                              Q=_spd_matrix(t1["Q"], "theorem1.Q", 2 * joints))
 
     keys2 = ("kappa1", "kappa2", "Gamma", "Delta0")
     t2 = _table(raw["theorem2"], "theorem2", keys2, keys2)
@@ -156,12 +169,15 @@ def parse_scenario(raw: dict) -> Scenario:
                                                 f"{sim.x_max:g}), or every run is divergent "
                                                 f"at t = 0")
 
-    _run_memory(sim, flnn.neurons)
+    _run_memory(sim, flnn.neurons, joints)
     _trajectory_values(trajectory, sim.t_final)
 
     verify = _verify(raw["verify"], "verify", initial)
-    actuators = _actuators(raw.get("actuators", {}), "actuators")
+    actuators = _actuators(raw.get("actuators", {}), "actuators", joints)
     deployment = _deployment(raw.get("deployment", {}), "deployment", sim.t_final)
+    if "sil" in raw and not source.kind == "paper":
+        raise ScenarioError("sil", "serves the paper's arm only (its MuJoCo plant is the "
+                                   "two-link arm); remove [sil] for this robot")
     sil = _sil(raw.get("sil", {}), "sil", sim.t_final, deployment.rate_hz)
 
     check_lyapunov(gains, theorem1.Q)   # last: it solves P (and imports SciPy)
@@ -170,7 +186,39 @@ def parse_scenario(raw: dict) -> Scenario:
                     robot_nominal=nominal, uncertainty=box, gains=gains, trajectory=trajectory,
                     initial=initial, flnn=flnn, theorem1=theorem1, theorem2=theorem2,
                     simulation=sim, verify=verify, actuators=actuators,
-                    deployment=deployment, sil=sil)
+                    deployment=deployment, sil=sil, robot=source)
+
+
+PACKAGED = ("paper", "planar3", "spatial3")
+"""The scenarios shipped with the package, by name (``--scenario NAME``)."""
+
+
+def packaged_scenario_path(name: str) -> Path:
+    """The file of a packaged scenario.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`PACKAGED`.
+
+    Returns
+    -------
+    pathlib.Path
+        Inside the installed package.
+
+    Raises
+    ------
+    ScenarioError
+        When ``name`` is not a packaged scenario.
+
+    Notes
+    -----
+    ``paper`` is the default scenario (:func:`default_scenario_path`).
+    """
+    if name not in PACKAGED:
+        raise ScenarioError("--scenario", f"must be a scenario file or one of "
+                                          f"{', '.join(PACKAGED)} (got {_short(name)})")
+    return Path(str(resources.files("flnn_sym") / "data" / f"{name}.toml"))
 
 
 def default_scenario_path() -> Path:
@@ -306,6 +354,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     if path is not None and (not str(path) or "\0" in str(path)):
         raise ScenarioError("--scenario", "must name a file (got an empty name or a NUL byte)")
     file = default_scenario_path() if path is None else Path(path)
+    if path is not None and str(path) in PACKAGED and not file.exists():
+        file = packaged_scenario_path(str(path))
     try:
         with file.open("rb") as stream:
             data = stream.read(MAX_FILE_BYTES + 1)
@@ -315,6 +365,6 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
                                           f"{type(exc).__name__})") from None
     if len(data) > MAX_FILE_BYTES:
         raise ScenarioError("--scenario", f"must be at most {MAX_FILE_BYTES} bytes ({file})")
-    return parse_scenario(_parse_toml(text, "--scenario", f"{file}: "))
+    return parse_scenario(_parse_toml(text, "--scenario", f"{file}: "), base=file.parent)
 
 

@@ -29,7 +29,7 @@ from .schema import SimulationConfig, Trajectory
 
 __all__ = ["run_bytes", "check_simulation"]
 
-def run_bytes(neurons: int, samples: int) -> int:
+def run_bytes(neurons: int, samples: int, joints: int = 2) -> int:
     """Memory the stored samples of one run of the largest closed loop take.
 
     Parameters
@@ -38,12 +38,14 @@ def run_bytes(neurons: int, samples: int) -> int:
         N, the FLNN's neurons.
     samples : int
         Output samples of the run (t_final / dt + 1).
+    joints : int
+        n, the arm's joints.
 
     Returns
     -------
     int
         8 bytes times ``samples`` times (1 + state + outputs): t; Theorem 2's state
-        (q, q̇, vec Ŵ, Δ̂: 4 + 2N + 5 numbers); its outputs (e, ė, τ, u_c, f̂, f, τ_d: 2
+        (q, q̇, vec Ŵ, Δ̂: 2n + nN + 5 numbers); its outputs (e, ė, τ, u_c, f̂, f, τ_d: n
         each, and φ: N).
 
     Notes
@@ -51,14 +53,14 @@ def run_bytes(neurons: int, samples: int) -> int:
     :data:`~flnn_sym.scenario.limits.MAX_RUN_BYTES` bounds it; the sizes are those of
     :func:`flnn_sym.design.controller.state_size` and of the closed loop's ``outputs``.
     """
-    state = 4 + 2 * neurons + 5
-    outputs = 7 * 2 + neurons
+    state = 2 * joints + joints * neurons + 5
+    outputs = 7 * joints + neurons
     return 8 * samples * (1 + state + outputs)
 
 
-def _run_memory(sim: SimulationConfig, neurons: int) -> None:
+def _run_memory(sim: SimulationConfig, neurons: int, joints: int = 2) -> None:
     samples = int(round(sim.t_final / sim.dt)) + 1
-    need = run_bytes(neurons, samples)
+    need = run_bytes(neurons, samples, joints)
     if need > MAX_RUN_BYTES:
         raise ScenarioError("simulation.dt", f"must keep the stored samples of a run within "
                                              f"{MAX_RUN_BYTES / 2**30:g} GiB (got {samples} "

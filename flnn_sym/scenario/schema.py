@@ -18,6 +18,7 @@ __all__ = [
     "PARAM_NAMES",
     "Matrix",
     "RobotParams",
+    "RobotSource",
     "ParamRange",
     "UncertaintyBox",
     "Gains",
@@ -295,8 +296,8 @@ class Trajectory:
     by differentiation, never given.
     """
 
-    q_d: tuple[str, str]
-    tau_d: tuple[str, str]
+    q_d: tuple[str, ...]
+    tau_d: tuple[str, ...]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -315,8 +316,8 @@ class InitialError:
     q(0) = q_d(0) + e(0) and q̇(0) = q̇_d(0) + ė(0).
     """
 
-    e: tuple[float, float]  # [rad]
-    de: tuple[float, float]  # [rad/s]
+    e: tuple[float, ...]  # [rad]
+    de: tuple[float, ...]  # [rad/s]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -479,7 +480,7 @@ class ActuatorConfig:
     theorems assume none), and ``codegen`` clamps only with its own ``--tau-max``.
     """
 
-    tau_max: tuple[float, float] = (math.inf, math.inf)  # [N m]
+    tau_max: tuple[float, ...] = (math.inf, math.inf)  # [N m]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -541,9 +542,59 @@ class SilConfig:
     noise_dq: tuple[float, float] = (0.0, 0.0)  # [rad/s]
     seed: int = 0
     delay: int = 0  # [samples]
-    tau_max: tuple[float, float] = (math.inf, math.inf)  # [N m]
+    tau_max: tuple[float, ...] = (math.inf, math.inf)  # [N m]
     integrator: str = "RK4"
     timestep: float = 2.5e-4  # [s]
+
+@dataclass(frozen=True, kw_only=True)
+class RobotSource:
+    """Where the arm's model comes from, and for an arm other than the paper's, its parameters.
+
+    Parameters
+    ----------
+    kind : str
+        ``paper`` (the two-link arm of Section 4, parameters in ``robot_true``,
+        ``robot_nominal`` and ``uncertainty``), ``planar`` (a planar arm from link
+        parameters, :mod:`flnn_sym.model.planar`) or ``urdf`` (:mod:`flnn_sym.model.urdf`).
+    links : int
+        ``planar``: the number of links.
+    urdf : str
+        ``urdf``: the file, as resolved when the scenario was loaded.
+    urdf_sha256 : str
+        ``urdf``: SHA-256 of the file's bytes when the scenario was loaded.
+    joints : tuple of str
+        ``urdf``: the chain's joints (empty: every moving joint).
+    gravity : tuple of float
+        ``urdf``: the gravity vector in the root frame. [m/s^2]
+    joint_count : int
+        n, the arm's number of joints.
+    names : tuple of str
+        The model's parameter names (empty for ``paper``: :data:`PARAM_NAMES`).
+    true, nominal : tuple of float
+        The plant and the nominal model of (4), one value per name.
+    lower, upper : tuple of float
+        The uncertainty box, one range per name.
+
+    Notes
+    -----
+    :meth:`Scenario.param_names`, :meth:`Scenario.true_params`,
+    :meth:`Scenario.nominal_params` and :meth:`Scenario.box` read the parameters of any
+    arm from here or, for the paper's arm, from its named tables.
+    """
+
+    kind: str = "paper"
+    links: int = 2
+    urdf: str = ""
+    urdf_sha256: str = ""
+    joints: tuple[str, ...] = ()
+    gravity: tuple[float, ...] = (0.0, 0.0, -9.81)
+    joint_count: int = 2
+    names: tuple[str, ...] = ()
+    true: tuple[float, ...] = ()
+    nominal: tuple[float, ...] = ()
+    lower: tuple[float, ...] = ()
+    upper: tuple[float, ...] = ()
+
 
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
@@ -555,10 +606,11 @@ class Scenario:
         Short name; the report goes to ``reports/<name>/``.
     description : str
         One line.
-    robot_true, robot_nominal : RobotParams
-        The plant and the nominal model of (4).
-    uncertainty : UncertaintyBox
-        The box the designer knows.
+    robot_true, robot_nominal : RobotParams or None
+        The paper's arm: the plant and the nominal model of (4) (None for another arm,
+        whose parameters are in ``robot``).
+    uncertainty : UncertaintyBox or None
+        The paper's arm: the box the designer knows (None for another arm).
     gains : Gains
         k_p, k_v.
     trajectory : Trajectory
@@ -582,6 +634,8 @@ class Scenario:
     sil : SilConfig
         The physics simulation of ``flnn-sym sil`` (optional section; default: every
         unmodelled effect off).
+    robot : RobotSource
+        Where the arm's model comes from (default: the paper's arm).
 
     Notes
     -----
@@ -592,9 +646,9 @@ class Scenario:
 
     name: str
     description: str
-    robot_true: RobotParams
-    robot_nominal: RobotParams
-    uncertainty: UncertaintyBox
+    robot_true: RobotParams | None
+    robot_nominal: RobotParams | None
+    uncertainty: UncertaintyBox | None
     gains: Gains
     trajectory: Trajectory
     initial: InitialError
@@ -606,6 +660,79 @@ class Scenario:
     actuators: ActuatorConfig = ActuatorConfig()
     deployment: DeploymentConfig = DeploymentConfig()
     sil: SilConfig = SilConfig()
+    robot: RobotSource = RobotSource()
+
+    @property
+    def joints(self) -> int:
+        """int : n, the arm's number of joints."""
+        return self.robot.joint_count
+
+    @property
+    def is_paper_arm(self) -> bool:
+        """bool : Whether the arm is the paper's two-link arm (the proofs serve it only)."""
+        return self.robot.kind == "paper"
+
+    def param_names(self) -> tuple[str, ...]:
+        """The names of the arm's parameter vector p.
+
+        Returns
+        -------
+        tuple of str
+            :data:`PARAM_NAMES` for the paper's arm, else the model's names.
+
+        Notes
+        -----
+        The order of :meth:`true_params`, :meth:`nominal_params` and :meth:`box`.
+        """
+        return PARAM_NAMES if self.is_paper_arm else self.robot.names
+
+    def true_params(self) -> np.ndarray:
+        """p of the true arm.
+
+        Returns
+        -------
+        ndarray
+            In :meth:`param_names` order.
+
+        Notes
+        -----
+        The input ``p`` of the arm's model functions.
+        """
+        if self.is_paper_arm:
+            return self.robot_true.vector()
+        return np.array(self.robot.true, dtype=float)
+
+    def nominal_params(self) -> np.ndarray:
+        """p of the nominal arm of (4).
+
+        Returns
+        -------
+        ndarray
+            In :meth:`param_names` order.
+
+        Notes
+        -----
+        The controller's model.
+        """
+        if self.is_paper_arm:
+            return self.robot_nominal.vector()
+        return np.array(self.robot.nominal, dtype=float)
+
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The uncertainty box as its lower and upper ends.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            In :meth:`param_names` order.
+
+        Notes
+        -----
+        For the paper's arm, ``uncertainty.lower()`` and ``uncertainty.upper()``.
+        """
+        if self.is_paper_arm:
+            return self.uncertainty.lower(), self.uncertainty.upper()
+        return np.array(self.robot.lower, dtype=float), np.array(self.robot.upper, dtype=float)
 
     def matrix(self, path: str) -> np.ndarray:
         """Return a matrix field as an ndarray.

@@ -103,22 +103,24 @@ def _uncertainty(raw: object, field: str, nominal: RobotParams,
     return UncertaintyBox(**boxes)
 
 
-def _expressions(raw: object, field: str) -> tuple[str, str]:
+def _expressions(raw: object, field: str, joints: int = 2) -> tuple[str, ...]:
     # imported when first used: SymPy (0.6 s), and `import flnn_sym.scenario` stays light
     from ..expressions import ExpressionError, parse_time_expression
 
-    if not isinstance(raw, list) or len(raw) != 2 or not all(isinstance(s, str) for s in raw):
-        raise ScenarioError(field, "must be a list of two expression strings")
+    if not isinstance(raw, list) or len(raw) != joints \
+            or not all(isinstance(s, str) for s in raw):
+        raise ScenarioError(field, f"must be a list of {joints} expression strings, one per "
+                                   f"joint")
     for i, text in enumerate(raw):
         try:
             parse_time_expression(text)
         except ExpressionError as exc:
             raise ScenarioError(f"{field}[{i}]", f"is not a valid expression of t: {exc}") \
                 from None
-    return (raw[0], raw[1])
+    return tuple(raw)
 
 
-def _flnn(raw: object, field: str) -> FLNNConfig:
+def _flnn(raw: object, field: str, inputs: int = 9) -> FLNNConfig:
     raw = _table(raw, field, ("neurons", "activation", "input_weights", "centers", "widths"),
                  ("neurons", "activation"))
     n = raw["neurons"]
@@ -140,17 +142,18 @@ def _flnn(raw: object, field: str) -> FLNNConfig:
         for key in ("centers", "widths"):
             if key in raw:
                 raise ScenarioError(f"{field}.{key}", "is only for activation = 'rbf'")
-        weights = matrix("input_weights", n, 9) if "input_weights" in raw else ()
-        if not weights and n != 9:
-            raise ScenarioError(f"{field}.input_weights", "is required when neurons != 9 "
-                                                          "(the identity needs N = 9)")
+        weights = matrix("input_weights", n, inputs) if "input_weights" in raw else ()
+        if not weights and n != inputs:
+            raise ScenarioError(f"{field}.input_weights", f"is required when neurons != "
+                                                          f"{inputs} (the identity needs N = "
+                                                          f"{inputs}, the input's length)")
         return FLNNConfig(neurons=n, activation=activation, input_weights=weights)
     if "input_weights" in raw:
         raise ScenarioError(f"{field}.input_weights", "is only for activation = 'sigmoid'")
     for key in ("centers", "widths"):
         if key not in raw:
             raise ScenarioError(f"{field}.{key}", "is required for activation = 'rbf'")
-    centers = matrix("centers", n, 9)
+    centers = matrix("centers", n, inputs)
     widths = _vector(raw["widths"], f"{field}.widths", n)
     for i, w in enumerate(widths):
         if w <= 0:
@@ -158,23 +161,24 @@ def _flnn(raw: object, field: str) -> FLNNConfig:
     return FLNNConfig(neurons=n, activation=activation, centers=centers, widths=widths)
 
 
-def _ranges(value: object, field: str) -> tuple[ParamRange, ParamRange]:
-    if not isinstance(value, list) or len(value) != 2:
-        raise ScenarioError(field, f"must be a list of two [lo, hi] intervals "
-                                   f"(got {_short(value)})")
+def _ranges(value: object, field: str, count: int = 2) -> tuple[ParamRange, ...]:
+    if not isinstance(value, list) or len(value) != count:
+        raise ScenarioError(field, f"must be a list of {count} [lo, hi] intervals, one per "
+                                   f"joint (got {_short(value)})")
     out = []
     for i, item in enumerate(value):
         lo, hi = _vector(item, f"{field}[{i}]", 2)
         if lo > hi:
             raise ScenarioError(f"{field}[{i}]", f"must have lo <= hi (got [{lo}, {hi}])")
         out.append(ParamRange(lo=lo, hi=hi))
-    return (out[0], out[1])
+    return tuple(out)
 
 
 def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
     keys = ("x_box", "disturbance", "initial_e", "initial_de", "samples", "seed")
     raw = _table(raw, field, keys, keys)
-    x_box = _vector(raw["x_box"], f"{field}.x_box", 4)
+    joints = len(initial.e)
+    x_box = _vector(raw["x_box"], f"{field}.x_box", 2 * joints)
     for i, v in enumerate(x_box):
         if v <= 0:
             raise ScenarioError(f"{field}.x_box[{i}]", f"must be positive (got {v})")
@@ -183,15 +187,15 @@ def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
         if abs(v) > half:
             raise ScenarioError(f"{field}.x_box[{i}]", f"must contain the initial error "
                                                        f"x(0)[{i}] = {v} (got {half})")
-    disturbance = _ranges(raw["disturbance"], f"{field}.disturbance")
+    disturbance = _ranges(raw["disturbance"], f"{field}.disturbance", joints)
     for i, iv in enumerate(disturbance):
         if not iv.contains(1.0):
             raise ScenarioError(f"{field}.disturbance[{i}]", f"must contain 1.0, the "
                                                              f"scenario's own τ_d (got "
                                                              f"[{iv.lo}, {iv.hi}])")
     draws = {}
-    for key, offset in (("initial_e", 0), ("initial_de", 2)):
-        draws[key] = _ranges(raw[key], f"{field}.{key}")
+    for key, offset in (("initial_e", 0), ("initial_de", joints)):
+        draws[key] = _ranges(raw[key], f"{field}.{key}", joints)
         for i, iv in enumerate(draws[key]):
             half = x_box[offset + i]
             if iv.lo < -half or iv.hi > half:
@@ -210,14 +214,14 @@ def _verify(raw: object, field: str, initial: InitialError) -> VerifyConfig:
                         initial_de=draws["initial_de"], samples=samples, seed=seed)
 
 
-def _actuators(raw: object, field: str) -> ActuatorConfig:
+def _actuators(raw: object, field: str, joints: int = 2) -> ActuatorConfig:
     raw = _table(raw, field, ("tau_max",), ())
     if "tau_max" not in raw:
-        return ActuatorConfig()
+        return ActuatorConfig(tau_max=(math.inf,) * joints)
     value = raw["tau_max"]
-    if not isinstance(value, list) or len(value) != 2:
-        raise ScenarioError(f"{field}.tau_max", f"must be a list of 2 numbers, one per joint "
-                                                f"(got {_short(value)})")
+    if not isinstance(value, list) or len(value) != joints:
+        raise ScenarioError(f"{field}.tau_max", f"must be a list of {joints} numbers, one per "
+                                                f"joint (got {_short(value)})")
     limits = []
     for i, v in enumerate(value):
         name = f"{field}.tau_max[{i}]"
@@ -229,7 +233,7 @@ def _actuators(raw: object, field: str) -> ActuatorConfig:
             raise ScenarioError(name, f"must be positive, in N m, or inf for no limit "
                                       f"(got {limit})")
         limits.append(limit)
-    return ActuatorConfig(tau_max=(limits[0], limits[1]))
+    return ActuatorConfig(tau_max=tuple(limits))
 
 
 def _deployment(raw: object, field: str, t_final: float) -> DeploymentConfig:

@@ -78,9 +78,12 @@ def scenario_to_toml(scenario: Scenario) -> str:
             text = _fmt_matrix(value) if f.name in matrices else _fmt(value)
             lines.append(f"{f.name} = {text}")
 
-    section("robot.true", scenario.robot_true)
-    section("robot.nominal", scenario.robot_nominal)
-    section("robot.uncertainty", scenario.uncertainty)
+    if scenario.is_paper_arm:
+        section("robot.true", scenario.robot_true)
+        section("robot.nominal", scenario.robot_nominal)
+        section("robot.uncertainty", scenario.uncertainty)
+    else:
+        _robot_lines(lines, scenario.robot)
     section("gains", scenario.gains)
     section("trajectory", scenario.trajectory)
     section("initial", scenario.initial)
@@ -94,3 +97,21 @@ def scenario_to_toml(scenario: Scenario) -> str:
     if scenario.sil != SilConfig():     # written when set, so other scenarios' text stays
         section("sil", scenario.sil)
     return "\n".join(lines) + "\n"
+
+
+def _robot_lines(lines: list[str], robot) -> None:
+    """The ``[robot]`` tables of a planar or URDF arm (:class:`RobotSource`)."""
+    lines += ["", "[robot]", f"source = {_fmt(robot.kind)}"]
+    if robot.kind == "planar":
+        lines.append(f"links = {robot.links}")
+    else:
+        lines.append(f"urdf = {_fmt(robot.urdf)}")
+        if robot.joints:
+            lines.append(f"joints = {_fmt(robot.joints)}")
+        lines.append(f"gravity = {_fmt(robot.gravity)}")
+    for title, values in (("true", robot.true), ("nominal", robot.nominal)):
+        lines += ["", f"[robot.{title}]"]
+        lines += [f"{name} = {_fmt(v)}" for name, v in zip(robot.names, values, strict=True)]
+    lines += ["", "[robot.uncertainty]"]
+    lines += [f"{name} = {_fmt((lo, hi))}"
+              for name, lo, hi in zip(robot.names, robot.lower, robot.upper, strict=True)]
