@@ -22,7 +22,8 @@ builder.
 - :mod:`flnn_sym.simulation.csim` — the closed loop compiled: CasADi's C over a BDF integrator in C.
 - :mod:`flnn_sym.simulation.simulate` — closed-loop runs (compiled, or CVODES), batches, figures
 (Section 4).
-- :mod:`flnn_sym.certify.certificate` — ideal weights W, ε_N, η and the constants of (18).
+- :mod:`flnn_sym.certify` — the samples of S, the fits of W, ε_N and η, the certificates'
+constants of (18), their tightening and closure; proved η, c₀, m; the file's re-check.
 - :mod:`flnn_sym.verify` — the checks of the bound along simulated runs, Monte Carlo.
 - :mod:`flnn_sym.proof` — ε_N by branch and bound; sealed proof stores; the libm check.
 - :mod:`flnn_sym.codegen` — the controller as a C99 library (CasADi CodeGenerator).

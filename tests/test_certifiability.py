@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from flnn_sym.certify import certifiability as cf
-from flnn_sym.certify import certificate as C
+from flnn_sym.certify.samples import SampleSet, sample_set
 from flnn_sym.design.controller import controller_design
 
 iv = mpmath.iv
 
 
-def _synthetic(phi: np.ndarray, f: np.ndarray) -> C.SampleSet:
+def _synthetic(phi: np.ndarray, f: np.ndarray) -> SampleSet:
     K = phi.shape[1]
-    return C.SampleSet(t=np.zeros(K), x=np.zeros((4, K)), p=np.ones((9, K)),
+    return SampleSet(t=np.zeros(K), x=np.zeros((4, K)), p=np.ones((9, K)),
                        source=np.zeros(K, np.int8), d_corners=np.zeros((1, 2)), phi=phi,
                        f=f[None], x_box=np.ones(4), t_final=1.0)
 
@@ -81,7 +81,7 @@ def test_theorem1_cannot_close_on_the_default_scenario(paper_scenario, default_d
     box = tuple(scale * v for v in paper_scenario.verify.x_box)
     scenario = dataclasses.replace(paper_scenario, verify=dataclasses.replace(
         paper_scenario.verify, x_box=box, samples=256))
-    samples = C.sample_set(scenario, default_design)
+    samples = sample_set(scenario, default_design)
     bound = cf.residual_lower_bound(samples, evaluate=cf.model_evaluator(
         samples, scenario=scenario, design=default_design))
     # the bound is at most the best W's sampled residual, and far above zero

@@ -144,7 +144,7 @@ def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
 
 
 def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds, monkeypatch):
-    from flnn_sym.certify.certificate import model_error_function
+    from flnn_sym.certify.samples import model_error_function
 
     monkeypatch.setattr(R, "_inertia", lambda S: paper_bounds)
     doc = _simulated_arm(document)

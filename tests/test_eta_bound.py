@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from flnn_sym.certify import eta_bound as eb
-from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.certify.samples import model_error_function
 from flnn_sym.design.controller import controller_design
 from flnn_sym.expressions import T
 from flnn_sym.scenario import Interval, UncertaintyBox

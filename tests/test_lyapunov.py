@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 from tolerances import NUMERIC_RTOL
 
-from flnn_sym.certify.certificate import theorem1_numbers, theorem2_numbers
+from flnn_sym.certify.certificates import theorem1_numbers, theorem2_numbers
 from flnn_sym.derivation import lyapunov as L
 
 

@@ -1,6 +1,6 @@
 """The box model of f and φ (flnn_sym/proof/model.py).
 
-The point evaluator must agree with the CasADi model of flnn_sym.certify.certificate (a different
+The point evaluator must agree with the CasADi model of flnn_sym.certify.samples (a different
 code path: the derived dynamics, the controller's outputs function), and the affine box
 model must enclose the point model on random sub-boxes of S.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.certify.samples import model_error_function
 from flnn_sym.design.controller import controller_design
 from flnn_sym.proof.model import (
     evaluate_boxes,

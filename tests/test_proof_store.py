@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.certify.samples import model_error_function
 from flnn_sym.design.controller import controller_design
 from flnn_sym.proof import proof_set, prove_max, residual_objective, store
 from flnn_sym.scenario import PARAM_NAMES, load_scenario

@@ -20,7 +20,8 @@ from certificate_helpers import read_fields as _read
 from verify_helpers import default_report
 
 from flnn_sym.certify import recheck as R
-from flnn_sym.certify.certificate import model_error_function, theorem1_numbers
+from flnn_sym.certify.certificates import theorem1_numbers
+from flnn_sym.certify.samples import model_error_function
 from flnn_sym.proof.tape import interval_function
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.verify import certificate_document

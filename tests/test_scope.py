@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flnn_sym.certify import recheck as R
-from flnn_sym.certify.certificate import theorem2_certificate
+from flnn_sym.certify.certificates import theorem2_certificate
 from flnn_sym.certify.eta_bound import prove_eta
 from flnn_sym.design.controller import controller_design
 from flnn_sym.scenario import scenario_to_toml

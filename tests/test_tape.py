@@ -6,7 +6,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from flnn_sym.certify.certificate import model_error_function
+from flnn_sym.certify.samples import model_error_function
 from flnn_sym.proof import tape
 
 iv = mpmath.iv

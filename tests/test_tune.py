@@ -192,7 +192,7 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     """The proved bound of the tuned gains, recomputed from tuned.toml alone (η proved again
     at its gains, P from its Q and gains), is the one tune reports, and it is not the bound
     the paper's gains give the same design."""
-    from flnn_sym.certify.certificate import theorem2_certificate
+    from flnn_sym.certify.certificates import theorem2_certificate
     from flnn_sym.certify.eta_bound import prove_eta
     from flnn_sym.design.controller import controller_design
 
@@ -223,9 +223,8 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     ({"kp": 400.0, "kv": 2.0}, "gains"),
 ])
 def test_wrong_gain_is_rejected_naming_the_field(paper_scenario, gains, field):
-    from flnn_sym.tune.search import _paper_values, design_from_parameters
-
     from flnn_sym.scenario import ScenarioError
+    from flnn_sym.tune.search import _paper_values, design_from_parameters
 
     values = _paper_values(paper_scenario, "thm2") | gains
     with pytest.raises(ScenarioError) as caught:

@@ -10,7 +10,8 @@ import pytest
 from verify_helpers import checks_by_id, pieces, run_checks
 
 from flnn_sym import verify as V
-from flnn_sym.certify.certificate import fit_ideal_weights, theorem1_certificate, theorem1_numbers
+from flnn_sym.certify.certificates import theorem1_certificate, theorem1_numbers
+from flnn_sym.certify.fits import fit_ideal_weights
 from flnn_sym.design.controller import controller_design
 
 

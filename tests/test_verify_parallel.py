@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flnn_sym.certify.certificate import sample_set
+from flnn_sym.certify.samples import sample_set
 from flnn_sym.design.controller import controller_design
 from flnn_sym.verify.parallel import SecondProcess, SecondProcessError
 

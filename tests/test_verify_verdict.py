@@ -66,7 +66,7 @@ def test_theorem_is_typed_and_round_trips_through_json():
 
 
 def test_certificates_carry_the_theorem_type():
-    from flnn_sym.certify.certificate import Theorem1Certificate, Theorem2Certificate
+    from flnn_sym.certify.certificates import Theorem1Certificate, Theorem2Certificate
 
     assert Theorem1Certificate.theorem is Theorem.THM1
     assert Theorem2Certificate.theorem is Theorem.THM2

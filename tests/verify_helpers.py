@@ -12,12 +12,8 @@ import functools
 import numpy as np
 
 from flnn_sym import verify as V
-from flnn_sym.certify.certificate import (
-    fit_eta,
-    fit_ideal_weights,
-    theorem1_certificate,
-    theorem2_certificate,
-)
+from flnn_sym.certify.certificates import theorem1_certificate, theorem2_certificate
+from flnn_sym.certify.fits import fit_eta, fit_ideal_weights
 from flnn_sym.design.controller import controller_design
 
 SAMPLED_CHECKS = ("vdot_fd", "chain.eq15", "chain.15_16", "comparison_20", "ultimate_bound",

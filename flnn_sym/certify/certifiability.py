@@ -39,7 +39,7 @@ from ..design.controller import ControllerDesign
 from ..proof import exact
 from ..proof.tape import interval_function
 from ..scenario import Scenario
-from .certificate import SampleSet, model_error_function
+from .samples import SampleSet, model_error_function
 
 __all__ = [
     "ResidualLowerBound",

@@ -143,7 +143,7 @@ class EtaBound:
 
         Notes
         -----
-        Lets :func:`flnn_sym.certify.certificate.theorem2_certificate` take a proved η in place of
+        Lets :func:`flnn_sym.certify.certificates.theorem2_certificate` take a proved η in place of
         a fitted one.
         """
         return self.as_dict()

@@ -65,7 +65,7 @@ from ..scenario import (
 )
 from ..verify.certificate_file import FORMAT, scenario_hash
 from ..verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE
-from .certificate import model_error_function
+from .samples import model_error_function
 
 __all__ = [
     "PROVED",

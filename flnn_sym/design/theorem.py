@@ -1,6 +1,6 @@
 """The theorem a certificate or a verification is about: a typed choice, not a bare string.
 
-Stage before :mod:`flnn_sym.certify.certificate` and :mod:`flnn_sym.verify`, which both use it.
+Stage before :mod:`flnn_sym.certify.certificates` and :mod:`flnn_sym.verify`, which both use it.
 :class:`Theorem` is str-valued (``"thm1"``, ``"thm2"``), so JSON files, command-line options
 and the controller names of :data:`flnn_sym.design.controller.CONTROLLERS` keep their strings.
 """

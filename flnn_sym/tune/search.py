@@ -9,7 +9,7 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
   the real one) and depends only on the box, k_p, k_v, the trajectory and the disturbance,
   so for fixed
   gains the guaranteed limsup ‖x‖ ≤ √(2δ₂/(λ₂λ_min(P))) is a closed-form function of Q, F,
-  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certify.certificate.theorem2_numbers`), and its closure holds
+  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certify.certificates.theorem2_numbers`), and its closure holds
   (η needs no box). :func:`tune` minimises it with SciPy's COBYLA (derivative-free,
   constrained) over :data:`THM2_RANGES`, subject to the peak |τ_i| of the continuous loop
   along the default run and a seeded Monte Carlo of initial errors, arms and disturbances
@@ -520,7 +520,7 @@ def _sampled_replica(theorem: str, flnn, trajectory, rate: float, steps: int):
 
 def _thm2_bound(design, eta) -> tuple[float, dict]:
     """The guaranteed limsup ‖x‖ of Theorem 2 in floating point (the search's objective)."""
-    from ..certify.certificate import theorem2_numbers
+    from ..certify.certificates import theorem2_numbers
 
     I = np.eye(2)
     A = np.block([[np.zeros((2, 2)), I], [-design.kp * I, -design.kv * I]])
@@ -1019,7 +1019,7 @@ def _row(label: str, point: dict, *, sampled: dict | None, rate: float,
 
 def _region_ratio(design, certificate, scenario: Scenario) -> float:
     """How far {V <= max(V(0), δ/λ)} of the default run reaches, in units of x_box."""
-    from ..certify.certificate import closure_extent, exact_level
+    from ..certify.closure import closure_extent, exact_level
 
     x0 = np.array([*scenario.initial.e, *scenario.initial.de])
     level = max(exact_level(x0=x0, P=certificate.P, W_tilde0=certificate.W, F=certificate.F,
@@ -1175,7 +1175,7 @@ def tune(*, scenario: Scenario, theorem: str = "thm2", budget: int = DEFAULT_BUD
                "tuned": best["design"]}
     report = None
     if theorem == "thm2":
-        from ..certify.certificate import theorem2_certificate
+        from ..certify.certificates import theorem2_certificate
         from ..design.controller import controller_design
 
         design = controller_design(tuned)

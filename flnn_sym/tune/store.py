@@ -41,8 +41,9 @@ SHIPPED = Path(__file__).with_name("tuned")
 """Entries shipped with the package (the default scenario's runs)."""
 
 TUNE_SOURCES = ("tune/search.py", "simulation/simulate.py", "simulation/closed_loop.py",
-                "design/controller.py", "certify/eta_bound.py", "certify/certificate.py",
-                "design/lyapunov_design.py")
+                "design/controller.py", "certify/eta_bound.py", "certify/samples.py",
+                "certify/fits.py", "certify/worst_case.py", "certify/certificates.py",
+                "certify/tightening.py", "certify/closure.py", "design/lyapunov_design.py")
 """Modules of the package whose source is part of the key: the search, the runs it
 measures, the loop, the proved η and the certificate."""
 
@@ -148,7 +149,7 @@ def recheck(data: dict, tuned: Scenario) -> dict:
     process by what it depends on, so a report that has verified the same gains pays
     nothing for it.
     """
-    from ..certify.certificate import theorem2_certificate
+    from ..certify.certificates import theorem2_certificate
     from ..certify.eta_bound import prove_eta
     from ..design.controller import controller_design
 

@@ -1,6 +1,6 @@
 """Automatic verification of the λ, δ ultimate bounds against simulated trajectories.
 
-Stage after :mod:`flnn_sym.certify.certificate`. For a controller (Theorem 1 or 2, a
+Stage after :mod:`flnn_sym.certify.certificates`. For a controller (Theorem 1 or 2, a
 :class:`~flnn_sym.design.theorem.Theorem`) it simulates the default run (and, with Monte Carlo, runs
 drawn from the scenario's ranges), builds the certificate on S joined with the visited
 states, and checks, at every output sample:

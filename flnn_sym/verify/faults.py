@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..certify.certificate import theorem1_numbers
+from ..certify.certificates import theorem1_numbers
 from ..design.controller import ControllerDesign, controller_design
 from ..design.lyapunov_design import lyapunov_design
 from ..design.theorem import Theorem

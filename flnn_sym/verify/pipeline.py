@@ -29,22 +29,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..caches import cached
-from ..certify.certificate import (
-    SampleSet,
+from ..certify.certificates import (
     Theorem1Certificate,
-    cover_samples,
-    fit_ideal_weights,
-    fit_with_search,
-    join_runs,
-    optimise_gamma,
-    optimise_Q,
-    pareto_front,
-    sample_set,
     theorem1_certificate,
     theorem1_numbers,
     theorem2_certificate,
 )
 from ..certify.eta_bound import prove_eta
+from ..certify.fits import fit_ideal_weights, pareto_front
+from ..certify.samples import SampleSet, join_runs, sample_set
+from ..certify.tightening import optimise_gamma, optimise_Q
+from ..certify.worst_case import cover_samples, fit_with_search
 from ..design.controller import ControllerDesign, controller_design
 from ..design.theorem import THEOREMS, Theorem
 from ..progress import Progress, reports_to_log
@@ -84,7 +79,7 @@ def base_samples(scenario: Scenario, design: ControllerDesign) -> SampleSet:
     Returns
     -------
     SampleSet
-        :func:`flnn_sym.certify.certificate.sample_set`.
+        :func:`flnn_sym.certify.samples.sample_set`.
 
     Notes
     -----

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from ..certify.certificate import SampleSet
+from ..certify.samples import SampleSet
 from ..design.controller import ControllerDesign
 from ..scenario import Scenario
 from ..simulation.closed_loop import ClosedLoop

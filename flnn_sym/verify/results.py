@@ -189,13 +189,13 @@ class ControllerVerification:
     design : ControllerDesign
         The scenario's design (with the fault, if any).
     sample_counts : dict
-        The samples of S by source (:meth:`flnn_sym.certify.certificate.SampleSet.counts`).
+        The samples of S by source (:meth:`flnn_sym.certify.samples.SampleSet.counts`).
     certificates : tuple of CertificateVerification
         The scenario design's certificates, then the tightened one.
     runs : dict of str to RunData
         ``base`` (and ``tightened``): the default run of each design.
     tightened : dict or None
-        ``design`` and ``optimisation`` (:func:`flnn_sym.certify.certificate.optimise_Q`) of the
+        ``design`` and ``optimisation`` (:func:`flnn_sym.certify.tightening.optimise_Q`) of the
         tightened Q.
     monte_carlo : MonteCarloSummary or None
         The Monte Carlo runs.

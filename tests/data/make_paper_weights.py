@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flnn_sym import verify as vf
-from flnn_sym.certify.certificate import cover_samples
+from flnn_sym.certify.worst_case import cover_samples
 from flnn_sym.design.controller import controller_design
 from flnn_sym.scenario import load_scenario
 

@@ -9,8 +9,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from ...certify.certificate import model_error_function
 from ...certify.inertia import inertia_bounds
+from ...certify.samples import model_error_function
 from ...design.theorem import Theorem
 from ...proof import exact
 from ...scenario import PARAM_NAMES

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...certify.certificate import closure_extent, exact_level
+from ...certify.closure import closure_extent, exact_level
 from ...design.controller import unpack_state
 from ...design.theorem import Theorem
 from ..sampled import RunContext
