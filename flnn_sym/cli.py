@@ -61,10 +61,11 @@ _LITERAL = re.compile(r"``(.+?)``|`([^`]+)`", flags=re.DOTALL)
 
 EXIT_CODES = """exit codes:
   0  done: every check holds (report: complete, nothing failed or violated)
-  1  a check failed, a bound is violated, a certificate is refuted or tune's limits are
+  1  a check failed, a bound or a certificate's claim is violated or tune's limits are
      infeasible
   2  bad input: a one-line message names the field and the rule
-  3  inconclusive (report: only with --strict; check-certificate: not proved)
+  3  inconclusive (report: only with --strict; check-certificate: held on samples or
+     inconclusive)
   4  verify: nothing is violated, but a design is proved not certifiable"""
 """The exit codes of every command, shown at the end of ``flnn-sym --help``."""
 
@@ -269,7 +270,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_certificate(args: argparse.Namespace) -> int:
-    from .certify.recheck import CertificateFileError, check_certificate, read_certificate_file
+    from .certify.recheck import check_certificate
+    from .certify.recheck_file import CertificateFileError, read_certificate_file
 
     path = Path(args.file)
     if not args.file or "\0" in args.file:
@@ -515,9 +517,9 @@ def _add_check_certificate(sub) -> None:
                                    "bound, lam, delta and the bounds in interval arithmetic, "
                                    "the closure exactly, a search of S for a point above "
                                    "eps_N (eta), and eps_N re-proved by branch and bound "
-                                   "(eta re-derived). Exit 0 proved, 1 refuted (with a "
-                                   "counterexample), 3 not proved, 2 a missing or malformed "
-                                   "file.")
+                                   "(eta re-derived). Exit 0 proved, 1 violated (with a "
+                                   "counterexample), 3 held on samples or inconclusive, 2 a "
+                                   "missing or malformed file.")
     p.add_argument("file", metavar="FILE", help="the certificate file (certificate.json)")
     p.add_argument("--scenario", metavar="FILE", default=None,
                    help="scenario TOML file (default: the one stored in the certificate)")

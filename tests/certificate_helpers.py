@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flnn_sym.certify import recheck as R
+from flnn_sym.certify.recheck_file import _read_certificate, _read_set, _scenario_of
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.verify.certificate_file import FORMAT
 
@@ -58,7 +58,7 @@ def complete_document(scenario) -> dict:
 def read_fields(doc: dict, neurons: int = 9) -> list[dict]:
     """What check_certificate reads before any check runs: the scenario, each object's S,
     each object."""
-    scenario, _ = R._scenario_of(doc, None)
+    scenario, _ = _scenario_of(doc, None)
     for i, c in enumerate(doc["certificates"]):
-        R._read_set(c, f"certificates[{i}].", scenario)
-    return [R._read_certificate(c, i, neurons) for i, c in enumerate(doc["certificates"])]
+        _read_set(c, f"certificates[{i}].", scenario)
+    return [_read_certificate(c, i, neurons) for i, c in enumerate(doc["certificates"])]

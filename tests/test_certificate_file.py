@@ -11,9 +11,12 @@ import pytest
 import tomllib
 
 from flnn_sym.certify import recheck as R
+from flnn_sym.certify.recheck_file import _read_certificate
+from flnn_sym.certify.recheck_search import _design_constants
 from flnn_sym.scenario import parse_scenario
 from flnn_sym.verify import certificate_document, verify, write_certificate, write_verify
 from flnn_sym.verify.certificate_file import FORMAT
+from flnn_sym.verify.verdict import PROVED, VIOLATED
 
 
 @pytest.fixture(scope="module")
@@ -140,7 +143,7 @@ def test_the_written_file_rechecks(document, paper_bounds, monkeypatch):
     result = R.check_certificate(_simulated_arm(document), search_points=256)
     cert = result.certificates[0]
     assert result.exit_code == 0, result.summary_lines()
-    assert all(i.status == R.PROVED for i in cert.items), result.summary_lines()
+    assert all(i.status == PROVED for i in cert.items), result.summary_lines()
 
 
 def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds, monkeypatch):
@@ -153,15 +156,15 @@ def test_a_lowered_eta_is_refuted_with_a_point(document, scenario, paper_bounds,
     doc["certificates"][0]["eta"][0] *= 0.5
     result = R.check_certificate(doc, search_points=256)
     item = result.certificates[0].item("eta")
-    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert result.exit_code == 1 and item.status == VIOLATED
     point = item.counterexample
-    c = R._read_certificate(doc["certificates"][0], 0, scenario.flnn.neurons)
+    c = _read_certificate(doc["certificates"][0], 0, scenario.flnn.neurons)
     arm = np.asarray(scenario.robot_true.vector(), dtype=float)   # the claim's arm
     for name, value in point["arm"].items():
         arm[list(doc["certificates"][0]["S"]["arm"]["names"]).index(name)] = value
     f, _ = model_error_function(scenario.flnn, scenario.trajectory)(
         point["t"], [*point["e"], *point["de"]], arm, point["d"],
-        R._design_constants(c, scenario))
+        _design_constants(c, scenario))
     x = np.linalg.norm([*point["e"], *point["de"]])
     d1, d2, d3 = doc["certificates"][0]["eta"]
     assert np.linalg.norm(np.array(f).ravel()) > d1 + d2 * x + d3 * x ** 2

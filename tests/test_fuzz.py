@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flnn_sym import cli
-from flnn_sym.certify import recheck as R
+from flnn_sym.certify.recheck_file import CertificateFileError
 from flnn_sym.design.controller import controller_design, controller_functions, initial_state
 from flnn_sym.design.lyapunov_design import LYAP_RTOL, lyapunov_design
 from flnn_sym.scenario import (
@@ -396,6 +396,6 @@ def test_a_mutated_certificate_file_is_read_or_malformed_in_one_line(mutation):
         parent[path[-1]] = value
     try:
         read_fields(document)
-    except R.CertificateFileError as exc:
+    except CertificateFileError as exc:
         _assert_one_line(str(exc))
         return

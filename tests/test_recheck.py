@@ -20,12 +20,30 @@ from certificate_helpers import read_fields as _read
 from verify_helpers import default_report
 
 from flnn_sym.certify import recheck as R
+from flnn_sym.certify import recheck_file
 from flnn_sym.certify.certificates import theorem1_numbers
+from flnn_sym.certify.recheck_file import (
+    CertificateFileError,
+    _read_certificate,
+    _read_set,
+    read_certificate_file,
+)
+from flnn_sym.certify.recheck_items import (
+    _definite_item,
+    _derived_item,
+    _inertia,
+    _inertia_items,
+    _matrix_items,
+)
+from flnn_sym.certify.recheck_proofs import prove_eps_N
+from flnn_sym.certify.recheck_results import CertificateRecheck, RecheckItem, RecheckResult
+from flnn_sym.certify.recheck_search import _design_constants
 from flnn_sym.certify.samples import model_error_function
 from flnn_sym.proof.tape import interval_function
 from flnn_sym.scenario import PARAM_NAMES, scenario_to_toml
 from flnn_sym.verify import certificate_document
 from flnn_sym.verify.certificate_file import FORMAT
+from flnn_sym.verify.verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED
 
 AUDIT_POINT = {"t": 16.010, "e": (-0.5, -0.174), "de": (-1.5, -1.5),
                "arm": {"m1": 0.4, "m2": 3.45}, "d": (0.0, 1.0)}
@@ -63,7 +81,7 @@ def inertia(document, paper_scenario, tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("FLNN_SYM_CACHE_DIR", str(cache))
-        bounds = R._inertia(R._read_set(document["certificates"][0], "", paper_scenario))
+        bounds = _inertia(_read_set(document["certificates"][0], "", paper_scenario))
     assert list(cache.iterdir()) == []          # no disk cache was read or written
     return bounds
 
@@ -93,7 +111,7 @@ def _residual(doc: dict, point: dict, scenario) -> float:
     arm = np.array(cert["S"]["arm"]["lower"], dtype=float)
     for name, value in point["arm"].items():
         arm[PARAM_NAMES.index(name)] = value
-    k = R._design_constants(R._read_certificate(cert, 0, scenario.flnn.neurons), scenario)
+    k = _design_constants(_read_certificate(cert, 0, scenario.flnn.neurons), scenario)
     fn = model_error_function(scenario.flnn, scenario.trajectory)
     f, phi = fn(point["t"], [*point["e"], *point["de"]], arm, point["d"], k)
     W = np.array(cert["W"])
@@ -135,16 +153,16 @@ def test_the_file_eps_is_proved_and_holds_at_the_audit_point(untampered, documen
     status = cert["status"]["eps_N"]
     assert status["status"] == "proved" and status["upper"] >= status["lower"]
     assert cert["eps_N"] >= status["upper"]
-    c = R._read_certificate(cert, 0, paper_scenario.flnn.neurons)
+    c = _read_certificate(cert, 0, paper_scenario.flnn.neurons)
     tape = interval_function(model_error_function(paper_scenario.flnn,
                                                   paper_scenario.trajectory))
     f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]],
-                  _audit_arm(document), AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
+                  _audit_arm(document), AUDIT_POINT["d"], _design_constants(c, paper_scenario))
     W = c["W"]
     r = [f[i] - sum(phi[a] * float(W[a, i]) for a in range(W.shape[0])) for i in range(2)]
     assert math.sqrt(float((r[0] ** 2 + r[1] ** 2).b)) <= cert["eps_N"]
     item = untampered.certificate("thm1", "paper").item("eps_N")
-    assert item.status == R.NOT_PROVED, item.detail        # the prover was not attached
+    assert item.status == SAMPLED, item.detail        # the prover was not attached
 
 
 def test_the_old_sampled_eps_is_refuted_at_the_audit_point(check, document, paper_scenario):
@@ -153,17 +171,17 @@ def test_the_old_sampled_eps_is_refuted_at_the_audit_point(check, document, pape
     data = json.loads((Path(__file__).parent / "data" / "paper_weights.json").read_text())
     assert data["eps_N_sampled"] == pytest.approx(AUDIT_SAMPLED_EPS, abs=5e-5)
     doc = _with_eps(document, data["eps_N_sampled"], W=data["W"])
-    c = R._read_certificate(doc["certificates"][0], 0, paper_scenario.flnn.neurons)
+    c = _read_certificate(doc["certificates"][0], 0, paper_scenario.flnn.neurons)
     tape = interval_function(model_error_function(paper_scenario.flnn,
                                                   paper_scenario.trajectory))
     f, phi = tape([AUDIT_POINT["t"]], [*AUDIT_POINT["e"], *AUDIT_POINT["de"]],
-                  _audit_arm(doc), AUDIT_POINT["d"], R._design_constants(c, paper_scenario))
+                  _audit_arm(doc), AUDIT_POINT["d"], _design_constants(c, paper_scenario))
     W = c["W"]
     r = [f[i] - sum(phi[a] * float(W[a, i]) for a in range(W.shape[0])) for i in range(2)]
     assert math.sqrt(float((r[0] ** 2 + r[1] ** 2).a)) > data["eps_N_sampled"]
     result = check(doc)
     item = result.certificate("thm1", "paper").item("eps_N")
-    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert result.exit_code == 1 and item.status == VIOLATED
     assert item.counterexample["residual"] >= AUDIT_RESIDUAL - 5e-4
     assert _residual(doc, item.counterexample, paper_scenario) > data["eps_N_sampled"]
 
@@ -173,7 +191,7 @@ def test_eps_below_the_largest_known_residual_is_refuted(check, document, paper_
     doc = _with_eps(document, 0.995 * largest)
     result = check(doc)
     item = result.certificate("thm1", "paper").item("eps_N")
-    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert result.exit_code == 1 and item.status == VIOLATED
     claimed = doc["certificates"][0]["eps_N"]
     assert item.counterexample["residual"] > claimed
     assert _residual(doc, item.counterexample, paper_scenario) > claimed
@@ -184,7 +202,7 @@ def test_changed_W_is_refuted(check, document, paper_scenario):
     doc["certificates"][0]["W"][0][0] += 50.0
     result = check(doc)
     item = result.certificate("thm1", "paper").item("eps_N")
-    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert result.exit_code == 1 and item.status == VIOLATED
     assert _residual(doc, item.counterexample, paper_scenario) > doc["certificates"][0]["eps_N"]
 
 
@@ -193,7 +211,7 @@ def test_P_that_does_not_solve_its_lyapunov_equation_is_refuted(check, document)
     doc["certificates"][0]["P"][0][0] *= 1.01
     result = check(doc)
     item = result.certificate("thm1", "paper").item("lyapunov")
-    assert result.exit_code == 1 and item.status == R.REFUTED
+    assert result.exit_code == 1 and item.status == VIOLATED
     assert item.counterexample["entry"] is not None
 
 
@@ -203,8 +221,8 @@ def test_eps_lowered_but_above_every_point_is_not_refuted(check, document):
         result = check(_with_eps(document, eps))
         cert = result.certificate("thm1", "paper")
         assert result.exit_code == 3, result.summary_lines()
-        assert cert.item("eps_N").status == R.NOT_PROVED
-        assert cert.item("delta").status == R.PROVED
+        assert cert.item("eps_N").status == SAMPLED
+        assert cert.item("delta").status == PROVED
 
 
 def test_a_not_certifiable_file_is_consistent_and_a_false_verdict_refuted(check, document):
@@ -212,11 +230,11 @@ def test_a_not_certifiable_file_is_consistent_and_a_false_verdict_refuted(check,
     a file that claims so for a certificate that does close is refuted."""
     cert = check(document).certificate("thm1", "paper")
     assert document["certificates"][0]["verdict"] == "not certifiable"
-    assert cert.item("closure").status == R.PROVED
+    assert cert.item("closure").status == PROVED
     doc = copy.deepcopy(document)
     x = doc["certificates"][0]["S"]["x"]
     x["half_widths"] = [1e4 * v for v in x["half_widths"]]
-    assert check(doc).certificate("thm1", "paper").item("closure").status == R.REFUTED
+    assert check(doc).certificate("thm1", "paper").item("closure").status == VIOLATED
 
 
 def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_scenario):
@@ -228,7 +246,7 @@ def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_sc
     small = {"x_box": [0.02, 0.02, 0.05, 0.05], "t_final": 0.5}
     cert = copy.deepcopy(document["certificates"][0])
     own = document["certificates"][0]["S"]
-    S = R._read_set({"S": {**own, "x": {"kind": "box", "half_widths": small["x_box"]},
+    S = _read_set({"S": {**own, "x": {"kind": "box", "half_widths": small["x_box"]},
                            "time": {"kind": "[0, T]", "t_final": small["t_final"]}}}, "",
                     paper_scenario)
     scenario = dataclasses.replace(
@@ -238,21 +256,21 @@ def test_the_prover_proves_a_true_eps_and_refutes_a_false_one(document, paper_sc
     truth = prove_max(proof_set(scenario), residual_objective(np.array(cert["W"])),
                       rtol=0.02, workers=1, time_limit=60)
     cert["eps_N"] = truth.upper * 1.03
-    proof = R.prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
-    assert proof is not None and proof["status"] == R.PROVED, proof
+    proof = prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
+    assert proof is not None and proof["status"] == PROVED, proof
     cert["eps_N"] = truth.lower * 0.99
-    proof = R.prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
-    assert proof is not None and proof["status"] == "refuted" and proof["value"] > cert["eps_N"]
-    assert R.prove_eps_N(cert, paper_scenario, S, seconds=0) is None
+    proof = prove_eps_N(cert, paper_scenario, S, seconds=60, workers=1)
+    assert proof is not None and proof["status"] == VIOLATED and proof["value"] > cert["eps_N"]
+    assert prove_eps_N(cert, paper_scenario, S, seconds=0) is None
 
 
 def test_c0_and_m_are_rederived(inertia, document, paper_scenario):
-    c = R._read_certificate(document["certificates"][0], 0, 9)
-    S = R._read_set(document["certificates"][0], "", paper_scenario)
-    assert [i.status for i in R._inertia_items(c, inertia, S)] == [R.PROVED, R.PROVED]
+    c = _read_certificate(document["certificates"][0], 0, 9)
+    S = _read_set(document["certificates"][0], "", paper_scenario)
+    assert [i.status for i in _inertia_items(c, inertia, S)] == [PROVED, PROVED]
     low = {**c, "c0": 0.5 * inertia.c0_sampled, "m": 2 * inertia.m_sampled}
-    items = R._inertia_items(low, inertia, S)
-    assert [i.status for i in items] == [R.REFUTED, R.REFUTED]
+    items = _inertia_items(low, inertia, S)
+    assert [i.status for i in items] == [VIOLATED, VIOLATED]
     assert set(items[1].counterexample["arm"]) == {"m1", "m2"}
 
 
@@ -286,7 +304,7 @@ def _minimal(paper_scenario) -> dict:
 def test_a_malformed_file_is_one_line_naming_the_field(paper_scenario, tamper, field):
     doc = _minimal(paper_scenario)
     tamper(doc)
-    with pytest.raises(R.CertificateFileError) as err:
+    with pytest.raises(CertificateFileError) as err:
         R.check_certificate(doc)
     assert field in str(err.value) and "\n" not in str(err.value)
 
@@ -296,13 +314,13 @@ def test_a_false_definiteness_claim_is_refuted_by_a_vector():
     from flnn_sym.proof import exact
 
     S = exact.rational_matrix(np.diag([1.0, -1e-3]))
-    item = R._definite_item("x", S, "claim")
-    assert item.status == R.REFUTED
+    item = _definite_item("x", S, "claim")
+    assert item.status == VIOLATED
     x = np.array(item.counterexample["x"])
     assert x @ np.diag([1.0, -1e-3]) @ x < 0
-    assert R._definite_item("x", exact.rational_matrix(np.eye(2)), "claim").status == R.PROVED
-    assert R._definite_item("x", exact.rational_matrix(np.diag([1.0, 0.0])),
-                            "claim").status == R.NOT_PROVED
+    assert _definite_item("x", exact.rational_matrix(np.eye(2)), "claim").status == PROVED
+    assert _definite_item("x", exact.rational_matrix(np.diag([1.0, 0.0])),
+                            "claim").status == INCONCLUSIVE
 
 
 @pytest.mark.fast
@@ -310,23 +328,27 @@ def test_derived_claims_are_judged_against_the_enclosure():
     import mpmath
 
     value = mpmath.iv.mpf([1.0, 1.0 + 1e-15])
-    assert R._derived_item("lam", 0.5, value, "lower").status == R.PROVED
-    assert R._derived_item("lam", 1.5, value, "lower").status == R.REFUTED
-    assert R._derived_item("lam", 1.0 + 5e-16, value, "lower").status == R.NOT_PROVED
-    assert R._derived_item("delta", 1.5, value, "upper").status == R.PROVED
-    assert R._derived_item("delta", 0.5, value, "upper").status == R.REFUTED
+    assert _derived_item("lam", 0.5, value, "lower").status == PROVED
+    assert _derived_item("lam", 1.5, value, "lower").status == VIOLATED
+    assert _derived_item("lam", 1.0 + 5e-16, value, "lower").status == INCONCLUSIVE
+    assert _derived_item("delta", 1.5, value, "upper").status == PROVED
+    assert _derived_item("delta", 0.5, value, "upper").status == VIOLATED
 
 
 @pytest.mark.fast
 def test_the_overall_status():
-    item = {s: R.RecheckItem("x", s, "") for s in (R.PROVED, R.REFUTED, R.NOT_PROVED)}
-    cert = R.CertificateRecheck("thm1", "a", (item[R.PROVED], item[R.NOT_PROVED]))
-    assert cert.status == R.NOT_PROVED
-    result = R.RecheckResult("s", (cert, R.CertificateRecheck("thm1", "b", (item[R.REFUTED],))))
+    item = {s: RecheckItem("x", s, "") for s in (PROVED, VIOLATED, SAMPLED,
+                                                    INCONCLUSIVE)}
+    sampled = CertificateRecheck("thm1", "a", (item[PROVED], item[SAMPLED]))
+    assert sampled.status == SAMPLED
+    assert RecheckResult("s", (sampled,)).exit_code == 3       # 0 only when all is proved
+    cert = CertificateRecheck("thm1", "a", (item[SAMPLED], item[INCONCLUSIVE]))
+    assert cert.status == INCONCLUSIVE
+    result = RecheckResult("s", (cert, CertificateRecheck("thm1", "b", (item[VIOLATED],))))
     assert result.exit_code == 1 and result.summary_lines()[-1].endswith("(exit 1)")
-    assert R.RecheckResult("s", (R.CertificateRecheck("thm1", "a", (item[R.PROVED],)),)
+    assert RecheckResult("s", (CertificateRecheck("thm1", "a", (item[PROVED],)),)
                            ).exit_code == 0
-    assert json.loads(json.dumps(result.as_dict()))["status"] == R.REFUTED
+    assert json.loads(json.dumps(result.as_dict()))["status"] == VIOLATED
 
 
 def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, tmp_path,
@@ -344,7 +366,7 @@ def test_the_command_exits_1_on_a_tampered_file(document, inertia, monkeypatch, 
     path.write_text(json.dumps(doc))
     assert main(["check-certificate", str(path)]) == 1
     out = capsys.readouterr().out
-    assert "REFUTED lyapunov" in out and out.rstrip().endswith("refuted (exit 1)")
+    assert "VIOLATED lyapunov" in out and out.rstrip().endswith("violated (exit 1)")
 
 
 # --------------------------------------------------------------------------- Theorem 2
@@ -362,7 +384,7 @@ def test_theorem2_certificate_with_a_global_eta_is_proved(document_thm2, inertia
     result = R.check_certificate(document_thm2, search_points=SEARCH)
     assert result.exit_code == 0, result.summary_lines()
     items = {i.id: i for i in result.certificates[0].items}
-    assert items["eta"].status == R.PROVED and items["closure"].status == R.PROVED
+    assert items["eta"].status == PROVED and items["closure"].status == PROVED
 
 
 def test_theorem2_eta_lowered_is_refuted_on_the_true_arm(document_thm2, inertia, monkeypatch):
@@ -373,21 +395,21 @@ def test_theorem2_eta_lowered_is_refuted_on_the_true_arm(document_thm2, inertia,
     result = R.check_certificate(doc, search_points=SEARCH)
     assert result.exit_code == 1
     items = {i.id: i for i in result.certificates[0].items}
-    assert items["eta"].status == R.REFUTED
+    assert items["eta"].status == VIOLATED
     point = items["eta"].counterexample
     assert point["arm"] == {} and point["residual"] > point["threshold"]   # the true arm
 
 
 def test_a_spectral_PB_norm_is_accepted_and_one_below_it_refuted(document):
     """The sharper certificate claims only PB_norm >= ‖PB‖₂; a value below is refuted."""
-    c = R._read_certificate(document["certificates"][0], 0, 9)
+    c = _read_certificate(document["certificates"][0], 0, 9)
     PB = c["P"][:, 2:4]
     sigma = float(np.linalg.svd(PB, compute_uv=False)[0])
     assert sigma < 0.99 * float(np.linalg.norm(PB))
-    ok = {i.id: i for i in R._matrix_items({**c, "PB_norm": sigma * (1 + 1e-9)})}
-    assert ok["PB_norm"].status == R.PROVED
-    bad = {i.id: i for i in R._matrix_items({**c, "PB_norm": sigma * (1 - 1e-6)})}
-    assert bad["PB_norm"].status == R.REFUTED
+    ok = {i.id: i for i in _matrix_items({**c, "PB_norm": sigma * (1 + 1e-9)})}
+    assert ok["PB_norm"].status == PROVED
+    bad = {i.id: i for i in _matrix_items({**c, "PB_norm": sigma * (1 - 1e-6)})}
+    assert bad["PB_norm"].status == VIOLATED
     x = np.array(bad["PB_norm"].counterexample["x"])
     assert np.linalg.norm(PB @ x) > sigma * (1 - 1e-6) * np.linalg.norm(x)
 
@@ -497,14 +519,14 @@ MALFORMED = [   # (tamper, the field named, a part of the rule)
 @pytest.mark.parametrize("tamper, field, rule", MALFORMED,
                          ids=[f"{f}:{r}" for _, f, r in MALFORMED])
 def test_a_missing_or_ill_typed_field_is_malformed(complete, tamper, field, rule):
-    """Malformed (exit 2) names the field, where these gave 'refuted' or 'not proved' (a
+    """Malformed (exit 2) names the field, where these gave 'violated' or 'inconclusive' (a
     deleted status, a null λ) or a traceback (a 401-digit integer)."""
     tamper(complete)
-    with pytest.raises(R.CertificateFileError) as info:
+    with pytest.raises(CertificateFileError) as info:
         _read(complete)
     assert info.value.field == field and rule in str(info.value), str(info.value)
     assert "\n" not in str(info.value)
-    with pytest.raises(R.CertificateFileError):            # and so does the whole check
+    with pytest.raises(CertificateFileError):            # and so does the whole check
         R.check_certificate(complete, prove_seconds=0)
 
 
@@ -525,8 +547,8 @@ def test_a_file_beyond_the_reader_s_limits_is_malformed(tmp_path, label, content
         path.write_bytes(content)
     else:
         path.write_text(content)
-    with pytest.raises(R.CertificateFileError) as info:
-        R.read_certificate_file(path)
+    with pytest.raises(CertificateFileError) as info:
+        read_certificate_file(path)
     assert rule in str(info.value) and "\n" not in str(info.value), str(info.value)
 
 
@@ -534,22 +556,22 @@ def test_a_file_beyond_the_reader_s_limits_is_malformed(tmp_path, label, content
 def test_the_file_is_read_with_a_size_limit(tmp_path, monkeypatch):
     """/dev/zero never ends; a file one byte over the limit is refused unparsed."""
     if Path("/dev/zero").exists():
-        with pytest.raises(R.CertificateFileError, match="at most 67108864 bytes"):
-            R.read_certificate_file("/dev/zero")
-    monkeypatch.setattr(R, "MAX_CERTIFICATE_BYTES", 100)
+        with pytest.raises(CertificateFileError, match="at most 67108864 bytes"):
+            read_certificate_file("/dev/zero")
+    monkeypatch.setattr(recheck_file, "MAX_CERTIFICATE_BYTES", 100)
     path = tmp_path / "certificate.json"
     path.write_text('{"format": "' + "x" * 100 + '"}')
-    with pytest.raises(R.CertificateFileError, match="at most 100 bytes"):
-        R.read_certificate_file(path)
+    with pytest.raises(CertificateFileError, match="at most 100 bytes"):
+        read_certificate_file(path)
     path.write_text('{"format": "x"}')
-    assert R.read_certificate_file(path) == {"format": "x"}
+    assert read_certificate_file(path) == {"format": "x"}
 
 
 @pytest.mark.fast
 def test_nesting_in_strings_does_not_count(tmp_path):
     path = tmp_path / "certificate.json"
     path.write_text(json.dumps({"a": "[" * 100 + '\\"{' * 50, "b": [[[1]]]}))
-    assert R.read_certificate_file(path)["b"] == [[[1]]]
+    assert read_certificate_file(path)["b"] == [[[1]]]
 
 
 @pytest.mark.fast
@@ -565,7 +587,8 @@ def test_nesting_in_strings_does_not_count(tmp_path):
         {**doc, "scenario_toml": "x = " + "[" * 3000 + "]" * 3000})),
 ])
 def test_the_command_exits_2_on_a_malformed_file(label, make, complete, tmp_path, capsys):
-    """Exit 1 reads as 'refuted' and 3 as 'not proved': a malformed file is neither."""
+    """Exit 1 reads as 'violated' and 3 as 'held on samples' or 'inconclusive': a malformed file
+    is neither."""
     from flnn_sym.cli import main
 
     path = tmp_path / "certificate.json"

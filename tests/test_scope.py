@@ -19,6 +19,9 @@ import pytest
 from flnn_sym.certify import recheck as R
 from flnn_sym.certify.certificates import theorem2_certificate
 from flnn_sym.certify.eta_bound import prove_eta
+from flnn_sym.certify.recheck_file import CertificateFileError, _scenario_of, _Set
+from flnn_sym.certify.recheck_items import _claim_item
+from flnn_sym.certify.recheck_results import RecheckResult
 from flnn_sym.design.controller import controller_design
 from flnn_sym.scenario import scenario_to_toml
 from flnn_sym.verify import certificate_document, verify
@@ -26,7 +29,7 @@ from flnn_sym.verify.certificate_file import scenario_hash
 from flnn_sym.verify.checks.assumptions import _static_horizon
 from flnn_sym.verify.results import PROOF_CHECKS
 from flnn_sym.verify.scope import EVERY_T, HORIZON, ON_HORIZON, ULTIMATE, claim_of, scope_of
-from flnn_sym.verify.verdict import INCONCLUSIVE, PROVED
+from flnn_sym.verify.verdict import INCONCLUSIVE, PROVED, VIOLATED
 
 SLOW_ENVELOPE = "2*cos(0.5*pi*t) + 20*sin(0.01*t)^2*sin(1.4142135623730951*t)^2"
 """Bounded by 22, not periodic: ‖f‖ exceeds the η of [0, 20] near t = 147.7."""
@@ -134,7 +137,7 @@ def test_check_certificate_refutes_a_claim_wider_than_its_proofs(aperiodic_verif
     wide["certificates"][0]["claim"] = ULTIMATE
     result = R.check_certificate(wide, search_points=256, prove_seconds=0)
     item = result.certificates[0].item("claim")
-    assert item.status == R.REFUTED and "wider than its proofs' domain" in item.detail
+    assert item.status == VIOLATED and "wider than its proofs' domain" in item.detail
     assert result.exit_code == 1
     # the same file edited throughout to claim every t >= 0 is refuted by a point after T
     edited = copy.deepcopy(wide)
@@ -142,39 +145,39 @@ def test_check_certificate_refutes_a_claim_wider_than_its_proofs(aperiodic_verif
     cert["S"]["time"] = {"kind": EVERY_T}
     cert["status"]["eta"]["domain"] = EVERY_T
     result = R.check_certificate(edited, search_points=256, prove_seconds=0)
-    assert result.certificates[0].item("claim").status == R.PROVED     # consistent claims
+    assert result.certificates[0].item("claim").status == PROVED     # consistent claims
     eta_item = result.certificates[0].item("eta")
-    assert eta_item.status == R.REFUTED
+    assert eta_item.status == VIOLATED
     assert eta_item.counterexample["t"] > 20.0
 
 
 @pytest.mark.fast
 def test_an_unknown_claim_is_malformed(paper_scenario):
     c = {"raw": {"claim": "forever"}, "index": 0, "theorem": "thm2"}
-    S = R._Set(x_box=np.ones(4), lower=np.zeros(8), upper=np.zeros(8),
+    S = _Set(x_box=np.ones(4), lower=np.zeros(8), upper=np.zeros(8),
                disturbance=np.zeros((2, 2)), t_final=20.0)
-    with pytest.raises(R.CertificateFileError, match="claim"):
-        R._claim_item(c, S)
+    with pytest.raises(CertificateFileError, match="claim"):
+        _claim_item(c, S)
 
 
 @pytest.mark.fast
 def test_a_certificate_for_another_scenario_is_refuted_with_the_fields_named(paper_scenario):
     document = {"scenario_toml": scenario_to_toml(paper_scenario)}
-    same, item = R._scenario_of(document, paper_scenario)
-    assert item.status == R.PROVED and same is paper_scenario
+    same, item = _scenario_of(document, paper_scenario)
+    assert item.status == PROVED and same is paper_scenario
     other = replace(paper_scenario, gains=replace(paper_scenario.gains, kp=41.0),
                     trajectory=replace(paper_scenario.trajectory, tau_d=("0", "0")))
-    given, item = R._scenario_of(document, other)
-    assert given is other and item.status == R.REFUTED
+    given, item = _scenario_of(document, other)
+    assert given is other and item.status == VIOLATED
     assert "gains.kp" in item.detail and "trajectory.tau_d" in item.detail
     assert "robot" not in item.detail                        # only the fields that differ
-    embedded, item = R._scenario_of(document, None)
+    embedded, item = _scenario_of(document, None)
     assert item is None and embedded == paper_scenario
 
 
 @pytest.mark.fast
 def test_the_recheck_prints_the_scenario_content_hash(paper_scenario):
     text = scenario_to_toml(paper_scenario)
-    result = R.RecheckResult(scenario="paper", certificates=(),
+    result = RecheckResult(scenario="paper", certificates=(),
                              scenario_sha256=scenario_hash(text))
     assert hashlib.sha256(text.encode()).hexdigest() in result.summary_lines()[0]

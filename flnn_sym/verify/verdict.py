@@ -1,4 +1,13 @@
-"""Verdicts: the four statuses, the record of one check, how parts combine, the exit code."""
+"""Verdicts: the statuses, the record of one check, how parts combine, the exit code.
+
+The words are the one vocabulary of every verdict of flnn_sym: ``flnn-sym verify``'s checks
+and ``flnn-sym check-certificate``'s re-checked claims
+(:mod:`flnn_sym.certify.recheck_results`) both use them, each with one meaning:
+``proved`` (holds on the whole stated set, by exact or outward-rounded arithmetic or a sound
+branch and bound), ``held on samples`` (held at every sample, not proved between them),
+``violated`` (shown false by a counterexample), ``inconclusive`` (neither shown true nor
+false) and ``not certifiable`` (proved that no certificate of the theorem's form closes).
+"""
 
 from __future__ import annotations
 
@@ -106,6 +115,8 @@ class CheckResult:
     @property
     def check(self) -> int:
         """int : The number of the check (1–6) in :data:`flnn_sym.verify.CHECK_TITLES`."""
+        # a real cycle: the registry builds CHECK_TITLES from the checks, which import this
+        # module for CheckResult, so it is imported here, when first needed
         from .registry import CHECK_TITLES
 
         return CHECK_TITLES[self.id][0]
@@ -122,7 +133,7 @@ class CheckResult:
         -----
         ``worst.margin`` is the check's worst margin.
         """
-        from .registry import CHECK_TITLES
+        from .registry import CHECK_TITLES  # the cycle of :attr:`check`
 
         number, statement, equation = CHECK_TITLES[self.id]
         return {"id": self.id, "check": number, "statement": statement,
