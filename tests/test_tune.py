@@ -196,7 +196,7 @@ def test_gain_search_bound_recomputed_from_the_file(gains_run, short_scenario):
     """The proved bound of the tuned gains, recomputed from tuned.toml alone (η proved again
     at its gains, P from its Q and gains), is the one tune reports, and it is not the bound
     the paper's gains give the same design."""
-    from flnn_sym.certify.certificate import theorem2_certificate
+    from flnn_sym.certify.certificates import theorem2_certificate
     from flnn_sym.certify.eta_bound import prove_eta
     from flnn_sym.design.controller import controller_design
 

@@ -9,7 +9,7 @@ arm's torque limits (``[actuators] tau_max``) and the rate the controller will r
   the real one) and depends only on the box, k_p, k_v, the trajectory and the disturbance,
   so for fixed
   gains the guaranteed limsup ‖x‖ ≤ √(2δ₂/(λ₂λ_min(P))) is a closed-form function of Q, F,
-  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certify.certificate.theorem2_numbers`), and its closure holds
+  κ₁, κ₂, Γ and ν (:func:`flnn_sym.certify.certificates.theorem2_numbers`), and its closure holds
   (η needs no box). :func:`tune` minimises it with SciPy's COBYLA (derivative-free,
   constrained) over :data:`THM2_RANGES`, subject to the peak |τ_i| of the continuous loop
   along the default run and a seeded Monte Carlo of initial errors, arms and disturbances
@@ -53,12 +53,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..certify.certifiability import closure_lower_bound
-from ..certify.certificate import (
-    closure_extent,
-    exact_level,
-    theorem2_certificate,
-    theorem2_numbers,
-)
+from ..certify.certificates import theorem2_certificate, theorem2_numbers
+from ..certify.closure import closure_extent, exact_level
 from ..certify.eta_bound import prove_eta
 from ..design.controller import controller_design
 from ..progress import Progress, reports_to_log

@@ -44,7 +44,9 @@ TUNE_SOURCES = ("tune/parameters.py", "tune/designs.py", "tune/evaluation.py",
                 "tune/sweep.py", "tune/search.py", "tune/result.py",
                 "scenario/lyapunov_rule.py", "simulation/simulate.py",
                 "simulation/closed_loop.py", "design/controller.py", "certify/eta_bound.py",
-                "certify/certificate.py", "design/lyapunov_design.py")
+                "certify/samples.py", "certify/fits.py", "certify/worst_case.py",
+                "certify/certificates.py", "certify/tightening.py", "certify/closure.py",
+                "design/lyapunov_design.py")
 """Modules of the package whose source is part of the key: the search (every module of
 :mod:`flnn_sym.tune` but this one, and the scenario's Lyapunov rule, which decides the gain
 pairs and designs it may evaluate), the runs it measures, the loop, the proved η and the
@@ -152,7 +154,7 @@ def recheck(data: dict, tuned: Scenario) -> dict:
     process by what it depends on, so a report that has verified the same gains pays
     nothing for it.
     """
-    from ..certify.certificate import theorem2_certificate
+    from ..certify.certificates import theorem2_certificate
     from ..certify.eta_bound import prove_eta
     from ..design.controller import controller_design
 
