@@ -155,3 +155,16 @@ def test_a_failing_symbolic_lemma_breaks_the_proof(paper_scenario, base, monkeyp
     assert static["chain.17_19"].status == V.VIOLATED
     assert "lyapunov.eq17_to_eq19" in static["chain.17_19"].detail
     assert static["chain.16_17"].status == V.PROVED
+
+
+@pytest.mark.fast
+def test_the_titles_table_is_the_registrys():
+    """The table the verdicts read (flnn_sym.verify.titles) lists exactly the ids, numbers,
+    statements and equations of the registry's checks, and a changed title is seen."""
+    from flnn_sym.verify.registry import REGISTRY, check_titles
+    from flnn_sym.verify.titles import CHECK_TITLES
+
+    assert check_titles(REGISTRY) == CHECK_TITLES
+    first = REGISTRY[0]
+    changed = dataclasses.replace(first, titles=((first.titles[0][0], "another", "(13)"),))
+    assert check_titles((changed, *REGISTRY[1:])) != CHECK_TITLES

@@ -50,10 +50,11 @@ from .faults import EXPECTED, FAULTS
 from .montecarlo import MonteCarloSummary, draw_runs
 from .output import write_verify
 from .pipeline import base_samples, verify
-from .registry import CHECK_TITLES, REGISTRY, RunNumbers, run_checks, static_checks
+from .registry import REGISTRY, RunNumbers, run_checks, static_checks
 from .results import CertificateVerification, ControllerVerification, VerifyReport
 from .runs import RunData, RunSpec, closed_loop, default_spec, integrate
 from .sampled import ROUNDING_RTOL, RunContext
+from .titles import CHECK_TITLES
 from .verdict import (
     INCONCLUSIVE,
     NOT_CERTIFIABLE,

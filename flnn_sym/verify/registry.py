@@ -22,7 +22,7 @@ from .runs import RunData
 from .sampled import RunContext
 from .verdict import CheckResult
 
-__all__ = ["REGISTRY", "CHECK_TITLES", "RunNumbers", "check_titles", "static_checks",
+__all__ = ["REGISTRY", "RunNumbers", "check_titles", "static_checks",
            "run_checks"]
 
 REGISTRY: tuple[NumberedCheck, ...] = (
@@ -58,8 +58,6 @@ def check_titles(registry: tuple[NumberedCheck, ...] = REGISTRY) -> dict[str, tu
             for check in registry for cid, statement, equation in check.titles}
 
 
-CHECK_TITLES = check_titles()
-"""Check id → (the number of its check, statement, equation)."""
 
 
 @dataclass(frozen=True)

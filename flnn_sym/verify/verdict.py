@@ -17,6 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .titles import CHECK_TITLES
+
 __all__ = [
     "PROVED",
     "SAMPLED",
@@ -115,10 +117,6 @@ class CheckResult:
     @property
     def check(self) -> int:
         """int : The number of the check (1–6) in :data:`flnn_sym.verify.CHECK_TITLES`."""
-        # a real cycle: the registry builds CHECK_TITLES from the checks, which import this
-        # module for CheckResult, so it is imported here, when first needed
-        from .registry import CHECK_TITLES
-
         return CHECK_TITLES[self.id][0]
 
     def as_dict(self) -> dict:
@@ -133,8 +131,6 @@ class CheckResult:
         -----
         ``worst.margin`` is the check's worst margin.
         """
-        from .registry import CHECK_TITLES  # the cycle of :attr:`check`
-
         number, statement, equation = CHECK_TITLES[self.id]
         return {"id": self.id, "check": number, "statement": statement,
                 "equation": equation, "status": self.status, "detail": self.detail,

@@ -17,6 +17,7 @@ from ...scenario import PARAM_NAMES
 from ..lemmas import lemma_results
 from ..sampled import RunContext, inequality, sample_text
 from ..scope import ULTIMATE, claim_of, time_text
+from ..titles import TITLES
 from ..verdict import INCONCLUSIVE, PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
 from .base import NumberedCheck, Outcome
 
@@ -359,15 +360,5 @@ def run(ctx: RunContext) -> Outcome:
     return Outcome(checks)
 
 
-CHECK = NumberedCheck(number=5, titles=(
-    ("assumption.eps_N", "‖ε‖ = ‖f − Wᵀφ‖ <= ε_N", "(9)"),
-    ("assumption.eta", "‖f‖ <= η = δ₁ + δ₂‖x‖ + δ₃‖x‖²", "(23)"),
-    ("assumption.Delta_hat_Psi", "Δ̂ᵀΨ >= 0", "(25)"),
-    ("assumption.horizon", "the constants hold for every t >= 0 (needed for the limsup)",
-     "(20)"),
-    ("assumption.lam_min_Q", "λ_min(Q) > γ (γ = 1: λ_min(Q) > 1)", "(18)"),
-    ("assumption.c0", "c₀ >= ‖I − M⁻¹‖_F for the true M", "(11)"),
-    ("assumption.m", "m <= λ_min(M⁻¹) for the true M", "(11)"),
-    ("assumption.in_S", "the run stays in S (x-box, arm box, disturbance range)", "(9)"),
-), run=run, static=static)
+CHECK = NumberedCheck(number=5, titles=TITLES[5], run=run, static=static)
 """Check 5."""

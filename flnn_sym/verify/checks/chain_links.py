@@ -23,6 +23,7 @@ from ..sampled import (
     inequality,
     sample_text,
 )
+from ..titles import TITLES
 from ..verdict import PROVED, SAMPLED, VIOLATED, CheckResult, Part, combine
 from .base import NumberedCheck, Outcome
 
@@ -297,10 +298,5 @@ def run(ctx: RunContext) -> Outcome:
     })
 
 
-CHECK = NumberedCheck(number=2, titles=(
-    ("chain.eq15", "V̇ = (15)", "(15)"),
-    ("chain.15_16", "(15) <= (16)", "(16)"),
-    ("chain.16_17", "(16) <= (17)", "(17)"),
-    ("chain.17_19", "(17) <= −λV + δ", "(19)"),
-), run=run, static=static)
+CHECK = NumberedCheck(number=2, titles=TITLES[2], run=run, static=static)
 """Check 2."""

@@ -8,6 +8,7 @@ from ...certify.closure import closure_extent, exact_level
 from ...design.controller import unpack_state
 from ...design.theorem import Theorem
 from ..sampled import RunContext
+from ..titles import TITLES
 from ..verdict import INCONCLUSIVE, NOT_CERTIFIABLE, PROVED, CheckResult, Part
 from .assumptions import global_eta
 from .base import NumberedCheck, Outcome
@@ -92,6 +93,5 @@ def run(ctx: RunContext) -> Outcome:
                                 "level": float(level)}})
 
 
-CHECK = NumberedCheck(number=6, titles=(
-    ("closure", "{V <= max(V(0), δ/λ)} projected on x lies inside S", "(20)"),), run=run)
+CHECK = NumberedCheck(number=6, titles=TITLES[6], run=run)
 """Check 6."""

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..sampled import ROUNDING_RTOL, RunContext, inequality
+from ..titles import TITLES
 from .base import NumberedCheck, Outcome
 
 __all__ = ["CHECK"]
@@ -34,6 +35,5 @@ def run(ctx: RunContext) -> Outcome:
         tol=ROUNDING_RTOL * (np.abs(V) + np.abs(bound20)) + noise, skip_first=True)})
 
 
-CHECK = NumberedCheck(number=3, titles=(
-    ("comparison_20", "V(t) <= δ/λ + (V(0) − δ/λ)e^{−λt}", "(20)"),), run=run)
+CHECK = NumberedCheck(number=3, titles=TITLES[3], run=run)
 """Check 3."""

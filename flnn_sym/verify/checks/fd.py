@@ -7,6 +7,7 @@ import numpy as np
 from ..chain import evaluate_chain
 from ..runs import RunData, integrator
 from ..sampled import RunContext
+from ..titles import TITLES
 from ..verdict import INCONCLUSIVE, SAMPLED, VIOLATED, CheckResult
 from .base import NumberedCheck, Outcome
 
@@ -146,6 +147,6 @@ def run(ctx: RunContext) -> Outcome:
 
 
 CHECK = NumberedCheck(number=1,
-                      titles=(("vdot_fd", "exact V̇ = finite difference of V(t)", "(13)"),),
+                      titles=TITLES[1],
                       run=run)
 """Check 1."""

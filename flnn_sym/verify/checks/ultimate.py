@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..sampled import ROUNDING_RTOL, RunContext, inequality
+from ..titles import TITLES
 from ..verdict import INCONCLUSIVE, VIOLATED
 from .base import NumberedCheck, Outcome
 
@@ -96,7 +97,6 @@ def run(ctx: RunContext) -> Outcome:
                     "entry_predicted": entry_predicted})
 
 
-CHECK = NumberedCheck(number=4, titles=(
-    ("ultimate_bound", "‖x(t)‖ inside the envelope of (20) and the ultimate bound", "(20)"),),
+CHECK = NumberedCheck(number=4, titles=TITLES[4],
     run=run)
 """Check 4."""
