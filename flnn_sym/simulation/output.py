@@ -22,8 +22,8 @@ from .simulate import (
     simulate,
 )
 
-__all__ = ["CSV_COLUMNS", "summarize", "write_simulation", "comparison_rows", "comparison_table",
-           "write_comparison", "run_simulations", "convergence_study"]
+__all__ = ["CSV_COLUMNS", "csv_columns", "summarize", "write_simulation", "comparison_rows",
+           "comparison_table", "write_comparison", "run_simulations", "convergence_study"]
 
 
 def summarize(result: SimulationResult) -> dict:
@@ -47,7 +47,8 @@ def summarize(result: SimulationResult) -> dict:
     """
     t, e, de, tau = result.t, result.outputs["e"], result.outputs["de"], result.outputs["tau"]
     late = t >= t[-1] / 2
-    parts = unpack_state(result.s[:, -1], result.controller, result.design.flnn.neurons)
+    parts = unpack_state(result.s[:, -1], result.controller, result.design.flnn.neurons,
+                         _joints(result))
     W_norm = float(np.linalg.norm(parts["W_hat"])) if "W_hat" in parts else 0.0
     return {
         "controller": result.controller,
@@ -68,7 +69,7 @@ def summarize(result: SimulationResult) -> dict:
 
 def _csv(result: SimulationResult) -> str:
     n = result.design.flnn.neurons
-    parts = unpack_state(result.s, result.controller, n)
+    parts = unpack_state(result.s, result.controller, n, _joints(result))
     W_norm = np.linalg.norm(parts["W_hat"], axis=(0, 1)) if "W_hat" in parts else \
         np.zeros(result.t.size)
     D_norm = np.linalg.norm(parts["Delta_hat"], axis=0) if "Delta_hat" in parts else \
@@ -79,11 +80,12 @@ def _csv(result: SimulationResult) -> str:
     else:
         V = None
     o = result.outputs
-    cols = [result.t, parts["q"][0], parts["q"][1], parts["dq"][0], parts["dq"][1],
-            o["e"][0], o["e"][1], o["de"][0], o["de"][1], o["tau"][0], o["tau"][1],
-            o["u_c"][0], o["u_c"][1], o["f_hat"][0], o["f_hat"][1], o["f"][0], o["f"][1],
-            W_norm, D_norm]
-    lines = [",".join(CSV_COLUMNS)]
+    joints = _joints(result)
+    cols = [result.t, *parts["q"], *parts["dq"]]
+    for key in ("e", "de", "tau", "u_c", "f_hat", "f"):
+        cols += list(o[key][:joints])
+    cols += [W_norm, D_norm]
+    lines = [",".join(csv_columns(joints))]
     for i in range(result.t.size):
         row = [f"{c[i] + 0.0:.12g}" for c in cols]
         row.append("" if V is None else f"{V[i] + 0.0:.12g}")
@@ -146,11 +148,13 @@ def comparison_rows(summaries: dict[str, dict]) -> tuple[tuple[str, ...], list[t
     for name, s in summaries.items():
         rows.append((f"{name}: {_LABELS.get(name, name).replace('$u_c$', 'u_c')}",
                      f"{s['max_abs_e_late']:.4g}", f"{s['rms_e_late']:.4g}",
-                     f"[{s['e_final'][0]:.3g}, {s['e_final'][1]:.3g}]",
-                     f"{s['W_final_norm']:.4g}",
-                     f"[{s['tau_max_abs'][0]:.4g}, {s['tau_max_abs'][1]:.4g}]",
-                     f"[{s['tau_rms'][0]:.4g}, {s['tau_rms'][1]:.4g}]"))
+                     _bracket(s["e_final"], ".3g"), f"{s['W_final_norm']:.4g}",
+                     _bracket(s["tau_max_abs"], ".4g"), _bracket(s["tau_rms"], ".4g")))
     return header, rows
+
+
+def _bracket(values, spec: str) -> str:
+    return "[" + ", ".join(f"{v:{spec}}" for v in values) + "]"
 
 
 def comparison_table(summaries: dict[str, dict]) -> str:
@@ -245,12 +249,14 @@ def write_comparison(results: dict[str, SimulationResult], summaries: dict[str, 
             _save(fig, out / "figures" / fig_name)
             plt.close(fig)
             written.append(out / "figures" / fig_name)
-    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), sharex=True)
+    joints = next(iter(results.values())).outputs["e"].shape[0] if results else 2
+    fig, axes = plt.subplots(2, joints, figsize=(4.5 * joints, 5.6), sharex=True,
+                             squeeze=False)
     for name, r in results.items():
-        for j in range(2):
+        for j in range(joints):
             axes[0, j].plot(r.t, r.outputs["e"][j], label=_LABELS.get(name, name))
             axes[1, j].plot(r.t, r.outputs["de"][j], label=_LABELS.get(name, name))
-    for j in range(2):
+    for j in range(joints):
         axes[0, j].set_ylabel(f"$e_{j + 1}$ [rad]")
         axes[1, j].set_ylabel(rf"$\dot e_{j + 1}$ [rad/s]")
         axes[1, j].set_xlabel("time t [s]")
@@ -350,9 +356,36 @@ _INTEGRATOR_NAMES = {"csim": "compiled BDF (flnn_sym.simulation.csim)", "cvodes"
 """How ``comparison.md`` names the integrators."""
 
 
-CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "e1", "e2", "de1", "de2", "tau1", "tau2",
-               "u_c1", "u_c2", "f_hat1", "f_hat2", "f1", "f2", "W_norm", "Delta_hat_norm", "V")
-"""Columns of ``trajectory.csv``; ``Delta_hat_norm`` is 0 and ``V`` empty where not defined."""
+def csv_columns(joints: int) -> tuple[str, ...]:
+    """Columns of ``trajectory.csv`` for an arm of ``joints`` joints.
+
+    Parameters
+    ----------
+    joints : int
+        n.
+
+    Returns
+    -------
+    tuple of str
+        t, then q, q̇, e, ė, τ, u_c, f̂, f one column per joint (``q1`` … ``qn``), then
+        ``W_norm``, ``Delta_hat_norm`` and ``V``.
+
+    Notes
+    -----
+    ``Delta_hat_norm`` is 0 and ``V`` empty where not defined.
+    """
+    cols = ["t"]
+    for name in ("q", "dq", "e", "de", "tau", "u_c", "f_hat", "f"):
+        cols += [f"{name}{j + 1}" for j in range(joints)]
+    return (*cols, "W_norm", "Delta_hat_norm", "V")
+
+
+def _joints(result: SimulationResult) -> int:
+    return int(np.asarray(result.outputs["e"]).shape[0])
+
+
+CSV_COLUMNS = csv_columns(2)
+"""Columns of ``trajectory.csv`` of the paper's two-joint arm (:func:`csv_columns`)."""
 
 
 def _lyapunov_series(result: SimulationResult, W: np.ndarray) -> np.ndarray:
@@ -360,7 +393,8 @@ def _lyapunov_series(result: SimulationResult, W: np.ndarray) -> np.ndarray:
     x = result.x
     P = result.design.P
     F_inv = np.linalg.inv(result.design.F)
-    W_hat = unpack_state(result.s, result.controller, result.design.flnn.neurons)["W_hat"]
+    W_hat = unpack_state(result.s, result.controller, result.design.flnn.neurons,
+                         _joints(result))["W_hat"]
     W_tilde = W[:, :, None] - W_hat
     v_x = 0.5 * np.einsum("it,ij,jt->t", x, P, x)
     v_w = 0.5 * np.einsum("ikt,ij,jkt->t", W_tilde, F_inv, W_tilde)

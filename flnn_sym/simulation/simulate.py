@@ -44,6 +44,8 @@ from ..design.controller import (
     controller_functions,
     initial_state,
 )
+from ..model.base import RobotModel
+from ..model.sources import robot_model
 from ..scenario import (
     Scenario,
     ScenarioError,
@@ -162,15 +164,15 @@ class SimulationResult:
 
 def _integrator(controller: str, flnn, trajectory, dt: float, samples: int, rtol: float,
                 atol: float, k: tuple[float, ...], pd: tuple[float, ...] = (),
-                error_on_fail: bool = True) -> ca.Function:
+                error_on_fail: bool = True, robot=None) -> ca.Function:
     """CVODES over ``samples`` output steps of ``dt`` from a start time t0.
 
     The one builder, :func:`flnn_sym.simulation.closed_loop.closed_loop_integrator` (cached there):
     with
     ``pd`` = (p, d) the arm and disturbance are built in and the only parameter is t0;
-    without, the parameter vector is [t0, p (9), d (2)].
+    without, the parameter vector is [t0, p, d]. ``robot``: the arm (None: the paper's).
     """
-    return closed_loop_integrator(ClosedLoop(controller, flnn, trajectory), dt=dt,
+    return closed_loop_integrator(ClosedLoop(controller, flnn, trajectory, robot=robot), dt=dt,
                                   samples=samples, rtol=rtol, atol=atol, k=k, pd=pd,
                                   error_on_fail=error_on_fail)
 
@@ -181,7 +183,8 @@ def _mapped_outputs(fn_outputs: ca.Function, n: int, constants: tuple[float, ...
     t = ca.SX.sym("t", 1, n)
     s = ca.SX.sym("s", fn_outputs.size1_in(1), n)
     values = ca.DM(list(constants))
-    outs = fn_outputs.map(n)(t, s, values[0:9], values[9:11], values[11:])
+    n_p, n_d = fn_outputs.size1_in(2), fn_outputs.size1_in(3)
+    outs = fn_outputs.map(n)(t, s, values[0:n_p], values[n_p:n_p + n_d], values[n_p + n_d:])
     return ca.Function(f"{fn_outputs.name()}_map", [t, s], outs, ["t", "s"],
                        fn_outputs.name_out())
 
@@ -215,7 +218,7 @@ def _raise_divergence(controller, fn, scenario, grid, s, outputs, bad, failed, r
             raise SimulationError(controller, float(grid[j]), x_bad,
                                   f"diverged: ||x|| exceeded x_max = {sim.x_max:g}")
     integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, 1, rtol, atol,
-                        _key(k), _key(np.concatenate([p, d])))
+                        _key(k), _key(np.concatenate([p, d])), robot=_robot(scenario))
     current = s[:, 0]
     for i in range(len(grid) - 1):
         try:
@@ -262,7 +265,8 @@ def _compiled_loop(controller: str, scenario: Scenario,
     if backend == "cvodes":
         return None, None
     try:
-        return compiled_loop(ClosedLoop(controller, scenario.flnn, scenario.trajectory)), None
+        return compiled_loop(ClosedLoop(controller, scenario.flnn, scenario.trajectory,
+                                        robot=_robot(scenario))), None
     except CompilerUnavailable as exc:
         if backend == "compiled":
             raise
@@ -308,7 +312,7 @@ def _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k, rtol, atol):
     sim = scenario.simulation
     n_steps = grid.size - 1
     integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps, rtol,
-                        atol, _key(k), _key(np.concatenate([p, d])))
+                        atol, _key(k), _key(np.concatenate([p, d])), robot=_robot(scenario))
     try:
         xf = np.array(integ(x0=s0, p=0.0)["xf"])
         failed = False
@@ -324,6 +328,11 @@ def _simulate_cvodes(controller, fn, scenario, grid, s0, p, d, k, rtol, atol):
                           p, d, k)
     stats = integ.stats()
     return s, outputs, {name: int(stats[key]) for name, key in _CVODES_COUNTERS.items()}
+
+
+def _robot(scenario: Scenario) -> RobotModel | None:
+    """The arm of the closed loop: None for the paper's (the loops' default), else its model."""
+    return None if scenario.is_paper_arm else robot_model(scenario)
 
 
 @cached(maxsize=32)
@@ -432,8 +441,8 @@ def simulate(
     settings = _settings(sim, rtol=rtol, atol=atol, t_final=t_final)
     rtol, atol = settings.rtol, settings.atol
     design, k = _default_design(scenario) if design is None else (design, design.constants())
-    p = scenario.robot_true.vector() if p is None else np.asarray(p, dtype=float)
-    d = np.ones(2) if d is None else np.asarray(d, dtype=float)
+    p = scenario.true_params() if p is None else np.asarray(p, dtype=float)
+    d = np.ones(scenario.joints) if d is None else np.asarray(d, dtype=float)
     grid = _grid(int(round(settings.t_final / sim.dt)), sim.dt, settings.t_final)
     s0 = _default_initial_state(scenario, controller) if e0 is None and de0 is None else \
         initial_state(scenario, controller, e0=e0, de0=de0)
@@ -455,7 +464,8 @@ def simulate(
             gave_up = _gave_up(grid, run)
             fallback, compiled = f"{gave_up}: CVODES", None
     if compiled is None:
-        fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+        fn = controller_functions(controller, scenario.flnn, scenario.trajectory,
+                              _robot(scenario))
         try:
             s, outputs, counters = _simulate_cvodes(controller, fn, scenario, grid, s0, p, d,
                                                     k, rtol, atol)
@@ -559,7 +569,8 @@ def simulate_batch(
     p, d = np.asarray(p, dtype=float), np.asarray(d, dtype=float)
     x0 = np.column_stack([initial_state(scenario, controller, e0=e0[:, r], de0=de0[:, r])
                           for r in range(runs)])
-    fn = controller_functions(controller, scenario.flnn, scenario.trajectory)
+    fn = controller_functions(controller, scenario.flnn, scenario.trajectory,
+                              _robot(scenario))
     compiled, _ = _compiled_loop(controller, scenario, backend)
     if compiled is not None:
         grid = _grid(n_steps, sim.dt)
@@ -568,7 +579,7 @@ def simulate_batch(
         if failed and backend == "auto":
             integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt,
                                 n_steps, sim.rtol, sim.atol, _key(design.constants()), (),
-                                False)
+                                False, robot=_robot(scenario))
             for r, result in zip(failed, results, strict=True):
                 try:
                     xf = np.array(integ(x0=x0[:, r], p=np.concatenate([[0.0], p[:, r],
@@ -580,7 +591,8 @@ def simulate_batch(
                     fallbacks.append((r, f"{_gave_up(grid, result)}: CVODES"))
         return out
     integ = _integrator(controller, scenario.flnn, scenario.trajectory, sim.dt, n_steps,
-                        sim.rtol, sim.atol, _key(design.constants()), (), False)
+                        sim.rtol, sim.atol, _key(design.constants()), (), False,
+                        robot=_robot(scenario))
     mapped = integ.map(runs, "thread", threads)
     res = mapped(x0=x0, p=np.vstack([np.zeros((1, runs)), p, d]))
     xf = np.array(res["xf"]).reshape(fn.state_size, runs, n_steps).transpose(1, 0, 2)
