@@ -114,6 +114,15 @@ def _scenario_option(parser: argparse.ArgumentParser) -> None:
                              "see 'flnn-sym scenario show')")
 
 
+def _paper_arm(scenario, command: str):
+    """The scenario, when its arm is the paper's; else a UsageError naming what serves it."""
+    if scenario.is_paper_arm:
+        return scenario
+    raise UsageError("--scenario", f"must be a scenario of the paper's two-link arm for "
+                                   f"{command} (this one's arm is a {scenario.robot.kind} arm "
+                                   f"of {scenario.joints} joints; 'flnn-sym simulate' runs it)")
+
+
 def _out_dir(value: str, option: str = "--out") -> Path:
     if not value or "\0" in value:
         raise UsageError(option, "must name a directory (got an empty name or a NUL byte)")
@@ -171,7 +180,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     BENCHES, format_table, run_benches = bench.BENCHES, bench.format_table, bench.run_benches
     if args.only is not None and args.only not in BENCHES:
         raise UsageError("--only", f"must be one of {', '.join(BENCHES)} (got {args.only!r})")
-    scenario = load_scenario(args.scenario)
+    scenario = _paper_arm(load_scenario(args.scenario), "bench")
     entries = run_benches(scenario=scenario, only=args.only,
                           log=None if args.json else print)
     if args.json:
@@ -198,7 +207,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     except CodegenError as exc:
         raise UsageError("--prefix", exc.rule) from None
     out = _out_dir(args.out)
-    scenario = load_scenario(args.scenario)
+    scenario = _paper_arm(load_scenario(args.scenario), "codegen")
     names = CODEGEN_CONTROLLERS if args.controller == "all" else (args.controller,)
     try:
         tau_max = None if args.tau_max is None else tuple(args.tau_max.split(","))
@@ -224,7 +233,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report.build import build_report, default_report_dir
 
-    scenario = load_scenario(args.scenario)
+    scenario = _paper_arm(load_scenario(args.scenario), "report")
     out = _out_dir(args.out) if args.out is not None else default_report_dir(scenario)
     if out.exists() and not out.is_dir():
         raise UsageError("--out", f"must name a directory, and {out} is a file")
@@ -250,7 +259,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         except SchedulerError as exc:
             raise UsageError("--scheduler", exc.rule) from None
     out = _out_dir(args.out)
-    scenario = load_scenario(args.scenario)
+    scenario = _paper_arm(load_scenario(args.scenario), "verify")
     controllers = ("thm1", "thm2") if args.controller == "both" else (args.controller,)
     try:
         report = verify(scenario=scenario, controllers=controllers,
@@ -290,7 +299,8 @@ def _cmd_check_certificate(args: argparse.Namespace) -> int:
     if not (math.isfinite(seconds) and 0 <= seconds <= 86_400):
         raise UsageError("--prove-seconds", f"must be a number of seconds in [0, 86400] "
                                             f"(got {seconds!r})")
-    scenario = load_scenario(args.scenario) if args.scenario is not None else None
+    scenario = (_paper_arm(load_scenario(args.scenario), "check-certificate")
+                if args.scenario is not None else None)
     try:
         result = check_certificate(document, scenario=scenario, prove_seconds=seconds,
                                    log=print)
@@ -322,7 +332,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise UsageError("--gain-pairs", f"must be an integer in [4, 10000] (got "
                                          f"{pairs if abs(pairs) < 10**30 else 'a huge integer'})")
     out = _out_dir(args.out)
-    scenario = load_scenario(args.scenario)
+    scenario = _paper_arm(load_scenario(args.scenario), "tune")
     if args.controller == "thm2" and not any(v < float("inf")
                                              for v in scenario.actuators.tau_max):
         raise UsageError("--scenario", "must set [actuators] tau_max for tune: without a "
@@ -348,7 +358,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
     out = _out_dir(args.out)
     try:
-        return run_sil_command(args, out=out, scenario=load_scenario(args.scenario))
+        scenario = _paper_arm(load_scenario(args.scenario), "sil")
+        return run_sil_command(args, out=out, scenario=scenario)
     except SilError as exc:   # an option's field is the option itself, e.g. --rate-hz
         option = exc.field.startswith("--")
         raise UsageError(exc.field if option else "", exc.rule if option else str(exc)) \

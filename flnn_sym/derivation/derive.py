@@ -14,14 +14,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..files import json_text, write_text
+from ..model.planar import PlanarLink
 from ..scenario import Scenario
 from .checks import Check
 from .document import Block, Heading, Paragraph, StageResult, to_html, to_markdown
 from .error_system_document import error_system_stage
 from .lyapunov_document import lyapunov_stage
 from .model_document import dynamics_stage, inertia_stage
+from .planar_document import planar_stage
+from .urdf_document import urdf_stage
 
-__all__ = ["DOCUMENTS", "STAGES", "Derivation", "derive", "write_derivation"]
+__all__ = ["DOCUMENTS", "STAGES", "Derivation", "derive", "robot_stage", "write_derivation"]
 
 STAGES: dict[str, Callable[[Scenario], StageResult]] = {
     "dynamics": dynamics_stage,
@@ -54,6 +57,9 @@ class Derivation:
         Stage name → its result (blocks and checks), in pipeline order.
     checks : tuple of Check
         Every check of every stage, in pipeline order.
+    layout : tuple of (str, tuple of str)
+        Document file name → the stages whose blocks it joins (:data:`DOCUMENTS` for the
+        paper's arm, one ``robot.md`` for another arm).
 
     Notes
     -----
@@ -62,6 +68,7 @@ class Derivation:
 
     stages: dict[str, StageResult]
     checks: tuple[Check, ...]
+    layout: tuple[tuple[str, tuple[str, ...]], ...] = DOCUMENTS
 
     def blocks(self, file_name: str) -> list[Block]:
         """Return the blocks of one document of :data:`DOCUMENTS`.
@@ -81,20 +88,20 @@ class Derivation:
         -----
         The report carries the stages' blocks without the note.
         """
-        names = dict(DOCUMENTS)[file_name]
+        names = dict(self.layout)[file_name]
         blocks = [b for n in names for b in self.stages[n].blocks]
         return blocks[:1] + [GENERATED] + blocks[1:]
 
     @property
     def documents(self) -> dict[str, str]:
         """dict of str to str : File name (``<name>.md``) → Markdown, for every document."""
-        return {name: to_markdown(self.blocks(name)) for name, _ in DOCUMENTS}
+        return {name: to_markdown(self.blocks(name)) for name, _ in self.layout}
 
     @property
     def html(self) -> dict[str, str]:
         """dict of str to str : File name (``<name>.html``) → self-contained HTML."""
         out = {}
-        for name, _ in DOCUMENTS:
+        for name, _ in self.layout:
             blocks = self.blocks(name)
             title = blocks[0].text if isinstance(blocks[0], Heading) else name
             title = title if isinstance(title, str) else name
@@ -122,6 +129,36 @@ class Derivation:
         return json_text({"checks": [c.as_dict() for c in self.checks]})
 
 
+def robot_stage(scenario: Scenario) -> StageResult:
+    """The derivation document of an arm other than the paper's: planar or URDF.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A scenario whose ``[robot]`` source is ``planar`` or ``urdf``.
+
+    Returns
+    -------
+    StageResult
+        :func:`flnn_sym.derivation.planar_document.planar_stage` of the true arm's links, or
+        :func:`flnn_sym.derivation.urdf_document.urdf_stage` of the file with the scenario's
+        uncertainty box (inertia bounds over every configuration).
+
+    Notes
+    -----
+    The paper's arm has its own stages (:data:`STAGES`).
+    """
+    robot = scenario.robot
+    if robot.kind == "planar":
+        p = robot.true
+        links = [PlanarLink(m=p[4 * i], l=p[4 * i + 1], lc=p[4 * i + 2], I=p[4 * i + 3])
+                 for i in range(robot.links)]
+        return planar_stage(links, g=p[-1])
+    lower, upper = scenario.box()
+    return urdf_stage(robot.urdf, joints=list(robot.joints) or None, gravity=robot.gravity,
+                      lower=lower, upper=upper)
+
+
 def derive(scenario: Scenario) -> Derivation:
     """Run every stage of :data:`STAGES` on ``scenario``.
 
@@ -139,6 +176,10 @@ def derive(scenario: Scenario) -> Derivation:
     -----
     Writes nothing; see :func:`write_derivation`.
     """
+    if not scenario.is_paper_arm:
+        result = robot_stage(scenario)
+        return Derivation(stages={"robot": result}, checks=tuple(result.checks),
+                          layout=(("robot.md", ("robot",)),))
     results = {name: fn(scenario) for name, fn in STAGES.items()}
     checks = tuple(c for r in results.values() for c in r.checks)
     ids = [c.id for c in checks]
