@@ -110,8 +110,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _scenario_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", metavar="FILE", default=None,
-                        help="scenario TOML file (default: the packaged 'paper' scenario; "
-                             "see 'flnn-sym scenario show')")
+                        help="scenario TOML file or packaged scenario name (default: "
+                             "'paper'; see 'flnn-sym scenario list' and 'scenario show')")
 
 
 def _paper_arm(scenario, command: str):
@@ -368,7 +368,27 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         raise UsageError("", str(exc)) from None
 
 def _cmd_scenario_show(args: argparse.Namespace) -> int:
+    if args.robot is not None:
+        from .scenario import scenario_from_toml
+        from .scenario.robots import urdf_scenario_text
+
+        if args.scenario is not None:
+            raise UsageError("--robot", "cannot be given with --scenario")
+        joints = [j for j in args.joints.split(",") if j] if args.joints else None
+        scenario = scenario_from_toml(urdf_scenario_text(args.robot, joints=joints))
+        sys.stdout.write(scenario_to_toml(scenario))
+        return 0
     sys.stdout.write(scenario_to_toml(load_scenario(args.scenario)))
+    return 0
+
+
+def _cmd_scenario_list(args: argparse.Namespace) -> int:
+    from .scenario import PACKAGED
+
+    for name in PACKAGED:
+        scenario = load_scenario(name)
+        print(f"{name:10s} {scenario.robot.kind:7s} {scenario.joints} joints  "
+              f"{scenario.description}")
     return 0
 
 
@@ -612,7 +632,15 @@ def _add_scenario(sub) -> None:
                                    description="Print the resolved scenario as TOML, to copy "
                                                "and edit.")
     _scenario_option(show)
+    show.add_argument("--robot", metavar="FILE.urdf", default=None,
+                      help="print a complete scenario for this URDF arm instead")
+    show.add_argument("--joints", metavar="J1,J2,...", default=None,
+                      help="with --robot: the chain's joints (default: every moving joint)")
     show.set_defaults(func=_cmd_scenario_show)
+    listing = scenario_sub.add_parser("list", help="list the packaged scenarios",
+                                      description="List the scenarios shipped with flnn_sym "
+                                                  "(--scenario NAME selects one).")
+    listing.set_defaults(func=_cmd_scenario_list)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -301,10 +301,11 @@ def urdf_inertia_bounds(model: RobotModel, lower=None, upper=None, *, q_lower=No
     branch and bound (:func:`eigen_bounds`) then runs over the configuration coordinates
     only. ‖I − M⁻¹‖_F² = Σ(1 − 1/λ_i)² ≤ n·max over [λ_lo, λ_hi] of (1 − 1/λ)², at an end.
     """
-    p_lo = model.params(model.default_params if lower is None else lower)
-    p_hi = model.params(model.default_params if upper is None else upper)
-    if np.any(p_lo <= 0) or np.any(p_hi < p_lo):
+    p_lo = np.asarray(model.default_params if lower is None else lower, dtype=float)
+    p_hi = np.asarray(model.default_params if upper is None else upper, dtype=float)
+    if p_lo.shape == p_hi.shape and (np.any(p_lo <= 0) or np.any(p_hi < p_lo)):
         raise ModelError("parameter box: scale factors must satisfy 0 < lower <= upper")
+    p_lo, p_hi = model.params(p_lo), model.params(p_hi)
     q_lo, q_hi = _configuration_box(model, q_lower, q_upper)
     if not model.configuration:         # M constant: one box of no coordinates
         q_lo, q_hi = np.zeros(0), np.zeros(0)

@@ -68,6 +68,7 @@ __all__ = [
     "christoffel",
     "BOUND_RTOL",
     "PINOCCHIO_RTOL",
+    "SCALE_RANGE",
 ]
 
 ROBOTS = ("spatial3", "arm7")
@@ -673,6 +674,22 @@ def urdf_model(path, *, joints=None, gravity=(0.0, 0.0, -9.81), name=None) -> Ro
                 "(adam.casadi.KinDynComputations), C from the Christoffel symbols of M"),
         joints=chain.joints, joint_types=chain.joint_types, param_names=param_names,
         default_params=tuple(1.0 for _ in param_names), configuration=configuration,
-        functions=model_functions_from(q, dq, p, M, C, G, prefix=prefix))
+        functions=model_functions_from(q, dq, p, M, C, G, prefix=prefix),
+        check_params=_check_scales)
+
+
+SCALE_RANGE = (1e-3, 1e3)
+"""The range of every scale factor of p: a mass or an inertia scaled by 0 or less is no arm,
+and one scaled by more than 1000 is no longer the file's."""
+
+
+def _check_scales(p) -> None:
+    """Every scale factor of p within :data:`SCALE_RANGE`."""
+    lo, hi = SCALE_RANGE
+    for i, v in enumerate(p):
+        if not lo <= v <= hi:
+            kind = "mass" if i % 2 == 0 else "inertia"
+            raise ModelError(f"scale factor {i} (a {kind} scale of body {i // 2 + 1}) must lie "
+                             f"in [{lo:g}, {hi:g}], got {v:g}")
 
 

@@ -24,7 +24,7 @@ from .fields import _number, _short, _table, _vector
 from .limits import ScenarioError
 from .schema import RobotSource
 
-__all__ = ["ROBOT_SOURCES", "robot_source"]
+__all__ = ["ROBOT_SOURCES", "robot_source", "urdf_scenario_text"]
 
 ROBOT_SOURCES = ("paper", "planar", "urdf")
 """The values of ``[robot] source``."""
@@ -174,3 +174,80 @@ def _box(raw: object, field: str, names, nominal, true, *, required: bool):
         lower.append(lo)
         upper.append(hi)
     return tuple(lower), tuple(upper)
+
+
+def urdf_scenario_text(urdf: str, *, joints: list[str] | None = None) -> str:
+    """A complete scenario for a URDF arm, as TOML to edit.
+
+    Parameters
+    ----------
+    urdf : str
+        The URDF file.
+    joints : list of str or None
+        The chain's joints (None: every moving joint).
+
+    Returns
+    -------
+    str
+        TOML with the file as the true arm, a nominal model with every mass 20 % low, a box
+        of ±30 % on every scale factor, gains, a reference and a disturbance per joint, the
+        paper's network (N = 1 + 4n) and the constants of both theorems.
+
+    Raises
+    ------
+    ScenarioError
+        Field ``--robot`` when the file is not an arm :func:`flnn_sym.model.urdf.urdf_model`
+        accepts.
+
+    Notes
+    -----
+    ``flnn-sym scenario show --robot FILE`` prints it; the text is parsed before it is
+    returned, so it always loads.
+    """
+    from ..model.base import ModelError
+    from ..model.urdf import urdf_model
+
+    path = Path(urdf).resolve()
+    try:
+        model = urdf_model(path, joints=joints)
+    except ModelError as exc:
+        raise ScenarioError("--robot", str(exc)) from None
+    n = model.n
+    N = 1 + 4 * n
+
+    def vec(values) -> str:
+        return "[" + ", ".join(values) + "]"
+
+    nominal = [f"{name} = 0.8" for name in model.param_names if name.startswith("m_")]
+    box = [f"{name} = [0.7, 1.3]" for name in model.param_names]
+    q_d = [f'"0.3*sin({0.5 + 0.25 * j:g}*t)"' for j in range(n)]
+    tau_d = [f'"0.1*sin({1 + j}*t)"' for j in range(n)]
+    lines = [
+        f"name = {_toml_name(model.name)}",
+        f'description = "The URDF arm {path.name}, the paper\'s controllers"',
+        "", "[robot]", 'source = "urdf"', f'urdf = "{_escape(str(path))}"',
+        *([f"joints = {vec(chr(34) + j + chr(34) for j in joints)}"] if joints else []),
+        "", "[robot.nominal]", *nominal, "", "[robot.uncertainty]", *box,
+        "", "[gains]", "kp = 25.0", "kv = 10.0",
+        "", "[trajectory]", f"q_d = {vec(q_d)}", f"tau_d = {vec(tau_d)}",
+        "", "[initial]", f"e = {vec(['0.1'] + ['0.0'] * (n - 1))}", f"de = {vec(['0.0'] * n)}",
+        "", "[flnn]", f"neurons = {N}", 'activation = "sigmoid"',
+        "", "[theorem1]", f"F = {vec(['20.0'] * N)}", "kappa = 0.1", "nu = 0.05",
+        f"Q = {vec(['10.0'] * (2 * n))}",
+        "", "[theorem2]", "kappa1 = 0.1", "kappa2 = 0.1", f"Gamma = {vec(['5.0'] * 5)}",
+        f"Delta0 = {vec(['0.0'] * 5)}",
+        "", "[simulation]", "t_final = 10.0", "dt = 0.01", "rtol = 1e-8", "atol = 1e-10",
+        "x_max = 100.0",
+        "", "[verify]", f"x_box = {vec(['0.5'] * n + ['1.5'] * n)}",
+        f"disturbance = {vec(['[0.0, 1.0]'] * n)}", f"initial_e = {vec(['[-0.2, 0.2]'] * n)}",
+        f"initial_de = {vec(['[-0.2, 0.2]'] * n)}", "samples = 32768", "seed = 0", ""]
+    return "\n".join(lines)
+
+
+def _escape(text: str) -> str:
+    return text.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def _toml_name(name: str) -> str:
+    word = "".join(c if c.isalnum() or c in "-_" else "_" for c in name) or "urdf_arm"
+    return f'"{word}"'
