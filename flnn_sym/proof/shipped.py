@@ -1,7 +1,6 @@
 """SHA-256 of each proof entry shipped in ``flnn_sym/proof/proved/``.
 
-Written by the ship commands (``python tools/ship.py eps``,
-``python tools/ship.py eta``) together with the entries; a shipped entry is
+Written by ``python tools/ship.py`` together with the entries; a shipped entry is
 read only when its bytes have the digest listed here (:mod:`flnn_sym.proof.seal`).
 """
 
@@ -16,9 +15,9 @@ DIGESTS = {
         "22182ae91f2eb66c566b54554e336659c6401ba7246acb29dfc771eab7abe4a6",
     "eps-f99115b9a0e9ce18a7302297-a46219473be7.json":
         "f41354cb4ca867c0fc014dc785791a42801b0f6fe924d781ccc56874b283febd",
-    "sups-6760d9fc2a6d075cb86b7ca3e01de88b.json":
-        "91464049ceac7a301abf5c96573b02821d8cd275a3d34ac192bcf5008e81cd6e",
-    "sups-e742704757e7d6dc04d4c1d56f4216f1.json":
-        "80239624620f0d2ef1bd1f1f7677f1956c5ec076a599d19c9754ace1648ff45b",
+    "sups-74ce2775e1e7ab7b5488419203251544.json":
+        "6e850eb539f028917c2dce09ee8d991592113f1c90e97dd7f059f8f4d83a9eef",
+    "sups-e25dc1089f61354582de3d780e93ebdb.json":
+        "d73dabd9c55b08acf340954633556fb51f036567b7b4bb6888b3f41469afb50c",
 }
 """Entry file name to the SHA-256 (hex) of its bytes."""
