@@ -217,3 +217,15 @@ def test_tune_iteration_entry_times_both_backends(paper_scenario, monkeypatch):
     assert entry["same_peaks"] is True
     assert {"auto", "cvodes"} <= set(seen)
     assert entry["ratio"] == pytest.approx(entry["baseline_value"] / entry["value"])
+
+
+@pytest.mark.fast
+def test_bench_outside_a_source_checkout_says_where_the_benchmarks_are(monkeypatch, capsys):
+    """An installed package run away from its checkout has no benchmarks/: one line, exit 2."""
+    import flnn_sym.benchmarks as located
+
+    assert located.benchmarks_root() is not None          # this test runs in the checkout
+    monkeypatch.setattr(located, "benchmarks_root", lambda: None)
+    assert main(["bench"]) == 2
+    err = capsys.readouterr().err
+    assert "benchmarks/bench.py" in err and err.count("\n") == 1

@@ -46,11 +46,13 @@ TUNE_SOURCES = ("tune/parameters.py", "tune/designs.py", "tune/evaluation.py",
                 "simulation/closed_loop.py", "design/controller.py", "certify/eta_bound.py",
                 "certify/samples.py", "certify/fits.py", "certify/worst_case.py",
                 "certify/certificates.py", "certify/tightening.py", "certify/closure.py",
-                "design/lyapunov_design.py")
-"""Modules of the package whose source is part of the key: the search (every module of
+                "design/lyapunov_design.py", "simulation/csim/bdf.c",
+                "simulation/csim/bdf.h", "simulation/csim/loop.c", "simulation/csim/build.py",
+                "simulation/csim/library.py")
+"""Files of the package whose source is part of the key: the search (every module of
 :mod:`flnn_sym.tune` but this one, and the scenario's Lyapunov rule, which decides the gain
-pairs and designs it may evaluate), the runs it measures, the loop, the proved η and the
-certificate."""
+pairs and designs it may evaluate), the runs it measures (the compiled loop's C and its
+builder included), the loop, the proved η and the certificate."""
 
 RECHECK_RTOL = 1e-9
 """A stored guaranteed bound must reproduce to this relative error when it is re-proved."""
