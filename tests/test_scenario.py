@@ -249,8 +249,10 @@ BAD_VALUES = [
     ("trajectory", "tau_d", '["t.__class__", "0"]', "trajectory.tau_d[0]",
      "is not a valid expression of t"),
     ("trajectory", "q_d", '["cos(x)", "0"]', "trajectory.q_d[0]", "unknown name 'x'"),
-    ("trajectory", "q_d", '["cos(t)"]', "trajectory.q_d", "must be a list of 2 expression strings, one per joint"),
-    ("trajectory", "tau_d", "[1.0, 2.0]", "trajectory.tau_d", "must be a list of 2 expression strings, one per joint"),
+    ("trajectory", "q_d", '["cos(t)"]', "trajectory.q_d",
+     "must be a list of 2 expression strings, one per joint"),
+    ("trajectory", "tau_d", "[1.0, 2.0]", "trajectory.tau_d",
+     "must be a list of 2 expression strings, one per joint"),
     # the network
     ("flnn", "activation", '"rbf"', "flnn.centers", "is required for activation = 'rbf'"),
     ("flnn", "activation", '"relu"', "flnn.activation", "must be 'sigmoid' or 'rbf'"),
