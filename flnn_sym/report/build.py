@@ -248,12 +248,13 @@ def scenario_rows(scenario: Scenario) -> list[tuple[str, str, str]]:
 
     Notes
     -----
-    The comparison is with the packaged ``paper`` scenario.
+    The comparison is with the packaged ``paper`` scenario. The paper's arm is given by its
+    named tables, so its ``robot`` source (the default) is not listed.
     """
     default = load_scenario()
     rows = []
-    for section in (f.name for f in dataclasses.fields(scenario)
-                    if f.name not in ("name", "description")):
+    skip = ("name", "description", "robot") if scenario.is_paper_arm else ("name", "description")
+    for section in (f.name for f in dataclasses.fields(scenario) if f.name not in skip):
         obj, ref = getattr(scenario, section), getattr(default, section)
         for name in obj.__dataclass_fields__:
             value, ref_value = getattr(obj, name), getattr(ref, name)
