@@ -198,19 +198,19 @@ def test_tune_iteration_entry_times_both_backends(paper_scenario, monkeypatch):
     torques, and the baseline really ran CVODES (a batch that records its backend)."""
     import dataclasses
 
-    import flnn_sym.simulation.simulate as simulate_module
+    import flnn_sym.tune.evaluation as evaluation_module
     from flnn_sym.tune.search import bench_iteration
 
     short = dataclasses.replace(paper_scenario, simulation=dataclasses.replace(
         paper_scenario.simulation, t_final=2.0))
     seen = []
-    original = simulate_module.simulate_batch
+    original = evaluation_module.simulate_batch
 
     def recording(**kwargs):
         seen.append(kwargs.get("backend", "auto"))
         return original(**kwargs)
 
-    monkeypatch.setattr(simulate_module, "simulate_batch", recording)
+    monkeypatch.setattr(evaluation_module, "simulate_batch", recording)
     entry = bench_iteration(scenario=short, monte_carlo=1, repeats=1)
     assert entry["name"] == "tune_iteration" and "tune_iteration" in BENCHES
     assert ENTRY_KEYS <= set(entry) and entry["batch_runs"] == 2

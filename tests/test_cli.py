@@ -171,6 +171,7 @@ def test_main_in_process_reports_a_bad_scenario(tmp_path, capsys):
 SMOKE = {
     "flnn-sym": (["--help"], 0, "usage: flnn-sym"),
     "scenario show": (["scenario", "show"], 0, "name = "),
+    "scenario list": (["scenario", "list"], 0, "planar3 "),
     "derive": (["derive", "--out", "{tmp}/derive"], 0, "derive: "),
     "simulate": (["simulate", "--controller", "ct", "--out", "{tmp}/sim"], 0, "simulate: wrote"),
     "bench": (["bench", "--only", "no-such-bench"], 2, "--only"),

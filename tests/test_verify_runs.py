@@ -49,7 +49,11 @@ def test_integrate_reproduces_simulate(paper_scenario, base):
 
 
 def test_the_integrator_is_built_once_per_value(paper_scenario, base):
+    """A second run of the same loop, design and spec reuses the integrator of the first (built
+    here, so that the test does not depend on what other tests left in the cache)."""
     sc, design = paper_scenario, base["design"]
+    V.integrate(fn=V.closed_loop("thm1", sc.flnn, sc.trajectory), scenario=sc, design=design,
+                spec=V.default_spec(sc))
     before = closed_loop_integrator.cache_info()
     V.integrate(fn=V.closed_loop("thm1", sc.flnn, sc.trajectory), scenario=sc, design=design,
                 spec=V.default_spec(sc))
