@@ -1,0 +1,268 @@
+"""Step-size control around :mod:`.lohner`: the enclosure of a program's solution over [t₀, T].
+
+:func:`enclose_program` advances a :class:`~.lohner.LohnerSet` with Taylor steps, proposes each
+step from the decay of the centre's Taylor coefficients, halves a step whose a priori test
+fails, and where the right-hand side is not smooth on the step takes first-order steps,
+as long as their width growth stays within a budget. It stops, with the time, the component and
+the reason, when the step falls below :data:`MIN_STEP`, when a box grows wider than the width
+limit, or when a state leaves the allowed region; every step it accepted stays proved.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .lohner import (
+    TIME_QUANTUM,
+    LohnerSet,
+    ProgramStepper,
+    StepFailure,
+    StepRecord,
+    euler_step,
+    lohner_step,
+)
+from .sources import Interval
+
+__all__ = ["MIN_STEP", "IntegrationSettings", "Breakdown", "RawEnclosure", "enclose_program",
+           "quantise"]
+
+MIN_STEP = 2.0**-30
+"""The shortest step tried; a step that cannot be validated at this length stops the run. [s]"""
+
+
+def quantise(h: float) -> float:
+    """h rounded down to a whole number of :data:`~.lohner.TIME_QUANTUM`.
+
+    Parameters
+    ----------
+    h : float
+        A step. [s]
+
+    Returns
+    -------
+    float
+        floor(h / q)·q (exact).
+
+    Notes
+    -----
+    Keeps every grid time an exact float.
+    """
+    return math.floor(h / TIME_QUANTUM) * TIME_QUANTUM
+
+
+@dataclass(frozen=True)
+class IntegrationSettings:
+    """Settings of :func:`enclose_program`.
+
+    Parameters
+    ----------
+    order : int
+        Taylor order K.
+    tolerance : float
+        Target size of the last Taylor terms of a step (proposes h).
+    max_step : float
+        Longest step. [s]
+    width_limit : float
+        A box wider than this in any component stops the run.
+    euler_growth : float
+        Largest relative growth of the box width a first-order step may cause (plus
+        ``euler_floor``).
+    euler_floor : float
+        Absolute part of that budget.
+    pieces : int
+        Sub-intervals per step on which the outputs are enclosed.
+    breakpoints : tuple of float
+        Times every run must land on exactly (e.g. T/2). [s]
+
+    Notes
+    -----
+    Defaults suit the closed loops of flnn_sym.
+    """
+
+    order: int = 12
+    tolerance: float = 1e-13
+    max_step: float = 0.05
+    width_limit: float = 1.0
+    euler_growth: float = 1e-3
+    euler_floor: float = 1e-13
+    pieces: int = 4
+    breakpoints: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Breakdown:
+    """Where and why the enclosure stopped before the end.
+
+    Parameters
+    ----------
+    t : float
+        The last time reached (the enclosure is proved up to here). [s]
+    component : int or None
+        The state component that failed, when one did.
+    reason : str
+        Why.
+
+    Notes
+    -----
+    A result with a breakdown is never called proved past ``t``.
+    """
+
+    t: float
+    component: int | None
+    reason: str
+
+
+@dataclass
+class RawEnclosure:
+    """The steps an enclosure accepted, and whether it reached the end.
+
+    Parameters
+    ----------
+    steps : list of StepRecord
+        Accepted steps, in order.
+    final : LohnerSet
+        The set at the last time reached.
+    breakdown : Breakdown or None
+        Why it stopped early (None: it reached t_final).
+    wall_s : float
+        Wall time. [s]
+    counters : dict
+        Taylor steps, first-order steps, rejected attempts.
+
+    Notes
+    -----
+    Built by :func:`enclose_program`.
+    """
+
+    steps: list[StepRecord]
+    final: LohnerSet
+    breakdown: Breakdown | None
+    wall_s: float
+    counters: dict = field(default_factory=dict)
+
+
+def _width(box: Interval) -> np.ndarray:
+    return np.asarray(box.hi, float) - np.asarray(box.lo, float)
+
+
+def _euler(stepper: ProgramStepper, s: LohnerSet, h: float, settings: IntegrationSettings,
+           note: str, limit: float) -> tuple[LohnerSet, StepRecord]:
+    """The longest first-order step ≤ h within the width budget."""
+    budget = np.max(_width(s.box)) * settings.euler_growth + settings.euler_floor
+    last: StepFailure | None = None
+    while h >= MIN_STEP:
+        try:
+            new, rec = euler_step(stepper, s, h, note)
+            if np.max(_width(new.box) - _width(s.box)) <= budget or h <= 16 * MIN_STEP:
+                return new, rec
+            last = StepFailure(f"first-order step widens the box past the budget ({note})")
+        except StepFailure as exc:
+            last = exc
+        h = quantise(min(h / 4.0, limit))
+    raise last or StepFailure(note)
+
+
+def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
+                    settings: IntegrationSettings, *,
+                    check: Callable[[StepRecord], Breakdown | None] | None = None,
+                    progress: Callable[[float], None] | None = None) -> RawEnclosure:
+    """Enclose every solution from ``start`` up to ``t_final``.
+
+    Parameters
+    ----------
+    stepper : ProgramStepper
+        The evaluator and the Taylor order.
+    start : LohnerSet
+        The set at t₀.
+    t_final : float
+        End time (a multiple of the time quantum after t₀). [s]
+    settings : IntegrationSettings
+        Step control.
+    check : callable or None
+        Called with each accepted step; a :class:`Breakdown` it returns stops the run (e.g.
+        a state past the allowed region).
+    progress : callable or None
+        Called with the fraction of [t₀, t_final] done.
+
+    Returns
+    -------
+    RawEnclosure
+        The accepted steps, the final set and, when it stopped early, the breakdown.
+
+    Notes
+    -----
+    Taylor steps first; a step whose a priori test fails is halved; a right-hand side that
+    is not smooth on the step (after three halvings) gives first-order steps.
+    """
+    t0 = start.t
+    s = start
+    steps: list[StepRecord] = []
+    h_prev = settings.max_step
+    clock = time.perf_counter()
+    marks = sorted(b for b in settings.breakpoints if t0 < b < t_final) + [t_final]
+    breakdown = None
+    counters = stepper.counters
+    while s.t < t_final:
+        limit = next(m for m in marks if m > s.t) - s.t
+        center = stepper.center_coefficients(s)
+        h = min(2.0 * h_prev, settings.max_step, limit)
+        if center.ok:
+            h = min(h, stepper.propose(center, settings.tolerance))
+        h = quantise(h) if h < limit else limit
+        at_x = None
+        rec = None
+        new = None
+        smooth_failures = 0
+        failure: StepFailure | None = None
+        while h >= MIN_STEP:
+            try:
+                new, rec, at_x = lohner_step(stepper, s, h, center, at_x)
+                counters["taylor"] += 1
+                break
+            except StepFailure as exc:
+                failure = exc
+                counters["rejected"] += 1
+                if exc.instruction is not None:
+                    smooth_failures += 1
+                    if "start box" in exc.reason or "centre" in exc.reason or \
+                            smooth_failures >= 3:
+                        break
+                h = quantise(h / 2.0)
+        if rec is None:
+            if failure is not None and failure.instruction is not None:
+                try:
+                    new, rec = _euler(stepper, s, max(h, MIN_STEP), settings, failure.reason,
+                                      limit)
+                    counters["first-order"] += 1
+                except StepFailure as exc:
+                    failure = exc
+            if rec is None:
+                reason = failure.reason if failure else "no step could be validated"
+                breakdown = Breakdown(t=s.t, component=failure.component if failure else None,
+                                      reason=f"step size underflow (below {MIN_STEP:.3g} s): "
+                                             f"{reason}")
+                break
+        width = _width(new.box)
+        if not np.all(np.isfinite(width)) or np.max(width) > settings.width_limit:
+            bad = int(np.argmax(np.where(np.isfinite(width), width, np.inf)))
+            breakdown = Breakdown(t=s.t, component=bad,
+                                  reason=f"enclosure width {float(width[bad]):.3g} exceeds the "
+                                         f"limit {settings.width_limit:g} at t = {new.t:.6g} s")
+            break
+        if check is not None:
+            verdict = check(rec)
+            if verdict is not None:
+                breakdown = verdict
+                break
+        steps.append(rec)
+        s = new
+        h_prev = rec.h if rec.kind == "taylor" else max(h_prev / 2.0, 4 * MIN_STEP)
+        if progress is not None:
+            progress((s.t - t0) / (t_final - t0))
+    return RawEnclosure(steps=steps, final=s, breakdown=breakdown,
+                        wall_s=time.perf_counter() - clock, counters=dict(counters))

@@ -1,0 +1,255 @@
+"""The interval Taylor evaluator in C: its build, its cache, its libm check, its calls.
+
+``taylor.c`` (package data) is one fixed source: it interprets a :class:`~.program.Program`
+passed at run time, so one library serves every scenario and controller. It is compiled with
+the system C compiler of :func:`flnn_sym.csim.build.compiler_command` and the package's flags
+(:data:`flnn_sym.csim.build.CFLAGS`, never ``-ffast-math``), with the libm error bounds of
+:mod:`flnn_sym.proof.intervals` as macros, into ``$FLNN_SYM_CACHE_DIR/enclosure`` (named by
+:func:`flnn_sym.csim.build.library_key` of the source, the command and the flags; written to a
+temporary file and renamed into place).
+
+The evaluator's exp, sin and cos are the C library's; the enclosure assumes the same error
+bounds for them as :mod:`flnn_sym.proof.intervals` does for NumPy's, and :func:`libm_holds`
+checks them on this machine with :func:`flnn_sym.proof.libm.check_functions` (against
+mpmath) before any result is called proved.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+import subprocess
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .program import Program
+from .sources import (
+    CFLAGS,
+    LIBM_ABS,
+    LIBM_MAX_ARG,
+    LIBM_REL,
+    CompilerUnavailable,
+    check_functions,
+    compiler_command,
+    disk_cache_location,
+    library_key,
+    owner_tag,
+)
+
+__all__ = ["SOURCE", "TaylorEvaluator", "TaylorCoefficients", "library", "libm_holds",
+           "libm_summary"]
+
+SOURCE = "taylor.c"
+"""The evaluator's C source, package data of :mod:`flnn_sym.enclosure`."""
+
+
+def _defines() -> tuple[str, ...]:
+    return (f"-DENC_LIBM_ABS={LIBM_ABS!r}", f"-DENC_LIBM_REL={LIBM_REL!r}",
+            f"-DENC_LIBM_MAX_ARG={LIBM_MAX_ARG!r}")
+
+
+def _build(source: str, command: tuple[str, ...], output: Path) -> None:
+    with tempfile.TemporaryDirectory(prefix="flnn_enclosure_") as scratch:
+        c_file = Path(scratch) / SOURCE
+        c_file.write_text(source)
+        built = Path(scratch) / "taylor.so"
+        argv = [*command, *CFLAGS, *_defines(), "-shared", "-o", str(built), str(c_file), "-lm"]
+        try:
+            done = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise CompilerUnavailable(f"{' '.join(argv)} failed: {exc}") from exc
+        if done.returncode != 0:
+            raise CompilerUnavailable(f"{' '.join(argv)} failed:\n{done.stdout}{done.stderr}")
+        output.parent.mkdir(parents=True, exist_ok=True)
+        fd, partial = tempfile.mkstemp(prefix=f".{output.name}.{owner_tag()}.",
+                                       suffix=".tmp", dir=output.parent)
+        os.close(fd)
+        try:
+            Path(partial).write_bytes(built.read_bytes())
+            os.replace(partial, output)
+        finally:
+            Path(partial).unlink(missing_ok=True)
+
+
+@functools.cache
+def library() -> ctypes.CDLL:
+    """The compiled evaluator (built on first use, then from the disk cache).
+
+    Returns
+    -------
+    ctypes.CDLL
+        With ``enc_taylor`` and ``enc_libm`` declared.
+
+    Raises
+    ------
+    CompilerUnavailable
+        When no C compiler works.
+
+    Notes
+    -----
+    ``FLNN_SYM_CACHE_DIR=off`` builds into a temporary directory that lives as long as the
+    process.
+    """
+    source = resources.files(__package__).joinpath(SOURCE).read_text()
+    command = compiler_command()
+    key = library_key({SOURCE: source}, command, (*CFLAGS, *_defines()))
+    root = disk_cache_location("enclosure")
+    if root is None:
+        root = Path(tempfile.mkdtemp(prefix="flnn_enclosure_lib_"))
+    path = root / f"{key}.so"
+    if not path.exists():
+        try:
+            _build(source, command, path)
+        except OSError:
+            path = Path(tempfile.mkdtemp(prefix="flnn_enclosure_lib_")) / f"{key}.so"
+            _build(source, command, path)
+    lib = ctypes.CDLL(str(path))
+    i32, f64, u8 = (np.ctypeslib.ndpointer(dtype=t, flags="C_CONTIGUOUS")
+                    for t in (np.int32, np.float64, np.uint8))
+    c_int, c_double = ctypes.c_int, ctypes.c_double
+    lib.enc_taylor.restype = c_int
+    lib.enc_taylor.argtypes = [c_int, i32, i32, i32, f64, i32, u8, c_int, c_int, i32, c_int,
+                               c_double, c_double, f64, f64, c_int, f64, f64, f64,
+                               ctypes.POINTER(c_int), ctypes.POINTER(c_int)]
+    lib.enc_libm.restype = None
+    lib.enc_libm.argtypes = [c_int, c_int, f64, f64]
+    return lib
+
+
+def _libm_function(which: int):
+    def fn(x):
+        arr = np.ascontiguousarray(np.atleast_1d(np.asarray(x, dtype=float)))
+        out = np.empty_like(arr)
+        library().enc_libm(which, arr.size, arr, out)
+        return out if np.ndim(x) else out[0]
+    return fn
+
+
+@functools.cache
+def _libm_check():
+    return check_functions({"exp": _libm_function(0), "sin": _libm_function(1),
+                            "cos": _libm_function(2)})
+
+
+def libm_holds() -> bool:
+    """Whether the C library's exp, sin and cos meet the assumed error bounds here.
+
+    Returns
+    -------
+    bool
+        :func:`flnn_sym.proof.libm.check_functions` on the evaluator's own calls.
+
+    Notes
+    -----
+    Run once per process (about a second); an enclosure is called proved only when it holds.
+    """
+    return _libm_check().holds
+
+
+def libm_summary() -> str:
+    """The libm check of the evaluator's exp, sin and cos in one line.
+
+    Returns
+    -------
+    str
+        :meth:`flnn_sym.proof.libm.LibmCheck.summary`.
+
+    Notes
+    -----
+    Recorded in every certificate.
+    """
+    return _libm_check().summary()
+
+
+class TaylorCoefficients:
+    """Interval Taylor coefficients of the flow through a box, from one evaluator call.
+
+    Parameters
+    ----------
+    x : (K + 1, n, 2) ndarray
+        x_[k] as [lo, hi].
+    g : (K + 1, ny, 2) ndarray
+        g_[k] of the extra outputs.
+    dx : (K + 1, n, n, 2) ndarray or None
+        ∂x_[k]/∂x(t₀) as [lo, hi], when asked for.
+    bad : int
+        The instruction whose non-smoothness spoiled a coefficient, or −1.
+    bad_order : int
+        The order at which it did, or −1.
+
+    Notes
+    -----
+    ``ok`` is True when every coefficient is finite.
+    """
+
+    def __init__(self, x, g, dx, bad: int, bad_order: int) -> None:
+        self.x, self.g, self.dx, self.bad, self.bad_order = x, g, dx, bad, bad_order
+
+    @property
+    def ok(self) -> bool:
+        """bool : Every coefficient is finite (the function is smooth on the box)."""
+        return self.bad < 0 and bool(np.all(np.isfinite(self.x))) and \
+            bool(np.all(np.isfinite(self.g)))
+
+
+class TaylorEvaluator:
+    """Calls of the compiled evaluator on one program.
+
+    Parameters
+    ----------
+    program : Program
+        The right-hand side and extra outputs.
+
+    Notes
+    -----
+    Holds the program's arrays in the layout ``enc_taylor`` reads.
+    """
+
+    def __init__(self, program: Program) -> None:
+        self.program = program
+        self._lib = library()
+
+    def coefficients(self, order: int, t: tuple[float, float], lo: np.ndarray, hi: np.ndarray,
+                     *, gradients: bool = False) -> TaylorCoefficients:
+        """Taylor coefficients of orders 0..order through the box [lo, hi] at times t.
+
+        Parameters
+        ----------
+        order : int
+            K ≥ 0.
+        t : (float, float)
+            The time interval [t_lo, t_hi].
+        lo, hi : (n,) ndarray
+            The box of states.
+        gradients : bool
+            Also ∂x_[k]/∂x(t₀) (forward mode).
+
+        Returns
+        -------
+        TaylorCoefficients
+            Enclosures of the coefficients over the box.
+
+        Notes
+        -----
+        The coefficient x_[k] is x⁽ᵏ⁾/k!; the t series is (t, 1, 0, …).
+        """
+        p = self.program
+        n, ny = p.n, p.ny
+        xc = np.empty((order + 1) * n * 2)
+        gc = np.empty((order + 1) * ny * 2)
+        xg = np.empty((order + 1) * n * n * 2 if gradients else 1)
+        bad, bad_order = ctypes.c_int(-1), ctypes.c_int(-1)
+        status = self._lib.enc_taylor(
+            p.size, p.op, p.a1, p.a2, p.const, p.xin, p.dep, n, ny, p.out, order,
+            float(t[0]), float(t[1]), np.ascontiguousarray(lo, dtype=float),
+            np.ascontiguousarray(hi, dtype=float), int(gradients), xc, gc, xg,
+            ctypes.byref(bad), ctypes.byref(bad_order))
+        if status < 0:
+            raise MemoryError("interval Taylor evaluator: out of memory")
+        dx = xg.reshape(order + 1, n, n, 2) if gradients else None
+        return TaylorCoefficients(xc.reshape(order + 1, n, 2), gc.reshape(order + 1, ny, 2),
+                                  dx, bad.value, bad_order.value)

@@ -1,0 +1,54 @@
+"""Everything the enclosure takes from the rest of flnn_sym, imported in one place.
+
+The closed loop (its CasADi right-hand side and outputs), the scenario and design, the
+outward-rounded interval arithmetic and its libm check, the C compiler and the progress
+reporting. The other modules of :mod:`flnn_sym.enclosure` import these names from here only.
+"""
+
+from __future__ import annotations
+
+from ..caches import disk_cache_location
+from ..closed_loop import ClosedLoop
+from ..controller import CONTROLLERS, ControllerDesign, controller_design, initial_state
+from ..csim.build import CFLAGS, CompilerUnavailable, compiler_command, library_key, owner_tag
+from ..eta_bound import common_period
+from ..files import write_bytes, write_json, write_text
+from ..progress import Progress, quiet_log, reporting
+from ..proof.intervals import LIBM_ABS, LIBM_MAX_ARG, LIBM_REL, TINY, Interval, up
+from ..proof.libm import check_functions
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..simulate import simulate
+from ..trajectory import trajectory_expressions
+
+__all__ = [
+    "CFLAGS",
+    "CONTROLLERS",
+    "ClosedLoop",
+    "CompilerUnavailable",
+    "ControllerDesign",
+    "Interval",
+    "LIBM_ABS",
+    "LIBM_MAX_ARG",
+    "LIBM_REL",
+    "Progress",
+    "Scenario",
+    "ScenarioError",
+    "TINY",
+    "check_functions",
+    "common_period",
+    "compiler_command",
+    "controller_design",
+    "disk_cache_location",
+    "initial_state",
+    "library_key",
+    "load_scenario",
+    "owner_tag",
+    "quiet_log",
+    "reporting",
+    "simulate",
+    "trajectory_expressions",
+    "up",
+    "write_bytes",
+    "write_json",
+    "write_text",
+]
