@@ -64,7 +64,8 @@ class IntegrationSettings:
     order : int
         Taylor order K.
     tolerance : float
-        Target size of the last Taylor terms of a step (proposes h).
+        Target width of a step's Taylor remainder (steers h), and of the last Taylor terms
+        at the centre (proposes the first h).
     max_step : float
         Longest step. [s]
     width_limit : float
@@ -85,7 +86,7 @@ class IntegrationSettings:
     """
 
     order: int = 12
-    tolerance: float = 1e-13
+    tolerance: float = 1e-12
     max_step: float = 0.05
     width_limit: float = 1.0
     euler_growth: float = 1e-3
@@ -210,8 +211,8 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
     while s.t < t_final:
         limit = next(m for m in marks if m > s.t) - s.t
         center = stepper.center_coefficients(s)
-        h = min(2.0 * h_prev, settings.max_step, limit)
-        if center.ok:
+        h = min(h_prev, settings.max_step, limit)
+        if center.ok and not steps:
             h = min(h, stepper.propose(center, settings.tolerance))
         h = quantise(h) if h < limit else limit
         at_x = None
@@ -261,7 +262,11 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
                 break
         steps.append(rec)
         s = new
-        h_prev = rec.h if rec.kind == "taylor" else max(h_prev / 2.0, 4 * MIN_STEP)
+        if rec.kind == "taylor":
+            ratio = settings.tolerance / max(rec.remainder_width, 1e-300)
+            h_prev = rec.h * min(2.0, max(0.25, 0.9 * ratio ** (1.0 / rec.order)))
+        else:
+            h_prev = max(h_prev / 2.0, 4 * MIN_STEP)
         if progress is not None:
             progress((s.t - t0) / (t_final - t0))
     return RawEnclosure(steps=steps, final=s, breakdown=breakdown,

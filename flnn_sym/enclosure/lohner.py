@@ -140,6 +140,53 @@ def inverse_enclosure(q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return c, np.full(c.shape, delta)
 
 
+def weighted_sum(lo: np.ndarray, hi: np.ndarray, w_lo: np.ndarray, w_hi: np.ndarray) -> Interval:
+    """An enclosure of Σ_k w_k a_k for a_k ∈ [lo_k, hi_k] and weights w_k ∈ [w_lo_k, w_hi_k] ≥ 0.
+
+    Parameters
+    ----------
+    lo, hi : (K, ...) ndarray
+        The terms' intervals (first axis: k).
+    w_lo, w_hi : (K,) ndarray
+        Non-negative weight intervals.
+
+    Returns
+    -------
+    Interval
+        Shape ``lo.shape[1:]``.
+
+    Notes
+    -----
+    Each product's ends are the extreme of w_lo·a and w_hi·a, stepped outward by one
+    ``nextafter``; the float sum of K ends is within γ_K Σ|ends| (plus underflow) of the exact
+    one, which is added outward (rounded up by :func:`flnn_sym.proof.intervals.up`).
+    """
+    shape = (-1,) + (1,) * (lo.ndim - 1)
+    wl, wh = np.asarray(w_lo, float).reshape(shape), np.asarray(w_hi, float).reshape(shape)
+    with np.errstate(invalid="ignore"):
+        t_lo = np.nextafter(np.minimum(wl * lo, wh * lo), -np.inf)
+        t_hi = np.nextafter(np.maximum(wl * hi, wh * hi), np.inf)
+    k = lo.shape[0]
+    gamma = (k + 2) * _U * 1.0001
+    s_lo, s_hi = t_lo.sum(axis=0), t_hi.sum(axis=0)
+    e_lo = up(gamma * np.abs(t_lo).sum(axis=0) + k * TINY)
+    e_hi = up(gamma * np.abs(t_hi).sum(axis=0) + k * TINY)
+    out_lo = np.nextafter(s_lo - e_lo, -np.inf)
+    out_hi = np.nextafter(s_hi + e_hi, np.inf)
+    bad = np.isnan(out_lo) | np.isnan(out_hi)
+    return Interval(np.where(bad, -np.inf, out_lo), np.where(bad, np.inf, out_hi))
+
+
+def _powers(h: float, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosures [lo, hi] of h⁰ … h^k (h ≥ 0)."""
+    lo, hi = np.empty(k + 1), np.empty(k + 1)
+    lo[0] = hi[0] = 1.0
+    for i in range(1, k + 1):
+        lo[i] = np.nextafter(lo[i - 1] * h, -np.inf) if h > 0 else 0.0
+        hi[i] = np.nextafter(hi[i - 1] * h, np.inf)
+    return np.maximum(lo, 0.0), hi
+
+
 def power_interval(h: float, k: int) -> Interval:
     """An enclosure of hᵏ for a float h ≥ 0.
 
@@ -279,6 +326,8 @@ class StepRecord:
         g at t (ny,).
     note : str
         Why a first-order step was taken.
+    remainder_width : float
+        Largest width of the Taylor remainder at t + h (steers the next step).
 
     Notes
     -----
@@ -296,6 +345,7 @@ class StepRecord:
     outputs: Interval
     outputs_start: Interval
     note: str = ""
+    remainder_width: float = 0.0
 
 
 class StepFailure(Exception):
@@ -350,16 +400,18 @@ def output_ranges(g_x: np.ndarray, g_last: np.ndarray, h: float, pieces: int) ->
 
     Notes
     -----
-    g(t + τ) = Σ_{k<K} τᵏ g_[k](x₀) + τᴷ g_[K](ξ) (Lagrange, componentwise), τ by Horner.
+    g(t + τ) = Σ_{k<K} τᵏ g_[k](x₀) + τᴷ g_[K](ξ) (Lagrange, componentwise); on τ ∈ [a, b] each
+    τᵏ is taken in [aᵏ, bᵏ] (:func:`weighted_sum`).
     """
-    coeffs = Interval(g_x[..., 0], g_x[..., 1])
-    last = Interval(g_last[:, 0], g_last[:, 1])
+    coeffs = np.concatenate([g_x, g_last[None]], axis=0)
+    k = coeffs.shape[0] - 1
     lo, hi = [], []
     for i in range(pieces):
-        a = Interval.point(h * i) / pieces
-        b = Interval.point(h * (i + 1)) / pieces
-        tau = Interval(np.maximum(a.lo, 0.0), np.minimum(b.hi, h))
-        rng = _polynomial_range(coeffs, last, tau)
+        a = max(np.nextafter(h * i / pieces, -np.inf), 0.0) if i else 0.0
+        b = min(np.nextafter(h * (i + 1) / pieces, np.inf), h) if i + 1 < pieces else h
+        a_lo, _ = _powers(a, k)
+        _, b_hi = _powers(b, k)
+        rng = weighted_sum(coeffs[..., 0], coeffs[..., 1], a_lo, b_hi)
         lo.append(rng.lo)
         hi.append(rng.hi)
     return Interval(np.array(lo), np.array(hi))
@@ -369,10 +421,19 @@ def _coeff_iv(arr: np.ndarray) -> Interval:
     return Interval(arr[..., 0], arr[..., 1])
 
 
+NON_SMOOTH = ("fabs", "if_else_zero", "sqrt")
+"""Operations whose failure on a box means a kink of the right-hand side (|·|, a branch, a norm
+at 0); any other failure (division by an interval holding 0, overflow) means the box is too
+wide, i.e. the step too long."""
+
+
 def _bad(c: TaylorCoefficients, what: str, names) -> StepFailure:
     op = names[c.bad] if 0 <= c.bad < len(names) else "overflow"
-    return StepFailure(f"the right-hand side is not smooth on the {what} ({op} at instruction "
-                       f"{c.bad}, Taylor order {c.bad_order})", instruction=c.bad)
+    if op in NON_SMOOTH:
+        return StepFailure(f"the right-hand side is not smooth on the {what} ({op} at "
+                           f"instruction {c.bad}, Taylor order {c.bad_order})", instruction=c.bad)
+    return StepFailure(f"the Taylor coefficients are not finite on the {what} ({op} at "
+                       f"instruction {c.bad}, Taylor order {c.bad_order})")
 
 
 def _check_inclusion(inner: Interval, outer: Interval) -> int | None:
@@ -502,12 +563,12 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     if not at_x.ok or not np.all(np.isfinite(at_x.dx)):
         raise _bad(at_x, "start box", names)
     t_range = (s.t, s.t + h)
-    hk = [power_interval(h, k) for k in range(K + 1)]
-    # P = sum_{k<K} [0, h^k] x_[k](X)
-    xk = _coeff_iv(at_x.x)
-    p = Interval(s.box.lo.copy(), s.box.hi.copy())
-    for k in range(1, K):
-        p = p + Interval(xk.lo[k], xk.hi[k]) * Interval(0.0, hk[k].hi)
+    hk_lo, hk_hi = _powers(h, K)
+    hk = [Interval(np.float64(a), np.float64(b)) for a, b in zip(hk_lo, hk_hi, strict=True)]
+    # P = sum_{k<K} [0, h^k] x_[k](X), k = 0 the box itself
+    zero_lo = np.zeros(K)
+    zero_lo[0] = 1.0
+    p = weighted_sum(at_x.x[:K, :, 0], at_x.x[:K, :, 1], zero_lo, hk_hi[:K])
     a = _inflate(p, 0.5, 1e-13)
     q = None
     for _ in range(stepper.apriori_tries):
@@ -528,16 +589,10 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
         raise _bad(at_q, "step enclosure", names)
     rem = Interval(at_q.x[K, :, 0], at_q.x[K, :, 1]) * hk[K]
     # T(c) + R
-    ck = _coeff_iv(center.x)
-    y = Interval(ck.lo[0].copy(), ck.hi[0].copy())
-    for k in range(1, K):
-        y = y + Interval(ck.lo[k], ck.hi[k]) * hk[k]
-    y = y + rem
+    y = weighted_sum(center.x[:K, :, 0], center.x[:K, :, 1], hk_lo[:K], hk_hi[:K]) + rem
     # DT(X) = sum_k h^k dx_[k](X)
     dx = at_x.dx
-    dt_iv = Interval(dx[0, ..., 0], dx[0, ..., 1])
-    for k in range(1, K):
-        dt_iv = dt_iv + Interval(dx[k, ..., 0], dx[k, ..., 1]) * hk[k]
+    dt_iv = weighted_sum(dx[:K, ..., 0], dx[:K, ..., 1], hk_lo[:K], hk_hi[:K])
     dtm, dtr = mid_rad(dt_iv)
     mm, mr = imatmul(dtm, dtr, s.b, 0.0)
     rm, rr = mid_rad(s.r)
@@ -564,7 +619,8 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     g_start = Interval(at_x.g[0, :, 0], at_x.g[0, :, 1])
     outs = output_ranges(at_x.g[:K], at_q.g[K], h, stepper.pieces)
     rec = StepRecord(t=s.t, h=h, kind="taylor", order=K, start=s.box, apriori=a, enclosure=q,
-                     end=box, outputs=outs, outputs_start=g_start)
+                     end=box, outputs=outs, outputs_start=g_start,
+                     remainder_width=float(np.max(rem.hi - rem.lo)))
     new = LohnerSet(t=s.t + h, c=c_new, b=qmat, b_inv=inv, r=r_new, box=box)
     return new, rec, at_x
 

@@ -21,6 +21,7 @@ import functools
 import os
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from importlib import resources
 from pathlib import Path
 
@@ -113,7 +114,8 @@ def library() -> ctypes.CDLL:
     c_int, c_double = ctypes.c_int, ctypes.c_double
     lib.enc_taylor.restype = c_int
     lib.enc_taylor.argtypes = [c_int, i32, i32, i32, f64, i32, u8, c_int, c_int, i32, c_int,
-                               c_double, c_double, f64, f64, c_int, f64, f64, f64,
+                               c_double, c_double, f64, f64, c_int, c_int, c_int, f64, f64,
+                               f64,
                                ctypes.POINTER(c_int), ctypes.POINTER(c_int)]
     lib.enc_libm.restype = None
     lib.enc_libm.argtypes = [c_int, c_int, f64, f64]
@@ -203,15 +205,19 @@ class TaylorEvaluator:
     ----------
     program : Program
         The right-hand side and extra outputs.
+    threads : int
+        Threads for the gradients (each computes the values and a share of the directions).
 
     Notes
     -----
     Holds the program's arrays in the layout ``enc_taylor`` reads.
     """
 
-    def __init__(self, program: Program) -> None:
+    def __init__(self, program: Program, threads: int = 1) -> None:
         self.program = program
+        self.threads = max(1, int(threads))
         self._lib = library()
+        self._executor: ThreadPoolExecutor | None = None
 
     def coefficients(self, order: int, t: tuple[float, float], lo: np.ndarray, hi: np.ndarray,
                      *, gradients: bool = False) -> TaylorCoefficients:
@@ -226,7 +232,8 @@ class TaylorEvaluator:
         lo, hi : (n,) ndarray
             The box of states.
         gradients : bool
-            Also ∂x_[k]/∂x(t₀) (forward mode).
+            Also ∂x_[k]/∂x(t₀) (forward mode), split over :attr:`threads` threads by
+            direction.
 
         Returns
         -------
@@ -237,19 +244,59 @@ class TaylorEvaluator:
         -----
         The coefficient x_[k] is x⁽ᵏ⁾/k!; the t series is (t, 1, 0, …).
         """
+        n = self.program.n
+        lo = np.ascontiguousarray(lo, dtype=float)
+        hi = np.ascontiguousarray(hi, dtype=float)
+        if not gradients:
+            return self._call(order, t, lo, hi, None)
+        cuts = np.linspace(0, n, self.threads + 1).astype(int)
+        ranges = [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+        if len(ranges) == 1:
+            return self._call(order, t, lo, hi, ranges[0])
+        parts = list(self._pool().map(lambda r: self._call(order, t, lo, hi, r), ranges))
+        first = parts[0]
+        for part in parts[1:]:
+            if first.bad < 0 <= part.bad:
+                first.bad, first.bad_order = part.bad, part.bad_order
+        dx = np.concatenate([part.dx for part in parts], axis=2)
+        return TaylorCoefficients(first.x, first.g, dx, first.bad, first.bad_order)
+
+    def _pool(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=self.threads)
+        return self._executor
+
+    def close(self) -> None:
+        """Stop the worker threads (a later call starts them again).
+
+        Returns
+        -------
+        None
+            Nothing.
+
+        Notes
+        -----
+        Called by the run when it ends.
+        """
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._executor = None
+
+    def _call(self, order, t, lo, hi, directions) -> TaylorCoefficients:
         p = self.program
         n, ny = p.n, p.ny
+        d0, d1 = directions if directions is not None else (0, 0)
+        nd = d1 - d0
         xc = np.empty((order + 1) * n * 2)
         gc = np.empty((order + 1) * ny * 2)
-        xg = np.empty((order + 1) * n * n * 2 if gradients else 1)
+        xg = np.empty((order + 1) * n * nd * 2 if directions is not None else 1)
         bad, bad_order = ctypes.c_int(-1), ctypes.c_int(-1)
         status = self._lib.enc_taylor(
             p.size, p.op, p.a1, p.a2, p.const, p.xin, p.dep, n, ny, p.out, order,
-            float(t[0]), float(t[1]), np.ascontiguousarray(lo, dtype=float),
-            np.ascontiguousarray(hi, dtype=float), int(gradients), xc, gc, xg,
+            float(t[0]), float(t[1]), lo, hi, int(directions is not None), d0, d1, xc, gc, xg,
             ctypes.byref(bad), ctypes.byref(bad_order))
         if status < 0:
             raise MemoryError("interval Taylor evaluator: out of memory")
-        dx = xg.reshape(order + 1, n, n, 2) if gradients else None
+        dx = xg.reshape(order + 1, n, nd, 2) if directions is not None else None
         return TaylorCoefficients(xc.reshape(order + 1, n, 2), gc.reshape(order + 1, ny, 2),
                                   dx, bad.value, bad_order.value)

@@ -45,8 +45,14 @@ typedef struct { double lo, hi; } iv;
 
 static const double SUBNORMAL = 4.9406564584124654e-324;
 
-static inline double dn(double x) { return nextafter(x, -INFINITY); }
-static inline double upw(double x) { return nextafter(x, INFINITY); }
+/* One step outward past a result of a correctly rounded operation. For a normal r the exact
+ * result v has |v - r| <= ulp(r)/2; d = |r| 2^-52 >= ulp(r) is exact, and r - d rounds to at
+ * most r - ulp(r)/2 <= v (the rounding of r - d moves it by at most half the spacing there,
+ * which is at most ulp(r)). Subnormal and zero results of + and - are exact, of * and / within
+ * 2^-1075: the extra 2^-1073 covers them (and is absorbed by any normal r). An infinite r
+ * gives NaN, which the evaluator treats as failure. */
+static inline double dn(double x) { return (x - fabs(x) * 0x1p-52) - 0x1p-1073; }
+static inline double upw(double x) { return (x + fabs(x) * 0x1p-52) + 0x1p-1073; }
 static inline int bad_iv(iv a) { return !(isfinite(a.lo) && isfinite(a.hi)); }
 static inline iv mk(double lo, double hi) { iv r = {lo, hi}; return r; }
 static inline iv point(double x) { return mk(x, x); }
@@ -71,6 +77,7 @@ static inline iv sq(iv a) {
     double l = fabs(a.lo), h = fabs(a.hi);
     double mn = (a.lo <= 0.0 && a.hi >= 0.0) ? 0.0 : fmin(l, h), mx = fmax(l, h);
     double lo = mn * mn;
+    if (mx == 0.0) return zero();
     return mk(lo > 0.0 ? dn(lo) : 0.0, upw(mx * mx));
 }
 
@@ -193,7 +200,7 @@ static int origin_of(const enc_state *s, int a, int b, int k, int self) {
 static void eval_order(enc_state *s, int m, const int *op, const int *a1, const int *a2,
                        const double *cst, const int *xin, const unsigned char *dep, int k,
                        iv t, const iv *xk, const iv *gxk) {
-    int n = s->n, grad = s->grad;
+    int n = s->n, grad = s->grad;   /* n: gradient directions */
     for (int i = 0; i < m; i++) {
         int a = a1[i], b = a2[i];
         iv r = zero();
@@ -266,7 +273,7 @@ static void eval_order(enc_state *s, int m, const int *op, const int *a1, const 
         }
         case ENC_EXP: {
             if (k == 0) r = iexp(VAL(s, a, 0));
-            else r = scale(conv(s, a, i, 0, 1, k, k, 1), 1.0 / 1.0), r = divi(r, point((double)k));
+            else r = divi(conv(s, a, i, 0, 1, k, k, 1), point((double)k));
             if (gi) {
                 if (k == 0) {
                     const iv *ga = GRD(s, a, 0);
@@ -445,42 +452,44 @@ static void eval_order(enc_state *s, int m, const int *op, const int *a1, const 
 int enc_taylor(int m, const int *op, const int *a1, const int *a2, const double *cst,
                const int *xin, const unsigned char *dep, int n, int ny, const int *out,
                int K, double t_lo, double t_hi, const double *x_lo, const double *x_hi,
-               int grad, double *xc, double *gc, double *xg, int *bad, int *bad_order) {
+               int grad, int d0, int d1, double *xc, double *gc, double *xg, int *bad,
+               int *bad_order) {
     enc_state s;
-    s.K = K; s.n = n; s.grad = grad;
+    int nd = grad ? d1 - d0 : 0;
+    s.K = K; s.n = nd; s.grad = grad;
     size_t cells = (size_t)m * (K + 1);
     s.V = malloc(cells * sizeof(iv));
     s.A = malloc(cells * sizeof(iv));
     s.origin = malloc(cells * sizeof(int));
-    s.G = grad ? malloc(cells * n * sizeof(iv)) : NULL;
-    s.GA = grad ? malloc(cells * n * sizeof(iv)) : NULL;
+    s.G = grad ? malloc(cells * nd * sizeof(iv)) : NULL;
+    s.GA = grad ? malloc(cells * nd * sizeof(iv)) : NULL;
     iv *xk = malloc((size_t)(K + 2) * n * sizeof(iv));
-    iv *gxk = grad ? malloc((size_t)(K + 2) * n * n * sizeof(iv)) : NULL;
+    iv *gxk = grad ? malloc((size_t)(K + 2) * n * nd * sizeof(iv)) : NULL;
     int status = 0;
     if (!s.V || !s.A || !s.origin || !xk || (grad && (!s.G || !s.GA || !gxk))) {
         status = -1;
         goto done;
     }
     if (grad) {
-        for (size_t c = 0; c < cells * n; c++) { s.G[c] = zero(); s.GA[c] = zero(); }
+        for (size_t c = 0; c < cells * nd; c++) { s.G[c] = zero(); s.GA[c] = zero(); }
     }
     iv t = mk(t_lo, t_hi);
     for (int j = 0; j < n; j++) xk[j] = mk(x_lo[j], x_hi[j]);
-    if (grad) for (int j = 0; j < n; j++) for (int d = 0; d < n; d++)
-        gxk[(size_t)j * n + d] = point(j == d ? 1.0 : 0.0);
+    if (grad) for (int j = 0; j < n; j++) for (int d = 0; d < nd; d++)
+        gxk[(size_t)j * nd + d] = point(j == d + d0 ? 1.0 : 0.0);
     *bad = -1;
     *bad_order = -1;
     for (int k = 0; k <= K; k++) {
         eval_order(&s, m, op, a1, a2, cst, xin, dep, k, t, xk + (size_t)k * n,
-                   grad ? gxk + (size_t)k * n * n : NULL);
+                   grad ? gxk + (size_t)k * n * nd : NULL);
         for (int j = 0; j < n; j++) {
             iv v = xk[(size_t)k * n + j];
             xc[((size_t)k * n + j) * 2] = v.lo;
             xc[((size_t)k * n + j) * 2 + 1] = v.hi;
-            if (grad) for (int d = 0; d < n; d++) {
-                iv gv = gxk[((size_t)k * n + j) * n + d];
-                xg[(((size_t)k * n + j) * n + d) * 2] = gv.lo;
-                xg[(((size_t)k * n + j) * n + d) * 2 + 1] = gv.hi;
+            if (grad) for (int d = 0; d < nd; d++) {
+                iv gv = gxk[((size_t)k * n + j) * nd + d];
+                xg[(((size_t)k * n + j) * nd + d) * 2] = gv.lo;
+                xg[(((size_t)k * n + j) * nd + d) * 2 + 1] = gv.hi;
             }
         }
         for (int o = 0; o < ny; o++) {
@@ -497,12 +506,12 @@ int enc_taylor(int m, const int *op, const int *a1, const int *a2, const double 
                 xk[(size_t)(k + 1) * n + j] = v;
                 if (grad) {
                     const iv *gf = GRD(&s, out[j], k);
-                    for (int d = 0; d < n; d++) {
+                    for (int d = 0; d < nd; d++) {
                         iv gv = dep[out[j]] ? divi(gf[d], point((double)(k + 1))) : zero();
                         if (bad_iv(gv) && *bad < 0) {
                             *bad = ORG(&s, out[j], k); *bad_order = k; status = 1;
                         }
-                        gxk[((size_t)(k + 1) * n + j) * n + d] = gv;
+                        gxk[((size_t)(k + 1) * n + j) * nd + d] = gv;
                     }
                 }
             }
