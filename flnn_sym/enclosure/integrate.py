@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from fractions import Fraction
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -29,10 +30,38 @@ from .lohner import (
 from .sources import Interval
 
 __all__ = ["MIN_STEP", "IntegrationSettings", "Breakdown", "RawEnclosure", "enclose_program",
-           "quantise"]
+           "quantise", "exact_step"]
 
 MIN_STEP = 2.0**-30
 """The shortest step tried; a step that cannot be validated at this length stops the run. [s]"""
+
+
+def exact_step(t: float, h: float) -> float | None:
+    """A step close to h with t + h an exact float sum (so the step ends exactly there).
+
+    Parameters
+    ----------
+    t : float
+        Start (a float, taken as exact). [s]
+    h : float
+        The step wanted (> 0). [s]
+
+    Returns
+    -------
+    float or None
+        h' with fl(t + h') = t + h' exactly (checked in rational arithmetic), or None.
+
+    Notes
+    -----
+    h' = fl(fl(t + h) − t): exact whenever t ≤ fl(t + h) ≤ 2t (Sterbenz) or t = 0.
+    """
+    end = t + h
+    for _ in range(3):
+        step = end - t
+        if step > 0 and Fraction(t) + Fraction(step) == Fraction(t + step):
+            return step
+        end = t + step
+    return None
 
 
 def quantise(h: float) -> float:
@@ -165,6 +194,7 @@ def _euler(stepper: ProgramStepper, s: LohnerSet, h: float, settings: Integratio
         except StepFailure as exc:
             last = exc
         h = quantise(min(h / 4.0, limit))
+        h = exact_step(s.t, h) or h if h >= MIN_STEP else h
     raise last or StepFailure(note)
 
 
@@ -215,6 +245,10 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
         if center.ok and not steps:
             h = min(h, stepper.propose(center, settings.tolerance))
         h = quantise(h) if h < limit else limit
+        if h == limit and Fraction(s.t) + Fraction(h) != Fraction(next(m for m in marks
+                                                                       if m > s.t)):
+            h = quantise(limit / 2.0)
+        h = exact_step(s.t, max(h, MIN_STEP)) or h
         at_x = None
         rec = None
         new = None
@@ -233,7 +267,7 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
                     if "start box" in exc.reason or "centre" in exc.reason or \
                             smooth_failures >= 3:
                         break
-                h = quantise(h / 2.0)
+                h = exact_step(s.t, quantise(h / 2.0)) or quantise(h / 2.0)
         if rec is None:
             if failure is not None and failure.instruction is not None:
                 try:

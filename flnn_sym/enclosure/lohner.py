@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
@@ -236,6 +237,11 @@ def hull_box(c: np.ndarray, b: np.ndarray, r: Interval) -> Interval:
     rm, rr = mid_rad(r)
     pm, pr = imatmul(b, 0.0, rm, rr)
     return Interval.point(c) + _from_mid_rad(pm, pr)
+
+
+def _require_exact(t: float, h: float) -> None:
+    if not (h > 0 and Fraction(t) + Fraction(h) == Fraction(t + h)):
+        raise StepFailure(f"t + h is not an exact float sum (t = {t!r}, h = {h!r})")
 
 
 def _intersect(a: Interval, b: Interval) -> Interval:
@@ -523,8 +529,9 @@ class ProgramStepper:
 
 
 def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorCoefficients,
-                at_x: TaylorCoefficients | None = None) -> tuple[LohnerSet, StepRecord,
-                                                                   TaylorCoefficients]:
+                at_x: TaylorCoefficients | None = None,
+                apriori: Interval | None = None) -> tuple[LohnerSet, StepRecord,
+                                                          TaylorCoefficients]:
     """One Taylor step of length h with Lohner's QR coordinates.
 
     Parameters
@@ -539,6 +546,8 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
         Coefficients at (t, c), order K − 1.
     at_x : TaylorCoefficients or None
         Coefficients with gradients over the box at t, order K − 1 (computed when None).
+    apriori : Interval or None
+        A given a priori box to test (a certificate's); None searches one.
 
     Returns
     -------
@@ -556,6 +565,7 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     """
     ev, K, names = stepper.evaluator, stepper.order, stepper.evaluator.program.names
     n = s.c.size
+    _require_exact(s.t, h)
     if not center.ok:
         raise _bad(center, "centre", names)
     if at_x is None:
@@ -569,9 +579,9 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     zero_lo = np.zeros(K)
     zero_lo[0] = 1.0
     p = weighted_sum(at_x.x[:K, :, 0], at_x.x[:K, :, 1], zero_lo, hk_hi[:K])
-    a = _inflate(p, 0.5, 1e-13)
+    a = _inflate(p, 0.5, 1e-13) if apriori is None else apriori
     q = None
-    for _ in range(stepper.apriori_tries):
+    for _ in range(stepper.apriori_tries if apriori is None else 1):
         at_a = ev.coefficients(K, t_range, a.lo, a.hi)
         last = at_a.x[K]
         if not np.all(np.isfinite(last)):
@@ -625,8 +635,8 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     return new, rec, at_x
 
 
-def euler_step(stepper: ProgramStepper, s: LohnerSet, h: float,
-               note: str = "") -> tuple[LohnerSet, StepRecord]:
+def euler_step(stepper: ProgramStepper, s: LohnerSet, h: float, note: str = "",
+               apriori: Interval | None = None) -> tuple[LohnerSet, StepRecord]:
     """One first-order step: needs only continuity of the right-hand side.
 
     Parameters
@@ -639,6 +649,8 @@ def euler_step(stepper: ProgramStepper, s: LohnerSet, h: float,
         Step. [s]
     note : str
         Why the Taylor step was not used.
+    apriori : Interval or None
+        A given a priori box to test (a certificate's); None searches one.
 
     Returns
     -------
@@ -655,14 +667,16 @@ def euler_step(stepper: ProgramStepper, s: LohnerSet, h: float,
     X + [0, h] f([t, t + h], A) ⊂ int A proves A; x(t + h) = x₀ + ∫f ∈ x₀ + h f(A).
     """
     ev = stepper.evaluator
+    _require_exact(s.t, h)
     t_range = (s.t, s.t + h)
     f0 = ev.coefficients(1, (s.t, s.t), s.box.lo, s.box.hi).x[1]
     if not np.all(np.isfinite(f0)):
         raise StepFailure("the right-hand side is not finite on the start box")
     hh = Interval(0.0, h)
-    a = _inflate(s.box + Interval(f0[:, 0], f0[:, 1]) * hh, 0.5, 1e-13)
+    a = _inflate(s.box + Interval(f0[:, 0], f0[:, 1]) * hh, 0.5, 1e-13) if apriori is None \
+        else apriori
     enc, fa, ga = None, None, None
-    for _ in range(stepper.apriori_tries):
+    for _ in range(stepper.apriori_tries if apriori is None else 1):
         c = ev.coefficients(1, t_range, a.lo, a.hi)
         fa_try = c.x[1]
         if not (np.all(np.isfinite(fa_try)) and np.all(np.isfinite(c.g[0]))):

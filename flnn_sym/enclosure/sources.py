@@ -16,7 +16,13 @@ from ..files import write_bytes, write_json, write_text
 from ..progress import Progress, quiet_log, reporting
 from ..proof.intervals import LIBM_ABS, LIBM_MAX_ARG, LIBM_REL, TINY, Interval, up
 from ..proof.libm import check_functions
-from ..scenario import Scenario, ScenarioError, load_scenario
+from ..scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_toml,
+    scenario_to_toml,
+)
 from ..simulate import simulate
 from ..trajectory import trajectory_expressions
 
@@ -45,6 +51,8 @@ __all__ = [
     "owner_tag",
     "quiet_log",
     "reporting",
+    "scenario_from_toml",
+    "scenario_to_toml",
     "simulate",
     "trajectory_expressions",
     "up",
