@@ -115,6 +115,7 @@ def certificate_of(result: EnclosureResult) -> dict:
         "s0": _hex(inputs["s0"]),
         "program_sha256": program_digest(program),
         "order": int(result.settings.order),
+        "jacobian_order": int(result.settings.jacobian_order),
         "pieces": int(result.settings.pieces),
         "t_final": float(result.t_final).hex(),
         "half": float(result.extras["half"]).hex(),
@@ -199,6 +200,7 @@ def check_certificate(cert: dict, *, threads: int = 2) -> CheckResult:
             return CheckResult(False, "the right-hand side built from the certificate does not "
                                       "match its digest")
         order, pieces = int(cert["order"]), int(cert["pieces"])
+        jacobian_order = int(cert["jacobian_order"])
         steps = cert["steps"]
         count, n = int(steps["count"]), int(cert["state_size"])
         if n != program.n or s0.size != n:
@@ -213,7 +215,8 @@ def check_certificate(cert: dict, *, threads: int = 2) -> CheckResult:
     except (KeyError, TypeError, ValueError, ScenarioError) as exc:
         return CheckResult(False, f"malformed certificate: {exc}")
     evaluator = TaylorEvaluator(program, threads=threads)
-    stepper = ProgramStepper(evaluator, order=order, pieces=pieces)
+    stepper = ProgramStepper(evaluator, order=order, pieces=pieces,
+                             jacobian_order=jacobian_order)
     s = LohnerSet.from_box(0.0, Interval.point(s0))
     records: list[StepRecord] = []
     try:

@@ -92,6 +92,8 @@ class IntegrationSettings:
     ----------
     order : int
         Taylor order K.
+    jacobian_order : int
+        J ≤ K: orders of the mean-value form (:class:`~.lohner.ProgramStepper`).
     tolerance : float
         Target width of a step's Taylor remainder (steers h), and of the last Taylor terms
         at the centre (proposes the first h).
@@ -115,6 +117,7 @@ class IntegrationSettings:
     """
 
     order: int = 12
+    jacobian_order: int = 6
     tolerance: float = 1e-12
     max_step: float = 0.05
     width_limit: float = 1.0

@@ -14,8 +14,9 @@ matrix with an enclosed inverse, r an interval vector):
    contradiction. The left side Q is then itself an enclosure of the step, and x_[K](Q) the
    remainder's coefficient. This needs the right-hand side smooth on A; the evaluator says
    where it is not (:class:`~.native.TaylorCoefficients`).
-3. **Mean-value form**: x(t + h) ∈ T(c) + hᴷ x_[K](Q) + DT(X)·(x₀ − c), T(x) = Σ_{k<K} hᵏ x_[k](x),
-   DT(X) = Σ_{k<K} hᵏ ∂x_[k](X).
+3. **Mean-value form**: x(t + h) ∈ T_J(c) + Σ_{J≤k<K} hᵏ x_[k](X) + hᴷ x_[K](Q) + DT_J(X)·(x₀ − c),
+   T_J(x) = Σ_{k<J} hᵏ x_[k](x), DT_J(X) = Σ_{k<J} hᵏ ∂x_[k](X) (J = K: the classical form;
+   J < K saves the costly high-order gradients).
 4. **QR coordinate change** (Lohner): with M = DT(X)·B, the new centre c' = mid(T(c) + R) +
    mid(M)·mid(r), the new basis B' = Q of the QR factorisation of mid(M) with its columns
    ordered by ‖column‖·rad(r) (largest first), and r' = [B'⁻¹](T(c) + R − c') + ([B'⁻¹] M) r,
@@ -469,6 +470,12 @@ class ProgramStepper:
         Sub-intervals of a step on which the outputs are enclosed.
     apriori_tries : int
         Inflations of the a priori box before the step is called too long.
+    jacobian_order : int
+        J: the orders below J enter the mean-value form (with the interval Jacobian), the
+        orders J … K − 1 are enclosed over the box directly (their width, about (hλ)ᵏ times
+        the box's, is negligible for k ≥ J when hλ < 1, and their gradients cost most).
+    counters : dict
+        Taylor steps, first-order steps, rejected attempts.
 
     Notes
     -----
@@ -479,6 +486,7 @@ class ProgramStepper:
     order: int = 12
     pieces: int = 4
     apriori_tries: int = 4
+    jacobian_order: int = 6
     counters: dict = field(default_factory=lambda: {"taylor": 0, "first-order": 0,
                                                     "rejected": 0})
 
@@ -568,8 +576,9 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     _require_exact(s.t, h)
     if not center.ok:
         raise _bad(center, "centre", names)
+    J = min(stepper.jacobian_order, K)
     if at_x is None:
-        at_x = ev.coefficients(K - 1, (s.t, s.t), s.box.lo, s.box.hi, gradients=True)
+        at_x = ev.coefficients(K - 1, (s.t, s.t), s.box.lo, s.box.hi, gradients=J)
     if not at_x.ok or not np.all(np.isfinite(at_x.dx)):
         raise _bad(at_x, "start box", names)
     t_range = (s.t, s.t + h)
@@ -598,11 +607,13 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     if not at_q.ok:
         raise _bad(at_q, "step enclosure", names)
     rem = Interval(at_q.x[K, :, 0], at_q.x[K, :, 1]) * hk[K]
-    # T(c) + R
-    y = weighted_sum(center.x[:K, :, 0], center.x[:K, :, 1], hk_lo[:K], hk_hi[:K]) + rem
-    # DT(X) = sum_k h^k dx_[k](X)
+    # T(c) + R, the orders J..K-1 over the box X (no mean-value form for them)
+    y = weighted_sum(center.x[:J, :, 0], center.x[:J, :, 1], hk_lo[:J], hk_hi[:J]) + rem
+    if J < K:
+        y = y + weighted_sum(at_x.x[J:K, :, 0], at_x.x[J:K, :, 1], hk_lo[J:K], hk_hi[J:K])
+    # DT_J(X) = sum_{k<J} h^k dx_[k](X)
     dx = at_x.dx
-    dt_iv = weighted_sum(dx[:K, ..., 0], dx[:K, ..., 1], hk_lo[:K], hk_hi[:K])
+    dt_iv = weighted_sum(dx[:J, ..., 0], dx[:J, ..., 1], hk_lo[:J], hk_hi[:J])
     dtm, dtr = mid_rad(dt_iv)
     mm, mr = imatmul(dtm, dtr, s.b, 0.0)
     rm, rr = mid_rad(s.r)

@@ -220,7 +220,7 @@ class TaylorEvaluator:
         self._executor: ThreadPoolExecutor | None = None
 
     def coefficients(self, order: int, t: tuple[float, float], lo: np.ndarray, hi: np.ndarray,
-                     *, gradients: bool = False) -> TaylorCoefficients:
+                     *, gradients: bool | int = False) -> TaylorCoefficients:
         """Taylor coefficients of orders 0..order through the box [lo, hi] at times t.
 
         Parameters
@@ -231,9 +231,10 @@ class TaylorEvaluator:
             The time interval [t_lo, t_hi].
         lo, hi : (n,) ndarray
             The box of states.
-        gradients : bool
+        gradients : bool or int
             Also ∂x_[k]/∂x(t₀) (forward mode), split over :attr:`threads` threads by
-            direction.
+            direction: True for every order, an int J for the orders below J (the others
+            are returned as 0).
 
         Returns
         -------
@@ -247,13 +248,15 @@ class TaylorEvaluator:
         n = self.program.n
         lo = np.ascontiguousarray(lo, dtype=float)
         hi = np.ascontiguousarray(hi, dtype=float)
-        if not gradients:
+        if gradients is False or gradients == 0:
             return self._call(order, t, lo, hi, None)
+        levels = order + 1 if gradients is True else min(int(gradients), order + 1)
         cuts = np.linspace(0, n, self.threads + 1).astype(int)
         ranges = [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
         if len(ranges) == 1:
-            return self._call(order, t, lo, hi, ranges[0])
-        parts = list(self._pool().map(lambda r: self._call(order, t, lo, hi, r), ranges))
+            return self._call(order, t, lo, hi, ranges[0], levels)
+        parts = list(self._pool().map(lambda r: self._call(order, t, lo, hi, r, levels),
+                                      ranges))
         first = parts[0]
         for part in parts[1:]:
             if first.bad < 0 <= part.bad:
@@ -282,7 +285,7 @@ class TaylorEvaluator:
             self._executor.shutdown()
             self._executor = None
 
-    def _call(self, order, t, lo, hi, directions) -> TaylorCoefficients:
+    def _call(self, order, t, lo, hi, directions, levels=0) -> TaylorCoefficients:
         p = self.program
         n, ny = p.n, p.ny
         d0, d1 = directions if directions is not None else (0, 0)
@@ -293,7 +296,7 @@ class TaylorEvaluator:
         bad, bad_order = ctypes.c_int(-1), ctypes.c_int(-1)
         status = self._lib.enc_taylor(
             p.size, p.op, p.a1, p.a2, p.const, p.xin, p.dep, n, ny, p.out, order,
-            float(t[0]), float(t[1]), lo, hi, int(directions is not None), d0, d1, xc, gc, xg,
+            float(t[0]), float(t[1]), lo, hi, int(levels), d0, d1, xc, gc, xg,
             ctypes.byref(bad), ctypes.byref(bad_order))
         if status < 0:
             raise MemoryError("interval Taylor evaluator: out of memory")

@@ -325,8 +325,8 @@ def _check_inputs(scenario, controller, t_final, order, tolerance, width_limit, 
 
 def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float | None = None,
                 design: ControllerDesign | None = None, order: int = 12,
-                tolerance: float = 1e-12, width_limit: float = 1.0, threads: int = 2,
-                max_step: float = 0.05, log=None) -> EnclosureResult:
+                jacobian_order: int = 6, tolerance: float = 1e-12, width_limit: float = 1.0,
+                threads: int = 2, max_step: float = 0.05, log=None) -> EnclosureResult:
     """Prove an enclosure of the scenario's closed-loop run over [0, t_final].
 
     Parameters
@@ -341,6 +341,9 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
         Design constants; default :func:`flnn_sym.controller.controller_design`.
     order : int
         Taylor order K (2 … 30).
+    jacobian_order : int
+        J (1 … 30, at most K): the Taylor orders below J enter the mean-value form with the
+        interval Jacobian; the others are enclosed over the box.
     tolerance : float
         Target width of each step's Taylor remainder (steers the step), in (0, 1e-3].
     width_limit : float
@@ -372,6 +375,7 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
     """
     t_final, order, tolerance, width_limit, threads, max_step = _check_inputs(
         scenario, controller, t_final, order, tolerance, width_limit, threads, max_step)
+    jacobian_order = _integer(jacobian_order, "jacobian_order", 1, 30)
     design = controller_design(scenario) if design is None else design
     k = design.constants()
     p = scenario.robot_true.vector()
@@ -381,9 +385,11 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
     program = loop_program(loop, p, d, k)
     evaluator = TaylorEvaluator(program, threads=threads)
     half = t_final / 2.0
-    settings = IntegrationSettings(order=order, tolerance=tolerance, max_step=max_step,
+    settings = IntegrationSettings(order=order, jacobian_order=min(jacobian_order, order),
+                                   tolerance=tolerance, max_step=max_step,
                                    width_limit=width_limit, breakpoints=(half,))
-    stepper = ProgramStepper(evaluator, order=order, pieces=settings.pieces)
+    stepper = ProgramStepper(evaluator, order=order, pieces=settings.pieces,
+                             jacobian_order=settings.jacobian_order)
     start = LohnerSet.from_box(0.0, Interval.point(s0))
     x_max = scenario.simulation.x_max
 

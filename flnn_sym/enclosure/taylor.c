@@ -442,9 +442,11 @@ static void eval_order(enc_state *s, int m, const int *op, const int *a1, const 
  * m, op, a1, a2, cst, xin, dep: the program; out[0..n-1]: the instruction of each component
  * of f, out[n..n+ny-1]: those of g.
  * K: highest order; t_lo, t_hi: the time; x_lo, x_hi (n): the box.
- * grad: also the gradients with respect to x(t0).
+ * grad: > 0: also the gradients with respect to x(t0) of the orders 0 .. grad - 1;
+ * d0, d1: the directions computed (x(t0) components d0 .. d1 - 1).
  * xc (out, (K+1) x n x 2): x_[k] as [lo, hi]; gc (out, (K+1) x ny x 2): g_[k];
- * xg (out, (K+1) x n x n x 2, only with grad): d x_[k] / d x(t0) row-major [k][i][j].
+ * xg (out, (K+1) x n x (d1 - d0) x 2, only with grad): d x_[k] / d x(t0) [k][i][j]
+ * (zero for the orders without gradients).
  * bad (out): the instruction whose non-smoothness (or overflow) spoiled an output, else -1;
  * bad_order (out): its order.
  * Returns 0 when every output coefficient is finite, 1 otherwise, -1 when out of memory.
@@ -456,7 +458,8 @@ int enc_taylor(int m, const int *op, const int *a1, const int *a2, const double 
                int *bad_order) {
     enc_state s;
     int nd = grad ? d1 - d0 : 0;
-    s.K = K; s.n = nd; s.grad = grad;
+    int gmax = grad > 0 ? grad - 1 : -1;     /* gradients of orders 0 .. grad - 1 */
+    s.K = K; s.n = nd; s.grad = grad > 0;
     size_t cells = (size_t)m * (K + 1);
     s.V = malloc(cells * sizeof(iv));
     s.A = malloc(cells * sizeof(iv));
@@ -480,14 +483,15 @@ int enc_taylor(int m, const int *op, const int *a1, const int *a2, const double 
     *bad = -1;
     *bad_order = -1;
     for (int k = 0; k <= K; k++) {
+        s.grad = k <= gmax;
         eval_order(&s, m, op, a1, a2, cst, xin, dep, k, t, xk + (size_t)k * n,
-                   grad ? gxk + (size_t)k * n * nd : NULL);
+                   s.grad ? gxk + (size_t)k * n * nd : NULL);
         for (int j = 0; j < n; j++) {
             iv v = xk[(size_t)k * n + j];
             xc[((size_t)k * n + j) * 2] = v.lo;
             xc[((size_t)k * n + j) * 2 + 1] = v.hi;
             if (grad) for (int d = 0; d < nd; d++) {
-                iv gv = gxk[((size_t)k * n + j) * nd + d];
+                iv gv = k <= gmax ? gxk[((size_t)k * n + j) * nd + d] : zero();
                 xg[(((size_t)k * n + j) * nd + d) * 2] = gv.lo;
                 xg[(((size_t)k * n + j) * nd + d) * 2 + 1] = gv.hi;
             }
@@ -504,7 +508,7 @@ int enc_taylor(int m, const int *op, const int *a1, const int *a2, const double 
                 iv v = divi(fk, point((double)(k + 1)));
                 if (bad_iv(v) && *bad < 0) { *bad = ORG(&s, out[j], k); *bad_order = k; status = 1; }
                 xk[(size_t)(k + 1) * n + j] = v;
-                if (grad) {
+                if (grad && k + 1 <= gmax) {
                     const iv *gf = GRD(&s, out[j], k);
                     for (int d = 0; d < nd; d++) {
                         iv gv = dep[out[j]] ? divi(gf[d], point((double)(k + 1))) : zero();
