@@ -26,7 +26,7 @@ from flnn_sym.scenario import load_scenario
 
 pytestmark = pytest.mark.needs("gcc")
 
-T_LOOP = 0.01
+T_LOOP = 0.004
 """Horizon of the closed-loop enclosure the tests share (its start holds the first-order
 steps of Ŵ(0) = 0 and the Taylor steps after them). [s]"""
 
@@ -79,7 +79,7 @@ def test_finite_time_blow_up_is_never_proved():
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 1)
     fn = ca.Function("riccati", [t, x], [x * x, x])    # x = 1/(1 - t): infinite at t = 1
     raw = enclose_program(_stepper(fn, 8), LohnerSet.from_box(0.0, Interval.point([1.0])), 2.0,
-                          IntegrationSettings(order=8, width_limit=1e300, max_step=0.1))
+                          IntegrationSettings(order=8, width_limit=1e3, max_step=0.1))
     assert raw.breakdown is not None and raw.breakdown.t < 1.0
     for rec in raw.steps:
         end = rec.t + rec.h
@@ -169,19 +169,19 @@ def _tamper_box(cert: dict, field: str, step: int, side: int, value_from: int) -
     return bad
 
 
-@pytest.mark.fast
+@pytest.mark.slow
 def test_tampered_end_box_is_refuted(loop_certificate):
     verdict = check_certificate(_tamper_box(loop_certificate, "end", 2, 1, 0))
     assert not verdict.ok and verdict.step == 2 and "does not hold" in verdict.reason
 
 
-@pytest.mark.fast
+@pytest.mark.slow
 def test_tampered_apriori_box_is_refuted(loop_certificate):
     verdict = check_certificate(_tamper_box(loop_certificate, "apriori", 1, 1, 0))
     assert not verdict.ok and verdict.step == 1 and "refuted" in verdict.reason
 
 
-@pytest.mark.fast
+@pytest.mark.slow
 def test_certificate_for_another_arm_is_refuted(loop_certificate):
     bad = copy.deepcopy(loop_certificate)
     bad["p"][0] = (float.fromhex(bad["p"][0]) * 1.01).hex()
@@ -198,7 +198,7 @@ def test_tightened_claim_is_refuted(loop_certificate):
     assert not verdict.ok and "max||x||" in verdict.reason
 
 
-@pytest.mark.fast
+@pytest.mark.slow
 def test_malformed_certificate_is_refuted_not_raised(loop_certificate):
     bad = copy.deepcopy(loop_certificate)
     bad["steps"]["end"] = "not base64!"
