@@ -106,6 +106,12 @@ class IntegrationSettings:
         ``euler_floor``).
     euler_floor : float
         Absolute part of that budget.
+    tail_growth : float
+        A Taylor step whose orders J … K − 1 (enclosed over the box) are wider than this
+        times the box's width (plus ``tolerance``) is rejected as too long.
+    first_order_run : int
+        This many first-order steps in a row stop the run (the enclosure crawls along a kink
+        of the right-hand side).
     pieces : int
         Sub-intervals per step on which the outputs are enclosed.
     breakpoints : tuple of float
@@ -123,6 +129,8 @@ class IntegrationSettings:
     width_limit: float = 1.0
     euler_growth: float = 1e-3
     euler_floor: float = 1e-13
+    tail_growth: float = 1e-5
+    first_order_run: int = 20000
     pieces: int = 4
     breakpoints: tuple[float, ...] = ()
 
@@ -191,7 +199,7 @@ def _euler(stepper: ProgramStepper, s: LohnerSet, h: float, settings: Integratio
     while h >= MIN_STEP:
         try:
             new, rec = euler_step(stepper, s, h, note)
-            if np.max(_width(new.box) - _width(s.box)) <= budget or h <= 16 * MIN_STEP:
+            if np.max(_width(new.box) - _width(s.box)) <= budget:
                 return new, rec
             last = StepFailure(f"first-order step widens the box past the budget ({note})")
         except StepFailure as exc:
@@ -241,6 +249,7 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
     marks = sorted(b for b in settings.breakpoints if t0 < b < t_final) + [t_final]
     breakdown = None
     counters = stepper.counters
+    in_a_row = 0
     while s.t < t_final:
         limit = next(m for m in marks if m > s.t) - s.t
         center = stepper.center_coefficients(s)
@@ -259,7 +268,10 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
         failure: StepFailure | None = None
         while h >= MIN_STEP:
             try:
-                new, rec, at_x = lohner_step(stepper, s, h, center, at_x)
+                tail_limit = settings.tail_growth * float(np.max(_width(s.box))) + \
+                    settings.tolerance
+                new, rec, at_x = lohner_step(stepper, s, h, center, at_x,
+                                             tail_limit=tail_limit)
                 counters["taylor"] += 1
                 break
             except StepFailure as exc:
@@ -299,8 +311,15 @@ def enclose_program(stepper: ProgramStepper, start: LohnerSet, t_final: float,
                 break
         steps.append(rec)
         s = new
+        in_a_row = in_a_row + 1 if rec.kind == "first-order" else 0
+        if in_a_row >= settings.first_order_run:
+            breakdown = Breakdown(t=s.t, component=None,
+                                  reason=f"stalled: {in_a_row} first-order steps in a row "
+                                         f"(last step {rec.h:.3g} s) because {rec.note}")
+            break
         if rec.kind == "taylor":
-            ratio = settings.tolerance / max(rec.remainder_width, 1e-300)
+            target = settings.tolerance + settings.tail_growth * float(np.max(_width(rec.start)))
+            ratio = target / max(rec.remainder_width, 1e-300)
             h_prev = rec.h * min(2.0, max(0.25, 0.9 * ratio ** (1.0 / rec.order)))
         else:
             h_prev = max(h_prev / 2.0, 4 * MIN_STEP)

@@ -537,8 +537,8 @@ class ProgramStepper:
 
 
 def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorCoefficients,
-                at_x: TaylorCoefficients | None = None,
-                apriori: Interval | None = None) -> tuple[LohnerSet, StepRecord,
+                at_x: TaylorCoefficients | None = None, apriori: Interval | None = None,
+                tail_limit: float | None = None) -> tuple[LohnerSet, StepRecord,
                                                           TaylorCoefficients]:
     """One Taylor step of length h with Lohner's QR coordinates.
 
@@ -556,6 +556,9 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
         Coefficients with gradients over the box at t, order K − 1 (computed when None).
     apriori : Interval or None
         A given a priori box to test (a certificate's); None searches one.
+    tail_limit : float or None
+        Reject the step (as too long) when the orders J … K − 1, enclosed over the box, are
+        wider than this; None: no such test (a re-check needs validity only).
 
     Returns
     -------
@@ -592,9 +595,9 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     q = None
     for _ in range(stepper.apriori_tries if apriori is None else 1):
         at_a = ev.coefficients(K, t_range, a.lo, a.hi)
-        last = at_a.x[K]
-        if not np.all(np.isfinite(last)):
+        if not at_a.ok:                       # Taylor's theorem needs f smooth on A
             raise _bad(at_a, "a priori box", names)
+        last = at_a.x[K]
         cand = p + Interval(last[:, 0], last[:, 1]) * Interval(0.0, hk[K].hi)
         bad = _check_inclusion(cand, a)
         if bad is None:
@@ -609,8 +612,14 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     rem = Interval(at_q.x[K, :, 0], at_q.x[K, :, 1]) * hk[K]
     # T(c) + R, the orders J..K-1 over the box X (no mean-value form for them)
     y = weighted_sum(center.x[:J, :, 0], center.x[:J, :, 1], hk_lo[:J], hk_hi[:J]) + rem
+    tail_width = 0.0
     if J < K:
-        y = y + weighted_sum(at_x.x[J:K, :, 0], at_x.x[J:K, :, 1], hk_lo[J:K], hk_hi[J:K])
+        tail = weighted_sum(at_x.x[J:K, :, 0], at_x.x[J:K, :, 1], hk_lo[J:K], hk_hi[J:K])
+        tail_width = float(np.max(tail.hi - tail.lo))
+        if tail_limit is not None and not tail_width <= tail_limit:
+            raise StepFailure(f"the Taylor orders {J}..{K - 1} over the box are too wide "
+                              f"({tail_width:.3g}): step too long")
+        y = y + tail
     # DT_J(X) = sum_{k<J} h^k dx_[k](X)
     dx = at_x.dx
     dt_iv = weighted_sum(dx[:J, ..., 0], dx[:J, ..., 1], hk_lo[:J], hk_hi[:J])
@@ -641,7 +650,7 @@ def lohner_step(stepper: ProgramStepper, s: LohnerSet, h: float, center: TaylorC
     outs = output_ranges(at_x.g[:K], at_q.g[K], h, stepper.pieces)
     rec = StepRecord(t=s.t, h=h, kind="taylor", order=K, start=s.box, apriori=a, enclosure=q,
                      end=box, outputs=outs, outputs_start=g_start,
-                     remainder_width=float(np.max(rem.hi - rem.lo)))
+                     remainder_width=float(np.max(rem.hi - rem.lo)) + tail_width)
     new = LohnerSet(t=s.t + h, c=c_new, b=qmat, b_inv=inv, r=r_new, box=box)
     return new, rec, at_x
 

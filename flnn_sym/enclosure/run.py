@@ -56,6 +56,10 @@ __all__ = ["EnclosureInputError", "EnclosureResult", "enclose_run", "bounds_over
 MAX_T_FINAL = 1.0e4
 """Longest horizon accepted. [s]"""
 
+_NORM_REL = 2.0**-45
+"""Relative allowance for the float ‖·‖ of four moduli (four squares, three sums, one √:
+at most 8 roundings of 2⁻⁵³ each, far below 2⁻⁴⁵)."""
+
 
 class EnclosureInputError(ValueError):
     """Bad input to :func:`enclose_run` or the command: names the field and the rule.
@@ -253,8 +257,9 @@ def bounds_over(steps: list[StepRecord], t_from: float,
     Notes
     -----
     hi: the largest modulus of the output ranges on every sub-interval of every step (‖x‖
-    from the componentwise moduli, rounded up); lo: the largest smallest modulus of the
-    enclosures at the step times (rounded down). Both enclose the true maximum.
+    from the componentwise moduli, widened by 2⁻⁴⁵ relative for its float evaluation); lo: the
+    largest smallest modulus of the enclosures at the step times (narrowed likewise). The
+    true maximum lies between.
     """
     window = [r for r in steps if r.t >= t_from]
     if not window:
@@ -266,9 +271,9 @@ def bounds_over(steps: list[StepRecord], t_from: float,
     mig = np.max(starts, axis=0)
     norm_hi = max(float(np.max(np.sqrt((_mag(r.outputs.lo, r.outputs.hi) ** 2).sum(axis=1))))
                   for r in window)
-    norm_hi = math.nextafter(norm_hi * (1 + 2.0**-50), math.inf)
+    norm_hi = math.nextafter(norm_hi * (1 + _NORM_REL), math.inf)
     norm_lo = max(float(np.sqrt((m ** 2).sum())) for m in starts)
-    norm_lo = max(math.nextafter(norm_lo * (1 - 2.0**-50), -math.inf), 0.0)
+    norm_lo = max(math.nextafter(norm_lo * (1 - _NORM_REL), -math.inf), 0.0)
     per = [(max(math.nextafter(float(mig[i]), -math.inf), 0.0),
             math.nextafter(float(mag[i]), math.inf)) for i in range(2)]
     return per, (norm_lo, norm_hi)
@@ -395,7 +400,7 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
 
     def diverged(rec: StepRecord) -> Breakdown | None:
         lo = _mig(rec.outputs_start.lo, rec.outputs_start.hi)
-        if float(np.sqrt((lo ** 2).sum())) > x_max:
+        if float(np.sqrt((lo ** 2).sum())) * (1 - _NORM_REL) > x_max:
             return Breakdown(t=rec.t, component=None,
                              reason=f"proved divergence: ||x|| > x_max = {x_max:g}")
         return None
