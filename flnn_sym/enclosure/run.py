@@ -193,7 +193,8 @@ class EnclosureResult:
             "width_final": float(widths[-1]) if widths.size else 0.0,
             "steps": len(self.steps), "counters": dict(self.counters),
             "wall_s": self.wall_s, "libm": self.libm, "limsup": self.limsup,
-            "order": self.settings.order, "tolerance": self.settings.tolerance,
+            "order": self.settings.order, "jacobian_order": self.settings.jacobian_order,
+            "tolerance": self.settings.tolerance,
         }
 
 
