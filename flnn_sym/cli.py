@@ -8,10 +8,13 @@ ultimate bounds of Theorems 1 and 2 along simulated runs and writes a certificat
 ``check-certificate`` re-verifies that certificate from scratch; ``tune`` searches the design
 for the smallest proved bound within the arm's torque limits; ``codegen`` writes the
 controller as a C99 library; ``sil`` runs the generated C against MuJoCo's simulation of
-the arm (software in the loop); ``bench`` measures speed against baselines run in the same
-process; ``scenario show`` prints the resolved scenario as TOML.
+the arm (software in the loop); ``enclose`` proves an enclosure of the run itself by
+validated integration; ``bench`` measures speed against baselines run in the same process;
+``scenario show`` prints the resolved scenario as TOML and ``scenario list`` the packaged
+ones.
 
-Every command takes ``--scenario FILE`` (default: the packaged ``paper`` scenario) and is a
+Every command takes ``--scenario FILE`` (a file or a packaged scenario's name; default:
+``paper``) and is a
 thin layer over a public function of the package. Bad input gives a one-line message that
 names the field and the rule, and exit code 2.
 """
@@ -622,6 +625,30 @@ def _add_sil(sub) -> None:
     add_sil_arguments(p)
     p.set_defaults(func=_cmd_sil)
 
+def _cmd_enclose(args: argparse.Namespace) -> int:
+    from .enclosure.command import run
+
+    if args.check is None:
+        _paper_arm(load_scenario(args.scenario), "enclose")
+    return run(args)
+
+
+def _add_enclose(sub) -> None:
+    """Add the ``enclose`` command to the sub-parsers ``sub``."""
+    from .enclosure.arguments import add_arguments
+
+    p = sub.add_parser("enclose", help="prove an enclosure of the run: max |e_i| and max ||x|| "
+                                       "over [T/2, T] as proved intervals",
+                       description="Enclose the closed-loop solution of the scenario's run by "
+                                   "validated integration (interval Taylor series with "
+                                   "Lohner's QR method, outward rounding) and write "
+                                   "summary.json, certificate.json and enclosure.png; --check "
+                                   "re-verifies a certificate. Exit 0 proved, 1 not proved or "
+                                   "refuted, 2 bad input.")
+    add_arguments(p)
+    p.set_defaults(func=_cmd_enclose)
+
+
 def _add_scenario(sub) -> None:
     """Add the ``scenario`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("scenario", help="work with scenario files",
@@ -670,6 +697,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_check_certificate(sub)
     _add_tune(sub)
     _add_sil(sub)
+    _add_enclose(sub)
     _add_scenario(sub)
     return parser
 

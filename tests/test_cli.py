@@ -172,6 +172,7 @@ SMOKE = {
     "flnn-sym": (["--help"], 0, "usage: flnn-sym"),
     "scenario show": (["scenario", "show"], 0, "name = "),
     "scenario list": (["scenario", "list"], 0, "planar3 "),
+    "enclose": (["enclose", "--order", "x", "--out", "{tmp}/enc"], 2, "--order"),
     "derive": (["derive", "--out", "{tmp}/derive"], 0, "derive: "),
     "simulate": (["simulate", "--controller", "ct", "--out", "{tmp}/sim"], 0, "simulate: wrote"),
     "bench": (["bench", "--only", "no-such-bench"], 2, "--only"),

@@ -13,9 +13,10 @@ import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from flnn_sym.controller import controller_design, initial_state
+from flnn_sym.design.controller import controller_design, initial_state
+from flnn_sym.enclosure.arguments import add_arguments
 from flnn_sym.enclosure.certificate import certificate_of, check_certificate
-from flnn_sym.enclosure.command import add_arguments, run
+from flnn_sym.enclosure.command import run
 from flnn_sym.enclosure.integrate import IntegrationSettings, enclose_program
 from flnn_sym.enclosure.lohner import LohnerSet, ProgramStepper
 from flnn_sym.enclosure.native import TaylorEvaluator
@@ -245,7 +246,7 @@ def test_command_bad_input_exits_2_with_one_line(argv, capsys, tmp_path):
     args = add_arguments(argparse.ArgumentParser()).parse_args(argv + ["--out", str(tmp_path)])
     assert run(args) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: ") and err.count("\n") == 1
+    assert err.startswith("flnn-sym: error: ") and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
 
 

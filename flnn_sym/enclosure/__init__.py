@@ -7,11 +7,33 @@ differentiation of the CasADi instruction list in C (:mod:`.program`, :mod:`.nat
 result gives proved [lo, hi] of max |e_i| and max ‖x‖ over [T/2, T], or where and why the
 enclosure stopped; :func:`certificate_of` and :func:`check_certificate` make it re-checkable
 without the simulation. The ``enclose`` command is :mod:`.command` (``add_arguments``, ``run``).
-Every import of the rest of flnn_sym goes through :mod:`.sources`.
+Every import of the rest of flnn_sym goes through :mod:`.sources`. The names below are
+imported on first access (PEP 562), so that the command line's parser
+(:mod:`.arguments`) does not load the integrator.
 """
 
-from .certificate import CheckResult, certificate_of, check_certificate
-from .run import EnclosureInputError, EnclosureResult, enclose_run
+from __future__ import annotations
 
-__all__ = ["CheckResult", "EnclosureInputError", "EnclosureResult", "certificate_of",
-           "check_certificate", "enclose_run"]
+import importlib
+from typing import Any
+
+_EXPORTS = {"CheckResult": "certificate", "certificate_of": "certificate",
+            "check_certificate": "certificate", "EnclosureInputError": "run",
+            "EnclosureResult": "run", "enclose_run": "run"}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    """Import the module that defines ``name`` on first access (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'flnn_sym.enclosure' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's names, with the lazy re-exports."""
+    return sorted(set(globals()) | set(__all__))

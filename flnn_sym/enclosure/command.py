@@ -1,6 +1,7 @@
 """The ``enclose`` command: prove the enclosure of a run, or re-check a certificate.
 
-``add_arguments(parser)`` adds the options to an :mod:`argparse` parser and ``run(args)``
+``add_arguments(parser)`` (:mod:`.arguments`) adds the options to an :mod:`argparse` parser
+and ``run(args)``
 executes them: it encloses the scenario's run (:func:`flnn_sym.enclosure.run.enclose_run`) and
 writes ``summary.json``, ``certificate.json`` and ``enclosure.png`` into ``--out`` (each written
 to a temporary file and renamed into place), or with ``--check FILE`` re-verifies a certificate
@@ -22,7 +23,6 @@ import numpy as np
 from .certificate import certificate_of, check_certificate
 from .run import EnclosureInputError, EnclosureResult, enclose_run
 from .sources import (
-    CONTROLLERS,
     CompilerUnavailable,
     ScenarioError,
     load_scenario,
@@ -32,42 +32,7 @@ from .sources import (
     write_json,
 )
 
-__all__ = ["add_arguments", "run", "figure_png"]
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the options of ``enclose`` to a parser.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        A (sub-)parser.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The same parser.
-
-    Notes
-    -----
-    Numbers are parsed as strings and checked by :func:`run`, so a bad value gets the one-line
-    message of :class:`~flnn_sym.enclosure.run.EnclosureInputError`.
-    """
-    parser.add_argument("--scenario", default=None, help="scenario TOML (default: paper)")
-    parser.add_argument("--controller", default="thm2", help=f"one of {', '.join(CONTROLLERS)}")
-    parser.add_argument("--t-final", default=None, help="horizon T [s] (default: the scenario's)")
-    parser.add_argument("--order", default="12", help="Taylor order (2-30)")
-    parser.add_argument("--tolerance", default="1e-12",
-                        help="target width of each step's Taylor remainder")
-    parser.add_argument("--width-limit", default="1.0",
-                        help="a box wider than this stops the run (not proved)")
-    parser.add_argument("--threads", default="2", help="threads for the interval Jacobians")
-    parser.add_argument("--out", default="enclosure", help="output directory")
-    parser.add_argument("--no-figure", action="store_true", help="do not draw enclosure.png")
-    parser.add_argument("--check", default=None, metavar="CERTIFICATE",
-                        help="re-verify a certificate.json instead of enclosing")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
-    return parser
+__all__ = ["run", "figure_png"]
 
 
 def _int_arg(text: str, name: str) -> int:
@@ -160,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
 
     Notes
     -----
-    Bad input prints one line ``error: <field> <rule>`` to stderr; the output files are
+    Bad input prints one line ``flnn-sym: error: <field> <rule>`` to stderr; the output files are
     written only after the enclosure ends, each atomically.
     """
     try:
@@ -173,10 +138,11 @@ def run(args: argparse.Namespace) -> int:
                              order=_int_arg(args.order, "--order"), tolerance=args.tolerance,
                              width_limit=args.width_limit, threads=threads, log=log)
     except (EnclosureInputError, ScenarioError, ValueError) as exc:
-        print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        print(f"flnn-sym: error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     except CompilerUnavailable as exc:
-        print(f"error: no working C compiler ({exc.reason.splitlines()[0]})", file=sys.stderr)
+        print(f"flnn-sym: error: no working C compiler ({exc.reason.splitlines()[0]})",
+              file=sys.stderr)
         return 2
     out = Path(args.out)
     summary = result.summary()

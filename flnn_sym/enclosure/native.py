@@ -2,10 +2,13 @@
 
 ``taylor.c`` (package data) is one fixed source: it interprets a :class:`~.program.Program`
 passed at run time, so one library serves every scenario and controller. It is compiled with
-the system C compiler of :func:`flnn_sym.csim.build.compiler_command` and the package's flags
-(:data:`flnn_sym.csim.build.CFLAGS`, never ``-ffast-math``), with the libm error bounds of
+the system C compiler of :func:`flnn_sym.simulation.csim.build.compiler_command` and the package's
+flags
+(:data:`flnn_sym.simulation.csim.build.CFLAGS`, never ``-ffast-math``), with the libm error bounds
+of
 :mod:`flnn_sym.proof.intervals` as macros, into ``$FLNN_SYM_CACHE_DIR/enclosure`` (named by
-:func:`flnn_sym.csim.build.library_key` of the source, the command and the flags; written to a
+:func:`flnn_sym.simulation.csim.build.library_key` of the source, the command and the flags;
+written to a
 temporary file and renamed into place).
 
 The evaluator's exp, sin and cos are the C library's; the enclosure assumes the same error

@@ -1,7 +1,8 @@
 """Proved enclosure of one closed-loop run of a scenario: the library entry point.
 
 :func:`enclose_run` encloses the solution s(t) = (q, q̇, vec Ŵ, Δ̂) of the closed loop that
-:func:`flnn_sym.simulate.simulate` integrates (the same CasADi right-hand side, the scenario's
+:func:`flnn_sym.simulation.simulate.simulate` integrates (the same CasADi right-hand side, the
+scenario's
 true arm, q_d, τ_d, design and initial state) over [0, T], and derives from it proved
 intervals [lo, hi] of max |e_i| and max ‖x‖ over [T/2, T] (hi from the enclosures of every
 step, lo from the enclosures at the step times: the true maximum lies between). The result
@@ -215,7 +216,7 @@ def component_name(index: int | None, loop: ClosedLoop) -> str | None:
 
     Notes
     -----
-    vec Ŵ is column-major, as in :mod:`flnn_sym.controller`.
+    vec Ŵ is column-major, as in :mod:`flnn_sym.design.controller`.
     """
     if index is None:
         return None
@@ -296,7 +297,7 @@ def limsup_status(scenario: Scenario) -> dict:
     Notes
     -----
     The period map needs q_d and τ_d with a common period
-    (:func:`flnn_sym.eta_bound.common_period`, checked symbolically). The contraction proof
+    (:func:`flnn_sym.certify.eta_bound.common_period`, checked symbolically). The contraction proof
     of the period map is not implemented, so no limsup is claimed either way.
     """
     ex = trajectory_expressions(scenario.trajectory)
@@ -340,11 +341,11 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
     scenario : Scenario
         The scenario (true arm, trajectory, disturbance, initial error).
     controller : str
-        One of :data:`flnn_sym.controller.CONTROLLERS`.
+        One of :data:`flnn_sym.design.controller.CONTROLLERS`.
     t_final : float or None
         Horizon T (≥ 1e-6 s); default the scenario's. [s]
     design : ControllerDesign or None
-        Design constants; default :func:`flnn_sym.controller.controller_design`.
+        Design constants; default :func:`flnn_sym.design.controller.controller_design`.
     order : int
         Taylor order K (2 … 30).
     jacobian_order : int
@@ -370,7 +371,7 @@ def enclose_run(scenario: Scenario, controller: str = "thm2", *, t_final: float 
     ------
     EnclosureInputError
         When an argument breaks its rule (one line naming it).
-    flnn_sym.csim.CompilerUnavailable
+    flnn_sym.simulation.csim.CompilerUnavailable
         When no C compiler works.
 
     Notes

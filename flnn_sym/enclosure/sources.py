@@ -8,10 +8,8 @@ reporting. The other modules of :mod:`flnn_sym.enclosure` import these names fro
 from __future__ import annotations
 
 from ..caches import disk_cache_location
-from ..closed_loop import ClosedLoop
-from ..controller import CONTROLLERS, ControllerDesign, controller_design, initial_state
-from ..csim.build import CFLAGS, CompilerUnavailable, compiler_command, library_key, owner_tag
-from ..eta_bound import common_period
+from ..certify.eta_bound import common_period
+from ..design.controller import CONTROLLERS, ControllerDesign, controller_design, initial_state
 from ..files import write_bytes, write_json, write_text
 from ..progress import Progress, quiet_log, reporting
 from ..proof.intervals import LIBM_ABS, LIBM_MAX_ARG, LIBM_REL, TINY, Interval, up
@@ -23,7 +21,15 @@ from ..scenario import (
     scenario_from_toml,
     scenario_to_toml,
 )
-from ..simulate import simulate
+from ..simulation.closed_loop import ClosedLoop
+from ..simulation.csim.build import (
+    CFLAGS,
+    CompilerUnavailable,
+    compiler_command,
+    library_key,
+    owner_tag,
+)
+from ..simulation.simulate import simulate
 from ..trajectory import trajectory_expressions
 
 __all__ = [
