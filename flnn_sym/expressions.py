@@ -20,6 +20,7 @@ import casadi as ca
 import sympy as sp
 
 __all__ = [
+    "matrix_to_casadi",
     "ExpressionError",
     "ALLOWED_FUNCTIONS",
     "parse_time_expression",
@@ -238,3 +239,31 @@ def to_casadi(expr: sp.Expr, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
         (arg,) = expr.args
         return _CASADI_FUNCS[expr.func](to_casadi(arg, symbols))
     raise ValueError(f"cannot translate {type(expr).__name__} ({expr}) to CasADi")
+
+
+def matrix_to_casadi(mat: sp.MatrixBase, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
+    """Translate a SymPy matrix into a CasADi SX matrix, entry by entry (:func:`to_casadi`).
+
+    Parameters
+    ----------
+    mat : sympy.Matrix
+        The matrix.
+    symbols : mapping of sympy.Symbol to casadi.SX
+        Where each free symbol goes.
+
+    Returns
+    -------
+    casadi.SX
+        Of the same shape.
+
+    Notes
+    -----
+    The robot sources derived in SymPy (:mod:`flnn_sym.model.paper`,
+    :mod:`flnn_sym.model.planar`) cross to CasADi through it.
+    """
+    rows, cols = mat.shape
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = to_casadi(sp.sympify(mat[i, j]), symbols)
+    return out

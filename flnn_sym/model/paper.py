@@ -22,7 +22,7 @@ import sympy as sp
 
 from ..caches import cached
 from ..derivation.checks import Check, check_identity
-from ..expressions import to_casadi
+from ..expressions import matrix_to_casadi
 from ..scenario import PARAM_NAMES
 from .base import ModelFunctions, RobotModel
 
@@ -378,14 +378,6 @@ def _derived() -> tuple[RobotSymbols, Dynamics]:
     return sym, build_dynamics(sym)
 
 
-def _matrix_to_casadi(mat: sp.Matrix, symbols: dict) -> ca.SX:
-    rows, cols = mat.shape
-    out = ca.SX(rows, cols)
-    for i in range(rows):
-        for j in range(cols):
-            out[i, j] = to_casadi(sp.sympify(mat[i, j]), symbols)
-    return out
-
 
 @cached(maxsize=1)
 def model_functions() -> ModelFunctions:
@@ -408,9 +400,9 @@ def model_functions() -> ModelFunctions:
     symbols = {sym.q[i]: q[i] for i in range(2)}
     symbols.update({sym.dq[i]: dq[i] for i in range(2)})
     symbols.update({s: p[i] for i, s in enumerate(sym.params)})
-    M = _matrix_to_casadi(dyn.M, symbols)
-    C = _matrix_to_casadi(dyn.C, symbols)
-    G = _matrix_to_casadi(dyn.G, symbols)
+    M = matrix_to_casadi(dyn.M, symbols)
+    C = matrix_to_casadi(dyn.C, symbols)
+    G = matrix_to_casadi(dyn.G, symbols)
     H = C @ dq + G
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
     M_inv = ca.vertcat(ca.horzcat(M[1, 1], -M[0, 1]), ca.horzcat(-M[1, 0], M[0, 0])) / det

@@ -32,7 +32,7 @@ from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
 from ..caches import cached
-from ..expressions import to_casadi
+from ..expressions import matrix_to_casadi
 from .base import ModelError, ModelFunctions, RobotModel, model_functions_from
 
 __all__ = [
@@ -616,14 +616,6 @@ def planar_param_names(n: int) -> tuple[str, ...]:
     return tuple(str(s) for s in planar_symbols(n).params)
 
 
-def _matrix_to_casadi(mat: sp.Matrix, symbols: dict) -> ca.SX:
-    rows, cols = mat.shape
-    out = ca.SX(rows, cols)
-    for i in range(rows):
-        for j in range(cols):
-            out[i, j] = to_casadi(sp.sympify(mat[i, j]), symbols)
-    return out
-
 
 @cached(maxsize=None)
 def _functions(n: int, prefix: str) -> ModelFunctions:
@@ -633,9 +625,9 @@ def _functions(n: int, prefix: str) -> ModelFunctions:
     symbols = {sym.q[i]: q[i] for i in range(n)}
     symbols.update({sym.dq[i]: dq[i] for i in range(n)})
     symbols.update({s: p[i] for i, s in enumerate(sym.params)})
-    M = _matrix_to_casadi(dyn.M, symbols)
-    C = _matrix_to_casadi(dyn.C, symbols)
-    G = _matrix_to_casadi(dyn.G, symbols)
+    M = matrix_to_casadi(dyn.M, symbols)
+    C = matrix_to_casadi(dyn.C, symbols)
+    G = matrix_to_casadi(dyn.G, symbols)
     return model_functions_from(q, dq, p, M, C, G, prefix=prefix)
 
 
