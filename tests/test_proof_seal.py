@@ -52,7 +52,8 @@ def test_a_sealed_entry_holds_and_an_edited_one_does_not(cache):
     edited["bound"]["upper"] = 35.44                   # into [attained, proved]: plausible
     assert not seal.seal_holds(edited)
     assert not seal.seal_holds(entry)                  # no seal at all
-    assert not seal.seal_holds({**stored, "seal": stored["seal"][:-1] + "0"})
+    other = "1" if stored["seal"][-1] == "0" else "0"   # a digit that differs (the key is random)
+    assert not seal.seal_holds({**stored, "seal": stored["seal"][:-1] + other})
 
 
 @pytest.mark.fast
