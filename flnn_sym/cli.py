@@ -179,7 +179,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     try:
         bench = benchmarks_module("bench")
     except BenchmarksMissing as exc:
-        raise UsageError("bench", str(exc)) from None
+        raise UsageError("", f"bench: {exc}") from None
     BENCHES, format_table, run_benches = bench.BENCHES, bench.format_table, bench.run_benches
     if args.only is not None and args.only not in BENCHES:
         raise UsageError("--only", f"must be one of {', '.join(BENCHES)} (got {args.only!r})")
