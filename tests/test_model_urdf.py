@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from flnn_sym.certify.inertia import Extreme, InertiaBounds
@@ -27,8 +28,6 @@ from flnn_sym.model.urdf_checks import (
     check_symmetric,
 )
 from flnn_sym.proof.sx_intervals import evaluate_sx_intervals
-
-pin = pytest.importorskip("pinocchio")
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..files import json_text, write_text
-from ..model.planar import PlanarLink
+from ..model.sources import planar_links_of
 from ..scenario import Scenario
 from .checks import Check
 from .document import Block, Heading, Paragraph, StageResult, to_html, to_markdown
@@ -150,10 +150,7 @@ def robot_stage(scenario: Scenario) -> StageResult:
     """
     robot = scenario.robot
     if robot.kind == "planar":
-        p = robot.true
-        links = [PlanarLink(m=p[4 * i], l=p[4 * i + 1], lc=p[4 * i + 2], I=p[4 * i + 3])
-                 for i in range(robot.links)]
-        return planar_stage(links, g=p[-1])
+        return planar_stage(planar_links_of(robot), g=robot.true[-1])
     lower, upper = scenario.box()
     return urdf_stage(robot.urdf, joints=list(robot.joints) or None, gravity=robot.gravity,
                       lower=lower, upper=upper)

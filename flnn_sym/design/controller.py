@@ -316,7 +316,7 @@ def initial_state(scenario: Scenario, controller: str, *, e0: np.ndarray | None 
 
     Notes
     -----
-    SPEC: q(0) = [1.3, −0.2], q̇(0) = [0.1, −0.8] for the default scenario.
+    For the default scenario q(0) = [1.3, −0.2], q̇(0) = [0.1, −0.8] (docs/paper.md).
     """
     traj = trajectory_function(scenario.trajectory)
     q_d, dq_d, _, _ = (np.array(v).ravel() for v in traj(0.0))

@@ -305,7 +305,7 @@ def model_error(s: ErrorSymbols) -> sp.Matrix:
 
     Notes
     -----
-    SPEC.md's reading: the bracket closes after τ_d (see :func:`model_error_ocr`).
+    The reading of docs/paper.md: the bracket closes after τ_d (see :func:`model_error_ocr`).
     """
     return inverse_2x2(s.M) * ((s.M0 - s.M) * zeta(s) + (s.H0 - s.H) - s.tau_d)
 
@@ -449,7 +449,7 @@ def check_model_error_erratum(s: ErrorSymbols, f: sp.Matrix, f_ocr: sp.Matrix) -
     s : ErrorSymbols
         The symbols.
     f : (2, 1) sympy.Matrix
-        SPEC.md's f (normally :func:`model_error`).
+        f as docs/paper.md reads (5) (normally :func:`model_error`).
     f_ocr : (2, 1) sympy.Matrix
         The OCR reading (normally :func:`model_error_ocr`).
 

@@ -18,7 +18,7 @@ from .paper import paper_model
 from .planar import PlanarLink, planar_model
 from .urdf import urdf_model
 
-__all__ = ["robot_model", "source_model"]
+__all__ = ["robot_model", "source_model", "planar_links_of"]
 
 
 def robot_model(scenario: Scenario) -> RobotModel:
@@ -44,6 +44,28 @@ def robot_model(scenario: Scenario) -> RobotModel:
     :func:`source_model` of ``scenario.robot``.
     """
     return source_model(scenario.robot)
+
+
+def planar_links_of(source: RobotSource) -> list[PlanarLink]:
+    """The links of a planar source's true arm.
+
+    Parameters
+    ----------
+    source : RobotSource
+        A ``planar`` source; its p is (m, l, lc, I) per link, then g.
+
+    Returns
+    -------
+    list of PlanarLink
+        Root to tip.
+
+    Notes
+    -----
+    The one reading of a planar p as links (the model and its derivation document).
+    """
+    p = source.true
+    return [PlanarLink(m=p[4 * i], l=p[4 * i + 1], lc=p[4 * i + 2], I=p[4 * i + 3])
+            for i in range(source.links)]
 
 
 @cached(maxsize=16)
@@ -73,10 +95,7 @@ def source_model(source: RobotSource) -> RobotModel:
     if source.kind == "paper":
         return paper_model()
     if source.kind == "planar":
-        p = source.true
-        links = [PlanarLink(m=p[4 * i], l=p[4 * i + 1], lc=p[4 * i + 2], I=p[4 * i + 3])
-                 for i in range(source.links)]
-        return planar_model(links, g=p[-1])
+        return planar_model(planar_links_of(source), g=source.true[-1])
     path = Path(source.urdf)
     try:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()

@@ -7,8 +7,8 @@ What is proved. For a scenario, weights W (N × 2) and η = δ₁ + δ₂‖x‖
         uncertainty box) × (the disturbance amplitudes d in their range),
 
 ‖f(t, x, p, d) − Wᵀφ(t, x)‖ ≤ U (objective ``residual``), or ‖f‖ − η(‖x‖) ≤ U (objective
-``eta_excess``, so ‖f‖ ≤ η + max(U, 0) on S), with f of (5) and φ of (6) as written in
-SPEC.md (:mod:`flnn_sym.proof.model`). The time part T is either t ∈ [0, t_final] (the
+``eta_excess``, so ‖f‖ ≤ η + max(U, 0) on S), with f of (5) and φ of (6) as docs/paper.md
+reads them (:mod:`flnn_sym.proof.model`). The time part T is either t ∈ [0, t_final] (the
 claim then holds on that horizon only and says nothing of the limsup) or, when q_d and τ_d
 are periodic (detected and verified exactly with SymPy), every pair of phases
 (θ_q, θ_τ) ∈ [0, P_q] × [0, P_τ], which covers every t ≥ 0, so the bound holds for all time
@@ -20,7 +20,7 @@ enters U. The ``lower`` value that comes with it is attained at a point (evaluat
 floating point), so the gap (U − lower)/lower says how tight U is.
 
 Not proved here: that the closed loop stays in S (the certificate's invariance argument),
-and anything about a model other than SPEC.md's (the agreement of the box model with the
+and anything about a model other than that of docs/paper.md (the agreement of the box model with the
 CasADi model of :mod:`flnn_sym.design.controller` is tested at random points, not proved).
 
 Modules: :mod:`~flnn_sym.proof.intervals` (arithmetic), :mod:`~flnn_sym.proof.model` (f, φ
